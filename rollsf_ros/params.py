@@ -180,6 +180,12 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('speed_mps', 250.0, 'speed (level_cruise), launch speed (ballistic)', 'm/s', 0.0, 3000.0),
     P('heading_deg', 0.0, 'heading, clockwise from north', '°', -360.0, 360.0),
     P('elevation_deg', 45.0, 'launch elevation (ballistic)', '°', 0.0, 85.0),
+    P('maneuver_g', 0.0, 'peak lift of a weave manoeuvre, normal to the velocity (ballistic; '
+      '0: none)', 'g', 0.0, 200.0),
+    P('maneuver_start_s', 20.0, 'start of the weave (ballistic)', 's', 0.0, 7200.0),
+    P('maneuver_duration_s', 10.0, 'length of the weave (ballistic)', 's', 0.0, 7200.0),
+    P('maneuver_period_s', 1.0, 'period P of the weave: lift = maneuver_g·sin(2π t/P), '
+      'pull-up first (ballistic)', 's', 0.001, 3600.0),
     P('cone_half_angle_deg', 5.0, 'half-angle β of the coning motion (spin_cone)', '°', 0.0, 45.0),
     P('cone_rate_hz', 1.0, 'coning rate (spin_cone)', 'Hz', 0.0, 100.0),
     P('gravity_model', 'wgs84', 'gravity model of truth and strapdown',

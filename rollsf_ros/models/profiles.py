@@ -56,7 +56,15 @@ Profiles (``FlightProfile.profile``):
     density over 0–10 km), β_c = ``ballistic_coefficient_kg_m2`` (m/(C_D·A); ``inf`` for
     vacuum). Solved by scipy ``solve_ivp`` (DOP853, rtol 1e-12) with dense output.
     Attitude velocity-aligned with a constant yaw and the spin about x:
-    ``q_nb = Rz(yaw)·Ry(−γ)·Rx(φ)`` (ROS pitch is nose-down positive). The ground is not
+    ``q_nb = Rz(yaw)·Ry(−γ)·Rx(φ)`` (ROS pitch is nose-down positive).
+    An optional weave manoeuvre adds a lift acceleration a_L(t) normal to the velocity in
+    that plane, ``dγ/dt = (a_L − g(h) cos γ)/V``, with a_L = ``maneuver_g``·g0·sin(2π τ/P)
+    for τ = t − ``maneuver_start_s`` in [0, ``maneuver_duration_s``] (P =
+    ``maneuver_period_s``; pull-up first; zero outside). The specific force normal to the
+    velocity is then exactly a_L (a ballistic arc without lift is in free fall but for its
+    drag: 0 g lateral), so this is the profile that loads the gimbal's bearings to tens of
+    g (Sandia's 50 g). Start and end are rounded to IMU samples, so that every increment
+    integrates a smooth motion. The ground is not
     modelled: the arc continues below the launch height if the flight is long enough (the
     defaults, 600 m/s at 50°, β_c = 5000 kg/m², stay above it for 60 s: apex 4.9 km at 28 s).
 
@@ -66,15 +74,16 @@ Headings: ``heading_deg`` is the navigation heading, clockwise from North; the R
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolution, solve_ivp
 
 from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.gravity import GRAVITY_MODELS, GravityModel
@@ -139,6 +148,12 @@ class FlightProfile:
         elevation_deg: ``ballistic`` launch elevation (initial flight-path angle), [0, 85] °.
         ballistic_coefficient_kg_m2: ``ballistic`` β_c = m/(C_D·A), (0, inf] kg/m²
             (``inf``: no drag).
+        maneuver_g: ``ballistic`` weave: peak lift acceleration, [0, 200] g (0: none; not
+            allowed for other profiles).
+        maneuver_start_s: weave start, [0, 7200] s (the part of the weave inside the flight
+            is flown).
+        maneuver_duration_s: weave length, [0, 7200] s.
+        maneuver_period_s: weave period P, (0, 3600] s.
         gravity_model: ``'wgs84'`` or ``'constant'`` (:class:`GravityModel`).
         gravity_mps2: the ``'constant'`` model's g, (0, 100] m/s².
         latitude_deg: reference latitude of the local frame, [−90, 90] °.
@@ -161,6 +176,10 @@ class FlightProfile:
     launch_speed_mps: float = 600.0
     elevation_deg: float = 50.0
     ballistic_coefficient_kg_m2: float = 5000.0
+    maneuver_g: float = 0.0
+    maneuver_start_s: float = 0.0
+    maneuver_duration_s: float = 0.0
+    maneuver_period_s: float = 1.0
     gravity_model: str = 'wgs84'
     gravity_mps2: float = G0
     latitude_deg: float = 45.0
@@ -245,6 +264,18 @@ class FlightProfile:
             lo_open=True,
             unit='kg/m^2',
             allow_inf=True,
+        )
+        lift = check_range('maneuver_g', self.maneuver_g, 0.0, 200.0, unit='g')
+        if lift > 0.0 and self.profile != 'ballistic':
+            msg = (
+                f'maneuver_g must be 0 for profile {self.profile!r} (the weave is '
+                f"'ballistic' only), got {lift!r}"
+            )
+            raise ValueError(msg)
+        check_range('maneuver_start_s', self.maneuver_start_s, 0.0, 7200.0, unit='s')
+        check_range('maneuver_duration_s', self.maneuver_duration_s, 0.0, 7200.0, unit='s')
+        check_range(
+            'maneuver_period_s', self.maneuver_period_s, 0.0, 3600.0, lo_open=True, unit='s'
         )
         if self.gravity_model not in GRAVITY_MODELS:
             msg = f'gravity_model must be one of {GRAVITY_MODELS}, got {self.gravity_model!r}'
@@ -436,29 +467,69 @@ class _BallisticMotion:
         v0 = p.launch_speed_mps
         y0 = np.array([v0, p.elevation_deg * DEG, 0.0, p.altitude_m])
         duration = p.n_samples * p.dt
-        sol = solve_ivp(
-            self._rhs_scalar,
-            (0.0, duration),
-            y0,
-            method='DOP853',
-            rtol=1e-12,
-            atol=np.array([1e-10, 1e-13, 1e-9, 1e-9]),
-            dense_output=True,
+        self.lift = p.maneuver_g * G0
+        self.lift_start = round(p.maneuver_start_s * p.rate_hz) * p.dt
+        self.lift_end = round((p.maneuver_start_s + p.maneuver_duration_s) * p.rate_hz) * p.dt
+        self.lift_rate = 2.0 * math.pi / p.maneuver_period_s
+        # One solve per smooth piece (before, during, after the weave): the lift's kinks
+        # at its ends stay on piece boundaries and a long step cannot skip the weave.
+        edges = sorted(
+            {
+                0.0,
+                duration,
+                *(e for e in (self.lift_start, self.lift_end) if self.lift and 0.0 < e < duration),
+            }
         )
-        if not sol.success:  # pragma: no cover - a smooth, non-stiff ODE
-            msg = f'ballistic arc integration failed: {sol.message}'
-            raise RuntimeError(msg)
-        self.sol = sol.sol
-        self.omega_max = self.spin.omega_max + 2.0 * self.g0 / max(v0, 1.0)
+        ts: list[float] = [0.0]
+        pieces: list[Any] = []
+        for a, b in itertools.pairwise(edges):
+            weave = self.lift > 0.0 and a >= self.lift_start and b <= self.lift_end
+            sol = solve_ivp(
+                self._rhs_scalar,
+                (a, b),
+                y0,
+                method='DOP853',
+                rtol=1e-12,
+                atol=np.array([1e-10, 1e-13, 1e-9, 1e-9]),
+                dense_output=True,
+                max_step=0.05 * p.maneuver_period_s if weave else math.inf,
+            )
+            if not sol.success:  # pragma: no cover - a smooth, non-stiff ODE
+                msg = f'ballistic arc integration failed: {sol.message}'
+                raise RuntimeError(msg)
+            ts += list(sol.sol.ts[1:])
+            pieces += sol.sol.interpolants
+            y0 = sol.y[:, -1]
+        self.sol = OdeSolution(np.array(ts), pieces)
+        # the pitch rate γ̇ (a transverse body rate) bounds the quadrature's frequency
+        grid = np.linspace(0.0, duration, max(2, round(duration * 100.0)) + 1)
+        v, gam, _, h = self.sol(grid)
+        if self.lift > 0.0 and not np.all(np.abs(gam) < 85.0 * DEG):
+            msg = (
+                f'the weave turns the flight path to {np.max(np.abs(gam)) / DEG:.0f}° (limit 85°'
+                ', where the velocity-aligned attitude meets the vertical): lower maneuver_g '
+                'or maneuver_period_s'
+            )
+            raise ValueError(msg)
+        gam_dot = np.abs(self._lift(grid)) + self.g0 * (1.0 - self.k1 * h + self.k2 * h * h)
+        self.omega_max = self.spin.omega_max + 2.0 * float(np.max(gam_dot / v))
+
+    def _lift(self, t: FloatArray) -> FloatArray:
+        """Lift acceleration a_L(t) of the weave, m/s² (0 outside it)."""
+        if self.lift == 0.0:
+            return np.zeros_like(t)
+        inside = (t >= self.lift_start) & (t <= self.lift_end)
+        return np.where(inside, self.lift * np.sin(self.lift_rate * (t - self.lift_start)), 0.0)
 
     def _rhs_scalar(self, t: float, y: FloatArray) -> FloatArray:
         v, gam, h = float(y[0]), float(y[1]), float(y[3])
         g = self.g0 * (1.0 - self.k1 * h + self.k2 * h * h)
         drag = self.drag_k * math.exp(-h / DENSITY_SCALE_HEIGHT) * v * v
+        lift = float(self._lift(np.array([t]))[0]) if self.lift else 0.0
         return np.array(
             [
                 -drag - g * math.sin(gam),
-                -g * math.cos(gam) / v,
+                (lift - g * math.cos(gam)) / v,
                 v * math.cos(gam),
                 v * math.sin(gam),
             ]
@@ -470,7 +541,7 @@ class _BallisticMotion:
         drag = self.drag_k * np.exp(-h / DENSITY_SCALE_HEIGHT) * v * v
         cg, sg = np.cos(gam), np.sin(gam)
         v_dot = -drag - g * sg
-        gam_dot = -g * cg / v
+        gam_dot = (self._lift(t) - g * cg) / v
         phi = self.spin.angle(t)
         m = t.shape[0]
         omega = np.empty((m, 3))

@@ -80,8 +80,9 @@ Roll-gyro correction: before integration the x gyro increment becomes
 ``roll_scale·Δθ_x − roll_bias·dt`` (the paper's eq. 3 is ``roll_scale = K``). The unwrapped
 roll output is the ROS Euler roll of ``q`` tracked continuously (turn counting on the
 wrapped value; less than half a turn per sample), starting from the initial state's
-unwrapped roll. :meth:`Strapdown.aid_roll` rotates the attitude about body x (roll aiding
-from the gimbal reference).
+unwrapped roll. :meth:`Strapdown.aid_roll` (roll aiding from the gimbal reference) undoes a
+roll-channel error about the axis it grew on: the swept-angle-weighted mean of body x since
+the last aiding, which is body x itself when the roll axis does not turn.
 
 The sequential loop is a small numba kernel; :func:`integrate` is one :class:`Strapdown`
 construction plus one :meth:`Strapdown.step` over the whole record, so a node stepping
@@ -99,7 +100,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.rotation import quat_multiply, quat_normalize, quat_to_rpy
+from rollsf_ros.models.rotation import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_rpy
 
 if TYPE_CHECKING:
     from rollsf_ros.models.profiles import Truth
@@ -121,7 +122,9 @@ _DTH_PREV = 15  # previous Δθ in the current body frame, 3
 _DV_PREV = 18  # previous Δv in the current body frame, 3
 _HAVE_PREV = 21  # 1.0 once a previous sample exists
 _DTH_RAW = 22  # previous Δθ as measured (its own body axes), 3
-_STATE_SIZE = 25
+_ROLL_AXIS_SUM = 25  # Σ Δθ_x·(body x in ENU) since the last roll aiding, 3
+_ROLL_SWEPT = 28  # Σ Δθ_x since the last roll aiding
+_STATE_SIZE = 29
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -324,11 +327,19 @@ class Strapdown:
         )
 
     def aid_roll(self, delta_roll: float) -> None:
-        """Rotate the attitude about body x by ``delta_roll`` (rad) at the current sample.
+        """Correct a roll-channel attitude error of ``delta_roll`` (rad) at the current sample.
 
-        ``q ← q ⊗ Rx(delta_roll)``: the Euler roll changes by exactly ``delta_roll`` (pitch
-        and yaw unchanged), and so does the unwrapped roll output. The previous increments
-        kept for the coning/sculling terms are body-frame quantities and are not changed.
+        A roll-gyro error δω_x rotates the computed attitude about body x as it was *then*:
+        the attitude error grows as ψ̇_n = C_nb·[δω_x, 0, 0] (Savage 2000, the attitude
+        error equation), so in a flight whose roll axis turns (a ballistic pitch-over, a
+        weave) it is not a rotation about today's body x. With the error taken to grow
+        with the swept roll angle (a scale-factor error, the one the lanes correct) it is
+        ``ψ_n = delta_roll · Σ Δθ_x·x_n / Σ Δθ_x`` over the samples since the last aiding
+        (x_n: body x in ENU), and the correction is ``q ← exp(ψ_n) ⊗ q``. With a fixed roll
+        axis (spin, level cruise) this is ``q ⊗ Rx(delta_roll)``: the Euler roll changes by
+        exactly ``delta_roll``, pitch and yaw not at all. The unwrapped roll follows the
+        Euler roll's change; the body-frame increments kept for coning/sculling are not
+        changed.
         """
         d = float(delta_roll)
         if not math.isfinite(d):
@@ -336,11 +347,19 @@ class Strapdown:
             raise ValueError(msg)
         s = self._s
         old = s[_ROLL_OFFSET] + s[_TURNS] * _TAU + s[_ROLL_WRAPPED]
-        rx = np.array([math.cos(0.5 * d), math.sin(0.5 * d), 0.0, 0.0])
-        q = quat_normalize(quat_multiply(s[_Q : _Q + 4], rx))
+        q = s[_Q : _Q + 4]
+        axis = s[_ROLL_AXIS_SUM : _ROLL_AXIS_SUM + 3] / s[_ROLL_SWEPT] if s[_ROLL_SWEPT] else None
+        if axis is None or not np.all(np.isfinite(axis)):
+            rx = np.array([math.cos(0.5 * d), math.sin(0.5 * d), 0.0, 0.0])
+            q = quat_normalize(quat_multiply(q, rx))
+        else:
+            q = quat_normalize(quat_multiply(quat_from_rotvec(d * axis), q))
         s[_Q : _Q + 4] = q
-        s[_ROLL_WRAPPED] = float(quat_to_rpy(q)[0])
-        s[_ROLL_OFFSET] = old + d - s[_TURNS] * _TAU - s[_ROLL_WRAPPED]
+        wrapped = float(quat_to_rpy(q)[0])
+        change = d + (wrapped - s[_ROLL_WRAPPED] - d + math.pi) % _TAU - math.pi
+        s[_ROLL_WRAPPED] = wrapped
+        s[_ROLL_OFFSET] = old + change - s[_TURNS] * _TAU - wrapped
+        s[_ROLL_AXIS_SUM : _ROLL_SWEPT + 1] = 0.0
 
 
 def integrate(
@@ -522,6 +541,8 @@ def _strapdown_kernel(
     pax, pay, paz = s[_DTH_PREV], s[_DTH_PREV + 1], s[_DTH_PREV + 2]
     pux, puy, puz = s[_DV_PREV], s[_DV_PREV + 1], s[_DV_PREV + 2]
     rax, ray, raz = s[_DTH_RAW], s[_DTH_RAW + 1], s[_DTH_RAW + 2]
+    mx_, my_, mz_, swept = (s[_ROLL_AXIS_SUM], s[_ROLL_AXIS_SUM + 1], s[_ROLL_AXIS_SUM + 2],
+                            s[_ROLL_SWEPT])
     for i in range(n):
         sc = roll_scale[i] if many_scale else roll_scale[0]
         bi = roll_bias[i] if many_bias else roll_bias[0]
@@ -568,6 +589,11 @@ def _strapdown_kernel(
         py += 0.5 * (vy + nvy) * dt
         pz += 0.5 * (vz + nvz) * dt
         vx, vy, vz = nvx, nvy, nvz
+        # where a roll-channel error of this sample points: Δθ_x along body x in ENU
+        mx_ += ax * (1.0 - 2.0 * (qy * qy + qz * qz))
+        my_ += ax * 2.0 * (qx * qy + qw * qz)
+        mz_ += ax * 2.0 * (qx * qz - qw * qy)
+        swept += ax
         # attitude: q ⊗ exp(φ), then the nav-frame rotation on the left
         sw, sx, sy, sz = _exp(fx, fy, fz)
         qw, qx, qy, qz = _mul(qw, qx, qy, qz, sw, sx, sy, sz)
@@ -601,3 +627,5 @@ def _strapdown_kernel(
     s[_DV_PREV], s[_DV_PREV + 1], s[_DV_PREV + 2] = pux, puy, puz
     s[_DTH_RAW], s[_DTH_RAW + 1], s[_DTH_RAW + 2] = rax, ray, raz
     s[_HAVE_PREV] = 1.0 if have_prev else 0.0
+    s[_ROLL_AXIS_SUM], s[_ROLL_AXIS_SUM + 1], s[_ROLL_AXIS_SUM + 2] = mx_, my_, mz_
+    s[_ROLL_SWEPT] = swept

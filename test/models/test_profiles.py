@@ -72,6 +72,11 @@ def _profile(name: str, **kw: object) -> FlightProfile:
         ({'elevation_deg': 90.0}, 'elevation_deg'),
         ({'ballistic_coefficient_kg_m2': 0.0}, 'ballistic_coefficient_kg_m2'),
         ({'ballistic_coefficient_kg_m2': math.nan}, 'ballistic_coefficient_kg_m2'),
+        ({'maneuver_g': -5.0}, 'maneuver_g'),
+        ({'maneuver_g': 50.0}, 'maneuver_g'),  # level_cruise: the weave is ballistic only
+        ({'maneuver_start_s': math.nan}, 'maneuver_start_s'),
+        ({'maneuver_duration_s': -1.0}, 'maneuver_duration_s'),
+        ({'maneuver_period_s': 0.0}, 'maneuver_period_s'),
         ({'gravity_model': 'egm2008'}, 'gravity_model'),
         ({'gravity_mps2': -9.8}, 'gravity_mps2'),
         ({'latitude_deg': 91.0}, 'latitude_deg'),
@@ -273,6 +278,48 @@ def test_ballistic_with_drag_decelerates_along_the_nose() -> None:
     f = tr.specific_force_b
     assert np.abs(f[:, 1:]).max() < 1e-9
     assert abs(f[0, 0] + 1.225 * 600.0**2 / 4000.0) < 1e-9
+
+
+def _weave(**kw: object) -> FlightProfile:
+    base: dict[str, object] = {
+        'launch_speed_mps': 600.0,
+        'elevation_deg': 50.0,
+        'duration_s': 12.0,
+        'maneuver_g': 50.0,
+        'maneuver_start_s': 4.0,
+        'maneuver_duration_s': 4.0,
+        'maneuver_period_s': 1.0,
+    }
+    return _profile('ballistic', **{**base, **kw})
+
+
+def test_weave_loads_the_body_with_the_commanded_lift() -> None:
+    tr = make_truth(_weave())
+    t = tr.t
+    # normal to the velocity the specific force is the lift alone (gravity is in free fall
+    # with the body): |f_yz| = 50 g·|sin(2π(t − 4))| inside the weave, 0 outside
+    lift = np.where(
+        (t >= 4.0) & (t <= 8.0), 50.0 * G * np.abs(np.sin(2.0 * math.pi * (t - 4.0))), 0.0
+    )
+    assert np.abs(tr.lateral_accel - lift).max() < 1e-8 * 50.0 * G
+    assert tr.lateral_accel.max() > 49.99 * G
+    # the flight path oscillates and comes back: four whole periods of zero-mean lift
+    gamma = np.arctan2(tr.vel_n[:, 2], np.hypot(tr.vel_n[:, 0], tr.vel_n[:, 1]))
+    plain = make_truth(_weave(maneuver_g=0.0))
+    gamma0 = np.arctan2(plain.vel_n[:, 2], np.hypot(plain.vel_n[:, 0], plain.vel_n[:, 1]))
+    inside = (t > 4.0) & (t < 8.0)
+    assert np.abs(gamma - gamma0)[inside].max() > 10.0 * DEG  # 50 g at ≈500 m/s: ≈17°
+    # the increments integrate the smooth pieces: against the trapezoid of the
+    # instantaneous rates they differ by h³|ω̈|/12 (≈1e-6 rad at 50 g: the pitch rate
+    # γ̇ ≈ 2.3 rad/s swinging at 1 Hz, resolved at the spin; measured 4.6e-7), not by a kink
+    trap = 0.5 * (tr.omega_b[1:] + tr.omega_b[:-1]) * tr.dt
+    assert np.abs(tr.delta_theta[1:] - trap).max() < 2e-6
+
+
+def test_weave_past_the_vertical_is_refused() -> None:
+    # 50 g for a 4 s half-period would turn the path by ≈130°
+    with pytest.raises(ValueError, match='maneuver_g or maneuver_period_s'):
+        make_truth(_weave(maneuver_period_s=8.0))
 
 
 # ---------------------------------------------------------------- kinematic consistency

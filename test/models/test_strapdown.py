@@ -294,6 +294,23 @@ def test_ballistic_perfect_imu(earth_rate: bool) -> None:
     assert np.abs(nav.roll - tr.roll).max() < 1e-8
 
 
+def test_ballistic_weave_perfect_imu() -> None:
+    # 50 g weave at 1 Hz (pitch rate up to ≈2.3 rad/s swinging across the spin): the
+    # strapdown's coning and sculling keep a perfect IMU on the truth (measured after 12 s:
+    # 2.3e-7 rad, 2.9 mm)
+    tr = _truth(
+        'ballistic',
+        duration_s=12.0,
+        maneuver_g=50.0,
+        maneuver_start_s=4.0,
+        maneuver_duration_s=4.0,
+        maneuver_period_s=1.0,
+    )
+    nav = _run(tr)
+    assert _att_error(tr, nav).max() < 1e-6
+    assert _pos_error(tr, nav) < 1e-2
+
+
 @pytest.mark.parametrize('ramp', ['linear', 'exponential'])
 def test_spin_decay_perfect_imu(ramp: str) -> None:
     tr = _truth('spin_decay', spin_rate_dps=3600.0, spin_rate_end_dps=1800.0, spin_ramp=ramp)
@@ -387,6 +404,30 @@ def test_aid_roll_corrects_an_sf_induced_roll_error() -> None:
     sd.aid_roll(-roll_error)
     rest = sd.step(dth[5001:], tr.delta_v[5001:], roll_scale=1.0 / (1.0 + sf))
     assert np.abs(rest.roll - tr.roll[5001:]).max() < 1e-9
+
+
+def test_aid_roll_corrects_about_the_axis_the_error_grew_on() -> None:
+    # 600 ppm on the roll gyro during a 50 g weave that swings the roll axis by ±17°: the
+    # roll-channel error (what the gimbal measures, 10.8° after 5 s) accumulated about the
+    # body x axis of each moment, and undoing it about today's body x leaves a tilt error
+    tr = _truth('ballistic', duration_s=8.0, maneuver_g=50.0, maneuver_start_s=1.0,
+                maneuver_duration_s=4.0, maneuver_period_s=1.0)
+    sf = 600.0 * PPM
+    dth = tr.delta_theta.copy()
+    dth[:, 0] *= 1.0 + sf
+    sd = Strapdown(NavState.from_truth(tr), tr.dt, gravity=tr.gravity)
+    first = sd.step(dth[1:5001], tr.delta_v[1:5001])
+    channel_error = sf * float(np.sum(tr.delta_theta[1:5001, 0]))
+    assert np.linalg.norm(attitude_error(tr.quat_nb[5000], first.quat_nb[-1])) > 10.0 * DEG
+    half = -0.5 * channel_error
+    about_body_x = quat_multiply(first.quat_nb[-1], [math.cos(half), math.sin(half), 0.0, 0.0])
+    sd.aid_roll(-channel_error)
+    rest = sd.step(dth[5001:], tr.delta_v[5001:], roll_scale=1.0 / (1.0 + sf))
+    # measured: 2.0° left by a body-x rotation, 0.013° by the swept-axis one (the error
+    # grew while the axis turned: second-order terms of the non-commuting rotations)
+    assert np.linalg.norm(attitude_error(tr.quat_nb[5000], about_body_x)) > 1.0 * DEG
+    assert np.linalg.norm(attitude_error(tr.quat_nb[5001:], rest.quat_nb), axis=1).max() < (
+        0.05 * DEG)
 
 
 # ---------------------------------------------------------------- API behaviour
