@@ -1,14 +1,16 @@
 """The Kalman lanes in the whole graph, in one process: the issue's targets from the bag alone.
 
 Two shortened flights: the default scenario (3600 °/s, 600 ppm, ideal gimbal) and a
-non-ideal gimbal (bearing friction 2.335× nominal: Sandia's ≈360 °/s residual at
-3600 °/s, with the spin decaying so that it drops below the ±300 °/s MEMS range after
-≈4 s and to nothing after ≈25 s). Each check reads the recorded bag (`build_report`), as a
-user of the bag would, and the lanes' numbers are also the offline chain's, bit for bit.
+non-ideal gimbal under g-load (`config/high_g.yaml` shortened to 20 s: a ballistic arc that
+weaves at 50 g from 8 s to 13 s; bearing friction 2× nominal growing 1 %/g, so that the
+residual rate peaks at ≈390 °/s, ≈10 % of the spin, and the ±300 °/s MEMS saturates at
+each load peak). Each check reads the recorded bag (`build_report`), as a user of the bag
+would, and the lanes' numbers are also the offline chain's, bit for bit.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,24 +24,23 @@ from rollsf_ros.runner import spin_graph
 from rollsf_ros.scenario import simulate_offline
 
 if TYPE_CHECKING:
-    from pathlib import Path
-
     from rollsf_ros.params import RunConfig
     from rollsf_ros.report import Report
 
 LANES = '[raw, paper, kalman_aided]'
+HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'
 NOMINAL = ['imu_simulator.duration_s=15.0', f'rollsf.lanes={LANES}']
 FRICTION = [
-    'imu_simulator.duration_s=30.0',
-    'imu_simulator.profile=spin_decay',
-    'imu_simulator.spin_rate_end_dps=3150.0',
-    'gimbal_simulator.friction_scale=2.335',
+    'imu_simulator.duration_s=20.0',
+    'imu_simulator.maneuver_start_s=8.0',
+    'imu_simulator.maneuver_duration_s=5.0',
     f'rollsf.lanes={LANES}',
 ]
 
 
-def fly(tmp: Path, sets: list[str]) -> tuple[RunConfig, Path, Report]:
-    config = load_config(sets=sets)
+def fly(tmp: Path, sets: list[str], path: Path | None = None
+        ) -> tuple[RunConfig, Path, Report]:
+    config = load_config(path, sets=sets)
     out = tmp / 'bag'
     run = spin_graph(flight_nodes(config, out))
     assert not run.interrupted
@@ -53,7 +54,7 @@ def nominal(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, 
 
 @pytest.fixture(scope='module')
 def friction(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, Report]:
-    return fly(tmp_path_factory.mktemp('friction'), FRICTION)
+    return fly(tmp_path_factory.mktemp('friction'), FRICTION, HIGH_G)
 
 
 def test_best_lane_meets_the_targets_in_the_default_scenario(
@@ -115,20 +116,25 @@ def test_graph_equals_the_offline_chain(nominal: tuple[RunConfig, Path, Report])
 def test_non_ideal_gimbal_rejections_are_reported_and_drift_is_removed(
     friction: tuple[RunConfig, Path, Report],
 ) -> None:
-    _, _, report = friction
-    assert report.saturation['samples'] > 1000  # the MEMS range was exceeded for seconds
+    _, out, report = friction
+    assert report.lost_messages == 0
+    # the bearings carried 50 g and the platform lagged past the MEMS range at the peaks
+    force = read_bag(out)['/truth/imu']['linear_acceleration']
+    assert np.hypot(force[:, 1], force[:, 2]).max() > 49.0 * 9.80665
+    assert report.saturation['samples'] > 500
+    assert report.saturation['max_abs_rate_dps'] >= 300.0
     best = report.lanes['kalman_aided']
     verdicts = [(iv['index'], iv['accepted'], iv['reason']) for iv in best.intervals]
-    # interval 1 holds the saturated samples: rejected, and the report says why
-    assert verdicts[0] == (1, False, 'gimbal_saturation')
-    assert best.intervals[0]['filter']['skipped'] > 1000
-    assert all(ok for _, ok, _ in verdicts[1:])
+    # the weave (8–13 s) falls in intervals 2 and 3: rejected, and the report says why
+    assert verdicts == [(1, True, ''), (2, False, 'gimbal_saturation'),
+                        (3, False, 'gimbal_saturation'), (4, True, '')]
+    assert all(best.intervals[i]['filter']['skipped'] > 100 for i in (1, 2))
     assert any(
         r['node'] == '/kalman_aided/sf_corrector' and 'gimbal_saturation' in r['message']
         for r in report.rejections
     )
-    # the issue's target for this gimbal: ≥ 95 % of the raw lane's roll drift removed; and
-    # the nominal targets still hold from the first accepted correction on
+    # the issue's target for this gimbal: ≥ 95 % of the raw lane's roll drift removed
+    # (measured 99.7 %); the nominal targets hold too from the first correction on
     assert best.drift_removed_pct >= 95.0
     assert best.max_roll_error_after_first_deg <= 0.5
     assert abs(best.rate_error_ppm) <= 10.0
