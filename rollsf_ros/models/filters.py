@@ -515,6 +515,41 @@ def _update(
     return float(nu * nu * inv)
 
 
+@numba.njit(cache=True, inline='always')
+def _angle_lost(  # pragma: no cover - compiled
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    s: NDArray[np.float64],
+    state: int,
+    lost_slot: int,
+    last_rate: float,
+    missing: float,
+    dt: float,
+    reading_ok: bool,
+    used: bool,
+    sensor_range: float,
+) -> None:
+    """One channel's (SINS or GS) angle lost at this sample: a jump of its state with a σ.
+
+    The angle predicted from the last rate is taken off the state; its σ (a fraction of it
+    plus a floor, and up to a range per sample for a clipped reading) adds to that of the
+    jumps since the channel was last used, linearly, since consecutive losses have one sign.
+    """
+    lost = last_rate * missing
+    if not reading_ok:
+        lost += last_rate * dt
+    if missing > 0.0 or not used:
+        x[state] -= lost
+        sig = JUMP_FRACTION * abs(lost) + JUMP_FLOOR
+        if not used and reading_ok:
+            sig += sensor_range * dt
+        old = s[lost_slot]
+        s[lost_slot] = old + sig
+        p[state, state] += s[lost_slot] ** 2 - old * old
+    else:
+        s[lost_slot] = 0.0
+
+
 @numba.njit(cache=True)
 def _filter_kernel(
     t: NDArray[np.float64],
@@ -639,34 +674,11 @@ def _filter_kernel(
             mdt = residual[k] * dt
             dtg = dt
         _propagate(x, p, u, dtr, dtg, mdt, step, prm)
-        # SINS angle lost: over a gap, at a non-finite rate, or clipped (IMU saturation).
-        lost = s[_S_LASTRATE] * missing
-        if not rate_ok:
-            lost += s[_S_LASTRATE] * dt
-        if missing > 0.0 or not sins_ok:
-            x[X_ROLL] -= lost
-            sig = JUMP_FRACTION * abs(lost) + JUMP_FLOOR
-            if not sins_ok and rate_ok:
-                sig += prm[_P_IMU_RANGE] * dt  # clipped: lost up to a range per sample
-            old = s[_S_SINSLOST]
-            s[_S_SINSLOST] = old + sig
-            p[X_ROLL, X_ROLL] += s[_S_SINSLOST] ** 2 - old * old
-        else:
-            s[_S_SINSLOST] = 0.0
-        # GS angle lost: over a gap (∫ω_n of the missing time), non-finite or saturated.
-        lost_g = s[_S_LASTRES] * missing
-        if not res_ok:
-            lost_g += s[_S_LASTRES] * dt
-        if missing > 0.0 or not gs_ok:
-            x[X_GS] -= lost_g
-            sig = JUMP_FRACTION * abs(lost_g) + JUMP_FLOOR
-            if not gs_ok and res_ok:
-                sig += prm[_P_GS_RANGE] * dt  # saturated: lost up to a range per sample
-            old = s[_S_GSLOST]
-            s[_S_GSLOST] = old + sig
-            p[X_GS, X_GS] += s[_S_GSLOST] ** 2 - old * old
-        else:
-            s[_S_GSLOST] = 0.0
+        # angles lost over a gap, at a non-finite reading, or clipped (saturation): SINS, GS
+        _angle_lost(x, p, s, X_ROLL, _S_SINSLOST, s[_S_LASTRATE], missing, dt, rate_ok,
+                    sins_ok, prm[_P_IMU_RANGE])
+        _angle_lost(x, p, s, X_GS, _S_GSLOST, s[_S_LASTRES], missing, dt, res_ok, gs_ok,
+                    prm[_P_GS_RANGE])
         if rate_ok:
             s[_S_LASTRATE] = rate[k] / one_plus
         if res_ok:
