@@ -39,9 +39,24 @@ from rollsf_ros.graph import (
     INTEGRATOR_TOPICS,
     SENSOR_TOPICS,
 )
+from rollsf_ros.models.budget import (
+    PAPER_ENCODER_ERROR_DEG,
+    PAPER_GRAVITY,
+    PAPER_GS_BIAS_DPS,
+    PAPER_GS_SF_ERROR_AS_PRINTED,
+    BudgetInputs,
+    corrected_sins_roll_error,
+    correction_error,
+    correction_error_worst_case,
+    gs_bias,
+    gs_rate_floor,
+    gs_roll_error,
+    lateral_position_error_as_printed,
+    position_error_from_roll,
+)
 from rollsf_ros.models.estimators import GAP_FACTOR, gs_roll
 from rollsf_ros.models.rotation import quat_to_rpy
-from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
+from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.params import SF_CORRECTOR
 
 if TYPE_CHECKING:
@@ -95,6 +110,13 @@ class LaneReport:
         estimate: For a lane that estimates SF and bias (Kalman): its last accepted
             interval's figures (1σ from the filter) and whether SF and bias were
             separately observable; `statement` says it in words.
+        budget: The analytic error budget of the lane for the same figures (with the
+            truth's Δ1 only): `printed` (the paper's inputs and arithmetic) and
+            `corrected` (unrounded datasheet values, the formulas done right), each with
+            roll_error_deg/lateral_error_m/vertical_error_m at the report times,
+            final_roll_error_deg, rate_error_ppm (residual SF error) and
+            drift_removed_pct; magnitudes (worst case); `basis` says what was used and
+            `inputs` the flight's measured inputs (see :func:`lane_budget`).
     """
 
     name: str
@@ -111,6 +133,7 @@ class LaneReport:
     rate_error_ppm: float = math.nan
     max_roll_error_after_first_deg: float = math.nan
     estimate: dict[str, Any] = field(default_factory=dict)
+    budget: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -156,11 +179,13 @@ class Report:
     """Per lane (flight time s, roll error °), for the plots; not in report.json."""
     sins_minus_gs_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
     """Per `imu`/lane (flight time s, SINS − GS roll °), for the plots; not in report.json."""
+    residual_rate_series: tuple[Any, Any] | None = field(default=None, repr=False)
+    """(flight time s, platform MEMS rate ω_n °/s) from `/gimbal/imu`, for the plots."""
 
     def to_json(self) -> str:
         """The report as JSON (NaN written as null)."""
         doc = asdict(self)
-        del doc['roll_error_series'], doc['sins_minus_gs_series']
+        del doc['roll_error_series'], doc['sins_minus_gs_series'], doc['residual_rate_series']
         return json.dumps(_finite(doc), indent=2, sort_keys=False)
 
 
@@ -176,8 +201,12 @@ def expected_type(topic: str) -> str | None:
     parts = topic.split('/')
     if len(parts) >= 4 and parts[0] == '':
         rest = '/'.join(parts[2:])
-        return (INTEGRATOR_TOPICS.get(rest) or CORRECTOR_TOPICS.get(rest)
-                or BIAS_TOPICS.get(rest) or AIDING_TOPICS.get(rest))
+        return (
+            INTEGRATOR_TOPICS.get(rest)
+            or CORRECTOR_TOPICS.get(rest)
+            or BIAS_TOPICS.get(rest)
+            or AIDING_TOPICS.get(rest)
+        )
     return None
 
 
@@ -293,10 +322,15 @@ def build_report(
             lane.lateral_error_m = _at_times(t, lateral, t0)
             lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
             lane.final_roll_error_deg = float(roll_err[-1]) if len(roll_err) else math.nan
-            first = next((iv['t_end_s'] for iv in lane.intervals
-                          if iv['accepted'] and iv['t_end_s'] is not None), None)
-            after = (t - t0 > first + 1e-9 if first is not None
-                     else np.full(len(t), name == 'raw'))
+            first = next(
+                (
+                    iv['t_end_s']
+                    for iv in lane.intervals
+                    if iv['accepted'] and iv['t_end_s'] is not None
+                ),
+                None,
+            )
+            after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), name == 'raw')
             if after.any():
                 lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
             if name == 'raw':
@@ -308,11 +342,40 @@ def build_report(
                 # the bias the lane subtracts, as a scale error at the flight's mean spin
                 lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
         reports[name] = lane
+    spin = _mean_spin(data, duration)
+    residual_rate = _window_mean(data.get('/gimbal/imu'), -math.inf, math.inf, absolute=True)
+    swept = _swept_angle(data, t0)
     for lane in reports.values():
-        _rate_error(lane, data, lanes_window(reports, lane, t0))
+        lane.rate_error_ppm = _rate_error(data, lanes_window(reports, lane, t0))
+        _interval_budget(lane, data, t0)
         if math.isfinite(final_raw) and final_raw != 0.0:
             lane.drift_removed_pct = 100.0 * (
                 1.0 - abs(lane.final_roll_error_deg) / abs(final_raw)
+            )
+        if math.isfinite(true_sf) and math.isfinite(spin) and spin != 0.0:
+            ivs = [
+                iv
+                for iv in lane.intervals
+                if iv.get('t_start_s') is not None and iv.get('t_end_s') is not None
+            ]
+            first = next((iv['t_end_s'] for iv in ivs if iv['accepted']), math.inf)
+            period = (
+                float(np.median([iv['t_end_s'] - iv['t_start_s'] for iv in ivs]))
+                if ivs
+                else math.nan
+            )
+            # ω_n of the intervals whose K the lane applied (a rejected interval sets none)
+            used = [iv['residual_rate_dps'] for iv in ivs
+                    if iv['accepted'] and math.isfinite(iv['residual_rate_dps'])]
+            lane.budget = lane_budget(
+                _lane_kind(lane, data),
+                sf_error=true_sf,
+                spin_rate=spin,
+                residual_rate=float(np.mean(used)) * DEG if used else residual_rate,
+                period=period,
+                first_correction=first,
+                duration=duration,
+                swept=swept,
             )
     counts = {
         topic: {'recorded': len(td), 'published': (published or {}).get(topic)}
@@ -339,6 +402,7 @@ def build_report(
         saturation=_saturation(data, t0, gimbal_gyro_range_dps * DEG),
         roll_error_series=series,
         sins_minus_gs_series=difference_series,
+        residual_rate_series=_residual_rate_series(data, t0),
     )
 
 
@@ -496,21 +560,32 @@ def _intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
         lane.final_bias_dph = float(b_topic['data'][-1]) / DEG_PER_HOUR
     for iv in lane.intervals:
         verdict = verdicts.get(iv['index'], {})
-        iv['t_start_s'] = (float(verdict['t_start']) - t0
-                           if isinstance(verdict.get('t_start'), float) else None)
+        iv['t_start_s'] = (
+            float(verdict['t_start']) - t0 if isinstance(verdict.get('t_start'), float) else None
+        )
         if 'accepted' in verdict:
             iv['accepted'] = bool(verdict['accepted'])
         if 'separable' in verdict:
             iv['filter'] = {k: verdict.get(k) for k in FILTER_FIELDS}
-    last = next((iv for iv in reversed(lane.intervals) if iv['accepted'] and 'filter' in iv),
-                None)
+    last = next((iv for iv in reversed(lane.intervals) if iv['accepted'] and 'filter' in iv), None)
     if last is not None:
         lane.estimate = _estimate(last['filter'])
 
 
-FILTER_FIELDS = ('sf_sigma', 'bias_estimate', 'bias_sigma', 'mean_rate', 'effective_sf_error',
-                 'effective_sf_sigma', 'sf_bias_correlation', 'separable', 'roll_correction',
-                 'roll_sigma', 'skipped', 'nis')
+FILTER_FIELDS = (
+    'sf_sigma',
+    'bias_estimate',
+    'bias_sigma',
+    'mean_rate',
+    'effective_sf_error',
+    'effective_sf_sigma',
+    'sf_bias_correlation',
+    'separable',
+    'roll_correction',
+    'roll_sigma',
+    'skipped',
+    'nis',
+)
 """Kalman-interval fields read back from the corrector's /diagnostics key-values."""
 
 
@@ -537,18 +612,21 @@ def _estimate(f: dict[str, Any]) -> dict[str, Any]:
         out['statement'] = (
             f'SF and bias separately observable (corr {out["sf_bias_correlation"]:.2f}): '
             f'bias {_fmt(out["bias_dph"])} ± {_fmt(out["bias_dph_sigma"])} °/h (1σ, '
-            'including the GS bias it cannot be told from)')
+            'including the GS bias it cannot be told from)'
+        )
     else:
         out['statement'] = (
             f'SF and bias not separately observable (corr {out["sf_bias_correlation"]:.3f}; '
             'constant spin: only their sum is): effective SF error '
             f'{_fmt(out["effective_sf_error_ppm"])} ± {_fmt(out["effective_sf_error_ppm_sigma"])}'
-            f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s')
+            f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s'
+        )
     return out
 
 
-def lanes_window(reports: dict[str, LaneReport], lane: LaneReport, t0: float
-                 ) -> tuple[float, float, float, float] | None:
+def lanes_window(
+    reports: dict[str, LaneReport], lane: LaneReport, t0: float
+) -> tuple[float, float, float, float] | None:
     """The last complete interval (flight time start, end) and the K, bias applied there.
 
     The lane's own intervals; for a lane without any (raw) those of another lane, with
@@ -564,24 +642,305 @@ def lanes_window(reports: dict[str, LaneReport], lane: LaneReport, t0: float
     return t0 + float(ivs[-1]['t_start_s']), t0 + float(ivs[-1]['t_end_s']), k, bias
 
 
-def _rate_error(lane: LaneReport, data: dict[str, TopicData],
-                window: tuple[float, float, float, float] | None) -> None:
-    """The lane's effective roll-rate error over the window: (K·ω_x − bias) vs ω_true."""
+def _rate_error(
+    data: dict[str, TopicData], window: tuple[float, float, float, float] | None
+) -> float:
+    """Effective roll-rate error over a window, ppm: Σ(K·ω_x − bias)·dt / ∫ω_true dt − 1.
+
+    One function for the lane's last interval (the K and bias it applied there,
+    :func:`lanes_window`) and for each interval's own estimate on its own interval
+    (`simulated_dk_ppm`, the δK eq. 7 bounds). NaN without the truth.
+
+    Args:
+        data: The bag's topics (`/imu/data`, `/truth/imu`).
+        window: Stamps (start, end] in s, and the K and bias (rad/s) applied there.
+
+    Returns:
+        The rate error, ppm (NaN where it cannot be computed).
+    """
     meas, true = data.get('/imu/data'), data.get('/truth/imu')
     if window is None or meas is None or true is None or len(meas) < 2 or len(true) < 2:
-        return
+        return math.nan
     start, end, k, bias = window
     tm = meas['stamp']
     inside = (tm > start + 1e-9) & (tm <= end + 1e-9)
     if inside.sum() < 2:
-        return
+        return math.nan
     dt = float(np.median(np.diff(tm)))
     applied = float(np.sum(k * meas['angular_velocity'][inside, 0] - bias) * dt)
     tt = true['stamp']
     span = (tt >= start - 1e-9) & (tt <= end + 1e-9)  # instantaneous rates: trapezoid
     swept = float(np.trapezoid(true['angular_velocity'][span, 0], tt[span]))
-    if swept != 0.0:
-        lane.rate_error_ppm = (applied / swept - 1.0) / PPM
+    return (applied / swept - 1.0) / PPM if swept != 0.0 else math.nan
+
+
+def _window_mean(
+    td: TopicData | None, start: float, end: float, *, absolute: bool = False
+) -> float:
+    """Mean of angular_velocity.x (|·| if absolute) over the samples stamped in (start, end]."""
+    if td is None or not len(td):
+        return math.nan
+    t = td['stamp']
+    inside = (t > start + 1e-9) & (t <= end + 1e-9)
+    w = td['angular_velocity'][inside, 0]
+    w = w[np.isfinite(w)]
+    if not w.size:
+        return math.nan
+    return float(np.mean(np.abs(w) if absolute else w))
+
+
+INTERVAL_BUDGET_FIELDS = (
+    'spin_rate_dps',
+    'residual_rate_dps',
+    'eq7_printed_ppm',
+    'eq7_corrected_ppm',
+    'simulated_dk_ppm',
+)
+"""Per-interval eq. (7) figures added by :func:`_interval_budget`."""
+
+
+def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
+    """Eq. (7) beside the simulation, per interval of a corrected lane.
+
+    ω_x is the roll gyro's mean over the interval, ω_n the platform MEMS's mean |ω_n|
+    (`/gimbal/imu`), Δt the interval's length. As printed: the paper's rounded Δ0GS and
+    Δenc and its 280·10⁻³ MEMS SF error; corrected: eq. (7) worst case (2·Δenc), unrounded
+    datasheet values. With the truth, `simulated_dk_ppm` is the interval's own estimate
+    applied on its own interval (for a rejected interval, whose K was held, the estimate
+    it did not publish: K = 1/(1 + Δ1 estimate)).
+    """
+    imu, gimu = data.get('/imu/data'), data.get('/gimbal/imu')
+    datasheet = BudgetInputs()
+    bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
+    for iv in lane.intervals:
+        for key in INTERVAL_BUDGET_FIELDS:
+            iv[key] = math.nan
+        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+            continue
+        start, end = t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s'])
+        period = end - start
+        omega = _window_mean(imu, start, end)
+        residual = _window_mean(gimu, start, end, absolute=True)
+        iv['spin_rate_dps'] = omega / DEG
+        iv['residual_rate_dps'] = residual / DEG
+        if period > 0.0 and math.isfinite(omega) and omega != 0.0 and math.isfinite(residual):
+            iv['eq7_printed_ppm'] = (
+                correction_error(
+                    omega / DEG,
+                    period,
+                    PAPER_GS_BIAS_DPS,
+                    PAPER_GS_SF_ERROR_AS_PRINTED,
+                    residual / DEG,
+                    PAPER_ENCODER_ERROR_DEG,
+                )
+                / PPM
+            )
+            iv['eq7_corrected_ppm'] = (
+                correction_error_worst_case(
+                    omega,
+                    period,
+                    bias_gs,
+                    datasheet.gs_sf_error,
+                    residual,
+                    datasheet.encoder_error,
+                )
+                / PPM
+            )
+        k = float(iv['correction'])
+        if iv['accepted'] is False:
+            k = 1.0 / (1.0 + float(iv['sf_error_ppm']) * PPM)
+        bias = float(iv.get('bias_dph', 0.0)) * DEG_PER_HOUR
+        iv['simulated_dk_ppm'] = _rate_error(data, (start, end, k, bias))
+
+
+def _lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
+    """The lane's kind of budget: raw, paper (eqs. 1-3), kalman, kalman_aided (roll reset)."""
+    if not lane.intervals:
+        return 'raw'
+    if f'/{lane.name}/sf/roll_correction' in data:
+        return 'kalman_aided'
+    if any('filter' in iv for iv in lane.intervals):
+        return 'kalman'
+    return 'paper'
+
+
+BUDGET_BASIS = {
+    'raw': (
+        'no correction: residual SF = the true effective Δ1; roll eq. (4) Δ1·ω·t (ω·t: the '
+        'true angle swept). Printed: lateral Table 2 arithmetic g·Δ1·ω[°/s]·t³ (g = '
+        f"{PAPER_GRAVITY}, ω the mean spin, no 1/6), vertical 0 (the paper's small-angle "
+        'model, cos φ = 1); corrected: ∬g·sin, ∬g·(1 − cos) of Δ1·θ(t) (position_error_exact '
+        'at a constant spin).'
+    ),
+    'paper': (
+        'eqs. 1-3, no roll reset: roll Δ1·ω·T over the first accepted interval (end T), then '
+        "δK·ω·(t − T); δK = eq. (7) with the flight's mean |ω_n| and ω, Δt = the interval "
+        f'length. Printed: Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, ΔSF_GS = '
+        f'{PAPER_GS_SF_ERROR_AS_PRINTED:g}, Δenc = {PAPER_ENCODER_ERROR_DEG:g}° (once); '
+        'corrected: worst case, hypot(10, 7) °/h, 280 ppm, 2·20′. Positions: ∬g·sin, '
+        '∬g·(1 − cos) of that roll history.'
+    ),
+    'kalman': (
+        'Kalman over every sample, no roll reset: residual SF = the GS floor Δ0GS/ω '
+        f'(printed Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, corrected hypot(10, 7) °/h; encoder '
+        'harmonics fitted, ω_n term not counted); roll Δ1·ω·T, then floor·ω·(t − T). '
+        'Positions: ∬g·sin, ∬g·(1 − cos) of that roll history.'
+    ),
+    'kalman_aided': (
+        'Kalman with the roll reset from the GS: residual SF = the GS floor Δ0GS/ω; roll '
+        'Δ1·ω·t until the first reset T, then the GS roll error eq. (9): printed '
+        f'{PAPER_GS_BIAS_DPS:g} °/s·t + {PAPER_ENCODER_ERROR_DEG:g}° (Δenc as the paper '
+        'counts it), corrected hypot(10, 7) °/h·t (the filter fits the encoder harmonics, '
+        'so Δenc is left out). Positions: ∬g·sin, ∬g·(1 − cos) of that roll history.'
+    ),
+}
+"""What each kind of lane's budget is made of (report.json `budget.basis`)."""
+
+BUDGET_GRID = 4001
+"""Time steps of the numerical double integral of a lane's roll-error history."""
+
+
+def lane_budget(
+    kind: str,
+    *,
+    sf_error: float,
+    spin_rate: float,
+    residual_rate: float,
+    period: float,
+    first_correction: float,
+    duration: float,
+    swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> dict[str, Any]:
+    """The analytic error budget of one lane, as printed and corrected.
+
+    The formulas are :mod:`rollsf_ros.models.budget`'s; this gathers the flight's inputs
+    (all from the bag) and the datasheet figures (``BudgetInputs`` defaults, the paper's
+    rounded ``PAPER_*`` for the printed variant). Values are magnitudes: the worst case.
+    Eq. (4)'s ω·t is the true angle swept (``swept``), so that a varying spin is budgeted
+    right; eq. (7)'s ω (δK, the GS floor) is the flight's mean spin.
+
+    Args:
+        kind: 'raw', 'paper', 'kalman' or 'kalman_aided' (what the lane's budget is).
+        sf_error: The flight's true effective roll-gyro SF error Δ1.
+        spin_rate: Mean roll rate ω, rad/s.
+        residual_rate: Mean |ω_n| of the platform MEMS over the lane's accepted intervals
+            (over the flight for a lane without any), rad/s.
+        period: Correction period Δt, s (NaN for raw).
+        first_correction: End of the first accepted interval T, flight time s (inf: none).
+        duration: Flight duration, s.
+        swept: (flight time s, true angle swept rad) from the start; None: ω·t.
+
+    Returns:
+        {'printed': {...}, 'corrected': {...}, 'basis': str, 'inputs': {...}}.
+
+    Raises:
+        ValueError: An unknown kind.
+    """
+    if kind not in BUDGET_BASIS:
+        msg = f'kind must be one of {", ".join(BUDGET_BASIS)}, got {kind!r}'
+        raise ValueError(msg)
+    datasheet = BudgetInputs()
+    bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
+    times = [w for w in REPORT_TIMES_S if w <= duration + 1e-3]
+    t_eval = np.array([*times, duration])
+    omega_dps = spin_rate / DEG
+    residual_dps = residual_rate / DEG if math.isfinite(residual_rate) else 0.0
+    grid = np.linspace(0.0, max([duration, *times]), BUDGET_GRID)
+    knots = [*t_eval, *([first_correction] if first_correction <= grid[-1] else [])]
+    grid = np.union1d(grid, knots)
+    at = np.searchsorted(grid, t_eval)
+
+    def theta(t: Any) -> Any:
+        """The angle swept by flight time t, rad."""
+        if swept is None:
+            return abs(spin_rate) * np.asarray(t, dtype=np.float64)
+        return np.interp(t, swept[0], np.abs(swept[1]))
+
+    theta_grid = theta(grid)
+    theta_first = float(theta(first_correction)) if math.isfinite(first_correction) else math.inf
+    raw_final = abs(sf_error) * float(theta(duration)) / DEG
+    out: dict[str, Any] = {}
+    for variant in ('printed', 'corrected'):
+        printed = variant == 'printed'
+        if kind == 'raw':
+            rate = sf_error
+        elif kind == 'paper' and printed:
+            rate = correction_error(
+                omega_dps,
+                period,
+                PAPER_GS_BIAS_DPS,
+                PAPER_GS_SF_ERROR_AS_PRINTED,
+                residual_dps,
+                PAPER_ENCODER_ERROR_DEG,
+            )
+        elif kind == 'paper':
+            rate = correction_error_worst_case(
+                spin_rate,
+                period,
+                bias_gs,
+                datasheet.gs_sf_error,
+                residual_dps * DEG,
+                datasheet.encoder_error,
+            )
+        else:
+            rate = (
+                gs_rate_floor(PAPER_GS_BIAS_DPS, omega_dps)
+                if printed
+                else gs_rate_floor(bias_gs, spin_rate)
+            )
+        phi = corrected_sins_roll_error(sf_error, rate, theta_grid, theta_first)
+        if kind == 'kalman_aided':
+            gs = (
+                gs_roll_error(PAPER_GS_BIAS_DPS * DEG, grid, PAPER_ENCODER_ERROR_DEG * DEG)
+                if printed
+                else gs_roll_error(bias_gs, grid, 0.0)
+            )
+            phi = np.where(grid < first_correction, phi, gs)
+        lat_grid, vert_grid = position_error_from_roll(grid, phi)
+        roll, lat, vert = phi[at] / DEG, lat_grid[at], vert_grid[at]
+        if kind == 'raw' and printed:
+            # Table 2's arithmetic (ω in °/s as rad/s, no 1/6) and no vertical error (the
+            # small-angle model of eq. 8 has cos φ = 1).
+            lat = np.abs(lateral_position_error_as_printed(sf_error, omega_dps, t_eval))
+            vert = np.zeros_like(t_eval)
+        keys = [f'{w:g}' for w in times]
+        out[variant] = {
+            'roll_error_deg': dict(zip(keys, map(float, roll[:-1]), strict=True)),
+            'lateral_error_m': dict(zip(keys, map(float, lat[:-1]), strict=True)),
+            'vertical_error_m': dict(zip(keys, map(float, vert[:-1]), strict=True)),
+            'final_roll_error_deg': float(roll[-1]),
+            'rate_error_ppm': float(rate) / PPM,
+            'drift_removed_pct': (
+                100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
+            ),
+        }
+    out['basis'] = BUDGET_BASIS[kind]
+    out['inputs'] = {
+        'kind': kind,
+        'sf_error_ppm': sf_error / PPM,
+        'spin_rate_dps': omega_dps,
+        'swept_deg': float(theta(duration)) / DEG,
+        'residual_rate_dps': residual_dps,
+        'period_s': period,
+        'first_correction_s': first_correction,
+        'duration_s': duration,
+        'gs_bias_dph': bias_gs / DEG_PER_HOUR,
+        'gs_sf_error_ppm': datasheet.gs_sf_error / PPM,
+        'encoder_error_arcmin': datasheet.encoder_error / ARCMIN,
+    }
+    return out
+
+
+def _swept_angle(
+    data: dict[str, TopicData], t0: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """True roll angle swept from the start, (flight time s, rad), from `/truth/imu`."""
+    true = data.get('/truth/imu')
+    if true is None or len(true) < 2:
+        return None
+    t, w = true['stamp'], true['angular_velocity'][:, 0]
+    swept = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(t) * (w[1:] + w[:-1]))))
+    return t - t0, swept
 
 
 def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
@@ -673,6 +1032,18 @@ def _sins_minus_gs(
     return summary, series
 
 
+def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
+    """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).
+
+    The measured (clipped) rate: the bag has no true platform rate (`/gimbal/residual_rate`
+    mirrors the same reading at the output rate).
+    """
+    gimu = data.get('/gimbal/imu')
+    if gimu is None or len(gimu) < 2:
+        return None
+    return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
+
+
 def _gaps(data: dict[str, TopicData], t0: float) -> dict[str, dict[str, Any]]:
     """Stamp steps above GAP_FACTOR sample periods, per sensor stream."""
     out: dict[str, dict[str, Any]] = {}
@@ -735,6 +1106,13 @@ def format_table(report: Report) -> str:
     lines = [head]
     if report.truth:
         lines += _grid(_truth_rows(report))
+        if any(lane.budget for lane in report.lanes.values()):
+            lines.append(
+                'budget rows: analytic magnitudes (worst case) from the error budget, as printed '
+                "(the paper's inputs and arithmetic) and corrected; what each uses: report.json "
+                'lanes.<lane>.budget.basis. rate err: measured over the last interval; budget: '
+                'the residual SF error (eq. 7 / GS floor)'
+            )
     for lane in report.lanes.values():
         said = []
         if math.isfinite(lane.rate_error_ppm):
@@ -753,6 +1131,7 @@ def format_table(report: Report) -> str:
             columns = ['interval', 'end s', 'K', 'Δ1 ppm']
             if kalman:
                 columns += ['bias °/h', 'Δ1+b/ω ppm', '1σ ppm', 'roll corr °']
+            columns += ['|ω_n| °/s', 'eq7 printed ppm', 'eq7 corr ppm', 'sim δK ppm']
             rows = [[*columns, 'verdict']]
             for iv in lane.intervals:
                 verdict = (
@@ -765,16 +1144,29 @@ def format_table(report: Report) -> str:
                 f = iv.get('filter') or {}
                 if f.get('skipped'):
                     verdict += f' ({f["skipped"]} samples not used)'
-                row = [str(iv['index']), _fmt(iv['t_end_s']), f'{iv["correction"]:.6f}',
-                       _fmt(iv['sf_error_ppm'])]
+                row = [
+                    str(iv['index']),
+                    _fmt(iv['t_end_s']),
+                    f'{iv["correction"]:.6f}',
+                    _fmt(iv['sf_error_ppm']),
+                ]
                 if kalman:
                     # Δ1 and bias alone only where observable; their sum always.
                     sep = bool(f.get('separable'))
-                    row = [*row[:3], _fmt(iv['sf_error_ppm']) if sep else 'not obs.',
-                           _fmt(iv.get('bias_dph')) if sep else 'not obs.',
-                           _fmt(_num(f.get('effective_sf_error')) / PPM),
-                           _fmt(_num(f.get('effective_sf_sigma')) / PPM),
-                           _fmt(_num(f.get('roll_correction')) / DEG)]
+                    row = [
+                        *row[:3],
+                        _fmt(iv['sf_error_ppm']) if sep else 'not obs.',
+                        _fmt(iv.get('bias_dph')) if sep else 'not obs.',
+                        _fmt(_num(f.get('effective_sf_error')) / PPM),
+                        _fmt(_num(f.get('effective_sf_sigma')) / PPM),
+                        _fmt(_num(f.get('roll_correction')) / DEG),
+                    ]
+                row += [
+                    _fmt(iv.get('residual_rate_dps')),
+                    _fmt(iv.get('eq7_printed_ppm')),
+                    _fmt(iv.get('eq7_corrected_ppm')),
+                    _fmt(iv.get('simulated_dk_ppm')),
+                ]
                 rows.append([*row, verdict])
             lines += ['  ' + line for line in _grid(rows)]
     imu = report.sins_minus_gs.get('imu')
@@ -815,25 +1207,44 @@ def format_table(report: Report) -> str:
 
 
 def _truth_rows(report: Report) -> list[list[str]]:
+    """The lanes against the truth; under each, its budget as printed and corrected."""
     times = [f'{t:g}' for t in REPORT_TIMES_S]
     head = (
         ['lane']
         + [f'roll {t}s °' for t in times]
+        + ['roll end °']
         + [f'lat {t}s m' for t in times]
         + [f'vert {t}s m' for t in times]
-        + ['K final', 'SF left ppm', 'drift removed %']
+        + ['K final', 'SF left ppm', 'rate err ppm', 'drift removed %']
     )
     rows = [head]
     for lane in report.lanes.values():
         row = [lane.name]
-        for table in (lane.roll_error_deg, lane.lateral_error_m, lane.vertical_error_m):
+        row += [_fmt(lane.roll_error_deg.get(t)) for t in times]
+        row.append(_fmt(lane.final_roll_error_deg))
+        for table in (lane.lateral_error_m, lane.vertical_error_m):
             row += [_fmt(table.get(t)) for t in times]
         row += [
             f'{lane.final_correction:.6f}',
             _fmt(lane.residual_sf_error_ppm),
+            _fmt(lane.rate_error_ppm),
             _fmt(lane.drift_removed_pct),
         ]
         rows.append(row)
+        for variant, label in (
+            ('printed', '  budget as printed'),
+            ('corrected', '  budget corrected'),
+        ):
+            b = lane.budget.get(variant)
+            if not b:
+                continue
+            row = [label]
+            row += [_fmt(b['roll_error_deg'].get(t)) for t in times]
+            row.append(_fmt(b['final_roll_error_deg']))
+            for key in ('lateral_error_m', 'vertical_error_m'):
+                row += [_fmt(b[key].get(t)) for t in times]
+            row += ['', '', _fmt(b['rate_error_ppm']), _fmt(b['drift_removed_pct'])]
+            rows.append(row)
     return rows
 
 
@@ -843,7 +1254,13 @@ def _num(value: Any) -> float:
 
 def _grid(rows: list[list[str]]) -> list[str]:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return ['  '.join(c.rjust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    return [
+        '  '.join(
+            c.ljust(w) if i == 0 and c.startswith(' ') else c.rjust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        for r in rows
+    ]
 
 
 def _fmt(value: float | None) -> str:
@@ -895,25 +1312,32 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         save(fig, ax, 'roll_error.png')
     corrected = {n: lane for n, lane in report.lanes.items() if lane.intervals}
     if corrected:
+        fig, (ax_k, ax_d) = plt.subplots(2, 1, figsize=(8, 7.5), dpi=110, sharex=True)
+        _correction_panels(report, corrected, ax_k, ax_d)
+        ax_d.set_xlabel('correction interval')
+        ax_k.grid(True, which='both', alpha=0.3)
+        ax_k.legend(fontsize='small')
+        save(fig, ax_d, 'correction.png')
+    if report.residual_rate_series is not None:
+        t, rate = report.residual_rate_series
+        limit = float(report.saturation.get('range_dps', GIMBAL_GYRO_RANGE_DPS))
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-        for name, lane in corrected.items():
-            idx = [iv['index'] for iv in lane.intervals]
-            ppm = [(iv['correction'] - 1.0) / PPM for iv in lane.intervals]
-            ax.step(idx, ppm, where='post', marker='o', label=f'{name}: K − 1')
-            bad = [
-                (i, p)
-                for i, p, iv in zip(idx, ppm, lane.intervals, strict=True)
-                if iv['accepted'] is False
-            ]
-            if bad:
-                ax.plot(*zip(*bad, strict=True), 'rx', ms=10, label=f'{name}: rejected, K held')
-        if math.isfinite(report.true_sf_error_ppm):
-            target = (1.0 / (1.0 + report.true_sf_error_ppm * PPM) - 1.0) / PPM
-            ax.axhline(target, color='k', ls='--', lw=1, label='1/(1 + Δ1 true) − 1')
-        ax.set_xlabel('correction interval')
-        ax.set_ylabel('K − 1, ppm')
-        ax.set_title('Correction coefficient K per interval')
-        save(fig, ax, 'correction.png')
+        tp, rp = _decimated(np.asarray(t), np.asarray(rate), PLOT_POINTS)
+        ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
+        for sign in (1.0, -1.0):
+            ax.axhline(
+                sign * limit,
+                color='r',
+                ls='--',
+                lw=1,
+                label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
+            )
+        for i, (a, b) in enumerate(_spans(np.abs(np.asarray(rate)) >= limit)):
+            ax.axvspan(t[a], t[b], color='r', alpha=0.15, label='saturated' if i == 0 else None)
+        ax.set_xlabel('flight time, s')
+        ax.set_ylabel('ω_n, °/s')
+        ax.set_title('Residual platform rate (the bag has no true platform rate: measured only)')
+        save(fig, ax, 'residual_rate.png')
     if report.sins_minus_gs_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         for name, (t, diff) in report.sins_minus_gs_series.items():
@@ -932,3 +1356,119 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         ax.set_title('SINS roll minus the gyrostabilizer roll reference')
         save(fig, ax, 'sins_minus_gs.png')
     return written
+
+
+PLOT_POINTS = 200_000
+"""Above this many samples a series is decimated for plotting (min/max per bucket)."""
+
+
+def _decimated(
+    t: NDArray[np.float64], y: NDArray[np.float64], points: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """At most ``points`` samples: each bucket's min and max (peaks and saturation stay)."""
+    if len(t) <= points:
+        return t, y
+    size = -(-2 * len(t) // points)  # two samples per bucket
+    n = len(t) // size * size
+    tb, yb = t[:n].reshape(-1, size), y[:n].reshape(-1, size)
+    lo, hi = np.nanargmin(yb, axis=1), np.nanargmax(yb, axis=1)
+    rows = np.arange(len(tb))
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    tt = np.column_stack((tb[rows, first], tb[rows, second])).ravel()
+    yy = np.column_stack((yb[rows, first], yb[rows, second])).ravel()
+    return np.concatenate((tt, t[n:])), np.concatenate((yy, y[n:]))
+
+
+def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(first, last) index of each run of True."""
+    edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, ax_d: Any) -> None:
+    """K − 1 (top) and Δ1 (bottom) per interval, with their uncertainty.
+
+    Error bars: the filter's 1σ for a Kalman lane (`effective_sf_sigma` for K and, where SF
+    and bias are separable, `sf_sigma` for Δ1; otherwise the effective SF error Δ1 + b/ω
+    with its σ); the eq. (7) corrected worst-case bound for the paper's estimator (not a
+    σ). Rejected intervals are crossed; values off the scale of the accepted ones are drawn
+    at its edge, with their value.
+    """
+    offsets = np.linspace(-0.15, 0.15, len(lanes)) if len(lanes) > 1 else np.zeros(1)
+    limits: dict[Any, list[float]] = {ax_k: [], ax_d: []}
+    drawn: list[tuple[Any, float, float, str]] = []
+    for off, (name, lane) in zip(offsets, lanes.items(), strict=True):
+        kalman = any('filter' in iv for iv in lane.intervals)
+        x = np.array([iv['index'] for iv in lane.intervals], dtype=float) + off
+        k_ppm, k_err, d_ppm, d_err = [], [], [], []
+        effective = False
+        for iv in lane.intervals:
+            f = iv.get('filter') or {}
+            k_ppm.append((iv['correction'] - 1.0) / PPM)
+            if kalman:
+                sigma = _num(f.get('effective_sf_sigma')) / PPM
+                k_err.append(sigma)
+                if f.get('separable'):
+                    d_ppm.append(iv['sf_error_ppm'])
+                    d_err.append(_num(f.get('sf_sigma')) / PPM)
+                else:
+                    effective = True
+                    d_ppm.append(_num(f.get('effective_sf_error')) / PPM)
+                    d_err.append(sigma)
+            else:
+                bound = _num(iv.get('eq7_corrected_ppm'))
+                k_err.append(bound)
+                d_ppm.append(iv['sf_error_ppm'])
+                d_err.append(bound)
+        what = '1σ (filter)' if kalman else 'eq. (7) bound'
+        d_label = 'Δ1 (+ b/ω where not separable)' if effective else 'Δ1'
+        for ax, y, err, label in ((ax_k, k_ppm, k_err, 'K − 1'), (ax_d, d_ppm, d_err, d_label)):
+            ya, ea = np.array(y, dtype=float), np.nan_to_num(np.array(err, dtype=float))
+            ok = np.array([iv['accepted'] is not False for iv in lane.intervals])
+            ax.errorbar(
+                x[ok],
+                ya[ok],
+                yerr=ea[ok],
+                fmt='o-',
+                capsize=4,
+                ms=5,
+                label=f'{name}: {label} ± {what}',
+            )
+            limits[ax] += [*(ya[ok] - ea[ok]), *(ya[ok] + ea[ok])]
+            for xi, yi in zip(x[~ok], ya[~ok], strict=True):
+                drawn.append((ax, float(xi), float(yi), name))
+    if math.isfinite(report.true_sf_error_ppm):
+        true_k = (1.0 / (1.0 + report.true_sf_error_ppm * PPM) - 1.0) / PPM
+        ax_k.axhline(true_k, color='k', ls='--', lw=1, label='1/(1 + Δ1 true) − 1')
+        ax_d.axhline(report.true_sf_error_ppm, color='k', ls='--', lw=1, label='Δ1 true')
+        limits[ax_k].append(true_k)
+        limits[ax_d].append(report.true_sf_error_ppm)
+    for ax, values in limits.items():
+        finite = [v for v in values if math.isfinite(v)]
+        if finite:
+            lo, hi = min(finite), max(finite)
+            pad = max(0.15 * (hi - lo), 5.0)
+            ax.set_ylim(lo - pad, hi + pad)
+    labelled: set[tuple[Any, str]] = set()
+    for ax, xi, yi, name in drawn:
+        lo, hi = ax.get_ylim()
+        shown = min(max(yi, lo), hi)
+        tag = None if (ax, name) in labelled else f'{name}: rejected (K held)'
+        labelled.add((ax, name))
+        ax.plot([xi], [shown], 'rx', ms=10, mew=2, label=tag)
+        if shown != yi:
+            ax.annotate(
+                f'{yi:.4g} (off scale)',
+                (xi, shown),
+                textcoords='offset points',
+                xytext=(6, -12 if shown == hi else 6),
+                fontsize='small',
+                color='r',
+            )
+    from matplotlib.ticker import MaxNLocator
+
+    ax_d.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax_k.set_ylabel('K − 1, ppm')
+    ax_d.set_ylabel('SF error, ppm')
+    ax_k.set_title('Correction coefficient K and SF error per interval, with uncertainty')

@@ -7,15 +7,23 @@ import json
 import math
 import shutil
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, jazzy_typestore, read_raw
 from rollsf_ros.cli import main
-from rollsf_ros.models.units import ARCMIN, DEG, PPM
-from rollsf_ros.report import ESTIMATOR_INPUTS, build_report, format_table
+from rollsf_ros.models.budget import PAPER_ENCODER_ERROR_DEG, PAPER_GRAVITY
+from rollsf_ros.models.units import ARCMIN, DEG, G0, PPM
+from rollsf_ros.params import load_config
+from rollsf_ros.replay import run_replay
+from rollsf_ros.report import (
+    ESTIMATOR_INPUTS,
+    INTERVAL_BUDGET_FIELDS,
+    build_report,
+    format_table,
+)
 
 if TYPE_CHECKING:
     from rollsf_ros.report import Report
@@ -45,7 +53,7 @@ def real_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
             if topic == '/imu/data' and i in DROPPED:
                 continue
             if topic == '/gimbal/imu' and i in SATURATED:
-                msg = store.deserialize_cdr(data, 'sensor_msgs/msg/Imu')
+                msg: Any = store.deserialize_cdr(data, 'sensor_msgs/msg/Imu')
                 msg.angular_velocity.x = FAKE_RATE
                 data = bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/Imu'))
             bag.write(topic, log_ns, data)
@@ -148,7 +156,13 @@ def test_rollsf_report_writes_next_to_the_bag_by_default(
     assert main(['report', str(bag)]) == 0
     out = capsys.readouterr().out
     assert 'spin 4140 °/s' in out  # 5400 → 2880 °/s
-    for name in ('report.json', 'roll_error.png', 'correction.png', 'sins_minus_gs.png'):
+    for name in (
+        'report.json',
+        'roll_error.png',
+        'correction.png',
+        'sins_minus_gs.png',
+        'residual_rate.png',
+    ):
         assert (bag / name).is_file(), name
     doc = json.loads((bag / 'report.json').read_text())
     assert doc['truth'] is True
@@ -156,3 +170,152 @@ def test_rollsf_report_writes_next_to_the_bag_by_default(
     elsewhere = tmp_path / 'plots'
     assert main(['report', str(bag), '--out', str(elsewhere)]) == 0
     assert (elsewhere / 'report.json').is_file()
+
+
+# ------------------------------------------------------------------- the error budget
+
+EVERY_LANE = [
+    'sins_integrator.output_rate_hz=10.0',
+    'rollsf.lanes=[raw,paper,kalman,kalman_aided]',
+]
+BUDGET_KEYS = {
+    'roll_error_deg',
+    'lateral_error_m',
+    'vertical_error_m',
+    'final_roll_error_deg',
+    'rate_error_ppm',
+    'drift_removed_pct',
+}
+
+
+@pytest.fixture(scope='module')
+def every_lane(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The paper flight replayed through all four kinds of lane (≈7 s), with its outputs."""
+    out = tmp_path_factory.mktemp('lanes') / 'replay'
+    assert run_replay(load_config(sets=EVERY_LANE), PAPER, out, progress=False) == 0
+    return out
+
+
+@pytest.fixture(scope='module')
+def every_report(every_lane: Path) -> Report:
+    return build_report(every_lane)
+
+
+def test_raw_lane_budget_is_its_drift(every_report: Report) -> None:
+    """The raw drift IS Δ1·ω·t (eq. 4): the corrected budget must match the measurement."""
+    raw = every_report.lanes['raw']
+    b = raw.budget['corrected']
+    # 1 %: the strapdown's coning/sculling and the level-flight dynamics (README: ±1 %).
+    assert b['roll_error_deg']['10'] == pytest.approx(abs(raw.roll_error_deg['10']), rel=0.01)
+    # Lateral: ∬g·sin φ of the same drift, 1 % for the same reason.
+    assert b['lateral_error_m']['10'] == pytest.approx(abs(raw.lateral_error_m['10']), rel=0.01)
+    # Vertical: ∬g·(1 − cos φ) is 6 m beside the strapdown's own vertical channel: 5 %.
+    assert b['vertical_error_m']['10'] == pytest.approx(abs(raw.vertical_error_m['10']), rel=0.05)
+    assert b['rate_error_ppm'] == pytest.approx(every_report.true_sf_error_ppm, rel=1e-12)
+    assert b['drift_removed_pct'] == 0.0
+
+
+def test_printed_and_corrected_differ_where_the_paper_is_off(every_report: Report) -> None:
+    """METHOD.md: Table 2's Δr_z is ~344× eq. (8); the aided roll keeps Δenc only as printed."""
+    raw = every_report.lanes['raw'].budget
+    ratio = raw['printed']['lateral_error_m']['10'] / raw['corrected']['lateral_error_m']['10']
+    # 6·180/π·(9.84/g0) = 345 against eq. (8); the exact ∬g·sin φ is 6(x − sin x)/x³ of
+    # eq. (8) for the drift x = Δ1·ω·t (0.38 rad at 10 s). 0.5 %: the trapezoid sums.
+    x = every_report.true_sf_error_ppm * PPM * 3600 * DEG * 10
+    exact_over_eq8 = 6 * (x - math.sin(x)) / x**3
+    assert ratio == pytest.approx(6 / DEG * PAPER_GRAVITY / G0 / exact_over_eq8, rel=0.005)
+    assert raw['printed']['vertical_error_m']['10'] == 0.0  # the paper has none
+    assert raw['corrected']['vertical_error_m']['10'] > 1.0
+    aided = every_report.lanes['kalman_aided'].budget
+    gap = aided['printed']['roll_error_deg']['10'] - aided['corrected']['roll_error_deg']['10']
+    # Δenc = 0.33° counted as printed, fitted away as corrected; the bias terms differ by
+    # 3.39e-3 − 3.3e-3 °/s over 10 s (−0.001°).
+    assert gap == pytest.approx(PAPER_ENCODER_ERROR_DEG, abs=2e-3)
+    paper = every_report.lanes['paper'].budget
+    # Eq. (7) as printed counts Δenc once, the worst case twice: 18 ppm more at 3600 °/s, 5 s.
+    assert paper['corrected']['rate_error_ppm'] - paper['printed']['rate_error_ppm'] > 10.0
+    for lane in every_report.lanes.values():
+        assert set(lane.budget) == {'printed', 'corrected', 'basis', 'inputs'}, lane.name
+        assert BUDGET_KEYS <= set(lane.budget['printed']) == set(lane.budget['corrected'])
+        assert lane.budget['inputs']['kind'] == lane.name  # the lanes here are named by kind
+
+
+def test_paper_lane_delta_k_within_eq7_bound() -> None:
+    """Each accepted interval's own δK lies inside the eq. (7) worst case (2·Δenc): the
+    ideal-gimbal flight, and the decay where the encoder phase makes δK swing by ±80 ppm."""
+    for name in ('paper_3600', 'spin_decay_15_5hz'):
+        paper = build_report(BAGS / name).lanes['paper']
+        accepted = [iv for iv in paper.intervals if iv['accepted']]
+        assert accepted, name
+        for iv in accepted:
+            assert abs(iv['simulated_dk_ppm']) <= iv['eq7_corrected_ppm'], (name, iv)
+        # The lane's roll at the end is inside its corrected budget (a worst case), and
+        # the drift it removes at least the budget's.
+        b = paper.budget['corrected']
+        assert abs(paper.final_roll_error_deg) <= b['final_roll_error_deg'], name
+        assert paper.drift_removed_pct >= b['drift_removed_pct'], name
+
+
+def test_rejected_interval_shows_why() -> None:
+    """Gimbal friction: the saturated interval's ω_n and eq. (7) say why it was rejected."""
+    first, *rest = build_report(BAGS / 'gimbal_friction').lanes['paper'].intervals
+    assert first['accepted'] is False
+    # The platform dragged past the ±300 °/s range for 1.5 s of the 2 s interval.
+    assert first['residual_rate_dps'] > 200.0
+    assert all(iv['residual_rate_dps'] < 0.5 * first['residual_rate_dps'] for iv in rest)
+    # The estimate it did not publish is off by far more than the eq. (7) bound.
+    assert abs(first['simulated_dk_ppm']) > 10 * first['eq7_corrected_ppm']
+    # As printed (280e-3 for 280 ppm) eq. (7) is 10³ times the corrected ΔSF_GS·ω_n term.
+    assert first['eq7_printed_ppm'] > 100 * first['eq7_corrected_ppm']
+    for iv in rest:
+        assert abs(iv['simulated_dk_ppm']) <= iv['eq7_corrected_ppm'], iv
+
+
+def test_kalman_lanes_budget_is_the_gs_floor(every_report: Report) -> None:
+    """The Kalman lanes' floor is Δ0GS/ω (0.94 ppm at 3600 °/s); the aided lane's roll
+    stays inside the GS roll error of eq. (9), the plain one at the first interval's drift."""
+    aided, plain = every_report.lanes['kalman_aided'], every_report.lanes['kalman']
+    floor = aided.budget['corrected']['rate_error_ppm']
+    assert floor == pytest.approx(12.2066 / 3600 / 3600 / PPM, rel=1e-4)
+    assert plain.budget['corrected']['rate_error_ppm'] == floor
+    # Δ0GS·t = 0.034° at 10 s; the simulated GS bias is one draw of the same 1σ figures.
+    assert abs(aided.roll_error_deg['10']) <= aided.budget['corrected']['roll_error_deg']['10']
+    # Plain: Δ1·ω·5 s kept (no reset); 0.5 % for the whole flight's Δ1 against the first 5 s.
+    assert abs(plain.roll_error_deg['10']) == pytest.approx(
+        plain.budget['corrected']['roll_error_deg']['10'], rel=0.005
+    )
+
+
+def test_report_json_and_plots_have_the_budget(every_lane: Path) -> None:
+    doc = json.loads((every_lane / 'report.json').read_text())
+    for name, lane in doc['lanes'].items():
+        assert {'printed', 'corrected', 'basis'} <= set(lane['budget']), name
+        assert set(lane['budget']['corrected']) >= BUDGET_KEYS, name
+        for iv in lane['intervals']:
+            assert set(INTERVAL_BUDGET_FIELDS) <= set(iv), (name, iv)
+            assert iv['eq7_corrected_ppm'] > 0
+            assert iv['residual_rate_dps'] >= 0
+    for png in ('correction.png', 'residual_rate.png', 'roll_error.png', 'sins_minus_gs.png'):
+        assert (every_lane / png).stat().st_size > 10_000, png  # a drawn figure, not empty
+    text = format_table(build_report(every_lane))
+    assert text.count('budget as printed') == text.count('budget corrected') == 4
+    assert 'eq7 corr ppm' in text
+    assert 'sim δK ppm' in text
+
+
+def test_without_truth_eq7_but_no_budget(real_report: Report) -> None:
+    """A real flight: eq. (7) from the sensors per interval, no truth to budget or simulate."""
+    for lane in real_report.lanes.values():
+        assert lane.budget == {}
+        for iv in lane.intervals:
+            assert math.isnan(iv['simulated_dk_ppm'])
+    first, second = real_report.lanes['paper'].intervals
+    # Interval 1, platform held (ω_n ≈ 0.06 °/s): the encoder term decides, counted twice
+    # in the worst case (37 ppm) against once as printed (18 ppm + the 280e-3·ω_n term).
+    assert first['eq7_corrected_ppm'] > first['eq7_printed_ppm'] > 0
+    # Interval 2 holds the 0.1 s faked at 344 °/s: mean |ω_n| ≈ 7 °/s, and the paper's
+    # 280e-3 for 280 ppm makes eq. (7) as printed 10× the corrected worst case.
+    assert second['residual_rate_dps'] == pytest.approx(
+        len(SATURATED) * 1e-3 * FAKE_RATE / DEG / 5.0, rel=0.05
+    )
+    assert second['eq7_printed_ppm'] > 10 * second['eq7_corrected_ppm']

@@ -233,3 +233,48 @@ def test_inputs_drive_corrected_columns_only() -> None:
     assert row.as_printed[1] is None
     assert row.as_printed[0] == pytest.approx(21.6)
     assert row.paper == (21.6, None)
+
+
+# --- a flight's budget (the report's) ----------------------------------------------------
+
+
+def test_position_error_from_roll_matches_the_closed_form() -> None:
+    """A straight-line roll error: the numerical double integral is position_error_exact."""
+    t = np.linspace(0.0, 60.0, 6001)
+    a = 600e-6 * 3600 * DEG  # rad/s: the paper's drift, 2.16 °/s
+    lat, vert = bd.position_error_from_roll(t, a * t)
+    want_lat, want_vert = bd.position_error_exact(600e-6, 3600 * DEG, t[1:])
+    # Trapezoid twice: second order in the 10 ms step, 4e-8 of the final value measured;
+    # 1e-6 of it (a few cm of 10 km) is far below any figure the report prints.
+    assert np.max(np.abs(lat[1:] - want_lat)) <= 1e-6 * want_lat[-1]
+    assert np.max(np.abs(vert[1:] - want_vert)) <= 1e-6 * want_vert[-1]
+    assert lat[0] == vert[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ('t', 'phi'),
+    [([0.0], [0.0]), ([0.0, 1.0], [0.0]), ([1.0, 2.0], [0.0, 0.0]), ([0.0, 1.0, 1.0], [0, 0, 0])],
+)
+def test_position_error_from_roll_rejects_bad_times(t: list[float], phi: list[float]) -> None:
+    with pytest.raises(ValueError, match='duration'):
+        bd.position_error_from_roll(np.array(t), np.array(phi, dtype=float))
+
+
+def test_corrected_roll_error_is_eq4_then_the_residual() -> None:
+    """Δ1·θ up to the first correction, then δK·(θ − θ_T) on top; eq. (4) with no correction."""
+    theta = np.array([0.0, 1.0, 2.0, 5.0])
+    got = bd.corrected_sins_roll_error(600e-6, 40e-6, theta, 2.0)
+    assert got == pytest.approx([0.0, 600e-6, 1200e-6, 1200e-6 + 3 * 40e-6], rel=1e-12)
+    never = bd.corrected_sins_roll_error(600e-6, 0.0, theta, math.inf)
+    assert never == pytest.approx(bd.sins_roll_error(600e-6, 1.0, theta), rel=1e-12)
+    assert bd.corrected_sins_roll_error(-600e-6, -40e-6, 5.0, 2.0) == pytest.approx(1.32e-3)
+
+
+def test_gs_rate_floor() -> None:
+    """Δ0GS/ω: hypot(10, 7) °/h over 3600 °/s is 0.94 ppm; eq. (7) with Δenc = ω_n = 0."""
+    bias = bd.gs_bias(10 * DEG_PER_HOUR, 7 * DEG_PER_HOUR)
+    floor = bd.gs_rate_floor(bias, 3600 * DEG)
+    assert floor / PPM == pytest.approx(math.hypot(10, 7) / 3600 / 3600 / PPM, rel=1e-12)
+    assert floor == pytest.approx(bd.correction_error(3600 * DEG, 5.0, bias, 0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match='spin_rate'):
+        bd.gs_rate_floor(bias, 0.0)
