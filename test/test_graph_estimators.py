@@ -98,8 +98,9 @@ def test_bias_and_roll_corrections_are_on_the_wire(
     assert np.array_equal(odom['angular_velocity'][later, 0], expected)
 
 
-def test_graph_equals_the_offline_chain(nominal: tuple[RunConfig, Path, Report]) -> None:
-    config, out, _ = nominal
+@pytest.mark.parametrize('flight', ['nominal', 'friction'])
+def test_graph_equals_the_offline_chain(flight: str, request: pytest.FixtureRequest) -> None:
+    config, out, _ = request.getfixturevalue(flight)
     data = read_bag(out)
     offline = simulate_offline(config)
     dt_ns = round(1e9 / config.nodes['imu_simulator']['rate_hz'])

@@ -339,12 +339,15 @@ class Strapdown:
         axis (spin, level cruise) this is ``q ⊗ Rx(delta_roll)``: the Euler roll changes by
         exactly ``delta_roll``, pitch and yaw not at all. The unwrapped roll follows the
         Euler roll's change; the body-frame increments kept for coning/sculling are not
-        changed.
+        changed. A zero correction (a rejected interval) changes nothing: the error then
+        keeps accumulating until a correction undoes all of it.
         """
         d = float(delta_roll)
         if not math.isfinite(d):
             msg = f'delta_roll must be finite, got {delta_roll!r}'
             raise ValueError(msg)
+        if d == 0.0:  # nothing corrected (a rejected interval): the error keeps its axes
+            return
         s = self._s
         old = s[_ROLL_OFFSET] + s[_TURNS] * _TAU + s[_ROLL_WRAPPED]
         q = s[_Q : _Q + 4]
