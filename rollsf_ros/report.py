@@ -1389,6 +1389,9 @@ def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:
 def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, ax_d: Any) -> None:
     """K − 1 (top) and Δ1 (bottom) per interval, with their uncertainty.
 
+    For a lane that also removes a bias the top panel is its effective factor K − b/ω − 1
+    (ω the interval's mean rate), comparable with the true 1/(1 + Δ1) − 1.
+
     Error bars: the filter's 1σ for a Kalman lane (`effective_sf_sigma` for K and, where SF
     and bias are separable, `sf_sigma` for Δ1; otherwise the effective SF error Δ1 + b/ω
     with its σ); the eq. (7) corrected worst-case bound for the paper's estimator (not a
@@ -1403,9 +1406,14 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
         x = np.array([iv['index'] for iv in lane.intervals], dtype=float) + off
         k_ppm, k_err, d_ppm, d_err = [], [], [], []
         effective = False
+        biased = any('bias_dph' in iv for iv in lane.intervals)
         for iv in lane.intervals:
             f = iv.get('filter') or {}
-            k_ppm.append((iv['correction'] - 1.0) / PPM)
+            # a lane that also subtracts a bias applies K − b/ω as its effective factor
+            omega = _num(f.get('mean_rate'))
+            slope = (iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
+                     if biased and math.isfinite(omega) and omega != 0.0 else 0.0)
+            k_ppm.append((iv['correction'] - slope - 1.0) / PPM)
             if kalman:
                 sigma = _num(f.get('effective_sf_sigma')) / PPM
                 k_err.append(sigma)
@@ -1423,7 +1431,8 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
                 d_err.append(bound)
         what = '1σ (filter)' if kalman else 'eq. (7) bound'
         d_label = 'Δ1 (+ b/ω where not separable)' if effective else 'Δ1'
-        for ax, y, err, label in ((ax_k, k_ppm, k_err, 'K − 1'), (ax_d, d_ppm, d_err, d_label)):
+        k_label = 'K − b/ω − 1' if biased else 'K − 1'
+        for ax, y, err, label in ((ax_k, k_ppm, k_err, k_label), (ax_d, d_ppm, d_err, d_label)):
             ya, ea = np.array(y, dtype=float), np.nan_to_num(np.array(err, dtype=float))
             ok = np.array([iv['accepted'] is not False for iv in lane.intervals])
             ax.errorbar(
@@ -1462,7 +1471,9 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
                 f'{yi:.4g} (off scale)',
                 (xi, shown),
                 textcoords='offset points',
-                xytext=(6, -12 if shown == hi else 6),
+                xytext=(5, -8 if shown == hi else 8),
+                va='top' if shown == hi else 'bottom',
+                rotation=90,  # neighbouring intervals' labels side by side, not overlapping
                 fontsize='small',
                 color='r',
             )
