@@ -764,6 +764,12 @@ def _lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
     return 'paper'
 
 
+POSITION_BASIS = (
+    " Every position budget is the paper's Fig. 3 picture (roll axis level, gravity "
+    'mis-resolved by the roll error), so it applies to level flight; on another profile it '
+    'is only an order of magnitude.'
+)
+
 BUDGET_BASIS = {
     'raw': (
         'no correction: residual SF = the true effective Δ1; roll eq. (4) Δ1·ω·t (ω·t: the '
@@ -774,8 +780,9 @@ BUDGET_BASIS = {
     ),
     'paper': (
         'eqs. 1-3, no roll reset: roll Δ1·ω·T over the first accepted interval (end T), then '
-        "δK·ω·(t − T); δK = eq. (7) with the flight's mean |ω_n| and ω, Δt = the interval "
-        f'length. Printed: Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, ΔSF_GS = '
+        'δK·ω·(t − T); δK = eq. (7) with the mean |ω_n| of the accepted intervals, the '
+        "flight's mean ω, Δt = the interval length. "
+        f'Printed: Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, ΔSF_GS = '
         f'{PAPER_GS_SF_ERROR_AS_PRINTED:g}, Δenc = {PAPER_ENCODER_ERROR_DEG:g}° (once); '
         'corrected: worst case, hypot(10, 7) °/h, 280 ppm, 2·20′. Positions: ∬g·sin, '
         '∬g·(1 − cos) of that roll history.'
@@ -914,7 +921,7 @@ def lane_budget(
                 100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
             ),
         }
-    out['basis'] = BUDGET_BASIS[kind]
+    out['basis'] = BUDGET_BASIS[kind] + POSITION_BASIS
     out['inputs'] = {
         'kind': kind,
         'sf_error_ppm': sf_error / PPM,
