@@ -22,7 +22,7 @@ from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
 from rollsf_ros.models.units import DEG
-from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS
+from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -110,9 +110,19 @@ def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
 
 
 def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
-    """The integrators' initial state (the truth at t0: a perfect transfer alignment)."""
+    """The integrators' initial state (the truth at t0: a perfect transfer alignment).
+
+    Raises:
+        ParameterError: imu_simulator's parameters make no valid flight (named in the
+            message).
+    """
     rate = imu['rate_hz']
-    truth = make_truth(replace(flight_profile(imu), duration_s=2.0 / rate))
+    try:
+        profile = flight_profile(imu)
+    except ValueError as err:
+        msg = f'imu_simulator: {err}'
+        raise ParameterError(msg) from err
+    truth = make_truth(replace(profile, duration_s=2.0 / rate))
     return {
         'initial_attitude': [float(v) for v in truth.quat_nb[0]],
         'initial_velocity': [float(v) for v in truth.vel_n[0]],

@@ -151,3 +151,24 @@ def test_module_entry_point() -> None:
         "rollsf: error: argument --period-s: must be a finite number > 0 and <= 1e+06, got 'x'"
     ]
     assert 'Traceback' not in bad.stderr
+
+
+@pytest.mark.parametrize(
+    'sets',
+    [
+        ['imu_simulator.maneuver_g=50.0'],  # a weave on a level cruise
+        ['imu_simulator.profile=spin_cone', 'imu_simulator.spin_rate_dps=100.0'],
+    ],
+)
+def test_a_flight_the_models_reject_is_one_line_exit_2(
+    sets: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # parameters each valid alone that make no flight together: refused before any node runs
+    argv = ['run', '--duration', '1', '--out', str(tmp_path / 'bag')]
+    for s in sets:
+        argv += ['--set', s]
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith('rollsf: error: imu_simulator: ')
+    assert not (tmp_path / 'bag').exists()
