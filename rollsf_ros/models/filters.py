@@ -516,6 +516,51 @@ def _update(
 
 
 @numba.njit(cache=True, inline='always')
+def _close_interval(  # pragma: no cover - compiled
+    s: NDArray[np.float64],
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_i: NDArray[np.int64],
+    out_x: NDArray[np.float64],
+    out_p: NDArray[np.float64],
+    m: int,
+    t_end: float,
+    reasons: int,
+    next_index: float,
+) -> int:
+    """Write the open interval (ending at t_end) to row m, open interval next_index there.
+
+    Returns:
+        The next free row.
+    """
+    out_f[m, 0] = s[_S_TSTART]
+    out_f[m, 1] = t_end
+    out_f[m, 2] = s[_S_SINS]
+    out_f[m, 3] = s[_S_GSRES] - (s[_S_ENCLAST] - s[_S_ENCSTART])
+    out_f[m, 4] = s[_S_NIS]
+    out_i[m, 0] = int(s[_S_CUR])
+    out_i[m, 1] = int(s[_S_N])
+    out_i[m, 2] = reasons
+    out_i[m, 3] = int(s[_S_SKIPPED])
+    out_i[m, 4] = int(s[_S_NRATE])
+    out_i[m, 5] = int(s[_S_NISN])
+    out_x[m, :] = x
+    out_p[m, :, :] = p
+    s[_S_CUR] = next_index
+    s[_S_TSTART] = t_end
+    s[_S_N] = 0.0
+    s[_S_NRATE] = 0.0
+    s[_S_SINS] = 0.0
+    s[_S_GSRES] = 0.0
+    s[_S_SKIPPED] = 0.0
+    s[_S_NIS] = 0.0
+    s[_S_NISN] = 0.0
+    s[_S_ENCSTART] = s[_S_ENCLAST]
+    return m + 1
+
+
+@numba.njit(cache=True, inline='always')
 def _angle_lost(  # pragma: no cover - compiled
     x: NDArray[np.float64],
     p: NDArray[np.float64],
@@ -621,30 +666,8 @@ def _filter_kernel(
             reasons |= _GAP
         if j > cur:
             # The open interval's boundary sample never came: close it at the last sample.
-            out_f[m, 0] = s[_S_TSTART]
-            out_f[m, 1] = s[_S_TPREV]
-            out_f[m, 2] = s[_S_SINS]
-            out_f[m, 3] = s[_S_GSRES] - (s[_S_ENCLAST] - s[_S_ENCSTART])
-            out_f[m, 4] = s[_S_NIS]
-            out_i[m, 0] = int(cur)
-            out_i[m, 1] = int(s[_S_N])
-            out_i[m, 2] = reasons
-            out_i[m, 3] = int(s[_S_SKIPPED])
-            out_i[m, 4] = int(s[_S_NRATE])
-            out_i[m, 5] = int(s[_S_NISN])
-            out_x[m, :] = x
-            out_p[m, :, :] = p
-            m += 1
-            s[_S_CUR] = j
-            s[_S_TSTART] = s[_S_TPREV]
-            s[_S_N] = 0.0
-            s[_S_NRATE] = 0.0
-            s[_S_SINS] = 0.0
-            s[_S_GSRES] = 0.0
-            s[_S_SKIPPED] = 0.0
-            s[_S_NIS] = 0.0
-            s[_S_NISN] = 0.0
-            s[_S_ENCSTART] = s[_S_ENCLAST]
+            m = _close_interval(s, x, p, out_f, out_i, out_x, out_p, m, s[_S_TPREV], reasons,
+                                float(j))
             reasons = _GAP if gap else 0
         s[_S_N] += 1.0
         s[_S_TPREV] = tk
@@ -708,30 +731,8 @@ def _filter_kernel(
             s[_S_SKIPPED] += 1.0
         s[_S_REASONS] = float(reasons)
         if tk >= s[_S_T0] + s[_S_CUR] * period - 0.5 * dt:
-            out_f[m, 0] = s[_S_TSTART]
-            out_f[m, 1] = tk
-            out_f[m, 2] = s[_S_SINS]
-            out_f[m, 3] = s[_S_GSRES] - (s[_S_ENCLAST] - s[_S_ENCSTART])
-            out_f[m, 4] = s[_S_NIS]
-            out_i[m, 0] = int(s[_S_CUR])
-            out_i[m, 1] = int(s[_S_N])
-            out_i[m, 2] = reasons
-            out_i[m, 3] = int(s[_S_SKIPPED])
-            out_i[m, 4] = int(s[_S_NRATE])
-            out_i[m, 5] = int(s[_S_NISN])
-            out_x[m, :] = x
-            out_p[m, :, :] = p
-            m += 1
-            s[_S_CUR] += 1.0
-            s[_S_TSTART] = tk
-            s[_S_N] = 0.0
-            s[_S_NRATE] = 0.0
-            s[_S_SINS] = 0.0
-            s[_S_GSRES] = 0.0
-            s[_S_SKIPPED] = 0.0
-            s[_S_NIS] = 0.0
-            s[_S_NISN] = 0.0
-            s[_S_ENCSTART] = s[_S_ENCLAST]
+            m = _close_interval(s, x, p, out_f, out_i, out_x, out_p, m, tk, reasons,
+                                s[_S_CUR] + 1.0)
             s[_S_REASONS] = 0.0
     return m
 
