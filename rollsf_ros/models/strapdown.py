@@ -100,7 +100,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.rotation import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_rpy
+from rollsf_ros.models.rotation import (
+    quat_from_rotvec,
+    quat_multiply,
+    quat_normalize,
+    quat_rotate,
+    quat_to_rpy,
+)
 
 if TYPE_CHECKING:
     from rollsf_ros.models.profiles import Truth
@@ -351,12 +357,10 @@ class Strapdown:
         s = self._s
         old = s[_ROLL_OFFSET] + s[_TURNS] * _TAU + s[_ROLL_WRAPPED]
         q = s[_Q : _Q + 4]
-        axis = s[_ROLL_AXIS_SUM : _ROLL_AXIS_SUM + 3] / s[_ROLL_SWEPT] if s[_ROLL_SWEPT] else None
-        if axis is None or not np.all(np.isfinite(axis)):
-            rx = np.array([math.cos(0.5 * d), math.sin(0.5 * d), 0.0, 0.0])
-            q = quat_normalize(quat_multiply(q, rx))
-        else:
-            q = quat_normalize(quat_multiply(quat_from_rotvec(d * axis), q))
+        # nothing swept since the last aiding: today's body x
+        axis = (s[_ROLL_AXIS_SUM : _ROLL_AXIS_SUM + 3] / s[_ROLL_SWEPT] if s[_ROLL_SWEPT]
+                else quat_rotate(q, [1.0, 0.0, 0.0]))
+        q = quat_normalize(quat_multiply(quat_from_rotvec(d * axis), q))
         s[_Q : _Q + 4] = q
         wrapped = float(quat_to_rpy(q)[0])
         change = d + (wrapped - s[_ROLL_WRAPPED] - d + math.pi) % _TAU - math.pi
