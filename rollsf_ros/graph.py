@@ -101,7 +101,8 @@ def run_topics(lanes: tuple[str, ...], *, sensors: bool = True) -> dict[str, str
     return topics
 
 
-def estimator_nodes(config: RunConfig, initial_state: dict[str, Any]) -> list[NodeSpec]:
+def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
+                    stream: dict[str, Any] | None = None) -> list[NodeSpec]:
     """The lanes: a sins_integrator per lane, and a sf_corrector for every corrected lane.
 
     Args:
@@ -109,14 +110,18 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any]) -> list[No
         initial_state: The integrators' initial navigation state parameters
             (`initial_attitude`, `initial_velocity`, `initial_position`, `initial_roll`,
             `initial_time`), the same for every lane.
+        stream: What the source says of /imu/data (`imu_sample_kind` of a live run's
+            simulator), set on every lane's nodes.
 
     Returns:
         The lane nodes, in the order they should be created.
     """
+    stream = stream or {}
     nodes: list[NodeSpec] = []
-    corrector = config.nodes['sf_corrector']
+    corrector = {**config.nodes['sf_corrector'], **stream}
     for lane in config.lanes:
-        integrator = {**config.nodes['sins_integrator'], **initial_state, 'use_sim_time': True}
+        integrator = {**config.nodes['sins_integrator'], **initial_state, **stream,
+                      'use_sim_time': True}
         if lane == 'raw':
             integrator['use_correction'] = False
         else:
@@ -151,7 +156,8 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
     nodes = [
         NodeSpec('imu_simulator', 'imu_simulator', '/', {**imu, 'wait_for_readers': readers}),
         NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal),
-        *estimator_nodes(config, initial_state_parameters(imu)),
+        *estimator_nodes(config, initial_state_parameters(imu),
+                         {'imu_sample_kind': imu['imu_sample_kind']}),
         recorder_node(out_dir, run_topics(config.lanes)),
     ]
     return nodes

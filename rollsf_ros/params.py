@@ -177,6 +177,11 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('spin_rate_dps', 3600.0, 'roll (spin) rate at the start of the flight', '°/s', 0.0, 20000.0),
     P('spin_rate_end_dps', 1800.0, 'spin rate at the end of the flight (spin_decay)', '°/s',
       0.0, 20000.0),
+    P('spin_ramp', 'linear', 'law of the spin from spin_rate_dps to spin_rate_end_dps '
+      '(spin_decay; level_cruise when the two differ)', choices=('linear', 'exponential',
+                                                                 'hold_ramp')),
+    P('spin_hold_s', 0.0, 'hold of the start rate before the ramp (spin_ramp hold_ramp)', 's',
+      0.0, 7200.0),
     P('speed_mps', 250.0, 'speed (level_cruise), launch speed (ballistic)', 'm/s', 0.0, 3000.0),
     P('heading_deg', 0.0, 'heading, clockwise from north', '°', -360.0, 360.0),
     P('elevation_deg', 45.0, 'launch elevation (ballistic)', '°', 0.0, 85.0),
@@ -194,6 +199,14 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('imu_model', 'siimu02', 'IMU error model preset', choices=('siimu02', 'perfect')),
     P('roll_gyro_sf_error_ppm', 600.0, 'roll (x) gyro scale-factor error', 'ppm', -1e5, 1e5),
     _SEED,
+    P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
+      'specific force over its sample interval, or their instantaneous (filtered) values at '
+      'its stamp', choices=('average', 'instantaneous')),
+    P('drop_fraction', 0.0, 'share of /imu/data samples lost at random (the truth keeps '
+      'them)', '', 0.0, 0.5),
+    P('burst_start_s', 0.0, 'start of a burst of lost /imu/data samples, from t0', 's',
+      0.0, 7200.0),
+    P('burst_duration_s', 0.0, 'length of that burst (0: none)', 's', 0.0, 60.0),
     _OUTPUT_RATE,
     P('real_time_factor', 1.0, 'pace of a stand-alone simulator (sim s per wall s)', '',
       0.01, 1000.0),
@@ -211,6 +224,20 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
       0.0, 10000.0),
     _SEED,
     _OUTPUT_RATE,
+    P('encoder_rate_hz', 0.0, 'encoder sample rate (0: on the IMU samples, same stamps)', 'Hz',
+      0.0, 100000.0),
+    P('gyro_rate_hz', 0.0, 'platform gyro sample rate, at most the IMU rate (0: on the IMU '
+      'samples, same stamps)', 'Hz', 0.0, 20000.0),
+    P('stamp_latency_s', 0.0, 'latency of the gimbal board\'s stamps after the true sample '
+      'instant', 's', -0.1, 0.1),
+    P('stamp_jitter_s', 0.0, '1σ of the Gaussian jitter of each gimbal stamp', 's', 0.0, 0.001),
+    P('clock_drift_ppm', 0.0, 'drift of a free-running gimbal clock against the IMU\'s (0: '
+      'stamped by the flight computer)', 'ppm', -1000.0, 1000.0),
+    P('drop_fraction', 0.0, 'share of each gimbal stream\'s samples lost at random', '',
+      0.0, 0.5),
+    P('burst_start_s', 0.0, 'start of a burst in which both gimbal streams are lost, from t0',
+      's', 0.0, 7200.0),
+    P('burst_duration_s', 0.0, 'length of that burst (0: none)', 's', 0.0, 60.0),
 )
 
 SF_CORRECTOR: tuple[ParamSpec, ...] = (
@@ -224,6 +251,24 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'CPR', 1, 1_000_000),
     P('encoder_harmonics', 2, 'harmonics of the encoder error the Kalman filter estimates', '',
       0, 16),
+    P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
+      'specific force over its sample interval, or their instantaneous (filtered) values at '
+      'its stamp', choices=('average', 'instantaneous')),
+    P('gimbal_time_offset_s', 0.0, 'calibrated offset of the gimbal stamps after the IMU\'s '
+      '(taken off them; the Kalman lanes\' time-offset prior)', 's', -0.1, 0.1),
+    P('gimbal_time_offset_sigma_s', 1e-4, '1σ of that calibration (Kalman lanes: prior of the '
+      'time-offset state; 0: not estimated)', 's', 0.0, 0.01),
+    P('gimbal_clock_drift_sigma_ppm', 0.0, 'prior 1σ of a gimbal clock drift (Kalman lanes; 0: '
+      'not estimated, one clock)', 'ppm', 0.0, 1000.0),
+    P('gimbal_stamp_jitter_s', 0.0, '1σ of the gimbal stamp jitter the Kalman filter assumes '
+      '(measurement noise ω·σ)', 's', 0.0, 0.001),
+    P('encoder_fit_window_s', 0.0, 'window of the straight-line fit that reads the encoder at '
+      'an IMU stamp, averaging its stamp jitter (0: the two readings either side)', 's',
+      0.0, 0.1),
+    P('max_gap_s', 0.1, 'longest gap of a stream that is bridged; an interval with a longer '
+      'one is rejected (gap)', 's', 0.001, 10.0),
+    P('input_timeout_s', 1.0, 'IMU stamps the gimbal streams may lag before their samples '
+      'are given up on (ERROR on /diagnostics)', 's', 0.01, 3600.0),
 )
 
 BIAS_METHODS = ('kalman', 'kalman_aided')
@@ -237,6 +282,11 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
     P('use_bias', False, 'also subtract the roll-gyro bias published on sf/bias'),
     P('use_roll_aiding', False, 'also add the roll corrections published on sf/roll_correction'),
     P('correction_period_s', 5.0, 'period of the corrector feeding this lane', 's', 0.01, 3600.0),
+    P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
+      'specific force over its sample interval, or their instantaneous (filtered) values at '
+      'its stamp', choices=('average', 'instantaneous')),
+    P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
+      'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
     P('coning', True, 'coning compensation in the attitude update'),
     P('sculling', True, 'sculling compensation in the velocity update'),
     P('gravity_model', 'wgs84', 'gravity model', choices=('wgs84', 'constant')),

@@ -4,12 +4,13 @@ The player publishes the bag's sensor streams with their original stamps; the la
 (sf_corrector + sins_integrator) and a recorder run with it in one process, and the new
 bag has the layout of a live run, with the report beside it. Everything downstream computes
 from stamps (the n-th K applies to the samples stamped in (t_n, t_{n+1}]; the corrector
-pairs the streams by stamp), so replaying a bag of `rollsf run` with the same parameters
+aligns the streams by their stamps), so replaying a bag of `rollsf run` with the same parameters
 reproduces every K of the live run and the lanes' roll to rounding.
 
 The integrators start from the bag's first `/truth/odom` (a simulated flight: the perfect
 transfer alignment of the live run) or else from the configuration
-(`sins_integrator.initial_*`); their initial time is always the first gimbal stamp t0.
+(`sins_integrator.initial_*`); their initial time t0 is one IMU sample interval before the
+first IMU sample (the SINS's stamps are the time base; the gimbal's may be late or early).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ class Flight:
     Attributes:
         bag: The bag.
         topics: The sensor topics the bag has (what the player publishes), with types.
-        t0_ns: The first gimbal stamp: the flight start, ns.
+        t0_ns: The flight start, one IMU sample interval before the first IMU sample, ns.
         initial_state: The integrators' initial state parameters from the truth, without
             `initial_time` when the bag has no truth (empty then but for the time).
         partial: The bag is damaged and only its readable part is used.
@@ -99,14 +100,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
         empty = '/gimbal/joint_states' if not len(joint) else '/imu/data'
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)
-    t0_ns = int(
-        min(
-            joint['stamp_ns'][0],
-            data['/gimbal/imu']['stamp_ns'][0]
-            if len(data['/gimbal/imu'])
-            else joint['stamp_ns'][0],
-        )
-    )
+    t0_ns = flight_start_ns(data['/imu/data']['stamp_ns'], joint['stamp_ns'])
     state: dict[str, Any] = {'initial_time': t0_ns * 1e-9, 'initial_time_ns': t0_ns}
     odom = data.get('/truth/odom')
     if odom is not None and len(odom):
@@ -116,6 +110,18 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
     return Flight(
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial, counts=counts
     )
+
+
+def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
+    """t0: one IMU sample interval before the first IMU sample (the SINS is the time base).
+
+    The IMU's first sample measures the interval that starts at t0; the gimbal's stamps,
+    on their own board, may be late or early and do not set it. A bag with a single IMU
+    sample falls back on the first encoder stamp.
+    """
+    if len(imu_ns) >= 2:
+        return int(imu_ns[0]) - int(imu_ns[1] - imu_ns[0])
+    return int(encoder_ns[0])
 
 
 def _types(bag: Path, *, allow_partial: bool) -> dict[str, str]:

@@ -14,13 +14,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.models import imu as imu_model
-from rollsf_ros.models.estimators import PaperEstimator, correction_schedule
+from rollsf_ros.models.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, PaperEstimator, correction_schedule
 from rollsf_ros.models.filters import KalmanRollEstimator, RollFilterConfig
-from rollsf_ros.models.gimbal import EncoderConfig, Gimbal, GimbalConfig, simulate_gimbal
+from rollsf_ros.models.gimbal import EncoderConfig, Gimbal, GimbalConfig, GimbalOutput
+from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
 from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
+from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
 from rollsf_ros.models.units import DEG
 from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError
 
@@ -28,7 +31,6 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from rollsf_ros.models.estimators import IntervalEstimate
-    from rollsf_ros.models.gimbal import GimbalOutput
     from rollsf_ros.models.imu import ImuMeasurement
     from rollsf_ros.params import RunConfig
 
@@ -47,6 +49,8 @@ def flight_profile(imu: dict[str, Any]) -> FlightProfile:
         duration_s=imu['duration_s'],
         spin_rate_dps=imu['spin_rate_dps'],
         spin_rate_end_dps=imu['spin_rate_end_dps'] if profile == 'spin_decay' else None,
+        spin_ramp=imu['spin_ramp'],
+        spin_hold_s=imu['spin_hold_s'],
         heading_deg=imu['heading_deg'],
         speed_mps=imu['speed_mps'],
         launch_speed_mps=imu['speed_mps'],
@@ -77,7 +81,8 @@ class Vehicle:
 
     Attributes:
         truth: The truth at the IMU sample times.
-        measured: The IMU's measured increments.
+        measured: The IMU's measured increments (for ``imu_sample_kind`` 'instantaneous',
+            its readings at the stamps times dt).
         imu: The IMU model (drawn errors for reports).
         velocity_body: Truth velocity in the body frame (Odometry twist), (N+1, 3).
     """
@@ -86,6 +91,13 @@ class Vehicle:
     measured: ImuMeasurement
     imu: imu_model.ImuModel
     velocity_body: NDArray[np.float64]
+
+    @property
+    def published(self) -> NDArray[np.float64]:
+        """What each /imu/data sample carries: rates and specific forces, (N+1, 6)."""
+        m = self.measured
+        out: NDArray[np.float64] = np.hstack((m.delta_theta, m.delta_v)) / self.truth.dt
+        return out
 
 
 def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
@@ -104,7 +116,13 @@ def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
                f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
         raise ValueError(msg) from err
     model = imu_model.ImuModel(config, np.random.default_rng(imu['seed']), truth.dt)
-    measured = model.measure(truth.delta_theta, truth.delta_v)
+    if imu['imu_sample_kind'] == 'instantaneous':
+        # the error model on the rate and specific force at each stamp (times dt)
+        zero = np.zeros((1, 3))
+        measured = model.measure(np.vstack((zero, truth.omega_b[1:] * truth.dt)),
+                                 np.vstack((zero, truth.specific_force_b[1:] * truth.dt)))
+    else:
+        measured = model.measure(truth.delta_theta, truth.delta_v)
     return Vehicle(truth=truth, measured=measured, imu=model,
                    velocity_body=quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n))
 
@@ -122,7 +140,8 @@ def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
     except ValueError as err:
         msg = f'imu_simulator: {err}'
         raise ParameterError(msg) from err
-    truth = make_truth(replace(profile, duration_s=2.0 / rate))
+    # the state at t0 only: the ramp and its hold do not enter it
+    truth = make_truth(replace(profile, duration_s=2.0 / rate, spin_hold_s=0.0))
     return {
         'initial_attitude': [float(v) for v in truth.quat_nb[0]],
         'initial_velocity': [float(v) for v in truth.vel_n[0]],
@@ -139,6 +158,36 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
         encoder=EncoderConfig(encoder_cpr=gimbal['encoder_cpr'],
                               encoder_error_arcmin=gimbal['encoder_error_arcmin']),
     )
+
+
+def imu_timing(imu: dict[str, Any]) -> StreamTiming:
+    """The losses of /imu/data (the IMU's stamps are the time base: no latency, no drift)."""
+    return StreamTiming(drop_fraction=imu['drop_fraction'], burst_start_s=imu['burst_start_s'],
+                        burst_duration_s=imu['burst_duration_s'])
+
+
+def imu_schedule(imu: dict[str, Any], grid_ns: NDArray[np.int64]) -> Schedule:
+    """Which IMU samples of the grid reach the graph."""
+    return StreamClock(imu_timing(imu), imu['seed'], 0).take(grid_ns)
+
+
+def gimbal_timing(gimbal: dict[str, Any], rate_hz: float) -> StreamTiming:
+    """The timing of one of the gimbal board's streams (one latency, drift and burst)."""
+    return StreamTiming(rate_hz=rate_hz, latency_s=gimbal['stamp_latency_s'],
+                        jitter_s=gimbal['stamp_jitter_s'],
+                        clock_drift_ppm=gimbal['clock_drift_ppm'],
+                        drop_fraction=gimbal['drop_fraction'],
+                        burst_start_s=gimbal['burst_start_s'],
+                        burst_duration_s=gimbal['burst_duration_s'])
+
+
+def make_gimbal_sensors(gimbal: dict[str, Any], model: Gimbal, t0_ns: int) -> GimbalSensors:
+    """The encoder and platform gyro of gimbal_simulator's parameters, on their own clocks."""
+    seed = gimbal['seed']
+    return GimbalSensors(
+        model.config.encoder, model.encoder_error_phases,
+        StreamClock(gimbal_timing(gimbal, gimbal['encoder_rate_hz']), seed, 1),
+        StreamClock(gimbal_timing(gimbal, gimbal['gyro_rate_hz']), seed, 2), t0_ns)
 
 
 def make_gimbal(gimbal: dict[str, Any], dt: float, roll_rate: float,
@@ -172,7 +221,19 @@ def filter_config(corrector: dict[str, Any]) -> RollFilterConfig:
     return RollFilterConfig(period_s=corrector['period_s'], encoder_cpr=corrector['encoder_cpr'],
                             encoder_harmonics=corrector['encoder_harmonics'],
                             gimbal_gyro_range_dps=corrector['gimbal_gyro_range_dps'],
-                            aid_roll=corrector['method'] in AIDED_METHODS)
+                            aid_roll=corrector['method'] in AIDED_METHODS,
+                            time_offset_sigma_s=corrector['gimbal_time_offset_sigma_s'],
+                            clock_drift_sigma_ppm=corrector['gimbal_clock_drift_sigma_ppm'],
+                            stamp_jitter_s=corrector['gimbal_stamp_jitter_s'])
+
+
+def make_aligner(corrector: dict[str, Any]) -> GsAligner:
+    """The GS reference on the IMU's stamps, of sf_corrector's parameters."""
+    return GsAligner(time_offset_s=corrector['gimbal_time_offset_s'],
+                     max_gap_s=corrector['max_gap_s'], timeout_s=corrector['input_timeout_s'],
+                     gyro_range=corrector['gimbal_gyro_range_dps'] * DEG,
+                     encoder_fit_window_s=corrector['encoder_fit_window_s'],
+                     sample_kind=corrector['imu_sample_kind'])
 
 
 def make_estimator(corrector: dict[str, Any], dt: float) -> PaperEstimator | KalmanRollEstimator:
@@ -256,16 +317,78 @@ class Lane:
 
 
 @dataclass(frozen=True)
+class SensorStreams:
+    """What reached the graph: each stream at its own stamps (lost samples left out).
+
+    Attributes:
+        imu_ns: /imu/data stamps, ns.
+        imu: Its rates and specific forces, (n, 6).
+        encoder_ns: /gimbal/joint_states stamps, ns (in the order sent).
+        encoder: Encoder readings, rad.
+        gyro_ns: /gimbal/imu stamps, ns (in the order sent).
+        gyro: Platform gyro readings, rad/s.
+    """
+
+    imu_ns: NDArray[np.int64]
+    imu: NDArray[np.float64]
+    encoder_ns: NDArray[np.int64]
+    encoder: NDArray[np.float64]
+    gyro_ns: NDArray[np.int64]
+    gyro: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
 class OfflineRun:
-    """The whole chain run offline on arrays: what the graph computes, without ROS."""
+    """The whole chain run offline on arrays: what the graph computes, without ROS.
+
+    Attributes:
+        vehicle: Truth and IMU.
+        gimbal: The gimbal on the IMU's grid (physics and grid-rate readings).
+        streams: The sensor streams as the graph received them.
+        lanes: Every lane.
+    """
 
     vehicle: Vehicle
     gimbal: GimbalOutput
+    streams: SensorStreams
     lanes: dict[str, Lane]
 
 
+def sensor_streams(config: RunConfig, vehicle: Vehicle) -> tuple[GimbalOutput, SensorStreams]:
+    """The gimbal over the flight and every sensor stream as the simulator nodes send it."""
+    imu = config.nodes['imu_simulator']
+    gim = config.nodes['gimbal_simulator']
+    truth = vehicle.truth
+    grid = np.round(truth.t * 1e9).astype(np.int64)
+    lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
+    model = make_gimbal(gim, truth.dt, float(truth.omega_b[0, 0]), float(lateral[0]))
+    first = model.initial_output()
+    rest = model.step(truth.omega_b[1:, 0], lateral[1:])
+    gimbal = first.then(rest)
+    enc, gyro = make_gimbal_sensors(gim, model, int(grid[0])).push(
+        grid[1:], rest.relative_angle_true, rest.residual_rate, rest.saturated)
+    kept = imu_schedule(imu, grid).kept
+    kept[0] = False  # no measurement at t0
+    samples = vehicle.published
+    return gimbal, SensorStreams(
+        imu_ns=grid[kept], imu=samples[kept],
+        encoder_ns=enc.stamp_ns[enc.kept], encoder=enc.value[enc.kept],
+        gyro_ns=gyro.stamp_ns[gyro.kept], gyro=gyro.value[gyro.kept])
+
+
+def align_streams(corrector: dict[str, Any], streams: SensorStreams) -> GsAligner:
+    """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's)."""
+    aligner = make_aligner(corrector)
+    aligner.add_imu(streams.imu_ns, streams.imu[:, 0])
+    for ns, value in zip(streams.encoder_ns.tolist(), streams.encoder.tolist(), strict=True):
+        aligner.add_encoder(ns, value)
+    for ns, value in zip(streams.gyro_ns.tolist(), streams.gyro.tolist(), strict=True):
+        aligner.add_gyro(ns, value)
+    return aligner
+
+
 def simulate_offline(config: RunConfig) -> OfflineRun:
-    """Truth → IMU → gimbal → estimator → strapdown, per lane, on whole arrays.
+    """Truth → IMU → gimbal → sensor streams → estimator → strapdown, per lane, on arrays.
 
     Args:
         config: The run configuration (the same one `rollsf run` uses).
@@ -276,28 +399,40 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     imu = config.nodes['imu_simulator']
     vehicle = simulate_vehicle(imu)
     truth = vehicle.truth
-    gim = config.nodes['gimbal_simulator']
-    lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
-    gimbal = simulate_gimbal(truth.omega_b[:, 0], lateral, truth.dt, gimbal_config(gim),
-                             np.random.default_rng(gim['seed']))
+    gimbal, streams = sensor_streams(config, vehicle)
     sins = {**config.nodes['sins_integrator'], **initial_state_parameters(imu)}
     corrector = config.nodes['sf_corrector']
-    rate_x = vehicle.measured.delta_theta[:, 0] / truth.dt
+    t0_ns = round(sins['initial_time'] * 1e9)
+    # the integrators' stream: lost samples bridged on the IMU's interval (as the node)
+    bridge = ImuBridge(math.inf)
+    bridge.dt_ns = int(streams.imu_ns[0]) - t0_ns
+    lane_imu = bridge.push(streams.imu_ns, streams.imu)
+    lane_samples = lane_imu.samples
+    if config.nodes['sins_integrator']['imu_sample_kind'] == 'instantaneous':
+        lane_samples = IntervalAverage().push(lane_samples)
+    t_lane = (np.concatenate(([t0_ns], lane_imu.stamp_ns)) - t0_ns) * 1e-9 + truth.t[0]
+    increments = np.vstack((np.zeros((1, 6)), lane_samples * truth.dt))
+    aligned: AlignedSamples | None = None
     lanes: dict[str, Lane] = {}
     for name in config.lanes:
         estimates: list[IntervalEstimate] = []
         if name != 'raw':
             # The node's estimator on the whole record (the node feeds it in batches: the
-            # same estimates); saturation from the platform-gyro range, as in the node.
-            estimator = make_estimator({**corrector, 'method': name}, truth.dt)
-            estimates = estimator.update(truth.t, rate_x, gimbal.residual_rate,
-                                         gimbal.encoder_angle)
-        k, bias, aids = lane_schedules(truth.t, estimates)
-        nav = integrate_lane(nav_state(sins), vehicle.measured.delta_theta,
-                             vehicle.measured.delta_v, truth.dt, sins, k, bias, aids)
+            # same estimates), on the streams aligned onto the IMU's stamps as in the node.
+            aligner = align_streams(corrector, streams)
+            if aligned is None:
+                aligned = aligner.pop(final=True)
+            estimator = make_estimator({**corrector, 'method': name}, aligner.dt_ns * 1e-9)  # type: ignore[operator]
+            t_rel = (aligned.stamp_ns - aligned.stamp_ns[0]) * 1e-9
+            estimates = estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
+                                         aligned.encoder_angle, aligned.flags & _GIMBAL_SAT > 0,
+                                         None, gaps=aligned.flags & _GAP > 0)
+        k, bias, aids = lane_schedules(t_lane, estimates)
+        nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
+                             sins, k, bias, aids)
         lanes[name] = Lane(name=name, estimates=estimates, correction=k, navigation=nav,
                            bias=bias, aids=aids)
-    return OfflineRun(vehicle=vehicle, gimbal=gimbal, lanes=lanes)
+    return OfflineRun(vehicle=vehicle, gimbal=gimbal, streams=streams, lanes=lanes)
 
 
 def mean_spin_rate(truth: Truth) -> float:

@@ -29,6 +29,24 @@ if TYPE_CHECKING:
 
 LANES = '[raw, paper, kalman_aided]'
 HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'
+REAL_TIMING = Path(__file__).resolve().parents[1] / 'config' / 'real_timing.yaml'
+TIMING = [  # config/real_timing.yaml in 12 s: the bursts moved inside the flight
+    'imu_simulator.duration_s=12.0',
+    'imu_simulator.burst_start_s=7.0',
+    'gimbal_simulator.burst_start_s=4.0',
+]
+SYNCHRONOUS = [  # the same flight on one clock: every stream on the IMU's samples, no loss
+    *TIMING,
+    'imu_simulator.drop_fraction=0.0',
+    'imu_simulator.burst_duration_s=0.0',
+    'gimbal_simulator.encoder_rate_hz=0.0',
+    'gimbal_simulator.gyro_rate_hz=0.0',
+    'gimbal_simulator.stamp_latency_s=0.0',
+    'gimbal_simulator.stamp_jitter_s=0.0',
+    'gimbal_simulator.drop_fraction=0.0',
+    'gimbal_simulator.burst_duration_s=0.0',
+    'sf_corrector.gimbal_time_offset_s=0.0',
+]
 NOMINAL = ['imu_simulator.duration_s=15.0', f'rollsf.lanes={LANES}']
 FRICTION = [
     'imu_simulator.duration_s=20.0',
@@ -50,6 +68,11 @@ def fly(tmp: Path, sets: list[str], path: Path | None = None
 @pytest.fixture(scope='module')
 def nominal(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, Report]:
     return fly(tmp_path_factory.mktemp('nominal'), NOMINAL)
+
+
+@pytest.fixture(scope='module')
+def timing(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, Report]:
+    return fly(tmp_path_factory.mktemp('timing'), TIMING, REAL_TIMING)
 
 
 @pytest.fixture(scope='module')
@@ -98,7 +121,7 @@ def test_bias_and_roll_corrections_are_on_the_wire(
     assert np.array_equal(odom['angular_velocity'][later, 0], expected)
 
 
-@pytest.mark.parametrize('flight', ['nominal', 'friction'])
+@pytest.mark.parametrize('flight', ['nominal', 'friction', 'timing'])
 def test_graph_equals_the_offline_chain(flight: str, request: pytest.FixtureRequest) -> None:
     config, out, _ = request.getfixturevalue(flight)
     data = read_bag(out)
@@ -139,3 +162,36 @@ def test_non_ideal_gimbal_rejections_are_reported_and_drift_is_removed(
     assert best.drift_removed_pct >= 95.0
     assert best.max_roll_error_after_first_deg <= 0.5
     assert abs(best.rate_error_ppm) <= 10.0
+
+
+def test_real_timing_meets_the_synchronous_flights_figures(
+    timing: tuple[RunConfig, Path, Report],
+) -> None:
+    # Separate electronics: encoder 2 kHz and platform gyro 500 Hz stamped 310 µs late with
+    # 20 µs jitter (the corrector's calibration 50 µs off), 0.1 % lost on every stream and
+    # a 50 ms burst on each side. Against the same flight recorded synchronously (the
+    # offline chain, which the graph equals bit for bit):
+    config, out, report = timing
+    assert report.lost_messages == 0
+    data = read_bag(out)
+    assert len(data['/gimbal/joint_states']) > 1.9 * len(data['/imu/data'])
+    sync = simulate_offline(load_config(REAL_TIMING, sets=SYNCHRONOUS))
+    real = simulate_offline(config)
+    truth = real.vehicle.truth.roll
+    # the raw lane: every gap bridged, its roll error within 1 % of the synchronous one
+    raw_real = real.lanes['raw'].navigation.roll[-1] - truth[-1]
+    raw_sync = sync.lanes['raw'].navigation.roll[-1] - truth[-1]
+    assert abs(raw_real - raw_sync) < 0.01 * abs(raw_sync)
+    # the paper lane's K per interval within 10 ppm of the synchronous flight's
+    k_real = [e.correction for e in real.lanes['paper'].estimates]
+    k_sync = [e.correction for e in sync.lanes['paper'].estimates]
+    assert len(k_real) == len(k_sync) == 2
+    assert all(e.accepted for e in real.lanes['paper'].estimates)
+    assert np.max(np.abs(np.subtract(k_real, k_sync))) < 10e-6
+    # the best lane: the targets of the synchronous scenario
+    best = report.lanes['kalman_aided']
+    assert best.max_roll_error_after_first_deg <= 0.5
+    assert abs(best.rate_error_ppm) <= 10.0
+    # at constant spin the 50 µs left of the offset is not observable: said, prior kept
+    last = real.lanes['kalman_aided'].estimates[-1]
+    assert not last.time_offset_observed

@@ -181,6 +181,8 @@ class RollScaleEstimator(Protocol):
         encoder_angle: ArrayLike,
         flags: ArrayLike | None = None,
         imu_flags: ArrayLike | None = None,
+        *,
+        gaps: ArrayLike | None = None,
     ) -> list[IntervalEstimate]:
         """Feed samples; return the intervals they complete."""
         ...
@@ -322,6 +324,7 @@ def sample_arrays(
     *,
     residual_rate_limit: float | None,
     roll_rate_limit: float | None,
+    gaps: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
            NDArray[np.float64], NDArray[np.int64]]:
     """The inputs every estimator's ``update`` takes, checked, with the saturation bits.
@@ -335,6 +338,7 @@ def sample_arrays(
         imu_flags: IMU roll-gyro saturation flags, bool (n,), or None.
         residual_rate_limit: |residual_rate| at or above it is a gimbal saturation (None: off).
         roll_rate_limit: |roll_rate| at or above it is an IMU saturation (None: off).
+        gaps: Samples inside a gap too long to bridge, bool (n,), or None.
 
     Returns:
         t, roll rate, residual rate, encoder angle as contiguous float64, and per-sample
@@ -358,6 +362,7 @@ def sample_arrays(
     for given, limit, values, bit, name in (
         (flags, residual_rate_limit, residual, _GIMBAL_SAT, 'flags'),
         (imu_flags, roll_rate_limit, rate, _IMU_SAT, 'imu_flags'),
+        (gaps, None, rate, _GAP, 'gaps'),
     ):
         hit = np.zeros(n, dtype=bool)
         if given is not None:
@@ -476,6 +481,8 @@ class PaperEstimator:
         encoder_angle: ArrayLike,
         flags: ArrayLike | None = None,
         imu_flags: ArrayLike | None = None,
+        *,
+        gaps: ArrayLike | None = None,
     ) -> list[IntervalEstimate]:
         """Feed samples in stamp order; return the intervals they complete.
 
@@ -488,6 +495,7 @@ class PaperEstimator:
                 or wrapped modulo 2π.
             flags: Gimbal MEMS saturation flags, bool (n,), or None.
             imu_flags: IMU roll-gyro saturation flags, bool (n,), or None.
+            gaps: Samples in a gap too long to bridge (no GS reference), bool (n,), or None.
 
         Returns:
             The intervals closed by these samples, in order.
@@ -497,7 +505,8 @@ class PaperEstimator:
         """
         ts, rate, residual, enc, bits = sample_arrays(
             t, roll_rate, residual_rate, encoder_angle, flags, imu_flags,
-            residual_rate_limit=self.residual_rate_limit, roll_rate_limit=self.roll_rate_limit)
+            residual_rate_limit=self.residual_rate_limit, roll_rate_limit=self.roll_rate_limit,
+            gaps=gaps)
         n = ts.shape[0]
         out_f = np.empty((2 * n, 4))
         out_i = np.empty((2 * n, 3), dtype=np.int64)

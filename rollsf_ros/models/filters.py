@@ -126,9 +126,11 @@ __all__ = [
     'kalman_estimates',
 ]
 
-X_ROLL, X_GS, X_SF, X_BIAS, X_GS_BIAS, X_GS_SF, X_OFFSET = range(7)
-X_ENC = 7
+X_ROLL, X_GS, X_SF, X_BIAS, X_GS_BIAS, X_GS_SF, X_OFFSET, X_TIME, X_DRIFT = range(9)
+X_ENC = 9
 """State indices; the encoder harmonics follow as A_1, B_1, …, A_H, B_H."""
+OBSERVED_SHRINK = 0.5
+"""A timing state is reported observed once its 1σ is below this share of its prior's."""
 
 SEPARABLE_CORRELATION = 0.95
 """|corr(Δ1, b_x)| at or above which SF and bias are reported as not separately observable.
@@ -161,6 +163,8 @@ def state_names(harmonics: int) -> tuple[str, ...]:
         'gs_bias',
         'gs_sf_error',
         'encoder_offset',
+        'time_offset',
+        'clock_drift',
         *enc,
     )
 
@@ -213,6 +217,10 @@ class RollFilterConfig:
             'uncertain', ppm.
         max_roll_sigma_deg: Gate on the roll error's 1σ for aiding, °.
         aid_roll: Publish roll corrections (the aided lane).
+        time_offset_sigma_s: Prior 1σ of the gimbal stamps' offset left after the
+            calibrated one is taken off, s (0: not estimated).
+        clock_drift_sigma_ppm: Prior 1σ of the gimbal clock's drift, ppm (0: not estimated).
+        stamp_jitter_s: 1σ of the gimbal stamps' jitter, s: measurement noise ω·σ.
     """
 
     period_s: float = 5.0
@@ -235,6 +243,9 @@ class RollFilterConfig:
     max_sf_sigma_ppm: float = 100.0
     max_roll_sigma_deg: float = 5.0
     aid_roll: bool = False
+    time_offset_sigma_s: float = 0.0
+    clock_drift_sigma_ppm: float = 0.0
+    stamp_jitter_s: float = 0.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -264,6 +275,9 @@ class RollFilterConfig:
             'gimbal_bias_instability_dph',
             'gimbal_sf_error_ppm',
             'gimbal_angle_random_walk_deg_rt_h',
+            'time_offset_sigma_s',
+            'clock_drift_sigma_ppm',
+            'stamp_jitter_s',
         ):
             _check(name, getattr(self, name), 0.0)
         for name in (
@@ -290,7 +304,7 @@ class RollFilterConfig:
 
     @property
     def size(self) -> int:
-        """Length of the state vector, 7 + 2H."""
+        """Length of the state vector, 9 + 2H."""
         return X_ENC + 2 * int(self.encoder_harmonics)
 
     @property
@@ -318,6 +332,8 @@ class RollFilterConfig:
             self.gimbal_bias_instability_dph * DEG_PER_HOUR
         ) ** 2
         p[X_GS_SF, X_GS_SF] = (self.gimbal_sf_error_ppm * PPM) ** 2
+        p[X_TIME, X_TIME] = self.time_offset_sigma_s**2
+        p[X_DRIFT, X_DRIFT] = (self.clock_drift_sigma_ppm * PPM) ** 2
         for i in range(X_ENC, n):
             p[i, i] = (self.encoder_error_arcmin * ARCMIN) ** 2
         return p
@@ -365,6 +381,17 @@ class FilterEstimate(IntervalEstimate):
         encoder_amplitude: Estimated amplitude of each encoder harmonic, rad.
         skipped: Samples whose measurement was not used.
         nis: Mean normalised innovation squared over the interval (≈ 1 if consistent).
+        time_offset: Estimated gimbal stamp offset left after the calibrated one, s.
+        time_offset_sigma: Its 1σ, s (its prior's while not observed).
+        time_offset_observed: Whether the flight has made it observable (1σ below
+            ``OBSERVED_SHRINK`` of the prior's; never at constant spin, where it is a
+            constant roll offset merged with the encoder's zero offset).
+        clock_drift: Estimated gimbal clock drift (fraction).
+        clock_drift_sigma: Its 1σ.
+        drift_sf_correlation: corr(r̂, effective SF error) from P (→ −1 at constant spin: a
+            drift is an SF error there).
+        drift_observed: Whether the drift is told apart from the SF error (1σ below
+            ``OBSERVED_SHRINK`` of the prior's and |corr| below ``SEPARABLE_CORRELATION``).
         state: The state vector at t_end (``state_names``).
         covariance: Its covariance.
     """
@@ -383,6 +410,13 @@ class FilterEstimate(IntervalEstimate):
     encoder_amplitude: tuple[float, ...]
     skipped: int
     nis: float
+    time_offset: float
+    time_offset_sigma: float
+    time_offset_observed: bool
+    clock_drift: float
+    clock_drift_sigma: float
+    drift_sf_correlation: float
+    drift_observed: bool
     state: tuple[float, ...]
     covariance: tuple[tuple[float, ...], ...]
 
@@ -418,8 +452,10 @@ class FilterEstimate(IntervalEstimate):
     _S_GSLOST,
     _S_SINSLOST,
     _S_ENC0,
-) = range(29)
-_S_SIZE = 29
+    _S_WSET,
+    _S_W0,
+) = range(31)
+_S_SIZE = 31
 # Parameters of the kernel.
 (
     _P_HALF_Q,
@@ -433,8 +469,9 @@ _S_SIZE = 29
     _P_FLOOR,
     _P_IMU_RANGE,
     _P_GS_RANGE,
-) = range(11)
-_P_SIZE = 11
+    _P_JITTER,
+) = range(12)
+_P_SIZE = 12
 
 
 @numba.njit(cache=True)
@@ -479,13 +516,22 @@ def _update(
     prm: NDArray[np.float64],
     h: NDArray[np.float64],
     ph: NDArray[np.float64],
+    h_time: float,
+    h_drift: float,
+    r_extra: float,
 ) -> float:  # pragma: no cover
-    """Scalar measurement update; returns the normalised innovation squared."""
+    """Scalar measurement update; returns the normalised innovation squared.
+
+    h_time, h_drift: the regressors of the time offset (ω − ω0) and of the clock drift
+    (ω·(t − t0)); r_extra: variance added to the encoder's (the stamp jitter's ω²σ²).
+    """
     n = x.shape[0]
     h[:] = 0.0
     h[X_ROLL] = 1.0
     h[X_GS] = -1.0
     h[X_OFFSET] = 1.0
+    h[X_TIME] = h_time
+    h[X_DRIFT] = h_drift
     # sin hα, cos hα by the angle-addition recursion
     s, c = sa, ca
     for k in range(int(prm[_P_NH])):
@@ -501,7 +547,7 @@ def _update(
             if h[j] != 0.0:
                 acc += p[i, j] * h[j]
         ph[i] = acc
-    sv = prm[_P_R]
+    sv = prm[_P_R] + r_extra
     for i in range(n):
         sv += h[i] * ph[i]
     nu = z - pred
@@ -641,8 +687,8 @@ def _filter_kernel(
                 # t0: z = 0 − (0 − α_enc,0) − α_enc,0 (+ q/2) = o + e(α0) + v0
                 mid = enc[k] + prm[_P_HALF_Q]
                 s[_S_NIS] += _update(
-                    x, p, prm[_P_HALF_Q], math.sin(mid), math.cos(mid), prm, h, ph
-                )
+                    x, p, prm[_P_HALF_Q], math.sin(mid), math.cos(mid), prm, h, ph, 0.0, 0.0,
+                    0.0)
                 s[_S_NISN] += 1.0
             else:
                 s[_S_NONFINITE_T] += 1.0
@@ -704,6 +750,10 @@ def _filter_kernel(
                     prm[_P_GS_RANGE])
         if rate_ok:
             s[_S_LASTRATE] = rate[k] / one_plus
+            # the rate regresses the timing states (its ARW times 100 µs: below 1e-6 rad)
+            if s[_S_WSET] == 0.0:
+                s[_S_WSET] = 1.0
+                s[_S_W0] = s[_S_LASTRATE]
         if res_ok:
             s[_S_LASTRES] = residual[k]
         # --- encoder: unwrap by whole turns (the paper kernel's rule)
@@ -724,7 +774,10 @@ def _filter_kernel(
             z = s[_S_GB] - (s[_S_GR] - s[_S_ENCLAST]) - s[_S_ENC0] + prm[_P_HALF_Q]
             # the harmonics' argument: the middle of the count (the reading's mean)
             mid = enc[k] + prm[_P_HALF_Q]
-            s[_S_NIS] += _update(x, p, z, math.sin(mid), math.cos(mid), prm, h, ph)
+            w = s[_S_LASTRATE]
+            jit = w * prm[_P_JITTER]
+            s[_S_NIS] += _update(x, p, z, math.sin(mid), math.cos(mid), prm, h, ph,
+                                 w - s[_S_W0], w * (tk - s[_S_T0]), jit * jit)
             s[_S_NISN] += 1.0
             s[_S_UPDATES] += 1.0
         else:
@@ -780,6 +833,7 @@ class KalmanRollEstimator:
                 if math.isfinite(config.roll_gyro_range_dps)
                 else 0.0,
                 config.gimbal_gyro_range_dps * DEG,
+                config.stamp_jitter_s,
             ]
         )
         self._s = np.zeros(_S_SIZE)
@@ -835,6 +889,8 @@ class KalmanRollEstimator:
         encoder_angle: ArrayLike,
         flags: ArrayLike | None = None,
         imu_flags: ArrayLike | None = None,
+        *,
+        gaps: ArrayLike | None = None,
     ) -> list[IntervalEstimate]:
         """Feed samples in stamp order; return the intervals they complete.
 
@@ -845,6 +901,7 @@ class KalmanRollEstimator:
             encoder_angle: Platform angle relative to the body, rad, (n,).
             flags: Platform gyro saturation flags, bool (n,), or None.
             imu_flags: Roll-gyro saturation flags, bool (n,), or None.
+            gaps: Samples in a gap too long to bridge (no GS reference), bool (n,), or None.
 
         Returns:
             The intervals closed by these samples, in order (:class:`FilterEstimate`).
@@ -856,7 +913,7 @@ class KalmanRollEstimator:
         ts, rate, residual, enc, bits = sample_arrays(
             t, roll_rate, residual_rate, encoder_angle, flags, imu_flags,
             residual_rate_limit=self.config.gimbal_gyro_range_dps * DEG,
-            roll_rate_limit=imu_range if imu_range > 0.0 else None)
+            roll_rate_limit=imu_range if imu_range > 0.0 else None, gaps=gaps)
         n = ts.shape[0]
         size = self._x.shape[0]
         rows = 2 * n
@@ -934,6 +991,17 @@ class KalmanRollEstimator:
         reason = next((name for bit, name in FILTER_REASONS if reasons & bit), '')
         nh = cfg.encoder_harmonics
         amps = tuple(float(math.hypot(x[X_ENC + 2 * h], x[X_ENC + 2 * h + 1])) for h in range(nh))
+        sig_t = math.sqrt(max(float(p[X_TIME, X_TIME]), 0.0))
+        sig_r = math.sqrt(max(float(p[X_DRIFT, X_DRIFT]), 0.0))
+        var_r = float(p[X_DRIFT, X_DRIFT])
+        # against the effective SF error: at constant spin the drift, the SF error and the
+        # bias over the rate are one regressor (ω·t), so only their sum is seen
+        cov_r = (float(p[X_SF, X_DRIFT]) + float(p[X_BIAS, X_DRIFT]) / mean_rate
+                 if math.isfinite(mean_rate) and mean_rate != 0.0 else math.nan)
+        corr_r = (cov_r / math.sqrt(eff_var * var_r)
+                  if var_r > 0.0 and 0.0 < eff_var < math.inf and math.isfinite(cov_r) else 0.0)
+        prior_t = cfg.time_offset_sigma_s
+        prior_r = cfg.clock_drift_sigma_ppm * PPM
         return FilterEstimate(
             index=index,
             t_start=t_start,
@@ -962,6 +1030,14 @@ class KalmanRollEstimator:
             encoder_amplitude=amps,
             skipped=skipped,
             nis=nis_sum / nis_n if nis_n else math.nan,
+            time_offset=float(x[X_TIME]),
+            time_offset_sigma=sig_t,
+            time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,
+            clock_drift=float(x[X_DRIFT]),
+            clock_drift_sigma=sig_r,
+            drift_sf_correlation=corr_r,
+            drift_observed=(prior_r > 0.0 and sig_r < OBSERVED_SHRINK * prior_r
+                            and abs(corr_r) < SEPARABLE_CORRELATION),
             state=tuple(float(v) for v in x),
             covariance=tuple(tuple(float(v) for v in row) for row in p),
         )

@@ -342,6 +342,15 @@ class GimbalOutput:
     mems_bias: float
     mems_scale_factor_error: float
 
+    def then(self, later: GimbalOutput) -> GimbalOutput:
+        """These rows followed by a later step's (the drawn errors are the same)."""
+        rows = {name: np.concatenate([getattr(self, name), getattr(later, name)])
+                for name in ('encoder_angle', 'encoder_count', 'residual_rate',
+                             'residual_rate_true', 'saturated', 'relative_angle_true',
+                             'encoder_error', 'motor_torque')}
+        return GimbalOutput(**rows, mems_bias=later.mems_bias,
+                            mems_scale_factor_error=later.mems_scale_factor_error)
+
 
 # Indices into the kernel's state and parameter vectors (plain float64 arrays keep the
 # numba kernel small and its signature fixed).
@@ -788,17 +797,4 @@ def simulate_gimbal(
         )
         raise ValueError(msg)
     gimbal = Gimbal(config, dt, rng, float(rate[0]), initial_lateral_accel=float(acc[0]))
-    first = gimbal.initial_output()
-    rest = gimbal.step(rate[1:], acc[1:])
-    return GimbalOutput(
-        encoder_angle=np.concatenate([first.encoder_angle, rest.encoder_angle]),
-        encoder_count=np.concatenate([first.encoder_count, rest.encoder_count]),
-        residual_rate=np.concatenate([first.residual_rate, rest.residual_rate]),
-        residual_rate_true=np.concatenate([first.residual_rate_true, rest.residual_rate_true]),
-        saturated=np.concatenate([first.saturated, rest.saturated]),
-        relative_angle_true=np.concatenate([first.relative_angle_true, rest.relative_angle_true]),
-        encoder_error=np.concatenate([first.encoder_error, rest.encoder_error]),
-        motor_torque=np.concatenate([first.motor_torque, rest.motor_torque]),
-        mems_bias=gimbal.mems_bias,
-        mems_scale_factor_error=gimbal.mems_scale_factor_error,
-    )
+    return gimbal.initial_output().then(gimbal.step(rate[1:], acc[1:]))

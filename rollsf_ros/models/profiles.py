@@ -98,7 +98,7 @@ from rollsf_ros.models.units import DEG, G0
 FloatArray = NDArray[np.float64]
 
 PROFILES = ('spin', 'spin_decay', 'level_cruise', 'spin_cone', 'ballistic')
-SPIN_RAMPS = ('linear', 'exponential')
+SPIN_RAMPS = ('linear', 'exponential', 'hold_ramp')
 SEA_LEVEL_DENSITY = 1.225
 """Air density at h = 0, kg/m³ (US Standard Atmosphere 1976)."""
 DENSITY_SCALE_HEIGHT = 9200.0
@@ -137,7 +137,9 @@ class FlightProfile:
         spin_rate_end_dps: spin rate at the end of the flight for a ramp (required by
             ``spin_decay``, optional for ``level_cruise`` and ``ballistic``, not allowed
             for ``spin`` and ``spin_cone``), same range; ``None``: constant spin.
-        spin_ramp: ``'linear'`` or ``'exponential'`` (ω = ω0·(ω1/ω0)^(t/T), rates > 0).
+        spin_ramp: ``'linear'``, ``'exponential'`` (ω = ω0·(ω1/ω0)^(t/T), rates > 0) or
+            ``'hold_ramp'`` (ω0 held for ``spin_hold_s``, then linear to ω1 at the end).
+        spin_hold_s: the hold of ``'hold_ramp'``, [0, duration) s.
         initial_roll_deg: roll angle φ0 at t = 0, finite °.
         heading_deg: heading of flight (and of the cone axis), clockwise from North, °.
         speed_mps: ``level_cruise`` ground speed, [0, 3000] m/s.
@@ -167,6 +169,7 @@ class FlightProfile:
     spin_rate_dps: float = 3600.0
     spin_rate_end_dps: float | None = None
     spin_ramp: str = 'linear'
+    spin_hold_s: float = 0.0
     initial_roll_deg: float = 0.0
     heading_deg: float = 0.0
     speed_mps: float = 300.0
@@ -213,6 +216,8 @@ class FlightProfile:
         if self.spin_ramp not in SPIN_RAMPS:
             msg = f'spin_ramp must be one of {SPIN_RAMPS}, got {self.spin_ramp!r}'
             raise ValueError(msg)
+        if self.spin_ramp == 'hold_ramp':
+            check_range('spin_hold_s', self.spin_hold_s, 0.0, dur, hi_open=True, unit='s')
         if self.spin_rate_end_dps is None:
             if self.profile == 'spin_decay':
                 msg = "spin_rate_end_dps is required by profile 'spin_decay', got None"
@@ -364,20 +369,22 @@ class _SpinLaw:
         w1 = self.w0 if p.spin_rate_end_dps is None else p.spin_rate_end_dps * DEG
         self.exponential = p.spin_ramp == 'exponential' and w1 != self.w0
         duration = p.n_samples * p.dt
-        # linear: φ̇ = w0 + a·t; exponential: φ̇ = w0·exp(lam·t)
-        self.a = (w1 - self.w0) / duration
+        # linear: φ̇ = w0 + a·(t − hold)⁺ (hold 0 unless hold_ramp); exponential: w0·exp(lam·t)
+        self.hold = p.spin_hold_s if p.spin_ramp == 'hold_ramp' else 0.0
+        self.a = (w1 - self.w0) / (duration - self.hold)
         self.lam = math.log(w1 / self.w0) / duration if self.exponential else 0.0
         self.omega_max = max(abs(self.w0), abs(w1))
 
     def angle(self, t: FloatArray) -> FloatArray:
         if self.exponential:
             return self.phi0 + self.w0 * np.expm1(self.lam * t) / self.lam
-        return self.phi0 + self.w0 * t + 0.5 * self.a * t * t
+        ramp = np.maximum(t - self.hold, 0.0)
+        return self.phi0 + self.w0 * t + 0.5 * self.a * ramp * ramp
 
     def rate(self, t: FloatArray) -> FloatArray:
         if self.exponential:
             return self.w0 * np.exp(self.lam * t)
-        return self.w0 + self.a * t
+        return self.w0 + self.a * np.maximum(t - self.hold, 0.0)
 
 
 def _heading_axes(p: FlightProfile) -> tuple[float, FloatArray]:

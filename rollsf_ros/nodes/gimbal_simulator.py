@@ -19,14 +19,15 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, stamp_ns
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
-from rollsf_ros.scenario import make_gimbal
+from rollsf_ros.scenario import make_gimbal, make_gimbal_sensors
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from rollsf_ros.models.gimbal import Gimbal
+    from rollsf_ros.models.gimbal_sensors import GimbalSensors
 
 JOINT = 'platform_roll'
 PLATFORM_FRAME = 'gimbal_platform'
@@ -59,7 +60,9 @@ class GimbalSimulator(GraphNode):
         self._imu.header.frame_id = PLATFORM_FRAME
         self._imu.orientation_covariance[0] = -1.0
         self._float = Float64()
-        self._pending: list[tuple[Imu, int, float, float]] = []
+        self._pending: list[tuple[int, float, float]] = []
+        self.sensors: GimbalSensors | None = None
+        self._next_mirror_ns = [0, 0]
         self._pending_ticks = 0
         self.create_timer(0.05, self._flush_stale, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -73,36 +76,44 @@ class GimbalSimulator(GraphNode):
             # loop is taken as settled on the t0 rate (see the model).
             self._t0_ns = self._last_ns = ns
             self._first = (msg, roll_rate, lateral)
+            self._next_mirror_ns = [ns, ns]
             return
         if ns <= self._last_ns:  # type: ignore[operator]
             self.rejected['stamp_backwards'] += 1
             return
         if self.gimbal is None:
-            first, rate0, lateral0 = self._first  # type: ignore[misc]  # set with _t0_ns
+            _, rate0, lateral0 = self._first  # type: ignore[misc]  # set with _t0_ns
             try:
                 self.gimbal = make_gimbal(self.params, (ns - self._t0_ns) * 1e-9, rate0,
                                           lateral0)
             except ValueError as err:
                 raise ParameterError(f'gimbal_simulator: {err}') from err
-            out0 = self.gimbal.initial_output()
-            self._publish(first, self._t0_ns, float(out0.encoder_angle[0]),
-                          float(out0.residual_rate[0]))
+            self.sensors = make_gimbal_sensors(self.params, self.gimbal, self._t0_ns)
         self._last_ns = ns
-        self._pending.append((msg, ns, roll_rate, lateral))
+        self._pending.append((ns, roll_rate, lateral))
         # One model call per BATCH samples (≈2 µs a sample instead of ≈20 µs for one).
         if len(self._pending) >= BATCH:
             self._step()
 
     def _step(self) -> None:
-        """Step the gimbal over the pending samples and publish their readings."""
+        """Step the gimbal over the pending samples and publish its sensors' readings."""
         pending, self._pending = self._pending, []
-        if not pending or self.gimbal is None:
+        if not pending or self.gimbal is None or self.sensors is None:
             return
-        out = self.gimbal.step(np.fromiter((p[2] for p in pending), float, len(pending)),
-                               np.fromiter((p[3] for p in pending), float, len(pending)))
-        encoder, residual = out.encoder_angle.tolist(), out.residual_rate.tolist()
-        for i, (msg, ns, _, _) in enumerate(pending):
-            self._publish(msg, ns, encoder[i], residual[i])
+        n = len(pending)
+        out = self.gimbal.step(np.fromiter((p[1] for p in pending), float, n),
+                               np.fromiter((p[2] for p in pending), float, n))
+        grid = np.fromiter((p[0] for p in pending), np.int64, n)
+        enc, gyro = self.sensors.push(grid, out.relative_angle_true, out.residual_rate,
+                                      out.saturated)
+        # in stamp order across the two streams, as one board would send them
+        for stream, ns, value in sorted(
+                [(0, t, v) for t, v, k in zip(enc.stamp_ns.tolist(), enc.value.tolist(),
+                                              enc.kept.tolist(), strict=True) if k]
+                + [(1, t, v) for t, v, k in zip(gyro.stamp_ns.tolist(), gyro.value.tolist(),
+                                                gyro.kept.tolist(), strict=True) if k],
+                key=lambda e: (e[1], e[0])):
+            self._publish(stream, ns, value)
 
     def _flush_stale(self) -> None:
         """Stand-alone, the stream may stop mid-batch: publish what waits (wall timer)."""
@@ -114,22 +125,28 @@ class GimbalSimulator(GraphNode):
         """Publish the samples still pending at the end of the flight (the runner's flush)."""
         self._step()
 
-    def _publish(self, msg: Imu, ns: int, encoder_angle: float, residual_rate: float) -> None:
-        self._joint.header.stamp = msg.header.stamp
-        self._joint.position[0] = encoder_angle
-        self._pub_joint.publish(self._joint)
-        self._imu.header.stamp = msg.header.stamp
-        self._imu.angular_velocity.x = residual_rate
-        self._pub_imu.publish(self._imu)
-        self.published['/gimbal/joint_states'] += 1
-        self.published['/gimbal/imu'] += 1
-        if self._t0_ns is not None and (ns - self._t0_ns) % self._out_period_ns == 0:
-            self._float.data = encoder_angle
-            self._pub_encoder.publish(self._float)
-            self._float.data = residual_rate
-            self._pub_residual.publish(self._float)
-            self.published['/gimbal/encoder_angle'] += 1
-            self.published['/gimbal/residual_rate'] += 1
+    def _publish(self, stream: int, ns: int, value: float) -> None:
+        """One reading: the encoder (stream 0) or the platform gyro (1), and its mirror."""
+        if stream == 0:
+            set_stamp(self._joint.header.stamp, ns)
+            self._joint.position[0] = value
+            self._pub_joint.publish(self._joint)
+            self.published['/gimbal/joint_states'] += 1
+            mirror, topic = self._pub_encoder, '/gimbal/encoder_angle'
+        else:
+            set_stamp(self._imu.header.stamp, ns)
+            self._imu.angular_velocity.x = value
+            self._pub_imu.publish(self._imu)
+            self.published['/gimbal/imu'] += 1
+            mirror, topic = self._pub_residual, '/gimbal/residual_rate'
+        # the plain mirrors at the output rate: the first reading at or after each instant
+        if ns >= self._next_mirror_ns[stream]:
+            period = self._out_period_ns
+            self._next_mirror_ns[stream] += period * ((ns - self._next_mirror_ns[stream])
+                                                      // period + 1)
+            self._float.data = value
+            mirror.publish(self._float)
+            self.published[topic] += 1
 
 
 NODE_CLASS = GimbalSimulator

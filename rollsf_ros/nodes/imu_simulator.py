@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -27,7 +28,7 @@ from std_msgs.msg import Float64
 from rollsf_ros import qos
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import simulate_vehicle
+from rollsf_ros.scenario import imu_schedule, simulate_vehicle
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -55,6 +56,8 @@ class ImuSimulator(GraphNode):
         self.duration = float(truth.t[-1] - truth.t[0])
         self.decimation = max(1, round(self.params['rate_hz'] / self.params['output_rate_hz']))
         self.stamps_ns = [round(t * 1e9) for t in truth.t]
+        # Which /imu/data samples reach the graph (the truth keeps every one).
+        self._kept = imu_schedule(self.params, np.asarray(self.stamps_ns)).kept.tolist()
         self.next_index = 0
         self.sim_time = float(truth.t[0])
         self.finished = False
@@ -78,9 +81,9 @@ class ImuSimulator(GraphNode):
         self._msg_roll = Float64()
         self._msg_clock = ClockMsg()
         # Plain lists: indexing them is several times faster than numpy scalars.
-        m = self.flight.measured
-        self._rate = (m.delta_theta / truth.dt).tolist()
-        self._force = (m.delta_v / truth.dt).tolist()
+        published = self.flight.published  # average or instantaneous (imu_sample_kind)
+        self._rate = published[:, :3].tolist()
+        self._force = published[:, 3:].tolist()
         self._true_rate = truth.omega_b.tolist()
         self._true_force = truth.specific_force_b.tolist()
         self._quat = truth.quat_nb.tolist()
@@ -144,7 +147,7 @@ class ImuSimulator(GraphNode):
         tr.linear_acceleration.x, tr.linear_acceleration.y, tr.linear_acceleration.z = f
         self._pub_truth.publish(tr)
         self.published['/truth/imu'] += 1
-        if k > 0:  # a measurement needs an interval: none at t0
+        if k > 0 and self._kept[k]:  # a measurement needs an interval: none at t0
             m = self._msg_imu
             m.header.stamp = tr.header.stamp
             w = self._rate[k]

@@ -18,7 +18,6 @@ and bias and corrects no roll, so the n-th message always belongs to the n-th in
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,22 +27,24 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.graph import corrector_topics
-from rollsf_ros.models.estimators import IntervalEstimate
+from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
 from rollsf_ros.models.units import DEG
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SF_CORRECTOR, ParameterError
-from rollsf_ros.scenario import make_estimator
+from rollsf_ros.scenario import make_aligner, make_estimator
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
 BATCH = 10
-"""Paired samples handed to the estimator at once."""
+"""IMU samples buffered before the streams are aligned and handed to the estimator."""
 FILTER_DIAGNOSTICS = (
     'bias', 'roll_correction', 'sf_sigma', 'bias_estimate', 'bias_sigma', 'mean_rate',
     'effective_sf_error', 'effective_sf_sigma', 'sf_bias_correlation', 'separable',
-    'roll_error', 'roll_sigma', 'lane_roll_error', 'skipped', 'nis')
+    'roll_error', 'roll_sigma', 'lane_roll_error', 'skipped', 'nis', 'time_offset',
+    'time_offset_sigma', 'time_offset_observed', 'clock_drift', 'clock_drift_sigma',
+    'drift_sf_correlation', 'drift_observed')
 """Fields of a Kalman interval reported as /diagnostics key-values (SI, repr)."""
 
 
@@ -57,13 +58,10 @@ class SfCorrector(GraphNode):
         self.estimates: list[IntervalEstimate] = []
         self.gimbal_range = self.params['gimbal_gyro_range_dps'] * DEG
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
-        self._imu: deque[tuple[int, float]] = deque()
-        self._encoder: deque[tuple[int, float]] = deque()
-        self._residual: deque[tuple[int, float]] = deque()
+        self.aligner = make_aligner(self.params)
+        self._imu: list[tuple[int, float]] = []
         self._first_ns: int | None = None
-        self._last_ns = -1
-        self._paired = 0
-        self._batch: list[tuple[float, float, float, float, bool]] = []
+        self._silent_said = False
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM)
         self.create_subscription(JointState, '/gimbal/joint_states', self._on_joint,
                                  qos.SENSOR_STREAM)
@@ -81,81 +79,67 @@ class SfCorrector(GraphNode):
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['/imu/data'] += 1
-        self._imu.append((stamp_ns(msg.header.stamp), msg.angular_velocity.x))
-        self._pair()
+        rate = msg.angular_velocity.x
+        if not math.isfinite(rate):
+            self.rejected['nonfinite'] += 1  # bridged over like a lost sample
+            return
+        self._imu.append((stamp_ns(msg.header.stamp), rate))
+        if len(self._imu) >= BATCH:
+            self._advance()
 
     def _on_joint(self, msg: JointState) -> None:
         self.received['/gimbal/joint_states'] += 1
         angle = msg.position[0] if len(msg.position) else math.nan
-        self._encoder.append((stamp_ns(msg.header.stamp), angle))
-        self._pair()
+        self.aligner.add_encoder(stamp_ns(msg.header.stamp), angle)
 
     def _on_gimbal_imu(self, msg: Imu) -> None:
         self.received['/gimbal/imu'] += 1
-        self._residual.append((stamp_ns(msg.header.stamp), msg.angular_velocity.x))
-        self._pair()
+        self.aligner.add_gyro(stamp_ns(msg.header.stamp), msg.angular_velocity.x)
 
-    def _pair(self) -> None:
-        """Move every sample present on all three streams into the batch, by stamp."""
-        enc, res, imu = self._encoder, self._residual, self._imu
-        while enc and res:
-            ns = enc[0][0]
-            if res[0][0] != ns:  # a gimbal reading without its partner: drop the older
-                (enc if enc[0][0] < res[0][0] else res).popleft()
-                self.rejected['gimbal_unpaired'] += 1
-                continue
-            if self._first_ns is None:
-                # t0: the gimbal's initial reading; the IMU has no interval ending there.
-                self._first_ns = ns
-                roll_rate = 0.0
-            else:
-                while imu and imu[0][0] < ns:
-                    imu_ns, rate = imu.popleft()
-                    if imu_ns > self._last_ns:
-                        # Its gimbal readings were lost (each stream arrives in order):
-                        # the lane integrates this sample, so the estimator must count its
-                        # roll angle; the GS has nothing at this stamp.
-                        self.rejected['gimbal_missing'] += 1
-                        self._add(imu_ns, rate, math.nan, math.nan, saturated=False)
-                    else:
-                        self.rejected['imu_unpaired'] += 1
-                if not imu:
-                    return  # wait for the IMU sample of this stamp
-                roll_rate = imu.popleft()[1] if imu[0][0] == ns else math.nan
-            residual = res.popleft()[1]
-            encoder = enc.popleft()[1]
-            saturated = abs(residual) >= self.gimbal_range
-            self._add(ns, roll_rate, residual, encoder, saturated=saturated)
-
-    def _add(self, ns: int, roll_rate: float, residual: float, encoder: float, *,
-             saturated: bool) -> None:
-        """Batch one sample (stamp in ns); hand a full batch to the estimator."""
-        # Time from t0, in s: a float cannot hold an epoch stamp (≈1.7e9 s) to better than
-        # ≈0.2 µs, which is 240 ppm of a 1 ms sample interval.
-        t_rel = (ns - self._first_ns) * 1e-9  # type: ignore[operator]
-        self._batch.append((t_rel, roll_rate, residual, encoder, saturated))
-        self._last_ns = ns
-        self._paired += 1
-        # Batches end every BATCH samples from t0, so one ends on every interval end that is
-        # a whole number of batches (5 s at 1 kHz): K goes out without waiting.
-        if self._paired % BATCH == 1:
-            self._estimate()
-
-    def _estimate(self) -> None:
-        if not self._batch or (self.estimator is None and len(self._batch) < 2):
-            return  # the estimator needs dt: the first two samples' stamp step
-        t, roll_rate, residual, encoder, saturated = (np.asarray(c) for c in zip(
-            *self._batch, strict=True))
-        self._batch.clear()
+    def _advance(self, *, final: bool = False) -> None:
+        """Bring what is buffered onto the IMU's stamps; hand it to the estimator."""
+        if self._imu:
+            t, rate = zip(*self._imu, strict=True)
+            self._imu.clear()
+            self.aligner.add_imu(np.asarray(t, dtype=np.int64), np.asarray(rate))
+        aligned = self.aligner.pop(final=final)
+        self._say_silent()
+        if len(aligned) == 0:
+            return
+        if self._first_ns is None:
+            self._first_ns = int(aligned.stamp_ns[0])
         if self.estimator is None:
             try:
-                self.estimator = make_estimator(self.params, float(t[1] - t[0]))
+                self.estimator = make_estimator(self.params, self.aligner.dt_ns * 1e-9)  # type: ignore[operator]
             except ValueError as err:
                 raise ParameterError(f'sf_corrector: {err}') from err
-        for est in self.estimator.update(t, roll_rate, residual, encoder, saturated):
+        # Time from t0, in s: a float cannot hold an epoch stamp (≈1.7e9 s) to better than
+        # ≈0.2 µs, which is 240 ppm of a 1 ms sample interval.
+        t_rel = (aligned.stamp_ns - self._first_ns) * 1e-9
+        for est in self.estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
+                                         aligned.encoder_angle, aligned.flags & _GIMBAL_SAT > 0,
+                                         None, gaps=aligned.flags & _GAP > 0):
             for index in range(len(self.estimates) + 1, est.index):
                 self._publish(self._empty_interval(index))
             self._publish(est)
+
+    def _say_silent(self) -> None:
+        """An ERROR on /diagnostics, once, when the gimbal streams stop coming."""
+        since = self.aligner.counters.silent_since_ns
+        if since is None or self._silent_said:
+            return
+        self._silent_said = True
+        wait = self.params['input_timeout_s']
+        msg = (f'gimbal streams silent since {since * 1e-9:.3f} s ({wait} s of IMU samples '
+               'came without a gimbal reading): no GS reference, K held')
+        self.get_logger().error(msg)
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
+                                  name=self.get_fully_qualified_name(), message=msg,
+                                  values=[KeyValue(key='silent_since', value=repr(since * 1e-9))])
+        diag = DiagnosticArray(status=[status])
+        set_stamp(diag.header.stamp, since)
+        self._pub_diag.publish(diag)
+        self.published['/diagnostics'] += 1
 
     def _empty_interval(self, index: int) -> IntervalEstimate:
         """An interval without a single sample, inside a gap longer than the period.
@@ -211,8 +195,13 @@ class SfCorrector(GraphNode):
         self.published['/diagnostics'] += 1
 
     def finish(self) -> None:
-        """Hand the estimator what is still batched at the end of the flight."""
-        self._estimate()
+        """Hand the estimator what is still buffered at the end of the flight."""
+        self._advance(final=True)
+        c = self.aligner.counters
+        for name, count in (('gimbal_missing', c.missing), ('gimbal_gaps', c.gimbal_gaps),
+                            ('imu_bridged', self.aligner.bridge.bridged)):
+            if count:
+                self.rejected[name] = count
 
 
 NODE_CLASS = SfCorrector

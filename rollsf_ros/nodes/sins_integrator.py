@@ -27,6 +27,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
+from rollsf_ros.models.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.models.rotation import quat_rotate_inverse
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
@@ -39,8 +40,6 @@ if TYPE_CHECKING:
 
 BODY_FRAME = 'base_link'
 WORLD_FRAME = 'odom'
-GAP_FACTOR = 1.5
-"""A stamp step larger than this many sample intervals is a gap."""
 ATTITUDE_NORM_TOLERANCE = 1e-3
 """Allowed departure of `initial_attitude` from a unit norm (it is then normalised): typed
 quaternions with four decimals pass, a wrong one ([0, 0, 0, 0], [2, 0, 0, 0]) does not."""
@@ -72,6 +71,13 @@ class SinsIntegrator(GraphNode):
         self.strapdown: Strapdown | None = None
         self.dt_ns: int | None = None
         self._last_ns = self.t0_ns
+        self.wait_ns = round(p['correction_wait_s'] * 1e9)
+        self.bridge = ImuBridge(math.inf)
+        self._average = IntervalAverage() if p['imu_sample_kind'] == 'instantaneous' else None
+        self._overdue_said: set[int] = set()
+        # outputs on the output grid from t0: the first sample at or after each instant
+        self._next_out_ns = self.t0_ns + self.out_period_ns
+        self._next_trigger_ns = self._next_out_ns
         self._stamps: list[int] = []
         self._rates: list[tuple[float, float, float, float, float, float]] = []
         topics = ['/imu/data']
@@ -114,29 +120,40 @@ class SinsIntegrator(GraphNode):
             self._reject('stamp_backwards', ns)
             return
         if not all(math.isfinite(v) for v in sample):
-            self._reject('nonfinite', ns)
-            self._last_ns = ns  # its interval is lost, and said so: not a gap as well
+            self._reject('nonfinite', ns)  # bridged over like a lost sample
+            if self.dt_ns is None:
+                self._last_ns = ns  # the sample interval comes from the next two samples
             return
         if self.dt_ns is None:
             self.dt_ns = ns - self._last_ns  # t0, or a first sample that was skipped
+            self.bridge.dt_ns = self.dt_ns
             try:
                 self.strapdown = make_strapdown(self.params, self.dt_ns * 1e-9)
             except ValueError as err:
                 raise ParameterError(f'sins_integrator: {err}') from err
-        elif ns - self._last_ns > GAP_FACTOR * self.dt_ns:
-            self._reject('gap', ns, accept=True)
         self._last_ns = ns
-        self._stamps.append(ns)
-        self._rates.append(sample)
-        if (ns - self.t0_ns) % self.out_period_ns == 0:
+        before = self.bridge.bridged
+        out = self.bridge.push(np.array([ns], dtype=np.int64), np.array([sample]))
+        if self.bridge.bridged > before:
+            self.rejected['gap'] += 1  # bridged, and said
+            self._reject('gap', ns, accept=True,
+                         detail=f'{self.bridge.bridged - before} samples bridged')
+        samples = out.samples if self._average is None else self._average.push(out.samples)
+        self._stamps.extend(out.stamp_ns.tolist())
+        self._rates.extend(map(tuple, samples.tolist()))
+        if ns >= self._next_trigger_ns:
+            self._next_trigger_ns += self.out_period_ns * (
+                (ns - self._next_trigger_ns) // self.out_period_ns + 1)
             self._integrate_ready()
 
-    def _reject(self, reason: str, ns: int, *, accept: bool = False) -> None:
-        """Count a bad sample and say so on /diagnostics (a gap is integrated, and said)."""
-        self.rejected[reason] += 1
+    def _reject(self, reason: str, ns: int, *, accept: bool = False, detail: str = '') -> None:
+        """Count a bad sample and say so on /diagnostics (a gap is bridged, and said)."""
+        if not accept:
+            self.rejected[reason] += 1
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN, name=self.get_fully_qualified_name(),
-            message=f'{reason} at {ns * 1e-9:.6f} s' + ('' if accept else ': sample skipped'),
+            message=f'{reason} at {ns * 1e-9:.6f} s' + (f': {detail}' if detail else '')
+            + ('' if accept else ': sample skipped'),
             values=[KeyValue(key=reason, value=str(self.rejected[reason]))])
         diag = DiagnosticArray(status=[status])
         set_stamp(diag.header.stamp, ns)
@@ -149,8 +166,13 @@ class SinsIntegrator(GraphNode):
         """Correction interval j of the sample stamped ns: (t_{j-1}, t_j] is j."""
         return int(-(-(ns - self.t0_ns) // self.period_ns))
 
-    def _correction_for(self, ns: int) -> tuple[float, float, int] | None:
-        """K, bias and roll corrections due before the sample stamped ns (None: not known yet).
+    def _correction_for(self, ns: int, newest_ns: int) -> tuple[float, float, int] | None:
+        """K, bias and roll corrections due before the sample stamped ns (None: wait).
+
+        The results of the interval ending at t_n are due for the samples after t_n; once
+        IMU stamps (``newest_ns``) pass t_n + ``correction_wait_s`` they are overdue, and
+        the sample goes on with the last results known (a late K applies from the next
+        sample on, never backwards).
 
         Returns:
             (K, bias rad/s, number of roll corrections to apply before it), or None.
@@ -160,26 +182,48 @@ class SinsIntegrator(GraphNode):
         due = self._interval(ns) - 1  # interval j's samples follow the (j-1)-th results
         if due <= 0:
             return 1.0, 0.0, 0
-        if (len(self.corrections) < due or (self.use_bias and len(self.biases) < due)
-                or (self.use_aiding and len(self.roll_corrections) < due)):
-            return None
+        known = min(len(self.corrections),
+                    len(self.biases) if self.use_bias else due,
+                    len(self.roll_corrections) if self.use_aiding else due)
+        if known < due:
+            if newest_ns < self.t0_ns + due * self.period_ns + self.wait_ns:
+                return None
+            self._overdue(due, ns)
+            due = known
+            if due == 0:
+                return 1.0, 0.0, 0
         bias = float(self.biases[due - 1]) if self.use_bias else 0.0
         return float(self.corrections[due - 1]), bias, due if self.use_aiding else 0
+
+    def _overdue(self, index: int, ns: int) -> None:
+        """Say once per interval that its results are overdue and the lane goes on without."""
+        self.rejected['correction_overdue'] += 1
+        if index in self._overdue_said:
+            return
+        self._overdue_said.add(index)
+        k = self.corrections[-1] if self.corrections else 1.0
+        msg = (f'K of interval {index} overdue at {ns * 1e-9:.3f} s (waited '
+               f'{self.params["correction_wait_s"]} s of IMU stamps): going on with K = {k!r}')
+        if len(self._overdue_said) == 1:
+            self.get_logger().warning(msg)
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN,
+                                  name=self.get_fully_qualified_name(), message=msg,
+                                  values=[KeyValue(key='correction_overdue', value=str(index))])
+        diag = DiagnosticArray(status=[status])
+        set_stamp(diag.header.stamp, ns)
+        self._pub_diag.publish(diag)
+        self.published['/diagnostics'] += 1
 
     def _integrate_ready(self, *, final: bool = False) -> None:
         if self.strapdown is None or not self._stamps:
             return
         plan: list[tuple[float, float, int]] = []
+        # at the end of the flight nothing more will come: everything is overdue
+        newest = 2**62 if final else self._stamps[-1]
         for ns in self._stamps:
-            kb = self._correction_for(ns)
+            kb = self._correction_for(ns, newest)
             if kb is None:
-                if not final:
-                    break
-                self.rejected['correction_missing'] += 1
-                kb = (self.corrections[-1] if self.corrections else 1.0,
-                      self.biases[-1] if self.use_bias and self.biases else 0.0,
-                      min(max(self._interval(ns) - 1, 0), len(self.roll_corrections))
-                      if self.use_aiding else 0)
+                break
             plan.append(kb)
         n = len(plan)
         if n == 0:
@@ -206,7 +250,9 @@ class SinsIntegrator(GraphNode):
             vel_b = quat_rotate_inverse(nav.quat_nb, nav.vel_n)  # Odometry twist: body frame
             for i in range(start, stop):
                 ns = stamps[i]
-                if (ns - self.t0_ns) % self.out_period_ns == 0:
+                if ns >= self._next_out_ns:
+                    self._next_out_ns += self.out_period_ns * (
+                        (ns - self._next_out_ns) // self.out_period_ns + 1)
                     # the twist is the rate this lane integrates: K·ω_x − bias on the roll
                     rate = rates[i, :3] * (scales[i], 1.0, 1.0) - (biases[i], 0.0, 0.0)
                     self._publish(ns, nav, i - start, vel_b[i - start], rate)

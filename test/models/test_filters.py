@@ -23,6 +23,7 @@ from rollsf_ros.models.estimators import PaperEstimator
 from rollsf_ros.models.filters import (
     SEPARABLE_CORRELATION,
     X_BIAS,
+    X_DRIFT,
     X_ENC,
     X_GS,
     X_GS_BIAS,
@@ -30,6 +31,7 @@ from rollsf_ros.models.filters import (
     X_OFFSET,
     X_ROLL,
     X_SF,
+    X_TIME,
     FilterEstimate,
     KalmanRollEstimator,
     RollFilterConfig,
@@ -60,13 +62,25 @@ def flight(
     rate_end_dps: float | None = None,
     residual_dps: float = 5.0,
     config: RollFilterConfig = CONFIG,
+    hold_s: float = 0.0,
 ) -> Flight:
-    """A flight from the filter's model, its constants and walks drawn from the prior."""
+    """A flight from the filter's model, its constants and walks drawn from the prior.
+
+    The encoder is read at the true instant t − δτ − r·t of its IMU stamp t (δτ and r drawn
+    from the time-offset and clock-drift priors); the spin is held for ``hold_s``, then
+    ramped linearly to ``rate_end_dps``.
+    """
     n = round(duration / DT)
     t = np.arange(n + 1) * DT
     w0 = rate_dps * DEG
     w1 = w0 if rate_end_dps is None else rate_end_dps * DEG
-    gamma = w0 * t + 0.5 * (w1 - w0) / duration * t * t
+
+    def swept(tt: np.ndarray) -> np.ndarray:
+        ramp = np.maximum(tt - hold_s, 0.0)
+        out: np.ndarray = w0 * tt + 0.5 * (w1 - w0) / (duration - hold_s) * ramp * ramp
+        return out
+
+    gamma = swept(t)
     p0, qd = config.initial_covariance(), config.process_noise()
     x = rng.standard_normal(config.size) * np.sqrt(np.diag(p0))
     walk = [
@@ -81,7 +95,11 @@ def flight(
         + bias[:-1]
         + rng.standard_normal(n) * math.sqrt(qd[0] / DT)
     )
-    wn_angle = residual_dps * DEG / 0.7 * (1.0 - np.cos(0.7 * t))  # ∫ω_n, ω_n = A·sin 0.7t
+    def platform(tt: np.ndarray) -> np.ndarray:  # ∫ω_n, ω_n = A·sin 0.7t
+        out: np.ndarray = residual_dps * DEG / 0.7 * (1.0 - np.cos(0.7 * tt))
+        return out
+
+    wn_angle = platform(t)
     residual = np.zeros(n + 1)
     residual[1:] = (
         (1 + x[X_GS_SF]) * np.diff(wn_angle) / DT
@@ -89,14 +107,16 @@ def flight(
         + rng.standard_normal(n) * math.sqrt(qd[1] / DT)
     )
     alpha = 0.3 + wn_angle - gamma
+    late = t - x[X_TIME] - x[X_DRIFT] * t  # the true instant of each encoder reading
+    alpha_read = 0.3 + platform(late) - swept(late)
     # The error is a Fourier series in the (unquantised) reading θ = α + e(θ): solve it.
-    theta = alpha.copy()
+    theta = alpha_read.copy()
     for _ in range(6):  # contraction factor |de/dθ| < 0.02: 1e-10 rad after 6
         e = np.zeros_like(alpha)
         for h in range(config.encoder_harmonics):
             a, b = x[X_ENC + 2 * h], x[X_ENC + 2 * h + 1]
             e += a * np.sin((h + 1) * theta) + b * np.cos((h + 1) * theta)
-        theta = alpha + e
+        theta = alpha_read + e
     q = config.count_step
     enc = np.floor(theta / q) * q
     truth = np.tile(x, (n + 1, 1))
@@ -104,7 +124,8 @@ def flight(
     truth[:, X_GS] = np.cumsum(residual * DT) - wn_angle
     truth[:, X_BIAS] = bias
     truth[:, X_GS_BIAS] = gs_bias
-    truth[:, X_OFFSET] = alpha[0] - enc[0]
+    # o is the first reading's own error: its time offset is in (ω − ω0)·δτ, not here
+    truth[:, X_OFFSET] = alpha[0] - enc[0] + w0 * x[X_TIME]
     return Flight(t, rate, residual, enc, truth, gamma)
 
 
@@ -129,16 +150,24 @@ def run(
     return out
 
 
+def estimated(e: FilterEstimate) -> np.ndarray:
+    """The states the filter estimates (a prior of 0 pins a state: not estimated)."""
+    out: np.ndarray = np.diag(np.array(e.covariance)) > 0.0
+    return out
+
+
 def normalised_error(f: Flight, e: FilterEstimate) -> np.ndarray:
-    """(x̂ − x)/σ per state at the interval's end."""
+    """(x̂ − x)/σ per estimated state at the interval's end."""
     x = f.truth[round(e.t_end / DT)]
-    z: np.ndarray = (np.array(e.state) - x) / np.sqrt(np.diag(np.array(e.covariance)))
+    use = estimated(e)
+    z: np.ndarray = ((np.array(e.state) - x) / np.sqrt(np.diag(np.array(e.covariance))))[use]
     return z
 
 
 def nees(f: Flight, e: FilterEstimate) -> float:
-    err = np.array(e.state) - f.truth[round(e.t_end / DT)]
-    return float(err @ np.linalg.solve(np.array(e.covariance), err))
+    use = estimated(e)
+    err = (np.array(e.state) - f.truth[round(e.t_end / DT)])[use]
+    return float(err @ np.linalg.solve(np.array(e.covariance)[np.ix_(use, use)], err))
 
 
 # --- accuracy and consistency ---------------------------------------------------------------
@@ -153,7 +182,8 @@ def test_every_state_within_its_3_sigma(rate: float, rate_end: float | None) -> 
     for e in est:
         # 3σ: each of 11 states; a consistent filter exceeds it with probability 0.27 %
         z = normalised_error(f, e)
-        assert np.all(np.abs(z) < 3.0), dict(zip(state_names(2), np.round(z, 2), strict=True))
+        names = [n for n, u in zip(state_names(2), estimated(e), strict=True) if u]
+        assert np.all(np.abs(z) < 3.0), dict(zip(names, np.round(z, 2), strict=True))
         # what the lane applies: the effective rate error at the interval's mean rate
         x = f.truth[round(e.t_end / DT)]
         eff = x[X_SF] + x[X_BIAS] / e.mean_rate
@@ -169,8 +199,10 @@ def test_nees_of_a_monte_carlo_is_within_its_chi_square_bounds() -> None:
     values = []
     for i in range(runs):
         f = flight(np.random.default_rng(1000 + i), duration=5.0, rate_end_dps=3000.0)
-        values.append(nees(f, run(f)[-1]))
-    n = CONFIG.size
+        last = run(f)[-1]
+        values.append(nees(f, last))
+    n = int(np.count_nonzero(estimated(last)))
+    assert n == CONFIG.size - 2  # all but the two timing states (priors 0: not estimated)
     low, high = stats.chi2.ppf([0.025, 0.975], runs * n) / runs
     assert low < np.mean(values) < high
 
@@ -399,3 +431,58 @@ def test_bad_inputs_are_rejected() -> None:
         est.update(np.zeros(3), np.zeros(3), np.zeros(2), np.zeros(3))
     with pytest.raises(ValueError, match='flags'):
         est.update(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2, bool))
+
+
+# --- the gimbal's time offset and clock drift ---------------------------------------------
+
+TIMED = dataclasses.replace(CONFIG, time_offset_sigma_s=100e-6)
+
+
+def test_time_offset_is_consistent_where_a_ramp_makes_it_observable() -> None:
+    # 50 flights of 6 s: 2 s held at 3600 °/s, then ramped to 2400 °/s (the hold-then-ramp
+    # that separates the offset from the encoder's zero offset). The offset (drawn from its
+    # 100 µs prior) is estimated, consistently: the mean NEES of all states, and that of
+    # the offset alone, lie in their chi-square 95 % intervals.
+    runs = 50
+    every, alone, sigmas = [], [], []
+    for i in range(runs):
+        f = flight(np.random.default_rng(2000 + i), duration=6.0, rate_end_dps=2400.0,
+                   hold_s=2.0, config=TIMED)
+        last = run(f, TIMED)[-1]
+        assert last.time_offset_observed
+        every.append(nees(f, last))
+        err = last.time_offset - f.truth[-1, X_TIME]
+        alone.append(err**2 / last.time_offset_sigma**2)
+        sigmas.append(last.time_offset_sigma)
+    n = int(np.count_nonzero(estimated(last)))
+    assert n == TIMED.size - 1  # the drift is not estimated
+    low, high = stats.chi2.ppf([0.025, 0.975], runs * n) / runs
+    assert low < np.mean(every) < high
+    low1, high1 = stats.chi2.ppf([0.025, 0.975], runs) / runs
+    assert low1 < np.mean(alone) < high1
+    assert np.median(sigmas) < 0.5 * TIMED.time_offset_sigma_s
+
+
+def test_at_constant_spin_the_time_offset_is_not_observable_and_keeps_its_prior() -> None:
+    # (ω − ω0)·δτ is 0 at constant spin: the offset is a constant roll offset, merged with
+    # the encoder's zero offset, harmless to the SF. The filter says so and keeps its prior.
+    f = flight(np.random.default_rng(5), config=TIMED)
+    est = run(f, TIMED)
+    assert all(e.accepted for e in est)
+    last = est[-1]
+    assert not last.time_offset_observed
+    assert last.time_offset_sigma == pytest.approx(TIMED.time_offset_sigma_s, rel=0.05)
+    z = normalised_error(f, last)
+    assert np.all(np.abs(z) < 3.0)
+
+
+def test_at_constant_spin_a_clock_drift_is_an_sf_error() -> None:
+    # r·ω·t has the shape of Δ1·Γ: the filter cannot tell them apart, says so, and its
+    # effective SF estimate carries the drift (what the lane then applies).
+    cfg = dataclasses.replace(CONFIG, clock_drift_sigma_ppm=50.0)
+    f = flight(np.random.default_rng(6), config=cfg)
+    last = run(f, cfg)[-1]
+    assert not last.drift_observed
+    assert abs(last.drift_sf_correlation) > SEPARABLE_CORRELATION
+    z = normalised_error(f, last)
+    assert np.all(np.abs(z) < 3.0)

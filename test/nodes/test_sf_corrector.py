@@ -248,8 +248,8 @@ def faulty(fault: str) -> Samples:
     return s
 
 
-@pytest.mark.parametrize('fault', ['nonfinite', 'stamp_backwards', 'gap', 'gimbal_saturation'])
-def test_a_bad_interval_is_rejected_and_k_held(bench: Bench, fault: str) -> None:
+def test_a_saturated_interval_is_rejected_and_k_held(bench: Bench) -> None:
+    fault = 'gimbal_saturation'
     s = faulty(fault)
     out = run(bench, s, period_s=1.0)
     k_good = [1.0 / (1.0 + 600.0 * PPM), 1.0 / (1.0 + 1200.0 * PPM)]
@@ -264,20 +264,30 @@ def test_a_bad_interval_is_rejected_and_k_held(bench: Bench, fault: str) -> None
     assert warn.message == f'interval 2 rejected: {fault}; K held'
     assert {v.key: v.value for v in warn.values}['reason'] == repr(fault)
     # the same as the model on the same sample sequence
-    kept = [i for i in range(len(s.stamps_ns)) if s.gimbal[i]]
-    sub = Samples(
-        stamps_ns=[s.stamps_ns[i] for i in kept],
-        rate=[s.rate[i] for i in kept],
-        encoder=[s.encoder[i] for i in kept],
-        residual=[s.residual[i] for i in kept],
-        imu=[s.imu[i] for i in kept],
-        gimbal=[True] * len(kept),
-    )
-    expected = offline(sub, 1.0)
+    expected = offline(s, 1.0)
     assert [m.data for m in out.k] == pytest.approx(
         [e.correction for e in expected], abs=1e-12, rel=0
     )
     assert [e.reason for e in expected] == ['', fault, '']
+
+
+@pytest.mark.parametrize('fault', ['nonfinite', 'stamp_backwards', 'gap'])
+def test_lost_repeated_and_nonfinite_samples_are_bridged_not_rejected(
+    bench: Bench, fault: str
+) -> None:
+    # A NaN roll rate, a sample sent twice, 3 samples lost on every stream: what is missing
+    # (≤ 3 ms, far under max_gap_s) is bridged, so interval 2 keeps its estimate. The
+    # spin wobbles (4320 ± 180 °/s), so the bridge is not exact: its SF error, from the
+    # rate's curvature over 3 ms and the SINS-guided encoder reading, stays below 1e-8.
+    s = faulty(fault)
+    out = run(bench, s, period_s=1.0)
+    k_true = [1.0 / (1.0 + ppm * PPM) for ppm in (600.0, 900.0, 1200.0)]
+    assert [m.data for m in out.k] == pytest.approx(k_true, abs=1e-8, rel=0)
+    assert [st.level for st in status(out)] == [DiagnosticStatus.OK] * 3
+    counted = {'nonfinite': 'nonfinite', 'stamp_backwards': None, 'gap': 'imu_bridged'}[fault]
+    if counted:
+        assert out.node.rejected[counted] >= 1
+    assert out.node.aligner.counters.missing == 0
 
 
 def test_a_gap_longer_than_a_period_keeps_k_in_step(bench: Bench) -> None:
@@ -297,12 +307,10 @@ def test_a_gap_longer_than_a_period_keeps_k_in_step(bench: Bench) -> None:
     )
 
 
-def test_kalman_lane_publishes_bias_and_roll_corrections_even_without_gimbal_readings(
-    bench: Bench,
-) -> None:
+def test_kalman_lane_bridges_lost_gimbal_readings(bench: Bench) -> None:
     # Interval 2 of 3 loses 3 gimbal readings while its IMU samples arrive: the lane still
-    # integrates them, so the estimator must count their roll angle (a NaN gimbal sample),
-    # else its roll correction would miss 3 samples' angle (0.23 rad at 4320 °/s).
+    # integrates them, and the GS reference at those stamps is bridged (SINS-guided
+    # encoder, interpolated platform angle), so the interval keeps its roll correction.
     s = synthetic(3.0, lambda t: 600.0, spin_dps=4320.0, wobble_rad=1.0, wobble_hz=0.5)
     for j in range(1500, 1503):
         s.gimbal[j] = False
@@ -310,20 +318,21 @@ def test_kalman_lane_publishes_bias_and_roll_corrections_even_without_gimbal_rea
     roll = bench.collect(Float64, f'{LANE}/sf/roll_correction', qos.RESULT)
     out = run(bench, s, period_s=1.0, method='kalman_aided')
     assert bench.spin_until(lambda: len(bias) == len(roll) == 3)
+    assert [e.accepted for e in out.node.estimates] == [True, True, True]
+    assert all(m.data != 0.0 for m in roll)
+    # the same filter on the complete record: the bridge costs < 2e-9 of K, < 1 µrad of roll
     t, rate, residual, encoder = s.arrays()
-    lost = ~np.array(s.gimbal)
-    residual[lost] = encoder[lost] = math.nan
-    config = RollFilterConfig(period_s=1.0, aid_roll=True)
+    config = RollFilterConfig(period_s=1.0, aid_roll=True, time_offset_sigma_s=1e-4)
     expected = kalman_estimates(t, rate, residual, encoder, config, dt=1e-3)
-    assert [m.data for m in out.k] == [e.correction for e in expected]
-    assert [m.data for m in bias] == [e.bias for e in expected]
-    assert [m.data for m in roll] == [e.roll_correction for e in expected]
-    assert [e.reason for e in expected] == ['', 'nonfinite', '']
-    assert roll[1].data == 0.0  # rejected: no correction, K and bias held
-    assert out.node.rejected['gimbal_missing'] == 3
+    assert [m.data for m in out.k] == pytest.approx([e.correction for e in expected],
+                                                     abs=2e-9, rel=0)
+    assert [m.data for m in roll] == pytest.approx([e.roll_correction for e in expected],
+                                                   abs=1e-6, rel=0)
+    assert out.node.aligner.counters.missing == 0
     values = {v.key: v.value for v in status(out)[2].values}
     assert values['separable'] in ('True', 'False')
     assert float(values['effective_sf_sigma']) > 0.0
+    assert values['time_offset_observed'] in ('True', 'False')
 
 
 @pytest.mark.parametrize(

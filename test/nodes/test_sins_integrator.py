@@ -352,12 +352,12 @@ def test_a_corrected_lane_without_k_flushes_at_the_end(bench: Bench) -> None:
     settle(bench, ln)
     assert len(ln.odom) == N // OUT_EVERY
     # every sample after t1 lacked its K: counted, and integrated with K = 1
-    assert ln.node.rejected == {'correction_missing': N - round(PERIOD_S / DT)}
+    assert ln.node.rejected == {'correction_overdue': N - round(PERIOD_S / DT)}
     rows = list(range(1, N + 1))
     assert_lane_is(ln, rows, offline(rows))
 
 
-def test_bad_samples_are_counted_reported_and_skipped(bench: Bench) -> None:
+def test_bad_samples_are_counted_reported_and_bridged(bench: Bench) -> None:
     raw = lane(bench, '/raw', use_correction=False)
     diagnostics = bench.collect(DiagnosticArray, '/diagnostics', qos.RESULT)
     nan = 105
@@ -371,27 +371,37 @@ def test_bad_samples_are_counted_reported_and_skipped(bench: Bench) -> None:
             msgs.append(imu_msg(150))  # sample 150 once more: its stamp goes backwards
     send(bench, msgs, raw)
     settle(bench, raw)
-    assert bench.spin_until(lambda: len(diagnostics) == 3, timeout_s=3), (
+    assert bench.spin_until(lambda: len(diagnostics) == 4, timeout_s=3), (
         raw.node.rejected,
         [d.status[0].message for d in diagnostics],
     )
-    assert raw.node.rejected == {'nonfinite': 1, 'stamp_backwards': 1, 'gap': 1}
+    assert raw.node.rejected == {'nonfinite': 1, 'stamp_backwards': 1, 'gap': 2}
     st = [d.status[0] for d in diagnostics]
     assert {s.level for s in st} == {DiagnosticStatus.WARN}
     assert {s.name for s in st} == {'/raw/sins_integrator'}
     assert [s.message for s in st] == [
         'nonfinite at 0.105000 s: sample skipped',
+        'gap at 0.106000 s: 1 samples bridged',
         'stamp_backwards at 0.150000 s: sample skipped',
-        'gap at 0.303000 s',
+        'gap at 0.303000 s: 3 samples bridged',
     ]
     assert [stamp_ns(d.header.stamp) for d in diagnostics] == [
         105 * DT_NS,
+        106 * DT_NS,
         150 * DT_NS,
         303 * DT_NS,
     ]
-    # the NaN and the replayed sample are not integrated; across the gap the next sample is
-    rows = [k for k in range(1, N + 1) if k != nan and k not in gap]
-    assert_lane_is(raw, rows, offline(rows))
+    # The lost samples are bridged on the grid (the NaN one too): a pure spin's rate is
+    # constant, so the bridge gives back the 4 × 3.6° exactly and the roll is that of the
+    # lane without losses to rounding; the specific force turns with the body, so the
+    # bridge's chord leaves a trace in the position (stated bound: 1 µm after 1 s).
+    rows = list(range(1, N + 1))
+    nav = offline(rows)
+    at = [k for k in rows if k % OUT_EVERY == 0]
+    assert [stamp_ns(m.header.stamp) for m in raw.odom] == [k * DT_NS for k in at]
+    assert np.abs(np.array([m.data for m in raw.roll]) - nav.roll[at]).max() < 1e-12
+    _, p = pose(raw.odom)
+    assert np.abs(p - nav.pos_n[at]).max() < 1e-6
 
 
 def test_a_bad_first_sample_does_not_set_the_sample_interval(bench: Bench) -> None:

@@ -1,0 +1,634 @@
+"""Each sensor stream at its own stamps, brought onto the SINS IMU's stamps.
+
+Two steps, both streaming (fed in batches of any size they give the same samples as one
+call over the whole record):
+
+- :class:`ImuBridge` fills lost IMU samples on the IMU's own grid, interpolating every
+  channel linearly between the samples either side, so that an integrator keeps the angle
+  swept while samples were missing (a lost sample at 3600 °/s and 1 kHz is 3.6° of roll).
+- :class:`GsAligner` evaluates the gyrostabilizer's roll reference at the IMU's stamps:
+  the platform gyro's integrated rate from its own samples, and the encoder reading by
+  interpolation between its samples guided by the SINS (module notes in ``docs/timing.md``).
+  Stamps of the gimbal are taken minus the calibrated gimbal time offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, GAP_FACTOR
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+TWO_PI = 2.0 * math.pi
+GYRO_PERIOD_STEPS = 9
+"""Stamp steps of the platform gyro whose median is taken as its sample interval."""
+
+
+@dataclass(frozen=True)
+class BridgedImu:
+    """IMU samples on a grid without holes.
+
+    Attributes:
+        stamp_ns: Stamps, ns (received and reconstructed).
+        samples: Rates and specific forces, (n, 6): ω_x, ω_y, ω_z, f_x, f_y, f_z.
+        bridged: Whether a sample was reconstructed.
+        long_gap: Whether it lies in a gap longer than the bridge limit.
+    """
+
+    stamp_ns: IntArray
+    samples: FloatArray
+    bridged: NDArray[np.bool_]
+    long_gap: NDArray[np.bool_]
+
+
+class ImuBridge:
+    """Fills lost IMU samples by interpolation on the IMU's sample interval.
+
+    The sample interval is the stamp step between the first two samples. A step longer
+    than ``GAP_FACTOR`` intervals holds ``round(step/dt) − 1`` lost samples; each is
+    stamped evenly across the step and given the roll rate interpolated linearly between
+    the samples either side, so that the roll swept over the gap is the trapezoid of the
+    two measured rates (exact for a rate that changes linearly). For six channels (rates
+    and specific forces) the transverse pairs (y, z) are interpolated in the frame that
+    rolls with the body: each neighbour's vector is turned by the roll swept to the lost
+    instant, then the two are blended, so a vector fixed in space while the body spins
+    (gravity at 3600 °/s turns 3.6° per sample) is bridged exactly, not along its chord.
+
+    Args:
+        max_bridge_s: Longest gap whose reconstructed samples are trusted for estimation,
+            s (longer ones are still bridged, and flagged ``long_gap``).
+    """
+
+    def __init__(self, max_bridge_s: float) -> None:
+        self.max_bridge_ns = round(max_bridge_s * 1e9) if math.isfinite(max_bridge_s) else 2**62
+        self.dt_ns: int | None = None
+        self._last: tuple[int, FloatArray] | None = None
+        self.gaps = 0
+        self.bridged = 0
+        self.long_gaps = 0
+        self.backwards = 0
+
+    def push(self, stamp_ns: IntArray, samples: FloatArray) -> BridgedImu:
+        """Feed samples in stamp order; return them with the holes filled.
+
+        Args:
+            stamp_ns: Stamps, ns; one that does not advance is dropped (and counted).
+            samples: One row per stamp, any number of channels.
+        """
+        rows = np.asarray(samples, dtype=np.float64)
+        width = rows.shape[1] if rows.ndim == 2 else 1
+        rows = rows.reshape(-1, width)
+        out_t: list[int] = []
+        out_s: list[FloatArray] = []
+        out_b: list[bool] = []
+        out_l: list[bool] = []
+        for ns, row in zip(np.asarray(stamp_ns).tolist(), rows, strict=True):
+            last = self._last
+            long = False
+            if last is not None:
+                step = ns - last[0]
+                if step <= 0:
+                    self.backwards += 1
+                    continue
+                if self.dt_ns is None:
+                    self.dt_ns = step
+                elif step > GAP_FACTOR * self.dt_ns:
+                    lost = max(round(step / self.dt_ns) - 1, 1)
+                    long = step - self.dt_ns > self.max_bridge_ns
+                    self.gaps += 1
+                    self.bridged += lost
+                    self.long_gaps += int(long)
+                    for i in range(1, lost + 1):
+                        w = i / (lost + 1)
+                        out_t.append(last[0] + round(step * w))
+                        out_s.append(_bridged_row(last[1], row, w, step * 1e-9))
+                        out_b.append(True)
+                        out_l.append(long)
+            out_t.append(ns)
+            out_s.append(row)
+            out_b.append(False)
+            out_l.append(long)
+            self._last = (ns, row)
+        return BridgedImu(
+            stamp_ns=np.asarray(out_t, dtype=np.int64),
+            samples=np.asarray(out_s, dtype=np.float64).reshape(len(out_t), width),
+            bridged=np.asarray(out_b, dtype=np.bool_),
+            long_gap=np.asarray(out_l, dtype=np.bool_),
+        )
+
+
+class IntervalAverage:
+    """Instantaneous IMU samples on a grid without holes, as averages over their intervals.
+
+    A driver's /imu/data often carries the filtered rate at the stamp, not the average
+    over the sample interval (pyins's ``rate`` sensors against ``increment`` ones). The
+    strapdown and the estimators integrate increments: the trapezoid of the two samples
+    that bound each interval, ``(x_{k−1} + x_k)/2``, second-order accurate (the first
+    sample, with nothing before it, stands for its own interval).
+    """
+
+    def __init__(self) -> None:
+        self._last: FloatArray | None = None
+
+    def push(self, samples: FloatArray) -> FloatArray:
+        """Averages of the intervals ending at these samples (rows in stamp order)."""
+        rows = np.asarray(samples, dtype=np.float64)
+        if rows.shape[0] == 0:
+            return rows.copy()
+        before = np.concatenate(((rows[:1] if self._last is None else self._last[None]),
+                                 rows[:-1]))
+        self._last = rows[-1].copy()
+        out: FloatArray = 0.5 * (before + rows)
+        return out
+
+
+def _bridged_row(before: FloatArray, after: FloatArray, w: float, step_s: float) -> FloatArray:
+    """A lost sample at fraction w of a step between two samples (see :class:`ImuBridge`)."""
+    row = before + (after - before) * w
+    if row.size == 6:
+        rate = 0.5 * (before[0] + after[0])
+        for y in (1, 4):
+            z = y + 1
+            for src, angle, weight in ((before, rate * step_s * w, 1.0 - w),
+                                       (after, -rate * step_s * (1.0 - w), w)):
+                c, s = math.cos(angle), math.sin(angle)
+                if src is before:
+                    row[y] = row[z] = 0.0
+                row[y] += weight * (c * src[y] + s * src[z])
+                row[z] += weight * (-s * src[y] + c * src[z])
+    return row
+
+
+@dataclass(frozen=True)
+class AlignedSamples:
+    """The estimator's inputs on the IMU's stamps.
+
+    The first row is t0, one IMU interval before the first IMU sample.
+
+    Attributes:
+        stamp_ns: IMU stamps, ns.
+        roll_rate: Raw SINS roll rate, rad/s (0 at t0).
+        residual_rate: Platform inertial angle swept since the previous stamp over the IMU
+            sample interval, rad/s (the platform gyro's rate as the IMU's sample sees it).
+        encoder_angle: Encoder reading at the stamp, rad, continuous.
+        flags: Reason bits (``estimators._GAP``: no GS reference here;
+            ``estimators._GIMBAL_SAT``: a platform-gyro sample it overlaps was saturated).
+    """
+
+    stamp_ns: IntArray
+    roll_rate: FloatArray
+    residual_rate: FloatArray
+    encoder_angle: FloatArray
+    flags: IntArray
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.size)
+
+
+@dataclass
+class AlignerCounters:
+    """What the aligner saw (for /diagnostics and the report).
+
+    Attributes:
+        gimbal_gaps: Gimbal gaps longer than the limit (the IMU samples in them have no GS).
+        timeouts: IMU samples given up on because the gimbal streams were silent.
+        missing: IMU samples emitted without a GS reference.
+        silent_since_ns: Last gimbal stamp when the streams went silent (None: never).
+        encoder_backwards: Encoder samples dropped for a stamp that did not advance.
+        gyro_backwards: Gyro samples dropped likewise.
+        nonfinite: Gimbal readings dropped for a non-finite value (bridged as lost).
+    """
+
+    gimbal_gaps: int = 0
+    timeouts: int = 0
+    missing: int = 0
+    silent_since_ns: int | None = None
+    encoder_backwards: int = 0
+    gyro_backwards: int = 0
+    nonfinite: int = 0
+
+
+class GsAligner:
+    """The gyrostabilizer's roll reference on the IMU's stamps.
+
+    Platform gyro: sample j is the average rate over ``(t_j − h, t_j]`` (h its sample
+    interval, the median of its first stamp steps); time between two samples' windows
+    (a lost sample) is bridged with the mean of their rates; the platform's inertial angle
+    Φ(t) is then piecewise linear and is read at every IMU stamp.
+
+    Encoder: between two readings the encoder angle moves with the body (≈ −ω·t, 3.6° per
+    ms at 3600 °/s); what changes slowly is the reading plus the SINS roll, d = θ + γ_B.
+    d is interpolated linearly between readings and θ(t_k) = d(t_k) − γ_B(t_k), so the SINS
+    carries the shape of the angle between readings and the encoder its level; its unwrap
+    across a gap uses the SINS increment too (a burst of any length keeps its turns).
+
+    An IMU stamp between two gimbal readings more than ``max_gap_s`` apart gets no GS
+    reference (``_GAP``), as does one the gimbal has not covered once ``timeout_s`` of IMU
+    samples have come in without a gimbal reading (a dead gimbal).
+
+    The SINS samples go through an :class:`ImuBridge` first (``bridge``); an interval of a
+    gap longer than ``max_gap_s`` is flagged ``_GAP``.
+
+    Args:
+        time_offset_s: Calibrated gimbal stamp offset (gimbal stamp − IMU time), s.
+        max_gap_s: Longest gap bridged (any stream), s.
+        timeout_s: IMU time received while the gimbal sends nothing after which the
+            stamps it has not covered are given up on, s.
+        gyro_range: Platform gyro range, rad/s (|rate| at or above it: saturated).
+        encoder_fit_window_s: Window of the straight-line fit of d around each stamp, s
+            (0: the two readings either side).
+        sample_kind: ``'average'`` or ``'instantaneous'`` roll rates (:class:`IntervalAverage`).
+    """
+
+    def __init__(self, *, time_offset_s: float, max_gap_s: float, timeout_s: float,
+                 gyro_range: float, encoder_fit_window_s: float = 0.0,
+                 sample_kind: str = 'average') -> None:
+        self.offset_ns = round(time_offset_s * 1e9)
+        self.fit_half_ns = round(encoder_fit_window_s * 0.5e9)
+        self.max_gap_ns = round(max_gap_s * 1e9)
+        self.timeout_ns = round(timeout_s * 1e9)
+        self.gyro_range = float(gyro_range)
+        self.counters = AlignerCounters()
+        self._imu_run_ns = 0
+        self._average = IntervalAverage() if sample_kind == 'instantaneous' else None
+        self.bridge = ImuBridge(max_gap_s)
+        self.dt_ns: int | None = None
+        # SINS history: stamps (ns), raw roll angle Γ at each, rate over the interval
+        # ending there; the first row is t0 (one interval before the first sample).
+        self._ht = np.zeros(0, dtype=np.int64)
+        self._hg = np.zeros(0)
+        self._hr = np.zeros(0)
+        self._emit = 0  # index in the history of the next stamp to emit
+        self._hf = np.zeros(0, dtype=np.int64)
+        self._first_imu: tuple[int, float, int] | None = None
+        # Encoder readings not yet placed (their stamp is past the SINS history).
+        self._enc_raw: list[tuple[int, float]] = []
+        self._enc_prev: tuple[float, float, float] | None = None  # raw, turns, γ_B
+        self._et = np.zeros(0, dtype=np.int64)  # placed: corrected stamp, ns
+        self._eth = np.zeros(0)  # continuous reading
+        self._ed = np.zeros(0)  # reading + SINS roll
+        # Platform gyro: corrected stamp, rate, Φ at the stamp, covered part of the step,
+        # saturated; the gyro's sample interval once known.
+        self._gyro_raw: list[tuple[int, float]] = []
+        self._gt = np.zeros(0, dtype=np.int64)
+        self._gr = np.zeros(0)
+        self._gphi = np.zeros(0)
+        self._gcover = np.zeros(0, dtype=np.int64)
+        self._gsat = np.zeros(0, dtype=np.bool_)
+        self._gyro_h: int | None = None
+        self._prev_out: tuple[int, float] | None = None  # last emitted stamp and Φ
+
+    # -- inputs ------------------------------------------------------------------------
+
+    def add_imu(self, stamp_ns: IntArray, roll_rate: FloatArray) -> None:
+        """Raw SINS roll-gyro samples in stamp order (holes are bridged here)."""
+        bridged = self.bridge.push(np.asarray(stamp_ns, dtype=np.int64),
+                                   np.asarray(roll_rate, dtype=np.float64).reshape(-1, 1))
+        # received IMU time since the gimbal last sent anything (bridged time not counted:
+        # after a gap on every stream the IMU may resume a moment before the gimbal)
+        self._imu_run_ns += int(np.count_nonzero(~bridged.bridged)) * (self.bridge.dt_ns or 0)
+        t = bridged.stamp_ns
+        r = bridged.samples[:, 0]
+        if self._average is not None:
+            r = self._average.push(r[:, None])[:, 0]
+        f = np.where(bridged.long_gap, _GAP, 0).astype(np.int64)
+        if t.size == 0:
+            return
+        if self._ht.size == 0:
+            if self._first_imu is None:
+                self._first_imu = (int(t[0]), float(r[0]), int(f[0]))
+                t, r, f = t[1:], r[1:], f[1:]
+                if t.size == 0:
+                    return
+            t1, r1, f1 = self._first_imu
+            self.dt_ns = int(t[0]) - t1
+            t = np.concatenate(([t1 - self.dt_ns, t1], t))
+            r = np.concatenate(([r1, r1], r))
+            f = np.concatenate(([0, f1], f))
+            g = np.concatenate(([0.0], np.cumsum(r[1:] * (np.diff(t) * 1e-9))))
+        else:
+            steps = np.diff(np.concatenate(([self._ht[-1]], t))) * 1e-9
+            g = np.cumsum(np.concatenate(([self._hg[-1]], r * steps)))[1:]
+        self._ht = np.concatenate((self._ht, t))
+        self._hg = np.concatenate((self._hg, g))
+        self._hr = np.concatenate((self._hr, r))
+        self._hf = np.concatenate((self._hf, f))
+
+    def add_encoder(self, stamp_ns: int, angle: float) -> None:
+        """One encoder reading (stamp as received, angle in rad, wrapped or not)."""
+        self._imu_run_ns = 0
+        if not math.isfinite(angle):
+            self.counters.nonfinite += 1  # a lost reading: bridged
+            return
+        self._enc_raw.append((int(stamp_ns) - self.offset_ns, float(angle)))
+
+    def add_gyro(self, stamp_ns: int, rate: float) -> None:
+        """One platform gyro reading (stamp as received, rate in rad/s)."""
+        self._imu_run_ns = 0
+        if not math.isfinite(rate):
+            self.counters.nonfinite += 1
+            return
+        self._gyro_raw.append((int(stamp_ns) - self.offset_ns, float(rate)))
+
+    # -- the SINS roll between its samples ---------------------------------------------
+
+    def _sins_roll(self, t: IntArray) -> FloatArray:
+        """Γ(t): the raw SINS roll, linear within each IMU sample (its average rate)."""
+        ht = self._ht
+        i = np.clip(np.searchsorted(ht, t, side='left'), 1, ht.size - 1)
+        after = t > ht[-1]
+        i[after] = ht.size - 1
+        return self._hg[i] - self._hr[i] * ((ht[i] - t) * 1e-9)
+
+    # -- placing gimbal readings -------------------------------------------------------
+
+    def _place_encoder(self, final: bool) -> None:
+        if not self._enc_raw or self._ht.size == 0:
+            return
+        last = int(self._ht[-1])
+        n = len(self._enc_raw) if final else next(
+            (i for i, e in enumerate(self._enc_raw) if e[0] > last), len(self._enc_raw))
+        ready, self._enc_raw = self._enc_raw[:n], self._enc_raw[n:]
+        t, raw = _advancing(ready, int(self._et[-1]) if self._et.size else None)
+        self.counters.encoder_backwards += len(ready) - t.size
+        if t.size == 0:
+            return
+        gamma = self._sins_roll(t)
+        raw_prev, turns_prev, gamma_prev = self._enc_prev or (raw[0], 0.0, gamma[0])
+        # unwrap by whole turns against the SINS-predicted change (the platform is still:
+        # dθ ≈ −dγ_B), so that a gap of any length keeps its turns
+        d_raw = np.diff(np.concatenate(([raw_prev], raw)))
+        d_gamma = np.diff(np.concatenate(([gamma_prev], gamma)))
+        turns = turns_prev + np.cumsum(np.floor((d_raw + d_gamma) / TWO_PI + 0.5))
+        th = raw - TWO_PI * turns
+        self._enc_prev = (float(raw[-1]), float(turns[-1]), float(gamma[-1]))
+        self._et = np.concatenate((self._et, t))
+        self._eth = np.concatenate((self._eth, th))
+        self._ed = np.concatenate((self._ed, th + gamma))
+
+    def _place_gyro(self, final: bool) -> None:
+        if self._gyro_raw:
+            ready, self._gyro_raw = self._gyro_raw, []
+            t, r = _advancing(ready, int(self._gt[-1]) if self._gt.size else None)
+            self.counters.gyro_backwards += len(ready) - t.size
+            self._gt = np.concatenate((self._gt, t))
+            self._gr = np.concatenate((self._gr, r))
+            self._gsat = np.concatenate((self._gsat, np.abs(r) >= self.gyro_range))
+        if self._gyro_h is None:
+            if self._gt.size <= GYRO_PERIOD_STEPS and not (final and self._gt.size > 1):
+                return
+            self._gyro_h = int(np.median(np.diff(self._gt[:GYRO_PERIOD_STEPS + 1])))
+        # Φ at the stamps not yet integrated
+        done = self._gphi.size
+        if done == 0:
+            self._gphi = np.zeros(1)
+            self._gcover = np.zeros(1, dtype=np.int64)
+            done = 1
+        if done >= self._gt.size:
+            return
+        step = np.diff(self._gt[done - 1:])
+        cover = np.minimum(step, self._gyro_h)
+        rate = self._gr[done:]
+        mean = 0.5 * (self._gr[done - 1:-1] + rate)
+        inc = rate * (cover * 1e-9) + mean * ((step - cover) * 1e-9)
+        phi = np.cumsum(np.concatenate(([self._gphi[-1]], inc)))[1:]
+        self._gphi = np.concatenate((self._gphi, phi))
+        self._gcover = np.concatenate((self._gcover, cover))
+
+    # -- the reference at the IMU stamps -----------------------------------------------
+
+    def _phi(self, t: IntArray) -> FloatArray:
+        """Φ(t) from the gyro's piecewise-constant rate (extrapolated past its ends)."""
+        gt, gr, phi, cover = self._gt, self._gr, self._gphi, self._gcover
+        j = np.searchsorted(gt, t, side='left')
+        out = np.empty(t.size)
+        before = j == 0
+        after = j >= gt.size
+        inside = ~(before | after)
+        if np.any(before):
+            r1 = gr[1] if gr.size > 1 else 0.0
+            out[before] = phi[0] - r1 * ((gt[0] - t[before]) * 1e-9)
+        if np.any(after):
+            out[after] = phi[-1] + gr[-1] * ((t[after] - gt[-1]) * 1e-9)
+        ji = j[inside]
+        ti = t[inside]
+        start = gt[ji] - cover[ji]
+        in_window = ti >= start
+        mean = 0.5 * (gr[ji - 1] + gr[ji])
+        out[inside] = np.where(
+            in_window, phi[ji] - gr[ji] * ((gt[ji] - ti) * 1e-9),
+            phi[ji - 1] + mean * ((ti - gt[ji - 1]) * 1e-9))
+        return out
+
+    def pop(self, *, final: bool = False) -> AlignedSamples:
+        """Every IMU stamp whose GS reference is now known (or given up on).
+
+        Args:
+            final: The streams have ended: extrapolate to the last stamps (within
+                ``max_gap_s`` of a reading) and give up on the rest.
+        """
+        empty = AlignedSamples(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0),
+                               np.zeros(0), np.zeros(0, dtype=np.int64))
+        if self._ht.size == 0:
+            return empty
+        self._place_encoder(final)
+        self._place_gyro(final)
+        ht = self._ht
+        todo = ht[self._emit:]
+        if todo.size == 0 or (self._gyro_h is None and not final):
+            return empty
+        enc_end = int(self._et[-1]) if self._et.size else None
+        gyro_end = int(self._gt[-1]) if self._gt.size else None
+        if final:
+            n = todo.size
+        else:
+            covered = min(enc_end - self.fit_half_ns if enc_end is not None else -2**62,
+                          gyro_end if gyro_end is not None else -2**62)
+            n = int(np.searchsorted(todo, covered, side='right'))
+            if self._imu_run_ns >= self.timeout_ns:
+                # the gimbal has sent nothing while the IMU ran on: its stamps are given up
+                n = todo.size
+        if n == 0:
+            return empty
+        t = todo[:n]
+        missing = np.zeros(n, dtype=np.bool_)
+        theta = np.full(n, np.nan)
+        phi = np.full(n, np.nan)
+        if self._et.size:
+            theta, gap_e = self._theta(t)
+            missing |= gap_e
+        else:
+            missing[:] = True
+        if self._gt.size > 1 and self._gyro_h is not None:
+            phi = self._phi(t)
+            missing |= self._gyro_gap(t)
+        else:
+            missing[:] = True
+        if enc_end is None or gyro_end is None:
+            late = np.ones(n, dtype=np.bool_)
+        else:
+            late = t > min(enc_end, gyro_end) + (self.max_gap_ns if final else 0)
+        if np.any(late & ~missing) and not final:
+            self.counters.timeouts += int(np.count_nonzero(late & ~missing))
+        if np.any(late):
+            silent = min(enc_end, gyro_end) if enc_end is not None and gyro_end is not None \
+                else None
+            if self.counters.silent_since_ns is None:
+                self.counters.silent_since_ns = silent if silent is not None else int(t[0])
+        missing |= late
+        flags = np.where(missing, _GAP, 0).astype(np.int64) | self._hf[self._emit:self._emit + n]
+        flags |= np.where(self._saturated(t), _GIMBAL_SAT, 0).astype(np.int64)
+        rate = self._hr[self._emit:self._emit + n].copy()
+        residual = self._residual(t, phi)
+        if self._emit == 0:
+            rate[0] = 0.0
+            residual[0] = 0.0
+        theta = np.where(missing, np.nan, theta)
+        residual = np.where(missing, np.nan, residual)
+        self.counters.missing += int(np.count_nonzero(missing))
+        self._emit += n
+        self._trim()
+        return AlignedSamples(t.copy(), rate, residual, theta, flags)
+
+    def _theta(self, t: IntArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Encoder reading at the stamps, and whether each is in a gap too long to bridge."""
+        et, eth, ed = self._et, self._eth, self._ed
+        b = np.searchsorted(et, t, side='left')
+        exact = (b < et.size) & (et[np.minimum(b, et.size - 1)] == t)
+        bi = np.minimum(b, et.size - 1)
+        ai = np.maximum(b - 1, 0)
+        gamma = self._sins_roll(t)
+        ta, tb = et[ai], et[bi]
+        span = (tb - ta).astype(np.float64)
+        w = np.where(span > 0, (t - ta) / np.where(span > 0, span, 1.0), 0.0)
+        d = ed[ai] + (ed[bi] - ed[ai]) * w
+        if self.fit_half_ns > 0:
+            d = self._fitted(t, d)
+        theta = np.where(exact & (self.fit_half_ns == 0), eth[bi], d - gamma)
+        edge = (b == 0) | (b >= et.size)
+        gap = np.where(edge, np.abs(t - np.where(b == 0, et[0], et[-1])) > self.max_gap_ns,
+                       (tb - ta) > self.max_gap_ns)
+        self.counters.gimbal_gaps += int(np.count_nonzero(gap & ~edge))
+        return theta, gap
+
+    def _fitted(self, t: IntArray, d_pair: FloatArray) -> FloatArray:
+        """d(t) from a straight line fitted to the readings within ± the half-window.
+
+        Averages the stamp jitter of the readings (ω·σ_t each: 0.072° for 20 µs at 3600 °/s)
+        over the window; where fewer than 3 readings fall in it, the two-point value stays.
+        """
+        et, ed = self._et, self._ed
+        lo = np.searchsorted(et, t - self.fit_half_ns, side='left')
+        hi = np.searchsorted(et, t + self.fit_half_ns, side='right')
+        width = int(np.max(hi - lo)) if t.size else 0
+        if width < 3:
+            return d_pair
+        idx = lo[:, None] + np.arange(width)[None, :]
+        use = idx < hi[:, None]
+        idx = np.minimum(idx, et.size - 1)
+        x = np.where(use, (et[idx] - t[:, None]) * 1e-9, 0.0)
+        ref = ed[np.minimum(lo, et.size - 1)][:, None]
+        y = np.where(use, ed[idx] - ref, 0.0)
+        n = use.sum(axis=1).astype(np.float64)
+        sx, sy = x.sum(axis=1), y.sum(axis=1)
+        sxx, sxy = (x * x).sum(axis=1), (x * y).sum(axis=1)
+        det = n * sxx - sx * sx
+        ok = (n >= 3) & (det > 0)
+        # the line's value at x = 0 (the stamp itself)
+        a = np.where(ok, (sy * sxx - sx * sxy) / np.where(ok, det, 1.0), 0.0)
+        return np.where(ok, ref[:, 0] + a, d_pair)
+
+    def _gyro_gap(self, t: IntArray) -> NDArray[np.bool_]:
+        gt = self._gt
+        j = np.searchsorted(gt, t, side='left')
+        edge = (j == 0) | (j >= gt.size)
+        jc = np.clip(j, 1, gt.size - 1)
+        step = gt[jc] - gt[jc - 1]
+        h = self._gyro_h or 0
+        far = np.where(j == 0, gt[0] - t, t - gt[-1])
+        return np.where(edge, far > self.max_gap_ns, step - h > self.max_gap_ns)
+
+    def _saturated(self, t: IntArray) -> NDArray[np.bool_]:
+        """Whether a gyro window overlapping each IMU sample interval was saturated."""
+        if self._gt.size == 0 or self.dt_ns is None:
+            return np.zeros(t.size, dtype=np.bool_)
+        gt, sat = self._gt, self._gsat
+        cum = np.concatenate(([0], np.cumsum(sat)))
+        lo = np.searchsorted(gt, t - self.dt_ns, side='right')  # windows ending after t−dt
+        hi = np.searchsorted(gt, t, side='left')  # the first ending at or after t
+        hi_c = np.minimum(hi, gt.size - 1)
+        start = gt[hi_c] - self._gcover_at(hi_c)
+        hi = np.where((hi < gt.size) & (start < t), hi + 1, hi)
+        return (cum[np.maximum(hi, lo)] - cum[lo]) > 0
+
+    def _gcover_at(self, j: IntArray) -> IntArray:
+        cover = self._gcover
+        jc = np.minimum(j, cover.size - 1)
+        return np.where(j < cover.size, cover[jc], self._gyro_h or 0)
+
+    def _residual(self, t: IntArray, phi: FloatArray) -> FloatArray:
+        """Φ's change over each IMU sample interval, as a rate over the IMU's interval."""
+        dt = float(self.dt_ns or 1) * 1e-9
+        if self._prev_out is None:
+            prev_t = int(t[0]) - (self.dt_ns or 0)
+            prev_phi = float(phi[0])
+        else:
+            prev_t, prev_phi = self._prev_out
+        phis = np.concatenate(([prev_phi], phi))
+        out = np.diff(phis) / dt
+        # an IMU interval that is exactly one gyro window: the gyro's own reading
+        gt = self._gt
+        if gt.size > 1 and self._gyro_h is not None:
+            starts = np.concatenate(([prev_t], t[:-1]))
+            j = np.searchsorted(gt, t, side='left')
+            jc = np.clip(j, 1, gt.size - 1)
+            same = ((j < gt.size) & (gt[np.minimum(j, gt.size - 1)] == t)
+                    & (gt[jc - 1] == starts) & (self._gcover[np.minimum(jc, self._gcover.size - 1)]
+                                                == t - starts))
+            out = np.where(same, self._gr[np.minimum(j, gt.size - 1)], out)
+        self._prev_out = (int(t[-1]), float(phi[-1]))
+        return out
+
+    def _trim(self) -> None:
+        """Forget what no later stamp needs (keeps the buffers bounded)."""
+        keep_from = self._emit - 2
+        if keep_from > 4096:
+            self._ht = self._ht[keep_from:]
+            self._hg = self._hg[keep_from:]
+            self._hr = self._hr[keep_from:]
+            self._hf = self._hf[keep_from:]
+            self._emit -= keep_from
+        if self._ht.size == 0:
+            return
+        oldest = int(self._ht[0])
+        for name in ('_et',):
+            et = getattr(self, name)
+            cut = int(np.searchsorted(et, oldest, side='left')) - 2
+            if cut > 4096:
+                self._et = self._et[cut:]
+                self._eth = self._eth[cut:]
+                self._ed = self._ed[cut:]
+        cut = int(np.searchsorted(self._gt, oldest, side='left')) - 2
+        if cut > 4096:
+            self._gt = self._gt[cut:]
+            self._gr = self._gr[cut:]
+            self._gphi = self._gphi[cut:]
+            self._gcover = self._gcover[cut:]
+            self._gsat = self._gsat[cut:]
+
+
+def _advancing(samples: list[tuple[int, float]], floor: int | None) -> tuple[IntArray, FloatArray]:
+    """The samples whose stamps advance (past ``floor`` and each other), as arrays."""
+    t: list[int] = []
+    v: list[float] = []
+    for ns, value in samples:
+        if floor is None or ns > floor:
+            t.append(ns)
+            v.append(value)
+            floor = ns
+    return np.asarray(t, dtype=np.int64), np.asarray(v, dtype=np.float64)
