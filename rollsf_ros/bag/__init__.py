@@ -1,0 +1,40 @@
+"""MCAP recording in rosbag2 layout, and reading a bag back into numpy arrays.
+
+A bag is a folder holding ``metadata.yaml`` (rosbag2 metadata version 9, storage
+identifier ``mcap``) and one ``.mcap`` file with the ``ros2`` profile: ros2msg schemas
+embedded, CDR messages, each channel's ``offered_qos_profiles`` in its metadata, and
+zstd-compressed chunks. ``ros2 bag info``/``ros2 bag play``, Foxglove and the ``mcap``
+readers open it. As in bags rosbag2 itself records with MCAP chunk compression,
+``metadata.yaml`` has ``compression_format: ''`` and ``compression_mode: ''`` (those
+fields are for file/message compression; ``custom_data.chunk_compression`` says ``zstd``).
+Writing and reading go through rosbags (Jazzy typestore); the messages are stored as the
+CDR bytes the recorder received, never re-serialized.
+
+Modules:
+
+- :mod:`~rollsf_ros.bag.errors`: :class:`BagError`, :class:`BagDamagedError`.
+- :mod:`~rollsf_ros.bag.writer`: :class:`BagWriter`.
+- :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`read_bag`, :class:`RawBag`,
+  :class:`TopicData`.
+- :mod:`~rollsf_ros.bag.cdr`: the CDR column decoder behind :func:`read_bag`.
+- :mod:`~rollsf_ros.bag.recovery`: what can be read of damaged storage.
+"""
+
+from __future__ import annotations
+
+from rollsf_ros.bag.errors import BagDamagedError, BagError
+from rollsf_ros.bag.reader import RawBag, TopicData, read_bag, read_raw
+from rollsf_ros.bag.typestore import jazzy_typestore
+from rollsf_ros.bag.writer import COMPRESSIONS, BagWriter
+
+__all__ = [
+    'COMPRESSIONS',
+    'BagDamagedError',
+    'BagError',
+    'BagWriter',
+    'RawBag',
+    'TopicData',
+    'jazzy_typestore',
+    'read_bag',
+    'read_raw',
+]

@@ -1,0 +1,345 @@
+"""The CDR column decoder: a topic's messages of one layout decoded at once into arrays.
+
+Per-message deserialization in Python costs ≈20 µs, so for the streams that make up the
+bulk of a run (Imu, Float64, JointState, Odometry, Clock) the CDR layout of the first
+message is worked out once and, when every message on the topic has the same length and
+the same string/sequence lengths (which fix the CDR layout), all messages are decoded at
+once as a 2-D byte array; otherwise each message is deserialized with rosbags.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from numpy.typing import NDArray
+
+__all__ = ['DECODED_TYPES', 'decode_columns', 'empty_arrays', 'to_builtin']
+
+_CDR_LE = b'\x00\x01'
+"""First two bytes of the CDR encapsulation header for little-endian plain CDR."""
+
+
+class _Layout:
+    """CDR layout of one message: where each field sits, found by walking the bytes once.
+
+    Offsets are absolute (the 4-byte encapsulation header included); CDR aligns each
+    primitive to its size, relative to the end of that header. ``checks`` holds the
+    offsets of the string-length and sequence-count words: when these are equal across
+    messages of equal length, every field is at the same offset in all of them.
+    """
+
+    def __init__(self, raw: bytes) -> None:
+        self.raw = raw
+        self.pos = 0
+        self.checks: list[int] = []
+
+    def _align(self, size: int) -> None:
+        self.pos += -self.pos % size
+
+    def count(self) -> int:
+        """Read a uint32 string length or sequence count."""
+        self._align(4)
+        offset = 4 + self.pos
+        if offset + 4 > len(self.raw):
+            msg = 'CDR message too short'
+            raise ValueError(msg)
+        self.checks.append(offset)
+        self.pos += 4
+        return int(struct.unpack_from('<I', self.raw, offset)[0])
+
+    def string(self) -> None:
+        """Skip a string."""
+        length = self.count()  # not `self.pos += self.count()`: count() moves pos first
+        self.pos += length
+
+    def time(self) -> int:
+        """Offset of a builtin_interfaces/Time (int32 sec, uint32 nanosec)."""
+        self._align(4)
+        offset = 4 + self.pos
+        self.pos += 8
+        return offset
+
+    def f64(self, n: int) -> int:
+        """Offset of ``n`` float64 (no padding for an empty sequence, as Fast-CDR)."""
+        if n:
+            self._align(8)
+        offset = 4 + self.pos
+        self.pos += 8 * n
+        return offset
+
+    def f64_sequence(self) -> tuple[int, int]:
+        """Offset and length of a float64 sequence."""
+        n = self.count()
+        return self.f64(n), n
+
+    def header(self) -> int:
+        """Offset of a std_msgs/Header's stamp (the frame id is skipped)."""
+        stamp = self.time()
+        self.string()
+        return stamp
+
+    def end(self) -> None:
+        """Check that the walk stayed inside the message."""
+        if 4 + self.pos > len(self.raw):
+            msg = 'CDR message too short'
+            raise ValueError(msg)
+
+
+# A field spec: name -> (kind, offset, count); kind 't' (Time), 'f' (float64s) or 'n' (absent).
+_Spec = dict[str, tuple[str, int, int]]
+
+
+def _spec_imu(w: _Layout) -> _Spec:
+    stamp = w.header()
+    orientation = w.f64(4)
+    w.f64(9)
+    angular_velocity = w.f64(3)
+    w.f64(9)
+    linear_acceleration = w.f64(3)
+    w.f64(9)
+    w.end()
+    return {
+        'stamp': ('t', stamp, 1),
+        'orientation': ('f', orientation, 4),
+        'angular_velocity': ('f', angular_velocity, 3),
+        'linear_acceleration': ('f', linear_acceleration, 3),
+    }
+
+
+def _spec_float64(w: _Layout) -> _Spec:
+    data = w.f64(1)
+    w.end()
+    return {'data': ('f', data, 1)}
+
+
+def _spec_joint_state(w: _Layout) -> _Spec:
+    stamp = w.header()
+    for _ in range(w.count()):
+        w.string()
+    position, n_position = w.f64_sequence()
+    velocity, n_velocity = w.f64_sequence()
+    w.f64_sequence()
+    w.end()
+    return {
+        'stamp': ('t', stamp, 1),
+        'position': ('f', position, 1) if n_position else ('n', 0, 1),
+        'velocity': ('f', velocity, 1) if n_velocity else ('n', 0, 1),
+    }
+
+
+def _spec_odometry(w: _Layout) -> _Spec:
+    stamp = w.header()
+    w.string()
+    position = w.f64(3)
+    orientation = w.f64(4)
+    w.f64(36)
+    linear = w.f64(3)
+    angular = w.f64(3)
+    w.f64(36)
+    w.end()
+    return {
+        'stamp': ('t', stamp, 1),
+        'position': ('f', position, 3),
+        'orientation': ('f', orientation, 4),
+        'linear_velocity': ('f', linear, 3),
+        'angular_velocity': ('f', angular, 3),
+    }
+
+
+def _spec_clock(w: _Layout) -> _Spec:
+    clock = w.time()
+    w.end()
+    return {'clock': ('t', clock, 1)}
+
+
+def _ns(t: Any) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def _first(values: Any) -> float:
+    """First element of a float sequence, NaN when empty."""
+    return float(values[0]) if len(values) else float('nan')
+
+
+def _xyz(v: Any) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def _xyzw(q: Any) -> list[float]:
+    return [q.x, q.y, q.z, q.w]
+
+
+# Per type: the layout walker (fast path) and the same fields from a deserialized message
+# (fallback), both in message order (quaternions x, y, z, w; times in ns), so that
+# `_finish` turns either into the same arrays.
+_DECODERS: dict[str, tuple[Callable[[_Layout], _Spec], Callable[[Any], dict[str, Any]]]] = {
+    'sensor_msgs/msg/Imu': (
+        _spec_imu,
+        lambda m: {
+            'stamp': _ns(m.header.stamp),
+            'orientation': _xyzw(m.orientation),
+            'angular_velocity': _xyz(m.angular_velocity),
+            'linear_acceleration': _xyz(m.linear_acceleration),
+        },
+    ),
+    'std_msgs/msg/Float64': (_spec_float64, lambda m: {'data': m.data}),
+    'sensor_msgs/msg/JointState': (
+        _spec_joint_state,
+        lambda m: {
+            'stamp': _ns(m.header.stamp),
+            'position': _first(m.position),
+            'velocity': _first(m.velocity),
+        },
+    ),
+    'nav_msgs/msg/Odometry': (
+        _spec_odometry,
+        lambda m: {
+            'stamp': _ns(m.header.stamp),
+            'position': _xyz(m.pose.pose.position),
+            'orientation': _xyzw(m.pose.pose.orientation),
+            'linear_velocity': _xyz(m.twist.twist.linear),
+            'angular_velocity': _xyz(m.twist.twist.angular),
+        },
+    ),
+    'rosgraph_msgs/msg/Clock': (_spec_clock, lambda m: {'clock': _ns(m.clock)}),
+}
+
+_QUATERNION_FIELDS = ('orientation',)
+"""Fields stored x, y, z, w in ROS messages, returned w, x, y, z."""
+
+
+def _decode_fast(msgtype: str, raws: Sequence[bytes]) -> dict[str, NDArray[Any]] | None:
+    """Decode all messages at once; None when their layouts differ (use the fallback)."""
+    walker, _ = _DECODERS[msgtype]
+    first = raws[0]
+    length = len(first)
+    if first[:2] != _CDR_LE or any(len(x) != length for x in raws):
+        return None
+    layout = _Layout(first)
+    try:
+        spec = walker(layout)
+    except (ValueError, struct.error):
+        return None
+    buf = np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), length)
+    for offset in [0, *layout.checks]:
+        # The encapsulation header and every length word must be those of the first message.
+        if not (buf[:, offset : offset + 4] == buf[0, offset : offset + 4]).all():
+            return None
+    out: dict[str, NDArray[Any]] = {}
+    n = len(raws)
+    for name, (kind, offset, count) in spec.items():
+        if kind == 't':
+            sec = np.ascontiguousarray(buf[:, offset : offset + 4]).view('<i4')[:, 0]
+            nsec = np.ascontiguousarray(buf[:, offset + 4 : offset + 8]).view('<u4')[:, 0]
+            out[f'{name}_ns'] = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+        elif kind == 'f':
+            values = np.ascontiguousarray(buf[:, offset : offset + 8 * count]).view('<f8')
+            out[name] = values[:, 0].copy() if count == 1 else values.reshape(n, count)
+        else:
+            out[name] = np.full(n, np.nan)
+    return out
+
+
+def _decode_each(
+    msgtype: str, raws: Sequence[bytes], deserialize: Callable[[bytes, str], Any]
+) -> dict[str, NDArray[Any]]:
+    """Decode message by message with rosbags (any layout)."""
+    _, extract = _DECODERS[msgtype]
+    rows = [extract(deserialize(raw, msgtype)) for raw in raws]
+    out: dict[str, NDArray[Any]] = {}
+    for name in rows[0] if rows else ():
+        column = [row[name] for row in rows]
+        if name in {'stamp', 'clock'}:
+            out[f'{name}_ns'] = np.asarray(column, dtype=np.int64)
+        else:
+            out[name] = np.asarray(column, dtype=np.float64)
+    return out
+
+
+def _finish(arrays: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
+    """Add the seconds twin of every ``*_ns`` time and reorder quaternions to w-first."""
+    for name in list(arrays):
+        if name.endswith('_ns'):
+            arrays[name[:-3]] = arrays[name] * 1e-9
+    for name in _QUATERNION_FIELDS:
+        if name in arrays:
+            arrays[name] = np.ascontiguousarray(arrays[name][:, [3, 0, 1, 2]])
+    return dict(sorted(arrays.items()))
+
+
+def empty_arrays(msgtype: str) -> dict[str, NDArray[Any]]:
+    """Arrays of zero rows with the right shapes for a topic without messages."""
+    shapes = {
+        'sensor_msgs/msg/Imu': {
+            'stamp_ns': 0,
+            'orientation': 4,
+            'angular_velocity': 3,
+            'linear_acceleration': 3,
+        },
+        'std_msgs/msg/Float64': {'data': 0},
+        'sensor_msgs/msg/JointState': {'stamp_ns': 0, 'position': 0, 'velocity': 0},
+        'nav_msgs/msg/Odometry': {
+            'stamp_ns': 0,
+            'position': 3,
+            'orientation': 4,
+            'linear_velocity': 3,
+            'angular_velocity': 3,
+        },
+        'rosgraph_msgs/msg/Clock': {'clock_ns': 0},
+    }[msgtype]
+    out: dict[str, NDArray[Any]] = {}
+    for name, width in shapes.items():
+        dtype = np.int64 if name.endswith('_ns') else np.float64
+        out[name] = np.zeros((0, width) if width else (0,), dtype=dtype)
+    return _finish(out)
+
+
+def to_builtin(value: Any) -> Any:
+    """A deserialized rosbags message as plain dicts, lists, numbers and strings."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            f.name: to_builtin(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not f.name.startswith('_')
+        }
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return [to_builtin(x) for x in value]
+    return value
+
+
+DECODED_TYPES = frozenset(_DECODERS)
+"""The message types decoded into arrays; others are returned as dicts."""
+
+
+def decode_columns(
+    msgtype: str, raws: Sequence[bytes], deserialize: Callable[[bytes, str], Any]
+) -> dict[str, NDArray[Any]]:
+    """Decode one topic's messages into arrays (one row per message).
+
+    Args:
+        msgtype: One of :data:`DECODED_TYPES`.
+        raws: The CDR bytes of every message (at least one).
+        deserialize: ``(cdr, msgtype) -> message``, used when the layouts differ.
+
+    Returns:
+        The fields as arrays, sorted by name: times in s with an exact ``*_ns`` twin,
+        quaternions w-first.
+
+    Raises:
+        ValueError: A message does not decode (also :class:`struct.error` or the
+            deserializer's own errors).
+    """
+    arrays = _decode_fast(msgtype, raws)
+    if arrays is None:
+        arrays = _decode_each(msgtype, raws, deserialize)
+    return _finish(arrays)

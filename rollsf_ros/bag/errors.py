@@ -1,0 +1,46 @@
+"""The errors of reading and writing bags."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+__all__ = ['BagDamagedError', 'BagError', 'one_line']
+
+
+class BagError(Exception):
+    """A bag cannot be written or read; the message names the file and the reason."""
+
+
+class BagDamagedError(BagError):
+    """The bag's storage is truncated, corrupt or was never closed.
+
+    The messages before the damage can still be read: pass ``allow_partial=True`` to
+    :func:`read_bag` or :func:`read_raw`.
+
+    Args:
+        msg: The one-line message (names the file, says how many messages are readable).
+        storage: The ``.mcap`` file.
+        readable: Messages a forward scan recovers.
+        expected: Messages the metadata says the bag holds (None when unknown).
+    """
+
+    def __init__(self, msg: str, *, storage: Path, readable: int, expected: int | None) -> None:
+        super().__init__(msg)
+        self.storage = storage
+        self.readable = readable
+        self.expected = expected
+
+
+def one_line(err: BaseException) -> str:
+    """An exception's text on one line.
+
+    Args:
+        err: Any exception.
+
+    Returns:
+        Its message with every run of whitespace made one space (its type name when empty).
+    """
+    return ' '.join(str(err).split()) or type(err).__name__

@@ -1,0 +1,334 @@
+"""Reading a bag: its messages as recorded (:func:`read_raw`) or as arrays (:func:`read_bag`)."""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import yaml
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError
+from rosbags.serde import SerdeError
+
+from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
+from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
+from rollsf_ros.bag.recovery import damaged, readable_messages, scan
+from rollsf_ros.bag.typestore import jazzy_typestore
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Mapping, Sequence
+
+    from numpy.typing import NDArray
+
+__all__ = ['RawBag', 'TopicData', 'read_bag', 'read_raw']
+
+
+@dataclass(frozen=True)
+class TopicData:
+    """One topic of a bag as arrays, N = message count.
+
+    Attributes:
+        topic: Topic name.
+        msgtype: ROS 2 type name.
+        log_time_ns: Log (receive) time of every message, ns, shape (N,), in bag order.
+        arrays: Decoded fields; times in s (float64) with an exact ``*_ns`` int64 twin,
+            quaternions ``[w, x, y, z]``:
+
+            - ``sensor_msgs/msg/Imu``: ``stamp``, ``orientation`` (N,4),
+              ``angular_velocity`` (N,3), ``linear_acceleration`` (N,3).
+            - ``std_msgs/msg/Float64``: ``data``.
+            - ``sensor_msgs/msg/JointState``: ``stamp``, ``position``, ``velocity`` of
+              the first joint (NaN where a message has none).
+            - ``nav_msgs/msg/Odometry``: ``stamp``, ``position`` (N,3), ``orientation``
+              (N,4), ``linear_velocity`` (N,3), ``angular_velocity`` (N,3) (the twist,
+              in the child frame).
+            - ``rosgraph_msgs/msg/Clock``: ``clock``.
+        messages: For other types (e.g. ``diagnostic_msgs/msg/DiagnosticArray``): every
+            message as a dict of its fields, nested messages as dicts.
+    """
+
+    topic: str
+    msgtype: str
+    log_time_ns: NDArray[np.int64]
+    arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
+    messages: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def log_time(self) -> NDArray[np.float64]:
+        """Log time in s."""
+        return (self.log_time_ns * 1e-9).astype(np.float64)
+
+    def __len__(self) -> int:
+        return int(self.log_time_ns.shape[0])
+
+    def __getitem__(self, key: str) -> NDArray[Any]:
+        return self.arrays[key]
+
+
+def _check_folder(path: Path) -> tuple[Path, int | None]:
+    """Validate a bag folder's metadata; return its storage file and message count."""
+    meta_path = path / 'metadata.yaml'
+    if not meta_path.is_file():
+        mcaps = sorted(path.glob('*.mcap'))
+        if mcaps:
+            readable = readable_messages(mcaps[0])
+            msg = (
+                f'{path}: not a complete bag: no metadata.yaml beside {mcaps[0].name} '
+                f'(a recording that was never closed?); {readable} messages could be read'
+            )
+            raise BagDamagedError(msg, storage=mcaps[0], readable=readable, expected=None)
+        msg = f'{path}: not a bag folder (no metadata.yaml and no .mcap file)'
+        raise BagError(msg)
+    try:
+        meta = yaml.safe_load(meta_path.read_text(encoding='utf-8'))
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        where = ''
+        if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
+            where = f' at line {err.problem_mark.line + 1}, column {err.problem_mark.column + 1}'
+        problem = getattr(err, 'problem', None) or one_line(err)
+        msg = f'{meta_path}: metadata.yaml does not parse: {problem}{where}'
+        raise BagError(msg) from err
+    info = meta.get('rosbag2_bagfile_information') if isinstance(meta, dict) else None
+    if not isinstance(info, dict):
+        msg = f'{meta_path}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)'
+        raise BagError(msg)
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files:
+        msg = f'{meta_path}: no relative_file_paths in the metadata'
+        raise BagError(msg)
+    storage = path / Path(str(files[0])).name
+    if not storage.is_file():
+        msg = f'{storage}: storage file named in metadata.yaml does not exist'
+        raise BagError(msg)
+    count = info.get('message_count')
+    return storage, count if isinstance(count, int) else None
+
+
+def _select(
+    available: Mapping[str, str], path: Path, topics: Iterable[str] | Mapping[str, str] | None
+) -> dict[str, str]:
+    """Topics to read (name -> type), checking requested names and types."""
+    if topics is None:
+        return dict(sorted(available.items()))
+    wanted = dict(topics) if isinstance(topics, dict) else dict.fromkeys(topics, '')
+    if missing := [x for x in wanted if x not in available]:
+        msg = (
+            f'{path}: no topic {", ".join(missing)} in the bag '
+            f'(it has: {", ".join(sorted(available)) or "no topics"})'
+        )
+        raise BagError(msg)
+    if wrong := [
+        f'{x} is {available[x]}, expected {t}'
+        for x, t in wanted.items()
+        if t and available[x] != t
+    ]:
+        msg = f'{path}: wrong message type: {"; ".join(wrong)}'
+        raise BagError(msg)
+    return {x: available[x] for x in wanted}
+
+
+def _locate(path: Path) -> tuple[Path, int | None]:
+    """The storage file of a bag folder or bare ``.mcap`` file, and its expected count."""
+    if not path.exists():
+        msg = f'{path}: no such bag (path does not exist)'
+        raise BagError(msg)
+    if path.is_dir():
+        return _check_folder(path)
+    if path.suffix == '.mcap':
+        return path, None
+    msg = f'{path}: not a bag (expected a folder with metadata.yaml, or a .mcap file)'
+    raise BagError(msg)
+
+
+def _open(path: Path, storage: Path, expected: int | None) -> AnyReader:
+    """An open AnyReader on the bag (BagDamagedError when the storage cannot be opened)."""
+    try:
+        reader = AnyReader([path], default_typestore=jazzy_typestore())
+        reader.open()
+    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError) as err:
+        raise damaged(storage, one_line(err), expected) from err
+    return reader
+
+
+def _available(reader: AnyReader, path: Path) -> dict[str, str]:
+    """Topic -> type of an open bag (a topic with two types is an error)."""
+    available: dict[str, str] = {}
+    for connection in reader.connections:
+        known = available.setdefault(connection.topic, connection.msgtype)
+        if known != connection.msgtype:
+            msg = (
+                f'{path}: topic {connection.topic} has two types, {known} and {connection.msgtype}'
+            )
+            raise BagError(msg)
+    return available
+
+
+@dataclass(frozen=True)
+class RawBag:
+    """The serialized messages of a bag, as recorded.
+
+    Attributes:
+        path: The bag.
+        types: Topic -> message type of the topics read.
+        messages: ``(topic, log_time_ns, cdr_bytes)`` of every message, in log-time order.
+        partial: True when the storage was damaged and only the messages before the
+            damage were read (``allow_partial``).
+        expected: Messages the metadata says the whole bag holds (None when unknown).
+        available: Topic -> message type of every topic in the bag (read or not).
+    """
+
+    path: Path
+    types: dict[str, str]
+    messages: list[tuple[str, int, bytes]]
+    partial: bool = False
+    expected: int | None = None
+    available: dict[str, str] = field(default_factory=dict)
+
+
+def read_raw(
+    path: str | Path,
+    topics: Iterable[str] | Mapping[str, str] | None = None,
+    *,
+    allow_partial: bool = False,
+) -> RawBag:
+    """Read a bag's messages as the CDR bytes recorded, in log-time order (for a player).
+
+    Args:
+        path: Bag folder or bare ``.mcap`` file.
+        topics: Topics to read (all when None); a mapping also checks each type.
+        allow_partial: When the storage is damaged, return the messages before the damage
+            instead of raising.
+
+    Returns:
+        The messages and their topics' types.
+
+    Raises:
+        BagError: As :func:`read_bag`; :class:`BagDamagedError` for damaged storage unless
+            ``allow_partial``.
+    """
+    path = Path(path)
+    try:
+        storage, expected = _locate(path)
+        reader = _open(path, storage, expected)
+        try:
+            available = _available(reader, path)
+            selected = _select(available, path, topics)
+            connections = [x for x in reader.connections if x.topic in selected]
+            try:
+                messages = [
+                    (connection.topic, timestamp, bytes(raw))
+                    for connection, timestamp, raw in reader.messages(connections=connections)
+                ]
+            except Exception as err:  # zstd, lz4, rosbags or OS errors: damaged storage
+                raise damaged(storage, one_line(err), expected) from err
+        finally:
+            reader.close()
+    except BagDamagedError as err:
+        if not allow_partial:
+            raise
+        types, scanned = scan(err.storage)
+        available = {t: ty for t, ty in types.items() if ty}
+        selected = _select(available, path, topics)
+        kept = [m for m in scanned if m[0] in selected]
+        kept.sort(key=lambda m: m[1])  # stable: file order within a log time
+        return RawBag(
+            path, selected, kept, partial=True, expected=err.expected, available=available
+        )
+    return RawBag(path, selected, messages, partial=False, expected=expected, available=available)
+
+
+def read_bag(
+    path: str | Path,
+    topics: Iterable[str] | Mapping[str, str] | None = None,
+    *,
+    allow_partial: bool = False,
+) -> dict[str, TopicData]:
+    """Read a bag back into numpy arrays, per topic.
+
+    Args:
+        path: Bag folder (``metadata.yaml`` + ``.mcap``), or a bare ``.mcap`` file.
+        topics: Topics to read (all when None); a mapping ``{topic: msgtype}`` also checks
+            each topic's type.
+        allow_partial: When the storage is truncated, corrupt or was never closed, read the
+            messages before the damage instead of raising :class:`BagDamagedError`.
+
+    Returns:
+        ``{topic: TopicData}`` in the requested (or the bag's sorted) order; messages in
+        log-time order.
+
+    Raises:
+        BagError: Path missing, not a bag, metadata.yaml unparsable, storage truncated or
+            corrupt (:class:`BagDamagedError`: the message says how many messages could still
+            be read), a requested topic missing or of another type.
+    """
+    path = Path(path)
+    try:
+        storage, expected = _locate(path)
+        reader = _open(path, storage, expected)
+        try:
+            selected = _select(_available(reader, path), path, topics)
+            connections = [x for x in reader.connections if x.topic in selected]
+            raws: dict[str, list[bytes]] = {x: [] for x in selected}
+            times: dict[str, list[int]] = {x: [] for x in selected}
+            try:
+                for connection, timestamp, raw in reader.messages(connections=connections):
+                    raws[connection.topic].append(raw)
+                    times[connection.topic].append(timestamp)
+            except Exception as err:  # zstd, lz4, rosbags or OS errors: damaged storage
+                raise damaged(storage, one_line(err), expected) from err
+            return _decode_all(storage, selected, raws, times, reader.deserialize)
+        finally:
+            reader.close()
+    except BagDamagedError:
+        if not allow_partial:
+            raise
+        return _decode_raw(read_raw(path, topics, allow_partial=True))
+
+
+def _decode_all(
+    storage: Path,
+    selected: Mapping[str, str],
+    raws: Mapping[str, Sequence[bytes]],
+    times: Mapping[str, Sequence[int]],
+    deserialize: Callable[[bytes, str], Any],
+) -> dict[str, TopicData]:
+    """Decode every selected topic (a BagError names the topic that does not decode)."""
+    result: dict[str, TopicData] = {}
+    for topic, msgtype in selected.items():
+        log_time_ns = np.asarray(times[topic], dtype=np.int64)
+        try:
+            result[topic] = _decode_topic(topic, msgtype, raws[topic], log_time_ns, deserialize)
+        except (AnyReaderError, SerdeError, ValueError, struct.error) as err:
+            msg = f'{storage}: cannot decode {topic} ({msgtype}): {one_line(err)}'
+            raise BagError(msg) from err
+    return result
+
+
+def _decode_raw(raw: RawBag) -> dict[str, TopicData]:
+    """Decode a RawBag (the readable part of a damaged bag) with the Jazzy typestore."""
+    raws: dict[str, list[bytes]] = {x: [] for x in raw.types}
+    times: dict[str, list[int]] = {x: [] for x in raw.types}
+    for topic, timestamp, data in raw.messages:
+        raws[topic].append(data)
+        times[topic].append(timestamp)
+    typestore = jazzy_typestore()
+    return _decode_all(raw.path, raw.types, raws, times, typestore.deserialize_cdr)
+
+
+def _decode_topic(
+    topic: str,
+    msgtype: str,
+    raws: Sequence[bytes],
+    log_time_ns: NDArray[np.int64],
+    deserialize: Callable[[bytes, str], Any],
+) -> TopicData:
+    """Decode one topic's messages."""
+    if msgtype not in DECODED_TYPES:
+        messages = [to_builtin(deserialize(raw, msgtype)) for raw in raws]
+        return TopicData(topic, msgtype, log_time_ns, {}, messages)
+    if not raws:
+        return TopicData(topic, msgtype, log_time_ns, empty_arrays(msgtype))
+    return TopicData(topic, msgtype, log_time_ns, decode_columns(msgtype, raws, deserialize))

@@ -1,0 +1,239 @@
+"""Writing a bag: rosbag2 layout, MCAP storage, the CDR bytes as received."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from rclpy.qos import QoSProfile
+from rosbags.rosbag2 import (
+    CompressionFormat,
+    CompressionMode,
+    StoragePlugin,
+    Writer,
+    WriterError,
+)
+from rosbags.typesys import TypesysError
+
+from rollsf_ros.bag.errors import BagError
+from rollsf_ros.bag.typestore import jazzy_typestore
+from rollsf_ros.qos import to_rosbags_qos
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+    from types import TracebackType
+    from typing import Self
+
+    from rosbags.interfaces import Connection
+
+__all__ = ['COMPRESSIONS', 'BagWriter']
+
+COMPRESSIONS = ('zstd', 'none')
+"""Accepted values of the ``compression`` option: zstd chunks, or uncompressed chunks."""
+
+
+class BagWriter:
+    """Writer of one bag (rosbag2 layout, MCAP storage) from serialized CDR messages.
+
+    Use it as a context manager, or call :meth:`open` and, in a ``finally``, :meth:`close`.
+    The bag is finalised (chunk index, summary, footer, ``metadata.yaml``) only by
+    :meth:`close`, which is idempotent and also runs when the ``with`` block exits with an
+    exception (including ``KeyboardInterrupt``), so everything written before an error or
+    a signal stays readable. A process killed with SIGKILL leaves an unreadable bag.
+
+    Args:
+        path: Bag folder to create; it must not exist (a bag is never overwritten).
+        compression: ``'zstd'`` (zstd-compressed MCAP chunks, ≈4x smaller) or ``'none'``.
+        custom_data: Key/value strings for ``metadata.yaml`` ``custom_data``.
+
+    Raises:
+        BagError: Unknown compression.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        compression: str = 'zstd',
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
+        if compression not in COMPRESSIONS:
+            msg = f'compression must be one of {COMPRESSIONS}, got {compression!r}'
+            raise BagError(msg)
+        self._path = Path(path)
+        self._compression = compression
+        # metadata.yaml compression_format/mode stay '' as rosbag2 writes them for MCAP chunk
+        # compression: a non-empty compression_format makes `ros2 bag play` pick its
+        # file/message decompressing reader, which refuses mode ''. custom_data says it.
+        self._custom_data = {
+            'writer': 'rollsf_ros',
+            'chunk_compression': compression,
+            **(custom_data or {}),
+        }
+        self._writer: Writer | None = None
+        self._closed = False
+        self._connections: dict[str, Connection] = {}
+        self._msgtypes: dict[str, str] = {}
+        self._counts: dict[str, int] = {}
+        # Serialises writes and close: a signal-driven shutdown or a multi-threaded
+        # executor must not close the file in the middle of a record.
+        self._lock = threading.Lock()
+
+    @property
+    def path(self) -> Path:
+        """The bag folder."""
+        return self._path
+
+    @property
+    def is_open(self) -> bool:
+        """True between :meth:`open` and :meth:`close`."""
+        return self._writer is not None
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per topic (a copy)."""
+        return dict(self._counts)
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """Registered topics and their message types (a copy)."""
+        return dict(self._msgtypes)
+
+    def open(self) -> Self:
+        """Create the bag folder and the ``.mcap`` file.
+
+        Returns:
+            This writer.
+
+        Raises:
+            BagError: The path exists already, the writer was closed, or it cannot be created.
+        """
+        if self._closed:
+            msg = f'{self._path}: bag writer was closed; create a new BagWriter'
+            raise BagError(msg)
+        if self._writer is not None:
+            return self
+        if self._path.exists():
+            msg = f'{self._path}: exists already; a bag is never overwritten'
+            raise BagError(msg)
+        writer = Writer(
+            self._path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP
+        )
+        if self._compression == 'zstd':
+            # STORAGE mode = compressed MCAP chunks, which every MCAP reader understands
+            # (rosbags' MESSAGE mode compresses each payload and mcap readers reject it).
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        for key, value in self._custom_data.items():
+            writer.set_custom_data(key, value)
+        try:
+            writer.open()
+        except (WriterError, OSError) as err:
+            msg = f'{self._path}: cannot create bag: {err}'
+            raise BagError(msg) from err
+        self._writer = writer
+        return self
+
+    def __enter__(self) -> Self:
+        return self.open()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc_val: BaseException | None,
+        exc_tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def add_topic(
+        self,
+        name: str,
+        msgtype: str,
+        qos: QoSProfile | Sequence[QoSProfile] = (),
+    ) -> None:
+        """Register a topic; its schema (from the Jazzy typestore) is embedded in the bag.
+
+        Args:
+            name: Topic name, e.g. ``/imu/data``.
+            msgtype: ROS 2 type name, e.g. ``sensor_msgs/msg/Imu``.
+            qos: The publishers' offered QoS profile(s), stored as ``offered_qos_profiles``
+                so that ``ros2 bag play`` offers the same QoS again.
+
+        Raises:
+            BagError: Bag not open, topic already registered, or type unknown to Jazzy.
+        """
+        writer = self._require_open()
+        if name in self._connections:
+            msg = f'{self._path}: topic {name} is already in the bag (as {self._msgtypes[name]})'
+            raise BagError(msg)
+        profiles = [qos] if isinstance(qos, QoSProfile) else list(qos)
+        typestore = jazzy_typestore()
+        if msgtype not in typestore.fielddefs:
+            msg = f'{self._path}: cannot record {name}: type {msgtype} is not a ROS 2 Jazzy type'
+            raise BagError(msg)
+        with self._lock:
+            try:
+                connection = writer.add_connection(
+                    name,
+                    msgtype,
+                    typestore=typestore,
+                    offered_qos_profiles=[to_rosbags_qos(x) for x in profiles],
+                )
+            except (WriterError, TypesysError) as err:
+                msg = f'{self._path}: cannot add topic {name} ({msgtype}): {err}'
+                raise BagError(msg) from err
+            self._connections[name] = connection
+            self._msgtypes[name] = msgtype
+            self._counts[name] = 0
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
+        """Write one serialized message.
+
+        Args:
+            topic: A topic registered with :meth:`add_topic`.
+            timestamp_ns: Log time in ns: the receive time on the recorder's clock (the sim
+                time in a simulated run), or the header stamp when the caller prefers it.
+            data: The CDR bytes as received (``raw=True`` subscription) or serialized.
+
+        Raises:
+            BagError: Bag not open, unknown topic, or negative timestamp.
+        """
+        connection = self._connections.get(topic)
+        if connection is None:
+            msg = f'{self._path}: topic {topic} was not added to the bag'
+            raise BagError(msg)
+        if timestamp_ns < 0:
+            msg = f'{self._path}: negative timestamp {timestamp_ns} ns on {topic}'
+            raise BagError(msg)
+        with self._lock:
+            writer = self._require_open()
+            writer.write(connection, timestamp_ns, data)
+            self._counts[topic] += 1
+
+    def close(self) -> None:
+        """Finalise the bag (flush the last chunk, write the index and ``metadata.yaml``).
+
+        Idempotent: a second call does nothing.
+
+        Raises:
+            BagError: The bag could not be finalised (the storage is then aborted).
+        """
+        with self._lock:
+            writer, self._writer = self._writer, None
+            self._closed = True
+            if writer is None:
+                return
+            try:
+                writer.close()
+            except Exception as err:
+                writer.abort()
+                msg = f'{self._path}: could not finalise the bag: {err}'
+                raise BagError(msg) from err
+
+    def _require_open(self) -> Writer:
+        """The rosbags writer, or a BagError naming the bag."""
+        if self._writer is None:
+            state = 'closed' if self._closed else 'not open'
+            msg = f'{self._path}: bag is {state}'
+            raise BagError(msg)
+        return self._writer
