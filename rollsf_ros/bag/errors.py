@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from pathlib import Path
 
+    from rollsf_ros.bag.storage import ChunkDamage
+
 __all__ = ['BagDamagedError', 'BagError', 'one_line']
 
 
@@ -25,13 +27,28 @@ class BagDamagedError(BagError):
         storage: The ``.mcap`` file.
         readable: Messages a forward scan recovers.
         expected: Messages the metadata says the bag holds (None when unknown).
+        damage: The damaged chunks, left out of a partial read (empty when the file is
+            only truncated).
+        lost: Messages in the damaged chunks (None when unknown: their message index is
+            damaged too, or the file is truncated).
     """
 
-    def __init__(self, msg: str, *, storage: Path, readable: int, expected: int | None) -> None:
+    def __init__(
+        self,
+        msg: str,
+        *,
+        storage: Path,
+        readable: int,
+        expected: int | None,
+        damage: tuple[ChunkDamage, ...] = (),
+        lost: int | None = None,
+    ) -> None:
         super().__init__(msg)
         self.storage = storage
         self.readable = readable
         self.expected = expected
+        self.damage = damage
+        self.lost = lost
 
 
 def one_line(err: BaseException) -> str:

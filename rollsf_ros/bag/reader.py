@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,19 +10,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
-from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag2 import ReaderError
 from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
-from rollsf_ros.bag.recovery import damaged, readable_messages, scan
+from rollsf_ros.bag.recovery import damage_error, readable_messages
+from rollsf_ros.bag.storage import read_storage
 from rollsf_ros.bag.typestore import jazzy_typestore
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
 
     from numpy.typing import NDArray
+    from rosbags.typesys.store import Typestore
+
+    from rollsf_ros.bag.storage import Storage
 
 __all__ = ['RawBag', 'TopicData', 'read_bag', 'read_raw']
 
@@ -143,24 +147,17 @@ def _locate(path: Path) -> tuple[Path, int | None]:
     raise BagError(msg)
 
 
-def _open(path: Path, storage: Path, expected: int | None) -> AnyReader:
-    """An open AnyReader on the bag (BagDamagedError when the storage cannot be opened)."""
-    try:
-        reader = AnyReader([path], default_typestore=jazzy_typestore())
-        reader.open()
-    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError) as err:
-        raise damaged(storage, one_line(err), expected) from err
-    return reader
-
-
-def _available(reader: AnyReader, path: Path) -> dict[str, str]:
-    """Topic -> type of an open bag (a topic with two types is an error)."""
+def _available(storage: Storage, path: Path) -> dict[str, str]:
+    """Topic -> type of the channels of a storage file (a topic with two types is an error)."""
     available: dict[str, str] = {}
-    for connection in reader.connections:
-        known = available.setdefault(connection.topic, connection.msgtype)
-        if known != connection.msgtype:
+    for channel in storage.channels.values():
+        if not channel.schema_name:
+            continue  # no schema: not a ROS 2 message this reader can type
+        known = available.setdefault(channel.topic, channel.schema_name)
+        if known != channel.schema_name:
             msg = (
-                f'{path}: topic {connection.topic} has two types, {known} and {connection.msgtype}'
+                f'{path}: topic {channel.topic} has two types, {known} and '
+                f'{channel.schema_name}'
             )
             raise BagError(msg)
     return available
@@ -174,10 +171,12 @@ class RawBag:
         path: The bag.
         types: Topic -> message type of the topics read.
         messages: ``(topic, log_time_ns, cdr_bytes)`` of every message, in log-time order.
-        partial: True when the storage was damaged and only the messages before the
-            damage were read (``allow_partial``).
+        partial: True when the storage was damaged and only its readable part was read
+            (``allow_partial``): every intact chunk, before and after a damaged one.
         expected: Messages the metadata says the whole bag holds (None when unknown).
         available: Topic -> message type of every topic in the bag (read or not).
+        damage: When ``partial``, what was damaged and lost, on one line (the text of the
+            :class:`BagDamagedError` a read without ``allow_partial`` raises).
     """
 
     path: Path
@@ -186,6 +185,57 @@ class RawBag:
     partial: bool = False
     expected: int | None = None
     available: dict[str, str] = field(default_factory=dict)
+    damage: str = ''
+
+
+def _read(
+    path: Path,
+    topics: Iterable[str] | Mapping[str, str] | None,
+    *,
+    allow_partial: bool,
+) -> tuple[RawBag, dict[str, tuple[str, bytes]]]:
+    """The one core of :func:`read_raw` and :func:`read_bag`.
+
+    Returns:
+        The messages, and the schema (encoding, text) of each selected type.
+    """
+    unclosed: BagDamagedError | None = None
+    try:
+        mcap_path, expected = _locate(path)
+    except BagDamagedError as err:  # a recording that was never closed
+        if not allow_partial:
+            raise
+        mcap_path, expected, unclosed = err.storage, None, err
+    names = None if topics is None else set(topics)
+    try:
+        storage = read_storage(mcap_path, names)
+    except OSError as err:
+        msg = f'{mcap_path}: cannot read the storage file: {err.strerror or one_line(err)}'
+        raise BagError(msg) from err
+    error = None if storage.intact else damage_error(mcap_path, storage, storage.count, expected)
+    if error is not None and not allow_partial:
+        raise error
+    available = _available(storage, path)
+    selected = _select(available, path, topics)
+    channels = storage.channels
+    messages = [(channels[c].topic, t, data) for c, t, data in storage.messages]
+    messages.sort(key=lambda m: m[1])  # stable: file order within a log time
+    schemas = {
+        c.schema_name: (c.schema_encoding, c.schema)
+        for c in channels.values()
+        if c.schema_name in selected.values()
+    }
+    damage = error or unclosed
+    raw = RawBag(
+        path,
+        selected,
+        messages,
+        partial=damage is not None,
+        expected=expected,
+        available=available,
+        damage='' if damage is None else str(damage),
+    )
+    return raw, schemas
 
 
 def read_raw(
@@ -199,7 +249,8 @@ def read_raw(
     Args:
         path: Bag folder or bare ``.mcap`` file.
         topics: Topics to read (all when None); a mapping also checks each type.
-        allow_partial: When the storage is damaged, return the messages before the damage
+        allow_partial: When the storage is damaged, return the messages of every intact
+            chunk (before and after a damaged one; up to the damage in a truncated file)
             instead of raising.
 
     Returns:
@@ -209,35 +260,7 @@ def read_raw(
         BagError: As :func:`read_bag`; :class:`BagDamagedError` for damaged storage unless
             ``allow_partial``.
     """
-    path = Path(path)
-    try:
-        storage, expected = _locate(path)
-        reader = _open(path, storage, expected)
-        try:
-            available = _available(reader, path)
-            selected = _select(available, path, topics)
-            connections = [x for x in reader.connections if x.topic in selected]
-            try:
-                messages = [
-                    (connection.topic, timestamp, bytes(raw))
-                    for connection, timestamp, raw in reader.messages(connections=connections)
-                ]
-            except Exception as err:  # zstd, lz4, rosbags or OS errors: damaged storage
-                raise damaged(storage, one_line(err), expected) from err
-        finally:
-            reader.close()
-    except BagDamagedError as err:
-        if not allow_partial:
-            raise
-        types, scanned = scan(err.storage)
-        available = {t: ty for t, ty in types.items() if ty}
-        selected = _select(available, path, topics)
-        kept = [m for m in scanned if m[0] in selected]
-        kept.sort(key=lambda m: m[1])  # stable: file order within a log time
-        return RawBag(
-            path, selected, kept, partial=True, expected=err.expected, available=available
-        )
-    return RawBag(path, selected, messages, partial=False, expected=expected, available=available)
+    return _read(Path(path), topics, allow_partial=allow_partial)[0]
 
 
 def read_bag(
@@ -253,7 +276,7 @@ def read_bag(
         topics: Topics to read (all when None); a mapping ``{topic: msgtype}`` also checks
             each topic's type.
         allow_partial: When the storage is truncated, corrupt or was never closed, read the
-            messages before the damage instead of raising :class:`BagDamagedError`.
+            messages of every intact chunk instead of raising :class:`BagDamagedError`.
 
     Returns:
         ``{topic: TopicData}`` in the requested (or the bag's sorted) order; messages in
@@ -261,61 +284,66 @@ def read_bag(
 
     Raises:
         BagError: Path missing, not a bag, metadata.yaml unparsable, storage truncated or
-            corrupt (:class:`BagDamagedError`: the message says how many messages could still
-            be read), a requested topic missing or of another type.
+            corrupt (:class:`BagDamagedError`: the message names the damage and says how
+            many messages could still be read), a requested topic missing or of another
+            type.
     """
-    path = Path(path)
-    try:
-        storage, expected = _locate(path)
-        reader = _open(path, storage, expected)
+    raw, schemas = _read(Path(path), topics, allow_partial=allow_partial)
+    deserializer = _Deserializer(tuple(sorted((k, *v) for k, v in schemas.items())))
+    return _decode_raw(raw, deserializer)
+
+
+class _Deserializer:
+    """``(cdr, msgtype) -> message`` with the bag's own ros2msg schemas (Jazzy's otherwise).
+
+    The typestore is built on the first call only: the column decoder rarely needs it.
+    """
+
+    def __init__(self, schemas: tuple[tuple[str, str, bytes], ...]) -> None:
+        self._schemas = schemas
+
+    def __call__(self, raw: bytes, msgtype: str) -> Any:
+        return _typestore(self._schemas).deserialize_cdr(raw, msgtype)
+
+
+@functools.lru_cache(maxsize=8)
+def _typestore(schemas: tuple[tuple[str, str, bytes], ...]) -> Typestore:
+    """A typestore of the bag's embedded ros2msg schemas (Jazzy's when it embeds none)."""
+    types: dict[str, Any] = {}
+    for name, encoding, text in schemas:
+        if encoding != 'ros2msg' or not text:
+            return jazzy_typestore()
         try:
-            selected = _select(_available(reader, path), path, topics)
-            connections = [x for x in reader.connections if x.topic in selected]
-            raws: dict[str, list[bytes]] = {x: [] for x in selected}
-            times: dict[str, list[int]] = {x: [] for x in selected}
-            try:
-                for connection, timestamp, raw in reader.messages(connections=connections):
-                    raws[connection.topic].append(raw)
-                    times[connection.topic].append(timestamp)
-            except Exception as err:  # zstd, lz4, rosbags or OS errors: damaged storage
-                raise damaged(storage, one_line(err), expected) from err
-            return _decode_all(storage, selected, raws, times, reader.deserialize)
-        finally:
-            reader.close()
-    except BagDamagedError:
-        if not allow_partial:
-            raise
-        return _decode_raw(read_raw(path, topics, allow_partial=True))
+            types.update(get_types_from_msg(text.decode(), name))
+        except (TypesysError, UnicodeDecodeError) as err:
+            msg = f'the schema of {name} embedded in the bag does not parse: {one_line(err)}'
+            raise ValueError(msg) from err
+    if not types:
+        return jazzy_typestore()
+    store = get_typestore(Stores.EMPTY)
+    store.register(types)
+    return store
 
 
-def _decode_all(
-    storage: Path,
-    selected: Mapping[str, str],
-    raws: Mapping[str, Sequence[bytes]],
-    times: Mapping[str, Sequence[int]],
-    deserialize: Callable[[bytes, str], Any],
+def _decode_raw(
+    raw: RawBag, deserialize: Callable[[bytes, str], Any]
 ) -> dict[str, TopicData]:
-    """Decode every selected topic (a BagError names the topic that does not decode)."""
-    result: dict[str, TopicData] = {}
-    for topic, msgtype in selected.items():
-        log_time_ns = np.asarray(times[topic], dtype=np.int64)
-        try:
-            result[topic] = _decode_topic(topic, msgtype, raws[topic], log_time_ns, deserialize)
-        except (AnyReaderError, SerdeError, ValueError, struct.error) as err:
-            msg = f'{storage}: cannot decode {topic} ({msgtype}): {one_line(err)}'
-            raise BagError(msg) from err
-    return result
-
-
-def _decode_raw(raw: RawBag) -> dict[str, TopicData]:
-    """Decode a RawBag (the readable part of a damaged bag) with the Jazzy typestore."""
+    """Decode every topic of a RawBag (a BagError names the topic that does not decode)."""
     raws: dict[str, list[bytes]] = {x: [] for x in raw.types}
     times: dict[str, list[int]] = {x: [] for x in raw.types}
     for topic, timestamp, data in raw.messages:
-        raws[topic].append(data)
-        times[topic].append(timestamp)
-    typestore = jazzy_typestore()
-    return _decode_all(raw.path, raw.types, raws, times, typestore.deserialize_cdr)
+        if topic in raws:
+            raws[topic].append(data)
+            times[topic].append(timestamp)
+    result: dict[str, TopicData] = {}
+    for topic, msgtype in raw.types.items():
+        log_time_ns = np.asarray(times[topic], dtype=np.int64)
+        try:
+            result[topic] = _decode_topic(topic, msgtype, raws[topic], log_time_ns, deserialize)
+        except (SerdeError, TypesysError, ValueError, KeyError, struct.error) as err:
+            msg = f'{raw.path}: cannot decode {topic} ({msgtype}): {one_line(err)}'
+            raise BagError(msg) from err
+    return result
 
 
 def _decode_topic(

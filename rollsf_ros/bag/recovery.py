@@ -1,69 +1,111 @@
-"""Damaged storage: what a forward scan still reads, and the error that says so."""
+"""Damaged storage: the one-line error that says what is damaged and what is still readable.
+
+:func:`rollsf_ros.bag.storage.read_storage` leaves out every chunk that fails its checks
+(CRC, decompression, index) and still reads the chunks after it; a truncated file is read
+up to its last complete chunk. :func:`damage_error` turns what it found into the
+:class:`BagDamagedError` that :func:`read_raw`/:func:`read_bag` raise unless
+``allow_partial``, e.g.::
+
+    bag.mcap: corrupt (chunk 3 of 9 at byte 2104311, 4.012..5.020 s of the bag: CRC
+    mismatch, 4123 messages lost); 36011 of 40134 messages could be read from the intact
+    chunks
+"""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 from rollsf_ros.bag.errors import BagDamagedError
+from rollsf_ros.bag.storage import read_storage
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-__all__ = ['damaged', 'readable_messages', 'scan']
+    from rollsf_ros.bag.storage import ChunkDamage, Storage
 
-_MCAP_MAGIC = b'\x89MCAP0\r\n'
+__all__ = ['damage_error', 'describe_damage', 'readable_messages']
+
+_LISTED = 3
+"""Damaged chunks named one by one in the message; more are counted."""
 
 
-def scan(mcap_path: Path) -> tuple[dict[str, str], list[tuple[str, int, bytes]]]:
-    """Forward scan of a damaged MCAP file: topic types and every message before the damage.
+def _chunk(damage: ChunkDamage, chunks: int, start_ns: int | None) -> str:
+    """One damaged chunk: number, offset, time span in s of the bag, reason, loss."""
+    t0 = start_ns if start_ns is not None and start_ns <= damage.start_ns else damage.start_ns
+    lost = f'{damage.messages} messages lost' if damage.messages is not None else 'messages lost'
+    return (
+        f'chunk {damage.index + 1} of {chunks} at byte {damage.offset}, '
+        f'{(damage.start_ns - t0) * 1e-9:.3f}..{(damage.end_ns - t0) * 1e-9:.3f} s of the bag: '
+        f'{damage.reason}, {lost}'
+    )
+
+
+def describe_damage(storage: Storage) -> str:
+    """What is wrong with a storage file, in words, on one line (no ``'; '`` in it).
+
+    Args:
+        storage: What :func:`read_storage` found (with some damage).
 
     Returns:
-        ``{topic: msgtype}`` of the channels seen, and ``(topic, log_time_ns, data)`` of
-        every message read, in file order.
+        ``truncated (...)`` for a file cut short, ``corrupt (...)`` for damaged chunks or
+        summary, naming each damaged chunk, its time span and its lost messages.
     """
-    # Imported here: only damaged files need the second reader.
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+    chunks = [_chunk(x, storage.chunks, storage.start_ns) for x in storage.damage[:_LISTED]]
+    if len(storage.damage) > _LISTED:
+        more = storage.damage[_LISTED:]
+        counts = [x.messages for x in more]
+        lost = f', {sum(x or 0 for x in counts)} messages lost' if None not in counts else ''
+        chunks.append(f'{len(more)} more damaged chunks{lost}')
+    parts = []
+    if storage.size == 0:
+        parts.append('truncated (empty file)')
+    elif storage.truncated.startswith('no MCAP footer'):
+        parts.append(f'truncated ({storage.truncated})')
+    elif storage.truncated:
+        parts.append(f'corrupt ({storage.truncated})')
+    if chunks:
+        parts.append(f'corrupt ({" and ".join(chunks)})')
+    return ', and '.join(parts)
 
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, int]] = {}
-    messages: list[tuple[str, int, bytes]] = []
-    try:
-        with mcap_path.open('rb') as stream:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Message):
-                    topic = channels.get(record.channel_id)
-                    if topic is not None:
-                        messages.append((topic[0], record.log_time, bytes(record.data)))
-                elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, record.schema_id)
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record.name
-    except Exception:  # any failure ends the scan: the damage is reached
-        pass
-    types = {topic: schemas.get(schema, '') for topic, schema in channels.values()}
-    return types, messages
+
+def damage_error(
+    mcap_path: Path, storage: Storage, readable: int, expected: int | None
+) -> BagDamagedError:
+    """The BagDamagedError of a storage file with damage.
+
+    Args:
+        mcap_path: The ``.mcap`` file.
+        storage: What :func:`read_storage` found in it.
+        readable: Messages read from it (of the topics asked for, or all).
+        expected: Messages the metadata says the bag holds (None when unknown).
+
+    Returns:
+        The error: one line naming the file and the damage, and how many messages are
+        readable.
+    """
+    of = f' of {expected}' if expected is not None else ''
+    where = ' from the intact chunks' if storage.damage else ' before the damage'
+    msg = (
+        f'{mcap_path}: {describe_damage(storage)}; {readable}{of} messages could be read{where}'
+    )
+    lost = [x.messages for x in storage.damage]
+    return BagDamagedError(
+        msg,
+        storage=mcap_path,
+        readable=readable,
+        expected=expected,
+        damage=tuple(storage.damage),
+        lost=None if None in lost else sum(x or 0 for x in lost),
+    )
 
 
 def readable_messages(mcap_path: Path) -> int:
-    """How many messages a forward scan of a damaged MCAP file recovers."""
-    return len(scan(mcap_path)[1])
+    """How many messages can be read from a (damaged) MCAP file.
 
+    Args:
+        mcap_path: The ``.mcap`` file.
 
-def damaged(mcap_path: Path, reason: str, expected: int | None) -> BagDamagedError:
-    """BagDamagedError for an MCAP file that cannot be read to the end."""
-    with mcap_path.open('rb') as stream:
-        stream.seek(0, 2)
-        size = stream.tell()
-        stream.seek(max(0, size - len(_MCAP_MAGIC)))
-        footer = stream.read() == _MCAP_MAGIC
-    if size == 0:
-        what = 'truncated (empty file)'
-    elif not footer:
-        what = f'truncated (no MCAP footer, {size} bytes)'
-    else:
-        what = f'corrupt ({reason.rstrip(".")})'
-    readable = readable_messages(mcap_path)
-    of = f' of {expected}' if expected is not None else ''
-    msg = f'{mcap_path}: {what}; {readable}{of} messages could be read before the damage'
-    return BagDamagedError(msg, storage=mcap_path, readable=readable, expected=expected)
+    Returns:
+        The messages of its intact chunks.
+    """
+    return read_storage(mcap_path, ()).count

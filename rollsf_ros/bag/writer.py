@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import threading
+import zlib
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from rclpy.qos import QoSProfile
@@ -14,9 +16,11 @@ from rosbags.rosbag2 import (
     Writer,
     WriterError,
 )
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import TypesysError
 
 from rollsf_ros.bag.errors import BagError
+from rollsf_ros.bag.storage import CHUNK_CRC_OFFSET, FOOTER_SIZE
 from rollsf_ros.bag.typestore import jazzy_typestore
 from rollsf_ros.qos import to_rosbags_qos
 
@@ -31,6 +35,47 @@ __all__ = ['COMPRESSIONS', 'BagWriter']
 
 COMPRESSIONS = ('zstd', 'none')
 """Accepted values of the ``compression`` option: zstd chunks, or uncompressed chunks."""
+
+
+class _CrcMcapWriter(McapWriter):
+    """rosbags' MCAP storage writer, with the CRCs its records leave at 0 filled in.
+
+    Each chunk gets its ``uncompressed_crc`` (CRC32 of the uncompressed records, as the MCAP
+    specification defines it) when it is written, so a chunk of a recording that is killed
+    later is protected too; the footer gets its ``summary_crc`` on close. Every other byte
+    is what rosbags writes, so the layout stays that of ``ros2 bag record``'s MCAP files.
+    """
+
+    def close_chunk(self) -> None:
+        """Write the pending chunk and its message indexes, then its CRC."""
+        crc = zlib.crc32(self.chunk.bio.getbuffer())
+        start = self.bio.tell()
+        super().close_chunk()
+        end = self.bio.tell()
+        self.bio.seek(start + CHUNK_CRC_OFFSET)
+        self.bio.write(crc.to_bytes(4, 'little'))
+        self.bio.seek(end)
+
+    def close(self, version: int, metadata: str) -> None:
+        """Write the summary and footer (as rosbags does), then the footer's summary CRC."""
+        super().close(version, metadata)
+        with self.path.open('r+b') as stream:
+            size = stream.seek(0, 2)
+            footer = size - 8 - FOOTER_SIZE
+            stream.seek(footer + 9)
+            summary_start = int.from_bytes(stream.read(8), 'little')
+            stream.seek(summary_start)
+            summary = stream.read(footer + FOOTER_SIZE - 4 - summary_start)
+            stream.seek(footer + FOOTER_SIZE - 4)
+            stream.write(zlib.crc32(summary).to_bytes(4, 'little'))
+
+
+class _Writer(Writer):
+    """rosbags' rosbag2 writer, its MCAP storage writing CRCs."""
+
+    STORAGE_PLUGINS = MappingProxyType(
+        {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _CrcMcapWriter}
+    )
 
 
 class BagWriter:
@@ -117,7 +162,7 @@ class BagWriter:
         if self._path.exists():
             msg = f'{self._path}: exists already; a bag is never overwritten'
             raise BagError(msg)
-        writer = Writer(
+        writer = _Writer(
             self._path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP
         )
         if self._compression == 'zstd':

@@ -1,0 +1,466 @@
+"""The MCAP storage file, read chunk by chunk with every chunk checked on its own.
+
+A chunk is checked against its index (offset, length, time span, compression, sizes), then
+decompressed and, when it carries one, against its CRC32 of the uncompressed records (MCAP's
+``uncompressed_crc``). A chunk that fails any check is damaged: it is left out and named in
+:attr:`Storage.damage`, and the chunks after it are still read, found through the summary's
+chunk indexes. A file without a readable footer and summary (truncated, killed while
+recording, summary CRC mismatch) is scanned forward record by record instead, skipping a
+damaged chunk by its record length, up to the end of the readable data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+import zlib
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import lz4.frame
+import zstandard
+
+if TYPE_CHECKING:
+    from collections.abc import Collection, Iterator
+    from pathlib import Path
+
+__all__ = [
+    'CHUNK_CRC_OFFSET',
+    'FOOTER_SIZE',
+    'MCAP_MAGIC',
+    'Channel',
+    'ChunkDamage',
+    'Storage',
+    'read_storage',
+]
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+_MESSAGE_INDEX, _CHUNK_INDEX, _STATISTICS, _DATA_END = 0x07, 0x08, 0x0B, 0x0F
+FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+"""Size of the Footer record (opcode, length, summary start, offsets start, CRC)."""
+CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
+"""Offset of ``uncompressed_crc`` in a Chunk record (after opcode, length, times, size)."""
+
+_U16 = struct.Struct('<H')
+_U32 = struct.Struct('<I')
+_U64 = struct.Struct('<Q')
+_RECORD = struct.Struct('<BQ')
+_MESSAGE_HEAD = struct.Struct('<HIQQ')
+_CHUNK_HEAD = struct.Struct('<QQQI')
+
+
+class _CorruptError(ValueError):
+    """A record does not parse (its bytes are damaged)."""
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A channel of the file: topic, message encoding, schema name, encoding and text."""
+
+    topic: str
+    encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema: bytes
+
+
+@dataclass(frozen=True)
+class ChunkDamage:
+    """A chunk that failed its checks and was left out.
+
+    Attributes:
+        index: The chunk's number in the file, from 0.
+        offset: Byte offset of its Chunk record.
+        start_ns: ``message_start_time`` of the chunk (log time, ns).
+        end_ns: ``message_end_time`` of the chunk (log time, ns).
+        messages: Messages the chunk held (from its message index records; None when
+            they cannot be read).
+        reason: What failed, e.g. ``CRC mismatch``.
+    """
+
+    index: int
+    offset: int
+    start_ns: int
+    end_ns: int
+    messages: int | None
+    reason: str
+
+
+@dataclass
+class Storage:
+    """What one read of an MCAP file found.
+
+    Attributes:
+        channels: Channel id -> channel, every channel seen.
+        messages: ``(channel_id, log_time_ns, data)`` of the messages read (of the topics
+            asked for), file order.
+        count: Messages read, of every topic.
+        damage: The damaged chunks left out.
+        chunks: Chunks in the file (the summary's count, or those the scan reached).
+        truncated: Why the file could not be read to its end ('' when it could): no
+            footer, a summary that fails its CRC, or a record that does not parse.
+        start_ns: Log time of the bag's first message (its statistics, or the first chunk).
+        size: File size in bytes.
+    """
+
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[tuple[int, int, bytes]] = field(default_factory=list)
+    count: int = 0
+    damage: list[ChunkDamage] = field(default_factory=list)
+    chunks: int = 0
+    truncated: str = ''
+    start_ns: int | None = None
+    size: int = 0
+
+    @property
+    def intact(self) -> bool:
+        """True when every chunk and the summary were read without a fault."""
+        return not self.damage and not self.truncated
+
+
+# ------------------------------------------------------------------------ primitives
+
+
+def _string(buf: memoryview, pos: int) -> tuple[str, int]:
+    """A uint32-prefixed UTF-8 string at ``pos``, and the position after it."""
+    data, pos = _bytes(buf, pos)
+    try:
+        return data.decode(), pos
+    except UnicodeDecodeError as err:
+        raise _CorruptError(str(err)) from err
+
+
+def _bytes(buf: memoryview, pos: int) -> tuple[bytes, int]:
+    """uint32-prefixed bytes at ``pos``, and the position after them."""
+    if pos + 4 > len(buf):
+        msg = 'record too short'
+        raise _CorruptError(msg)
+    (n,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    if pos + n > len(buf):
+        msg = 'length past the end of its record'
+        raise _CorruptError(msg)
+    return bytes(buf[pos : pos + n]), pos + n
+
+
+def _records(
+    buf: memoryview, start: int = 0, end: int | None = None
+) -> Iterator[tuple[int, int, int]]:
+    """``(opcode, body start, body end)`` of each record in ``buf[start:end]``."""
+    end = len(buf) if end is None else end
+    pos = start
+    while pos < end:
+        if pos + 9 > end:
+            msg = f'record header cut at byte {pos}'
+            raise _CorruptError(msg)
+        opcode, length = _RECORD.unpack_from(buf, pos)
+        body = pos + 9
+        if length > end - body:
+            msg = f'record at byte {pos} runs past the end ({length} bytes)'
+            raise _CorruptError(msg)
+        yield opcode, body, body + length
+        pos = body + length
+
+
+def _schema(body: memoryview) -> tuple[int, tuple[str, str, bytes]]:
+    (schema_id,) = _U16.unpack_from(body, 0)
+    name, pos = _string(body, 2)
+    encoding, pos = _string(body, pos)
+    data, _ = _bytes(body, pos)
+    return schema_id, (name, encoding, data)
+
+
+def _channel(body: memoryview) -> tuple[int, int, str, str]:
+    channel_id, schema_id = struct.unpack_from('<HH', body, 0)
+    topic, pos = _string(body, 4)
+    encoding, _ = _string(body, pos)
+    return channel_id, schema_id, topic, encoding
+
+
+class _Builder:
+    """Schemas and channels as they are met; channels resolved to their schema."""
+
+    def __init__(self, storage: Storage) -> None:
+        self.storage = storage
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}
+
+    def record(self, opcode: int, body: memoryview) -> None:
+        if opcode == _SCHEMA:
+            schema_id, schema = _schema(body)
+            self.schemas[schema_id] = schema
+        elif opcode == _CHANNEL:
+            channel_id, schema_id, topic, encoding = _channel(body)
+            name, schema_encoding, data = self.schemas.get(schema_id, ('', '', b''))
+            self.storage.channels[channel_id] = Channel(
+                topic, encoding, name, schema_encoding, data
+            )
+
+
+# ---------------------------------------------------------------------------- chunks
+
+
+@dataclass(frozen=True)
+class _Index:
+    """A chunk's index entry (from the summary), or its own header (forward scan)."""
+
+    start_ns: int
+    end_ns: int
+    offset: int
+    length: int | None
+    index_length: int | None
+    compression: str | None
+    compressed_size: int | None
+    uncompressed_size: int | None
+
+
+def _chunk_index(body: memoryview) -> _Index:
+    start_ns, end_ns, offset, length = struct.unpack_from('<QQQQ', body, 0)
+    (offsets_len,) = _U32.unpack_from(body, 32)
+    pos = 36 + offsets_len
+    (index_length,) = _U64.unpack_from(body, pos)
+    compression, pos = _string(body, pos + 8)
+    compressed, uncompressed = struct.unpack_from('<QQ', body, pos)
+    return _Index(
+        start_ns, end_ns, offset, length, index_length, compression, compressed, uncompressed
+    )
+
+
+def _decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
+    if compression == '':
+        return bytes(data)
+    try:
+        if compression == 'zstd':
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        if compression == 'lz4':
+            return bytes(lz4.frame.decompress(bytes(data)))
+    except (zstandard.ZstdError, RuntimeError) as err:
+        msg = f'{compression} data does not decompress ({err})'
+        raise _CorruptError(msg) from err
+    msg = f'unknown chunk compression {compression!r}'
+    raise _CorruptError(msg)
+
+
+def _read_chunk(
+    buf: memoryview, index: _Index, builder: _Builder, wanted: Collection[int] | None
+) -> tuple[list[tuple[int, int, bytes]], int]:
+    """The messages of one chunk (of the channels wanted, and how many of all channels).
+
+    The chunk is checked against its index and its CRC first.
+
+    Raises:
+        _CorruptError: The chunk fails a check; the message says which.
+    """
+    pos = index.offset
+    if pos + 9 > len(buf) or buf[pos] != _CHUNK:
+        msg = 'no chunk record at its offset'
+        raise _CorruptError(msg)
+    (length,) = _U64.unpack_from(buf, pos + 1)
+    if index.length is not None and length + 9 != index.length:
+        msg = 'record length differs from the index'
+        raise _CorruptError(msg)
+    body = buf[pos + 9 : pos + 9 + length]
+    if len(body) != length or length < _CHUNK_HEAD.size + 12:
+        msg = 'chunk record cut short'
+        raise _CorruptError(msg)
+    start_ns, end_ns, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+    compression, at = _string(body, _CHUNK_HEAD.size)
+    (compressed_size,) = _U64.unpack_from(body, at)
+    data = body[at + 8 : at + 8 + compressed_size]
+    if (start_ns, end_ns) != (index.start_ns, index.end_ns):
+        msg = 'time span differs from the index'
+        raise _CorruptError(msg)
+    if index.compression is not None and compression != index.compression:
+        msg = 'compression differs from the index'
+        raise _CorruptError(msg)
+    if at + 8 + compressed_size != length or (
+        index.compressed_size is not None and compressed_size != index.compressed_size
+    ):
+        msg = 'compressed size differs from the record or the index'
+        raise _CorruptError(msg)
+    if index.uncompressed_size is not None and size != index.uncompressed_size:
+        msg = 'uncompressed size differs from the index'
+        raise _CorruptError(msg)
+    raw = _decompress(compression, data, size)
+    if len(raw) != size:
+        msg = f'decompressed to {len(raw)} bytes, not {size}'
+        raise _CorruptError(msg)
+    if crc and zlib.crc32(raw) != crc:
+        msg = 'CRC mismatch'
+        raise _CorruptError(msg)
+    records = memoryview(raw)
+    messages: list[tuple[int, int, bytes]] = []
+    count = 0
+    for opcode, start, end in _records(records):
+        if opcode == _MESSAGE:
+            count += 1
+            if end - start < _MESSAGE_HEAD.size:
+                msg = 'message record too short'
+                raise _CorruptError(msg)
+            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, start)
+            if wanted is None or channel_id in wanted:
+                messages.append((channel_id, log_time, bytes(records[start + 22 : end])))
+        elif opcode in {_SCHEMA, _CHANNEL}:
+            builder.record(opcode, records[start:end])
+    return messages, count
+
+
+def _index_count(buf: memoryview, start: int, end: int) -> int | None:
+    """Messages listed by the MessageIndex records in ``buf[start:end]`` (None: unreadable)."""
+    count = 0
+    try:
+        for opcode, body, _ in _records(buf, start, min(end, len(buf))):
+            if opcode != _MESSAGE_INDEX:
+                break
+            count += _U32.unpack_from(buf, body + 2)[0] // 16
+    except (_CorruptError, struct.error):
+        return None
+    return count
+
+
+# ------------------------------------------------------------------------- the file
+
+
+def _summary(buf: memoryview, storage: Storage) -> list[_Index] | None:
+    """Chunk indexes, channels and start time from the summary (None: no usable summary)."""
+    size = len(buf)
+    if size < 2 * len(MCAP_MAGIC) + FOOTER_SIZE or bytes(buf[-8:]) != MCAP_MAGIC:
+        storage.truncated = f'no MCAP footer, {size} bytes'
+        return None
+    footer = size - 8 - FOOTER_SIZE
+    opcode, length = _RECORD.unpack_from(buf, footer)
+    summary_start, _, summary_crc = struct.unpack_from('<QQI', buf, footer + 9)
+    if opcode != _FOOTER or length != FOOTER_SIZE - 9:
+        storage.truncated = 'footer does not parse'
+        return None
+    if not 8 <= summary_start <= footer:
+        storage.truncated = 'no summary section' if summary_start == 0 else 'footer corrupt'
+        return None
+    if summary_crc and zlib.crc32(buf[summary_start : footer + FOOTER_SIZE - 4]) != summary_crc:
+        storage.truncated = 'summary section CRC mismatch'
+        return None
+    builder = _Builder(storage)
+    indexes: list[_Index] = []
+    try:
+        for opcode, start, end in _records(buf, summary_start, footer):
+            body = buf[start:end]
+            if opcode == _CHUNK_INDEX:
+                indexes.append(_chunk_index(body))
+            elif opcode == _STATISTICS:
+                count, *_rest, message_start, _end = struct.unpack_from('<QHIIIIQQ', body, 0)
+                storage.start_ns = message_start if count else None
+            else:
+                builder.record(opcode, body)
+    except (_CorruptError, struct.error) as err:
+        storage.channels.clear()
+        storage.truncated = f'summary does not parse ({err})'
+        return None
+    return sorted(indexes, key=lambda x: x.offset)
+
+
+def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | None) -> None:
+    """Read the file record by record from its start (no usable summary)."""
+    builder = _Builder(storage)
+    pos = len(MCAP_MAGIC)
+    last: ChunkDamage | None = None
+    while pos < len(buf):
+        if pos + 9 > len(buf):
+            return
+        opcode, length = _RECORD.unpack_from(buf, pos)
+        end = pos + 9 + length
+        if opcode in {_DATA_END, _FOOTER}:
+            return
+        if end > len(buf):
+            return  # the record was being written when the file ended
+        if opcode == _MESSAGE_INDEX and last is not None and last.messages is not None:
+            listed = _index_count(buf, pos, end)
+            lost = None if listed is None else last.messages + listed
+            storage.damage[-1] = last = dataclasses.replace(last, messages=lost)
+        elif opcode != _MESSAGE_INDEX:
+            last = None
+        if opcode == _CHUNK:
+            try:
+                start_ns, end_ns = struct.unpack_from('<QQ', buf, pos + 9)
+            except struct.error:
+                return
+            if storage.start_ns is None or start_ns < storage.start_ns:
+                storage.start_ns = start_ns
+            index = _Index(start_ns, end_ns, pos, None, None, None, None, None)
+            try:
+                messages, count = _read_chunk(buf, index, builder, wanted)
+                storage.messages += messages
+                storage.count += count
+            except (_CorruptError, struct.error) as err:
+                last = ChunkDamage(storage.chunks, pos, start_ns, end_ns, 0, str(err))
+                storage.damage.append(last)
+            storage.chunks += 1
+        elif opcode in {_SCHEMA, _CHANNEL, _MESSAGE}:
+            body = buf[pos + 9 : end]
+            try:
+                if opcode == _MESSAGE:
+                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
+                    storage.count += 1
+                    if wanted is None or channel_id in wanted:
+                        storage.messages.append((channel_id, log_time, bytes(body[22:])))
+                else:
+                    builder.record(opcode, body)
+            except (_CorruptError, struct.error):
+                storage.truncated += f', record at byte {pos} does not parse'
+                return
+        elif opcode == 0:
+            # Not a record: the data is damaged from here on.
+            storage.truncated += f', no record at byte {pos}'
+            return
+        pos = end
+
+
+def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
+    """Read an MCAP file, leaving out (and naming) the chunks that fail their checks.
+
+    Args:
+        path: The ``.mcap`` file.
+        topics: Topics whose messages to keep (all when None); every channel is listed.
+
+    Returns:
+        The channels, the messages of every intact chunk in file order, the damage.
+
+    Raises:
+        OSError: The file cannot be read.
+    """
+    data = path.read_bytes()
+    buf = memoryview(data)
+    storage = Storage(size=len(data))
+    if bytes(buf[:8]) != MCAP_MAGIC:
+        storage.truncated = 'empty file' if not data else 'not an MCAP file (no magic)'
+        return storage
+    indexes = _summary(buf, storage)
+    if indexes is None:
+        # Channels are resolved before the messages are filtered: scan once for them.
+        wanted = None
+        _scan_forward(buf, storage, wanted)
+        if topics is not None:
+            keep = {i for i, c in storage.channels.items() if c.topic in topics}
+            storage.messages = [m for m in storage.messages if m[0] in keep]
+        return storage
+    wanted_ids = (
+        None
+        if topics is None
+        else {i for i, c in storage.channels.items() if c.topic in topics}
+    )
+    builder = _Builder(storage)
+    storage.chunks = len(indexes)
+    for number, index in enumerate(indexes):
+        if storage.start_ns is None or index.start_ns < storage.start_ns:
+            storage.start_ns = index.start_ns
+        try:
+            messages, count = _read_chunk(buf, index, builder, wanted_ids)
+            storage.messages += messages
+            storage.count += count
+        except (_CorruptError, struct.error) as err:
+            after = index.offset + (index.length or 0)
+            listed = _index_count(buf, after, after + (index.index_length or 0))
+            storage.damage.append(
+                ChunkDamage(number, index.offset, index.start_ns, index.end_ns, listed, str(err))
+            )
+    return storage
