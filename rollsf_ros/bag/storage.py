@@ -31,6 +31,8 @@ __all__ = [
     'Channel',
     'ChunkDamage',
     'Storage',
+    'chunk_records',
+    'decompress',
     'read_storage',
 ]
 
@@ -43,6 +45,8 @@ FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
 CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
 """Offset of ``uncompressed_crc`` in a Chunk record (after opcode, length, times, size)."""
 
+_MAX_CHUNK = 1 << 32
+"""Largest uncompressed chunk believed (a flipped high bit of the size is damage)."""
 _U16 = struct.Struct('<H')
 _U32 = struct.Struct('<I')
 _U64 = struct.Struct('<Q')
@@ -227,9 +231,25 @@ def _chunk_index(body: memoryview) -> _Index:
     )
 
 
-def _decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
+def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
+    """The uncompressed records of a chunk.
+
+    Args:
+        compression: The chunk's compression: ``''``, ``'zstd'`` or ``'lz4'``.
+        data: Its compressed records.
+        size: Its ``uncompressed_size`` (an upper bound for zstd).
+
+    Returns:
+        The records.
+
+    Raises:
+        ValueError: The data do not decompress, or the compression is unknown.
+    """
     if compression == '':
         return bytes(data)
+    if size > _MAX_CHUNK:
+        msg = f'uncompressed size {size} bytes is not credible'
+        raise _CorruptError(msg)
     try:
         if compression == 'zstd':
             return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
@@ -282,7 +302,7 @@ def _read_chunk(
     if index.uncompressed_size is not None and size != index.uncompressed_size:
         msg = 'uncompressed size differs from the index'
         raise _CorruptError(msg)
-    raw = _decompress(compression, data, size)
+    raw = decompress(compression, data, size)
     if len(raw) != size:
         msg = f'decompressed to {len(raw)} bytes, not {size}'
         raise _CorruptError(msg)
@@ -299,11 +319,33 @@ def _read_chunk(
                 msg = 'message record too short'
                 raise _CorruptError(msg)
             channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, start)
+            if channel_id not in builder.storage.channels:
+                msg = f'message on channel {channel_id}, which the file does not define'
+                raise _CorruptError(msg)
             if wanted is None or channel_id in wanted:
                 messages.append((channel_id, log_time, bytes(records[start + 22 : end])))
         elif opcode in {_SCHEMA, _CHANNEL}:
             builder.record(opcode, records[start:end])
     return messages, count
+
+
+def chunk_records(buf: memoryview) -> Iterator[tuple[int, int]]:
+    """``(offset, length)`` of every Chunk record of the data section, in file order.
+
+    Args:
+        buf: A whole MCAP file.
+
+    Yields:
+        The offset of each Chunk record and its length (header included).
+
+    Raises:
+        ValueError: A record does not parse.
+    """
+    for opcode, body, end in _records(buf, len(MCAP_MAGIC)):
+        if opcode in {_DATA_END, _FOOTER}:
+            return
+        if opcode == _CHUNK:
+            yield body - 9, end - body + 9
 
 
 def _index_count(buf: memoryview, start: int, end: int) -> int | None:
@@ -400,6 +442,9 @@ def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | N
             try:
                 if opcode == _MESSAGE:
                     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
+                    if channel_id not in storage.channels:
+                        storage.truncated += f', message at byte {pos} on an undefined channel'
+                        return
                     storage.count += 1
                     if wanted is None or channel_id in wanted:
                         storage.messages.append((channel_id, log_time, bytes(body[22:])))

@@ -6,7 +6,7 @@ import threading
 import zlib
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 from rclpy.qos import QoSProfile
 from rosbags.rosbag2 import (
@@ -19,8 +19,14 @@ from rosbags.rosbag2 import (
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import TypesysError
 
-from rollsf_ros.bag.errors import BagError
-from rollsf_ros.bag.storage import CHUNK_CRC_OFFSET, FOOTER_SIZE
+from rollsf_ros.bag.errors import BagError, one_line
+from rollsf_ros.bag.storage import (
+    CHUNK_CRC_OFFSET,
+    FOOTER_SIZE,
+    MCAP_MAGIC,
+    chunk_records,
+    decompress,
+)
 from rollsf_ros.bag.typestore import jazzy_typestore
 from rollsf_ros.qos import to_rosbags_qos
 
@@ -31,7 +37,7 @@ if TYPE_CHECKING:
 
     from rosbags.interfaces import Connection
 
-__all__ = ['COMPRESSIONS', 'BagWriter']
+__all__ = ['COMPRESSIONS', 'BagWriter', 'fill_crcs']
 
 COMPRESSIONS = ('zstd', 'none')
 """Accepted values of the ``compression`` option: zstd chunks, or uncompressed chunks."""
@@ -60,14 +66,68 @@ class _CrcMcapWriter(McapWriter):
         """Write the summary and footer (as rosbags does), then the footer's summary CRC."""
         super().close(version, metadata)
         with self.path.open('r+b') as stream:
-            size = stream.seek(0, 2)
-            footer = size - 8 - FOOTER_SIZE
-            stream.seek(footer + 9)
-            summary_start = int.from_bytes(stream.read(8), 'little')
-            stream.seek(summary_start)
-            summary = stream.read(footer + FOOTER_SIZE - 4 - summary_start)
-            stream.seek(footer + FOOTER_SIZE - 4)
-            stream.write(zlib.crc32(summary).to_bytes(4, 'little'))
+            _fill_summary_crc(stream)
+
+
+def _fill_summary_crc(stream: BinaryIO) -> None:
+    """Write the footer's ``summary_crc`` of a closed MCAP file open for update."""
+    size = stream.seek(0, 2)
+    footer = size - len(MCAP_MAGIC) - FOOTER_SIZE
+    stream.seek(footer + 9)
+    summary_start = int.from_bytes(stream.read(8), 'little')
+    if summary_start == 0:
+        return  # no summary section: no CRC
+    stream.seek(summary_start)
+    summary = stream.read(footer + FOOTER_SIZE - 4 - summary_start)
+    stream.seek(footer + FOOTER_SIZE - 4)
+    stream.write(zlib.crc32(summary).to_bytes(4, 'little'))
+
+
+def fill_crcs(mcap_path: Path) -> int:
+    """Write the CRCs a complete MCAP file lacks (chunks, summary), changing no other byte.
+
+    For bags recorded before the writer wrote CRCs: their chunks have ``uncompressed_crc``
+    0 (no CRC) and their footer ``summary_crc`` 0.
+
+    Args:
+        mcap_path: The ``.mcap`` file; it must have its footer (a closed recording).
+
+    Returns:
+        How many chunk CRCs were written (chunks that had one are left as they are).
+
+    Raises:
+        BagError: The file has no footer or a chunk does not decompress to its size.
+    """
+    data = mcap_path.read_bytes()
+    if data[-len(MCAP_MAGIC) :] != MCAP_MAGIC or data[: len(MCAP_MAGIC)] != MCAP_MAGIC:
+        msg = f'{mcap_path}: not a complete MCAP file (no footer): cannot add CRCs'
+        raise BagError(msg)
+    buf = memoryview(data)
+    filled: list[tuple[int, int]] = []
+    try:
+        for offset, _ in chunk_records(buf):
+            head = offset + CHUNK_CRC_OFFSET
+            if int.from_bytes(buf[head : head + 4], 'little'):
+                continue
+            size = int.from_bytes(buf[head - 8 : head], 'little')
+            n = int.from_bytes(buf[head + 4 : head + 8], 'little')
+            compression = bytes(buf[head + 8 : head + 8 + n]).decode()
+            at = head + 8 + n
+            length = int.from_bytes(buf[at : at + 8], 'little')
+            raw = decompress(compression, buf[at + 8 : at + 8 + length], size)
+            if len(raw) != size:
+                msg = f'chunk at byte {offset} decompresses to {len(raw)} bytes, not {size}'
+                raise ValueError(msg)
+            filled.append((head, zlib.crc32(raw)))
+    except (ValueError, UnicodeDecodeError) as err:
+        msg = f'{mcap_path}: cannot add CRCs: {one_line(err)}'
+        raise BagError(msg) from err
+    with mcap_path.open('r+b') as stream:
+        for head, crc in filled:
+            stream.seek(head)
+            stream.write(crc.to_bytes(4, 'little'))
+        _fill_summary_crc(stream)
+    return len(filled)
 
 
 class _Writer(Writer):
