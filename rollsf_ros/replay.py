@@ -46,6 +46,7 @@ class Flight:
             `initial_time` when the bag has no truth (empty then but for the time).
         partial: The bag is damaged and only its readable part is used.
         counts: Messages per sensor topic.
+        damage: When ``partial``, what is damaged and lost, on one line.
     """
 
     bag: Path
@@ -54,6 +55,7 @@ class Flight:
     initial_state: dict[str, Any] = field(default_factory=dict)
     partial: bool = False
     counts: dict[str, int] = field(default_factory=dict)
+    damage: str = ''
 
     @property
     def has_truth(self) -> bool:
@@ -76,13 +78,13 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
             ``allow_partial``), a needed topic missing or of another type, stamps that
             go backwards, or no gimbal reading.
     """
-    partial = False
+    partial, damage = False, ''
     try:
         types = _types(bag, allow_partial=False)
-    except BagDamagedError:
+    except BagDamagedError as err:
         if not allow_partial:
             raise
-        types, partial = _types(bag, allow_partial=True), True
+        types, partial, damage = _types(bag, allow_partial=True), True, str(err)
     check_types(types, bag)
     missing = [t for t in ESTIMATOR_INPUTS if t not in types]
     if missing:
@@ -114,7 +116,13 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
     topics = {t: ty for t, ty in types.items() if t in SENSOR_TOPICS}
     counts = {t: len(data[t]) for t in ESTIMATOR_INPUTS}
     return Flight(
-        bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial, counts=counts
+        bag=bag,
+        topics=topics,
+        t0_ns=t0_ns,
+        initial_state=state,
+        partial=partial,
+        counts=counts,
+        damage=damage,
     )
 
 
@@ -185,7 +193,7 @@ def run_replay(
     if flight.partial:
         print(
             f'rollsf: warning: {bag}: damaged; replaying the readable part '
-            f'({sum(flight.counts.values())} sensor messages)',
+            f'({sum(flight.counts.values())} sensor messages): {flight.damage}',
             file=sys.stderr,
         )
     out.parent.mkdir(parents=True, exist_ok=True)

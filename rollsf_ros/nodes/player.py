@@ -114,6 +114,7 @@ class Player(GraphNode):
             msg = f'player: {p["bag"]}: wrong message type: {"; ".join(wrong)}'
             raise ParameterError(msg)
         self.partial = raw.partial
+        self.damage = raw.damage
         self.topics = tuple(wanted)
         index = {t: i for i, t in enumerate(self.topics)}
         # Parallel plain lists: the publishing loop only indexes them.
@@ -148,7 +149,7 @@ class Player(GraphNode):
         self.get_logger().info(
             f'playing {p["bag"]}: {self.count} messages on {", ".join(self.topics)}, '
             f'{self.duration:.3f} s'
-            + (' (readable part of a damaged bag)' if self.partial else '')
+            + (f' (readable part of a damaged bag: {self.damage})' if self.partial else '')
         )
 
     def _budget(self) -> tuple[int, int]:
