@@ -151,16 +151,18 @@ def test_corrupt_mcap(capfd: pytest.CaptureFixture[str], tmp_path: Path) -> None
         summary = make_reader(stream).get_summary()
     assert summary is not None
     chunk = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
-    # Zero the start of a chunk's compressed data (its zstd frame header). Zeros elsewhere
-    # in it may decompress to garbage unnoticed (the chunks carry no CRC: see the stamp
-    # check below), and in the message index between chunks they do not matter.
+    # Zero the start of a chunk's compressed data (its zstd frame header): the frame does
+    # not decompress. (Damage elsewhere in a chunk is caught by its CRC: test/bag/; in the
+    # message index between chunks it does not matter.)
     start = chunk.chunk_start_offset + 1 + 8 + 8 + 8 + 8 + 4 + 4 + len(chunk.compression) + 8
     data = bytearray(mcap.read_bytes())
     data[start : start + 64] = bytes(64)
     mcap.write_bytes(bytes(data))
     for command in ('replay', 'report'):
         code, lines, _ = rollsf(capfd, command, str(bag), '--out', str(tmp_path / command))
-        one_error(code, lines, f'{mcap}: corrupt (', 'messages could be read', '--allow-partial')
+        one_error(
+            code, lines, f'{mcap}: corrupt (chunk ', 'messages could be read', '--allow-partial'
+        )
 
 
 def test_recording_killed_without_closing(

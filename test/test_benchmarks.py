@@ -69,3 +69,20 @@ def test_bench_graph_prints_both_runs_the_ratio_and_loses_nothing() -> None:
     assert re.search(rf'ratio real/skeleton: {NUMBER} \(target ≥ 0.7\) (PASS|FAIL)', out)
     assert 'nothing lost: PASS' in out
     assert re.search(r'^\s+/paper/sf_corrector\s', out, re.MULTILINE)  # the breakdown
+
+
+def test_bench_bag_damage_detects_every_flip_and_recovers_every_intact_chunk() -> None:
+    out = run(
+        'bench_bag_damage.py',
+        '--bag',
+        'bags/gimbal_friction',
+        '--flips',
+        '6',
+        '--truncations',
+        '2',
+        timeout=240,
+    )
+    assert re.search(r'^  with CRCs: detected\s+6 of 6, harmless\s+0 .* silent\s+0 ', out, re.M)
+    assert re.search(r'^  CRCs 0\s+: detected\s+[0-6] of 6, ', out, re.M)
+    assert len(re.findall(r'^  cut at byte .* messages recovered .* PASS$', out, re.M)) == 2
+    assert 'no silent flip, every recovery complete: PASS' in out
