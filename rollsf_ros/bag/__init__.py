@@ -7,8 +7,12 @@ zstd-compressed chunks. ``ros2 bag info``/``ros2 bag play``, Foxglove and the ``
 readers open it. As in bags rosbag2 itself records with MCAP chunk compression,
 ``metadata.yaml`` has ``compression_format: ''`` and ``compression_mode: ''`` (those
 fields are for file/message compression; ``custom_data.chunk_compression`` says ``zstd``).
-Writing and reading go through rosbags (Jazzy typestore); the messages are stored as the
-CDR bytes the recorder received, never re-serialized.
+Writing goes through rosbags (Jazzy typestore), with the CRCs rosbags leaves at 0 filled
+in: each chunk's CRC32 of its uncompressed records and the footer's summary CRC. The
+messages are stored as the CDR bytes the recorder received, never re-serialized. Reading
+checks every chunk on its own (index, decompression, CRC): a damaged chunk is named in a
+one-line :class:`BagDamagedError` and, with ``allow_partial``, left out while the chunks
+after it are still read.
 
 Modules:
 
@@ -16,8 +20,10 @@ Modules:
 - :mod:`~rollsf_ros.bag.writer`: :class:`BagWriter`.
 - :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`read_bag`, :class:`RawBag`,
   :class:`TopicData`.
+- :mod:`~rollsf_ros.bag.storage`: the MCAP file read chunk by chunk, each one checked.
 - :mod:`~rollsf_ros.bag.cdr`: the CDR column decoder behind :func:`read_bag`.
-- :mod:`~rollsf_ros.bag.recovery`: what can be read of damaged storage.
+- :mod:`~rollsf_ros.bag.recovery`: the error that says what is damaged and readable.
+- :mod:`~rollsf_ros.bag.typestore`: the Jazzy typestore both sides share.
 """
 
 from __future__ import annotations

@@ -29,12 +29,14 @@ _LISTED = 3
 """Damaged chunks named one by one in the message; more are counted."""
 
 
-def _chunk(damage: ChunkDamage, chunks: int, start_ns: int | None) -> str:
+def _chunk(damage: ChunkDamage, storage: Storage) -> str:
     """One damaged chunk: number, offset, time span in s of the bag, reason, loss."""
+    start_ns = storage.start_ns
     t0 = start_ns if start_ns is not None and start_ns <= damage.start_ns else damage.start_ns
     lost = f'{damage.messages} messages lost' if damage.messages is not None else 'messages lost'
+    of = f'of {storage.chunks}' if storage.indexed else f'(of the {storage.chunks} reached)'
     return (
-        f'chunk {damage.index + 1} of {chunks} at byte {damage.offset}, '
+        f'chunk {damage.index + 1} {of} at byte {damage.offset}, '
         f'{(damage.start_ns - t0) * 1e-9:.3f}..{(damage.end_ns - t0) * 1e-9:.3f} s of the bag: '
         f'{damage.reason}, {lost}'
     )
@@ -50,7 +52,7 @@ def describe_damage(storage: Storage) -> str:
         ``truncated (...)`` for a file cut short, ``corrupt (...)`` for damaged chunks or
         summary, naming each damaged chunk, its time span and its lost messages.
     """
-    chunks = [_chunk(x, storage.chunks, storage.start_ns) for x in storage.damage[:_LISTED]]
+    chunks = [_chunk(x, storage) for x in storage.damage[:_LISTED]]
     if len(storage.damage) > _LISTED:
         more = storage.damage[_LISTED:]
         counts = [x.messages for x in more]

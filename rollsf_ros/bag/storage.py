@@ -107,6 +107,9 @@ class Storage:
             footer, a summary that fails its CRC, or a record that does not parse.
         start_ns: Log time of the bag's first message (its statistics, or the first chunk).
         size: File size in bytes.
+        expected: Messages the summary's statistics count (None without them).
+        indexed: True when the chunks were found through the summary's chunk indexes
+            (``chunks`` is then the file's count, not the count a forward scan reached).
     """
 
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -117,6 +120,8 @@ class Storage:
     truncated: str = ''
     start_ns: int | None = None
     size: int = 0
+    expected: int | None = None
+    indexed: bool = False
 
     @property
     def intact(self) -> bool:
@@ -392,6 +397,7 @@ def _summary(buf: memoryview, storage: Storage) -> list[_Index] | None:
             elif opcode == _STATISTICS:
                 count, *_rest, message_start, _end = struct.unpack_from('<QHIIIIQQ', body, 0)
                 storage.start_ns = message_start if count else None
+                storage.expected = count
             else:
                 builder.record(opcode, body)
     except (_CorruptError, struct.error) as err:
@@ -480,6 +486,8 @@ def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
         storage.truncated = 'empty file' if not data else 'not an MCAP file (no magic)'
         return storage
     indexes = _summary(buf, storage)
+    if indexes is not None and not indexes and storage.expected:
+        indexes = None  # messages outside chunks (an unchunked file): read it in order
     if indexes is None:
         # Channels are resolved before the messages are filtered: scan once for them.
         wanted = None
@@ -495,6 +503,7 @@ def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
     )
     builder = _Builder(storage)
     storage.chunks = len(indexes)
+    storage.indexed = True
     for number, index in enumerate(indexes):
         if storage.start_ns is None or index.start_ns < storage.start_ns:
             storage.start_ns = index.start_ns
