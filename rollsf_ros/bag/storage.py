@@ -407,6 +407,11 @@ def _summary(buf: memoryview, storage: Storage) -> list[_Index] | None:
     return sorted(indexes, key=lambda x: x.offset)
 
 
+def _stop(storage: Storage, why: str) -> None:
+    """Say why a forward scan stopped before the end of the data."""
+    storage.truncated = f'{storage.truncated}, {why}' if storage.truncated else why
+
+
 def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | None) -> None:
     """Read the file record by record from its start (no usable summary)."""
     builder = _Builder(storage)
@@ -449,7 +454,7 @@ def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | N
                 if opcode == _MESSAGE:
                     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
                     if channel_id not in storage.channels:
-                        storage.truncated += f', message at byte {pos} on an undefined channel'
+                        _stop(storage, f'message at byte {pos} on an undefined channel')
                         return
                     storage.count += 1
                     if wanted is None or channel_id in wanted:
@@ -457,11 +462,11 @@ def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | N
                 else:
                     builder.record(opcode, body)
             except (_CorruptError, struct.error):
-                storage.truncated += f', record at byte {pos} does not parse'
+                _stop(storage, f'record at byte {pos} does not parse')
                 return
         elif opcode == 0:
             # Not a record: the data is damaged from here on.
-            storage.truncated += f', no record at byte {pos}'
+            _stop(storage, f'no record at byte {pos}')
             return
         pos = end
 
