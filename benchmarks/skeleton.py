@@ -28,9 +28,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.graph import corrector_topics
 from rollsf_ros.nodes.base import GraphNode, set_stamp, stamp_ns
 from rollsf_ros.nodes.imu_simulator import MAX_PER_TICK, TICK_S
+from rollsf_ros.topics import corrector_topics
 
 
 def _param(node: GraphNode, name: str, default: Any) -> Any:

@@ -1,7 +1,8 @@
-"""The ``rollsf`` command line: ``rollsf budget`` now; ``run``, ``replay``, ``report``, later.
+"""The ``rollsf`` command line: options in, a call into :mod:`rollsf_ros.commands`, exit code.
 
-Subcommands are added with one ``_add_<command>`` each (``montecarlo`` too). One entry
-point, ``main(argv) -> int``. A user error (bad option, bad value) prints one line
+One ``_add_<command>`` per subcommand (``run``, ``replay``, ``report``, ``params``,
+``montecarlo``, ``budget``); the bodies are in :mod:`rollsf_ros.commands`. One entry point,
+``main(argv) -> int``. A user error (bad option, bad value) prints one line
 ``rollsf: error: ...`` on stderr and returns 2; it never shows a traceback.
 """
 
@@ -16,6 +17,7 @@ import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
+from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
 from rollsf_ros.models import budget as bd
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
@@ -24,11 +26,8 @@ if TYPE_CHECKING:
 
     from rollsf_ros.params import RunConfig
 
-PROG = 'rollsf'
-
-
-class UsageError(Exception):
-    """A user error: reported as one line on stderr, exit code 2."""
+class UsageError(UserError):
+    """A user error of the command line: reported as one line on stderr, exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -87,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_replay(sub)
     _add_report(sub)
+    _add_params(sub)
     _add_montecarlo(sub)
     return parser
 
@@ -144,7 +144,7 @@ def _add_run(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     config = _config(args)
-    from rollsf_ros.runner import run_flight
+    from rollsf_ros.commands import run_flight
 
     return run_flight(config, args.out, progress=not args.no_progress,
                       discoverable=args.discoverable)
@@ -181,12 +181,22 @@ def _add_replay(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.set_defaults(func=_replay)
 
 
+SIMULATORS = ('imu_simulator', 'gimbal_simulator')
+"""Nodes a replay does not run: the bag holds what they published."""
+
+
 def _replay(args: argparse.Namespace) -> int:
     from rollsf_ros.bag import BagError
 
+    for item in args.set:
+        node = item.partition('.')[0]
+        if node in SIMULATORS:
+            msg = (f'--set {item!r}: a replay does not run the {node}, the bag holds what it '
+                   f'published; set it on `{PROG} run` and replay that bag')
+            raise UsageError(msg)
     lanes = [] if args.lanes is None else [f'rollsf.lanes=[{", ".join(args.lanes)}]']
     config = _config(args, lanes)
-    from rollsf_ros.replay import run_replay
+    from rollsf_ros.commands import run_replay
 
     try:
         return run_replay(config, args.bag, args.out, allow_partial=args.allow_partial,
@@ -213,22 +223,33 @@ def _add_report(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 def _report(args: argparse.Namespace) -> int:
     from rollsf_ros.bag import BagError
-    from rollsf_ros.report import build_report, format_table, write_outputs
+    from rollsf_ros.commands import report_bag
 
     try:
-        report = build_report(args.bag, allow_partial=args.allow_partial)
+        return report_bag(args.bag, args.out, allow_partial=args.allow_partial)
     except BagError as err:
         raise _bag_error(err) from err
-    print(format_table(report))
-    out = args.out or (args.bag if args.bag.is_dir() else args.bag.parent)
-    try:
-        written = write_outputs(report, out)
-    except OSError as err:
-        msg = f'{out}: cannot write the report: {err.strerror}'
-        raise UsageError(msg) from err
-    for path in written:
-        print(f'wrote {path}')
-    return 0
+
+
+def _add_params(sub: argparse._SubParsersAction[_Parser]) -> None:
+    p = sub.add_parser(
+        'params', help="write the parameters file of the run's graph, for ros2 run",
+        description='Write the ROS 2 parameters file of every node of the graph `rollsf run` '
+        'would start with this configuration: each node under its full name, the lanes '
+        '(/<lane>/sf_corrector, /<lane>/sins_integrator) with the initial state of the flight, '
+        'so that `ros2 run rollsf_ros <node> --ros-args [-r __ns:=/<lane>] --params-file FILE` '
+        'starts the nodes as separate processes exactly as the in-process run does.')
+    _add_config_options(p, duration=True)
+    p.add_argument('--out', type=Path, default=None, metavar='FILE',
+                   help='file to write (default: print it)')
+    p.set_defaults(func=_params)
+
+
+def _params(args: argparse.Namespace) -> int:
+    config = _config(args)
+    from rollsf_ros.commands import write_params
+
+    return write_params(config, args.out)
 
 
 def _integer(low: int, high: int) -> Callable[[str], int]:
@@ -314,52 +335,14 @@ def _add_montecarlo(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
-    import time
-
     from rollsf_ros import montecarlo as mc
+    from rollsf_ros.commands import run_montecarlo
 
     config = _config(args)
-    out = args.out or Path('montecarlo') / time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
-    try:
-        out.mkdir(parents=True, exist_ok=False)
-    except FileExistsError as err:
-        msg = f'{out} already exists: give a new --out folder'
-        raise UsageError(msg) from err
-    except OSError as err:
-        msg = f'{out}: cannot create the folder ({err.strerror})'
-        raise UsageError(msg) from err
-    show = sys.stderr.isatty() and not args.no_progress
-
-    def progress(done: int, total: int) -> None:
-        print(f'\rmontecarlo: {done}/{total} flights', end='', file=sys.stderr, flush=True)
-        if done == total:
-            print(file=sys.stderr)
-
-    scheduler = mc.LOCAL_CLUSTER if args.dask else args.scheduler
-    try:
-        result = mc.run_montecarlo(
-            config,
-            runs=args.runs,
-            seed=args.seed,
-            sf_mode=args.sf_mode,
-            workers=args.workers,
-            scheduler=scheduler,
-            progress=progress if show else None,
-            config_sets=_sets(args),
-        )
-    except mc.MonteCarloError as err:
-        if not any(out.iterdir()):
-            out.rmdir()
-        raise UsageError(str(err)) from err
-    except KeyboardInterrupt:
-        if not any(out.iterdir()):
-            out.rmdir()
-        print(f'\n{PROG}: montecarlo interrupted; nothing written', file=sys.stderr)
-        return 130
-    print(mc.format_summary(result))
-    files = mc.write_outputs(result, out)
-    print(f'wrote {files[0]} and {len(files) - 1} histograms in {out}')
-    return 0
+    return run_montecarlo(
+        config, args.out, runs=args.runs, seed=args.seed, sf_mode=args.sf_mode,
+        workers=args.workers, scheduler=mc.LOCAL_CLUSTER if args.dask else args.scheduler,
+        progress=sys.stderr.isatty() and not args.no_progress, config_sets=_sets(args))
 
 
 def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
@@ -602,9 +585,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             msg = f'a command is required (choose from: {", ".join(_commands(parser))})'
             raise UsageError(msg)
         code: int = args.func(args)
-    except UsageError as err:
+    except UserError as err:
         print(f'{PROG}: error: {err}', file=sys.stderr)
-        return 2
+        return EXIT_USER_ERROR
     except SystemExit as err:  # --help / --version: argparse exits 0
         return err.code if isinstance(err.code, int) else 0
     except BrokenPipeError:

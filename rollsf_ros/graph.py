@@ -3,7 +3,7 @@
 One description serves both ways of running the graph: the in-process runner
 (`rollsf run`) instantiates these nodes in one executor, and `launch/flight.launch.py`
 turns the same list into `launch_ros` Node actions, so the two cannot drift apart.
-Nothing here imports rclpy.
+Nothing here imports rclpy or reads a bag.
 """
 
 from __future__ import annotations
@@ -11,44 +11,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS
+from rollsf_ros.scenario import check_flight, initial_state_parameters
+from rollsf_ros.topics import COMMON_TOPICS, corrector_topics, lane_topics, run_topics
 
 if TYPE_CHECKING:
     from pathlib import Path
 
     from rollsf_ros.params import RunConfig
-    from rollsf_ros.replay import Flight
+    from rollsf_ros.topics import Flight
 
 PACKAGE = 'rollsf_ros'
-
-SENSOR_TOPICS: dict[str, str] = {
-    '/imu/data': 'sensor_msgs/msg/Imu',
-    '/truth/imu': 'sensor_msgs/msg/Imu',
-    '/truth/odom': 'nav_msgs/msg/Odometry',
-    '/truth/roll': 'std_msgs/msg/Float64',
-    '/gimbal/joint_states': 'sensor_msgs/msg/JointState',
-    '/gimbal/imu': 'sensor_msgs/msg/Imu',
-    '/gimbal/encoder_angle': 'std_msgs/msg/Float64',
-    '/gimbal/residual_rate': 'std_msgs/msg/Float64',
-}
-"""Topics of the vehicle and gimbal simulators (what a player replays), with their types."""
-
-CORRECTOR_TOPICS: dict[str, str] = {
-    'sf/correction': 'std_msgs/msg/Float64',
-    'sf/error': 'std_msgs/msg/Float64',
-}
-BIAS_TOPICS: dict[str, str] = {'sf/bias': 'std_msgs/msg/Float64'}
-"""Published (besides CORRECTOR_TOPICS) by a lane whose method removes a roll-gyro bias."""
-AIDING_TOPICS: dict[str, str] = {'sf/roll_correction': 'std_msgs/msg/Float64'}
-"""Published by a lane whose method also resets the roll angle."""
-INTEGRATOR_TOPICS: dict[str, str] = {
-    'sins/odom': 'nav_msgs/msg/Odometry',
-    'sins/roll': 'std_msgs/msg/Float64',
-}
-COMMON_TOPICS: dict[str, str] = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
 
 
 @dataclass(frozen=True)
@@ -71,34 +43,6 @@ class NodeSpec:
     def fqn(self) -> str:
         """Fully qualified node name."""
         return f'{self.namespace.rstrip("/")}/{self.name}'
-
-
-def corrector_topics(method: str) -> dict[str, str]:
-    """Topics (relative to the lane's namespace) the sf_corrector of a method publishes."""
-    topics = dict(CORRECTOR_TOPICS)
-    if method in BIAS_METHODS:
-        topics.update(BIAS_TOPICS)
-    if method in AIDED_METHODS:
-        topics.update(AIDING_TOPICS)
-    return topics
-
-
-def lane_topics(lane: str) -> dict[str, str]:
-    """Resolved topics a lane publishes, with their types."""
-    topics = {f'/{lane}/{t}': ty for t, ty in INTEGRATOR_TOPICS.items()}
-    if lane != 'raw':
-        topics.update({f'/{lane}/{t}': ty for t, ty in corrector_topics(lane).items()})
-    return topics
-
-
-def run_topics(lanes: tuple[str, ...], *, sensors: bool = True) -> dict[str, str]:
-    """Every topic of a run (what the recorder records), with its type."""
-    topics = dict(COMMON_TOPICS)
-    if sensors:
-        topics.update(SENSOR_TOPICS)
-    for lane in lanes:
-        topics.update(lane_topics(lane))
-    return topics
 
 
 def estimator_nodes(config: RunConfig, initial_state: dict[str, Any]) -> list[NodeSpec]:
@@ -141,8 +85,7 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
     Returns:
         Every node of the run; the simulator first, the recorder last.
     """
-    from rollsf_ros.scenario import initial_state_parameters
-
+    check_flight(config)
     imu = config.nodes['imu_simulator']
     gimbal = {**config.nodes['gimbal_simulator'], 'use_sim_time': True}
     # As separate processes the simulator starts once every reader of /imu/data is there:
@@ -182,25 +125,21 @@ def parameters_file(specs: list[NodeSpec]) -> str:
     return str(yaml.dump(doc, Dumper=_NoAliases, sort_keys=False))
 
 
-def replay_nodes(config: RunConfig, bag: Path, out_dir: Path,
-                 flight: Flight | None = None) -> list[NodeSpec]:
+def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
+                 ) -> list[NodeSpec]:
     """The graph of a replay: the player, the lanes and the recorder.
 
     Args:
         config: The run configuration (lanes, sf_corrector and sins_integrator sections).
         bag: The recorded flight.
         out_dir: The new bag folder (must not exist yet).
-        flight: The bag's inspection (:func:`rollsf_ros.replay.inspect_flight`; done here
-            when None).
+        flight: The bag's inspection (:func:`rollsf_ros.replay.inspect_flight`).
 
     Returns:
         Every node of the replay; the player first (the source), the recorder last. The
         recorder records the topics of a live run that the bag can provide: the sensor
         topics it has, `/clock`, `/diagnostics` and every lane's outputs.
     """
-    from rollsf_ros.replay import inspect_flight  # reads the bag: rosbags, only here
-
-    flight = flight or inspect_flight(bag)
     readers = len(config.lanes) + sum(lane != 'raw' for lane in config.lanes) + 1
     player = NodeSpec('player', 'player', '/', {
         'bag': str(bag),

@@ -31,14 +31,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
-from rollsf_ros.graph import (
-    AIDING_TOPICS,
-    BIAS_TOPICS,
-    COMMON_TOPICS,
-    CORRECTOR_TOPICS,
-    INTEGRATOR_TOPICS,
-    SENSOR_TOPICS,
-)
 from rollsf_ros.models.budget import (
     PAPER_ENCODER_ERROR_DEG,
     PAPER_GRAVITY,
@@ -58,6 +50,7 @@ from rollsf_ros.models.estimators import GAP_FACTOR, gs_roll
 from rollsf_ros.models.rotation import quat_to_rpy
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.params import SF_CORRECTOR
+from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -68,11 +61,6 @@ if TYPE_CHECKING:
 
 REPORT_TIMES_S = (10.0, 60.0, 120.0)
 """Times at which errors are tabulated, where the flight reaches them."""
-
-ESTIMATOR_INPUTS: dict[str, str] = {
-    t: SENSOR_TOPICS[t] for t in ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
-}
-"""The streams the estimator side of the graph needs, with their types."""
 
 GIMBAL_GYRO_RANGE_DPS = float(
     next(s.default for s in SF_CORRECTOR if s.name == 'gimbal_gyro_range_dps')  # type: ignore[arg-type]
@@ -187,69 +175,6 @@ class Report:
         doc = asdict(self)
         del doc['roll_error_series'], doc['sins_minus_gs_series'], doc['residual_rate_series']
         return json.dumps(_finite(doc), indent=2, sort_keys=False)
-
-
-# ------------------------------------------------------------------------------- checks
-
-
-def expected_type(topic: str) -> str | None:
-    """The message type the graph uses on a topic (None: not a topic of the graph)."""
-    if topic in SENSOR_TOPICS:
-        return SENSOR_TOPICS[topic]
-    if topic in COMMON_TOPICS:
-        return COMMON_TOPICS[topic]
-    parts = topic.split('/')
-    if len(parts) >= 4 and parts[0] == '':
-        rest = '/'.join(parts[2:])
-        return (
-            INTEGRATOR_TOPICS.get(rest)
-            or CORRECTOR_TOPICS.get(rest)
-            or BIAS_TOPICS.get(rest)
-            or AIDING_TOPICS.get(rest)
-        )
-    return None
-
-
-def check_types(types: dict[str, str], bag: Path | str) -> None:
-    """Every topic of the graph found in a bag must have the graph's type.
-
-    Raises:
-        BagError: Naming each topic with another type, and the type expected.
-    """
-    wrong = [
-        f'{t} is {ty}, expected {want}'
-        for t, ty in sorted(types.items())
-        if (want := expected_type(t)) is not None and ty != want
-    ]
-    if wrong:
-        msg = f'{bag}: wrong message type: {"; ".join(wrong)}'
-        raise BagError(msg)
-
-
-def check_stamps(data: dict[str, TopicData], bag: Path | str) -> None:
-    """The header stamps of every stamped sensor stream must increase strictly.
-
-    The estimator pairs streams and applies K by stamp; a stream whose stamps go backwards
-    (or repeat) was recorded wrongly or re-stamped, and results from it would mean nothing.
-
-    Raises:
-        BagError: The first topic whose stamps go backwards, where, and by how much.
-    """
-    for topic in SENSOR_TOPICS:
-        td = data.get(topic)
-        if td is None or 'stamp_ns' not in td.arrays or len(td) < 2:
-            continue
-        ns = td['stamp_ns']
-        bad = np.flatnonzero(np.diff(ns) <= 0)
-        if bad.size:
-            i = int(bad[0]) + 1
-            what = 'repeats' if ns[i] == ns[i - 1] else 'goes backwards'
-            msg = (
-                f'{bag}: header stamps of {topic} are not increasing: message {i + 1} of '
-                f'{len(td)} {what} (stamp {ns[i] * 1e-9:.9f} s after {ns[i - 1] * 1e-9:.9f} s;'
-                f' {bad.size} such steps)'
-            )
-            raise BagError(msg)
 
 
 # ------------------------------------------------------------------------------- report

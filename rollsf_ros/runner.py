@@ -14,7 +14,6 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import rclpy
@@ -25,13 +24,11 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from rollsf_ros.nodes.base import GraphNode, overrides
-from rollsf_ros.params import ParameterError
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
     from rollsf_ros.graph import NodeSpec
-    from rollsf_ros.params import RunConfig
 
 DISCOVERY_ENV = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 WINDOW = 64
@@ -49,6 +46,8 @@ class GraphRun:
         wall_s: Wall time of the spin.
         sim_s: Simulated time reached.
         interrupted: True when Ctrl-C stopped the run early.
+        extra: What stopped it early: ``signal`` (its name) or ``failure`` (a node's
+            one-line reason, e.g. the recorder's full disk).
     """
 
     nodes: dict[str, GraphNode]
@@ -246,6 +245,12 @@ def spin_graph(
         steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         def watch() -> None:
+            for node in nodes:
+                # A node that cannot go on (the recorder on a full disk) stops the run as a
+                # signal would: the source stops, the graph drains, the bag is closed.
+                failure = getattr(node, 'failure', None)
+                if failure is not None:
+                    stop.setdefault('failure', failure)
             if not end.done() and (stop or source.done.done()):
                 end.set_result(True)
 
@@ -320,55 +325,4 @@ def progress_bar(stream: Any = None) -> Callable[[float, float, float], None]:
     return show
 
 
-def default_out_dir(config: RunConfig) -> Path:
-    """`bags/<profile>_<UTC time>` under the current directory."""
-    stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
-    return Path('bags') / f'{config.get("imu_simulator", "profile")}_{stamp}'
-
-
-def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool = True,
-               discoverable: bool = False) -> int:
-    """`rollsf run`: the whole graph in one process, recorded, then the report.
-
-    Args:
-        config: The run configuration.
-        out_dir: The bag folder to create (default: :func:`default_out_dir`).
-        progress: Show the progress line on stderr.
-        discoverable: Let other processes on the ROS domain see the run's topics.
-
-    Returns:
-        Exit code: 0; 2 for a user error (one line on stderr); 130 when interrupted by
-        SIGINT, 143 by SIGTERM (the bag and the report then cover the flight up to the stop).
-    """
-    from rollsf_ros.graph import flight_nodes
-    from rollsf_ros.report import build_report, format_table, write_outputs
-
-    out = out_dir or default_out_dir(config)
-    if out.exists():
-        print(f'rollsf: error: {out} exists already: choose another --out', file=sys.stderr)
-        return 2
-    out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        run = spin_graph(flight_nodes(config, out),
-                         progress=progress_bar() if progress else None,
-                         discoverable=discoverable)
-    except ParameterError as err:
-        print(f'rollsf: error: {err}', file=sys.stderr)
-        return 2
-    if run.interrupted:
-        print(f'\ninterrupted at t = {run.sim_s:.3f} s: the bag holds every message '
-              'received up to the stop', file=sys.stderr)
-    print(f'recorded {out} ({sum(run.published.values())} messages, '
-          f'{run.sim_s:.2f} s simulated in {run.wall_s:.2f} s wall, '
-          f'real-time factor {run.real_time_factor:.2f})')
-    report = build_report(out, published=run.published)
-    print(format_table(report))
-    for path in write_outputs(report, out):
-        print(f'wrote {path}')
-    if not run.interrupted:
-        return 0
-    return 143 if run.extra.get('signal') == 'SIGTERM' else 130  # 128 + signal number
-
-
-__all__ = ['WINDOW', 'GraphRun', 'create_nodes', 'lag', 'progress_bar', 'run_flight',
-           'spin_graph']
+__all__ = ['WINDOW', 'GraphRun', 'create_nodes', 'lag', 'progress_bar', 'spin_graph']

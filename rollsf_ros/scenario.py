@@ -148,6 +148,60 @@ def make_gimbal(gimbal: dict[str, Any], dt: float, roll_rate: float,
                   initial_lateral_accel=lateral_accel)
 
 
+GIMBAL_STEP_LIMIT = 0.25
+"""Largest Kp/J·h at which the gimbal's explicit rate-loop sub-step is stable: the bound
+:class:`rollsf_ros.models.gimbal.Gimbal` enforces (test/test_params.py ties the two)."""
+
+
+def lowest_imu_rate_hz(gimbal: dict[str, Any]) -> float:
+    """The lowest IMU rate the gimbal model can run at, Hz.
+
+    The gimbal steps its rate loop in `substeps` sub-steps of the IMU sample interval (its
+    loop is tied to the IMU's clock), so a slow IMU makes the sub-step too long for the
+    loop's bandwidth: 75.4 Hz for the nominal 30 Hz loop and 10 sub-steps.
+    """
+    config = gimbal_config(gimbal)
+    return config.rate_gain / config.platform_inertia / (GIMBAL_STEP_LIMIT * config.substeps)
+
+
+def check_flight(config: RunConfig) -> None:
+    """Cross-parameter checks of a live run, before any node is built or anything written.
+
+    Each parameter has its own range (`rollsf_ros.params`); these are the limits that come
+    from two parameters together, which a node would otherwise hit mid-flight.
+
+    Raises:
+        ParameterError: One line naming the parameters and the fix.
+    """
+    rate = config.get('imu_simulator', 'rate_hz')
+    lowest = math.ceil(lowest_imu_rate_hz(config.nodes['gimbal_simulator']) * 10.0) / 10.0
+    if rate < lowest:
+        msg = (
+            f'imu_simulator.rate_hz = {rate} Hz is below {lowest} Hz, the lowest the gimbal '
+            'model runs at (its rate loop steps at the IMU sample interval); '
+            f'set imu_simulator.rate_hz to {lowest} or more'
+        )
+        raise ParameterError(msg)
+
+
+def period_warning(config: RunConfig, duration_s: float) -> str | None:
+    """A one-line warning when no correction interval can close in a flight, else None.
+
+    Args:
+        config: The run configuration (its lanes and sf_corrector.period_s).
+        duration_s: The flight's length, s.
+    """
+    period = config.get('sf_corrector', 'period_s')
+    corrected = [lane for lane in config.lanes if lane != 'raw']
+    if not corrected or period <= duration_s:
+        return None
+    return (
+        f'sf_corrector.period_s = {period} s is longer than the {duration_s:g} s flight: '
+        f'no correction interval closes and the {", ".join(corrected)} lane(s) stay '
+        'uncorrected; lower sf_corrector.period_s or fly longer'
+    )
+
+
 def nav_state(sins: dict[str, Any]) -> NavState:
     """The initial state of sins_integrator's parameters."""
     return NavState(t=sins['initial_time'], quat_nb=np.asarray(sins['initial_attitude'], float),

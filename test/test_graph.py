@@ -12,11 +12,12 @@ from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from rollsf_ros.graph import flight_nodes, run_topics
+from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.units import PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
+from rollsf_ros.topics import run_topics
 
 if TYPE_CHECKING:
     from pathlib import Path

@@ -19,13 +19,15 @@ import pytest
 
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, read_bag, read_raw
-from rollsf_ros.graph import flight_nodes, replay_nodes, run_topics
+from rollsf_ros.commands import run_replay
+from rollsf_ros.graph import flight_nodes, replay_nodes
 from rollsf_ros.models.units import ARCMIN, DEG, PPM
 from rollsf_ros.params import load_config
-from rollsf_ros.replay import inspect_flight, run_replay
-from rollsf_ros.report import ESTIMATOR_INPUTS, build_report
+from rollsf_ros.replay import inspect_flight
+from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
 from rollsf_ros.scenario import initial_state_parameters
+from rollsf_ros.topics import ESTIMATOR_INPUTS, run_topics
 
 if TYPE_CHECKING:
     from rollsf_ros.runner import GraphRun
@@ -101,7 +103,7 @@ def replayed(
     _, bag = live
     out = tmp_path_factory.mktemp('replay') / 'bag'
     config = load_config(sets=[f'imu_simulator.duration_s={DURATION_S}'])
-    return spin_graph(replay_nodes(config, bag, out)), out
+    return spin_graph(replay_nodes(config, bag, out, inspect_flight(bag))), out
 
 
 def lanes_of(data: dict[str, Any]) -> list[str]:
@@ -180,7 +182,7 @@ def test_another_correction_period(live: tuple[GraphRun, Path], tmp_path: Path) 
     period = 3.0
     config = load_config(sets=[f'sf_corrector.period_s={period}', 'rollsf.lanes=[raw, paper]'])
     out = tmp_path / 'bag'
-    run = spin_graph(replay_nodes(config, bag, out))
+    run = spin_graph(replay_nodes(config, bag, out, inspect_flight(bag)))
     report = build_report(out, published=run.published)
     ks = [iv['correction'] for iv in report.lanes['paper'].intervals]
     assert len(ks) == round(DURATION_S / period)

@@ -65,7 +65,7 @@ def test_existing_out_is_refused(tmp_path: Path) -> None:
     (tmp_path / 'taken').mkdir()
     proc = rollsf('run', '--duration', '1', '--out', 'taken', cwd=tmp_path)
     assert proc.returncode == 2
-    assert 'taken exists already' in proc.stderr
+    assert 'taken already exists' in proc.stderr
 
 
 def test_ctrl_c_leaves_a_valid_bag_of_everything_up_to_the_stop(tmp_path: Path) -> None:

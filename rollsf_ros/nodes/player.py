@@ -30,9 +30,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from rollsf_ros import qos
 from rollsf_ros.bag import BagError, read_raw
-from rollsf_ros.graph import SENSOR_TOPICS
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import ParameterError, ParamSpec
+from rollsf_ros.topics import SENSOR_TOPICS
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

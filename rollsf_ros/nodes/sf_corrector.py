@@ -27,13 +27,13 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.graph import corrector_topics
 from rollsf_ros.models.estimators import IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
 from rollsf_ros.models.units import DEG
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SF_CORRECTOR, ParameterError
 from rollsf_ros.scenario import make_estimator
+from rollsf_ros.topics import corrector_topics
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

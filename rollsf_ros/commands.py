@@ -1,0 +1,357 @@
+"""The bodies of the `rollsf` commands: check, spin, record, report, exit code.
+
+`rollsf run` and `rollsf replay` differ only in the graph they spin (:mod:`rollsf_ros.graph`)
+and in what they check first; everything after (the output folder's checks, the spin, an
+interruption or a full disk, the report, the exit code) is one path,
+:func:`_spin_record_report`. The parser (:mod:`rollsf_ros.cli`) turns options into the
+arguments here; the mechanisms live below (:mod:`rollsf_ros.runner`,
+:mod:`rollsf_ros.replay`, :mod:`rollsf_ros.report`, :mod:`rollsf_ros.montecarlo`).
+
+A user error raises :class:`CommandError` (one line on stderr, exit code 2) before anything
+is written; a run that ends early returns 130/143 (SIGINT/SIGTERM) or 2 (the disk filled),
+with the bag and its report covering the flight up to the stop.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from rollsf_ros import montecarlo as mc
+from rollsf_ros.bag import BagDamagedError, BagError
+from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
+from rollsf_ros.graph import flight_nodes, parameters_file, replay_nodes
+from rollsf_ros.params import ParameterError
+from rollsf_ros.replay import inspect_flight
+from rollsf_ros.report import build_report, format_table, write_outputs
+from rollsf_ros.runner import progress_bar, spin_graph
+from rollsf_ros.scenario import check_flight, period_warning
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from rollsf_ros.graph import NodeSpec
+    from rollsf_ros.params import RunConfig
+
+SIGNAL_EXIT = {'SIGINT': 130, 'SIGTERM': 143}
+"""Exit code of a run stopped by a signal: 128 + the signal number."""
+
+
+class CommandError(UserError):
+    """A user error: reported as one line on stderr, exit code 2, nothing written."""
+
+
+def warn(text: str) -> None:
+    """One warning line on stderr."""
+    print(f'{PROG}: warning: {text}', file=sys.stderr)
+
+
+def utc_stamp() -> str:
+    """The current UTC time as used in default folder names, e.g. 20250131T142501Z."""
+    return time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
+
+
+def default_run_dir(config: RunConfig) -> Path:
+    """`bags/<profile>_<UTC time>` under the current directory."""
+    return Path('bags') / f'{config.get("imu_simulator", "profile")}_{utc_stamp()}'
+
+
+def default_replay_dir(bag: Path) -> Path:
+    """`bags/<bag name>_replay_<UTC time>` under the current directory."""
+    return Path('bags') / f'{bag.resolve().name}_replay_{utc_stamp()}'
+
+
+def check_out_dir(out: Path) -> None:
+    """Refuse an output folder that exists or cannot be created, before anything is written.
+
+    Creates the missing parents (they are the user's choice of place) and probes the folder
+    itself by creating and removing it, so a read-only place or a path under a file is
+    refused here, not as a traceback from inside the recorder.
+
+    Raises:
+        CommandError: One line naming the folder and what to do.
+    """
+    if out.exists() or out.is_symlink():
+        msg = f'{out} already exists: choose another --out'
+        raise CommandError(msg)
+    blocker = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
+    if blocker is not None:
+        msg = f'{out}: {blocker} is a file, not a folder: choose an --out outside it'
+        raise CommandError(msg)
+    try:
+        out.mkdir(parents=True)
+        out.rmdir()
+    except OSError as err:
+        msg = f'{out}: cannot create the folder ({err.strerror}): choose a writable --out'
+        raise CommandError(msg) from err
+
+
+def _spin_record_report(
+    specs: Sequence[NodeSpec],
+    out: Path,
+    *,
+    done: Callable[[float, float, float, int], str],
+    progress: bool,
+    discoverable: bool = False,
+    warnings: Sequence[str] = (),
+) -> int:
+    """The one path of `run` and `replay`: spin the graph, then report on the bag it wrote.
+
+    Args:
+        specs: The graph (its source first, its recorder writing `out` last).
+        out: The bag folder, checked by :func:`check_out_dir`.
+        done: The summary line from (sim s, wall s, real-time factor, messages).
+        progress: Show the progress line on stderr.
+        discoverable: Let other processes on the ROS domain see the run.
+        warnings: Lines to show once the graph ran (not before: a node that rejects its
+            parameters must leave one error line alone).
+
+    Returns:
+        0; 130/143 when a signal stopped the run; 2 when the recorder stopped (disk full).
+
+    Raises:
+        CommandError: A node rejected its parameters, or the bag could not be created.
+    """
+    try:
+        run = spin_graph(specs, progress=progress_bar() if progress else None,
+                         discoverable=discoverable)
+    except (ParameterError, BagError) as err:
+        raise CommandError(str(err)) from err
+    for text in warnings:
+        warn(text)
+    failure = run.extra.get('failure')
+    if run.interrupted and failure is None:
+        print(f'\ninterrupted at t = {run.sim_s:.3f} s: the bag holds every message '
+              'received up to the stop', file=sys.stderr)
+    print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(run.published.values())))
+    error = None
+    fix = 'free space or choose another --out'
+    try:
+        report = build_report(out, published=run.published)
+    except BagDamagedError as err:
+        # Only a recorder that could not finish its bag leaves one damaged.
+        error = (f'{failure or err}; {fix}; `{PROG} report {out} --allow-partial` reads what '
+                 'was written')
+    else:
+        print(format_table(report))
+        try:
+            written = write_outputs(report, out)
+        except OSError as err:
+            written = []
+            error = f'{out}: report.json and plots not written ({err.strerror}); {fix}'
+        for path in written:
+            print(f'wrote {path}')
+        if failure is not None:
+            stopped = f'{failure}: the bag and its report cover the flight up to there'
+            if error is not None:
+                stopped += '; report.json and plots not written'
+            error = f'{stopped}; {fix}'
+    if error is not None:
+        print(f'{PROG}: error: {error}', file=sys.stderr)
+        return EXIT_USER_ERROR
+    if not run.interrupted:
+        return 0
+    return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
+
+
+def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool = True,
+               discoverable: bool = False) -> int:
+    """`rollsf run`: the whole graph in one process, recorded, then the report.
+
+    Args:
+        config: The run configuration.
+        out_dir: The bag folder to create (default: :func:`default_run_dir`).
+        progress: Show the progress line on stderr.
+        discoverable: Let other processes on the ROS domain see the run's topics.
+
+    Returns:
+        The exit code of :func:`_spin_record_report`.
+
+    Raises:
+        CommandError: A configuration the models reject, or an unusable `out_dir`.
+    """
+    out = out_dir or default_run_dir(config)
+    try:
+        specs = flight_nodes(config, out)
+    except ParameterError as err:
+        raise CommandError(str(err)) from err
+    check_out_dir(out)
+    text = period_warning(config, config.get('imu_simulator', 'duration_s'))
+
+    def done(sim: float, wall: float, rtf: float, messages: int) -> str:
+        return (f'recorded {out} ({messages} messages, {sim:.2f} s simulated in {wall:.2f} s '
+                f'wall, real-time factor {rtf:.2f})')
+
+    return _spin_record_report(specs, out, done=done, progress=progress,
+                               discoverable=discoverable, warnings=[text] if text else [])
+
+
+def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
+               allow_partial: bool = False, progress: bool = True) -> int:
+    """`rollsf replay`: the player and the estimator lanes in one process, recorded, reported.
+
+    Args:
+        config: The run configuration (lanes, sf_corrector, sins_integrator sections).
+        bag: The recorded flight.
+        out_dir: The new bag folder (default: :func:`default_replay_dir`).
+        allow_partial: Replay the readable part of a damaged bag.
+        progress: Show the progress line on stderr.
+
+    Returns:
+        The exit code of :func:`_spin_record_report`.
+
+    Raises:
+        BagError: The bag cannot be replayed (the CLI turns it into one line and exit 2).
+        CommandError: An unusable `out_dir`.
+    """
+    out = out_dir or default_replay_dir(bag)
+    if out.exists():  # before the bag is read: the cheap refusal first
+        check_out_dir(out)
+    flight = inspect_flight(bag, allow_partial=allow_partial)
+    check_out_dir(out)
+    warnings = [f'{bag}: damaged; replaying the readable part '
+                f'({sum(flight.counts.values())} sensor messages)'] if flight.partial else []
+    if (text := period_warning(config, flight.duration_s)) is not None:
+        warnings.append(text)
+
+    def done(sim: float, wall: float, rtf: float, messages: int) -> str:
+        return (f'replayed {bag} into {out} ({messages} messages, {sim:.2f} s of flight in '
+                f'{wall:.2f} s wall, real-time factor {rtf:.2f})')
+
+    return _spin_record_report(replay_nodes(config, bag, out, flight), out, done=done,
+                               progress=progress, warnings=warnings)
+
+
+def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = False) -> int:
+    """`rollsf report`: the report and plots of a bag alone.
+
+    Args:
+        bag: The bag folder (or .mcap file).
+        out_dir: Where report.json and the plots go (default: the bag folder).
+        allow_partial: Report on the readable part of a damaged bag.
+
+    Returns:
+        0.
+
+    Raises:
+        BagError: The bag cannot be read (the CLI turns it into one line and exit 2).
+        CommandError: The report cannot be written.
+    """
+    report = build_report(bag, allow_partial=allow_partial)
+    print(format_table(report))
+    out = out_dir or (bag if bag.is_dir() else bag.parent)
+    try:
+        written = write_outputs(report, out)
+    except OSError as err:
+        msg = f'{out}: cannot write the report ({err.strerror}): choose a writable --out'
+        raise CommandError(msg) from err
+    for path in written:
+        print(f'wrote {path}')
+    return 0
+
+
+def write_params(config: RunConfig, out: Path | None) -> int:
+    """`rollsf params`: the parameters file of every node of a run's graph.
+
+    The file a separate-process start needs: each node under its full name, the lanes'
+    integrators with the initial state of the flight (the truth at t0), so that
+    `ros2 run rollsf_ros <node> --ros-args -r __ns:=/<lane> --params-file FILE` starts each
+    node as `rollsf run` would. The recorder's `output_dir` is left out: a recorder started
+    from the file names a new `bags/<UTC time>` folder each time (or `-p output_dir:=DIR`).
+
+    Args:
+        config: The run configuration.
+        out: The file to write (None: stdout).
+
+    Returns:
+        0.
+
+    Raises:
+        CommandError: A configuration the models reject, or a file that cannot be written.
+    """
+    try:
+        specs = flight_nodes(config, default_run_dir(config))
+    except ParameterError as err:
+        raise CommandError(str(err)) from err
+    specs = [
+        replace(s, parameters={k: v for k, v in s.parameters.items() if k != 'output_dir'})
+        for s in specs
+    ]
+    text = parameters_file(specs)
+    if out is None:
+        print(text, end='')
+        return 0
+    if out.exists():
+        msg = f'{out} already exists: choose another --out'
+        raise CommandError(msg)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with out.open('x', encoding='utf-8') as f:
+            f.write(text)
+    except OSError as err:
+        msg = f'{out}: cannot write the parameters file ({err.strerror}): choose another --out'
+        raise CommandError(msg) from err
+    print(f'wrote {out}')
+    return 0
+
+
+def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: int,
+                   sf_mode: mc.SfMode, workers: int | None, scheduler: str | None,
+                   progress: bool, config_sets: Sequence[str]) -> int:
+    """`rollsf montecarlo`: the offline chain over many drawn flights, statistics, files.
+
+    Args:
+        config: The run configuration.
+        out_dir: The folder to create (default: `montecarlo/<UTC time>`).
+        runs: Number of flights.
+        seed: Master seed.
+        sf_mode: `drawn` or `fixed` roll-gyro SF.
+        workers: Worker processes (None: the CPU count).
+        scheduler: A Dask scheduler address, :data:`montecarlo.LOCAL_CLUSTER`, or None.
+        progress: Show a progress line on stderr.
+        config_sets: The --set overrides, for the workers to rebuild the configuration.
+
+    Returns:
+        0, or 130 when interrupted (nothing written).
+
+    Raises:
+        CommandError: An unusable `out_dir` or a configuration the flights cannot run.
+    """
+    try:
+        check_flight(config)
+    except ParameterError as err:
+        raise CommandError(str(err)) from err
+    out = out_dir or Path('montecarlo') / utc_stamp()
+    check_out_dir(out)
+    out.mkdir(parents=True)
+
+    def show(done: int, total: int) -> None:
+        print(f'\rmontecarlo: {done}/{total} flights', end='', file=sys.stderr, flush=True)
+        if done == total:
+            print(file=sys.stderr)
+
+    try:
+        result = mc.run_montecarlo(config, runs=runs, seed=seed, sf_mode=sf_mode,
+                                   workers=workers, scheduler=scheduler,
+                                   progress=show if progress else None, config_sets=config_sets)
+    except mc.MonteCarloError as err:
+        if not any(out.iterdir()):
+            out.rmdir()
+        raise CommandError(str(err)) from err
+    except KeyboardInterrupt:
+        if not any(out.iterdir()):
+            out.rmdir()
+        print(f'\n{PROG}: montecarlo interrupted; nothing written', file=sys.stderr)
+        return SIGNAL_EXIT['SIGINT']
+    print(mc.format_summary(result))
+    files = mc.write_outputs(result, out)
+    print(f'wrote {files[0]} and {len(files) - 1} histograms in {out}')
+    return 0
+
+
+__all__ = ['EXIT_USER_ERROR', 'CommandError', 'check_out_dir', 'default_replay_dir',
+           'default_run_dir', 'report_bag', 'run_flight', 'run_montecarlo', 'run_replay',
+           'write_params']

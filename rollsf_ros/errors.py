@@ -1,0 +1,15 @@
+"""The user-error contract of the `rollsf` commands, in a leaf module.
+
+A leaf so that the command line can catch a command's error without importing the
+commands (and with them rclpy) before it knows which command runs.
+"""
+
+from __future__ import annotations
+
+PROG = 'rollsf'
+EXIT_USER_ERROR = 2
+"""Exit code of a user error: bad input, an unusable output place, a full disk."""
+
+
+class UserError(Exception):
+    """A user error: one line on stderr naming the thing and the fix, exit code 2."""

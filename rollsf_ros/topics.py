@@ -1,0 +1,183 @@
+"""The topic contract of the graph: names, message types, and the checks a bag must pass.
+
+A leaf of the package: everything that names a topic (the graph description, the nodes,
+the player, the replay's inspection, the report) takes the names from here, so nothing
+needs the graph description or the report to know what a topic is called. It imports no
+rclpy and reads no bag; :class:`Flight` only describes a bag another module inspected.
+The checks raise :class:`rollsf_ros.bag.BagError`, imported when they fail: `rollsf_ros.bag`
+imports rclpy's QoS types, which the graph description must not need.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from rollsf_ros.bag import TopicData
+
+SENSOR_TOPICS: dict[str, str] = {
+    '/imu/data': 'sensor_msgs/msg/Imu',
+    '/truth/imu': 'sensor_msgs/msg/Imu',
+    '/truth/odom': 'nav_msgs/msg/Odometry',
+    '/truth/roll': 'std_msgs/msg/Float64',
+    '/gimbal/joint_states': 'sensor_msgs/msg/JointState',
+    '/gimbal/imu': 'sensor_msgs/msg/Imu',
+    '/gimbal/encoder_angle': 'std_msgs/msg/Float64',
+    '/gimbal/residual_rate': 'std_msgs/msg/Float64',
+}
+"""Topics of the vehicle and gimbal simulators (what a player replays), with their types."""
+
+CORRECTOR_TOPICS: dict[str, str] = {
+    'sf/correction': 'std_msgs/msg/Float64',
+    'sf/error': 'std_msgs/msg/Float64',
+}
+BIAS_TOPICS: dict[str, str] = {'sf/bias': 'std_msgs/msg/Float64'}
+"""Published (besides CORRECTOR_TOPICS) by a lane whose method removes a roll-gyro bias."""
+AIDING_TOPICS: dict[str, str] = {'sf/roll_correction': 'std_msgs/msg/Float64'}
+"""Published by a lane whose method also resets the roll angle."""
+INTEGRATOR_TOPICS: dict[str, str] = {
+    'sins/odom': 'nav_msgs/msg/Odometry',
+    'sins/roll': 'std_msgs/msg/Float64',
+}
+COMMON_TOPICS: dict[str, str] = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+ESTIMATOR_INPUTS: dict[str, str] = {
+    t: SENSOR_TOPICS[t] for t in ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
+}
+"""The streams the estimator side of the graph needs, with their types."""
+
+
+def corrector_topics(method: str) -> dict[str, str]:
+    """Topics (relative to the lane's namespace) the sf_corrector of a method publishes."""
+    topics = dict(CORRECTOR_TOPICS)
+    if method in BIAS_METHODS:
+        topics.update(BIAS_TOPICS)
+    if method in AIDED_METHODS:
+        topics.update(AIDING_TOPICS)
+    return topics
+
+
+def lane_topics(lane: str) -> dict[str, str]:
+    """Resolved topics a lane publishes, with their types."""
+    topics = {f'/{lane}/{t}': ty for t, ty in INTEGRATOR_TOPICS.items()}
+    if lane != 'raw':
+        topics.update({f'/{lane}/{t}': ty for t, ty in corrector_topics(lane).items()})
+    return topics
+
+
+def run_topics(lanes: tuple[str, ...], *, sensors: bool = True) -> dict[str, str]:
+    """Every topic of a run (what the recorder records), with its type."""
+    topics = dict(COMMON_TOPICS)
+    if sensors:
+        topics.update(SENSOR_TOPICS)
+    for lane in lanes:
+        topics.update(lane_topics(lane))
+    return topics
+
+
+def expected_type(topic: str) -> str | None:
+    """The message type the graph uses on a topic (None: not a topic of the graph)."""
+    if topic in SENSOR_TOPICS:
+        return SENSOR_TOPICS[topic]
+    if topic in COMMON_TOPICS:
+        return COMMON_TOPICS[topic]
+    parts = topic.split('/')
+    if len(parts) >= 4 and parts[0] == '':
+        rest = '/'.join(parts[2:])
+        return (
+            INTEGRATOR_TOPICS.get(rest)
+            or CORRECTOR_TOPICS.get(rest)
+            or BIAS_TOPICS.get(rest)
+            or AIDING_TOPICS.get(rest)
+        )
+    return None
+
+
+def check_types(types: dict[str, str], bag: Path | str) -> None:
+    """Every topic of the graph found in a bag must have the graph's type.
+
+    Raises:
+        BagError: Naming each topic with another type, and the type expected.
+    """
+    wrong = [
+        f'{t} is {ty}, expected {want}'
+        for t, ty in sorted(types.items())
+        if (want := expected_type(t)) is not None and ty != want
+    ]
+    if wrong:
+        from rollsf_ros.bag import BagError
+
+        msg = f'{bag}: wrong message type: {"; ".join(wrong)}'
+        raise BagError(msg)
+
+
+def check_stamps(data: dict[str, TopicData], bag: Path | str) -> None:
+    """The header stamps of every stamped sensor stream must increase strictly.
+
+    The estimator pairs streams and applies K by stamp; a stream whose stamps go backwards
+    (or repeat) was recorded wrongly or re-stamped, and results from it would mean nothing.
+
+    Raises:
+        BagError: The first topic whose stamps go backwards, where, and by how much.
+    """
+    for topic in SENSOR_TOPICS:
+        td = data.get(topic)
+        if td is None or 'stamp_ns' not in td.arrays or len(td) < 2:
+            continue
+        ns = td['stamp_ns']
+        bad = np.flatnonzero(np.diff(ns) <= 0)
+        if bad.size:
+            i = int(bad[0]) + 1
+            from rollsf_ros.bag import BagError
+
+            what = 'repeats' if ns[i] == ns[i - 1] else 'goes backwards'
+            msg = (
+                f'{bag}: header stamps of {topic} are not increasing: message {i + 1} of '
+                f'{len(td)} {what} (stamp {ns[i] * 1e-9:.9f} s after {ns[i - 1] * 1e-9:.9f} s;'
+                f' {bad.size} such steps)'
+            )
+            raise BagError(msg)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What a replay needs to know about a recorded flight before it starts.
+
+    Attributes:
+        bag: The bag.
+        topics: The sensor topics the bag has (what the player publishes), with types.
+        t0_ns: The first gimbal stamp: the flight start, ns.
+        initial_state: The integrators' initial state parameters from the truth, without
+            `initial_time` when the bag has no truth (empty then but for the time).
+        partial: The bag is damaged and only its readable part is used.
+        counts: Messages per sensor topic.
+        t_end_ns: The last stamp of the estimator's inputs: the flight end, ns (0: unknown).
+    """
+
+    bag: Path
+    topics: dict[str, str]
+    t0_ns: int
+    initial_state: dict[str, Any] = field(default_factory=dict)
+    partial: bool = False
+    counts: dict[str, int] = field(default_factory=dict)
+    t_end_ns: int = 0
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether the initial state comes from the truth."""
+        return 'initial_attitude' in self.initial_state
+
+    @property
+    def duration_s(self) -> float:
+        """Flight span from t0 to the last input stamp, s (0 when the end is unknown)."""
+        return max(0.0, (self.t_end_ns - self.t0_ns) * 1e-9)
