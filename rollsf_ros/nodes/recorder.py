@@ -11,6 +11,15 @@ Parameters:
     compression (string): ``zstd`` (zstd-compressed chunks) or ``none``.
     discovery_period_s (double): how often the graph is polled for new publishers (wall
         time, so it also runs while a sim clock is paused).
+    min_free_mib (double): stop recording, and close the bag, once the disk holding it has
+        less free space than this (MiB); 0 disables the check.
+
+A disk that fills does not leave a broken bag: at each poll the recorder checks the free
+space, and below ``min_free_mib`` (room for the open chunk, the index, ``metadata.yaml``
+and a report) it closes the bag, readable, and sets :attr:`Recorder.failure`, which the
+in-process runner turns into a clean stop of the whole run. Should a write still fail
+(another writer filled the disk between polls), it stops the same way; the bag may then be
+unfinished (``allow_partial`` reads it).
 
 A topic is subscribed once it has a publisher (its type comes from the graph), with a QoS
 adapted to the publishers' offers as ``ros2 bag record`` does (reliable when every writer is,
@@ -29,6 +38,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import shutil
 import struct
 import sys
 from datetime import UTC, datetime
@@ -68,6 +78,12 @@ _TIME = struct.Struct('<iI')
 
 DISCOVERY_PERIOD_RANGE_S = (0.01, 60.0)
 """Allowed ``discovery_period_s``: faster than 100 Hz only loads the graph cache."""
+
+MIN_FREE_MIB = 1.0
+"""Default ``min_free_mib``: a chunk (1 MiB before compression, ≈0.3 MiB zstd), the
+summary and ``metadata.yaml`` (tens of kB for a flight of minutes) fit, with room left
+for ``report.json``."""
+MIB = 1024 * 1024
 
 
 def default_output_dir(now: datetime | None = None) -> str:
@@ -150,6 +166,19 @@ class Recorder(Node):
                 read_only=True,
             ),
         ).value
+        min_free = self.declare_parameter(
+            'min_free_mib',
+            MIN_FREE_MIB,
+            ParameterDescriptor(
+                description='Stop recording (bag closed, readable) below this free disk space, '
+                'MiB; 0: never.',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)],
+                read_only=True,
+            ),
+        ).value
+        self._min_free_bytes = float(min_free) * MIB
+        self.failure: str | None = None
+        """Why recording stopped early (one line), else None."""
         if compression not in COMPRESSIONS:
             msg = f'compression must be one of {COMPRESSIONS}, got {compression!r}'
             raise ValueError(msg)
@@ -170,7 +199,7 @@ class Recorder(Node):
         self._skipped: set[str] = set()
         self._closed = False
         self._discovery = self.create_timer(
-            float(period), self.poll_graph, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            float(period), self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self.poll_graph()
         what = ', '.join(self._explicit) if self._explicit else 'all topics (discovery)'
@@ -183,8 +212,12 @@ class Recorder(Node):
 
     @property
     def subscribed(self) -> tuple[str, ...]:
-        """Topics subscribed so far (the runner's credit window counts them)."""
-        return tuple(self._subscriptions_by_topic)
+        """Topics subscribed so far (the runner's credit window counts them).
+
+        None once recording has stopped early: the runner must not wait for a reader that
+        drops what it receives.
+        """
+        return () if self.failure is not None else tuple(self._subscriptions_by_topic)
 
     @property
     def received(self) -> dict[str, int]:
@@ -204,6 +237,38 @@ class Recorder(Node):
         """Topics subscribed so far, in subscription order."""
         return list(self._subscriptions_by_topic)
 
+    def _tick(self) -> None:
+        """The periodic wall-clock work: the free-space check, then the discovery poll."""
+        if self._closed or self.failure is not None:
+            return
+        if self._min_free_bytes > 0:
+            free = shutil.disk_usage(self._writer.path).free
+            if free < self._min_free_bytes:
+                self._stop(f'disk full: {free / MIB:.1f} MiB left on the disk of '
+                           f'{self._writer.path} (min_free_mib {self._min_free_bytes / MIB:g})')
+                return
+        self.poll_graph()
+
+    def _stop(self, reason: str) -> None:
+        """Stop recording now and close the bag while there is room for its index."""
+        at = self.get_clock().now().nanoseconds * 1e-9  # sim time on use_sim_time
+        self.failure = f'{reason}; recording stopped at t = {at:.3f} s'
+        reason = self.failure
+        try:
+            self._writer.close()
+        except BagError as err:
+            self.failure = f'{reason}; the bag could not be finished ({err})'
+        self._log.warning(self.failure)
+
+    def _write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        """Write one message unless recording has stopped; a failed write stops it."""
+        if self.failure is not None:
+            return
+        try:
+            self._writer.write(topic, timestamp_ns, data)
+        except OSError as err:
+            self._stop(f'{self._writer.path}: a write failed ({err.strerror})')
+
     def poll_graph(self) -> list[str]:
         """Subscribe to wanted topics that now have a publisher.
 
@@ -213,7 +278,7 @@ class Recorder(Node):
         Returns:
             The topics newly subscribed.
         """
-        if self._closed:
+        if self._closed or self.failure is not None:
             return []
         new: list[str] = []
         for topic, types in self.get_topic_names_and_types():
@@ -268,7 +333,7 @@ class Recorder(Node):
         records ``/clock`` itself it keeps that time from the raw bytes (sec, nanosec after
         the 4-byte CDR header), which saves a clock query (≈3 µs) per message.
         """
-        write = self._writer.write
+        write = self._write
         now = self.get_clock().now
         sim = self.get_parameter('use_sim_time').value
         latest = self._sim_now
