@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import shutil
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
+
 
 PACKAGE = 'rollsf_ros'
 NODES = ('imu_simulator', 'gimbal_simulator', 'sf_corrector', 'sins_integrator', 'recorder',
@@ -12,8 +16,30 @@ NODES = ('imu_simulator', 'gimbal_simulator', 'sf_corrector', 'sins_integrator',
 TEST_REQUIRES = ['pytest>=7']
 DASK = ['dask[distributed]>=2024.1']
 
+
+
+class BuildWithConfig(build_py):
+    """Also copy config/*.yaml into the built package as `rollsf_ros/data/`.
+
+    The configurations live once, in config/ (where colcon installs them into
+    share/rollsf_ros/config and `ros2 run` users look for them); a wheel has no share/
+    that the package can find, so it carries a copy as package data, the embedded default
+    `rollsf run` falls back to (rollsf_ros.params.default_config_path).
+    """
+
+    def run(self) -> None:
+        super().run()
+        if self.dry_run:
+            return
+        data = Path(self.build_lib) / PACKAGE / 'data'
+        data.mkdir(parents=True, exist_ok=True)
+        for path in sorted(glob('config/*.yaml')):
+            shutil.copyfile(path, data / Path(path).name)
+
+
 setup(
     name=PACKAGE,
+    cmdclass={'build_py': BuildWithConfig},
     version='0.1.0',
     packages=find_packages(include=['rollsf_ros', 'rollsf_ros.*']),
     data_files=[
@@ -22,8 +48,7 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.py')),
     ],
-    package_data={PACKAGE: ['py.typed', 'data/*.yaml']},
-    include_package_data=True,
+    package_data={PACKAGE: ['py.typed']},
     python_requires='>=3.10',
     install_requires=[
         'setuptools',

@@ -271,12 +271,17 @@ RUN: tuple[ParamSpec, ...] = (
 def default_config_path() -> Path:
     """The embedded default configuration, `config/flight.yaml`.
 
-    In the source tree when there is one, else where colcon installed it
-    (`share/rollsf_ros/config`).
+    In the source tree when there is one; else the copy a wheel carries as package data
+    (`rollsf_ros/data/flight.yaml`, put there by setup.py's build step); else where colcon
+    installed it (`share/rollsf_ros/config`).
     """
-    in_tree = Path(__file__).resolve().parents[1] / 'config' / 'flight.yaml'
+    here = Path(__file__).resolve().parent
+    in_tree = here.parent / 'config' / 'flight.yaml'
     if in_tree.is_file():
         return in_tree
+    packaged = here / 'data' / 'flight.yaml'
+    if packaged.is_file():
+        return packaged
     try:
         from ament_index_python.packages import get_package_share_directory
 

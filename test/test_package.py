@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -92,3 +93,71 @@ def test_installed_nodes_start_and_reject_a_bad_parameter(colcon_install: Path) 
         assert len(lines) == 1, (node, proc.stderr[-2000:])
         assert needle in lines[0], (node, lines[0])
         assert 'Traceback' not in proc.stderr
+
+
+WHEEL_SKIP = {*SKIP_DIRS, '__pycache__', 'dist'}
+
+
+@pytest.fixture(scope='module')
+def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A wheel of the package, built from a copy of the tree (the tree stays clean)."""
+    src = tmp_path_factory.mktemp('src') / 'rollsf_ros'
+    shutil.copytree(ROOT, src, ignore=lambda _d, names: [
+        n for n in names if n in WHEEL_SKIP or n.endswith('.egg-info')])
+    dist = tmp_path_factory.mktemp('dist')
+    # As `pip install .` builds: in an isolated build environment (setuptools from the index)
+    proc = subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--no-deps', '-q', '-w',
+                           str(dist), str(src)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    (found,) = dist.glob('rollsf_ros-*.whl')
+    return found
+
+
+def test_the_wheel_carries_the_default_configuration(wheel: Path) -> None:
+    import zipfile
+
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for config in sorted((ROOT / 'config').glob('*.yaml')):
+        assert f'rollsf_ros/data/{config.name}' in names, names
+
+
+def test_a_wheel_installed_in_a_fresh_venv_runs(wheel: Path, tmp_path: Path) -> None:
+    """`pip install .` (not editable) into a new venv, then `rollsf run --duration 2`.
+
+    The new venv reuses this venv's site-packages for the dependencies (rclpy and the
+    message wheels are large) through a .pth, and installs only the wheel, --no-deps.
+    """
+    import sysconfig
+
+    venv = tmp_path / 'venv'
+    subprocess.run([sys.executable, '-m', 'venv', '--without-pip', str(venv)], check=True,
+                   timeout=120)
+    deps = Path(sysconfig.get_paths()['purelib'])
+    site = venv / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / 'site-packages'
+    # Processed in name order: the dependencies' folder first, then the ROS wheels' hook.
+    (site / '00_rollsf_deps.pth').write_text(f'{deps}\n')
+    hook = deps / 'ros_wheels_bootstrapper.pth'
+    if hook.is_file():
+        shutil.copy(hook, site)
+    # The ROS wheels find their shared libraries from sys.prefix, which is the new venv's.
+    libs = [str(Path(sys.prefix) / 'lib'), *map(str, sorted(deps.glob('ros_*.libs')))]
+    env = {**os.environ, 'LD_LIBRARY_PATH': os.pathsep.join(
+        [*libs, os.environ.get('LD_LIBRARY_PATH', '')]), 'PYTHONNOUSERSITE': '1'}
+    env.pop('PYTHONPATH', None)
+    proc = subprocess.run([sys.executable, '-m', 'pip', '--python', str(venv / 'bin' / 'python'),
+                           'install', '-q', '--no-deps', str(wheel)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    where = subprocess.run([str(venv / 'bin' / 'python'), '-c',
+                            'import rollsf_ros.params as p; print(p.default_config_path())'],
+                           env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert where.returncode == 0, where.stderr[-3000:]
+    assert Path(where.stdout.strip()) == site / 'rollsf_ros' / 'data' / 'flight.yaml'
+    run = subprocess.run([str(venv / 'bin' / 'rollsf'), 'run', '--duration', '2', '--no-progress',
+                          '--out', 'tmp'], env=env, capture_output=True, text=True, timeout=300,
+                         cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    report = json.loads((tmp_path / 'tmp' / 'report.json').read_text())
+    # the lanes of config/flight.yaml, not the code's default [raw, paper]
+    assert set(report['lanes']) == {'raw', 'paper', 'kalman_aided'}

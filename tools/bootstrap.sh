@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Create (or update) the project's virtual environment in .venv from PyPI alone:
 # rclpy and the message packages from the ros-jazzy-* wheels, the package itself editable.
-# Idempotent: a second run only checks that everything is installed.
+# Then compiles the models' numba kernels once (tools/warmup.py), so that the first
+# `rollsf run` runs at full speed. Idempotent: a second run only checks that everything is
+# installed and the kernels are compiled for the current models.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -20,4 +22,11 @@ if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   .venv/bin/python -c 'import rclpy, sensor_msgs.msg, nav_msgs.msg, rosbags, mcap_ros2, numba, rollsf_ros' \
     || { echo 'bootstrap: the install did not complete (see the pip output above)' >&2; exit 1; }
   touch "$stamp"
+fi
+warm=.venv/.rollsf-warm
+# numba recompiles a kernel whose source changed: warm up again when a model is newer.
+if [ ! -f "$warm" ] || [ -n "$(find rollsf_ros/models -name '*.py' -newer "$warm" -print -quit)" ]; then
+  .venv/bin/python tools/warmup.py 2>&1 | grep '^warmup:' \
+    || { echo 'bootstrap: compiling the numba kernels failed: run .venv/bin/python tools/warmup.py' >&2; exit 1; }
+  touch "$warm"
 fi
