@@ -131,10 +131,12 @@ def _spin_record_report(
     fix = 'free space or choose another --out'
     try:
         report = build_report(out, published=run.published)
-    except BagDamagedError as err:
-        # Only a recorder that could not finish its bag leaves one damaged.
-        error = (f'{failure or err}; {fix}; `{PROG} report {out} --allow-partial` reads what '
-                 'was written')
+    except BagError as err:
+        # Only a recorder that stopped early leaves a bag without a report: one it could
+        # not finish (damaged), or one with nothing in it (a disk full from the start).
+        error = f'{failure or err}; {fix}'
+        if isinstance(err, BagDamagedError):
+            error += f'; `{PROG} report {out} --allow-partial` reads what was written'
     else:
         print(format_table(report))
         try:
