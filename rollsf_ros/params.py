@@ -172,7 +172,8 @@ _OUTPUT_RATE = P('output_rate_hz', 100.0, 'rate of the odometry, roll and /clock
 IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('profile', 'level_cruise', 'flight profile', choices=(
         'spin', 'spin_decay', 'level_cruise', 'spin_cone', 'ballistic')),
-    P('rate_hz', 1000.0, 'IMU sample rate', 'Hz', 50.0, 20000.0),
+    P('rate_hz', 1000.0, 'IMU sample rate (a run needs ≥ 75.4 Hz: the gimbal model steps its '
+      'loop at the IMU sample interval)', 'Hz', 50.0, 20000.0),
     P('duration_s', 60.0, 'flight duration', 's', 0.01, 7200.0),
     P('spin_rate_dps', 3600.0, 'roll (spin) rate at the start of the flight', '°/s', 0.0, 20000.0),
     P('spin_rate_end_dps', 1800.0, 'spin rate at the end of the flight (spin_decay)', '°/s',

@@ -161,3 +161,42 @@ def test_a_wheel_installed_in_a_fresh_venv_runs(wheel: Path, tmp_path: Path) -> 
     report = json.loads((tmp_path / 'tmp' / 'report.json').read_text())
     # the lanes of config/flight.yaml, not the code's default [raw, paper]
     assert set(report['lanes']) == {'raw', 'paper', 'kalman_aided'}
+
+
+def test_installed_nodes_start_from_the_written_parameters_file(colcon_install: Path,
+                                                                 tmp_path: Path) -> None:
+    """The README's separate-process commands: `rollsf params --out FILE`, then each node
+    with `--params-file FILE` (a lane's with `-r __ns:=/<lane>`). Each must take the file
+    (a rejected or unparsable one exits 2 at once) and stop cleanly on SIGINT."""
+    import signal
+    import time
+
+    import yaml
+
+    lib = colcon_install / 'rollsf_ros' / 'lib' / 'rollsf_ros'
+    # Discovery off: the nodes must not meet another test's graph on this machine.
+    env = {**os.environ, 'PYTHONPATH': _site_packages(colcon_install),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}
+    params = tmp_path / 'flight_params.yaml'
+    proc = subprocess.run([sys.executable, str(lib / 'rollsf'), 'params', '--out', str(params)],
+                          env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert '/paper/sins_integrator' in yaml.safe_load(params.read_text())
+    starts = {
+        'imu_simulator': [], 'gimbal_simulator': [], 'recorder': ['-p', 'output_dir:=bag'],
+        'sf_corrector': ['-r', '__ns:=/paper'], 'sins_integrator': ['-r', '__ns:=/paper'],
+    }
+    procs = {
+        node: subprocess.Popen([sys.executable, str(lib / node), '--ros-args', *extra,
+                                '--params-file', str(params)], env=env, cwd=tmp_path,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for node, extra in starts.items()
+    }
+    time.sleep(8.0)  # imports and node creation, two cores
+    for node, p in procs.items():
+        assert p.poll() is None, (node, p.communicate()[1][-2000:])  # still running: accepted
+        p.send_signal(signal.SIGINT)
+    for node, p in procs.items():
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 0, (node, err[-2000:])
+        assert 'Traceback' not in err, (node, err[-2000:])

@@ -1,15 +1,25 @@
 """Print the configuration reference (Markdown) from the parameter specs in rollsf_ros.params.
 
-The README's reference section is this script's output; test/test_readme.py keeps them equal.
+The default column is what a user gets: the value of the embedded default configuration
+(config/flight.yaml), with the node's own default beside it where the two differ (what a
+node started without the file uses). The README's reference section is this script's
+output; test/test_readme.py keeps them equal.
 """
 
 from __future__ import annotations
 
-from rollsf_ros.params import NODES, RUN
+from typing import Any
+
+from rollsf_ros.params import NODES, RUN, load_config
+
+
+def _show(value: Any) -> str:
+    return repr(value) if isinstance(value, str) else str(value)
 
 
 def reference() -> str:
     """The configuration reference as Markdown tables, one per node."""
+    shipped = load_config().nodes  # the embedded default configuration
     out: list[str] = []
     for node, specs in {**NODES, 'rollsf': RUN}.items():
         key = f'/**/{node}' if node in ('sf_corrector', 'sins_integrator') else node
@@ -17,8 +27,11 @@ def reference() -> str:
                 '|---|---|---|---|---|']
         for s in specs:
             allowed = s.allowed() if (s.choices or s.low is not None) else ''
-            default = repr(s.default) if isinstance(s.default, str) else str(s.default)
-            out.append(f'| `{s.name}` | `{default}` | {s.unit} | {allowed} | {s.description} |')
+            value = shipped[node][s.name]
+            default = f'`{_show(value)}`'
+            if value != s.default:
+                default += f' (built-in: `{_show(s.default)}`)'
+            out.append(f'| `{s.name}` | {default} | {s.unit} | {allowed} | {s.description} |')
         out.append('')
     return '\n'.join(out).rstrip() + '\n'
 
