@@ -171,12 +171,13 @@ def test_installed_nodes_start_from_the_written_parameters_file(colcon_install: 
     import signal
     import time
 
+    import rclpy
     import yaml
+    from rclpy.context import Context
 
     lib = colcon_install / 'rollsf_ros' / 'lib' / 'rollsf_ros'
-    # Discovery off: the nodes must not meet another test's graph on this machine.
-    env = {**os.environ, 'PYTHONPATH': _site_packages(colcon_install),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}
+    # On this test run's own domain (conftest.py): no other graph on the machine meets it.
+    env = {**os.environ, 'PYTHONPATH': _site_packages(colcon_install)}
     params = tmp_path / 'flight_params.yaml'
     proc = subprocess.run([sys.executable, str(lib / 'rollsf'), 'params', '--out', str(params)],
                           env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
@@ -192,11 +193,35 @@ def test_installed_nodes_start_from_the_written_parameters_file(colcon_install: 
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for node, extra in starts.items()
     }
-    time.sleep(8.0)  # imports and node creation, two cores
-    for node, p in procs.items():
-        assert p.poll() is None, (node, p.communicate()[1][-2000:])  # still running: accepted
-        p.send_signal(signal.SIGINT)
-    for node, p in procs.items():
-        _, err = p.communicate(timeout=60)
-        assert p.returncode == 0, (node, err[-2000:])
-        assert 'Traceback' not in err, (node, err[-2000:])
+    try:
+        want = {'/imu_simulator', '/gimbal_simulator', '/recorder', '/paper/sf_corrector',
+                '/paper/sins_integrator'}
+        seen: set[str] = set()
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            watcher = rclpy.create_node('watch_params_file', context=context)
+            deadline = time.monotonic() + 120.0  # imports and node creation on a loaded machine
+            while not want <= seen and time.monotonic() < deadline:
+                if any(p.poll() is not None for p in procs.values()):
+                    break
+                names = watcher.get_node_names_and_namespaces()
+                seen = {f'{ns.rstrip("/")}/{n}' for n, ns in names}
+                time.sleep(0.5)
+            watcher.destroy_node()
+        finally:
+            rclpy.shutdown(context=context)
+        time.sleep(1.0)  # a node that rejects a parameter exits right after it appears
+        assert want <= seen, (want - seen, {n: p.poll() for n, p in procs.items()})
+        for node, p in procs.items():
+            assert p.poll() is None, (node, p.communicate()[1][-2000:])  # still running: accepted
+            p.send_signal(signal.SIGINT)
+        for node, p in procs.items():
+            _, err = p.communicate(timeout=60)
+            assert p.returncode == 0, (node, err[-2000:])
+            assert 'Traceback' not in err, (node, err[-2000:])
+    finally:
+        for p in procs.values():  # only after a failed assertion: the nodes must not linger
+            if p.poll() is None:
+                p.kill()
+                p.communicate(timeout=30)
