@@ -172,7 +172,8 @@ _OUTPUT_RATE = P('output_rate_hz', 100.0, 'rate of the odometry, roll and /clock
 IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('profile', 'level_cruise', 'flight profile', choices=(
         'spin', 'spin_decay', 'level_cruise', 'spin_cone', 'ballistic')),
-    P('rate_hz', 1000.0, 'IMU sample rate', 'Hz', 50.0, 20000.0),
+    P('rate_hz', 1000.0, 'IMU sample rate (a run needs ≥ 75.4 Hz: the gimbal model steps its '
+      'loop at the IMU sample interval)', 'Hz', 50.0, 20000.0),
     P('duration_s', 60.0, 'flight duration', 's', 0.01, 7200.0),
     P('spin_rate_dps', 3600.0, 'roll (spin) rate at the start of the flight', '°/s', 0.0, 20000.0),
     P('spin_rate_end_dps', 1800.0, 'spin rate at the end of the flight (spin_decay)', '°/s',
@@ -321,12 +322,17 @@ RUN: tuple[ParamSpec, ...] = (
 def default_config_path() -> Path:
     """The embedded default configuration, `config/flight.yaml`.
 
-    In the source tree when there is one, else where colcon installed it
-    (`share/rollsf_ros/config`).
+    In the source tree when there is one; else the copy a wheel carries as package data
+    (`rollsf_ros/data/flight.yaml`, put there by setup.py's build step); else where colcon
+    installed it (`share/rollsf_ros/config`).
     """
-    in_tree = Path(__file__).resolve().parents[1] / 'config' / 'flight.yaml'
+    here = Path(__file__).resolve().parent
+    in_tree = here.parent / 'config' / 'flight.yaml'
     if in_tree.is_file():
         return in_tree
+    packaged = here / 'data' / 'flight.yaml'
+    if packaged.is_file():
+        return packaged
     try:
         from ament_index_python.packages import get_package_share_directory
 
