@@ -177,8 +177,25 @@ def _add_replay(sub: argparse._SubParsersAction[_Parser]) -> None:
                    help='bag folder to create (default: bags/<BAG name>_replay_<UTC time>)')
     p.add_argument('--allow-partial', action='store_true',
                    help='replay the readable part of a truncated or corrupt bag')
+    _add_remap(p)
     p.add_argument('--no-progress', action='store_true', help='no progress line')
     p.set_defaults(func=_replay)
+
+
+def _add_remap(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='read the recorded topic FROM as the contract\'s TO (as ros2 bag play '
+                   '--remap), e.g. /vn100/imu:=/imu/data; repeat for each topic')
+
+
+def _remaps(args: argparse.Namespace) -> dict[str, str]:
+    from rollsf_ros.topics import parse_remaps
+
+    try:
+        return parse_remaps(args.remap)
+    except ValueError as err:
+        msg = f'--remap: {err}'
+        raise UsageError(msg) from err
 
 
 SIMULATORS = ('imu_simulator', 'gimbal_simulator')
@@ -200,7 +217,7 @@ def _replay(args: argparse.Namespace) -> int:
 
     try:
         return run_replay(config, args.bag, args.out, allow_partial=args.allow_partial,
-                          progress=not args.no_progress)
+                          progress=not args.no_progress, remap=_remaps(args))
     except BagError as err:
         raise _bag_error(err) from err
 

@@ -192,7 +192,8 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
 
 
 def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
-               allow_partial: bool = False, progress: bool = True) -> int:
+               allow_partial: bool = False, progress: bool = True,
+               remap: dict[str, str] | None = None) -> int:
     """`rollsf replay`: the player and the estimator lanes in one process, recorded, reported.
 
     Args:
@@ -201,6 +202,7 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
         out_dir: The new bag folder (default: :func:`default_replay_dir`).
         allow_partial: Replay the readable part of a damaged bag.
         progress: Show the progress line on stderr.
+        remap: Recorded topic -> contract topic (a bag with topic names of its own).
 
     Returns:
         The exit code of :func:`_spin_record_report`.
@@ -212,7 +214,7 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
     out = out_dir or default_replay_dir(bag)
     if out.exists():  # before the bag is read: the cheap refusal first
         check_out_dir(out)
-    flight = inspect_flight(bag, allow_partial=allow_partial)
+    flight = inspect_flight(bag, allow_partial=allow_partial, remap=remap)
     check_out_dir(out)
     warnings = [f'{bag}: damaged; replaying the readable part '
                 f'({sum(flight.counts.values())} sensor messages): {flight.damage}'

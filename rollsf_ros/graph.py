@@ -151,6 +151,7 @@ def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
         'bag': str(bag),
         'topics': sorted(flight.topics),
         'allow_partial': flight.partial,
+        'remap': [f'{old}:={new}' for old, new in sorted(flight.remap.items())],
         'wait_for_readers': readers,
     })
     initial = {**config.nodes['sins_integrator'], **flight.initial_state}

@@ -38,12 +38,15 @@ if TYPE_CHECKING:
 INITIAL_STATE_TOPICS = ('/truth/odom', '/truth/roll')
 
 
-def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
+def inspect_flight(bag: Path, *, allow_partial: bool = False,
+                   remap: dict[str, str] | None = None) -> Flight:
     """Check that a bag can be replayed and find its start and initial state.
 
     Args:
         bag: The bag folder (or .mcap file).
         allow_partial: Use the readable part of a damaged bag.
+        remap: Recorded topic -> contract topic, for a bag with topic names of its own
+            (``ros2 bag play --remap``).
 
     Returns:
         The flight.
@@ -55,11 +58,11 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
     """
     partial, damage = False, ''
     try:
-        types = _types(bag, allow_partial=False)
+        types = _types(bag, allow_partial=False, remap=remap)
     except BagDamagedError as err:
         if not allow_partial:
             raise
-        types, partial, damage = _types(bag, allow_partial=True), True, str(err)
+        types, partial, damage = _types(bag, allow_partial=True, remap=remap), True, str(err)
     check_types(types, bag)
     missing = [t for t in ESTIMATOR_INPUTS if t not in types]
     if missing:
@@ -69,7 +72,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
         )
         raise BagError(msg)
     wanted = [*ESTIMATOR_INPUTS, *(t for t in INITIAL_STATE_TOPICS if t in types)]
-    data = read_bag(bag, wanted, allow_partial=partial)
+    data = read_bag(bag, wanted, allow_partial=partial, remap=remap)
     check_stamps(data, bag)
     joint = data['/gimbal/joint_states']
     if not len(joint) or not len(data['/imu/data']):
@@ -86,7 +89,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False) -> Flight:
     t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in ESTIMATOR_INPUTS if len(data[t]))
     return Flight(
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial,
-        counts=counts, t_end_ns=t_end_ns, damage=damage,
+        counts=counts, t_end_ns=t_end_ns, damage=damage, remap=dict(remap or {}),
     )
 
 
@@ -102,9 +105,9 @@ def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
     return int(encoder_ns[0])
 
 
-def _types(bag: Path, *, allow_partial: bool) -> dict[str, str]:
+def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> dict[str, str]:
     """Topic -> type of every topic of a bag (a complete bag: no message is read)."""
-    return read_raw(bag, [], allow_partial=allow_partial).available
+    return read_raw(bag, [], allow_partial=allow_partial, remap=remap).available
 
 
 def _truth_state(odom: Any, roll: Any) -> dict[str, Any]:

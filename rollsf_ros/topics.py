@@ -18,6 +18,7 @@ import numpy as np
 from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
     from pathlib import Path
 
     from rollsf_ros.bag import TopicData
@@ -163,6 +164,7 @@ class Flight:
         counts: Messages per sensor topic.
         t_end_ns: The last stamp of the estimator's inputs: the flight end, ns (0: unknown).
         damage: When ``partial``, what is damaged and lost, on one line.
+        remap: Recorded topic -> the contract topic it is played under.
     """
 
     bag: Path
@@ -173,6 +175,7 @@ class Flight:
     counts: dict[str, int] = field(default_factory=dict)
     t_end_ns: int = 0
     damage: str = ''
+    remap: dict[str, str] = field(default_factory=dict)
 
     @property
     def has_truth(self) -> bool:
@@ -183,3 +186,23 @@ class Flight:
     def duration_s(self) -> float:
         """Flight span from t0 to the last input stamp, s (0 when the end is unknown)."""
         return max(0.0, (self.t_end_ns - self.t0_ns) * 1e-9)
+
+
+def parse_remaps(rules: Iterable[str]) -> dict[str, str]:
+    """``FROM:=TO`` rules (``ros2 bag play --remap``) as recorded topic -> new topic.
+
+    Raises:
+        ValueError: A rule without ``:=``, a name that is not absolute, or a recorded
+            topic given twice.
+    """
+    out: dict[str, str] = {}
+    for rule in rules:
+        old, sep, new = rule.partition(':=')
+        if not sep or not old.startswith('/') or not new.startswith('/'):
+            msg = f'{rule!r} is not FROM:=TO with two absolute topic names (e.g. /imu:=/imu/data)'
+            raise ValueError(msg)
+        if old in out:
+            msg = f'{old} is remapped twice'
+            raise ValueError(msg)
+        out[old] = new
+    return out

@@ -193,12 +193,15 @@ def _read(
     topics: Iterable[str] | Mapping[str, str] | None,
     *,
     allow_partial: bool,
+    remap: Mapping[str, str] | None = None,
 ) -> tuple[RawBag, dict[str, tuple[str, bytes]]]:
     """The one core of :func:`read_raw` and :func:`read_bag`.
 
     Returns:
         The messages, and the schema (encoding, text) of each selected type.
     """
+    rename = dict(remap or {})
+    recorded = {new: old for old, new in rename.items()}
     unclosed: BagDamagedError | None = None
     try:
         mcap_path, expected = _locate(path)
@@ -206,7 +209,7 @@ def _read(
         if not allow_partial:
             raise
         mcap_path, expected, unclosed = err.storage, None, err
-    names = None if topics is None else set(topics)
+    names = None if topics is None else {recorded.get(t, t) for t in topics}
     try:
         storage = read_storage(mcap_path, names)
     except OSError as err:
@@ -215,10 +218,11 @@ def _read(
     error = None if storage.intact else damage_error(mcap_path, storage, storage.count, expected)
     if error is not None and not allow_partial:
         raise error
-    available = _available(storage, path)
+    available = {rename.get(t, t): ty for t, ty in _available(storage, path).items()}
     selected = _select(available, path, topics)
     channels = storage.channels
-    messages = [(channels[c].topic, t, data) for c, t, data in storage.messages]
+    messages = [(rename.get(channels[c].topic, channels[c].topic), t, data)
+                for c, t, data in storage.messages]
     messages.sort(key=lambda m: m[1])  # stable: file order within a log time
     schemas = {
         c.schema_name: (c.schema_encoding, c.schema)
@@ -243,6 +247,7 @@ def read_raw(
     topics: Iterable[str] | Mapping[str, str] | None = None,
     *,
     allow_partial: bool = False,
+    remap: Mapping[str, str] | None = None,
 ) -> RawBag:
     """Read a bag's messages as the CDR bytes recorded, in log-time order (for a player).
 
@@ -252,6 +257,8 @@ def read_raw(
         allow_partial: When the storage is damaged, return the messages of every intact
             chunk (before and after a damaged one; up to the damage in a truncated file)
             instead of raising.
+        remap: Recorded topic -> the name it is read under (``ros2 bag play --remap``);
+            ``topics`` and the result use the new names.
 
     Returns:
         The messages and their topics' types.
@@ -260,7 +267,7 @@ def read_raw(
         BagError: As :func:`read_bag`; :class:`BagDamagedError` for damaged storage unless
             ``allow_partial``.
     """
-    return _read(Path(path), topics, allow_partial=allow_partial)[0]
+    return _read(Path(path), topics, allow_partial=allow_partial, remap=remap)[0]
 
 
 def read_bag(
@@ -268,6 +275,7 @@ def read_bag(
     topics: Iterable[str] | Mapping[str, str] | None = None,
     *,
     allow_partial: bool = False,
+    remap: Mapping[str, str] | None = None,
 ) -> dict[str, TopicData]:
     """Read a bag back into numpy arrays, per topic.
 
@@ -277,6 +285,7 @@ def read_bag(
             each topic's type.
         allow_partial: When the storage is truncated, corrupt or was never closed, read the
             messages of every intact chunk instead of raising :class:`BagDamagedError`.
+        remap: Recorded topic -> the name it is read under (as :func:`read_raw`).
 
     Returns:
         ``{topic: TopicData}`` in the requested (or the bag's sorted) order; messages in
@@ -288,7 +297,7 @@ def read_bag(
             many messages could still be read), a requested topic missing or of another
             type.
     """
-    raw, schemas = _read(Path(path), topics, allow_partial=allow_partial)
+    raw, schemas = _read(Path(path), topics, allow_partial=allow_partial, remap=remap)
     deserializer = _Deserializer(tuple(sorted((k, *v) for k, v in schemas.items())))
     return _decode_raw(raw, deserializer)
 

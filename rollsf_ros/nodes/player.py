@@ -32,7 +32,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag import BagError, read_raw
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import ParameterError, ParamSpec
-from rollsf_ros.topics import SENSOR_TOPICS
+from rollsf_ros.topics import SENSOR_TOPICS, parse_remaps
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -53,6 +53,8 @@ PLAYER: tuple[ParamSpec, ...] = (
     ),
     P('clock_rate_hz', 100.0, 'rate of /clock, in bag time', 'Hz', 1.0, 10000.0),
     P('allow_partial', False, 'play the readable messages of a truncated or corrupt bag'),
+    P('remap', [''], 'recorded topics played under other names, each FROM:=TO (as ros2 bag '
+      'play --remap)'),
     P(
         'wait_for_readers',
         0,
@@ -95,7 +97,11 @@ class Player(GraphNode):
             msg = 'player.bag: give the bag to play (-p bag:=bags/<run>)'
             raise ParameterError(msg)
         try:
-            raw = read_raw(p['bag'], allow_partial=p['allow_partial'])
+            remap = parse_remaps(r for r in p['remap'] if r)
+        except ValueError as err:
+            raise ParameterError(f'player.remap: {err}') from err
+        try:
+            raw = read_raw(p['bag'], allow_partial=p['allow_partial'], remap=remap)
         except BagError as err:
             raise ParameterError(f'player: {err}') from err
         wanted = [t for t in p['topics'] if t in raw.types]
