@@ -1,0 +1,288 @@
+"""The analytic error budget beside the measurement: per lane and per interval (eq. 7)."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.models.budget import (
+    PAPER_ENCODER_ERROR_DEG,
+    PAPER_GRAVITY,
+    PAPER_GS_BIAS_DPS,
+    PAPER_GS_SF_ERROR_AS_PRINTED,
+    BudgetInputs,
+    corrected_sins_roll_error,
+    correction_error,
+    correction_error_worst_case,
+    gs_bias,
+    gs_rate_floor,
+    gs_roll_error,
+    lateral_position_error_as_printed,
+    position_error_from_roll,
+)
+from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
+from rollsf_ros.report.metrics import (
+    _rate_error,
+    _window_mean,
+)
+from rollsf_ros.report.model import (
+    REPORT_TIMES_S,
+    LaneReport,
+)
+
+if TYPE_CHECKING:
+
+    from numpy.typing import NDArray
+
+    from rollsf_ros.bag import TopicData
+
+
+INTERVAL_BUDGET_FIELDS = (
+    'spin_rate_dps',
+    'residual_rate_dps',
+    'eq7_printed_ppm',
+    'eq7_corrected_ppm',
+    'simulated_dk_ppm',
+)
+"""Per-interval eq. (7) figures added by :func:`_interval_budget`."""
+
+
+def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
+    """Eq. (7) beside the simulation, per interval of a corrected lane.
+
+    ω_x is the roll gyro's mean over the interval, ω_n the platform MEMS's mean |ω_n|
+    (`/gimbal/imu`), Δt the interval's length. As printed: the paper's rounded Δ0GS and
+    Δenc and its 280·10⁻³ MEMS SF error; corrected: eq. (7) worst case (2·Δenc), unrounded
+    datasheet values. With the truth, `simulated_dk_ppm` is the interval's own estimate
+    applied on its own interval (for a rejected interval, whose K was held, the estimate
+    it did not publish: K = 1/(1 + Δ1 estimate)).
+    """
+    imu, gimu = data.get('/imu/data'), data.get('/gimbal/imu')
+    datasheet = BudgetInputs()
+    bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
+    for iv in lane.intervals:
+        for key in INTERVAL_BUDGET_FIELDS:
+            iv[key] = math.nan
+        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+            continue
+        start, end = t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s'])
+        period = end - start
+        omega = _window_mean(imu, start, end)
+        residual = _window_mean(gimu, start, end, absolute=True)
+        iv['spin_rate_dps'] = omega / DEG
+        iv['residual_rate_dps'] = residual / DEG
+        if period > 0.0 and math.isfinite(omega) and omega != 0.0 and math.isfinite(residual):
+            iv['eq7_printed_ppm'] = (
+                correction_error(
+                    omega / DEG,
+                    period,
+                    PAPER_GS_BIAS_DPS,
+                    PAPER_GS_SF_ERROR_AS_PRINTED,
+                    residual / DEG,
+                    PAPER_ENCODER_ERROR_DEG,
+                )
+                / PPM
+            )
+            iv['eq7_corrected_ppm'] = (
+                correction_error_worst_case(
+                    omega,
+                    period,
+                    bias_gs,
+                    datasheet.gs_sf_error,
+                    residual,
+                    datasheet.encoder_error,
+                )
+                / PPM
+            )
+        k = float(iv['correction'])
+        if iv['accepted'] is False:
+            k = 1.0 / (1.0 + float(iv['sf_error_ppm']) * PPM)
+        bias = float(iv.get('bias_dph', 0.0)) * DEG_PER_HOUR
+        iv['simulated_dk_ppm'] = _rate_error(data, (start, end, k, bias))
+
+
+def _lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
+    """The lane's kind of budget: raw, paper (eqs. 1-3), kalman, kalman_aided (roll reset)."""
+    if not lane.intervals:
+        return 'raw'
+    if f'/{lane.name}/sf/roll_correction' in data:
+        return 'kalman_aided'
+    if any('filter' in iv for iv in lane.intervals):
+        return 'kalman'
+    return 'paper'
+
+
+POSITION_BASIS = (
+    " Every position budget is the paper's Fig. 3 picture (roll axis level, gravity "
+    'mis-resolved by the roll error), so it applies to level flight; on another profile it '
+    'is only an order of magnitude.'
+)
+
+BUDGET_BASIS = {
+    'raw': (
+        'no correction: residual SF = the true effective Δ1; roll eq. (4) Δ1·ω·t (ω·t: the '
+        'true angle swept). Printed: lateral Table 2 arithmetic g·Δ1·ω[°/s]·t³ (g = '
+        f"{PAPER_GRAVITY}, ω the mean spin, no 1/6), vertical 0 (the paper's small-angle "
+        'model, cos φ = 1); corrected: ∬g·sin, ∬g·(1 − cos) of Δ1·θ(t) (position_error_exact '
+        'at a constant spin).'
+    ),
+    'paper': (
+        'eqs. 1-3, no roll reset: roll Δ1·ω·T over the first accepted interval (end T), then '
+        'δK·ω·(t − T); δK = eq. (7) with the mean |ω_n| of the accepted intervals, the '
+        "flight's mean ω, Δt = the interval length. "
+        f'Printed: Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, ΔSF_GS = '
+        f'{PAPER_GS_SF_ERROR_AS_PRINTED:g}, Δenc = {PAPER_ENCODER_ERROR_DEG:g}° (once); '
+        'corrected: worst case, hypot(10, 7) °/h, 280 ppm, 2·20′. Positions: ∬g·sin, '
+        '∬g·(1 − cos) of that roll history.'
+    ),
+    'kalman': (
+        'Kalman over every sample, no roll reset: residual SF = the GS floor Δ0GS/ω '
+        f'(printed Δ0GS = {PAPER_GS_BIAS_DPS:g} °/s, corrected hypot(10, 7) °/h; encoder '
+        'harmonics fitted, ω_n term not counted); roll Δ1·ω·T, then floor·ω·(t − T). '
+        'Positions: ∬g·sin, ∬g·(1 − cos) of that roll history.'
+    ),
+    'kalman_aided': (
+        'Kalman with the roll reset from the GS: residual SF = the GS floor Δ0GS/ω; roll '
+        'Δ1·ω·t until the first reset T, then the GS roll error eq. (9): printed '
+        f'{PAPER_GS_BIAS_DPS:g} °/s·t + {PAPER_ENCODER_ERROR_DEG:g}° (Δenc as the paper '
+        'counts it), corrected hypot(10, 7) °/h·t (the filter fits the encoder harmonics, '
+        'so Δenc is left out). Positions: ∬g·sin, ∬g·(1 − cos) of that roll history.'
+    ),
+}
+"""What each kind of lane's budget is made of (report.json `budget.basis`)."""
+
+BUDGET_GRID = 4001
+"""Time steps of the numerical double integral of a lane's roll-error history."""
+
+
+def lane_budget(
+    kind: str,
+    *,
+    sf_error: float,
+    spin_rate: float,
+    residual_rate: float,
+    period: float,
+    first_correction: float,
+    duration: float,
+    swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> dict[str, Any]:
+    """The analytic error budget of one lane, as printed and corrected.
+
+    The formulas are :mod:`rollsf_ros.models.budget`'s; this gathers the flight's inputs
+    (all from the bag) and the datasheet figures (``BudgetInputs`` defaults, the paper's
+    rounded ``PAPER_*`` for the printed variant). Values are magnitudes: the worst case.
+    Eq. (4)'s ω·t is the true angle swept (``swept``), so that a varying spin is budgeted
+    right; eq. (7)'s ω (δK, the GS floor) is the flight's mean spin.
+
+    Args:
+        kind: 'raw', 'paper', 'kalman' or 'kalman_aided' (what the lane's budget is).
+        sf_error: The flight's true effective roll-gyro SF error Δ1.
+        spin_rate: Mean roll rate ω, rad/s.
+        residual_rate: Mean |ω_n| of the platform MEMS over the lane's accepted intervals
+            (over the flight for a lane without any), rad/s.
+        period: Correction period Δt, s (NaN for raw).
+        first_correction: End of the first accepted interval T, flight time s (inf: none).
+        duration: Flight duration, s.
+        swept: (flight time s, true angle swept rad) from the start; None: ω·t.
+
+    Returns:
+        {'printed': {...}, 'corrected': {...}, 'basis': str, 'inputs': {...}}.
+
+    Raises:
+        ValueError: An unknown kind.
+    """
+    if kind not in BUDGET_BASIS:
+        msg = f'kind must be one of {", ".join(BUDGET_BASIS)}, got {kind!r}'
+        raise ValueError(msg)
+    datasheet = BudgetInputs()
+    bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
+    times = [w for w in REPORT_TIMES_S if w <= duration + 1e-3]
+    t_eval = np.array([*times, duration])
+    omega_dps = spin_rate / DEG
+    residual_dps = residual_rate / DEG if math.isfinite(residual_rate) else 0.0
+    grid = np.linspace(0.0, max([duration, *times]), BUDGET_GRID)
+    knots = [*t_eval, *([first_correction] if first_correction <= grid[-1] else [])]
+    grid = np.union1d(grid, knots)
+    at = np.searchsorted(grid, t_eval)
+
+    def theta(t: Any) -> Any:
+        """The angle swept by flight time t, rad."""
+        if swept is None:
+            return abs(spin_rate) * np.asarray(t, dtype=np.float64)
+        return np.interp(t, swept[0], np.abs(swept[1]))
+
+    theta_grid = theta(grid)
+    theta_first = float(theta(first_correction)) if math.isfinite(first_correction) else math.inf
+    raw_final = abs(sf_error) * float(theta(duration)) / DEG
+    out: dict[str, Any] = {}
+    for variant in ('printed', 'corrected'):
+        printed = variant == 'printed'
+        if kind == 'raw':
+            rate = sf_error
+        elif kind == 'paper' and printed:
+            rate = correction_error(
+                omega_dps,
+                period,
+                PAPER_GS_BIAS_DPS,
+                PAPER_GS_SF_ERROR_AS_PRINTED,
+                residual_dps,
+                PAPER_ENCODER_ERROR_DEG,
+            )
+        elif kind == 'paper':
+            rate = correction_error_worst_case(
+                spin_rate,
+                period,
+                bias_gs,
+                datasheet.gs_sf_error,
+                residual_dps * DEG,
+                datasheet.encoder_error,
+            )
+        else:
+            rate = (
+                gs_rate_floor(PAPER_GS_BIAS_DPS, omega_dps)
+                if printed
+                else gs_rate_floor(bias_gs, spin_rate)
+            )
+        phi = corrected_sins_roll_error(sf_error, rate, theta_grid, theta_first)
+        if kind == 'kalman_aided':
+            gs = (
+                gs_roll_error(PAPER_GS_BIAS_DPS * DEG, grid, PAPER_ENCODER_ERROR_DEG * DEG)
+                if printed
+                else gs_roll_error(bias_gs, grid, 0.0)
+            )
+            phi = np.where(grid < first_correction, phi, gs)
+        lat_grid, vert_grid = position_error_from_roll(grid, phi)
+        roll, lat, vert = phi[at] / DEG, lat_grid[at], vert_grid[at]
+        if kind == 'raw' and printed:
+            # Table 2's arithmetic (ω in °/s as rad/s, no 1/6) and no vertical error (the
+            # small-angle model of eq. 8 has cos φ = 1).
+            lat = np.abs(lateral_position_error_as_printed(sf_error, omega_dps, t_eval))
+            vert = np.zeros_like(t_eval)
+        keys = [f'{w:g}' for w in times]
+        out[variant] = {
+            'roll_error_deg': dict(zip(keys, map(float, roll[:-1]), strict=True)),
+            'lateral_error_m': dict(zip(keys, map(float, lat[:-1]), strict=True)),
+            'vertical_error_m': dict(zip(keys, map(float, vert[:-1]), strict=True)),
+            'final_roll_error_deg': float(roll[-1]),
+            'rate_error_ppm': float(rate) / PPM,
+            'drift_removed_pct': (
+                100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
+            ),
+        }
+    out['basis'] = BUDGET_BASIS[kind] + POSITION_BASIS
+    out['inputs'] = {
+        'kind': kind,
+        'sf_error_ppm': sf_error / PPM,
+        'spin_rate_dps': omega_dps,
+        'swept_deg': float(theta(duration)) / DEG,
+        'residual_rate_dps': residual_dps,
+        'period_s': period,
+        'first_correction_s': first_correction,
+        'duration_s': duration,
+        'gs_bias_dph': bias_gs / DEG_PER_HOUR,
+        'gs_sf_error_ppm': datasheet.gs_sf_error / PPM,
+        'encoder_error_arcmin': datasheet.encoder_error / ARCMIN,
+    }
+    return out

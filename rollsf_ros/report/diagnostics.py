@@ -1,0 +1,158 @@
+"""`/diagnostics` read back: each interval's verdict and filter figures, every warning."""
+
+from __future__ import annotations
+
+import ast
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
+from rollsf_ros.report.fmt import (
+    _fmt,
+)
+from rollsf_ros.report.model import (
+    LaneReport,
+)
+
+if TYPE_CHECKING:
+
+
+    from rollsf_ros.bag import TopicData
+
+
+def _status_values(status: dict[str, Any]) -> dict[str, Any]:
+    """A DiagnosticStatus's key/values, parsed back from the repr() the nodes write."""
+    out: dict[str, Any] = {}
+    for kv in status.get('values', []):
+        text = str(kv.get('value', ''))
+        try:
+            out[str(kv.get('key'))] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            out[str(kv.get('key'))] = text
+    return out
+
+
+def _level(status: dict[str, Any]) -> int:
+    level = status.get('level', 0)
+    return int(level[0]) if isinstance(level, bytes | bytearray) else int(level)
+
+
+def _intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
+    """K and Δ1 per interval from the lane's topics, with each interval's verdict."""
+    k_topic = data.get(f'/{lane.name}/sf/correction')
+    if k_topic is None or not len(k_topic):
+        return
+    ks = k_topic['data']
+    e_topic = data.get(f'/{lane.name}/sf/error')
+    errs = e_topic['data'] if e_topic is not None else np.full(len(ks), math.nan)
+    verdicts: dict[int, dict[str, Any]] = {}
+    diag = data.get('/diagnostics')
+    corrector = f'/{lane.name}/sf_corrector'
+    for msg in diag.messages if diag is not None else ():
+        for status in msg.get('status', []):
+            if status.get('name') != corrector:
+                continue
+            values = _status_values(status)
+            if isinstance(values.get('interval'), int):
+                verdicts[values['interval']] = {'level': _level(status), **values}
+    lane.final_correction = float(ks[-1])
+    for i, k in enumerate(ks):
+        # The n-th K is the n-th interval's (a rejected interval is published with K held).
+        verdict = verdicts.get(i + 1, {})
+        t_end = verdict.get('t_end')
+        entry: dict[str, Any] = {
+            'index': i + 1,
+            # The corrector reports interval times from its t0 (the first gimbal sample).
+            't_end_s': float(t_end) if isinstance(t_end, float) else None,
+            'correction': float(k),
+            'sf_error_ppm': float(errs[i]) / PPM if i < len(errs) else math.nan,
+            'accepted': verdict['level'] == 0 if verdict else None,
+            'reason': verdict.get('reason') or '',
+        }
+        lane.intervals.append(entry)
+    lane.rejected_intervals = sum(iv['accepted'] is False for iv in lane.intervals)
+    b_topic = data.get(f'/{lane.name}/sf/bias')
+    if b_topic is not None and len(b_topic):
+        for iv, b in zip(lane.intervals, b_topic['data'], strict=False):
+            iv['bias_dph'] = float(b) / DEG_PER_HOUR
+        lane.final_bias_dph = float(b_topic['data'][-1]) / DEG_PER_HOUR
+    for iv in lane.intervals:
+        verdict = verdicts.get(iv['index'], {})
+        iv['t_start_s'] = (
+            float(verdict['t_start']) - t0 if isinstance(verdict.get('t_start'), float) else None
+        )
+        if 'accepted' in verdict:
+            iv['accepted'] = bool(verdict['accepted'])
+        if 'separable' in verdict:
+            iv['filter'] = {k: verdict.get(k) for k in FILTER_FIELDS}
+    last = next((iv for iv in reversed(lane.intervals) if iv['accepted'] and 'filter' in iv), None)
+    if last is not None:
+        lane.estimate = _estimate(last['filter'])
+
+
+FILTER_FIELDS = (
+    'sf_sigma',
+    'bias_estimate',
+    'bias_sigma',
+    'mean_rate',
+    'effective_sf_error',
+    'effective_sf_sigma',
+    'sf_bias_correlation',
+    'separable',
+    'roll_correction',
+    'roll_sigma',
+    'skipped',
+    'nis',
+)
+"""Kalman-interval fields read back from the corrector's /diagnostics key-values."""
+
+
+def _estimate(f: dict[str, Any]) -> dict[str, Any]:
+    """The filter's figures of an interval in report units, and what may be said of them."""
+
+    def num(key: str, scale: float) -> float:
+        v = f.get(key)
+        return float(v) / scale if isinstance(v, int | float) else math.nan
+
+    out: dict[str, Any] = {
+        'sf_error_ppm_sigma': num('sf_sigma', PPM),
+        'bias_dph': num('bias_estimate', DEG_PER_HOUR),
+        'bias_dph_sigma': num('bias_sigma', DEG_PER_HOUR),
+        'effective_sf_error_ppm': num('effective_sf_error', PPM),
+        'effective_sf_error_ppm_sigma': num('effective_sf_sigma', PPM),
+        'mean_rate_dps': num('mean_rate', DEG),
+        'sf_bias_correlation': num('sf_bias_correlation', 1.0),
+        'separable': bool(f.get('separable')),
+        'roll_sigma_deg': num('roll_sigma', DEG),
+        'nis': num('nis', 1.0),
+    }
+    if out['separable']:
+        out['statement'] = (
+            f'SF and bias separately observable (corr {out["sf_bias_correlation"]:.2f}): '
+            f'bias {_fmt(out["bias_dph"])} ± {_fmt(out["bias_dph_sigma"])} °/h (1σ, '
+            'including the GS bias it cannot be told from)'
+        )
+    else:
+        out['statement'] = (
+            f'SF and bias not separately observable (corr {out["sf_bias_correlation"]:.3f}; '
+            'constant spin: only their sum is): effective SF error '
+            f'{_fmt(out["effective_sf_error_ppm"])} ± {_fmt(out["effective_sf_error_ppm_sigma"])}'
+            f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s'
+        )
+    return out
+
+
+
+
+def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
+    diag = data.get('/diagnostics')
+    out: list[dict[str, Any]] = []
+    if diag is None:
+        return out
+    for msg in diag.messages:
+        for status in msg.get('status', []):
+            if _level(status) > 0:
+                out.append({'node': status.get('name'), 'message': status.get('message')})
+    return out

@@ -1,0 +1,235 @@
+"""report.json and the PNG plots written next to a bag."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.models.units import DEG_PER_HOUR, PPM
+from rollsf_ros.report.fmt import (
+    _num,
+)
+from rollsf_ros.report.model import (
+    GIMBAL_GYRO_RANGE_DPS,
+    LaneReport,
+    Report,
+)
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from numpy.typing import NDArray
+
+
+
+def write_outputs(report: Report, out_dir: Path) -> list[Path]:
+    """Write report.json and the PNG plots.
+
+    Args:
+        report: The report.
+        out_dir: Folder to write into (the bag folder for run and replay); created if needed.
+
+    Returns:
+        The files written.
+    """
+    import matplotlib as mpl
+
+    mpl.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [out_dir / 'report.json']
+    written[0].write_text(report.to_json() + '\n', encoding='utf-8')
+
+    def save(fig: Any, ax: Any, name: str) -> None:
+        ax.grid(True, which='both', alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        path = out_dir / name
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+
+    if report.roll_error_series:
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        for name, (t, err) in report.roll_error_series.items():
+            ax.semilogy(t, np.maximum(np.abs(err), 1e-6), label=name)
+        ax.set_xlabel('flight time, s')
+        ax.set_ylabel('|roll error|, °')
+        ax.set_title('Roll error per lane (against the truth)')
+        save(fig, ax, 'roll_error.png')
+    corrected = {n: lane for n, lane in report.lanes.items() if lane.intervals}
+    if corrected:
+        fig, (ax_k, ax_d) = plt.subplots(2, 1, figsize=(8, 7.5), dpi=110, sharex=True)
+        _correction_panels(report, corrected, ax_k, ax_d)
+        ax_d.set_xlabel('correction interval')
+        ax_k.grid(True, which='both', alpha=0.3)
+        ax_k.legend(fontsize='small')
+        save(fig, ax_d, 'correction.png')
+    if report.residual_rate_series is not None:
+        t, rate = report.residual_rate_series
+        limit = float(report.saturation.get('range_dps', GIMBAL_GYRO_RANGE_DPS))
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        tp, rp = _decimated(np.asarray(t), np.asarray(rate), PLOT_POINTS)
+        ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
+        for sign in (1.0, -1.0):
+            ax.axhline(
+                sign * limit,
+                color='r',
+                ls='--',
+                lw=1,
+                label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
+            )
+        for i, (a, b) in enumerate(_spans(np.abs(np.asarray(rate)) >= limit)):
+            ax.axvspan(t[a], t[b], color='r', alpha=0.15, label='saturated' if i == 0 else None)
+        ax.set_xlabel('flight time, s')
+        ax.set_ylabel('ω_n, °/s')
+        ax.set_title('Residual platform rate (the bag has no true platform rate: measured only)')
+        save(fig, ax, 'residual_rate.png')
+    if report.sins_minus_gs_series:
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        for name, (t, diff) in report.sins_minus_gs_series.items():
+            label = 'raw roll gyro (open loop)' if name == 'imu' else f'lane {name}'
+            ax.plot(t, diff, label=label)
+        for i, span in enumerate(report.saturation.get('spans', [])):
+            ax.axvspan(
+                span['t_start_s'],
+                span['t_end_s'],
+                color='r',
+                alpha=0.15,
+                label='platform gyro saturated (left out)' if i == 0 else None,
+            )
+        ax.set_xlabel('flight time, s')
+        ax.set_ylabel('SINS − GS roll, °')
+        ax.set_title('SINS roll minus the gyrostabilizer roll reference')
+        save(fig, ax, 'sins_minus_gs.png')
+    return written
+
+
+PLOT_POINTS = 200_000
+"""Above this many samples a series is decimated for plotting (min/max per bucket)."""
+
+
+def _decimated(
+    t: NDArray[np.float64], y: NDArray[np.float64], points: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """At most ``points`` samples: each bucket's min and max (peaks and saturation stay)."""
+    if len(t) <= points:
+        return t, y
+    size = -(-2 * len(t) // points)  # two samples per bucket
+    n = len(t) // size * size
+    tb, yb = t[:n].reshape(-1, size), y[:n].reshape(-1, size)
+    lo, hi = np.nanargmin(yb, axis=1), np.nanargmax(yb, axis=1)
+    rows = np.arange(len(tb))
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    tt = np.column_stack((tb[rows, first], tb[rows, second])).ravel()
+    yy = np.column_stack((yb[rows, first], yb[rows, second])).ravel()
+    return np.concatenate((tt, t[n:])), np.concatenate((yy, y[n:]))
+
+
+def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(first, last) index of each run of True."""
+    edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, ax_d: Any) -> None:
+    """K − 1 (top) and Δ1 (bottom) per interval, with their uncertainty.
+
+    For a lane that also removes a bias the top panel is its effective factor K − b/ω − 1
+    (ω the interval's mean rate), comparable with the true 1/(1 + Δ1) − 1.
+
+    Error bars: the filter's 1σ for a Kalman lane (`effective_sf_sigma` for K and, where SF
+    and bias are separable, `sf_sigma` for Δ1; otherwise the effective SF error Δ1 + b/ω
+    with its σ); the eq. (7) corrected worst-case bound for the paper's estimator (not a
+    σ). Rejected intervals are crossed; values off the scale of the accepted ones are drawn
+    at its edge, with their value.
+    """
+    offsets = np.linspace(-0.15, 0.15, len(lanes)) if len(lanes) > 1 else np.zeros(1)
+    limits: dict[Any, list[float]] = {ax_k: [], ax_d: []}
+    drawn: list[tuple[Any, float, float, str]] = []
+    for off, (name, lane) in zip(offsets, lanes.items(), strict=True):
+        kalman = any('filter' in iv for iv in lane.intervals)
+        x = np.array([iv['index'] for iv in lane.intervals], dtype=float) + off
+        k_ppm, k_err, d_ppm, d_err = [], [], [], []
+        effective = False
+        biased = any('bias_dph' in iv for iv in lane.intervals)
+        for iv in lane.intervals:
+            f = iv.get('filter') or {}
+            # a lane that also subtracts a bias applies K − b/ω as its effective factor
+            omega = _num(f.get('mean_rate'))
+            slope = (iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
+                     if biased and math.isfinite(omega) and omega != 0.0 else 0.0)
+            k_ppm.append((iv['correction'] - slope - 1.0) / PPM)
+            if kalman:
+                sigma = _num(f.get('effective_sf_sigma')) / PPM
+                k_err.append(sigma)
+                if f.get('separable'):
+                    d_ppm.append(iv['sf_error_ppm'])
+                    d_err.append(_num(f.get('sf_sigma')) / PPM)
+                else:
+                    effective = True
+                    d_ppm.append(_num(f.get('effective_sf_error')) / PPM)
+                    d_err.append(sigma)
+            else:
+                bound = _num(iv.get('eq7_corrected_ppm'))
+                k_err.append(bound)
+                d_ppm.append(iv['sf_error_ppm'])
+                d_err.append(bound)
+        what = '1σ (filter)' if kalman else 'eq. (7) bound'
+        d_label = 'Δ1 (+ b/ω where not separable)' if effective else 'Δ1'
+        k_label = 'K − b/ω − 1' if biased else 'K − 1'
+        for ax, y, err, label in ((ax_k, k_ppm, k_err, k_label), (ax_d, d_ppm, d_err, d_label)):
+            ya, ea = np.array(y, dtype=float), np.nan_to_num(np.array(err, dtype=float))
+            ok = np.array([iv['accepted'] is not False for iv in lane.intervals])
+            ax.errorbar(
+                x[ok],
+                ya[ok],
+                yerr=ea[ok],
+                fmt='o-',
+                capsize=4,
+                ms=5,
+                label=f'{name}: {label} ± {what}',
+            )
+            limits[ax] += [*(ya[ok] - ea[ok]), *(ya[ok] + ea[ok])]
+            for xi, yi in zip(x[~ok], ya[~ok], strict=True):
+                drawn.append((ax, float(xi), float(yi), name))
+    if math.isfinite(report.true_sf_error_ppm):
+        true_k = (1.0 / (1.0 + report.true_sf_error_ppm * PPM) - 1.0) / PPM
+        ax_k.axhline(true_k, color='k', ls='--', lw=1, label='1/(1 + Δ1 true) − 1')
+        ax_d.axhline(report.true_sf_error_ppm, color='k', ls='--', lw=1, label='Δ1 true')
+        limits[ax_k].append(true_k)
+        limits[ax_d].append(report.true_sf_error_ppm)
+    for ax, values in limits.items():
+        finite = [v for v in values if math.isfinite(v)]
+        if finite:
+            lo, hi = min(finite), max(finite)
+            pad = max(0.15 * (hi - lo), 5.0)
+            ax.set_ylim(lo - pad, hi + pad)
+    labelled: set[tuple[Any, str]] = set()
+    for ax, xi, yi, name in drawn:
+        lo, hi = ax.get_ylim()
+        shown = min(max(yi, lo), hi)
+        tag = None if (ax, name) in labelled else f'{name}: rejected (K held)'
+        labelled.add((ax, name))
+        ax.plot([xi], [shown], 'rx', ms=10, mew=2, label=tag)
+        if shown != yi:
+            ax.annotate(
+                f'{yi:.4g} (off scale)',
+                (xi, shown),
+                textcoords='offset points',
+                xytext=(5, -8 if shown == hi else 8),
+                va='top' if shown == hi else 'bottom',
+                rotation=90,  # neighbouring intervals' labels side by side, not overlapping
+                fontsize='small',
+                color='r',
+            )
+    from matplotlib.ticker import MaxNLocator
+
+    ax_d.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax_k.set_ylabel('K − 1, ppm')
+    ax_d.set_ylabel('SF error, ppm')
+    ax_k.set_title('Correction coefficient K and SF error per interval, with uncertainty')
