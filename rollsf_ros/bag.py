@@ -30,7 +30,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
-from rclpy.qos import QoSProfile
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import (
     CompressionFormat,
@@ -43,14 +42,13 @@ from rosbags.rosbag2 import (
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_typestore
 
-from rollsf_ros.qos import to_rosbags_qos
-
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
     from types import TracebackType
     from typing import Self
 
     from numpy.typing import NDArray
+    from rclpy.qos import QoSProfile
     from rosbags.interfaces import Connection
     from rosbags.typesys.store import Typestore
 
@@ -239,6 +237,11 @@ class BagWriter:
         if name in self._connections:
             msg = f'{self._path}: topic {name} is already in the bag (as {self._msgtypes[name]})'
             raise BagError(msg)
+        # rclpy only when writing: reading a bag (the report, Monte Carlo) stays ROS-free.
+        from rclpy.qos import QoSProfile
+
+        from rollsf_ros.qos import to_rosbags_qos
+
         profiles = [qos] if isinstance(qos, QoSProfile) else list(qos)
         typestore = jazzy_typestore()
         if msgtype not in typestore.fielddefs:
