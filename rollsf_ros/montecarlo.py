@@ -27,7 +27,8 @@ Metrics per lane, at the last sample t_N:
 - final roll error, °: lane roll − true roll, both unwrapped (the accumulated error, like
   the paper's Δγ_B; its value modulo 360° is the attitude error);
 - lateral (cross-track) position error, m: the horizontal error along the horizontal unit
-  vector left of the true track (ẑ × u, u the true horizontal velocity direction);
+  vector left of the true track (ẑ × u, u the true horizontal velocity direction;
+  :mod:`rollsf_ros.models.metrics`, the same function as the run report's);
 - vertical position error, m: up component (ENU);
 - SF residual, ppm: the roll-rate scale error left after correction. For a lane that only
   scales the roll gyro, ``K_N·(1 + Δ1_eff) − 1`` with the effective SF error
@@ -60,6 +61,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from rollsf_ros.models import metrics
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.scenario import mean_spin_rate, simulate_offline
 
@@ -263,22 +265,17 @@ def track_frame_errors(truth: Truth, nav: Navigation, k: int = -1) -> tuple[floa
         (along-track, cross-track positive left of the track, up) errors, m.
     """
     err = np.asarray(nav.pos_n[k] - truth.pos_n[k], dtype=np.float64)
-    track = np.asarray(truth.vel_n[k, :2], dtype=np.float64)
-    if not np.hypot(*track) > 1e-9:
-        track = np.asarray(truth.pos_n[k, :2] - truth.pos_n[0, :2], dtype=np.float64)
-    if not np.hypot(*track) > 1e-9:
-        track = np.array([0.0, 1.0])
-    u = track / np.hypot(*track)
+    u = metrics.track_direction(truth.vel_n[k], truth.pos_n[k] - truth.pos_n[0])[0]
     along = float(err[0] * u[0] + err[1] * u[1])
-    lateral = float(-err[0] * u[1] + err[1] * u[0])
+    lateral = float(metrics.cross_track(err, u)[0])
     return along, lateral, float(err[2])
 
 
 def effective_sf_error(run: OfflineRun) -> float:
     """Δ1_eff = Σ measured Δθx / Σ true Δθx − 1 over the flight (fraction; NaN at no spin)."""
-    measured = float(np.sum(run.vehicle.measured.delta_theta[:, 0]))
-    true = float(np.sum(run.vehicle.truth.delta_theta[:, 0]))
-    return measured / true - 1.0 if true != 0.0 else math.nan
+    return metrics.effective_sf_error(
+        run.vehicle.measured.delta_theta[:, 0], run.vehicle.truth.delta_theta[:, 0]
+    )
 
 
 def sf_residual(run: OfflineRun, lane: Lane, period_s: float) -> float:
@@ -300,10 +297,13 @@ def sf_residual(run: OfflineRun, lane: Lane, period_s: float) -> float:
     truth = run.vehicle.truth
     window = truth.t > truth.t[-1] - period_s
     b = np.broadcast_to(np.asarray(bias, dtype=np.float64), truth.t.shape)
-    measured = run.vehicle.measured.delta_theta[window, 0]
-    corrected = float(np.sum(k[window] * measured - b[window] * truth.dt))
-    true = float(np.sum(truth.delta_theta[window, 0]))
-    return corrected / true - 1.0 if true != 0.0 else math.nan
+    return metrics.applied_rate_error(
+        k[window],
+        run.vehicle.measured.delta_theta[window, 0],
+        b[window],
+        truth.dt,
+        truth.delta_theta[window, 0],
+    )
 
 
 def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, float]]:
