@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
+from rollsf_ros.models.metrics import cross_track
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import (
     _interval_budget,
@@ -98,7 +99,7 @@ def build_report(
     truth = data.get('/truth/odom')
     has_truth = truth is not None and len(truth) > 0
     t0, duration = _flight_span(data)
-    true_sf = _true_sf_error(data)
+    true_sf, true_sf_span = _true_sf_error(data)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
     reports: dict[str, LaneReport] = {}
     series: dict[str, tuple[Any, Any]] = {}
@@ -115,8 +116,7 @@ def build_report(
             roll_err = (roll_lane[ia] - roll_truth[ib]) / DEG
             dpos = odom['position'][ia] - truth['position'][ib]
             # Cross-track: horizontal error perpendicular to the true horizontal track.
-            heading = _track_direction(truth['position'][ib])
-            lateral = -dpos[:, 0] * heading[:, 1] + dpos[:, 1] * heading[:, 0]
+            lateral = cross_track(dpos, _track_direction(truth)[ib])
             series[name] = (t - t0, roll_err)
             lane.roll_error_deg = _at_times(t, roll_err, t0)
             lane.lateral_error_m = _at_times(t, lateral, t0)

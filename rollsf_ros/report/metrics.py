@@ -7,8 +7,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.estimators import GAP_FACTOR, gs_roll
-from rollsf_ros.models.rotation import quat_to_rpy
+from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.models.metrics import applied_rate_error, effective_sf_error, track_direction
+from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.contract import (
     ESTIMATOR_INPUTS,
@@ -17,6 +18,14 @@ from rollsf_ros.report.model import (
     LISTED,
     REPORT_TIMES_S,
     LaneReport,
+)
+from rollsf_ros.report.pairing import (
+    at,
+    covered,
+    imu_intervals,
+    overlapping,
+    true_angle,
+    true_increments,
 )
 
 if TYPE_CHECKING:
@@ -90,28 +99,33 @@ def _mean_spin(data: dict[str, TopicData], duration: float) -> float:
     return math.nan
 
 
-def _track_direction(pos: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Unit horizontal direction of travel at each sample (east, north)."""
-    d = np.gradient(pos[:, :2], axis=0) if len(pos) > 1 else np.array([[1.0, 0.0]])
-    norm = np.linalg.norm(d, axis=1, keepdims=True)
-    out = np.where(norm > 0, d / np.where(norm > 0, norm, 1.0), np.array([[1.0, 0.0]]))
-    return np.asarray(out, dtype=np.float64)
+def _track_direction(odom: TopicData) -> NDArray[np.float64]:
+    """Unit horizontal direction of the true track at each `/truth/odom` sample (east, north).
+
+    The true velocity (the body-frame twist rotated to ENU), as Monte Carlo uses it
+    (:func:`rollsf_ros.models.metrics.track_direction`).
+    """
+    velocity = quat_rotate(odom['orientation'], odom['linear_velocity'])
+    return track_direction(velocity, odom['position'] - odom['position'][:1])
 
 
-def _true_sf_error(data: dict[str, TopicData]) -> float:
-    """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1 over the flight."""
+def _true_sf_error(data: dict[str, TopicData]) -> tuple[float, tuple[float, float] | None]:
+    """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1, paired by stamp.
+
+    Over the `/imu/data` sample intervals that `/truth/imu` covers (the truth interpolated
+    onto their ends), so that streams ending apart do not compare different spans.
+
+    Returns:
+        The SF error (NaN without both streams) and the span it covers (stamps s).
+    """
     meas, true = data.get('/imu/data'), data.get('/truth/imu')
     if meas is None or true is None or len(meas) < 2 or len(true) < 2:
-        return math.nan
-    dt = np.diff(meas['stamp'])
-    t_true = true['stamp']
-    w_true = true['angular_velocity'][:, 0]
-    swept_true = float(np.trapezoid(w_true, t_true))
-    w_meas = meas['angular_velocity'][:, 0]
-    swept_meas = float(np.sum(w_meas[1:] * dt) + w_meas[0] * (meas['stamp'][0] - t_true[0]))
-    return swept_meas / swept_true - 1.0 if swept_true != 0 else math.nan
-
-
+        return math.nan, None
+    iv, swept_true = true_increments(imu_intervals(meas), true)
+    if not len(iv):
+        return math.nan, None
+    span = (float(iv.start[0]), float(iv.end[-1]))
+    return effective_sf_error(iv.rate * iv.dt, swept_true), span
 
 
 def lanes_window(
@@ -139,7 +153,9 @@ def _rate_error(
 
     One function for the lane's last interval (the K and bias it applied there,
     :func:`lanes_window`) and for each interval's own estimate on its own interval
-    (`simulated_dk_ppm`, the δK eq. 7 bounds). NaN without the truth.
+    (`simulated_dk_ppm`, the δK eq. 7 bounds), on the `/imu/data` sample intervals in the
+    window with the truth interpolated onto their ends. NaN without the truth, and where
+    the IMU or the truth does not cover the whole window (a stream that ended in it).
 
     Args:
         data: The bag's topics (`/imu/data`, `/truth/imu`).
@@ -152,16 +168,19 @@ def _rate_error(
     if window is None or meas is None or true is None or len(meas) < 2 or len(true) < 2:
         return math.nan
     start, end, k, bias = window
-    tm = meas['stamp']
-    inside = (tm > start + 1e-9) & (tm <= end + 1e-9)
-    if inside.sum() < 2:
+    iv = imu_intervals(meas)
+    inside = iv.select((iv.end > start + 1e-9) & (iv.end <= end + 1e-9))
+    if len(inside) < 2:
         return math.nan
-    dt = float(np.median(np.diff(tm)))
-    applied = float(np.sum(k * meas['angular_velocity'][inside, 0] - bias) * dt)
-    tt = true['stamp']
-    span = (tt >= start - 1e-9) & (tt <= end + 1e-9)  # instantaneous rates: trapezoid
-    swept = float(np.trapezoid(true['angular_velocity'][span, 0], tt[span]))
-    return (applied / swept - 1.0) / PPM if swept != 0.0 else math.nan
+    half = 0.5 * float(np.median(inside.dt))
+    paired, swept = true_increments(inside, true)
+    if (
+        len(paired) != len(inside)
+        or inside.start[0] > start + half
+        or inside.end[-1] < end - half
+    ):
+        return math.nan  # the window is not covered: no figure rather than a short one
+    return applied_rate_error(k, paired.rate * paired.dt, bias, paired.dt, swept) / PPM
 
 
 def _window_mean(
@@ -188,11 +207,8 @@ def _swept_angle(
     true = data.get('/truth/imu')
     if true is None or len(true) < 2:
         return None
-    t, w = true['stamp'], true['angular_velocity'][:, 0]
-    swept = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(t) * (w[1:] + w[:-1]))))
-    return t - t0, swept
-
-
+    ns, swept = true_angle(true)
+    return np.asarray(ns * 1e-9 - t0, dtype=np.float64), swept
 
 
 def _sins_minus_gs(
@@ -200,77 +216,96 @@ def _sins_minus_gs(
 ) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, Any]]]:
     """SINS − GS roll over the flight: the raw roll gyro's, and each lane's.
 
-    The GS roll is :func:`gs_roll` over the paired gimbal readings (stamps common to the
-    encoder and the platform gyro). The raw SINS roll is Σ ω_x·dt of the IMU samples at the
-    same stamps. The difference is accumulated sample by sample from t0, leaving out the
-    samples where the GS reference is not valid or the SINS increment unknown: platform
-    gyro at or above its range ``limit`` (the clipped rate misses the platform's motion),
-    a non-finite reading, no IMU sample at that stamp (a gap). Its end value over the SINS
-    angle of the same samples is the SF error the flight shows (eq. 2 over the flight).
-    A lane's roll (its unwrapped Euler roll, equal to the integrated roll rate while pitch
-    and yaw stay small) is compared at its output stamps the same way, from the raw
-    difference at its first output, leaving out the output steps that hold such samples.
+    On the `/imu/data` sample intervals (:mod:`.pairing`): the raw SINS increment is ω_x·dt
+    of each sample; the GS roll reference γ_GS = ∫ω_n dt − encoder (METHOD.md Fig. 2) is
+    built on each gimbal stream's own stamps (the platform gyro's integral on
+    `/gimbal/imu`'s, the encoder on `/gimbal/joint_states`') and interpolated onto the ends
+    of each IMU interval, so no stream needs another's stamps, rate or count. The
+    difference is accumulated interval by interval, leaving out the intervals where the GS
+    reference is not valid or the SINS increment unknown: overlapping a platform gyro
+    sample at or above its range ``limit`` (the clipped rate misses the platform's motion)
+    or not finite, a lost encoder reading (it spoils the steps on both sides), a gap in a
+    gimbal stream, outside either gimbal stream's span; the IMU samples lost in a gap are
+    left out too (counted in ``excluded_samples``). Its end value over the SINS angle of
+    the same intervals is the SF error the flight shows (eq. 2 over the flight). A lane's
+    roll (its unwrapped Euler roll, equal to the integrated roll rate while pitch and yaw
+    stay small) is compared at its output stamps the same way, from the raw difference at
+    its first output, leaving out the output steps that hold a left-out interval.
+    ``span_s`` is the flight time covered (first to last interval compared).
     """
     imu, joint, gimu = (data.get(t) for t in ESTIMATOR_INPUTS)
-    if imu is None or joint is None or gimu is None or len(joint) < 2 or len(gimu) < 2:
+    if imu is None or joint is None or gimu is None or min(map(len, (imu, joint, gimu))) < 2:
         return {}, {}
-    ij, ig = _matched(joint['stamp_ns'], gimu['stamp_ns'])
-    if len(ij) < 2:
-        return {}, {}
-    stamps = joint['stamp_ns'][ij]
-    encoder = joint['position'][ij]
-    residual = gimu['angular_velocity'][ig, 0]
-    rate = np.zeros(len(stamps))
-    present = np.zeros(len(stamps), dtype=bool)
-    ia, ib = _matched(stamps, imu['stamp_ns'])
-    rate[ia] = imu['angular_velocity'][ib, 0]
-    present[ia] = True
-    dt = float(np.median(np.diff(stamps))) * 1e-9
-    good_encoder = np.isfinite(encoder)
-    # A lost encoder reading spoils the increments on both sides of it.
-    spoiled = ~good_encoder | np.concatenate(([False], ~good_encoder[:-1]))
+    iv = imu_intervals(imu)
+    g_ns, j_ns = gimu['stamp_ns'], joint['stamp_ns']
+    residual = gimu['angular_velocity'][:, 0]
+    g_step = np.diff(g_ns)
     with np.errstate(invalid='ignore'):
-        valid = present & np.isfinite(rate) & np.isfinite(residual) & ~spoiled
-        valid &= ~(np.abs(residual) >= limit)
-    valid[0] = True  # t0: the reference; no increment ends there
-    last_good = np.maximum.accumulate(np.where(good_encoder, np.arange(len(encoder)), 0))
-    gs = gs_roll(np.where(np.isfinite(residual), residual, 0.0), encoder[last_good], dt)
-    d_gs = np.diff(gs, prepend=gs[0])
-    d_sins = np.where(valid, rate, 0.0) * dt
-    d_sins[0] = 0.0
-    diff = np.cumsum(np.where(valid, d_sins - d_gs, 0.0))
-    t = stamps * 1e-9
+        g_bad = ~np.isfinite(residual[1:]) | (np.abs(residual[1:]) >= limit)
+    g_bad |= g_step > GAP_FACTOR * np.median(g_step)
+    # Row 0 is the empty interval (gs_roll's convention); a bad row adds nothing.
+    increments = np.where(g_bad, 0.0, residual[1:]) * g_step * 1e-9
+    platform = np.concatenate(([0.0], np.cumsum(increments)))
+    encoder = joint['position']
+    good = np.isfinite(encoder)
+    if not good.any():
+        return {}, {}
+    held = encoder[np.maximum.accumulate(np.where(good, np.arange(len(encoder)), 0))]
+    held = np.unwrap(np.where(np.isfinite(held), held, encoder[good][0]))
+    j_step = np.diff(j_ns)
+    # A lost encoder reading spoils the steps on both sides of it.
+    j_bad = ~good[1:] | ~good[:-1] | (j_step > GAP_FACTOR * np.median(j_step))
+
+    def gs(when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        return at(g_ns, platform, when_ns) - at(j_ns, held, when_ns)
+
+    valid = covered(iv, g_ns) & covered(iv, j_ns) & np.isfinite(iv.rate)
+    valid &= ~overlapping(iv, g_ns[:-1][g_bad], g_ns[1:][g_bad])
+    valid &= ~overlapping(iv, j_ns[:-1][j_bad], j_ns[1:][j_bad])
+    d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
+    d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
+    diff = np.cumsum(d_sins - d_gs)
+    t = iv.end
     swept = float(np.sum(d_sins))
-    excluded = int(np.count_nonzero(~valid))
+    excluded = int(np.count_nonzero(~valid) + np.sum(iv.missing))
+    used = np.flatnonzero(valid)
+    span = (
+        [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
+    )
     summary: dict[str, dict[str, Any]] = {
         'imu': {
             'final_deg': float(diff[-1]) / DEG,
             'at_deg': _at_times(t, diff / DEG, t0),
             'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
             'excluded_samples': excluded,
+            'span_s': span,
         }
     }
     series: dict[str, tuple[Any, Any]] = {'imu': (t - t0, diff / DEG)}
-    invalid_before = np.cumsum(~valid)
+    if not used.size:
+        return summary, series
+    # Left-out intervals (and lost samples) ending at or before each stamp.
+    bad_before = np.concatenate(([0], np.cumsum(~valid | iv.after_gap)))
+    first, last = iv.start_ns[used[0]], iv.end_ns[used[-1]]
     for name in lanes:
         odom = data[f'/{name}/sins/odom']
-        if not len(odom):
-            continue
         roll = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
-        il, igs = _matched(odom['stamp_ns'], stamps)
-        if not len(il):
+        keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
+        if not keep.any():
             continue
-        step = np.diff(roll[il]) - np.diff(gs[igs])
-        clean = np.diff(invalid_before[igs]) == 0
-        lane_diff = diff[igs[0]] + np.concatenate(([0.0], np.cumsum(np.where(clean, step, 0.0))))
-        tl = odom['stamp'][il]
+        o_ns = odom['stamp_ns'][keep]
+        step = np.diff(roll[keep]) - np.diff(gs(o_ns))
+        clean = np.diff(bad_before[np.searchsorted(iv.end_ns, o_ns, side='right')]) == 0
+        anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
+        lane_diff = anchor + np.concatenate(([0.0], np.cumsum(np.where(clean, step, 0.0))))
+        tl = o_ns * 1e-9
         summary[name] = {
             'final_deg': float(lane_diff[-1]) / DEG,
             'at_deg': _at_times(tl, lane_diff / DEG, t0),
+            'span_s': [float(tl[0]) - t0, float(tl[-1]) - t0],
         }
         series[name] = (tl - t0, lane_diff / DEG)
     return summary, series
-
 
 def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
     """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).
