@@ -75,12 +75,23 @@ _DPH = _number(low=0.0, high=1e6)
 _ARCMIN = _number(low=0.0, high=600.0)
 
 
+EXIT_CODES = """exit codes:
+  0    done
+  2    user error (one line on stderr: a bad option, parameter or bag)
+  3    run, replay, report: a lane produced nothing and was left out of the report
+       (the rest of the report is printed and written)
+  130  run, replay: interrupted by SIGINT (143: SIGTERM); the bag and report cover the
+       flight up to the stop"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rollsf`` parser with its subcommands."""
     parser = _Parser(
         prog=PROG,
         description='In-flight roll-gyro scale-factor correction '
         'from a roll-isolated gimbal (Khyzhniak & Cherniak 2024).',
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=_Parser)
     _add_budget(sub)
@@ -202,7 +213,9 @@ def _add_report(sub: argparse._SubParsersAction[_Parser]) -> None:
         'the truth topics the full comparison table; without them (a real flight) what the '
         'sensors show: K and Δ1 per interval, the SINS − GS roll difference over time, stamp '
         'gaps, platform gyro saturation, rejected intervals. Prints the table, writes '
-        'report.json and the plots.')
+        'report.json and the plots. A lane or stream that stops short of the flight is '
+        'said so and its end figures are left out; exit code 3 when a lane produced '
+        'nothing.')
     p.add_argument('bag', type=Path, metavar='BAG', help='the bag folder')
     p.add_argument('--out', type=Path, default=None, metavar='DIR',
                    help='folder for report.json and the plots (default: the bag folder)')
@@ -228,7 +241,7 @@ def _report(args: argparse.Namespace) -> int:
         raise UsageError(msg) from err
     for path in written:
         print(f'wrote {path}')
-    return 0
+    return report.exit_code
 
 
 def _integer(low: int, high: int) -> Callable[[str], int]:
@@ -594,7 +607,7 @@ def format_budget(result: bd.Budget) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``rollsf``; return the exit code (0 ok, 2 user error)."""
+    """Run ``rollsf``; return the exit code (``EXIT_CODES``: 0 ok, 2 user error, 3 ...)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

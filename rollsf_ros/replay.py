@@ -166,7 +166,8 @@ def run_replay(
         progress: Show the progress line on stderr.
 
     Returns:
-        Exit code: 0; 2 for a user error (one line on stderr, naming the file); 130/143
+        Exit code: 0; 2 for a user error (one line on stderr, naming the file); 3 when a
+        lane produced nothing (left out of the report); 130/143
         when interrupted by SIGINT/SIGTERM (the new bag then covers the replay so far).
 
     Raises:
@@ -212,7 +213,7 @@ def run_replay(
     for path in write_outputs(report, out):
         print(f'wrote {path}')
     if not run.interrupted:
-        return 0
+        return report.exit_code  # 3: a lane produced nothing
     return 143 if run.extra.get('signal') == 'SIGTERM' else 130
 
 

@@ -337,7 +337,8 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
         discoverable: Let other processes on the ROS domain see the run's topics.
 
     Returns:
-        Exit code: 0; 2 for a user error (one line on stderr); 130 when interrupted by
+        Exit code: 0; 2 for a user error (one line on stderr); 3 when a lane produced
+        nothing (left out of the report); 130 when interrupted by
         SIGINT, 143 by SIGTERM (the bag and the report then cover the flight up to the stop).
     """
     from rollsf_ros.graph import flight_nodes
@@ -366,7 +367,7 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
     for path in write_outputs(report, out):
         print(f'wrote {path}')
     if not run.interrupted:
-        return 0
+        return report.exit_code  # 3: a lane produced nothing
     return 143 if run.extra.get('signal') == 'SIGTERM' else 130  # 128 + signal number
 
 

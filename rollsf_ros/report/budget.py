@@ -266,6 +266,8 @@ def lane_budget(
             'lateral_error_m': dict(zip(keys, map(float, lat[:-1]), strict=True)),
             'vertical_error_m': dict(zip(keys, map(float, vert[:-1]), strict=True)),
             'final_roll_error_deg': float(roll[-1]),
+            'final_lateral_error_m': float(lat[-1]),
+            'final_vertical_error_m': float(vert[-1]),
             'rate_error_ppm': float(rate) / PPM,
             'drift_removed_pct': (
                 100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
@@ -286,3 +288,44 @@ def lane_budget(
         'encoder_error_arcmin': datasheet.encoder_error / ARCMIN,
     }
     return out
+
+
+def _assign_budget(
+    lane: LaneReport,
+    data: dict[str, TopicData],
+    *,
+    sf_error: float,
+    spin_rate: float,
+    flight_residual_rate: float,
+    duration: float,
+    swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> None:
+    """A lane's :func:`lane_budget` from its intervals and the flight's measured inputs.
+
+    ω_n is the mean over the intervals whose K the lane applied (a rejected interval sets
+    none); over the flight (``flight_residual_rate``) for a lane without any.
+    """
+    if not (math.isfinite(sf_error) and math.isfinite(spin_rate) and spin_rate != 0.0):
+        return
+    ivs = [
+        iv
+        for iv in lane.intervals
+        if iv.get('t_start_s') is not None and iv.get('t_end_s') is not None
+    ]
+    first = next((iv['t_end_s'] for iv in ivs if iv['accepted']), math.inf)
+    period = float(np.median([iv['t_end_s'] - iv['t_start_s'] for iv in ivs])) if ivs else math.nan
+    used = [
+        iv['residual_rate_dps']
+        for iv in ivs
+        if iv['accepted'] and math.isfinite(iv['residual_rate_dps'])
+    ]
+    lane.budget = lane_budget(
+        _lane_kind(lane, data),
+        sf_error=sf_error,
+        spin_rate=spin_rate,
+        residual_rate=float(np.mean(used)) * DEG if used else flight_residual_rate,
+        period=period,
+        first_correction=first,
+        duration=duration,
+        swept=swept,
+    )

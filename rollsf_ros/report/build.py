@@ -1,35 +1,26 @@
-"""The report of a bag: reads it, checks its contract and assembles the figures."""
+"""The report of a bag: reads it, checks its contract and assembles the figures.
+
+Orchestration only: the figures are computed in :mod:`.metrics`, :mod:`.streams`,
+:mod:`.diagnostics` and :mod:`.budget`. What is judged here is only whether a figure may
+be given: a lane or a stream that stops short of the flight (:mod:`.streams`) has the
+figures judged at the flight's end left out, with the reason, never given at its own
+last sample; a lane that produced nothing is left out and sets the exit code.
+"""
 
 from __future__ import annotations
 
 import math
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
-from rollsf_ros.models.metrics import cross_track
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.budget import (
-    _interval_budget,
-    _lane_kind,
-    lane_budget,
-)
-from rollsf_ros.report.contract import (
-    ESTIMATOR_INPUTS,
-    check_stamps,
-    check_types,
-)
-from rollsf_ros.report.diagnostics import (
-    _intervals,
-    _rejections,
-)
+from rollsf_ros.report.budget import _assign_budget, _interval_budget
+from rollsf_ros.report.contract import ESTIMATOR_INPUTS, check_stamps, check_types
+from rollsf_ros.report.diagnostics import _intervals, _rejections
 from rollsf_ros.report.metrics import (
-    _at_times,
     _flight_span,
-    _gaps,
+    _lane_truth,
     _lanes,
-    _matched,
     _mean_spin,
     _rate_error,
     _residual_rate_series,
@@ -37,23 +28,17 @@ from rollsf_ros.report.metrics import (
     _saturation,
     _sins_minus_gs,
     _swept_angle,
-    _track_direction,
     _true_sf_error,
     _window_mean,
     lanes_window,
 )
-from rollsf_ros.report.model import (
-    GIMBAL_GYRO_RANGE_DPS,
-    LaneReport,
-    Report,
-)
+from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, LaneReport, Report
+from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-
-
-# ------------------------------------------------------------------------------- report
+    from rollsf_ros.bag import TopicData
 
 
 def build_report(
@@ -78,14 +63,7 @@ def build_report(
         BagError: The bag cannot be read, has a graph topic with another type, sensor
             stamps that go backwards, or nothing to report on.
     """
-    partial = False
-    try:
-        data = read_bag(bag)
-    except BagDamagedError:
-        if not allow_partial:
-            raise
-        data = read_bag(bag, allow_partial=True)
-        partial = True
+    data, partial = _read(bag, allow_partial=allow_partial)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
     check_stamps(data, bag)
     lanes = _lanes(data)
@@ -95,88 +73,65 @@ def build_report(
             f'{", ".join(ESTIMATOR_INPUTS)}'
         )
         raise BagError(msg)
+    left_out = {
+        n: f'produced nothing: /{n}/sins/odom has no message'
+        for n in lanes
+        if not len(data[f'/{n}/sins/odom'])
+    }
+    lanes = [n for n in lanes if n not in left_out]
 
     truth = data.get('/truth/odom')
     has_truth = truth is not None and len(truth) > 0
-    t0, duration = _flight_span(data)
-    true_sf, true_sf_span = _true_sf_error(data)
+    t0, _ = _flight_span(data)
+    flight = flight_window(data)
+    duration = flight[1] * 1e-9 - t0 if flight is not None else math.nan
+    streams = stream_timing(data, t0, flight)
+    true_sf, sf_span = _true_sf_error(data)
+    spin = _mean_spin(data, duration)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
     reports: dict[str, LaneReport] = {}
     series: dict[str, tuple[Any, Any]] = {}
-    final_raw = math.nan
     for name in lanes:
         lane = LaneReport(name=name)
         _intervals(lane, data, t0)
-        odom = data[f'/{name}/sins/odom']
-        if has_truth and roll_truth is not None and len(odom):
-            assert truth is not None
-            roll_lane = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
-            ia, ib = _matched(odom['stamp_ns'], truth['stamp_ns'])
-            t = odom['stamp'][ia]
-            roll_err = (roll_lane[ia] - roll_truth[ib]) / DEG
-            dpos = odom['position'][ia] - truth['position'][ib]
-            # Cross-track: horizontal error perpendicular to the true horizontal track.
-            lateral = cross_track(dpos, _track_direction(truth)[ib])
-            series[name] = (t - t0, roll_err)
-            lane.roll_error_deg = _at_times(t, roll_err, t0)
-            lane.lateral_error_m = _at_times(t, lateral, t0)
-            lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
-            lane.final_roll_error_deg = float(roll_err[-1]) if len(roll_err) else math.nan
-            first = next(
-                (
-                    iv['t_end_s']
-                    for iv in lane.intervals
-                    if iv['accepted'] and iv['t_end_s'] is not None
-                ),
-                None,
-            )
-            after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), name == 'raw')
-            if after.any():
-                lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
-            if name == 'raw':
-                final_raw = lane.final_roll_error_deg
+        odom = streams[f'/{name}/sins/odom']
+        lane.span_s = odom.get('span_s')
+        lane.incomplete = _short(f'/{name}/sins/odom', odom) or (
+            _short('/truth/odom', streams['/truth/odom']) if has_truth else None
+        )
+        if roll_truth is not None:
+            drawn = _lane_truth(lane, data, roll_truth, t0)
+            if drawn is not None:
+                series[name] = drawn
         if math.isfinite(true_sf):
             lane.residual_sf_error_ppm = (lane.final_correction * (1.0 + true_sf) - 1.0) / PPM
-            spin = _mean_spin(data, duration)
             if lane.final_bias_dph and math.isfinite(spin) and spin != 0.0:
                 # the bias the lane subtracts, as a scale error at the flight's mean spin
                 lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
         reports[name] = lane
-    spin = _mean_spin(data, duration)
     residual_rate = _window_mean(data.get('/gimbal/imu'), -math.inf, math.inf, absolute=True)
     swept = _swept_angle(data, t0)
     for lane in reports.values():
         lane.rate_error_ppm = _rate_error(data, lanes_window(reports, lane, t0))
         _interval_budget(lane, data, t0)
+        if lane.incomplete:
+            _leave_out_final(lane)
+    raw = reports.get('raw')
+    final_raw = raw.final_roll_error_deg if raw is not None else math.nan
+    for lane in reports.values():
         if math.isfinite(final_raw) and final_raw != 0.0:
             lane.drift_removed_pct = 100.0 * (
                 1.0 - abs(lane.final_roll_error_deg) / abs(final_raw)
             )
-        if math.isfinite(true_sf) and math.isfinite(spin) and spin != 0.0:
-            ivs = [
-                iv
-                for iv in lane.intervals
-                if iv.get('t_start_s') is not None and iv.get('t_end_s') is not None
-            ]
-            first = next((iv['t_end_s'] for iv in ivs if iv['accepted']), math.inf)
-            period = (
-                float(np.median([iv['t_end_s'] - iv['t_start_s'] for iv in ivs]))
-                if ivs
-                else math.nan
-            )
-            # ω_n of the intervals whose K the lane applied (a rejected interval sets none)
-            used = [iv['residual_rate_dps'] for iv in ivs
-                    if iv['accepted'] and math.isfinite(iv['residual_rate_dps'])]
-            lane.budget = lane_budget(
-                _lane_kind(lane, data),
-                sf_error=true_sf,
-                spin_rate=spin,
-                residual_rate=float(np.mean(used)) * DEG if used else residual_rate,
-                period=period,
-                first_correction=first,
-                duration=duration,
-                swept=swept,
-            )
+        _assign_budget(
+            lane,
+            data,
+            sf_error=true_sf,
+            spin_rate=spin,
+            flight_residual_rate=residual_rate,
+            duration=duration,
+            swept=swept,
+        )
     counts = {
         topic: {'recorded': len(td), 'published': (published or {}).get(topic)}
         for topic, td in sorted(data.items())
@@ -185,10 +140,11 @@ def build_report(
     if published is not None:
         lost = sum(max(0, n - (len(data[t]) if t in data else 0)) for t, n in published.items())
     difference, difference_series = _sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG)
+    _judge_sins_minus_gs(difference, reports, streams, duration)
     return Report(
         bag=str(bag),
         duration_s=duration,
-        mean_spin_rate_dps=_mean_spin(data, duration) / DEG,
+        mean_spin_rate_dps=spin / DEG,
         true_sf_error_ppm=true_sf / PPM if math.isfinite(true_sf) else math.nan,
         lanes=reports,
         message_counts=counts,
@@ -198,9 +154,81 @@ def build_report(
         t0_s=t0,
         partial=partial,
         sins_minus_gs=difference,
-        gaps=_gaps(data, t0),
+        gaps={t: streams[t]['gaps'] for t in ESTIMATOR_INPUTS if 'gaps' in streams.get(t, {})},
         saturation=_saturation(data, t0, gimbal_gyro_range_dps * DEG),
+        flight_s=[flight[0] * 1e-9 - t0, flight[1] * 1e-9 - t0] if flight else None,
+        true_sf_span_s=[sf_span[0] - t0, sf_span[1] - t0] if sf_span else None,
+        streams=streams,
+        left_out=left_out,
         roll_error_series=series,
         sins_minus_gs_series=difference_series,
         residual_rate_series=_residual_rate_series(data, t0),
     )
+
+
+def _read(bag: Path, *, allow_partial: bool) -> tuple[dict[str, TopicData], bool]:
+    """The bag's topics, and whether only the readable part of a damaged bag was read."""
+    try:
+        return read_bag(bag), False
+    except BagDamagedError:
+        if not allow_partial:
+            raise
+        return read_bag(bag, allow_partial=True), True
+
+
+def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:
+    """A stream's ``incomplete`` statement, naming it (None: it covers the flight)."""
+    cut = timing.get('incomplete')
+    if not cut:
+        return None
+    return {'reason': f'{topic} {cut["reason"]}', 'span': cut['span']}
+
+
+FINAL_FIGURES = (
+    'final_roll_error_deg',
+    'final_lateral_error_m',
+    'final_vertical_error_m',
+    'residual_sf_error_ppm',
+    'rate_error_ppm',
+    'max_roll_error_after_first_deg',
+)
+"""A lane's figures judged at the flight's end (or over its last interval)."""
+
+
+def _leave_out_final(lane: LaneReport) -> None:
+    """Leave out the figures an incomplete lane would give at its own last sample."""
+    for name in FINAL_FIGURES:
+        setattr(lane, name, math.nan)
+
+
+def _judge_sins_minus_gs(
+    difference: dict[str, dict[str, Any]],
+    lanes: dict[str, LaneReport],
+    streams: dict[str, dict[str, Any]],
+    duration: float,
+) -> None:
+    """Leave out the SINS − GS end values where the comparison stops short of the flight.
+
+    The comparison needs `/imu/data` and both gimbal streams; it ends early where one of
+    them does (or the GS reference is not valid to the end, e.g. a saturated platform gyro).
+    """
+    imu = difference.get('imu')
+    if not imu:
+        return
+    period = streams.get('/imu/data', {}).get('period_s', math.nan)
+    span = imu.get('span_s')
+    cut = next(
+        (c for t in ESTIMATOR_INPUTS if (c := _short(t, streams.get(t, {}))) is not None), None
+    )
+    if cut is None and (span is None or duration - span[1] > EARLY_PERIODS * period):
+        until = 'at all' if span is None else f'after {span[1]:.3f} s'
+        cut = {'reason': f'the GS reference is not valid {until}', 'span': span}
+    if cut is not None:
+        imu['final_deg'] = imu['apparent_sf_error_ppm'] = math.nan
+        imu['incomplete'] = cut
+    for name, entry in difference.items():
+        lane = lanes.get(name)
+        said = cut or (lane.incomplete if lane is not None else None)
+        if name != 'imu' and said is not None:
+            entry['final_deg'] = math.nan
+            entry['incomplete'] = said

@@ -8,7 +8,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.models.estimators import GAP_FACTOR
-from rollsf_ros.models.metrics import applied_rate_error, effective_sf_error, track_direction
+from rollsf_ros.models.metrics import (
+    applied_rate_error,
+    cross_track,
+    effective_sf_error,
+    track_direction,
+)
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.contract import (
@@ -319,30 +324,6 @@ def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, A
     return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
 
 
-def _gaps(data: dict[str, TopicData], t0: float) -> dict[str, dict[str, Any]]:
-    """Stamp steps above GAP_FACTOR sample periods, per sensor stream."""
-    out: dict[str, dict[str, Any]] = {}
-    for topic in ESTIMATOR_INPUTS:
-        td = data.get(topic)
-        if td is None or len(td) < 3:
-            continue
-        ns = td['stamp_ns']
-        steps = np.diff(ns)
-        period = float(np.median(steps))
-        where = np.flatnonzero(steps > GAP_FACTOR * period)
-        missing = np.rint(steps[where] / period).astype(np.int64) - 1
-        out[topic] = {
-            'count': int(where.size),
-            'missing_samples': int(missing.sum()),
-            'sample_period_s': period * 1e-9,
-            'first': [
-                {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
-                for i, m in zip(where[:LISTED], missing[:LISTED], strict=True)
-            ],
-        }
-    return out
-
-
 def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
     """Platform MEMS samples at or above its range, and the spans they form."""
     gimu = data.get('/gimbal/imu')
@@ -364,3 +345,39 @@ def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str
             for a, b in zip(starts[:LISTED], ends[:LISTED], strict=True)
         ],
     }
+
+
+def _lane_truth(
+    lane: LaneReport, data: dict[str, TopicData], roll_truth: NDArray[np.float64], t0: float
+) -> tuple[Any, Any] | None:
+    """A lane against the truth at their common stamps, into ``lane``.
+
+    Its errors at the report times, the final one, and the largest after the first
+    accepted correction.
+
+    Returns:
+        (flight time s, roll error °) for the plot; None without a common stamp.
+    """
+    truth, odom = data['/truth/odom'], data[f'/{lane.name}/sins/odom']
+    roll_lane = _roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
+    ia, ib = _matched(odom['stamp_ns'], truth['stamp_ns'])
+    if not len(ia):
+        return None
+    t = odom['stamp'][ia]
+    roll_err = (roll_lane[ia] - roll_truth[ib]) / DEG
+    dpos = odom['position'][ia] - truth['position'][ib]
+    lateral = cross_track(dpos, _track_direction(truth)[ib])
+    lane.roll_error_deg = _at_times(t, roll_err, t0)
+    lane.lateral_error_m = _at_times(t, lateral, t0)
+    lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
+    lane.final_roll_error_deg = float(roll_err[-1])
+    lane.final_lateral_error_m = float(lateral[-1])
+    lane.final_vertical_error_m = float(dpos[-1, 2])
+    first = next(
+        (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
+        None,
+    )
+    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), lane.name == 'raw')
+    if after.any():
+        lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
+    return t - t0, roll_err

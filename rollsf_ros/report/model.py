@@ -5,15 +5,9 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from rollsf_ros.params import SF_CORRECTOR
-
-if TYPE_CHECKING:
-
-
-    pass
-
 
 REPORT_TIMES_S = (10.0, 60.0, 120.0)
 """Times at which errors are tabulated, where the flight reaches them."""
@@ -27,9 +21,12 @@ GIMBAL_GYRO_RANGE_DPS = float(
 LISTED = 10
 """Gaps and saturation spans listed one by one in report.json (the rest are counted)."""
 
+LANE_LEFT_OUT_EXIT = 3
+"""Exit code of `rollsf run | replay | report` when a lane produced nothing and had to be
+left out of the report (the rest of the report is still written)."""
+
 
 @dataclass
-
 class LaneReport:
     """One lane, against the truth where the bag has it.
 
@@ -39,6 +36,8 @@ class LaneReport:
         lateral_error_m: Horizontal cross-track position error, m, at the report times.
         vertical_error_m: Up position error, m, at the report times.
         final_roll_error_deg: Roll error at the last common sample, °.
+        final_lateral_error_m: Cross-track position error there, m.
+        final_vertical_error_m: Up position error there, m.
         final_correction: The last K the lane published (1 for an uncorrected lane).
         residual_sf_error_ppm: K_final·(1 + Δ1_true) − 1 (− bias_final/ω̄ for a lane that
             removes a bias): the SF error left over the flight, ppm, with Δ1_true the
@@ -60,9 +59,14 @@ class LaneReport:
             truth's Δ1 only): `printed` (the paper's inputs and arithmetic) and
             `corrected` (unrounded datasheet values, the formulas done right), each with
             roll_error_deg/lateral_error_m/vertical_error_m at the report times,
-            final_roll_error_deg, rate_error_ppm (residual SF error) and
-            drift_removed_pct; magnitudes (worst case); `basis` says what was used and
-            `inputs` the flight's measured inputs (see :func:`lane_budget`).
+            final_roll_error_deg/final_lateral_error_m/final_vertical_error_m,
+            rate_error_ppm (residual SF error) and drift_removed_pct; magnitudes (worst
+            case); `basis` says what was used and `inputs` the flight's measured inputs
+            (see :func:`lane_budget`).
+        span_s: Flight time of the lane's first and last output (`sins/odom`), s.
+        incomplete: Where the lane (or a stream its figures need) stops short of the
+            flight: ``reason`` and ``span`` (flight time s); the figures judged at the
+            flight's end are then left out (NaN, null in report.json).
     """
 
     name: str
@@ -70,6 +74,8 @@ class LaneReport:
     lateral_error_m: dict[str, float] = field(default_factory=dict)
     vertical_error_m: dict[str, float] = field(default_factory=dict)
     final_roll_error_deg: float = math.nan
+    final_lateral_error_m: float = math.nan
+    final_vertical_error_m: float = math.nan
     final_correction: float = 1.0
     residual_sf_error_ppm: float = math.nan
     drift_removed_pct: float = math.nan
@@ -80,6 +86,8 @@ class LaneReport:
     max_roll_error_after_first_deg: float = math.nan
     estimate: dict[str, Any] = field(default_factory=dict)
     budget: dict[str, Any] = field(default_factory=dict)
+    span_s: list[float] | None = None
+    incomplete: dict[str, Any] | None = None
 
 
 @dataclass
@@ -105,6 +113,14 @@ class Report:
         gaps: Per sensor stream: stamp steps above 1.5 sample periods (count, missing
             samples, the first few with their flight time).
         saturation: Platform MEMS gyro samples at or above its range.
+        flight_s: The flight's span, flight time s: what `/imu/data` covers, joined with
+            `/clock`'s span.
+        true_sf_span_s: The span over which `/imu/data` and `/truth/imu` were compared for
+            the true SF error, flight time s.
+        streams: Per stamped stream: count, span, median rate, stamp-step jitter, offset on
+            `/imu/data`'s grid, gaps, and ``incomplete`` where it stops short of the
+            flight (see :func:`rollsf_ros.report.streams.stream_timing`).
+        left_out: Lanes left out of the report because they produced nothing: lane → why.
     """
 
     bag: str
@@ -121,12 +137,21 @@ class Report:
     sins_minus_gs: dict[str, dict[str, Any]] = field(default_factory=dict)
     gaps: dict[str, dict[str, Any]] = field(default_factory=dict)
     saturation: dict[str, Any] = field(default_factory=dict)
+    flight_s: list[float] | None = None
+    true_sf_span_s: list[float] | None = None
+    streams: dict[str, dict[str, Any]] = field(default_factory=dict)
+    left_out: dict[str, str] = field(default_factory=dict)
     roll_error_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
     """Per lane (flight time s, roll error °), for the plots; not in report.json."""
     sins_minus_gs_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
     """Per `imu`/lane (flight time s, SINS − GS roll °), for the plots; not in report.json."""
     residual_rate_series: tuple[Any, Any] | None = field(default=None, repr=False)
     """(flight time s, platform MEMS rate ω_n °/s) from `/gimbal/imu`, for the plots."""
+
+    @property
+    def exit_code(self) -> int:
+        """0, or ``LANE_LEFT_OUT_EXIT`` when a lane produced nothing and was left out."""
+        return LANE_LEFT_OUT_EXIT if self.left_out else 0
 
     def to_json(self) -> str:
         """The report as JSON (NaN written as null)."""

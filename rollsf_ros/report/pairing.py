@@ -57,7 +57,7 @@ class Intervals:
     @property
     def dt(self) -> NDArray[np.float64]:
         """Interval lengths, s."""
-        return np.asarray((self.end_ns - self.start_ns) * 1e-9, dtype=np.float64)
+        return self.end - self.start  # as the stamps' own difference in s
 
     def __len__(self) -> int:
         return int(self.end_ns.shape[0])
@@ -125,10 +125,21 @@ def at(
 
 
 def true_increments(iv: Intervals, truth: TopicData) -> tuple[Intervals, NDArray[np.float64]]:
-    """The intervals the truth covers, and the true angle swept in each, rad."""
+    """The intervals the truth covers, and the true angle swept in each, rad.
+
+    Where an interval runs between two consecutive truth stamps (the same grid) its
+    increment is that trapezoid step exactly; otherwise the difference of the truth's
+    integrated angle interpolated at its ends (a long cumulative sum rounds, ≈1e-13).
+    """
     ns, angle = true_angle(truth)
     inside = iv.select(covered(iv, ns))
-    return inside, at(ns, angle, inside.end_ns) - at(ns, angle, inside.start_ns)
+    out = at(ns, angle, inside.end_ns) - at(ns, angle, inside.start_ns)
+    j = np.minimum(np.searchsorted(ns, inside.start_ns), len(ns) - 2)
+    step = (ns[j] == inside.start_ns) & (ns[j + 1] == inside.end_ns)
+    t, w = ns * 1e-9, truth['angular_velocity'][:, 0]
+    js = j[step]
+    out[step] = (t[js + 1] - t[js]) * (w[js + 1] + w[js]) / 2.0
+    return inside, out
 
 
 def overlapping(

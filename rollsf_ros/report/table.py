@@ -1,24 +1,28 @@
-"""The text report printed at the end of a command."""
+"""The text report printed at the end of a command, at most ``WIDTH`` columns wide.
+
+What a person reads at the end of a run: the lanes' measured errors (only the columns that
+have a value in this flight), the error budget beside them as its own short table, each
+lane's correction intervals, and the sensors (SINS − GS, per-stream timing and losses,
+saturation). Everything else (every report time, the budget's bases, the filter's
+figures) is in report.json and the plots. A figure that could not be given is said so
+on its own line, never shown as a value.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+import textwrap
+from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.report.fmt import (
-    _fmt,
-    _num,
-)
-from rollsf_ros.report.model import (
-    REPORT_TIMES_S,
-    Report,
-)
+from rollsf_ros.report.fmt import _fmt, _num
+from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, REPORT_TIMES_S
 
 if TYPE_CHECKING:
+    from rollsf_ros.report.model import LaneReport, Report
 
-
-    pass
+WIDTH = 100
+"""Columns of the printed report."""
 
 
 def format_table(report: Report) -> str:
@@ -26,19 +30,24 @@ def format_table(report: Report) -> str:
     head = f'bag {report.bag}: {report.duration_s:.1f} s, spin {report.mean_spin_rate_dps:.0f} °/s'
     if report.truth:
         head += f', true roll-gyro SF error {report.true_sf_error_ppm:.1f} ppm'
+        span = report.true_sf_span_s
+        if span and report.flight_s and report.flight_s[1] - span[1] > 1e-6:
+            head += f' (over {span[0]:.3f}–{span[1]:.3f} s)'
     else:
         head += ' (measured); no truth topics: what the sensors show'
     if report.partial:
         head += ' [PARTIAL: only the readable part of a damaged bag]'
-    lines = [head]
-    if report.truth:
-        lines += _grid(_truth_rows(report))
+    lines = _wrap(head)
+    if report.truth and report.lanes:
+        lines += _grid(_error_rows(report))
         if any(lane.budget for lane in report.lanes.values()):
-            lines.append(
-                'budget rows: analytic magnitudes (worst case) from the error budget, as printed '
-                "(the paper's inputs and arithmetic) and corrected; what each uses: report.json "
-                'lanes.<lane>.budget.basis. rate err: measured over the last interval; budget: '
-                'the residual SF error (eq. 7 / GS floor)'
+            lines.append('')
+            lines += _grid(_budget_rows(report), left=2)
+            lines += _wrap(
+                'budget: analytic magnitudes (worst case), as printed (the paper\'s inputs and '
+                'arithmetic) and corrected; what each uses: report.json '
+                'lanes.<lane>.budget.basis. SF ppm: measured, the rate error over the last '
+                'interval; budget, the residual SF error (eq. 7 / GS floor)'
             )
     for lane in report.lanes.values():
         said = []
@@ -50,59 +59,158 @@ def format_table(report: Report) -> str:
         if lane.estimate:
             said.append(lane.estimate['statement'])
         if said:
-            lines.append(f'{lane.name}: ' + '; '.join(said))
+            lines += _wrap(f'{lane.name}: ' + '; '.join(said))
     for lane in report.lanes.values():
         if lane.intervals:
             lines.append(f'{lane.name}: K per correction interval')
-            kalman = any('filter' in iv for iv in lane.intervals)
-            columns = ['interval', 'end s', 'K', 'Δ1 ppm']
-            if kalman:
-                columns += ['bias °/h', 'Δ1+b/ω ppm', '1σ ppm', 'roll corr °']
-            columns += ['|ω_n| °/s', 'eq7 printed ppm', 'eq7 corr ppm', 'sim δK ppm']
-            rows = [[*columns, 'verdict']]
-            for iv in lane.intervals:
-                verdict = (
-                    '—'
-                    if iv['accepted'] is None
-                    else 'accepted'
-                    if iv['accepted']
-                    else f'rejected: {iv["reason"]}, K held'
-                )
-                f = iv.get('filter') or {}
-                if f.get('skipped'):
-                    verdict += f' ({f["skipped"]} samples not used)'
-                row = [
-                    str(iv['index']),
-                    _fmt(iv['t_end_s']),
-                    f'{iv["correction"]:.6f}',
-                    _fmt(iv['sf_error_ppm']),
-                ]
-                if kalman:
-                    # Δ1 and bias alone only where observable; their sum always.
-                    sep = bool(f.get('separable'))
-                    row = [
-                        *row[:3],
-                        _fmt(iv['sf_error_ppm']) if sep else 'not obs.',
-                        _fmt(iv.get('bias_dph')) if sep else 'not obs.',
-                        _fmt(_num(f.get('effective_sf_error')) / PPM),
-                        _fmt(_num(f.get('effective_sf_sigma')) / PPM),
-                        _fmt(_num(f.get('roll_correction')) / DEG),
-                    ]
-                row += [
-                    _fmt(iv.get('residual_rate_dps')),
-                    _fmt(iv.get('eq7_printed_ppm')),
-                    _fmt(iv.get('eq7_corrected_ppm')),
-                    _fmt(iv.get('simulated_dk_ppm')),
-                ]
-                rows.append([*row, verdict])
+            rows, notes = _interval_rows(lane)
             lines += ['  ' + line for line in _grid(rows)]
+            lines += [f'  {note}' for note in notes]
+    lines += _sensor_lines(report)
+    lines += _incomplete_lines(report)
+    return '\n'.join(lines)
+
+
+def _times(report: Report) -> list[str]:
+    """Report times that some lane reached, except one equal to the flight's end."""
+    reached = {t for lane in report.lanes.values() for t in lane.roll_error_deg}
+    return [
+        f'{t:g}'
+        for t in REPORT_TIMES_S
+        if f'{t:g}' in reached and abs(t - report.duration_s) > 1e-6
+    ]
+
+
+def _error_rows(report: Report) -> list[list[str]]:
+    """Per lane: roll error at the report times and the end, position at the end, K, SF."""
+    times = _times(report)
+    head = [
+        'lane',
+        *[f'roll {t} s °' for t in times],
+        'roll end °',
+        'lat end m',
+        'vert end m',
+        'K final',
+        'SF left ppm',
+        'rate ppm',
+        'drift rm %',
+    ]
+    rows = [head]
+    for lane in report.lanes.values():
+        end = _end(lane)
+        rows.append(
+            [
+                lane.name,
+                *[_fmt(lane.roll_error_deg.get(t)) for t in times],
+                _fmt(lane.final_roll_error_deg),
+                _fmt(end['lat']),
+                _fmt(end['vert']),
+                '—' if lane.incomplete else f'{lane.final_correction:.6f}',
+                _fmt(lane.residual_sf_error_ppm),
+                _fmt(lane.rate_error_ppm),
+                _fmt(lane.drift_removed_pct),
+            ]
+        )
+    return _drop_empty(rows)
+
+
+def _end(lane: LaneReport) -> dict[str, float]:
+    """A lane's position errors at the flight's end (NaN where left out)."""
+    return {'lat': lane.final_lateral_error_m, 'vert': lane.final_vertical_error_m}
+
+
+def _budget_rows(report: Report) -> list[list[str]]:
+    """Per lane: the measured end figures, and the budget as printed and corrected."""
+    rows = [['lane', '', 'roll end °', 'lat end m', 'vert end m', 'SF ppm', 'drift rm %']]
+    for lane in report.lanes.values():
+        if not lane.budget:
+            continue
+        end = _end(lane)
+        rows.append(
+            [
+                lane.name,
+                'measured',
+                _fmt(lane.final_roll_error_deg),
+                _fmt(end['lat']),
+                _fmt(end['vert']),
+                _fmt(lane.rate_error_ppm),
+                _fmt(lane.drift_removed_pct),
+            ]
+        )
+        for variant in ('printed', 'corrected'):
+            b = lane.budget.get(variant)
+            label = 'budget as printed' if variant == 'printed' else 'budget corrected'
+            if not b:
+                continue
+            rows.append(
+                [
+                    '',
+                    label,
+                    _fmt(b['final_roll_error_deg']),
+                    _fmt(b['final_lateral_error_m']),
+                    _fmt(b['final_vertical_error_m']),
+                    _fmt(b['rate_error_ppm']),
+                    _fmt(b['drift_removed_pct']),
+                ]
+            )
+    return rows
+
+
+def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
+    """A lane's intervals; the verdicts that do not fit a column as notes below."""
+    kalman = any('filter' in iv for iv in lane.intervals)
+    columns = ['#', 'end s', 'K', 'Δ1 ppm']
+    if kalman:
+        # The filter's own figures; eq. (7) bounds the paper's estimator: in report.json.
+        columns += ['bias °/h', 'Δ1+b/ω ppm', '1σ ppm', 'roll corr °', 'sim δK ppm']
+    else:
+        columns += ['|ω_n| °/s', 'eq7 print ppm', 'eq7 corr ppm', 'sim δK ppm']
+    rows = [[*columns, 'verdict']]
+    notes = []
+    for iv in lane.intervals:
+        f = iv.get('filter') or {}
+        if iv['accepted'] is None:
+            verdict = '—'
+        elif iv['accepted']:
+            verdict = 'accepted'
+        else:
+            verdict = 'rejected'
+            skipped = f' ({f["skipped"]} samples not used)' if f.get('skipped') else ''
+            notes.append(
+                f'interval {iv["index"]} rejected: {iv["reason"]}, K held{skipped}'
+            )
+        row = [str(iv['index']), _fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
+        if kalman:
+            # Δ1 and bias alone only where observable; their sum always.
+            sep = bool(f.get('separable'))
+            row += [
+                _fmt(iv['sf_error_ppm']) if sep else 'not obs.',
+                _fmt(iv.get('bias_dph')) if sep else 'not obs.',
+                _fmt(_num(f.get('effective_sf_error')) / PPM),
+                _fmt(_num(f.get('effective_sf_sigma')) / PPM),
+                _fmt(_num(f.get('roll_correction')) / DEG),
+            ]
+        else:
+            row += [
+                _fmt(iv['sf_error_ppm']),
+                _fmt(iv.get('residual_rate_dps')),
+                _fmt(iv.get('eq7_printed_ppm')),
+                _fmt(iv.get('eq7_corrected_ppm')),
+            ]
+        rows.append([*row, _fmt(iv.get('simulated_dk_ppm')), verdict])
+    return rows, notes
+
+
+def _sensor_lines(report: Report) -> list[str]:
+    """SINS − GS, per-stream timing and losses, saturation, losses and warnings."""
+    lines: list[str] = []
     imu = report.sins_minus_gs.get('imu')
     if imu:
         lanes = ', '.join(
             f'{n} {_fmt(v["final_deg"])}°' for n, v in report.sins_minus_gs.items() if n != 'imu'
         )
         left_out = imu.get('excluded_samples', 0)
-        lines.append(
+        lines += _wrap(
             f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° '
             f'(apparent SF error {_fmt(imu["apparent_sf_error_ppm"])} ppm'
             + (
@@ -119,9 +227,12 @@ def format_table(report: Report) -> str:
         if g['count']
     )
     lines.append(f'stamp gaps: {gaps or "none"}')
+    if report.streams:
+        lines.append('streams (flight time; offset: of the stamps on /imu/data\'s grid):')
+        lines += ['  ' + line for line in _grid(_stream_rows(report))]
     sat = report.saturation
     if sat:
-        lines.append(
+        lines += _wrap(
             f'platform gyro saturation (|ω_n| ≥ {sat["range_dps"]:g} °/s): '
             f'{sat["samples"]} samples ({sat["share_pct"]:.2f} %) in '
             f'{sat["span_count"]} spans, max {sat["max_abs_rate_dps"]:.1f} °/s'
@@ -130,58 +241,82 @@ def format_table(report: Report) -> str:
         lines.append(f'messages lost: {report.lost_messages}')
     if report.rejections:
         lines.append(f'rejections/warnings on /diagnostics: {len(report.rejections)}')
-    return '\n'.join(lines)
+    return lines
 
 
-def _truth_rows(report: Report) -> list[list[str]]:
-    """The lanes against the truth; under each, its budget as printed and corrected."""
-    times = [f'{t:g}' for t in REPORT_TIMES_S]
-    head = (
-        ['lane']
-        + [f'roll {t}s °' for t in times]
-        + ['roll end °']
-        + [f'lat {t}s m' for t in times]
-        + [f'vert {t}s m' for t in times]
-        + ['K final', 'SF left ppm', 'rate err ppm', 'drift removed %']
-    )
-    rows = [head]
-    for lane in report.lanes.values():
-        row = [lane.name]
-        row += [_fmt(lane.roll_error_deg.get(t)) for t in times]
-        row.append(_fmt(lane.final_roll_error_deg))
-        for table in (lane.lateral_error_m, lane.vertical_error_m):
-            row += [_fmt(table.get(t)) for t in times]
-        row += [
-            f'{lane.final_correction:.6f}',
-            _fmt(lane.residual_sf_error_ppm),
-            _fmt(lane.rate_error_ppm),
-            _fmt(lane.drift_removed_pct),
-        ]
-        rows.append(row)
-        for variant, label in (
-            ('printed', '  budget as printed'),
-            ('corrected', '  budget corrected'),
-        ):
-            b = lane.budget.get(variant)
-            if not b:
-                continue
-            row = [label]
-            row += [_fmt(b['roll_error_deg'].get(t)) for t in times]
-            row.append(_fmt(b['final_roll_error_deg']))
-            for key in ('lateral_error_m', 'vertical_error_m'):
-                row += [_fmt(b[key].get(t)) for t in times]
-            row += ['', '', _fmt(b['rate_error_ppm']), _fmt(b['drift_removed_pct'])]
-            rows.append(row)
+def _stream_rows(report: Report) -> list[list[str]]:
+    rows = [['stream', 'count', 'span s', 'rate Hz', 'jitter µs', 'offset µs', 'gaps', 'lost']]
+    for topic, s in report.streams.items():
+        span = s.get('span_s')
+        gaps = s.get('gaps') or {}
+        cut = s.get('incomplete') or {}
+        lost = gaps.get('missing_samples', 0) + cut.get('missing_samples', 0)
+        rows.append(
+            [
+                topic,
+                str(s['count']),
+                f'{span[0]:.3f}–{span[1]:.3f}' if span else '—',
+                _fmt(s.get('rate_hz')),
+                _fmt(_us(s.get('jitter_s'))),
+                _fmt(_us(s.get('offset_s'))),
+                str(gaps.get('count', 0)),
+                str(lost) + (' (end)' if cut.get('missing_samples') else ''),
+            ]
+        )
     return rows
 
 
+def _us(value: Any) -> float:
+    return _num(value) * 1e6
 
 
-def _grid(rows: list[list[str]]) -> list[str]:
+def _incomplete_lines(report: Report) -> list[str]:
+    """What stops short of the flight, and which figures were left out for it."""
+    lines: list[str] = []
+    flight = report.flight_s
+    if flight:
+        for topic, s in report.streams.items():
+            cut = s.get('incomplete')
+            if cut:
+                lines += _wrap(f'INCOMPLETE stream {topic}: {cut["reason"]}')
+    for lane in report.lanes.values():
+        if lane.incomplete:
+            lines += _wrap(
+                f'INCOMPLETE lane {lane.name}: {lane.incomplete["reason"]}: its end figures '
+                '(roll/position at the end, SF left, rate error, drift removed) are left out'
+            )
+    for name, entry in report.sins_minus_gs.items():
+        cut = entry.get('incomplete')
+        if cut:
+            what = 'raw roll gyro' if name == 'imu' else f'lane {name}'
+            lines += _wrap(
+                f'INCOMPLETE SINS − GS ({what}): {cut["reason"]}: its end value is left out'
+            )
+    for name, why in report.left_out.items():
+        lines += _wrap(
+            f'LEFT OUT lane {name}: {why} (exit code {LANE_LEFT_OUT_EXIT})'
+        )
+    return lines
+
+
+def _drop_empty(rows: list[list[str]]) -> list[list[str]]:
+    """Leave out the columns (after the first) that have no value in any row."""
+    keep = [
+        i for i in range(len(rows[0])) if i == 0 or any(r[i] not in ('—', '') for r in rows[1:])
+    ]
+    return [[r[i] for i in keep] for r in rows]
+
+
+def _wrap(text: str) -> list[str]:
+    return textwrap.wrap(text, WIDTH, subsequent_indent='  ', break_on_hyphens=False)
+
+
+def _grid(rows: list[list[str]], left: int = 1) -> list[str]:
+    """Rows as aligned columns: the first ``left`` to the left, the rest to the right."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     return [
         '  '.join(
-            c.ljust(w) if i == 0 and c.startswith(' ') else c.rjust(w)
+            c.ljust(w) if i < left else c.rjust(w)
             for i, (c, w) in enumerate(zip(r, widths, strict=True))
         ).rstrip()
         for r in rows

@@ -1,0 +1,172 @@
+"""Per-stream timing found in a bag, and what each stream covers of the flight.
+
+The flight is what `/imu/data` covers (its first sample averages the period before its
+stamp) joined with `/clock`'s span; without either, every stamped stream's. Each stamped
+stream (`header.stamp`: Imu, JointState, Odometry) gets its count, span, median rate,
+stamp-step jitter, the offset of its stamps on `/imu/data`'s grid, and its losses (steps
+above ``GAP_FACTOR`` median steps, the samples missing in them). A stream that starts or
+ends more than ``EARLY_PERIODS`` of its own periods inside the flight is incomplete: the
+report says so, and leaves out the figures that would be judged at its last sample.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.graph import SENSOR_TOPICS
+from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.report.model import LISTED
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from rollsf_ros.bag import TopicData
+
+EARLY_PERIODS = 2.0
+"""A stream ending (starting) more than this many of its own periods before the flight's
+end (after its start, beyond its first period) is incomplete."""
+
+
+def flight_window(data: dict[str, TopicData]) -> tuple[int, int] | None:
+    """The flight's span, stamps ns: `/imu/data`'s coverage joined with `/clock`'s span."""
+    ends: list[tuple[int, int]] = []
+    imu = data.get('/imu/data')
+    if imu is not None and len(imu) >= 2:
+        ns = imu['stamp_ns']
+        ends.append((int(ns[0] - np.median(np.diff(ns))), int(ns[-1])))
+    clock = data.get('/clock')
+    if clock is not None and len(clock) and 'clock_ns' in clock.arrays:
+        ends.append((int(clock['clock_ns'][0]), int(clock['clock_ns'][-1])))
+    if not ends:
+        ends = [
+            (int(td['stamp_ns'][0]), int(td['stamp_ns'][-1]))
+            for td in data.values()
+            if 'stamp_ns' in td.arrays and len(td)
+        ]
+    if not ends:
+        return None
+    return min(a for a, _ in ends), max(b for _, b in ends)
+
+
+def stamped_topics(data: dict[str, TopicData]) -> list[str]:
+    """Topics with header stamps: the sensor streams first (graph order), then the rest."""
+    order = list(SENSOR_TOPICS)
+    stamped = [t for t, td in data.items() if 'stamp_ns' in td.arrays]
+    return sorted(stamped, key=lambda t: (0, order.index(t), '') if t in order else (1, 0, t))
+
+
+def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64]) -> float:
+    """Offset of a stream's stamps on another's regular grid, s, in (−P/2, P/2].
+
+    The difference of each stamp to the nearest grid stamp, modulo the grid period P. Its
+    median would break where the offset is near ±P/2 (or near 0 with jitter: the
+    differences then wrap to both ends), so the differences are first centred on their
+    circular mean and the median is taken of the unwrapped ones: robust to lost samples
+    and outliers, and to the wrap. A stream late by 310 µs on a 1 kHz grid gives 310 µs;
+    on the same stamps 0. Only stamps within the grid's span count.
+
+    Returns:
+        The offset, s (NaN where no stamp falls within the grid's span).
+    """
+    if len(grid_ns) < 2:
+        return math.nan
+    period = float(np.median(np.diff(grid_ns)))
+    inside = stamps_ns[
+        (stamps_ns >= grid_ns[0] - period / 2) & (stamps_ns <= grid_ns[-1] + period / 2)
+    ]
+    if not inside.size:
+        return math.nan
+    j = np.clip(np.searchsorted(grid_ns, inside), 1, len(grid_ns) - 1)
+    before, after = inside - grid_ns[j - 1], inside - grid_ns[j]
+    d = np.where(np.abs(before) <= np.abs(after), before, after).astype(np.float64)
+    phase = 2.0 * np.pi * d / period
+    centre = period / (2.0 * np.pi) * math.atan2(np.mean(np.sin(phase)), np.mean(np.cos(phase)))
+    unwrapped = (d - centre + period / 2) % period - period / 2 + centre
+    offset = float(np.median(unwrapped))
+    offset = (offset + period / 2) % period - period / 2  # back into (−P/2, P/2]
+    return offset * 1e-9
+
+
+def stream_timing(
+    data: dict[str, TopicData], t0: float, flight: tuple[int, int] | None
+) -> dict[str, dict[str, Any]]:
+    """Timing, losses and coverage of every stamped stream (times are flight time, s).
+
+    Args:
+        data: The bag's topics.
+        t0: Stamp of the flight start (flight time 0), s.
+        flight: The flight's span, ns (:func:`flight_window`).
+
+    Returns:
+        Per topic: count, span_s, rate_hz, period_s, jitter_s (std of the steps that are
+        not gaps), offset_s (on `/imu/data`'s grid), gaps (count, missing_samples,
+        sample_period_s, the first ``LISTED`` with their flight time) and, where it starts
+        late or ends early, ``incomplete`` (reason, span, samples missing at the ends).
+    """
+    imu = data.get('/imu/data')
+    grid = imu['stamp_ns'] if imu is not None and len(imu) >= 2 else None
+    out: dict[str, dict[str, Any]] = {}
+    for topic in stamped_topics(data):
+        ns = data[topic]['stamp_ns']
+        entry: dict[str, Any] = {'count': len(ns)}
+        out[topic] = entry
+        if not len(ns):
+            if flight is not None:
+                entry['incomplete'] = {'reason': 'no message recorded', 'span': None}
+            continue
+        entry['span_s'] = [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0]
+        if len(ns) < 2:
+            continue
+        steps = np.diff(ns)
+        period = float(np.median(steps))
+        gap = steps > GAP_FACTOR * period
+        where = np.flatnonzero(gap)
+        missing = np.rint(steps[where] / period).astype(np.int64) - 1
+        entry['rate_hz'] = 1e9 / period if period > 0 else math.nan
+        entry['period_s'] = period * 1e-9
+        entry['jitter_s'] = float(np.std(steps[~gap])) * 1e-9 if (~gap).any() else math.nan
+        if grid is not None:
+            entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid)
+        entry['gaps'] = {
+            'count': int(where.size),
+            'missing_samples': int(missing.sum()),
+            'sample_period_s': period * 1e-9,
+            'first': [
+                {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
+                for i, m in zip(where[:LISTED], missing[:LISTED], strict=True)
+            ],
+        }
+        if flight is not None:
+            said = _coverage(ns, period, flight, t0)
+            if said:
+                entry['incomplete'] = said
+    return out
+
+
+def _coverage(
+    ns: NDArray[np.int64], period: float, flight: tuple[int, int], t0: float
+) -> dict[str, Any] | None:
+    """How a stream falls short of the flight at either end (None: it covers it)."""
+    start, end = flight
+    late = float(ns[0] - start) - period  # its first sample may average the period before
+    early = float(end - ns[-1])
+    reasons = []
+    missing = 0
+    if late > EARLY_PERIODS * period:
+        reasons.append(f'starts at {float(ns[0]) * 1e-9 - t0:.3f} s')
+        missing += round(late / period)
+    if early > EARLY_PERIODS * period:
+        reasons.append(
+            f'ends at {float(ns[-1]) * 1e-9 - t0:.3f} s of a {(end * 1e-9 - t0):.3f} s flight'
+        )
+        missing += round(early / period)
+    if not reasons:
+        return None
+    return {
+        'reason': ' and '.join(reasons),
+        'span': [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0],
+        'missing_samples': missing,
+    }
