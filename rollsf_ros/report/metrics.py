@@ -32,6 +32,7 @@ from rollsf_ros.report.pairing import (
     true_angle,
     true_increments,
 )
+from rollsf_ros.report.streams import EARLY_PERIODS
 
 if TYPE_CHECKING:
 
@@ -160,7 +161,8 @@ def _rate_error(
     :func:`lanes_window`) and for each interval's own estimate on its own interval
     (`simulated_dk_ppm`, the δK eq. 7 bounds), on the `/imu/data` sample intervals in the
     window with the truth interpolated onto their ends. NaN without the truth, and where
-    the IMU or the truth does not cover the whole window (a stream that ended in it).
+    the IMU and the truth together do not cover the window to within ``EARLY_PERIODS``
+    IMU periods at either end (a stream that ended in it).
 
     Args:
         data: The bag's topics (`/imu/data`, `/truth/imu`).
@@ -177,14 +179,12 @@ def _rate_error(
     inside = iv.select((iv.end > start + 1e-9) & (iv.end <= end + 1e-9))
     if len(inside) < 2:
         return math.nan
-    half = 0.5 * float(np.median(inside.dt))
     paired, swept = true_increments(inside, true)
-    if (
-        len(paired) != len(inside)
-        or inside.start[0] > start + half
-        or inside.end[-1] < end - half
-    ):
-        return math.nan  # the window is not covered: no figure rather than a short one
+    # Covered to within the stream-completeness tolerance at either end, or no figure
+    # (rather than one over a shorter span, said to be the window's).
+    slack = (EARLY_PERIODS + 0.5) * float(np.median(inside.dt))
+    if len(paired) < 2 or paired.start[0] > start + slack or paired.end[-1] < end - slack:
+        return math.nan
     return applied_rate_error(k, paired.rate * paired.dt, bias, paired.dt, swept) / PPM
 
 
