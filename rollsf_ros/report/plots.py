@@ -1,4 +1,9 @@
-"""report.json and the PNG plots written next to a bag."""
+"""report.json and the PNG plots written next to a bag.
+
+Lanes often coincide (every lane is the raw one until its first correction), so each is
+drawn in its own style: line style, width (the first widest, drawn underneath) and
+markers at staggered samples, so that a line on top never hides one below it.
+"""
 
 from __future__ import annotations
 
@@ -21,7 +26,6 @@ if TYPE_CHECKING:
     from pathlib import Path
 
     from numpy.typing import NDArray
-
 
 
 def write_outputs(report: Report, out_dir: Path) -> list[Path]:
@@ -54,8 +58,9 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
 
     if report.roll_error_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-        for name, (t, err) in report.roll_error_series.items():
-            ax.semilogy(t, np.maximum(np.abs(err), 1e-6), label=name)
+        series = report.roll_error_series
+        for style, (name, (t, err)) in zip(_styles(len(series)), series.items(), strict=True):
+            ax.semilogy(t, np.maximum(np.abs(err), 1e-6), label=name, **style)
         ax.set_xlabel('flight time, s')
         ax.set_ylabel('|roll error|, °')
         ax.set_title('Roll error per lane (against the truth)')
@@ -69,30 +74,17 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         ax_k.legend(fontsize='small')
         save(fig, ax_d, 'correction.png')
     if report.residual_rate_series is not None:
-        t, rate = report.residual_rate_series
+        t, rate = (np.asarray(x, dtype=np.float64) for x in report.residual_rate_series)
         limit = float(report.saturation.get('range_dps', GIMBAL_GYRO_RANGE_DPS))
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-        tp, rp = _decimated(np.asarray(t), np.asarray(rate), PLOT_POINTS)
-        ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
-        for sign in (1.0, -1.0):
-            ax.axhline(
-                sign * limit,
-                color='r',
-                ls='--',
-                lw=1,
-                label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
-            )
-        for i, (a, b) in enumerate(_spans(np.abs(np.asarray(rate)) >= limit)):
-            ax.axvspan(t[a], t[b], color='r', alpha=0.15, label='saturated' if i == 0 else None)
-        ax.set_xlabel('flight time, s')
-        ax.set_ylabel('ω_n, °/s')
-        ax.set_title('Residual platform rate (the bag has no true platform rate: measured only)')
+        _residual_rate(ax, t, rate, limit)
         save(fig, ax, 'residual_rate.png')
     if report.sins_minus_gs_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-        for name, (t, diff) in report.sins_minus_gs_series.items():
+        series = report.sins_minus_gs_series
+        for style, (name, (t, diff)) in zip(_styles(len(series)), series.items(), strict=True):
             label = 'raw roll gyro (open loop)' if name == 'imu' else f'lane {name}'
-            ax.plot(t, diff, label=label)
+            ax.plot(t, diff, label=label, **style)
         for i, span in enumerate(report.saturation.get('spans', [])):
             ax.axvspan(
                 span['t_start_s'],
@@ -106,6 +98,59 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         ax.set_title('SINS roll minus the gyrostabilizer roll reference')
         save(fig, ax, 'sins_minus_gs.png')
     return written
+
+
+LINE_STYLES = ('-', '--', '-.', ':')
+MARKERS = ('o', 's', '^', 'D', 'v', 'P')
+MARKS = 12
+"""Markers per line; lane i's are shifted by i/n of their spacing, so they never overlap."""
+
+
+def _styles(n: int) -> list[dict[str, Any]]:
+    """Matplotlib keywords for n lines that stay distinct where they coincide."""
+    out = []
+    for i in range(n):
+        out.append(
+            {
+                'ls': LINE_STYLES[i % len(LINE_STYLES)],
+                'lw': max(3.2 - 0.8 * i, 1.0),
+                'marker': MARKERS[i % len(MARKERS)],
+                'ms': 5,
+                'markevery': (i / max(n, 1) / MARKS, 1.0 / MARKS),
+                'zorder': 2 + i,  # later (thinner) lines on top of the wider ones
+            }
+        )
+    return out
+
+
+NEAR_LIMIT = 0.5
+"""The MEMS range is drawn only where |ω_n| comes within this share of it."""
+
+
+def _residual_rate(
+    ax: Any, t: NDArray[np.float64], rate: NDArray[np.float64], limit: float
+) -> None:
+    """Platform MEMS rate on its own scale; its ±range only where the rate approaches it."""
+    tp, rp = _decimated(t, rate, PLOT_POINTS)
+    peak = float(np.nanmax(np.abs(rate))) if rate.size else math.nan
+    ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
+    if math.isfinite(peak) and peak >= NEAR_LIMIT * limit:
+        for sign in (1.0, -1.0):
+            ax.axhline(
+                sign * limit,
+                color='r',
+                ls='--',
+                lw=1,
+                label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
+            )
+        for i, (a, b) in enumerate(_spans(np.abs(rate) >= limit)):
+            ax.axvspan(t[a], t[b], color='r', alpha=0.15, label='saturated' if i == 0 else None)
+        where = 'saturated' if peak >= limit else 'near its range'
+    else:
+        where = f'{100 * peak / limit:.2g} % of its ±{limit:g} °/s range'
+    ax.set_xlabel('flight time, s')
+    ax.set_ylabel('ω_n, °/s')
+    ax.set_title(f'Platform MEMS rate ω_n (measured): max {peak:.3g} °/s, {where}')
 
 
 PLOT_POINTS = 200_000
@@ -161,8 +206,11 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
             f = iv.get('filter') or {}
             # a lane that also subtracts a bias applies K − b/ω as its effective factor
             omega = _num(f.get('mean_rate'))
-            slope = (iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
-                     if biased and math.isfinite(omega) and omega != 0.0 else 0.0)
+            slope = (
+                iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
+                if biased and math.isfinite(omega) and omega != 0.0
+                else 0.0
+            )
             k_ppm.append((iv['correction'] - slope - 1.0) / PPM)
             if kalman:
                 sigma = _num(f.get('effective_sf_sigma')) / PPM
