@@ -33,7 +33,6 @@ from rollsf_ros.report.model import (
 )
 
 if TYPE_CHECKING:
-
     from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData

@@ -28,7 +28,6 @@ ESTIMATOR_INPUTS: dict[str, str] = {
 """The streams the estimator side of the graph needs, with their types."""
 
 
-
 def expected_type(topic: str) -> str | None:
     """The message type the graph uses on a topic (None: not a topic of the graph)."""
     if topic in SENSOR_TOPICS:

@@ -17,8 +17,6 @@ from rollsf_ros.report.model import (
 )
 
 if TYPE_CHECKING:
-
-
     from rollsf_ros.bag import TopicData
 
 
@@ -142,8 +140,6 @@ def _estimate(f: dict[str, Any]) -> dict[str, Any]:
             f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s'
         )
     return out
-
-
 
 
 def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:

@@ -3,18 +3,11 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-
-
-    pass
+from typing import Any
 
 
 def _num(value: Any) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
-
-
 
 
 def _fmt(value: float | None) -> str:

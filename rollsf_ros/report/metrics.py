@@ -35,7 +35,6 @@ from rollsf_ros.report.pairing import (
 from rollsf_ros.report.streams import EARLY_PERIODS
 
 if TYPE_CHECKING:
-
     from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData
@@ -203,8 +202,6 @@ def _window_mean(
     return float(np.mean(np.abs(w) if absolute else w))
 
 
-
-
 def _swept_angle(
     data: dict[str, TopicData], t0: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
@@ -274,9 +271,7 @@ def _sins_minus_gs(
     swept = float(np.sum(d_sins))
     excluded = int(np.count_nonzero(~valid) + np.sum(iv.missing))
     used = np.flatnonzero(valid)
-    span = (
-        [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
-    )
+    span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
     summary: dict[str, dict[str, Any]] = {
         'imu': {
             'final_deg': float(diff[-1]) / DEG,
@@ -311,6 +306,7 @@ def _sins_minus_gs(
         }
         series[name] = (tl - t0, lane_diff / DEG)
     return summary, series
+
 
 def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
     """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).

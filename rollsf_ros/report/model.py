@@ -160,8 +160,6 @@ class Report:
         return json.dumps(_finite(doc), indent=2, sort_keys=False)
 
 
-
-
 def _finite(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None

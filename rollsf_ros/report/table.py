@@ -44,7 +44,7 @@ def format_table(report: Report) -> str:
             lines.append('')
             lines += _grid(_budget_rows(report), left=2)
             lines += _wrap(
-                'budget: analytic magnitudes (worst case), as printed (the paper\'s inputs and '
+                "budget: analytic magnitudes (worst case), as printed (the paper's inputs and "
                 'arithmetic) and corrected; what each uses: report.json '
                 'lanes.<lane>.budget.basis. SF ppm: measured, the rate error over the last '
                 'interval; budget, the residual SF error (eq. 7 / GS floor)'
@@ -176,9 +176,7 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
         else:
             verdict = 'rejected'
             skipped = f' ({f["skipped"]} samples not used)' if f.get('skipped') else ''
-            notes.append(
-                f'interval {iv["index"]} rejected: {iv["reason"]}, K held{skipped}'
-            )
+            notes.append(f'interval {iv["index"]} rejected: {iv["reason"]}, K held{skipped}')
         row = [str(iv['index']), _fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
         if kalman:
             # Δ1 and bias alone only where observable; their sum always.
@@ -228,7 +226,7 @@ def _sensor_lines(report: Report) -> list[str]:
     )
     lines.append(f'stamp gaps: {gaps or "none"}')
     if report.streams:
-        lines.append('streams (flight time; offset: of the stamps on /imu/data\'s grid):')
+        lines.append("streams (flight time; offset: of the stamps on /imu/data's grid):")
         lines += ['  ' + line for line in _grid(_stream_rows(report))]
     sat = report.saturation
     if sat:
@@ -293,9 +291,7 @@ def _incomplete_lines(report: Report) -> list[str]:
                 f'INCOMPLETE SINS − GS ({what}): {cut["reason"]}: its end value is left out'
             )
     for name, why in report.left_out.items():
-        lines += _wrap(
-            f'LEFT OUT lane {name}: {why} (exit code {LANE_LEFT_OUT_EXIT})'
-        )
+        lines += _wrap(f'LEFT OUT lane {name}: {why} (exit code {LANE_LEFT_OUT_EXIT})')
     return lines
 
 
