@@ -299,6 +299,7 @@ def test_report_json_and_plots_have_the_budget(every_lane: Path) -> None:
         assert (every_lane / png).stat().st_size > 10_000, png  # a drawn figure, not empty
     text = format_table(build_report(every_lane))
     assert text.count('budget as printed') == text.count('budget corrected') == 4
+    assert max(map(len, text.splitlines())) <= 100  # four lanes, Kalman intervals included
     assert 'eq7 corr ppm' in text
     assert 'sim δK ppm' in text
 
