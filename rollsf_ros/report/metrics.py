@@ -190,10 +190,19 @@ def _rate_error(
 def _window_mean(
     td: TopicData | None, start: float, end: float, *, absolute: bool = False
 ) -> float:
-    """Mean of angular_velocity.x (|·| if absolute) over the samples stamped in (start, end]."""
-    if td is None or not len(td):
+    """Mean of angular_velocity.x (|·| if absolute) over the samples stamped in (start, end].
+
+    NaN where the stream does not cover a finite window to within ``EARLY_PERIODS`` of its
+    own periods at either end (it started late or stopped in it): a mean over part of the
+    window would be given as the window's.
+    """
+    if td is None or len(td) < 2:
         return math.nan
     t = td['stamp']
+    if math.isfinite(start) and math.isfinite(end):
+        slack = (EARLY_PERIODS + 1.0) * float(np.median(np.diff(t)))
+        if t[0] > start + slack or t[-1] < end - slack:
+            return math.nan
     inside = (t > start + 1e-9) & (t <= end + 1e-9)
     w = td['angular_velocity'][inside, 0]
     w = w[np.isfinite(w)]

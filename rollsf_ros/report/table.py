@@ -40,6 +40,8 @@ def format_table(report: Report) -> str:
     lines = _wrap(head)
     if report.truth and report.lanes:
         lines += _grid(_error_rows(report))
+        if any(lane.incomplete for lane in report.lanes.values()):
+            lines.append('* stops short of the flight: its end figures are left out (below)')
         if any(lane.budget for lane in report.lanes.values()):
             lines.append('')
             lines += _grid(_budget_rows(report), left=2)
@@ -100,7 +102,7 @@ def _error_rows(report: Report) -> list[list[str]]:
         end = _end(lane)
         rows.append(
             [
-                lane.name,
+                f'{lane.name}*' if lane.incomplete else lane.name,
                 *[_fmt(lane.roll_error_deg.get(t)) for t in times],
                 _fmt(lane.final_roll_error_deg),
                 _fmt(end['lat']),
@@ -212,7 +214,8 @@ def _sensor_lines(report: Report) -> list[str]:
             f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° '
             f'(apparent SF error {_fmt(imu["apparent_sf_error_ppm"])} ppm'
             + (
-                f'; {left_out} samples left out: GS reference saturated or IMU sample missing'
+                f'; {left_out} samples left out: GS reference not valid (platform gyro saturated, '
+                'a gimbal sample lost or its stream stopped) or IMU sample missing'
                 if left_out
                 else ''
             )
