@@ -175,6 +175,28 @@ def test_gimbal_stamps_310us_late_are_measured_and_paired(tmp: Path) -> None:
     assert '310' in next(line for line in text.splitlines() if '/gimbal/imu ' in line)
 
 
+def test_lanes_are_compared_with_a_truth_on_another_rate(full: Report, tmp: Path) -> None:
+    """The truth's odometry and roll at 5 Hz against lanes at 10 Hz: the truth is
+    interpolated onto every lane stamp (unwrapped roll, position), not only shared ones."""
+    bag = rewrite(
+        tmp / 'truth_5hz',
+        lambda topic, i, log_ns, data: None
+        if topic in ('/truth/odom', '/truth/roll') and i % 2
+        else (log_ns, data),
+    )
+    r = build_report(bag)
+    assert r.streams['/truth/odom']['rate_hz'] == pytest.approx(5.0)
+    for name in ('raw', 'paper'):
+        t, _ = r.roll_error_series[name]
+        assert len(t) == 100, name  # every 10 Hz output, half of them between truth samples
+        lane, whole = r.lanes[name], full.lanes[name]
+        assert lane.final_roll_error_deg == pytest.approx(whole.final_roll_error_deg, abs=1e-9)
+        # Between samples the truth's roll is linear to the spin's change over 0.2 s.
+        assert lane.max_roll_error_after_first_deg == pytest.approx(
+            whole.max_roll_error_after_first_deg, abs=1e-3
+        )
+
+
 # ------------------------------------------------------------------ b: stops short
 
 

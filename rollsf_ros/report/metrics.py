@@ -355,23 +355,32 @@ def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str
 def _lane_truth(
     lane: LaneReport, data: dict[str, TopicData], roll_truth: NDArray[np.float64], t0: float
 ) -> tuple[Any, Any] | None:
-    """A lane against the truth at their common stamps, into ``lane``.
+    """A lane against the truth at the lane's output stamps, into ``lane``.
 
-    Its errors at the report times, the final one, and the largest after the first
+    The truth is interpolated onto the lane's stamps within its span (exact where the two
+    share stamps, as in a simulated run), so a lane on another rate or clock is compared
+    too. Its errors at the report times, the final one, and the largest after the first
     accepted correction.
 
     Returns:
-        (flight time s, roll error °) for the plot; None without a common stamp.
+        (flight time s, roll error °) for the plot; None where no lane output falls within
+        the truth's span.
     """
     truth, odom = data['/truth/odom'], data[f'/{lane.name}/sins/odom']
     roll_lane = _roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
-    ia, ib = _matched(odom['stamp_ns'], truth['stamp_ns'])
-    if not len(ia):
+    tns = truth['stamp_ns']
+    inside = (odom['stamp_ns'] >= tns[0]) & (odom['stamp_ns'] <= tns[-1])
+    if not inside.any():
         return None
-    t = odom['stamp'][ia]
-    roll_err = (roll_lane[ia] - roll_truth[ib]) / DEG
-    dpos = odom['position'][ia] - truth['position'][ib]
-    lateral = cross_track(dpos, _track_direction(truth)[ib])
+    ns = odom['stamp_ns'][inside]
+    t = odom['stamp'][inside]
+    roll_err = (roll_lane[inside] - at(tns, roll_truth, ns)) / DEG
+    true_pos = np.column_stack([at(tns, truth['position'][:, k], ns) for k in range(3)])
+    dpos = odom['position'][inside] - true_pos
+    heading = _track_direction(truth)
+    u = np.column_stack([at(tns, heading[:, k], ns) for k in range(2)])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)  # between samples: a unit vector again
+    lateral = cross_track(dpos, u)
     lane.roll_error_deg = _at_times(t, roll_err, t0)
     lane.lateral_error_m = _at_times(t, lateral, t0)
     lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
