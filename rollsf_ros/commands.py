@@ -110,7 +110,8 @@ def _spin_record_report(
             parameters must leave one error line alone).
 
     Returns:
-        0; 130/143 when a signal stopped the run; 2 when the recorder stopped (disk full).
+        0; 3 when a lane produced nothing (left out of the report); 130/143 when a signal
+        stopped the run; 2 when the recorder stopped (disk full).
 
     Raises:
         CommandError: A node rejected its parameters, or the bag could not be created.
@@ -155,7 +156,7 @@ def _spin_record_report(
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USER_ERROR
     if not run.interrupted:
-        return 0
+        return report.exit_code  # 3: a lane produced nothing
     return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
 
 
@@ -239,7 +240,7 @@ def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = 
         allow_partial: Report on the readable part of a damaged bag.
 
     Returns:
-        0.
+        0; 3 when a lane produced nothing (left out of the report).
 
     Raises:
         BagError: The bag cannot be read (the CLI turns it into one line and exit 2).
@@ -255,7 +256,7 @@ def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = 
         raise CommandError(msg) from err
     for path in written:
         print(f'wrote {path}')
-    return 0
+    return report.exit_code  # 3: a lane produced nothing
 
 
 def write_params(config: RunConfig, out: Path | None) -> int:

@@ -131,8 +131,6 @@ def test_module_imports_without_rclpy(module: str) -> None:
     assert proc.stdout.strip() == 'False', f'{module} imports rclpy'
 
 
-@pytest.mark.xfail(strict=True, reason='rollsf_ros/bag.py imports rclpy.qos.QoSProfile at '
-                   'module level (for the writer); the bag package split owns that module')
 def test_reading_a_bag_and_its_report_do_not_import_rclpy() -> None:
     bag = ROOT / 'bags' / 'paper_3600'
     proc = _loaded('import sys, rollsf_ros.report\n'

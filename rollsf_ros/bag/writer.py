@@ -8,7 +8,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, BinaryIO
 
-from rclpy.qos import QoSProfile
 from rosbags.rosbag2 import (
     CompressionFormat,
     CompressionMode,
@@ -28,13 +27,13 @@ from rollsf_ros.bag.storage import (
     decompress,
 )
 from rollsf_ros.bag.typestore import jazzy_typestore
-from rollsf_ros.qos import to_rosbags_qos
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
     from types import TracebackType
     from typing import Self
 
+    from rclpy.qos import QoSProfile
     from rosbags.interfaces import Connection
 
 __all__ = ['COMPRESSIONS', 'BagWriter', 'fill_crcs']
@@ -271,6 +270,11 @@ class BagWriter:
         if name in self._connections:
             msg = f'{self._path}: topic {name} is already in the bag (as {self._msgtypes[name]})'
             raise BagError(msg)
+        # rclpy only when writing: reading a bag (the report, Monte Carlo) stays ROS-free
+        from rclpy.qos import QoSProfile
+
+        from rollsf_ros.qos import to_rosbags_qos
+
         profiles = [qos] if isinstance(qos, QoSProfile) else list(qos)
         typestore = jazzy_typestore()
         if msgtype not in typestore.fielddefs:

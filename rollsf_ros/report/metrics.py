@@ -1,0 +1,395 @@
+"""Figures computed over a bag's arrays: rolls, spans, SF and rate errors, SINS − GS, gaps."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.models.metrics import (
+    applied_rate_error,
+    cross_track,
+    effective_sf_error,
+    track_direction,
+)
+from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
+from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
+from rollsf_ros.report.model import (
+    LISTED,
+    REPORT_TIMES_S,
+    LaneReport,
+)
+from rollsf_ros.report.pairing import (
+    at,
+    covered,
+    imu_intervals,
+    overlapping,
+    true_angle,
+    true_increments,
+)
+from rollsf_ros.report.streams import EARLY_PERIODS
+from rollsf_ros.topics import ESTIMATOR_INPUTS
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from rollsf_ros.bag import TopicData
+
+
+def _lanes(topics: dict[str, TopicData] | set[str]) -> list[str]:
+    names = sorted(
+        t.split('/')[1] for t in topics if t.endswith('/sins/odom') and t.count('/') == 3
+    )
+    return sorted(names, key=lambda n: (n != 'raw', n))
+
+
+def _matched(
+    a: NDArray[np.int64], b: NDArray[np.int64]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Indices of the stamps common to a and b."""
+    _, ia, ib = np.intersect1d(a, b, assume_unique=False, return_indices=True)
+    return ia, ib
+
+
+def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) -> dict[str, float]:
+    out: dict[str, float] = {}
+    if len(t) < 2:
+        return out
+    step = float(np.median(np.diff(t)))
+    for when in REPORT_TIMES_S:
+        i = int(np.searchsorted(t, t0 + when - 1e-9))
+        if i < len(t) and abs(t[i] - (t0 + when)) < 0.5 * max(step, 1e-9):
+            out[f'{when:g}'] = float(values[i])
+    return out
+
+
+def _roll(data: dict[str, TopicData], odom_topic: str, roll_topic: str) -> NDArray[np.float64]:
+    """Unwrapped roll at each odometry message: the node's Float64 roll where recorded."""
+    odom = data[odom_topic]
+    roll = data.get(roll_topic)
+    n = len(odom)
+    if roll is not None and len(roll) and abs(len(roll) - n) <= 1:
+        # Published right after each odometry message: index-aligned; an interrupted run
+        # may have recorded one of a pair only.
+        out = np.full(n, np.nan)
+        m = min(n, len(roll))
+        out[:m] = roll['data'][:m]
+        return out
+    return np.unwrap(quat_to_rpy(odom['orientation'])[0])
+
+
+def _flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
+    """Flight start stamp t0 and duration, s: from the truth, else the gimbal, else the IMU."""
+    for topic in ('/truth/odom', '/gimbal/joint_states', '/gimbal/imu', '/imu/data'):
+        td = data.get(topic)
+        if td is not None and len(td):
+            t = td['stamp']
+            return float(t[0]), float(t[-1] - t[0])
+    return math.nan, math.nan
+
+
+def _mean_spin(data: dict[str, TopicData], duration: float) -> float:
+    """Mean roll rate, rad/s: the true one where recorded, else the roll gyro's."""
+    for topic in ('/truth/imu', '/imu/data'):
+        td = data.get(topic)
+        if td is not None and len(td) >= 2:
+            t, w = td['stamp'], td['angular_velocity'][:, 0]
+            if topic == '/truth/imu':  # instantaneous rates: trapezoid
+                return float(np.trapezoid(w, t) / (t[-1] - t[0]))
+            return float(np.sum(w[1:] * np.diff(t)) / (t[-1] - t[0]))  # interval averages
+    return math.nan
+
+
+def _track_direction(odom: TopicData) -> NDArray[np.float64]:
+    """Unit horizontal direction of the true track at each `/truth/odom` sample (east, north).
+
+    The true velocity (the body-frame twist rotated to ENU), as Monte Carlo uses it
+    (:func:`rollsf_ros.models.metrics.track_direction`).
+    """
+    velocity = quat_rotate(odom['orientation'], odom['linear_velocity'])
+    return track_direction(velocity, odom['position'] - odom['position'][:1])
+
+
+def _true_sf_error(data: dict[str, TopicData]) -> tuple[float, tuple[float, float] | None]:
+    """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1, paired by stamp.
+
+    Over the `/imu/data` sample intervals that `/truth/imu` covers (the truth interpolated
+    onto their ends), so that streams ending apart do not compare different spans.
+
+    Returns:
+        The SF error (NaN without both streams) and the span it covers (stamps s).
+    """
+    meas, true = data.get('/imu/data'), data.get('/truth/imu')
+    if meas is None or true is None or len(meas) < 2 or len(true) < 2:
+        return math.nan, None
+    iv, swept_true = true_increments(imu_intervals(meas), true)
+    if not len(iv):
+        return math.nan, None
+    span = (float(iv.start[0]), float(iv.end[-1]))
+    return effective_sf_error(iv.rate * iv.dt, swept_true), span
+
+
+def lanes_window(
+    reports: dict[str, LaneReport], lane: LaneReport, t0: float
+) -> tuple[float, float, float, float] | None:
+    """The last complete interval (flight time start, end) and the K, bias applied there.
+
+    The lane's own intervals; for a lane without any (raw) those of another lane, with
+    K = 1, bias = 0. None when no interval is known.
+    """
+    ivs = lane.intervals or next((r.intervals for r in reports.values() if r.intervals), [])
+    if not ivs or ivs[-1].get('t_start_s') is None or ivs[-1].get('t_end_s') is None:
+        return None
+    k, bias = 1.0, 0.0
+    if lane.intervals and len(ivs) >= 2:
+        k = float(ivs[-2]['correction'])
+        bias = float(ivs[-2].get('bias_dph', 0.0)) * DEG_PER_HOUR
+    return t0 + float(ivs[-1]['t_start_s']), t0 + float(ivs[-1]['t_end_s']), k, bias
+
+
+def _rate_error(
+    data: dict[str, TopicData], window: tuple[float, float, float, float] | None
+) -> float:
+    """Effective roll-rate error over a window, ppm: Σ(K·ω_x − bias)·dt / ∫ω_true dt − 1.
+
+    One function for the lane's last interval (the K and bias it applied there,
+    :func:`lanes_window`) and for each interval's own estimate on its own interval
+    (`simulated_dk_ppm`, the δK eq. 7 bounds), on the `/imu/data` sample intervals in the
+    window with the truth interpolated onto their ends. NaN without the truth, and where
+    the IMU and the truth together do not cover the window to within ``EARLY_PERIODS``
+    IMU periods at either end (a stream that ended in it).
+
+    Args:
+        data: The bag's topics (`/imu/data`, `/truth/imu`).
+        window: Stamps (start, end] in s, and the K and bias (rad/s) applied there.
+
+    Returns:
+        The rate error, ppm (NaN where it cannot be computed).
+    """
+    meas, true = data.get('/imu/data'), data.get('/truth/imu')
+    if window is None or meas is None or true is None or len(meas) < 2 or len(true) < 2:
+        return math.nan
+    start, end, k, bias = window
+    iv = imu_intervals(meas)
+    inside = iv.select((iv.end > start + 1e-9) & (iv.end <= end + 1e-9))
+    if len(inside) < 2:
+        return math.nan
+    paired, swept = true_increments(inside, true)
+    # Covered to within the stream-completeness tolerance at either end, or no figure
+    # (rather than one over a shorter span, said to be the window's).
+    slack = (EARLY_PERIODS + 0.5) * float(np.median(inside.dt))
+    if len(paired) < 2 or paired.start[0] > start + slack or paired.end[-1] < end - slack:
+        return math.nan
+    return applied_rate_error(k, paired.rate * paired.dt, bias, paired.dt, swept) / PPM
+
+
+def _window_mean(
+    td: TopicData | None, start: float, end: float, *, absolute: bool = False
+) -> float:
+    """Mean of angular_velocity.x (|·| if absolute) over the samples stamped in (start, end].
+
+    NaN where the stream does not cover a finite window to within ``EARLY_PERIODS`` of its
+    own periods at either end (it started late or stopped in it): a mean over part of the
+    window would be given as the window's.
+    """
+    if td is None or len(td) < 2:
+        return math.nan
+    t = td['stamp']
+    if math.isfinite(start) and math.isfinite(end):
+        slack = (EARLY_PERIODS + 1.0) * float(np.median(np.diff(t)))
+        if t[0] > start + slack or t[-1] < end - slack:
+            return math.nan
+    inside = (t > start + 1e-9) & (t <= end + 1e-9)
+    w = td['angular_velocity'][inside, 0]
+    w = w[np.isfinite(w)]
+    if not w.size:
+        return math.nan
+    return float(np.mean(np.abs(w) if absolute else w))
+
+
+def _swept_angle(
+    data: dict[str, TopicData], t0: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """True roll angle swept from the start, (flight time s, rad), from `/truth/imu`."""
+    true = data.get('/truth/imu')
+    if true is None or len(true) < 2:
+        return None
+    ns, swept = true_angle(true)
+    return np.asarray(ns * 1e-9 - t0, dtype=np.float64), swept
+
+
+def _sins_minus_gs(
+    data: dict[str, TopicData], lanes: list[str], t0: float, limit: float
+) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, Any]]]:
+    """SINS − GS roll over the flight: the raw roll gyro's, and each lane's.
+
+    On the `/imu/data` sample intervals (:mod:`.pairing`): the raw SINS increment is ω_x·dt
+    of each sample; the GS roll reference γ_GS = ∫ω_n dt − encoder (METHOD.md Fig. 2) is
+    built on each gimbal stream's own stamps (the platform gyro's integral on
+    `/gimbal/imu`'s, the encoder on `/gimbal/joint_states`') and interpolated onto the ends
+    of each IMU interval, so no stream needs another's stamps, rate or count. The
+    difference is accumulated interval by interval, leaving out the intervals where the GS
+    reference is not valid or the SINS increment unknown: overlapping a platform gyro
+    sample at or above its range ``limit`` (the clipped rate misses the platform's motion)
+    or not finite, a lost encoder reading (it spoils the steps on both sides), a gap in a
+    gimbal stream, outside either gimbal stream's span; the IMU samples lost in a gap are
+    left out too (counted in ``excluded_samples``). Its end value over the SINS angle of
+    the same intervals is the SF error the flight shows (eq. 2 over the flight). A lane's
+    roll (its unwrapped Euler roll, equal to the integrated roll rate while pitch and yaw
+    stay small) is compared at its output stamps the same way, from the raw difference at
+    its first output, leaving out the output steps that hold a left-out interval.
+    ``span_s`` is the flight time covered (first to last interval compared).
+    """
+    imu, joint, gimu = (data.get(t) for t in ESTIMATOR_INPUTS)
+    if imu is None or joint is None or gimu is None or min(map(len, (imu, joint, gimu))) < 2:
+        return {}, {}
+    iv = imu_intervals(imu)
+    g_ns, j_ns = gimu['stamp_ns'], joint['stamp_ns']
+    residual = gimu['angular_velocity'][:, 0]
+    g_step = np.diff(g_ns)
+    with np.errstate(invalid='ignore'):
+        g_bad = ~np.isfinite(residual[1:]) | (np.abs(residual[1:]) >= limit)
+    g_bad |= g_step > GAP_FACTOR * np.median(g_step)
+    # Row 0 is the empty interval (gs_roll's convention); a bad row adds nothing.
+    increments = np.where(g_bad, 0.0, residual[1:]) * g_step * 1e-9
+    platform = np.concatenate(([0.0], np.cumsum(increments)))
+    encoder = joint['position']
+    good = np.isfinite(encoder)
+    if not good.any():
+        return {}, {}
+    held = encoder[np.maximum.accumulate(np.where(good, np.arange(len(encoder)), 0))]
+    held = np.unwrap(np.where(np.isfinite(held), held, encoder[good][0]))
+    j_step = np.diff(j_ns)
+    # A lost encoder reading spoils the steps on both sides of it.
+    j_bad = ~good[1:] | ~good[:-1] | (j_step > GAP_FACTOR * np.median(j_step))
+
+    def gs(when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        return at(g_ns, platform, when_ns) - at(j_ns, held, when_ns)
+
+    valid = covered(iv, g_ns) & covered(iv, j_ns) & np.isfinite(iv.rate)
+    valid &= ~overlapping(iv, g_ns[:-1][g_bad], g_ns[1:][g_bad])
+    valid &= ~overlapping(iv, j_ns[:-1][j_bad], j_ns[1:][j_bad])
+    d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
+    d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
+    diff = np.cumsum(d_sins - d_gs)
+    t = iv.end
+    swept = float(np.sum(d_sins))
+    excluded = int(np.count_nonzero(~valid) + np.sum(iv.missing))
+    used = np.flatnonzero(valid)
+    span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
+    summary: dict[str, dict[str, Any]] = {
+        'imu': {
+            'final_deg': float(diff[-1]) / DEG,
+            'at_deg': _at_times(t, diff / DEG, t0),
+            'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
+            'excluded_samples': excluded,
+            'span_s': span,
+        }
+    }
+    series: dict[str, tuple[Any, Any]] = {'imu': (t - t0, diff / DEG)}
+    if not used.size:
+        return summary, series
+    # Left-out intervals (and lost samples) ending at or before each stamp.
+    bad_before = np.concatenate(([0], np.cumsum(~valid | iv.after_gap)))
+    first, last = iv.start_ns[used[0]], iv.end_ns[used[-1]]
+    for name in lanes:
+        odom = data[f'/{name}/sins/odom']
+        roll = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
+        keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
+        if not keep.any():
+            continue
+        o_ns = odom['stamp_ns'][keep]
+        step = np.diff(roll[keep]) - np.diff(gs(o_ns))
+        clean = np.diff(bad_before[np.searchsorted(iv.end_ns, o_ns, side='right')]) == 0
+        anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
+        lane_diff = anchor + np.concatenate(([0.0], np.cumsum(np.where(clean, step, 0.0))))
+        tl = o_ns * 1e-9
+        summary[name] = {
+            'final_deg': float(lane_diff[-1]) / DEG,
+            'at_deg': _at_times(tl, lane_diff / DEG, t0),
+            'span_s': [float(tl[0]) - t0, float(tl[-1]) - t0],
+        }
+        series[name] = (tl - t0, lane_diff / DEG)
+    return summary, series
+
+
+def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
+    """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).
+
+    The measured (clipped) rate: the bag has no true platform rate (`/gimbal/residual_rate`
+    mirrors the same reading at the output rate).
+    """
+    gimu = data.get('/gimbal/imu')
+    if gimu is None or len(gimu) < 2:
+        return None
+    return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
+
+
+def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
+    """Platform MEMS samples at or above its range, and the spans they form."""
+    gimu = data.get('/gimbal/imu')
+    if gimu is None or not len(gimu):
+        return {}
+    rate = gimu['angular_velocity'][:, 0]
+    t = gimu['stamp']
+    hit = np.abs(rate) >= limit
+    edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return {
+        'range_dps': limit / DEG,
+        'samples': int(hit.sum()),
+        'share_pct': 100.0 * float(hit.mean()),
+        'max_abs_rate_dps': float(np.nanmax(np.abs(rate))) / DEG,
+        'span_count': int(starts.size),
+        'spans': [
+            {'t_start_s': float(t[a]) - t0, 't_end_s': float(t[b]) - t0}
+            for a, b in zip(starts[:LISTED], ends[:LISTED], strict=True)
+        ],
+    }
+
+
+def _lane_truth(
+    lane: LaneReport, data: dict[str, TopicData], roll_truth: NDArray[np.float64], t0: float
+) -> tuple[Any, Any] | None:
+    """A lane against the truth at the lane's output stamps, into ``lane``.
+
+    The truth is interpolated onto the lane's stamps within its span (exact where the two
+    share stamps, as in a simulated run), so a lane on another rate or clock is compared
+    too. Its errors at the report times, the final one, and the largest after the first
+    accepted correction.
+
+    Returns:
+        (flight time s, roll error °) for the plot; None where no lane output falls within
+        the truth's span.
+    """
+    truth, odom = data['/truth/odom'], data[f'/{lane.name}/sins/odom']
+    roll_lane = _roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
+    tns = truth['stamp_ns']
+    inside = (odom['stamp_ns'] >= tns[0]) & (odom['stamp_ns'] <= tns[-1])
+    if not inside.any():
+        return None
+    ns = odom['stamp_ns'][inside]
+    t = odom['stamp'][inside]
+    roll_err = (roll_lane[inside] - at(tns, roll_truth, ns)) / DEG
+    true_pos = np.column_stack([at(tns, truth['position'][:, k], ns) for k in range(3)])
+    dpos = odom['position'][inside] - true_pos
+    heading = _track_direction(truth)
+    u = np.column_stack([at(tns, heading[:, k], ns) for k in range(2)])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)  # between samples: a unit vector again
+    lateral = cross_track(dpos, u)
+    lane.roll_error_deg = _at_times(t, roll_err, t0)
+    lane.lateral_error_m = _at_times(t, lateral, t0)
+    lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
+    lane.final_roll_error_deg = float(roll_err[-1])
+    lane.final_lateral_error_m = float(lateral[-1])
+    lane.final_vertical_error_m = float(dpos[-1, 2])
+    first = next(
+        (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
+        None,
+    )
+    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), lane.name == 'raw')
+    if after.any():
+        lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
+    return t - t0, roll_err
