@@ -248,6 +248,7 @@ def _add_report(sub: argparse._SubParsersAction[_Parser]) -> None:
                    help='folder for report.json and the plots (default: the bag folder)')
     p.add_argument('--allow-partial', action='store_true',
                    help='report on the readable part of a truncated or corrupt bag')
+    _add_remap(p)
     p.set_defaults(func=_report)
 
 
@@ -256,7 +257,8 @@ def _report(args: argparse.Namespace) -> int:
     from rollsf_ros.commands import report_bag
 
     try:
-        return report_bag(args.bag, args.out, allow_partial=args.allow_partial)
+        return report_bag(args.bag, args.out, allow_partial=args.allow_partial,
+                          remap=_remaps(args))
     except BagError as err:
         raise _bag_error(err) from err
 

@@ -231,13 +231,15 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
                                progress=progress, warnings=warnings)
 
 
-def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = False) -> int:
+def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = False,
+               remap: dict[str, str] | None = None) -> int:
     """`rollsf report`: the report and plots of a bag alone.
 
     Args:
         bag: The bag folder (or .mcap file).
         out_dir: Where report.json and the plots go (default: the bag folder).
         allow_partial: Report on the readable part of a damaged bag.
+        remap: Recorded topic -> contract topic (a bag with topic names of its own).
 
     Returns:
         0; 3 when a lane produced nothing (left out of the report).
@@ -246,7 +248,7 @@ def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = 
         BagError: The bag cannot be read (the CLI turns it into one line and exit 2).
         CommandError: The report cannot be written.
     """
-    report = build_report(bag, allow_partial=allow_partial)
+    report = build_report(bag, allow_partial=allow_partial, remap=remap)
     print(format_table(report))
     out = out_dir or (bag if bag.is_dir() else bag.parent)
     try:

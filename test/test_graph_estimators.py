@@ -192,6 +192,10 @@ def test_real_timing_meets_the_synchronous_flights_figures(
     best = report.lanes['kalman_aided']
     assert best.max_roll_error_after_first_deg <= 0.5
     assert abs(best.rate_error_ppm) <= 10.0
-    # at constant spin the 50 µs left of the offset is not observable: said, prior kept
+    # at constant spin the 50 µs left of the offset is not observable: said, prior kept;
+    # the drift/SF confound is said too
     last = real.lanes['kalman_aided'].estimates[-1]
     assert not last.time_offset_observed
+    said = best.estimate['timing_statement']
+    assert 'time offset not observable' in said
+    assert 'would read as an SF error of r' in said

@@ -47,6 +47,7 @@ def build_report(
     published: dict[str, int] | None = None,
     allow_partial: bool = False,
     gimbal_gyro_range_dps: float = GIMBAL_GYRO_RANGE_DPS,
+    remap: dict[str, str] | None = None,
 ) -> Report:
     """Compute the report of a bag.
 
@@ -55,6 +56,7 @@ def build_report(
         published: Messages published per topic during the run (None for a bag alone).
         allow_partial: Report on the readable part of a damaged bag instead of raising.
         gimbal_gyro_range_dps: Platform MEMS range for the saturation count, °/s.
+        remap: Recorded topic -> contract topic (a bag with topic names of its own).
 
     Returns:
         The report.
@@ -63,7 +65,7 @@ def build_report(
         BagError: The bag cannot be read, has a graph topic with another type, sensor
             stamps that go backwards, or nothing to report on.
     """
-    data, partial = _read(bag, allow_partial=allow_partial)
+    data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
     check_stamps(data, bag)
     lanes = _lanes(data)
@@ -166,14 +168,15 @@ def build_report(
     )
 
 
-def _read(bag: Path, *, allow_partial: bool) -> tuple[dict[str, TopicData], bool]:
+def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
+          ) -> tuple[dict[str, TopicData], bool]:
     """The bag's topics, and whether only the readable part of a damaged bag was read."""
     try:
-        return read_bag(bag), False
+        return read_bag(bag, remap=remap), False
     except BagDamagedError:
         if not allow_partial:
             raise
-        return read_bag(bag, allow_partial=True), True
+        return read_bag(bag, allow_partial=True, remap=remap), True
 
 
 def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:

@@ -103,6 +103,13 @@ FILTER_FIELDS = (
     'roll_sigma',
     'skipped',
     'nis',
+    'time_offset',
+    'time_offset_sigma',
+    'time_offset_observed',
+    'clock_drift',
+    'clock_drift_sigma',
+    'drift_sf_correlation',
+    'drift_observed',
 )
 """Kalman-interval fields read back from the corrector's /diagnostics key-values."""
 
@@ -139,7 +146,39 @@ def _estimate(f: dict[str, Any]) -> dict[str, Any]:
             f'{_fmt(out["effective_sf_error_ppm"])} ± {_fmt(out["effective_sf_error_ppm_sigma"])}'
             f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s'
         )
+    out['timing_statement'] = _timing_statement(f)
     return out
+
+
+def _timing_statement(f: dict[str, Any]) -> str:
+    """What the filter could see of the gimbal's time offset and clock drift, in words."""
+    said = []
+    sig_t = f.get('time_offset_sigma')
+    if isinstance(sig_t, float) and sig_t > 0.0:
+        dt = f.get('time_offset')
+        if f.get('time_offset_observed') is True and isinstance(dt, float):
+            said.append(f'gimbal time offset left after the calibration {_fmt(dt * 1e6)} ± '
+                        f'{_fmt(sig_t * 1e6)} µs (1σ; observed: the spin changed)')
+        else:
+            said.append(f'gimbal time offset not observable (constant spin: a constant roll '
+                        f'offset, merged with the encoder\'s zero offset, harmless to the SF); '
+                        f'its prior kept, σ {_fmt(sig_t * 1e6)} µs')
+    sig_r = f.get('clock_drift_sigma')
+    if isinstance(sig_r, float) and sig_r > 0.0:
+        r = f.get('clock_drift')
+        if f.get('drift_observed') is True and isinstance(r, float):
+            said.append(f'gimbal clock drift {_fmt(r / PPM)} ± {_fmt(sig_r / PPM)} ppm (1σ; '
+                        'told apart from the SF error by the varying spin)')
+        else:
+            corr = f.get('drift_sf_correlation')
+            said.append('gimbal clock drift not told apart from the SF error (corr '
+                        f'{_fmt(corr) if isinstance(corr, float) else "?"}: at constant spin '
+                        'a drift r is an SF error of r, and the lane\'s K carries it)')
+    else:
+        said.append('gimbal clock drift not estimated (one clock assumed): a drift r of the '
+                    'gimbal\'s stamps against the IMU\'s would read as an SF error of r at '
+                    'constant spin (20 ppm: 0.072 °/s of roll at 3600 °/s)')
+    return '; '.join(said)
 
 
 def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:

@@ -58,10 +58,14 @@ def stamped_topics(data: dict[str, TopicData]) -> list[str]:
     return sorted(stamped, key=lambda t: (0, order.index(t), '') if t in order else (1, 0, t))
 
 
-def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64]) -> float:
+def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64],
+                own_period_ns: float | None = None) -> float:
     """Offset of a stream's stamps on another's regular grid, s, in (−P/2, P/2].
 
-    The difference of each stamp to the nearest grid stamp, modulo the grid period P. Its
+    P is the finer of the grid's period and the stream's own (``own_period_ns``): a 2 kHz
+    encoder on a 1 kHz grid has samples on both halves of each grid interval, and only its
+    offset modulo its own 500 µs can be told (310 µs late reads −190 µs: the same stamps).
+    The difference of each stamp to the nearest grid stamp, modulo P. Its
     median would break where the offset is near ±P/2 (or near 0 with jitter: the
     differences then wrap to both ends), so the differences are first centred on their
     circular mean and the median is taken of the unwrapped ones: robust to lost samples
@@ -73,9 +77,11 @@ def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64]) -> flo
     """
     if len(grid_ns) < 2:
         return math.nan
-    period = float(np.median(np.diff(grid_ns)))
+    grid_period = float(np.median(np.diff(grid_ns)))
+    period = min(grid_period, own_period_ns or grid_period)
     inside = stamps_ns[
-        (stamps_ns >= grid_ns[0] - period / 2) & (stamps_ns <= grid_ns[-1] + period / 2)
+        (stamps_ns >= grid_ns[0] - grid_period / 2)
+        & (stamps_ns <= grid_ns[-1] + grid_period / 2)
     ]
     if not inside.size:
         return math.nan
@@ -129,7 +135,7 @@ def stream_timing(
         entry['period_s'] = period * 1e-9
         entry['jitter_s'] = float(np.std(steps[~gap])) * 1e-9 if (~gap).any() else math.nan
         if grid is not None:
-            entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid)
+            entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid, period)
         entry['gaps'] = {
             'count': int(where.size),
             'missing_samples': int(missing.sum()),

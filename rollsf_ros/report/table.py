@@ -60,6 +60,8 @@ def format_table(report: Report) -> str:
             said.append(f'max |roll error|{when} {_fmt(lane.max_roll_error_after_first_deg)}°')
         if lane.estimate:
             said.append(lane.estimate['statement'])
+            if lane.estimate.get('timing_statement'):
+                said.append(lane.estimate['timing_statement'])
         if said:
             lines += _wrap(f'{lane.name}: ' + '; '.join(said))
     for lane in report.lanes.values():
