@@ -79,6 +79,19 @@ FLIGHTS: dict[str, list[str]] = {
         'sf_corrector.period_s=2.0',
         *COMMON,
     ],
+    'real_timing': [
+        '--config',
+        'config/real_timing.yaml',
+        '--duration',
+        '3',
+        '--set',
+        'imu_simulator.burst_start_s=2.2',
+        '--set',
+        'gimbal_simulator.burst_start_s=1.0',
+        '--set',
+        'sf_corrector.period_s=1.5',
+        *COMMON,
+    ],
 }
 """The shipped flights and the `rollsf run` arguments that made them (bags/README.md)."""
 
@@ -86,6 +99,11 @@ FLIGHTS: dict[str, list[str]] = {
 def sets(args: list[str]) -> list[str]:
     """The --set values of a command line."""
     return [args[i + 1] for i, a in enumerate(args) if a == '--set']
+
+
+def config_file(args: list[str]) -> Path | None:
+    """The --config file of a command line (None: the embedded default)."""
+    return next((ROOT / args[i + 1] for i, a in enumerate(args) if a == '--config'), None)
 
 
 @pytest.fixture(scope='module')
@@ -277,7 +295,7 @@ def _close(a: Any, b: Any, tol: float) -> bool:
 @pytest.mark.parametrize('name', sorted(FLIGHTS))
 def test_shipped_flight_replays_to_its_report(name: str, tmp_path: Path) -> None:
     shipped = json.loads((BAGS / name / 'report.json').read_text())
-    config = load_config(sets=sets(FLIGHTS[name]))
+    config = load_config(config_file(FLIGHTS[name]), sets=sets(FLIGHTS[name]))
     out = tmp_path / 'replay'
     assert run_replay(config, BAGS / name, out, progress=False) == 0
     got = json.loads((out / 'report.json').read_text())

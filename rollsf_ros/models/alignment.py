@@ -73,6 +73,14 @@ class ImuBridge:
         self.long_gaps = 0
         self.backwards = 0
 
+    def follow(self, stamp_ns: int, sample: tuple[float, ...]) -> None:
+        """Take a sample known to follow the last one on the grid (no hole: nothing to fill).
+
+        What :meth:`push` does for such a sample, without its arrays: for a caller's fast
+        path (one sample a message).
+        """
+        self._last = (stamp_ns, np.asarray(sample, dtype=np.float64))
+
     def push(self, stamp_ns: IntArray, samples: FloatArray) -> BridgedImu:
         """Feed samples in stamp order; return them with the holes filled.
 

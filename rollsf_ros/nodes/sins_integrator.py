@@ -28,6 +28,7 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.models.alignment import ImuBridge, IntervalAverage
+from rollsf_ros.models.estimators import GAP_FACTOR
 from rollsf_ros.models.rotation import quat_rotate_inverse
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
@@ -73,6 +74,7 @@ class SinsIntegrator(GraphNode):
         self._last_ns = self.t0_ns
         self.wait_ns = round(p['correction_wait_s'] * 1e9)
         self.bridge = ImuBridge(math.inf)
+        self._stamps_seen = False
         self._average = IntervalAverage() if p['imu_sample_kind'] == 'instantaneous' else None
         self._overdue_said: set[int] = set()
         # outputs on the output grid from t0: the first sample at or after each instant
@@ -131,16 +133,24 @@ class SinsIntegrator(GraphNode):
                 self.strapdown = make_strapdown(self.params, self.dt_ns * 1e-9)
             except ValueError as err:
                 raise ParameterError(f'sins_integrator: {err}') from err
+        step = ns - self._last_ns
         self._last_ns = ns
-        before = self.bridge.bridged
-        out = self.bridge.push(np.array([ns], dtype=np.int64), np.array([sample]))
-        if self.bridge.bridged > before:
-            self.rejected['gap'] += 1  # bridged, and said
-            self._reject('gap', ns, accept=True,
-                         detail=f'{self.bridge.bridged - before} samples bridged')
-        samples = out.samples if self._average is None else self._average.push(out.samples)
-        self._stamps.extend(out.stamp_ns.tolist())
-        self._rates.extend(map(tuple, samples.tolist()))
+        if self._average is None and step <= GAP_FACTOR * self.dt_ns and self._stamps_seen:
+            # the common case, a sample on the grid: no arrays (≈10 µs a sample saved)
+            self.bridge.follow(ns, sample)
+            self._stamps.append(ns)
+            self._rates.append(sample)
+        else:
+            before = self.bridge.bridged
+            out = self.bridge.push(np.array([ns], dtype=np.int64), np.array([sample]))
+            if self.bridge.bridged > before:
+                self.rejected['gap'] += 1  # bridged, and said
+                self._reject('gap', ns, accept=True,
+                             detail=f'{self.bridge.bridged - before} samples bridged')
+            rows = out.samples if self._average is None else self._average.push(out.samples)
+            self._stamps.extend(out.stamp_ns.tolist())
+            self._rates.extend(map(tuple, rows.tolist()))
+        self._stamps_seen = True
         if ns >= self._next_trigger_ns:
             self._next_trigger_ns += self.out_period_ns * (
                 (ns - self._next_trigger_ns) // self.out_period_ns + 1)

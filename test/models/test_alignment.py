@@ -1,0 +1,199 @@
+"""The GS reference on the IMU's stamps, and lost IMU samples bridged: closed-form checks.
+
+A known motion: the body rolls by γ(t) = ω0·t + A·sin(Ω t) (3600 °/s with a wobble), the
+platform turns by φ(t) = B·sin(Ω_p t); the SINS reads the average roll rate over each
+1 ms sample; the encoder reads φ − γ at its own instants (2 kHz, stamped late), the
+platform gyro the average of φ̇ over its own 2 ms. At each IMU stamp the aligned GS roll
+(∫ω_n − θ) must be the true γ, whatever the streams' rates, offsets and losses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rollsf_ros.models.alignment import GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.models.estimators import _GAP
+from rollsf_ros.models.units import DEG
+
+W0 = 3600.0 * DEG
+A, OMEGA = 0.5, 2.0 * math.pi * 0.7  # wobble of the spin: ±0.5 rad at 0.7 Hz
+B, OMEGA_P = 0.002, 2.0 * math.pi * 3.0  # the platform's residual motion
+T = 2.0
+
+
+def gamma(t: np.ndarray) -> np.ndarray:
+    out: np.ndarray = W0 * t + A * np.sin(OMEGA * t)
+    return out
+
+
+def phi(t: np.ndarray) -> np.ndarray:
+    out: np.ndarray = B * np.sin(OMEGA_P * t)
+    return out
+
+
+def streams(*, enc_hz: float = 2000.0, gyro_hz: float = 500.0, late_ns: int = 310_000,
+            imu_lost: tuple[int, ...] = (), gimbal_lost: tuple[float, float] | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """IMU stamps and average rates; encoder and gyro stamps and readings."""
+    imu_ns = np.arange(1, round(T * 1000) + 1, dtype=np.int64) * 1_000_000
+    t = imu_ns * 1e-9
+    rate = (gamma(t) - gamma(t - 1e-3)) / 1e-3
+    keep = np.ones(imu_ns.size, dtype=bool)
+    keep[list(imu_lost)] = False
+    enc_t = np.arange(round(T * enc_hz) + 1) / enc_hz
+    gyro_t = np.arange(round(T * gyro_hz) + 1) / gyro_hz
+    enc = np.mod(phi(enc_t) - gamma(enc_t), 2.0 * math.pi)  # a wrapped reading
+    gyro = np.concatenate(([0.0], np.diff(phi(gyro_t)) * gyro_hz))
+    enc_ns = np.round(enc_t * 1e9).astype(np.int64) + late_ns
+    gyro_ns = np.round(gyro_t * 1e9).astype(np.int64) + late_ns
+    if gimbal_lost is not None:
+        lo, hi = gimbal_lost
+        enc_keep = ~((enc_t >= lo) & (enc_t < hi))
+        gyro_keep = ~((gyro_t >= lo) & (gyro_t < hi))
+        enc_ns, enc, gyro_ns, gyro = enc_ns[enc_keep], enc[enc_keep], gyro_ns[gyro_keep], \
+            gyro[gyro_keep]
+    return imu_ns[keep], rate[keep], enc_ns, enc, gyro_ns, gyro
+
+
+def align(chunk: int = 10, offset_s: float = 310e-6, **kw: object) -> tuple[GsAligner, ...]:
+    imu_ns, rate, enc_ns, enc, gyro_ns, gyro = streams(**kw)  # type: ignore[arg-type]
+    al = GsAligner(time_offset_s=offset_s, max_gap_s=0.1, timeout_s=1.0,
+                   gyro_range=300.0 * DEG)
+    outs = []
+    e = g = 0
+    for s in range(0, imu_ns.size, chunk):
+        al.add_imu(imu_ns[s:s + chunk], rate[s:s + chunk])
+        last = imu_ns[min(s + chunk, imu_ns.size) - 1]
+        while e < enc_ns.size and enc_ns[e] <= last + 310_000:
+            al.add_encoder(int(enc_ns[e]), float(enc[e]))
+            e += 1
+        while g < gyro_ns.size and gyro_ns[g] <= last + 310_000:
+            al.add_gyro(int(gyro_ns[g]), float(gyro[g]))
+            g += 1
+        outs.append(al.pop())
+    outs.append(al.pop(final=True))
+    return al, *outs  # type: ignore[return-value]
+
+
+def joined(outs: tuple[object, ...]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([getattr(o, k) for o in outs])
+            for k in ('stamp_ns', 'roll_rate', 'residual_rate', 'encoder_angle', 'flags')}
+
+
+def gs_error(out: dict[str, np.ndarray], dt: float = 1e-3) -> np.ndarray:
+    """Aligned GS roll minus the true roll swept, rad, at each IMU stamp."""
+    t = out['stamp_ns'] * 1e-9
+    platform = np.cumsum(out['residual_rate'] * dt)
+    gs = platform - out['encoder_angle']
+    truth = gamma(t) - phi(0.0 * t) + 0.0
+    err: np.ndarray = (gs - gs[0]) - (truth - truth[0])
+    return err
+
+
+def test_gs_reference_on_the_imu_stamps_is_the_true_roll() -> None:
+    # encoder 2 kHz and gyro 500 Hz, 310 µs late, the offset calibrated: the aligned GS roll
+    # is the true one to 2e-6 rad (the platform's curvature within a 2 ms gyro window,
+    # B·Ω_p²·h²/8 ≈ 3e-7 rad, and the wobble's within a 0.5 ms encoder interval)
+    _, *outs = align()
+    out = joined(tuple(outs))
+    assert out['stamp_ns'][0] == 0  # t0: one IMU interval before the first sample
+    assert np.all(np.diff(out['stamp_ns']) == 1_000_000)
+    assert np.all(out['flags'] == 0)
+    assert np.max(np.abs(gs_error(out))) < 2e-6
+
+
+def test_a_time_offset_left_after_the_calibration_is_omega_times_it() -> None:
+    # calibrated 260 µs for a true 310: the reading is 50 µs old, ω·50 µs of roll
+    _, *outs = align(offset_s=260e-6)
+    err = gs_error(joined(tuple(outs)))
+    t = np.arange(err.size) * 1e-3
+    omega = W0 + A * OMEGA * np.cos(OMEGA * t)
+    expected = -(omega - omega[0]) * 50e-6  # the constant part is the zero offset
+    # the interpolation's own 2e-6 rad, and the second order of the offset
+    assert np.max(np.abs(err - expected)) < 4e-6
+
+
+@pytest.mark.parametrize('chunk', [1, 7, 10, 1000])
+def test_batches_of_any_size_give_the_same_samples(chunk: int) -> None:
+    _, *ref = align(chunk=10)
+    _, *got = align(chunk=chunk)
+    a, b = joined(tuple(ref)), joined(tuple(got))
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def test_lost_samples_and_a_gimbal_burst_are_bridged() -> None:
+    # 3 IMU samples lost and a 50 ms gimbal burst (180° of spin: the unwrap must use the
+    # SINS): every IMU stamp keeps a GS reference. Its error is the platform's motion the
+    # gyro did not see, bridged by a straight rate: at most |φ̈|·gap²/8 (2.2e-4 rad for this
+    # platform's 3 Hz, ±0.11° test motion; a real platform's is far smaller)
+    lost = (500, 501, 502)
+    al, *outs = align(imu_lost=lost, gimbal_lost=(1.2, 1.25))
+    out = joined(tuple(outs))
+    assert np.all(np.diff(out['stamp_ns']) == 1_000_000)  # the lost stamps rebuilt
+    assert al.bridge.bridged == 3
+    assert np.all(out['flags'] == 0)
+    bound = B * OMEGA_P**2 * 0.052**2 / 8.0
+    err = gs_error(out)
+    assert np.max(np.abs(err)) < bound
+    assert np.max(np.abs(err[: 1150])) < 2e-6  # before the burst: the synchronous error
+
+
+def test_a_gap_longer_than_the_limit_has_no_gs_reference() -> None:
+    al, *outs = align(gimbal_lost=(1.0, 1.3))
+    out = joined(tuple(outs))
+    t = out['stamp_ns'] * 1e-9
+    inside = (t > 1.0 + 1e-3) & (t < 1.29)
+    assert np.all(out['flags'][inside] & _GAP)
+    assert np.all(np.isnan(out['encoder_angle'][inside]))
+    assert not np.any(out['flags'][t < 0.99] & _GAP)
+    assert al.counters.gimbal_gaps > 0
+
+
+def test_a_dead_gimbal_is_given_up_on_after_the_timeout() -> None:
+    imu_ns, rate, enc_ns, enc, gyro_ns, gyro = streams()
+    al = GsAligner(time_offset_s=310e-6, max_gap_s=0.1, timeout_s=0.5, gyro_range=300 * DEG)
+    stop = 1_000_000_000  # the gimbal dies at 1 s
+    for ns, v in zip(enc_ns, enc, strict=True):
+        if ns < stop:
+            al.add_encoder(int(ns), float(v))
+    for ns, v in zip(gyro_ns, gyro, strict=True):
+        if ns < stop:
+            al.add_gyro(int(ns), float(v))
+    n = 0
+    for s in range(0, imu_ns.size, 10):
+        al.add_imu(imu_ns[s:s + 10], rate[s:s + 10])
+        n += len(al.pop())
+    # not final: the stamps after the gimbal died came out anyway, without GS, once 0.5 s
+    # of IMU samples had come in with no gimbal reading
+    assert n >= imu_ns.size - 10
+    assert al.counters.silent_since_ns is not None
+    assert abs(al.counters.silent_since_ns * 1e-9 - 1.0) < 0.01
+
+
+def test_instantaneous_samples_become_interval_averages() -> None:
+    # a rate linear in time: the trapezoid of the samples at the interval ends is exact
+    t = np.arange(0, 11) * 1e-3
+    inst = (2.0 + 30.0 * t)[:, None]
+    avg = IntervalAverage()
+    out = np.concatenate([avg.push(inst[:4]), avg.push(inst[4:])])
+    assert out[0, 0] == inst[0, 0]  # nothing before the first: it stands for itself
+    assert out[1:, 0] == pytest.approx(2.0 + 30.0 * (t[1:] - 0.5e-3), abs=1e-12)
+
+
+def test_a_bridged_vector_fixed_in_space_keeps_its_length_and_direction() -> None:
+    # gravity seen by a body spinning at 3600 °/s: (0, g cos φ, −g sin φ); 2 samples lost
+    w, g, dt = W0, 9.81, 1e-3
+    k = np.arange(1, 8)
+    phis = w * k * dt
+    rows = np.column_stack([np.full(k.size, w), np.zeros(k.size), np.zeros(k.size),
+                            np.zeros(k.size), g * np.cos(phis), -g * np.sin(phis)])
+    stamps = (k * 1_000_000).astype(np.int64)
+    keep = np.array([True, True, False, False, True, True, True])
+    out = ImuBridge(0.1).push(stamps[keep], rows[keep])
+    assert np.array_equal(out.stamp_ns, stamps)
+    assert out.samples == pytest.approx(rows, abs=1e-9)
+    assert list(out.bridged) == [False, False, True, True, False, False, False]

@@ -1,0 +1,92 @@
+"""Sensor streams on their own clocks: sample instants, stamps, losses; the gimbal's sensors
+sampled at those instants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollsf_ros.models.gimbal import EncoderConfig, encoder_reading
+from rollsf_ros.models.gimbal_sensors import GimbalSensors
+from rollsf_ros.models.timing import StreamClock, StreamTiming
+
+GRID = np.arange(0, 20_001, dtype=np.int64) * 1_000_000  # 20 s at 1 kHz
+
+
+def take(timing: StreamTiming, chunk: int = 10_000, seed: int = 3
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """True instants, stamps and kept flags of a stream over GRID, fed in chunks."""
+    clock = StreamClock(timing, seed, 1)
+    parts = [clock.take(GRID[s:s + chunk]) for s in range(0, GRID.size, chunk)]
+    return tuple(np.concatenate([getattr(p, k) for p in parts])  # type: ignore[return-value]
+                 for k in ('true_ns', 'stamp_ns', 'kept'))
+
+
+def test_on_the_imu_samples_nothing_changes() -> None:
+    true, stamp, kept = take(StreamTiming())
+    assert np.array_equal(true, GRID)
+    assert np.array_equal(stamp, GRID)
+    assert kept.all()
+
+
+def test_latency_jitter_drift_and_losses_are_what_was_asked() -> None:
+    timing = StreamTiming(rate_hz=2000.0, latency_s=310e-6, jitter_s=20e-6,
+                          clock_drift_ppm=20.0, drop_fraction=0.01, burst_start_s=5.0,
+                          burst_duration_s=0.05)
+    true, stamp, kept = take(timing)
+    assert true.size == 40_001
+    assert np.array_equal(np.diff(true), np.full(40_000, 500_000))
+    late = (stamp - true) * 1e-9 - (true - true[0]) * 1e-9 * 20e-6
+    assert np.mean(late) == pytest.approx(310e-6, abs=0.5e-6)  # 4σ/√n of the jitter
+    assert np.std(late) == pytest.approx(20e-6, rel=0.03)
+    burst = (true >= 5_000_000_000) & (true < 5_050_000_000)
+    assert not kept[burst].any()
+    assert burst.sum() == 100
+    rest = ~burst
+    lost = np.count_nonzero(~kept[rest]) / rest.sum()
+    assert lost == pytest.approx(0.01, abs=4 * np.sqrt(0.01 * 0.99 / rest.sum()))
+    assert kept[:2].all()  # the first two set the stream's sample interval
+
+
+def test_batches_of_any_size_give_the_same_stream() -> None:
+    timing = StreamTiming(rate_hz=2000.0, latency_s=310e-6, jitter_s=20e-6,
+                          drop_fraction=0.01)
+    a = take(timing, chunk=20_001)
+    b = take(timing, chunk=7)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+
+
+def test_the_gimbal_sensors_read_at_their_own_instants() -> None:
+    encoder = EncoderConfig(encoder_cpr=2500, encoder_error_arcmin=20.0)
+    phases = np.linspace(0.3, 1.1, len(encoder.encoder_error_harmonics))
+    grid = GRID[:2001]
+    t = (grid - grid[0]) * 1e-9
+    alpha = -3600.0 * np.pi / 180.0 * t  # the platform still, the body spinning
+    rate = 0.01 * np.sin(2 * np.pi * t)  # measured platform rate, grid averages
+    sat = np.zeros(t.size, dtype=bool)
+    sat[1000] = True
+
+    def run(enc_hz: float, gyro_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        sensors = GimbalSensors(encoder, phases, StreamClock(StreamTiming(rate_hz=enc_hz), 1, 1),
+                                StreamClock(StreamTiming(rate_hz=gyro_hz), 1, 2), int(grid[0]))
+        out = [sensors.push(grid[s:s + 10], alpha[s:s + 10], rate[s:s + 10], sat[s:s + 10])
+               for s in range(1, grid.size, 10)]
+        enc = np.concatenate([o[0].value for o in out])
+        gyro = np.concatenate([o[1].value for o in out])
+        gsat = np.concatenate([o[1].saturated for o in out])
+        return enc, gyro, gsat
+
+    # on the grid: exactly the grid's readings
+    enc, gyro, gsat = run(0.0, 0.0)
+    assert np.array_equal(enc, encoder_reading(encoder, alpha, phases)[0])
+    assert np.array_equal(gyro[1:], rate[1:])
+    assert np.array_equal(gsat[1:], sat[1:])
+    # encoder at 2 kHz: the reading of the angle at its instant (linear between grid points)
+    enc2, gyro2, gsat2 = run(2000.0, 500.0)
+    t2 = np.arange(enc2.size) * 0.5e-3
+    assert np.array_equal(enc2, encoder_reading(encoder, np.interp(t2, t, alpha), phases)[0])
+    # gyro at 500 Hz: the mean of the two grid averages of its 2 ms
+    assert gyro2[1:] == pytest.approx(0.5 * (rate[1::2] + rate[2::2])[: gyro2.size - 1],
+                                      abs=1e-15)
+    assert np.flatnonzero(gsat2).tolist() == [500]  # the one that holds grid interval 1000
