@@ -1,32 +1,6 @@
 """The gyrostabilizer (GS) roll reference and the paper's scale-factor estimator.
 
-The method (Khyzhniak & Cherniak 2024, Fig. 1, eqs. 1-3; see ``METHOD.md``): every
-correction period Δt the roll angle integrated from the raw SINS roll gyro is compared
-with the roll angle measured by a roll-isolated platform, the roll-gyro scale-factor (SF)
-error is estimated from the difference, and a correction coefficient K is applied to the
-roll-rate measurements of the *next* period.
-
-GS roll angle (paper's Fig. 2): the platform is held (nearly) still in inertial space, so
-the body roll angle is the platform's inertial angle (the integrated residual rate of the
-platform MEMS gyro, ω_n) minus the platform angle relative to the body (the encoder):
-``γ_GS = ∫ω_n dt − θ_enc``.
-
-Per interval i, samples in ``(t_{i-1}, t_i]`` with ``t_i = t_0 + i·Δt``:
-
-- SINS increment ``∫ω_x dt = Σ rate_x[k]·dt`` (raw roll gyro, so estimation is open-loop),
-- GS increment ``γ_GS(t_i) − γ_GS(t_{i-1})``,
-- eq. (1) on increments: ``Δγ_i = ΔB_i − ΔGS_i``,
-- eq. (2): ``Δ1,i = Δγ_i / ∫ω_x dt``,
-- eq. (3): ``K_i = 1 − Δ1,i``, applied to the samples of ``(t_i, t_{i+1}]``.
-
-A note on the two methods. With the measured roll angle as the denominator (eq. 2 uses
-ω_x), ``Δ1,i = (B − G)/B`` and the paper's ``K = 1 − Δ1,i = G/B`` is already the exact
-inverse of the gyro's scale ``(1 + Δ1)``; ``Δ1,i`` itself is ``Δ1/(1 + Δ1)``, 0.36 ppm
-below the gyro-model Δ1 at 600 ppm. Method ``'paper_exact'`` therefore references the SF
-error to the GS angle, ``Δ1,i = (B − G)/G`` (the Δ1 of the gyro model
-``ω_x = (1 + Δ1)·ω``, exact for an ideal GS), and uses ``K = 1/(1 + Δ1,i)``, which is the
-same ``G/B``. Both publish the same K; they differ in the SF error they report.
-(``1/(1 + (B − G)/B)`` would be off by ``Δ1²/(1 + 2Δ1)``, second order.)
+Theory, conventions and references: docs/models.md, "The paper's estimator".
 """
 
 from __future__ import annotations

@@ -1,50 +1,6 @@
 """Strapdown IMU error model: a gyro triad and an accelerometer triad.
 
-Per axis, the terms of IEEE Std 952-1997 (gyros) and IEEE Std 1293-1998 (accelerometers),
-as in Titterton & Weston (2004) ch. 4 and Groves (2013) sect. 4.4. Working on the TRUE
-increments of one sample (Δθ = ∫ω dt, Δv = ∫f dt over (t[k-1], t[k]]), each triad does, in
-this order:
-
-1. misalignment and scale factor (Groves sect. 4.4.6: I + M with the scale factors on the
-   diagonal of M and the cross-coupling off it; first order in the small errors)::
-
-       Δ' = (I + diag(s) + M) · Δ
-
-   ``s`` the per-axis scale-factor errors, ``M`` the small cross-coupling angles (rad,
-   off-diagonal; ``M[i, j]`` couples the true j-axis input into the i-axis sensor);
-2. bias and noise, as rates integrated over the sample::
-
-       Δ'' = Δ' + (b_0 + b_GM[k] + b_RRW[k])·dt + N·√dt·w[k]
-
-   ``b_0`` the turn-on bias (constant for the run), ``b_GM`` a first-order Gauss–Markov
-   bias instability (exact discretisation b[k] = φ·b[k-1] + σ·√(1 − φ²)·w, φ = e^(−dt/T_c),
-   stationary from turn-on), ``b_RRW`` the rate random walk (b[k] = b[k-1] + K·√dt·w, zero
-   at turn-on; the slow terms are held over the sample, an error of order dt/T_c), and
-   ``N·√dt·w`` the angle (velocity) random walk: white rate noise of density N integrated
-   over the sample;
-3. saturation: the average rate Δ''/dt is clipped at ±range and the sample flagged;
-4. quantisation with the remainder carried (a pulse-output IMU): the output is the change
-   of the quantised running sum, ``out[k] = q·(round(S[k]/q) − round(S[k-1]/q))`` with
-   ``S`` the running sum of step 3's output, so that Σ out never departs from Σ input by
-   more than q/2 and the quantisation error does not accumulate.
-
-Units: every field of :class:`SensorErrors` is SI (rad, rad/s, m/s², s, fraction); the
-datasheet units live only in the constructors :meth:`SensorErrors.gyro` and
-:meth:`SensorErrors.accel` (``bias_dph``, ``arw_deg_per_sqrth``, ``range_g`` …), converted
-there once. "Bias instability" on a datasheet is read as the IEEE 952 coefficient B, and
-the GM σ is chosen so that the GM Allan-deviation peak equals the flicker floor 0.664·B:
-σ_GM = 1.076·B (derivation in :mod:`rollsf_ros.models.allan`).
-
-Random numbers: the run's errors (turn-on biases, scale factors, misalignments, the GM
-initial state) are drawn from the run's generator when the model is built, always in the
-same order and number. The noise comes from child generators spawned from it (one per
-noise term and axis, :meth:`numpy.random.Generator.spawn`), each read sequentially, so a
-record measured in chunks is bit-identical to the same record measured at once, and a
-zero term draws nothing without shifting the other streams.
-
-Speed: one contiguous 1-D pass per axis and term (``scipy.signal.lfilter`` for the GM,
-``np.cumsum`` for the random walk and the quantiser); 60 s at 1 kHz with every term on
-takes ≈ 20 ms, half of it drawing the 0.9 M normal numbers.
+Theory, conventions and references: docs/models.md, "IMU error model".
 """
 
 from __future__ import annotations
