@@ -481,13 +481,12 @@ class GsAligner:
             late = np.ones(n, dtype=np.bool_)
         else:
             late = t > min(enc_end, gyro_end) + (self.max_gap_ns if final else 0)
-        if np.any(late & ~missing) and not final:
-            self.counters.timeouts += int(np.count_nonzero(late & ~missing))
-        if np.any(late):
-            silent = min(enc_end, gyro_end) if enc_end is not None and gyro_end is not None \
-                else None
+        if late.any():
+            if not final:
+                self.counters.timeouts += int(np.count_nonzero(late))
             if self.counters.silent_since_ns is None:
-                self.counters.silent_since_ns = silent if silent is not None else int(t[0])
+                ends = [e for e in (enc_end, gyro_end) if e is not None]
+                self.counters.silent_since_ns = min(ends) if ends else int(t[0])
         missing |= late
         flags = np.where(missing, _GAP, 0).astype(np.int64) | self._hf[self._emit:self._emit + n]
         flags |= np.where(self._saturated(t), _GIMBAL_SAT, 0).astype(np.int64)
@@ -604,31 +603,20 @@ class GsAligner:
 
     def _trim(self) -> None:
         """Forget what no later stamp needs (keeps the buffers bounded)."""
-        keep_from = self._emit - 2
-        if keep_from > 4096:
-            self._ht = self._ht[keep_from:]
-            self._hg = self._hg[keep_from:]
-            self._hr = self._hr[keep_from:]
-            self._hf = self._hf[keep_from:]
-            self._emit -= keep_from
-        if self._ht.size == 0:
-            return
-        oldest = int(self._ht[0])
-        for name in ('_et',):
-            et = getattr(self, name)
-            cut = int(np.searchsorted(et, oldest, side='left')) - 2
-            if cut > 4096:
-                self._et = self._et[cut:]
-                self._eth = self._eth[cut:]
-                self._ed = self._ed[cut:]
+        keep = self._emit - 2
+        if keep > 4096:
+            self._ht, self._hg = self._ht[keep:], self._hg[keep:]
+            self._hr, self._hf = self._hr[keep:], self._hf[keep:]
+            self._emit -= keep
+        oldest = int(self._ht[0]) if self._ht.size else 0
+        # the readings a later stamp may still use: its neighbours and its fit window
+        cut = int(np.searchsorted(self._et, oldest - self.fit_half_ns, side='left')) - 2
+        if cut > 4096:
+            self._et, self._eth, self._ed = self._et[cut:], self._eth[cut:], self._ed[cut:]
         cut = int(np.searchsorted(self._gt, oldest, side='left')) - 2
         if cut > 4096:
-            self._gt = self._gt[cut:]
-            self._gr = self._gr[cut:]
-            self._gphi = self._gphi[cut:]
-            self._gcover = self._gcover[cut:]
-            self._gsat = self._gsat[cut:]
-
+            self._gt, self._gr, self._gphi = self._gt[cut:], self._gr[cut:], self._gphi[cut:]
+            self._gcover, self._gsat = self._gcover[cut:], self._gsat[cut:]
 
 def _advancing(samples: list[tuple[int, float]], floor: int | None) -> tuple[IntArray, FloatArray]:
     """The samples whose stamps advance (past ``floor`` and each other), as arrays."""
