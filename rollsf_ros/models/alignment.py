@@ -67,7 +67,7 @@ class ImuBridge:
     def __init__(self, max_bridge_s: float) -> None:
         self.max_bridge_ns = round(max_bridge_s * 1e9) if math.isfinite(max_bridge_s) else 2**62
         self.dt_ns: int | None = None
-        self._last: tuple[int, FloatArray] | None = None
+        self._last: tuple[int, FloatArray | tuple[float, ...]] | None = None
         self.gaps = 0
         self.bridged = 0
         self.long_gaps = 0
@@ -79,7 +79,7 @@ class ImuBridge:
         What :meth:`push` does for such a sample, without its arrays: for a caller's fast
         path (one sample a message).
         """
-        self._last = (stamp_ns, np.asarray(sample, dtype=np.float64))
+        self._last = (stamp_ns, sample)  # made an array only if a gap follows
 
     def push(self, stamp_ns: IntArray, samples: FloatArray) -> BridgedImu:
         """Feed samples in stamp order; return them with the holes filled.
@@ -114,7 +114,8 @@ class ImuBridge:
                     for i in range(1, lost + 1):
                         w = i / (lost + 1)
                         out_t.append(last[0] + round(step * w))
-                        out_s.append(_bridged_row(last[1], row, w, step * 1e-9))
+                        out_s.append(_bridged_row(np.asarray(last[1], dtype=np.float64),
+                                                  row, w, step * 1e-9))
                         out_b.append(True)
                         out_l.append(long)
             out_t.append(ns)
