@@ -1,11 +1,13 @@
 """gimbal_simulator: the roll-isolated platform (gyrostabilizer), driven by the body's true motion.
 
-Subscribes to `/truth/imu` (true body roll rate and specific force, from t0) and publishes,
-for every sample, what the hardware would: `/gimbal/joint_states` (JointState, joint
-`platform_roll`, position = encoder angle, rad, stamped) and `/gimbal/imu` (Imu,
-`angular_velocity.x` = the platform MEMS gyro's measured residual rate over the sample
-interval, rad/s, stamped); and at the output rate the plain mirrors `/gimbal/encoder_angle`
-and `/gimbal/residual_rate` (Float64). The physics is `rollsf_ros.models.gimbal`.
+Subscribes to `/truth/imu` (true body roll rate and specific force, from t0), steps the
+platform on its grid, and publishes what the hardware would, each sensor at its own rate
+and stamped by the gimbal board (latency, jitter, drift; lost samples not sent:
+`models.timing`, `models.gimbal_sensors`): `/gimbal/joint_states` (JointState, joint
+`platform_roll`, position = encoder angle at its instant, rad) and `/gimbal/imu` (Imu,
+`angular_velocity.x` = the platform MEMS gyro's measured residual rate over its own sample
+interval, rad/s); and at the output rate the plain mirrors `/gimbal/encoder_angle` and
+`/gimbal/residual_rate` (Float64). The physics is `rollsf_ros.models.gimbal`.
 """
 
 from __future__ import annotations

@@ -1,18 +1,21 @@
 """sf_corrector: the roll-gyro scale-factor estimator of one lane.
 
 Subscribes to `/imu/data` (the raw roll gyro) and the two stamped gimbal readings,
-`/gimbal/joint_states` (encoder angle) and `/gimbal/imu` (platform MEMS residual rate);
-pairs them by stamp, forms the GS roll reference (∫ω_n dt − encoder angle, METHOD.md Fig. 2)
-and, every `period_s`, publishes in its namespace `sf/correction` (Float64, the K the lane
-applies to the raw roll rate from then on) and `sf/error` (Float64, the Δ1 estimate). A
-method that also removes a roll-gyro bias (`kalman`, `kalman_aided`) publishes it on
+`/gimbal/joint_states` (encoder angle) and `/gimbal/imu` (platform MEMS residual rate),
+each at its own rate and stamps; brings the GS roll reference (∫ω_n dt − encoder angle,
+METHOD.md Fig. 2) onto the IMU's stamps (`models.alignment.GsAligner`: lost samples
+bridged, the calibrated gimbal time offset taken off) and, every `period_s`, publishes in
+its namespace `sf/correction` (Float64, the K the lane applies to the raw roll rate from
+then on) and `sf/error` (Float64, the Δ1 estimate). A method that also removes a roll-gyro
+bias (`kalman`, `kalman_aided`) publishes it on
 `sf/bias` (Float64, rad/s, subtracted after scaling: the lane integrates K·ω_x − bias), and
 an aided one (`kalman_aided`) the roll correction on `sf/roll_correction` (Float64, rad,
 added to the lane's roll after the interval's last sample). One message per interval on
 each, in the same order. Every interval is reported on `/diagnostics`: OK with its figures,
-or WARN with why it was rejected (gap, saturation, non-finite or backwards samples,
-estimate too uncertain) or which samples the filter skipped; a rejected interval holds K
-and bias and corrects no roll, so the n-th message always belongs to the n-th interval.
+or WARN with why it was rejected (a gap too long to bridge, saturation, estimate too
+uncertain) or which samples the filter skipped; a rejected interval holds K and bias and
+corrects no roll, so the n-th message always belongs to the n-th interval. Gimbal streams
+that stop are given up on after `input_timeout_s` of IMU samples: one ERROR, K held.
 """
 
 from __future__ import annotations
@@ -28,7 +31,6 @@ from std_msgs.msg import Float64
 from rollsf_ros import qos
 from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
-from rollsf_ros.models.units import DEG
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SF_CORRECTOR, ParameterError
 from rollsf_ros.scenario import make_aligner, make_estimator
@@ -56,7 +58,6 @@ class SfCorrector(GraphNode):
         self.params = declare_parameters(self, SF_CORRECTOR)
         self.estimator: Any = None
         self.estimates: list[IntervalEstimate] = []
-        self.gimbal_range = self.params['gimbal_gyro_range_dps'] * DEG
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
         self._imu: list[tuple[int, float]] = []

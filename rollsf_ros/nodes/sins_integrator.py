@@ -10,9 +10,13 @@ Determinism: the n-th K on `sf/correction` is the estimate at t_n = t0 + n·Δt 
 the samples in (t_n, t_{n+1}] (METHOD.md eq. 3); so does the n-th bias (the roll gyro
 integrated is K·ω_x − bias). The n-th roll correction is added to the roll
 (`Strapdown.aid_roll`) after the sample at t_n, i.e. before the first sample after t_n: the
-odometry stamped t_n is still uncorrected. A sample is integrated only once everything that
+odometry stamped t_n is still uncorrected. A sample is integrated once everything that
 applies to it is known, so the result depends on stamps alone, never on the order in which
-messages happen to arrive.
+messages happen to arrive; but only boundedly: once IMU stamps pass t_n +
+`correction_wait_s` the n-th results are overdue, the lane goes on with its last ones and
+says so (a late K applies from the next sample on). Lost IMU samples are bridged on the
+grid (`models.alignment.ImuBridge`), so a gap costs no roll; outputs are the first sample
+at or after each output instant from t0.
 """
 
 from __future__ import annotations
