@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.scenario import check_flight, initial_state_parameters
-from rollsf_ros.topics import COMMON_TOPICS, corrector_topics, lane_topics, run_topics
+from rollsf_ros.topics import COMMON_TOPICS, lane_topics, run_topics
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -21,6 +21,9 @@ if TYPE_CHECKING:
     from rollsf_ros.topics import Flight
 
 PACKAGE = 'rollsf_ros'
+INITIAL_STATE = ('initial_attitude', 'initial_velocity', 'initial_position', 'initial_roll',
+                 'initial_time', 'initial_time_ns')
+"""The integrators' initial navigation state parameters."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,9 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
                     stream: dict[str, Any] | None = None) -> list[NodeSpec]:
     """The lanes: a sins_integrator per lane, and a sf_corrector for every corrected lane.
 
+    Each lane's nodes run in its namespace with the lane's own parameters
+    (:meth:`RunConfig.lane_params`: its method, its period).
+
     Args:
         config: The run configuration.
         initial_state: The integrators' initial navigation state parameters
@@ -62,22 +68,20 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
     """
     stream = stream or {}
     nodes: list[NodeSpec] = []
-    corrector = {**config.nodes['sf_corrector'], **stream}
     for lane in config.lanes:
-        integrator = {**config.nodes['sins_integrator'], **initial_state, **stream,
+        integrator = {**config.lane_params(lane, 'sins_integrator'), **initial_state, **stream,
                       'use_sim_time': True}
-        if lane == 'raw':
-            integrator['use_correction'] = False
-        else:
-            integrator['use_correction'] = True
-            integrator['correction_period_s'] = corrector['period_s']
-            topics = corrector_topics(lane)
-            integrator['use_bias'] = 'sf/bias' in topics
-            integrator['use_roll_aiding'] = 'sf/roll_correction' in topics
-            nodes.append(NodeSpec('sf_corrector', 'sf_corrector', f'/{lane}',
-                                  {**corrector, 'method': lane, 'use_sim_time': True}))
+        if config.method(lane) is not None:
+            corrector = {**config.lane_params(lane, 'sf_corrector'), **stream,
+                         'use_sim_time': True}
+            nodes.append(NodeSpec('sf_corrector', 'sf_corrector', f'/{lane}', corrector))
         nodes.append(NodeSpec('sins_integrator', 'sins_integrator', f'/{lane}', integrator))
     return nodes
+
+
+def _readers(config: RunConfig) -> int:
+    """Readers of /imu/data: each lane's integrator, each corrector, the recorder."""
+    return len(config.lanes) + len(config.corrected) + 1
 
 
 def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
@@ -93,22 +97,25 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
     check_flight(config)
     imu = config.nodes['imu_simulator']
     gimbal = {**config.nodes['gimbal_simulator'], 'use_sim_time': True}
-    # As separate processes the simulator starts once every reader of /imu/data is there:
-    # each lane's integrator, each corrector, the recorder.
-    readers = len(config.lanes) + sum(lane != 'raw' for lane in config.lanes) + 1
+    # As separate processes the simulator starts once every reader of /imu/data is there.
     nodes = [
-        NodeSpec('imu_simulator', 'imu_simulator', '/', {**imu, 'wait_for_readers': readers}),
+        NodeSpec('imu_simulator', 'imu_simulator', '/',
+                 {**imu, 'wait_for_readers': _readers(config)}),
         NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal),
         *estimator_nodes(config, initial_state_parameters(imu),
                          {'imu_sample_kind': imu['imu_sample_kind']}),
-        recorder_node(out_dir, run_topics(config.lanes)),
+        recorder_node(config, out_dir, run_topics(config.methods)),
     ]
     return nodes
 
 
-def recorder_node(out_dir: Path, topics: dict[str, str]) -> NodeSpec:
-    """The recorder of a run, recording exactly the run's topics."""
+def recorder_node(config: RunConfig, out_dir: Path, topics: dict[str, str]) -> NodeSpec:
+    """The recorder of a run: the configuration's recorder parameters, the run's topics.
+
+    It records exactly the run's topics into the run's bag folder.
+    """
     return NodeSpec('recorder', 'recorder', '/', {
+        **config.nodes['recorder'],
         'output_dir': str(out_dir),
         'topics': sorted(topics),
         'use_sim_time': True,
@@ -146,19 +153,17 @@ def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
         recorder records the topics of a live run that the bag can provide: the sensor
         topics it has, `/clock`, `/diagnostics` and every lane's outputs.
     """
-    readers = len(config.lanes) + sum(lane != 'raw' for lane in config.lanes) + 1
     player = NodeSpec('player', 'player', '/', {
         'bag': str(bag),
         'topics': sorted(flight.topics),
         'allow_partial': flight.partial,
         # an empty list has no ROS type: [''] is "none" (the player skips empty rules)
         'remap': [f'{old}:={new}' for old, new in sorted(flight.remap.items())] or [''],
-        'wait_for_readers': readers,
+        'wait_for_readers': _readers(config),
     })
-    initial = {**config.nodes['sins_integrator'], **flight.initial_state}
-    state = {k: initial[k] for k in ('initial_attitude', 'initial_velocity', 'initial_position',
-                                     'initial_roll', 'initial_time', 'initial_time_ns')}
+    # What the bag knows of the initial state; the rest is each lane's own parameters.
+    state = {k: v for k, v in flight.initial_state.items() if k in INITIAL_STATE}
     topics = {**COMMON_TOPICS, **flight.topics}
-    for lane in config.lanes:
-        topics.update(lane_topics(lane))
-    return [player, *estimator_nodes(config, state), recorder_node(out_dir, topics)]
+    for lane, method in config.methods.items():
+        topics.update(lane_topics(lane, method))
+    return [player, *estimator_nodes(config, state), recorder_node(config, out_dir, topics)]

@@ -54,7 +54,7 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -306,12 +306,13 @@ def sf_residual(run: OfflineRun, lane: Lane, period_s: float) -> float:
     )
 
 
-def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, float]]:
+def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
+                   ) -> dict[str, dict[str, float]]:
     """The per-lane figures of one flight (``METRICS``, plus the final K).
 
     Args:
         run: The flight.
-        period_s: Correction period, s.
+        period_s: Correction period, s; by lane when lanes differ (``RunConfig.period``).
 
     Returns:
         By lane name: the value of each metric key and ``final_correction``.
@@ -325,7 +326,8 @@ def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, floa
             'roll_error_deg': float(nav.roll[-1] - truth.roll[-1]) / DEG,
             'lateral_error_m': lateral,
             'vertical_error_m': vertical,
-            'sf_residual_ppm': sf_residual(run, lane, period_s) / PPM,
+            'sf_residual_ppm': sf_residual(
+                run, lane, period_s[name] if isinstance(period_s, Mapping) else period_s) / PPM,
             'final_correction': float(lane.correction[-1]),
         }
     return out
@@ -362,7 +364,7 @@ def simulate_flight(task: FlightTask) -> dict[str, Any]:
             'mems_sf_error_ppm': float(run.gimbal.mems_scale_factor_error) / PPM,
         },
         'mean_spin_rate_dps': mean_spin_rate(run.vehicle.truth) / DEG,
-        'lanes': flight_metrics(run, float(task.config.nodes['sf_corrector']['period_s'])),
+        'lanes': flight_metrics(run, {n: task.config.period(n) for n in task.config.lanes}),
         'reproduce': ' '.join(f'--set {s}' for s in draws.sets()),
     }
 
@@ -693,7 +695,7 @@ def describe_flight(config: RunConfig) -> str:
     return (
         f'{imu["profile"]} {imu["duration_s"]:g} s at {imu["spin_rate_dps"]:g} °/s, '
         f'{imu["rate_hz"]:g} Hz, IMU {imu["imu_model"]}, '
-        f'Δt = {config.nodes["sf_corrector"]["period_s"]:g} s'
+        f'Δt = {", ".join(f"{p:g}" for p in sorted({config.period(n) for n in config.lanes}))} s'
     )
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -306,15 +307,33 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'bags stamped with wall-clock time)', 'ns', 0, 2**62),
 )
 
+RECORDER: tuple[ParamSpec, ...] = (
+    P('output_dir', '', 'bag folder to create (rosbag2 layout; it must not exist); empty: '
+      'bags/<UTC time> (rollsf run: --out)'),
+    P('topics', [], 'topics to record; empty: every topic, discovered periodically (rollsf '
+      'run: the run\'s topics)'),
+    P('compression', 'zstd', 'MCAP chunk compression', choices=('zstd', 'none')),
+    P('discovery_period_s', 0.2, 'period of the poll for new publishers (wall clock)', 's',
+      0.01, 60.0),
+    P('min_free_mib', 1.0, 'stop recording (bag closed, readable) below this free disk space '
+      '(0: never)', 'MiB', 0.0, 1e6),
+)
+"""The recorder's parameters; `output_dir` and `topics` are the run's own in `rollsf run`."""
+
 NODES: dict[str, tuple[ParamSpec, ...]] = {
     'imu_simulator': IMU_SIMULATOR,
     'gimbal_simulator': GIMBAL_SIMULATOR,
     'sf_corrector': SF_CORRECTOR,
     'sins_integrator': SINS_INTEGRATOR,
+    'recorder': RECORDER,
 }
+LANE_NODES = ('sf_corrector', 'sins_integrator')
+"""The nodes of a lane: one of each in every lane's namespace, `/<lane>/<node>`."""
 
 RUN: tuple[ParamSpec, ...] = (
-    P('lanes', ['raw', 'paper'], 'lanes of the run: raw (no correction) or a sf_corrector method'),
+    P('lanes', ['raw', 'paper'], 'lanes of the run, each a namespace: its method is '
+      '/<lane>/sf_corrector.method; a lane named after a method (or raw: no correction) '
+      'needs none'),
 )
 """The runner's own section, `rollsf:` in a parameters file (no node of that name exists)."""
 
@@ -354,30 +373,105 @@ def _spec(node: str, name: str) -> ParamSpec:
     raise ParameterError(msg)
 
 
-def _node_key(key: str) -> str:
-    """`/**/sf_corrector`, `/sf_corrector` or `sf_corrector` → `sf_corrector`."""
-    return key.rsplit('/', 1)[-1]
+WILDCARD_NAMESPACES = ('', '/', '**', '/**')
+"""Namespaces of a parameters-file key that match every node of its name (`/**/sf_corrector`)."""
+LANE_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
+"""A lane is a namespace: one ROS name token (no leading digit; `_` would hide its topics)."""
+METHODS = next(s.choices for s in SF_CORRECTOR if s.name == 'method')
+"""The sf_corrector methods: the names a lane may have without setting its method."""
+RAW = 'raw'
+"""The lane name that means no correction when nothing else is set."""
+
+
+def _node_key(key: str) -> tuple[str | None, str]:
+    """A parameters-file node key as (lane, node); lane None for the root or a wildcard.
+
+    `sf_corrector`, `/sf_corrector`, `/**/sf_corrector` → (None, 'sf_corrector');
+    `/paper_1s/sf_corrector` → ('paper_1s', 'sf_corrector').
+
+    Raises:
+        ParameterError: A namespace on a node that is not a lane's, or one that is not a
+            lane name.
+    """
+    namespace, _, node = key.strip().rpartition('/')
+    if namespace in WILDCARD_NAMESPACES:
+        return None, node
+    lane = namespace.removeprefix('/')
+    if node not in LANE_NODES:
+        msg = f'{key!r}: {node} runs in the root namespace: write {node} or /**/{node}'
+        raise ParameterError(msg)
+    if not LANE_NAME.fullmatch(lane):
+        msg = (f'{key!r}: {lane!r} is not a lane name (a letter, then letters, digits and '
+               f'_): write /<lane>/{node}')
+        raise ParameterError(msg)
+    return lane, node
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """The validated parameters of a run, by node type (lanes share a corrector section)."""
+    """The validated parameters of a run.
+
+    Attributes:
+        nodes: By node: the root and `/**/` values (what every lane starts from).
+        lanes: The lanes, in order.
+        source: The parameters file read.
+        lanes_nodes: By lane, then by lane node (`sf_corrector`, `sins_integrator`): the
+            lane's own parameters, its `/<lane>/<node>` sections over the `/**/` ones. A
+            lane without correction has no `sf_corrector`.
+    """
 
     nodes: dict[str, dict[str, Any]]
     lanes: tuple[str, ...]
     source: str
+    lanes_nodes: dict[str, dict[str, dict[str, Any]]]
 
     def get(self, node: str, name: str) -> Any:
-        """One parameter value."""
+        """One parameter value of a root node (or the `/**/` value of a lane node)."""
         return self.nodes[node][name]
+
+    def lane_params(self, lane: str, node: str) -> dict[str, Any]:
+        """A lane node's parameters.
+
+        Raises:
+            KeyError: Not a lane of the run, or its `sf_corrector` when it has none.
+        """
+        return self.lanes_nodes[lane][node]
+
+    def method(self, lane: str) -> str | None:
+        """The sf_corrector method of a lane; None for a lane without correction."""
+        corrector = self.lanes_nodes[lane].get('sf_corrector')
+        return None if corrector is None else str(corrector['method'])
+
+    def period(self, lane: str) -> float:
+        """A lane's correction period Δt, s.
+
+        Its corrector's; for a lane without correction the `/**/` one (the window its
+        figures are taken over, as for the others).
+        """
+        corrector = self.lanes_nodes[lane].get('sf_corrector', self.nodes['sf_corrector'])
+        return float(corrector['period_s'])
+
+    @property
+    def methods(self) -> dict[str, str | None]:
+        """Each lane's method (None: no correction), in lane order."""
+        return {lane: self.method(lane) for lane in self.lanes}
+
+    @property
+    def corrected(self) -> tuple[str, ...]:
+        """The lanes with a sf_corrector."""
+        return tuple(lane for lane in self.lanes if self.method(lane) is not None)
 
 
 def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig:
     """Read a ROS 2 parameters file and `NODE.PARAM=VALUE` overrides into a RunConfig.
 
+    A lane node's parameters come from its `/<lane>/<node>` section over the `/**/` one
+    (whatever their order in the file); on each level a `--set` over the file.
+
     Args:
         path: The parameters file; the embedded default when None.
-        sets: Overrides, each `NODE.PARAM=VALUE` with VALUE in YAML syntax.
+        sets: Overrides, each `NODE.PARAM=VALUE` with VALUE in YAML syntax; NODE may be
+            `/<lane>/sf_corrector` or `/<lane>/sins_integrator` (that lane only).
 
     Returns:
         Every node's parameters: defaults, then the file, then the overrides.
@@ -401,25 +495,29 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         node: {s.name: s.default for s in specs} for node, specs in NODES.items()
     }
     values['rollsf'] = {s.name: s.default for s in RUN}
+    # What was given, by (lane or None for `/**/`, node): a lane's section beats `/**/`.
+    given: dict[tuple[str | None, str], dict[str, Any]] = {}
     for key, section in doc.items():
-        node = _node_key(str(key))
         params = section.get('ros__parameters') if isinstance(section, dict) else None
-        if not isinstance(params, dict):
-            msg = f'{path}: section {key!r} has no ros__parameters mapping'
-            raise ParameterError(msg)
-        for name, value in params.items():
-            try:
+        try:
+            lane, node = _node_key(str(key))
+            if not isinstance(params, dict):
+                msg = f'section {key!r} has no ros__parameters mapping'
+                raise ParameterError(msg)
+            for name, value in params.items():
                 spec = _spec(node, str(name))
-                values[node][spec.name] = spec.check(node, value)
-            except ParameterError as err:
-                msg = f'{path}: {err}'  # which file said it
-                raise ParameterError(msg) from err
+                given.setdefault((lane, node), {})[spec.name] = spec.check(node, value)
+        except ParameterError as err:
+            msg = f'{path}: {err}'  # which file said it
+            raise ParameterError(msg) from err
+    from_sets: dict[tuple[str | None, str], dict[str, Any]] = {}
     for item in sets:
         target, sep, text = item.partition('=')
-        node, dot, name = target.partition('.')
+        key, dot, name = target.partition('.')
         if not sep or not dot:
             msg = f'--set {item!r}: expected NODE.PARAM=VALUE, e.g. imu_simulator.duration_s=12.0'
             raise ParameterError(msg)
+        lane, node = _node_key(key)
         spec = _spec(node, name)
         try:
             value = yaml.safe_load(text)
@@ -433,17 +531,78 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
                 value = float(value)  # YAML 1.1 reads 1e-3 (no dot) and nan as strings
         elif _is_float_list(spec.default) and isinstance(value, list):
             value = [float(v) if _is_int(v) else v for v in value]  # [1, 0] means [1.0, 0.0]
-        values[node][name] = spec.check(node, value)
+        where = node if lane is None else f'/{lane}/{node}'
+        from_sets.setdefault((lane, node), {})[name] = spec.check(where, value)
+    for (lane, node), params in [*given.items(), *from_sets.items()]:
+        if lane is None:
+            values[node].update(params)
     lanes = tuple(values['rollsf']['lanes'])
-    methods = ('raw', *_spec('sf_corrector', 'method').choices)
-    for lane in lanes:
-        if lane not in methods:
-            msg = f'rollsf.lanes: unknown lane {lane!r}; a lane is one of {", ".join(methods)}'
-            raise ParameterError(msg)
     if len(set(lanes)) != len(lanes) or not lanes:
         msg = f'rollsf.lanes = {list(lanes)}: give each lane once, at least one'
         raise ParameterError(msg)
-    return RunConfig(nodes=values, lanes=lanes, source=str(path))
+    for lane in lanes:
+        if not LANE_NAME.fullmatch(lane):
+            msg = (f'rollsf.lanes: {lane!r} is not a lane name (a namespace: a letter, then '
+                   'letters, digits and _)')
+            raise ParameterError(msg)
+    # A section for a lane that is not run is kept for another --lanes; a --set is not.
+    for lane, node in from_sets:
+        if lane is not None and lane not in lanes:
+            msg = (f'--set /{lane}/{node}: {lane!r} is not a lane of this run '
+                   f'(rollsf.lanes: {", ".join(lanes)})')
+            raise ParameterError(msg)
+    wildcard = {node: {**given.get((None, node), {}), **from_sets.get((None, node), {})}
+                for node in LANE_NODES}
+    if 'method' in wildcard['sf_corrector']:
+        msg = ('sf_corrector.method is set for every lane: a method is a lane\'s own, set it '
+               'under /<lane>/sf_corrector (or name the lane after it)')
+        raise ParameterError(msg)
+    lanes_nodes: dict[str, dict[str, dict[str, Any]]] = {}
+    for lane in lanes:
+        own = {node: {**given.get((lane, node), {}), **from_sets.get((lane, node), {})}
+               for node in LANE_NODES}
+        lanes_nodes[lane] = _lane_nodes(lane, values, wildcard, own)
+    return RunConfig(nodes=values, lanes=lanes, source=str(path), lanes_nodes=lanes_nodes)
+
+
+def _lane_nodes(lane: str, values: dict[str, dict[str, Any]],
+                wildcard: dict[str, dict[str, Any]], own: dict[str, dict[str, Any]]
+                ) -> dict[str, dict[str, Any]]:
+    """One lane's sf_corrector (when corrected) and sins_integrator parameters.
+
+    Args:
+        lane: The lane.
+        values: Every node's root and `/**/` values.
+        wildcard: What the `/**/` sections and --sets gave, by lane node.
+        own: What the lane's own sections and --sets gave, by lane node.
+
+    Raises:
+        ParameterError: A corrected lane without a method, or an integrator period that
+            is not its corrector's.
+    """
+    integrator = {**values['sins_integrator'], **own['sins_integrator']}
+    explicit = {**wildcard['sins_integrator'], **own['sins_integrator']}
+    corrected = explicit.get('use_correction', lane != RAW)
+    if not corrected:
+        return {'sins_integrator': {**integrator, 'use_correction': False}}
+    corrector = {**values['sf_corrector'], **own['sf_corrector']}
+    if 'method' not in own['sf_corrector']:
+        if lane not in METHODS:
+            msg = (f'rollsf.lanes: lane {lane!r} has no method: set one under /{lane}/'
+                   f'sf_corrector (method: paper) or --set /{lane}/sf_corrector.method=paper;'
+                   f' the methods are {", ".join(METHODS)}')
+            raise ParameterError(msg)
+        corrector['method'] = lane
+    period = corrector['period_s']
+    if 'correction_period_s' in explicit and explicit['correction_period_s'] != period:
+        msg = (f'/{lane}/sins_integrator.correction_period_s = '
+               f'{explicit["correction_period_s"]} s is not its corrector\'s period_s = '
+               f'{period} s: leave it out, the lane\'s integrator takes its corrector\'s')
+        raise ParameterError(msg)
+    method = corrector['method']
+    integrator.update(use_correction=True, correction_period_s=period,
+                      use_bias=method in BIAS_METHODS, use_roll_aiding=method in AIDED_METHODS)
+    return {'sf_corrector': corrector, 'sins_integrator': integrator}
 
 
 def _is_int(value: Any) -> bool:

@@ -234,19 +234,21 @@ def check_flight(config: RunConfig) -> None:
 
 
 def period_warning(config: RunConfig, duration_s: float) -> str | None:
-    """A one-line warning when no correction interval can close in a flight, else None.
+    """A one-line warning when a corrected lane can close no correction interval, else None.
 
     Args:
-        config: The run configuration (its lanes and sf_corrector.period_s).
+        config: The run configuration (its lanes and each one's sf_corrector.period_s).
         duration_s: The flight's length, s.
     """
-    period = config.get('sf_corrector', 'period_s')
-    corrected = [lane for lane in config.lanes if lane != 'raw']
-    if not corrected or period <= duration_s:
+    long = {lane: config.lane_params(lane, 'sf_corrector')['period_s']
+            for lane in config.corrected}
+    long = {lane: period for lane, period in long.items() if period > duration_s}
+    if not long:
         return None
+    periods = ', '.join(f'{lane} {period} s' for lane, period in long.items())
     return (
-        f'sf_corrector.period_s = {period} s is longer than the {duration_s:g} s flight: '
-        f'no correction interval closes and the {", ".join(corrected)} lane(s) stay '
+        f'sf_corrector.period_s ({periods}) is longer than the {duration_s:g} s flight: '
+        f'no correction interval closes and the {", ".join(long)} lane(s) stay '
         'uncorrected; lower sf_corrector.period_s or fly longer'
     )
 
@@ -454,39 +456,64 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     vehicle = simulate_vehicle(imu)
     truth = vehicle.truth
     gimbal, streams = sensor_streams(config, vehicle)
-    sins = {**config.nodes['sins_integrator'], **initial_state_parameters(imu)}
-    corrector = config.nodes['sf_corrector']
-    t0_ns = round(sins['initial_time'] * 1e9)
-    # the integrators' stream: lost samples bridged on the IMU's interval (as the node)
-    bridge = ImuBridge(math.inf)
-    bridge.dt_ns = int(streams.imu_ns[0]) - t0_ns
-    lane_imu = bridge.push(streams.imu_ns, streams.imu)
-    lane_samples = lane_imu.samples
-    if config.nodes['sins_integrator']['imu_sample_kind'] == 'instantaneous':
-        lane_samples = IntervalAverage().push(lane_samples)
-    t_lane = (np.concatenate(([t0_ns], lane_imu.stamp_ns)) - t0_ns) * 1e-9 + truth.t[0]
-    increments = np.vstack((np.zeros((1, 6)), lane_samples * truth.dt))
-    aligned: AlignedSamples | None = None
+    initial = initial_state_parameters(imu)
+    # The node's inputs depend on a few of a lane's parameters only: computed once for
+    # each setting of those (every lane of the default configuration shares them).
+    lane_inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    aligned: dict[tuple[Any, ...], AlignedSamples] = {}
     lanes: dict[str, Lane] = {}
     for name in config.lanes:
+        sins = {**config.lane_params(name, 'sins_integrator'), **initial}
+        kind = sins['imu_sample_kind']
+        if kind not in lane_inputs:
+            lane_inputs[kind] = _lane_increments(streams, truth, sins)
+        t_lane, increments = lane_inputs[kind]
         estimates: list[IntervalEstimate] = []
-        if name != 'raw':
+        if config.method(name) is not None:
+            corrector = config.lane_params(name, 'sf_corrector')
             # The node's estimator on the whole record (the node feeds it in batches: the
             # same estimates), on the streams aligned onto the IMU's stamps as in the node.
             aligner = align_streams(corrector, streams)
-            if aligned is None:
-                aligned = aligner.pop(final=True)
-            estimator = make_estimator({**corrector, 'method': name}, aligner.dt_ns * 1e-9)  # type: ignore[operator]
-            t_rel = (aligned.stamp_ns - aligned.stamp_ns[0]) * 1e-9
-            estimates = estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
-                                         aligned.encoder_angle, aligned.flags & _GIMBAL_SAT > 0,
-                                         None, gaps=aligned.flags & _GAP > 0)
+            key = tuple(corrector[k] for k in ALIGNER_PARAMETERS)
+            if key not in aligned:
+                aligned[key] = aligner.pop(final=True)
+            samples = aligned[key]
+            estimator = make_estimator(corrector, aligner.dt_ns * 1e-9)  # type: ignore[operator]
+            t_rel = (samples.stamp_ns - samples.stamp_ns[0]) * 1e-9
+            estimates = estimator.update(t_rel, samples.roll_rate, samples.residual_rate,
+                                         samples.encoder_angle, samples.flags & _GIMBAL_SAT > 0,
+                                         None, gaps=samples.flags & _GAP > 0)
         k, bias, aids = lane_schedules(t_lane, estimates)
         nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
                              sins, k, bias, aids)
         lanes[name] = Lane(name=name, estimates=estimates, correction=k, navigation=nav,
                            bias=bias, aids=aids)
     return OfflineRun(vehicle=vehicle, gimbal=gimbal, streams=streams, lanes=lanes)
+
+
+ALIGNER_PARAMETERS = ('gimbal_time_offset_s', 'max_gap_s', 'input_timeout_s',
+                      'gimbal_gyro_range_dps', 'encoder_fit_window_s', 'imu_sample_kind')
+"""The sf_corrector parameters :func:`make_aligner` reads: lanes equal in these see the
+same aligned samples."""
+
+
+def _lane_increments(streams: SensorStreams, truth: Truth, sins: dict[str, Any]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A lane integrator's sample times and increments, as the node forms them.
+
+    Lost samples are bridged on the IMU's interval; instantaneous samples are averaged
+    over their intervals. Returns (t from the flight start, s; increments (n+1, 6)).
+    """
+    t0_ns = round(sins['initial_time'] * 1e9)
+    bridge = ImuBridge(math.inf)
+    bridge.dt_ns = int(streams.imu_ns[0]) - t0_ns
+    lane_imu = bridge.push(streams.imu_ns, streams.imu)
+    lane_samples = lane_imu.samples
+    if sins['imu_sample_kind'] == 'instantaneous':
+        lane_samples = IntervalAverage().push(lane_samples)
+    t_lane = (np.concatenate(([t0_ns], lane_imu.stamp_ns)) - t0_ns) * 1e-9 + truth.t[0]
+    increments = np.vstack((np.zeros((1, 6)), lane_samples * truth.dt))
+    return t_lane, increments
 
 
 def mean_spin_rate(truth: Truth) -> float:

@@ -10,6 +10,7 @@ imports rclpy's QoS types, which the graph description must not need.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -68,21 +69,35 @@ def corrector_topics(method: str) -> dict[str, str]:
     return topics
 
 
-def lane_topics(lane: str) -> dict[str, str]:
-    """Resolved topics a lane publishes, with their types."""
+def lane_topics(lane: str, method: str | None) -> dict[str, str]:
+    """Resolved topics a lane publishes, with their types.
+
+    Args:
+        lane: The lane (its namespace).
+        method: Its sf_corrector's method; None for a lane without correction.
+    """
     topics = {f'/{lane}/{t}': ty for t, ty in INTEGRATOR_TOPICS.items()}
-    if lane != 'raw':
-        topics.update({f'/{lane}/{t}': ty for t, ty in corrector_topics(lane).items()})
+    if method is not None:
+        topics.update({f'/{lane}/{t}': ty for t, ty in corrector_topics(method).items()})
     return topics
 
 
-def run_topics(lanes: tuple[str, ...], *, sensors: bool = True) -> dict[str, str]:
-    """Every topic of a run (what the recorder records), with its type."""
+def run_topics(lanes: Iterable[str] | Mapping[str, str | None], *, sensors: bool = True
+               ) -> dict[str, str]:
+    """Every topic of a run (what the recorder records), with its type.
+
+    Args:
+        lanes: Each lane's method (None: no correction), e.g. `RunConfig.methods`; or lane
+            names alone, each then its own method (`raw`: none).
+        sensors: Include the simulators' topics.
+    """
+    methods = lanes if isinstance(lanes, Mapping) else {
+        lane: None if lane == 'raw' else lane for lane in lanes}
     topics = dict(COMMON_TOPICS)
     if sensors:
         topics.update(SENSOR_TOPICS)
-    for lane in lanes:
-        topics.update(lane_topics(lane))
+    for lane, method in methods.items():
+        topics.update(lane_topics(lane, method))
     return topics
 
 

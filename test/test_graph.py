@@ -12,11 +12,13 @@ from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
+from rollsf_ros.bag import read_bag
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.units import PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
+from rollsf_ros.scenario import simulate_offline
 from rollsf_ros.topics import run_topics
 
 if TYPE_CHECKING:
@@ -107,3 +109,44 @@ def test_imu_stream_is_what_the_contract_says(flight: tuple[GraphRun, Path]) -> 
     assert (truth[0].header.stamp.sec, truth[0].header.stamp.nanosec) == (0, 0)
     rates = np.array([m.angular_velocity.x for m in truth])
     assert rates == pytest.approx(math.radians(3600.0), rel=1e-9)
+
+
+LANES_YAML = """
+rollsf:
+  ros__parameters:
+    lanes: [raw, paper, paper_1s, kalman_aided]
+/paper_1s/sf_corrector:
+  ros__parameters:
+    method: paper
+    period_s: 1.0
+"""
+
+
+def test_two_lanes_of_one_method_run_side_by_side_as_offline(tmp_path: Path) -> None:
+    # The issue's example: the paper at Δt = 5 s beside Δt = 1 s, in one graph.
+    path = tmp_path / 'lanes.yaml'
+    path.write_text(LANES_YAML, encoding='utf-8')
+    config = load_config(path, ['imu_simulator.duration_s=6.0'])
+    specs = {s.fqn: s for s in flight_nodes(config, tmp_path / 'bag')}
+    assert specs['/paper_1s/sf_corrector'].parameters['method'] == 'paper'
+    assert specs['/paper_1s/sf_corrector'].parameters['period_s'] == 1.0
+    assert specs['/paper_1s/sins_integrator'].parameters['correction_period_s'] == 1.0
+    assert specs['/paper/sf_corrector'].parameters['period_s'] == 5.0
+    assert '/raw/sf_corrector' not in specs
+    run = spin_graph(list(specs.values()))
+    assert not run.interrupted
+    assert run.published['/paper_1s/sf/correction'] == 6
+    assert run.published['/paper/sf/correction'] == 1
+    data = read_bag(tmp_path / 'bag')
+    offline = simulate_offline(config)
+    assert set(offline.lanes) == set(config.lanes)
+    # graph = offline, bit for bit, lane by lane
+    for name, lane in offline.lanes.items():
+        index = data[f'/{name}/sins/odom']['stamp_ns'] // 1_000_000
+        assert np.array_equal(data[f'/{name}/sins/roll']['data'], lane.navigation.roll[index])
+        if config.method(name) is not None:
+            assert np.array_equal(data[f'/{name}/sf/correction']['data'],
+                                  [e.correction for e in lane.estimates]), name
+    # the 1 s lane corrects more often than the 5 s one: its K differ from the first second
+    assert len(offline.lanes['paper_1s'].estimates) == 6
+    assert offline.lanes['paper_1s'].estimates[0].t_end == pytest.approx(1.0)

@@ -72,15 +72,85 @@ rollsf:
     lanes: [raw, paper, paper_exact]
 """,
     )
-    config = load_config(path, ['imu_simulator.duration_s=30', 'sf_corrector.method=paper_exact'])
+    config = load_config(path, ['imu_simulator.duration_s=30'])
     assert config.source == str(path)
     assert config.get('imu_simulator', 'duration_s') == 30.0  # --set wins over the file
     assert config.get('imu_simulator', 'profile') == 'spin'  # the file over the default
     assert config.get('imu_simulator', 'rate_hz') == 1000.0  # the default
     assert config.get('sf_corrector', 'period_s') == 2.0
-    assert config.get('sf_corrector', 'method') == 'paper_exact'
-    assert config.get('sins_integrator', 'coning') is False
+    assert config.lane_params('paper_exact', 'sf_corrector')['period_s'] == 2.0  # /**/
+    assert config.lane_params('paper_exact', 'sf_corrector')['method'] == 'paper_exact'
+    # a lane's section is that lane's only
+    assert config.lane_params('paper', 'sins_integrator')['coning'] is False
+    assert config.lane_params('paper_exact', 'sins_integrator')['coning'] is True
+    assert config.get('sins_integrator', 'coning') is True
     assert config.lanes == ('raw', 'paper', 'paper_exact')
+    assert config.methods == {'raw': None, 'paper': 'paper', 'paper_exact': 'paper_exact'}
+
+
+EXAMPLE = """
+/**/sf_corrector:
+  ros__parameters:
+    period_s: 5.0
+rollsf:
+  ros__parameters:
+    lanes: [raw, paper, paper_1s, kalman_aided]
+/paper_1s/sf_corrector:
+  ros__parameters:
+    method: paper
+    period_s: 1.0
+"""
+
+
+def test_two_lanes_of_one_method_side_by_side(tmp_path: Path) -> None:
+    config = load_config(write(tmp_path, EXAMPLE))
+    assert config.methods == {'raw': None, 'paper': 'paper', 'paper_1s': 'paper',
+                              'kalman_aided': 'kalman_aided'}
+    assert config.corrected == ('paper', 'paper_1s', 'kalman_aided')
+    assert config.period('paper_1s') == 1.0
+    assert config.period('paper') == 5.0
+    assert config.period('raw') == 5.0
+    # the lane's integrator takes its corrector's period, and its method's extra inputs
+    sins = config.lane_params('paper_1s', 'sins_integrator')
+    assert (sins['correction_period_s'], sins['use_correction'], sins['use_bias']) == (
+        1.0, True, False)
+    aided = config.lane_params('kalman_aided', 'sins_integrator')
+    assert aided['use_bias'] is aided['use_roll_aiding'] is True
+    assert config.lane_params('raw', 'sins_integrator')['use_correction'] is False
+    assert 'sf_corrector' not in config.lanes_nodes['raw']
+
+
+def test_a_lane_section_beats_the_wildcard_whatever_the_order(tmp_path: Path) -> None:
+    text = """
+/paper_1s/sf_corrector:
+  ros__parameters:
+    method: paper
+    period_s: 1.0
+/**/sf_corrector:
+  ros__parameters:
+    period_s: 2.0
+rollsf:
+  ros__parameters:
+    lanes: [paper, paper_1s]
+"""
+    config = load_config(write(tmp_path, text))
+    assert config.period('paper_1s') == 1.0  # before the wildcard in the file, still first
+    assert config.period('paper') == 2.0
+
+
+def test_set_one_lane() -> None:
+    config = load_config(sets=['rollsf.lanes=[paper, paper_1s]',
+                               '/paper_1s/sf_corrector.method=paper',
+                               '/paper_1s/sf_corrector.period_s=1',
+                               'sf_corrector.period_s=4.0'])
+    assert config.period('paper_1s') == 1.0  # the lane's own over the wildcard's --set
+    assert config.period('paper') == 4.0
+    assert config.lane_params('paper_1s', 'sins_integrator')['correction_period_s'] == 1.0
+    # an integrator set to no correction is a raw lane, whatever its name
+    plain = load_config(sets=['rollsf.lanes=[raw, nocone]',
+                              '/nocone/sins_integrator.use_correction=false',
+                              '/nocone/sins_integrator.coning=false'])
+    assert plain.methods == {'raw': None, 'nocone': None}
 
 
 def test_set_accepts_an_integer_for_a_double() -> None:
@@ -129,7 +199,7 @@ def test_set_keeps_integers_integers() -> None:
         (
             'imu_sim.duration_s=12.0',
             "unknown node 'imu_sim': the nodes are rollsf, imu_simulator, "
-            'gimbal_simulator, sf_corrector, sins_integrator',
+            'gimbal_simulator, sf_corrector, sins_integrator, recorder',
         ),
         (
             'imu_simulator.duration=12.0',
@@ -159,8 +229,34 @@ def test_set_keeps_integers_integers() -> None:
         ),
         (
             'rollsf.lanes=[raw, ekf]',
-            "rollsf.lanes: unknown lane 'ekf'; a lane is one of raw, paper, paper_exact, "
-            'kalman, kalman_aided',
+            "rollsf.lanes: lane 'ekf' has no method: set one under /ekf/sf_corrector (method: "
+            'paper) or --set /ekf/sf_corrector.method=paper; the methods are paper, '
+            'paper_exact, kalman, kalman_aided',
+        ),
+        (
+            'rollsf.lanes=[raw, 1s]',
+            "rollsf.lanes: '1s' is not a lane name (a namespace: a letter, then letters, "
+            'digits and _)',
+        ),
+        (
+            'sf_corrector.method=kalman',
+            'sf_corrector.method is set for every lane: a method is a lane\'s own, set it under '
+            '/<lane>/sf_corrector (or name the lane after it)',
+        ),
+        (
+            '/fast/sf_corrector.period_s=1.0',
+            "--set /fast/sf_corrector: 'fast' is not a lane of this run (rollsf.lanes: raw, "
+            'paper, kalman_aided)',
+        ),
+        (
+            '/paper/sins_integrator.correction_period_s=1.0',
+            '/paper/sins_integrator.correction_period_s = 1.0 s is not its corrector\'s '
+            "period_s = 5.0 s: leave it out, the lane's integrator takes its corrector's",
+        ),
+        (
+            '/paper/imu_simulator.duration_s=1.0',
+            "'/paper/imu_simulator': imu_simulator runs in the root namespace: write "
+            'imu_simulator or /**/imu_simulator',
         ),
         (
             'rollsf.lanes=[paper, paper]',
@@ -221,11 +317,7 @@ def test_a_bad_file_is_one_line_naming_the_file_and_parameter(
 @pytest.mark.parametrize(
     ('lanes', 'message'),
     [
-        (
-            '[raw, ekf]',
-            "rollsf.lanes: unknown lane 'ekf'; a lane is one of raw, paper, paper_exact, "
-            'kalman, kalman_aided',
-        ),
+        ('[raw, ekf]', "rollsf.lanes: lane 'ekf' has no method: set one under /ekf/sf_corrector"),
         ('raw', "rollsf.lanes: expected a list of strings, got 'raw'"),
         ('[raw, raw]', "rollsf.lanes = ['raw', 'raw']: give each lane once, at least one"),
     ],
