@@ -108,7 +108,8 @@ def _add_config_options(p: argparse.ArgumentParser, *, duration: bool,
     p.add_argument('--config', type=Path, default=None, metavar='FILE',
                    help='ROS 2 parameters file (default: the embedded config/flight.yaml)')
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                   help=f'override one parameter, e.g. {set_example}')
+                   help=f'override one parameter, e.g. {set_example}; NODE '
+                   '/<lane>/sf_corrector or /<lane>/sins_integrator sets that lane only')
     if duration:
         p.add_argument('--duration', type=_TIME_S, default=None, metavar='S',
                        help='flight duration, s (same as --set imu_simulator.duration_s=S)')
@@ -183,7 +184,8 @@ def _add_replay(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.add_argument('bag', type=Path, metavar='BAG', help='the recorded flight (bag folder)')
     _add_config_options(p, duration=False, set_example='sf_corrector.period_s=2.0')
     p.add_argument('--lanes', nargs='+', default=None, metavar='LANE',
-                   help='lanes to run (same as --set "rollsf.lanes=[...]"), e.g. raw paper')
+                   help='lanes to run (same as --set "rollsf.lanes=[...]"), e.g. raw paper; '
+                   'a lane not named after a method sets its /<lane>/sf_corrector.method')
     p.add_argument('--out', type=Path, default=None, metavar='DIR',
                    help='bag folder to create (default: bags/<BAG name>_replay_<UTC time>)')
     p.add_argument('--allow-partial', action='store_true',

@@ -245,9 +245,11 @@ def period_warning(config: RunConfig, duration_s: float) -> str | None:
     long = {lane: period for lane, period in long.items() if period > duration_s}
     if not long:
         return None
-    periods = ', '.join(f'{lane} {period} s' for lane, period in long.items())
+    values = set(long.values())
+    periods = (f'= {values.pop()} s' if len(values) == 1 else
+               '(' + ', '.join(f'{lane} {period} s' for lane, period in long.items()) + ')')
     return (
-        f'sf_corrector.period_s ({periods}) is longer than the {duration_s:g} s flight: '
+        f'sf_corrector.period_s {periods} is longer than the {duration_s:g} s flight: '
         f'no correction interval closes and the {", ".join(long)} lane(s) stay '
         'uncorrected; lower sf_corrector.period_s or fly longer'
     )

@@ -172,3 +172,54 @@ def test_a_flight_the_models_reject_is_one_line_exit_2(
     assert len(lines) == 1
     assert lines[0].startswith('rollsf: error: imu_simulator: ')
     assert not (tmp_path / 'bag').exists()
+
+
+@pytest.mark.parametrize(
+    ('sets', 'needle'),
+    [
+        (['rollsf.lanes=[raw, fast]'], "rollsf.lanes: lane 'fast' has no method: set one under "
+         '/fast/sf_corrector (method: paper) or --set /fast/sf_corrector.method=paper'),
+        (['/nowhere/sf_corrector.period_s=1.0'], "'nowhere' is not a lane of this run"),
+    ],
+)
+def test_a_lane_without_a_method_is_one_line_exit_2(
+    sets: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ['run', '--duration', '1', '--out', str(tmp_path / 'bag')]
+    for s in sets:
+        argv += ['--set', s]
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [f'rollsf: error: {needle}'] or (
+        len(lines) == 1 and needle in lines[0]), lines
+    assert not (tmp_path / 'bag').exists()
+
+
+def test_params_writes_each_lanes_own_sections(tmp_path: Path) -> None:
+    import yaml
+
+    out = tmp_path / 'params.yaml'
+    argv = ['params', '--out', str(out), '--set', 'rollsf.lanes=[raw, paper, paper_1s]',
+            '--set', '/paper_1s/sf_corrector.method=paper',
+            '--set', '/paper_1s/sf_corrector.period_s=1.0']
+    assert main(argv) == 0
+    doc = yaml.safe_load(out.read_text())
+    fast = doc['/paper_1s/sf_corrector']['ros__parameters']
+    assert (fast['method'], fast['period_s']) == ('paper', 1.0)
+    assert doc['/paper_1s/sins_integrator']['ros__parameters']['correction_period_s'] == 1.0
+    assert doc['/paper/sf_corrector']['ros__parameters']['period_s'] == 5.0
+    assert doc['/paper/sins_integrator']['ros__parameters']['correction_period_s'] == 5.0
+    assert '/raw/sf_corrector' not in doc
+    # the file reads back into the same lanes (its node keys are the lanes' sections)
+    config_file = tmp_path / 'again.yaml'
+    sections = {k: {'ros__parameters': {n: x for n, x in v['ros__parameters'].items()
+                                         if n != 'use_sim_time'}}  # a ROS built-in
+                for k, v in doc.items() if k.endswith('sf_corrector')}
+    config_file.write_text(yaml.safe_dump({
+        **sections,
+        'rollsf': {'ros__parameters': {'lanes': ['raw', 'paper', 'paper_1s']}}}))
+    from rollsf_ros.params import load_config
+
+    again = load_config(config_file)
+    assert again.period('paper_1s') == 1.0
+    assert again.method('paper_1s') == 'paper'
