@@ -242,7 +242,12 @@ class RecorderSkeleton(GraphNode):
     def subscribed(self) -> tuple[str, ...]:
         return tuple(self._subscriptions_by_topic)
 
-    def poll_graph(self) -> None:
+    @property
+    def wanted(self) -> tuple[str, ...]:
+        return tuple(self._explicit)
+
+    def poll_graph(self) -> list[str]:
+        new: list[str] = []
         for topic in self._explicit:
             if topic in self._subscriptions_by_topic:
                 continue
@@ -254,6 +259,8 @@ class RecorderSkeleton(GraphNode):
             self._subscriptions_by_topic[topic] = self.create_subscription(
                 msgtype, topic, self._counter(topic), qos.adapt_to_offers(offered), raw=True
             )
+            new.append(topic)
+        return new
 
     def _counter(self, topic: str) -> Any:
         received = self.received

@@ -23,7 +23,15 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from rollsf_ros.nodes.base import GraphNode, overrides
+from rollsf_ros.nodes.base import (
+    Closable,
+    Discovering,
+    Failing,
+    Finishable,
+    GraphNode,
+    Source,
+    overrides,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -99,6 +107,21 @@ def create_nodes(specs: Sequence[NodeSpec], context: Context,
     return nodes
 
 
+def _source(nodes: Sequence[GraphNode]) -> Source:
+    """The graph's first node, which must drive it.
+
+    Raises:
+        TypeError: It is not a :class:`~rollsf_ros.nodes.base.Source` (a graph description
+            that does not start with imu_simulator or player).
+    """
+    first = nodes[0] if nodes else None
+    if not isinstance(first, Source):
+        name = first.get_fully_qualified_name() if first is not None else 'none'
+        msg = f'the first node of a graph must be its source (imu_simulator, player), not {name}'
+        raise TypeError(msg)
+    return first
+
+
 def lag(nodes: Sequence[GraphNode]) -> int:
     """The largest number of messages any subscription is behind its topic."""
     published: dict[str, int] = {}
@@ -127,9 +150,8 @@ def _wait_matched(executor: EventsExecutor, nodes: Sequence[GraphNode],
     deadline = time.perf_counter() + timeout_s
     while True:
         for node in nodes:
-            poll = getattr(node, 'poll_graph', None)
-            if poll is not None:
-                poll()
+            if isinstance(node, Discovering):
+                node.poll_graph()
         readers = {}
         for node in nodes:
             for topic in node.subscribed:
@@ -138,7 +160,7 @@ def _wait_matched(executor: EventsExecutor, nodes: Sequence[GraphNode],
                    for node in nodes for pub in node.publishers
                    if pub.topic_name in readers
                    and pub.get_subscription_count() < readers[pub.topic_name]]
-        wanted = {t for n in nodes for t in getattr(n, '_explicit', None) or ()}
+        wanted = {t for n in nodes if isinstance(n, Discovering) for t in n.wanted}
         unsubscribed = wanted - {t for n in nodes for t in n.subscribed}
         if not missing and not unsubscribed:
             return
@@ -183,11 +205,13 @@ def spin_graph(
 ) -> GraphRun:
     """Build the graph in a fresh Context, spin it to the end of the flight, tear it down.
 
-    The first node must be the source (it has `finished`, `sim_time` and `credit`); nodes
-    with a `finish()` method are called once the source is done and the graph is drained
-    (integrators flush their last samples); nodes with `close()` are closed at teardown
-    (the recorder finalises its bag). The source completes its `done` future once it has
-    published its last sample. Ctrl-C stops the
+    The contract with the nodes is the protocols of :mod:`rollsf_ros.nodes.base`: the
+    first node is the :class:`Source` (its `credit` is set here; it completes `done` once
+    it has published its last sample); each :class:`Finishable` is finished once the source
+    is done and the graph is drained (integrators flush their last samples); each
+    :class:`Closable` is closed at teardown (the recorder finalises its bag); a
+    :class:`Failing` node with a `failure` stops the run; a :class:`Discovering` node is
+    polled until subscribed to what it wants before the source starts. Ctrl-C stops the
     spin early, and the same teardown still runs: the bag stays valid.
 
     Args:
@@ -231,7 +255,7 @@ def spin_graph(
     start = time.perf_counter()
     try:
         nodes = create_nodes(specs, context, classes)
-        source = nodes[0]
+        source = _source(nodes)
         source.credit = lambda: 0  # nothing before matching
         for node in nodes:
             executor.add_node(node)
@@ -248,16 +272,15 @@ def spin_graph(
             for node in nodes:
                 # A node that cannot go on (the recorder on a full disk) stops the run as a
                 # signal would: the source stops, the graph drains, the bag is closed.
-                failure = getattr(node, 'failure', None)
-                if failure is not None:
-                    stop.setdefault('failure', failure)
+                if isinstance(node, Failing) and node.failure is not None:
+                    stop.setdefault('failure', node.failure)
             if not end.done() and (stop or source.done.done()):
                 end.set_result(True)
 
-        source.create_timer(0.01, watch, clock=steady)
+        nodes[0].create_timer(0.01, watch, clock=steady)
         try:
             if progress is not None:
-                source.create_timer(0.5, lambda: progress(
+                nodes[0].create_timer(0.5, lambda: progress(
                     source.sim_time, source.duration,
                     time.perf_counter() - start), clock=steady)
             # Always with a timeout: rclpy's EventsExecutor waits on its empty event queue
@@ -271,17 +294,16 @@ def spin_graph(
             # In graph order (a lane's corrector before its integrator), each flush reaching
             # its readers before the next node flushes.
             for node in nodes[1:]:
-                finish = getattr(node, 'finish', None)
-                if finish is not None:
-                    finish()
+                if isinstance(node, Finishable):
+                    node.finish()
                     _drain(executor, nodes)
         except KeyboardInterrupt:  # raised outside the handlers' reach (e.g. off-thread)
             interrupted = True
         interrupted = interrupted or bool(stop)
         wall = time.perf_counter() - start
-        sim = float(getattr(nodes[0], 'sim_time', 0.0)) if nodes else 0.0
-        if progress is not None and nodes:
-            progress(sim, nodes[0].duration, wall)
+        sim = source.sim_time
+        if progress is not None:
+            progress(sim, source.duration, wall)
         published: dict[str, int] = {}
         for node in nodes:
             for topic, count in node.published.items():
@@ -293,9 +315,8 @@ def spin_graph(
                         interrupted=interrupted, extra=stop)
     finally:
         for node in reversed(nodes):
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
+            if isinstance(node, Closable):
+                node.close()
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()

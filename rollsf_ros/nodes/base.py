@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 from collections import Counter
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
@@ -31,6 +31,8 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
     from builtin_interfaces.msg import Time
+    from rclpy.task import Future
+
 
 def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """Declare every spec on a node and return the validated values by name.
@@ -47,6 +49,9 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
     """
     values: dict[str, Any] = {}
     for spec in specs:
+        if spec.default == []:
+            values[spec.name] = _declare_empty_list(node, spec)
+            continue
         try:
             param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
         except InvalidParameterTypeException as err:
@@ -69,13 +74,35 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
     return values
 
 
+def _declare_empty_list(node: Node, spec: ParamSpec) -> list[str]:
+    """A string-list parameter whose default is empty (the recorder's `topics`).
+
+    Declared by type, without a value: rclpy types an empty-list default byte[] and then
+    rejects a string-list override.
+    """
+    try:
+        node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor())
+    except (InvalidParameterTypeException, InvalidParameterValueException,
+            ParameterException) as err:
+        raise ParameterError(f'{node.get_name()}.{spec.name}: {err}') from err
+    value = list(node.get_parameter_or(
+        spec.name, Parameter(spec.name, Parameter.Type.STRING_ARRAY, [])).value or [])
+    spec.check(node.get_name(), value)
+    return value
+
+
 def overrides(params: dict[str, Any]) -> list[Parameter]:
     """Parameter overrides for a Node from a plain dict."""
     return [Parameter(name, value=value) for name, value in params.items()]
 
 
 class GraphNode(Node):
-    """A node that counts what it publishes and receives, per topic (resolved names)."""
+    """A node that counts what it publishes and receives, per topic (resolved names).
+
+    The runner's contract with every node: ``published`` and ``received`` (messages per
+    topic) and ``subscribed`` (the topics it reads, set by the node), which pace the source.
+    What else a node offers the runner is one of the protocols below.
+    """
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
@@ -86,6 +113,62 @@ class GraphNode(Node):
     def resolve(self, topic: str) -> str:
         """Fully qualified name of a topic as this node sees it (namespace, remaps)."""
         return str(self.resolve_topic_name(topic))
+
+
+@runtime_checkable
+class Source(Protocol):
+    """The node that drives a run (imu_simulator, player): the first node of a graph.
+
+    Attributes:
+        credit: Set by an in-process runner: how many messages may be published now (a
+            credit window over every reader); None stand-alone (the node paces itself).
+        done: Completed once the last message is published.
+        finished: True from then on.
+        sim_time: The time reached, s.
+        duration: The flight's length, s.
+    """
+
+    credit: Callable[[], int] | None
+    done: Future
+    finished: bool
+    sim_time: float
+    duration: float
+
+
+@runtime_checkable
+class Finishable(Protocol):
+    """A node that holds samples back (a batch, an interval) until the end of the flight."""
+
+    def finish(self) -> None:
+        """Process what is still buffered: nothing more will come."""
+
+
+@runtime_checkable
+class Closable(Protocol):
+    """A node with something to finalise at teardown (the recorder's bag)."""
+
+    def close(self) -> None:
+        """Finalise; idempotent."""
+
+
+@runtime_checkable
+class Failing(Protocol):
+    """A node that can stop working mid-run (the recorder on a full disk)."""
+
+    failure: str | None
+    """Why it stopped (one line), else None: the runner then stops the run cleanly."""
+
+
+@runtime_checkable
+class Discovering(Protocol):
+    """A node that subscribes to topics as their publishers appear (the recorder)."""
+
+    @property
+    def wanted(self) -> tuple[str, ...]:
+        """Topics it must be subscribed to before the source may start (empty: any)."""
+
+    def poll_graph(self) -> list[str]:
+        """Subscribe to wanted topics that now have a publisher; the ones newly subscribed."""
 
 
 def stamp_ns(stamp: Time) -> int:

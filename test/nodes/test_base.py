@@ -12,7 +12,12 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
 from rollsf_ros.nodes.base import (
+    Closable,
+    Discovering,
+    Failing,
+    Finishable,
     GraphNode,
+    Source,
     declare_parameters,
     overrides,
     run_node,
@@ -22,6 +27,8 @@ from rollsf_ros.nodes.base import (
 from rollsf_ros.params import NODES, RUN, ParameterError, ParamSpec
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from rclpy.context import Context
 
 RATE = ParamSpec('rate_hz', 100.0, 'output rate', 'Hz', 1.0, 1000.0)
@@ -302,3 +309,51 @@ def test_run_node_reports_a_bad_parameters_file_in_one_line(
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1
     assert re.match(r'error: .+', lines[0])
+
+
+EMPTY = ParamSpec('topics', [], 'topics to record')
+
+
+@pytest.mark.parametrize(('given', 'want'), [(None, []), (['/imu/data'], ['/imu/data'])])
+def test_an_empty_list_default_takes_a_string_list(
+    ros_context: Context, given: list[str] | None, want: list[str]
+) -> None:
+    # rclpy types an empty-list default byte[]: declared by type, a string list is taken
+    given_params = [] if given is None else [Parameter('topics', value=given)]
+    node = GraphNode('n', context=ros_context, parameter_overrides=given_params)
+    try:
+        assert declare_parameters(node, (EMPTY,)) == {'topics': want}
+    finally:
+        node.destroy_node()
+
+
+def test_the_runner_refuses_a_graph_that_does_not_start_with_its_source(
+    tmp_path: Path) -> None:
+    from rollsf_ros.graph import NodeSpec
+    from rollsf_ros.runner import spin_graph
+
+    spec = NodeSpec('recorder', 'recorder', '/', {'output_dir': str(tmp_path / 'bag'),
+                                                  'topics': ['/imu/data']})
+    with pytest.raises(TypeError, match='the first node of a graph must be its source '
+                       r'\(imu_simulator, player\), not /recorder'):
+        spin_graph([spec])
+
+
+def test_the_sources_and_the_lanes_meet_the_runner_contract(ros_context: Context) -> None:
+    from rollsf_ros.nodes.imu_simulator import ImuSimulator
+    from rollsf_ros.nodes.sf_corrector import SfCorrector
+    from rollsf_ros.nodes.sins_integrator import SinsIntegrator
+
+    made = [ImuSimulator(context=ros_context,
+                         parameter_overrides=[Parameter('duration_s', value=0.05)]),
+            SfCorrector(context=ros_context), SinsIntegrator(context=ros_context)]
+    try:
+        source, corrector, integrator = made
+        assert isinstance(source, Source)
+        assert not isinstance(corrector, Source)
+        assert isinstance(corrector, Finishable)
+        assert isinstance(integrator, Finishable)
+        assert not any(isinstance(n, Closable | Failing | Discovering) for n in made)
+    finally:
+        for node in made:
+            node.destroy_node()
