@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import zlib
+from collections import Counter
 from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, BinaryIO
@@ -179,7 +180,7 @@ class BagWriter:
         self._closed = False
         self._connections: dict[str, Connection] = {}
         self._msgtypes: dict[str, str] = {}
-        self._counts: dict[str, int] = {}
+        self._counts: Counter[str] = Counter()
         # Serialises writes and close: a signal-driven shutdown or a multi-threaded
         # executor must not close the file in the middle of a record.
         self._lock = threading.Lock()
@@ -198,6 +199,11 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         """Messages written so far, per topic (a copy)."""
         return dict(self._counts)
+
+    @property
+    def tally(self) -> Counter[str]:
+        """The same, live (read it, never write it): no copy per look."""
+        return self._counts
 
     @property
     def topics(self) -> dict[str, str]:

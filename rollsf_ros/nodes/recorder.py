@@ -5,14 +5,10 @@ stamped with the receive time on the node's clock, which is the sim time when
 ``use_sim_time`` is true. Before the first ``/clock`` message a sim-time node reads 0, so
 messages received then are logged at t = 0.
 
-Parameters:
-    output_dir (string): bag folder to create; default ``bags/<UTC timestamp>``.
-    topics (string[]): topics to record; empty = every topic, discovered periodically.
-    compression (string): ``zstd`` (zstd-compressed chunks) or ``none``.
-    discovery_period_s (double): how often the graph is polled for new publishers (wall
-        time, so it also runs while a sim clock is paused).
-    min_free_mib (double): stop recording, and close the bag, once the disk holding it has
-        less free space than this (MiB); 0 disables the check.
+Parameters (:data:`rollsf_ros.params.RECORDER`, the README's configuration reference):
+``output_dir`` (empty: ``bags/<UTC timestamp>``), ``topics`` (empty: every topic,
+discovered periodically), ``compression``, ``discovery_period_s`` (wall time, so discovery
+also runs while a sim clock is paused) and ``min_free_mib`` (0: no free-space check).
 
 A disk that fills does not leave a broken bag: at each poll the recorder checks the free
 space, and below ``min_free_mib`` (room for the open chunk, the index, ``metadata.yaml``
@@ -45,18 +41,16 @@ from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.utilities import try_shutdown
 
 from rollsf_ros import qos
-from rollsf_ros.bag import COMPRESSIONS, BagError, BagWriter, jazzy_typestore
-from rollsf_ros.nodes.base import spin
+from rollsf_ros.bag import BagError, BagWriter, jazzy_typestore
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, spin
+from rollsf_ros.params import RECORDER
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -76,13 +70,6 @@ class _Logger(Protocol):
 _TIME = struct.Struct('<iI')
 """builtin_interfaces/Time in CDR: int32 sec, uint32 nanosec."""
 
-DISCOVERY_PERIOD_RANGE_S = (0.01, 60.0)
-"""Allowed ``discovery_period_s``: faster than 100 Hz only loads the graph cache."""
-
-MIN_FREE_MIB = 1.0
-"""Default ``min_free_mib``: a chunk (1 MiB before compression, ≈0.3 MiB zstd), the
-summary and ``metadata.yaml`` (tens of kB for a flight of minutes) fit, with room left
-for ``report.json``."""
 MIB = 1024 * 1024
 
 
@@ -110,82 +97,31 @@ def _message_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(package.replace('/', '.')), name)
 
 
-class Recorder(Node):
-    """Records topics to a bag; see the module docstring for parameters and behaviour.
+class Recorder(GraphNode):
+    """Records topics to a bag; see the module docstring for behaviour.
+
+    Its parameters are :data:`rollsf_ros.params.RECORDER`. It publishes nothing
+    (``published`` stays empty); ``received`` is the bag writer's count per topic.
 
     Args:
         **kwargs: Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``,
             ``cli_args`` ...).
 
     Raises:
-        ValueError: A parameter is out of range.
+        ParameterError: A parameter is invalid (named in the message).
         BagError: The bag cannot be created (e.g. ``output_dir`` exists).
     """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self._log = cast('_Logger', self.get_logger())
-        output_dir = self.declare_parameter(
-            'output_dir',
-            default_output_dir(),
-            ParameterDescriptor(
-                description='Bag folder to create (rosbag2 layout); it must not exist.',
-                read_only=True,
-            ),
-        ).value
-        # Declared by type, without a value: an empty-list default would be typed byte[]
-        # by rclpy and then reject a string-array override. Unset = [] = discover all.
-        self.declare_parameter(
-            'topics',
-            Parameter.Type.STRING_ARRAY,
-            ParameterDescriptor(
-                description='Topics to record; empty = every topic, discovered periodically.',
-                read_only=True,
-            ),
-        )
-        topics = self.get_parameter_or(
-            'topics',
-            Parameter('topics', Parameter.Type.STRING_ARRAY, []),
-        ).value
-        compression = self.declare_parameter(
-            'compression',
-            'zstd',
-            ParameterDescriptor(
-                description='MCAP chunk compression.',
-                additional_constraints=f'one of {", ".join(COMPRESSIONS)}',
-                read_only=True,
-            ),
-        ).value
-        low, high = DISCOVERY_PERIOD_RANGE_S
-        period = self.declare_parameter(
-            'discovery_period_s',
-            0.2,
-            ParameterDescriptor(
-                description='Period of the poll for new publishers, s (wall clock).',
-                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
-                read_only=True,
-            ),
-        ).value
-        min_free = self.declare_parameter(
-            'min_free_mib',
-            MIN_FREE_MIB,
-            ParameterDescriptor(
-                description='Stop recording (bag closed, readable) below this free disk space, '
-                'MiB; 0: never.',
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)],
-                read_only=True,
-            ),
-        ).value
+        p = declare_parameters(self, RECORDER)
+        output_dir = p['output_dir'] or default_output_dir()
+        topics, compression, period = p['topics'], p['compression'], p['discovery_period_s']
+        min_free = p['min_free_mib']
         self._min_free_bytes = float(min_free) * MIB
         self.failure: str | None = None
         """Why recording stopped early (one line), else None."""
-        if compression not in COMPRESSIONS:
-            msg = f'compression must be one of {COMPRESSIONS}, got {compression!r}'
-            raise ValueError(msg)
-        if not output_dir:
-            msg = 'output_dir must be a non-empty path'
-            raise ValueError(msg)
-
         self._explicit: list[str] | None = (
             [self.resolve_topic_name(x) for x in topics] if topics else None
         )
@@ -194,6 +130,8 @@ class Recorder(Node):
             compression=compression,
             custom_data={'recorder_topics': json.dumps(self._explicit or 'all')},
         ).open()
+        # The writer's own tally, live: what the runner's credit window reads.
+        self.received = self._writer.tally
         self._subscriptions_by_topic: dict[str, Subscription] = {}
         self._sim_now = [0]  # ns of the last /clock, when recording it on sim time
         self._skipped: set[str] = set()
@@ -220,14 +158,9 @@ class Recorder(Node):
         return () if self.failure is not None else tuple(self._subscriptions_by_topic)
 
     @property
-    def received(self) -> dict[str, int]:
-        """Messages received per topic (same as :meth:`received_counts`)."""
-        return self._writer.counts
-
-    @property
-    def published(self) -> dict[str, int]:
-        """The recorder publishes nothing."""
-        return {}
+    def wanted(self) -> tuple[str, ...]:
+        """The topics given (`topics`), resolved; empty when recording every topic."""
+        return tuple(self._explicit or ())
 
     def received_counts(self) -> dict[str, int]:
         """Messages received (and written) so far, per subscribed topic."""

@@ -22,7 +22,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from nav_msgs.msg import Odometry
-from rclpy.exceptions import InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,8 +31,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.bag import BagError, read_bag
+from rollsf_ros.bag import COMPRESSIONS, BagError, read_bag
+from rollsf_ros.nodes.base import Closable, Discovering, Failing, Finishable, GraphNode, Source
 from rollsf_ros.nodes.recorder import Recorder, default_output_dir
+from rollsf_ros.params import RECORDER, ParameterError
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -356,7 +357,8 @@ def test_discovery_picks_up_late_topics(
 
 
 def test_parameters_are_validated(ros_context: Context, tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match='compression must be one of'):
+    with pytest.raises(ParameterError, match=r"recorder.compression = 'lz4' is not allowed; "
+                       r"allowed: one of 'zstd', 'none'"):
         Recorder(
             context=ros_context,
             parameter_overrides=[
@@ -372,7 +374,8 @@ def test_parameters_are_validated(ros_context: Context, tmp_path: Path) -> None:
                 Parameter('output_dir', value=str(tmp_path / 'exists')),
             ],
         )
-    with pytest.raises(InvalidParameterValueException):
+    with pytest.raises(ParameterError, match=r'recorder.discovery_period_s = 0.0 is out of '
+                       r'range; allowed: 0.01 … 60.0 s'):
         Recorder(
             context=ros_context,
             parameter_overrides=[
@@ -380,9 +383,40 @@ def test_parameters_are_validated(ros_context: Context, tmp_path: Path) -> None:
                 Parameter('discovery_period_s', value=0.0),
             ],
         )
+    with pytest.raises(ParameterError, match="recorder has no parameter 'topic'"):
+        Recorder(
+            context=ros_context,
+            parameter_overrides=[
+                Parameter('output_dir', value=str(tmp_path / 'c')),
+                Parameter('topic', value=['/imu/data']),  # a misspelt name is not ignored
+            ],
+        )
+    assert not any((tmp_path / name).exists() for name in 'abc')  # refused before any bag
     assert (
         default_output_dir(datetime(2025, 1, 31, 14, 25, 1, tzinfo=UTC)) == 'bags/20250131T142501Z'
     )
+
+
+def test_the_recorder_is_a_graph_node_of_the_runner_contract(
+    ros_context: Context, tmp_path: Path
+) -> None:
+    # its parameters are the spec block of params.py (the README's reference table)
+    specs = {s.name: s for s in RECORDER}
+    assert specs['compression'].choices == COMPRESSIONS
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path / 'bag')),
+        Parameter('topics', value=['/imu/data', 'sf/correction'])])
+    try:
+        assert isinstance(recorder, GraphNode)
+        assert isinstance(recorder, Closable)
+        assert isinstance(recorder, Failing)
+        assert isinstance(recorder, Discovering)
+        assert not isinstance(recorder, Source | Finishable)
+        assert recorder.wanted == ('/imu/data', '/sf/correction')
+        assert recorder.published == {}
+        assert recorder.received == {}
+    finally:
+        recorder.destroy_node()
 
 
 def test_sigterm_leaves_a_readable_bag(
