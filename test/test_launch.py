@@ -70,3 +70,19 @@ def test_launch_file_starts_the_graph_of_rollsf_run(launch_module: types.ModuleT
             for a in actions] == [(s.executable, s.name, s.namespace) for s in expected]
     assert [a.kwargs['parameters'] for a in actions] == [[s.parameters] for s in expected]
     assert all(a.kwargs['package'] == 'rollsf_ros' for a in actions)
+
+
+def test_launch_file_runs_two_lanes_of_one_method(launch_module: types.ModuleType,
+                                                  tmp_path: Path) -> None:
+    description = launch_module.generate_launch_description()
+    (opaque,) = [a for a in description.args[0] if 'function' in a.kwargs]
+    sets = ['rollsf.lanes=[paper,paper_1s]', '/paper_1s/sf_corrector.method=paper',
+            '/paper_1s/sf_corrector.period_s=1.0']
+    _LaunchConfiguration.values = {'out': str(tmp_path / 'bag'), 'set': ' '.join(sets)}
+    actions = opaque.kwargs['function'](None)
+    by_name = {(a.kwargs['namespace'], a.kwargs['name']): a.kwargs['parameters'][0]
+               for a in actions}
+    assert by_name[('/paper_1s', 'sf_corrector')]['period_s'] == 1.0
+    assert by_name[('/paper_1s', 'sf_corrector')]['method'] == 'paper'
+    assert by_name[('/paper_1s', 'sins_integrator')]['correction_period_s'] == 1.0
+    assert by_name[('/paper', 'sf_corrector')]['period_s'] == 5.0
