@@ -33,9 +33,11 @@ gimbal_simulator:
     coning: true
     sculling: true
 # The runner's own section (no node has this name): the lanes, side by side on the same
-# IMU samples. `raw` has no correction; any other lane is a sf_corrector method: `paper`
-# (the paper's eq. 1-3), `kalman_aided` (a Kalman filter over every sample that removes SF
-# error and bias and resets the roll from the gimbal; `kalman`: the same without the reset).
+# IMU samples. A lane is a namespace; named after a sf_corrector method it uses that method:
+# `paper` (the paper's eq. 1-3), `kalman_aided` (a Kalman filter over every sample that
+# removes SF error and bias and resets the roll from the gimbal; `kalman`: the same without
+# the reset); `raw` has no correction. Any other name sets its method in its own section,
+# e.g. a lane `paper_1s` under `/paper_1s/sf_corrector` (method: paper, period_s: 1.0).
 rollsf:
   ros__parameters:
     lanes: [raw, paper, kalman_aided]

@@ -246,7 +246,8 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('period_s', 5.0, 'correction period Δt', 's', 0.01, 3600.0),
     P('method', 'paper', 'estimator: the paper (K = 1 − Δ1), its exact inverse 1/(1 + Δ1), '
       'a Kalman filter over every sample (SF and bias), or that filter also resetting the '
-      'lane roll', choices=('paper', 'paper_exact', 'kalman', 'kalman_aided')),
+      'lane roll (default: the lane\'s name, when it is one of these)',
+      choices=('paper', 'paper_exact', 'kalman', 'kalman_aided')),
     P('gimbal_gyro_range_dps', 300.0, 'range of the platform MEMS gyro (saturation test)', '°/s',
       1.0, 100000.0),
     P('encoder_cpr', 2500, 'encoder resolution the Kalman filter assumes (quantisation noise)',
@@ -280,10 +281,14 @@ AIDED_METHODS = ('kalman_aided',)
 
 SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
     _OUTPUT_RATE,
-    P('use_correction', True, 'apply the K published on sf/correction (false: raw lane)'),
-    P('use_bias', False, 'also subtract the roll-gyro bias published on sf/bias'),
-    P('use_roll_aiding', False, 'also add the roll corrections published on sf/roll_correction'),
-    P('correction_period_s', 5.0, 'period of the corrector feeding this lane', 's', 0.01, 3600.0),
+    P('use_correction', True, 'apply the K published on sf/correction (false: a lane without '
+      'correction, the default of a lane named raw)'),
+    P('use_bias', False, 'also subtract the roll-gyro bias published on sf/bias (rollsf: set '
+      'from the lane\'s method)'),
+    P('use_roll_aiding', False, 'also add the roll corrections published on sf/roll_correction '
+      '(rollsf: set from the lane\'s method)'),
+    P('correction_period_s', 5.0, 'period of the corrector feeding this lane (rollsf: its '
+      'sf_corrector.period_s; another value is an error)', 's', 0.01, 3600.0),
     P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
       'specific force over its sample interval, or their instantaneous (filtered) values at '
       'its stamp', choices=('average', 'instantaneous')),

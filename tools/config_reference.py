@@ -2,15 +2,16 @@
 
 The default column is what a user gets: the value of the embedded default configuration
 (config/flight.yaml), with the node's own default beside it where the two differ (what a
-node started without the file uses). The README's reference section is this script's
-output; test/test_readme.py keeps them equal.
+node started without the file uses). A lane node's table is what its `/**/` section and
+each lane's own section (`/<lane>/sf_corrector`) may set. The README's reference section is
+this script's output; test/test_readme.py keeps them equal.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from rollsf_ros.params import NODES, RUN, load_config
+from rollsf_ros.params import LANE_NODES, NODES, RUN, load_config
 
 
 def _show(value: Any) -> str:
@@ -22,8 +23,8 @@ def reference() -> str:
     shipped = load_config().nodes  # the embedded default configuration
     out: list[str] = []
     for node, specs in {**NODES, 'rollsf': RUN}.items():
-        key = f'/**/{node}' if node in ('sf_corrector', 'sins_integrator') else node
-        out += [f'**`{key}`**', '', '| parameter | default | unit | allowed | meaning |',
+        key = f'`/**/{node}`, `/<lane>/{node}`' if node in LANE_NODES else f'`{node}`'
+        out += [f'**{key}**', '', '| parameter | default | unit | allowed | meaning |',
                 '|---|---|---|---|---|']
         for s in specs:
             allowed = s.allowed() if (s.choices or s.low is not None) else ''
