@@ -99,8 +99,9 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
     """The benchmarked calls, each a closure over inputs prepared (untimed) here."""
     imu = config.nodes['imu_simulator']
     gim = config.nodes['gimbal_simulator']
-    corrector = config.nodes['sf_corrector']
-    sins = {**config.nodes['sins_integrator'], **scenario.initial_state_parameters(imu)}
+    corrector = config.lane_params('paper', 'sf_corrector')  # the paper's lane is timed
+    sins = {**config.lane_params('paper', 'sins_integrator'),
+            **scenario.initial_state_parameters(imu)}
     profile = scenario.flight_profile(imu)
     truth = make_truth(profile)
     imu_cfg = scenario.imu_config(imu)
@@ -239,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     chain = results[-1]
     parts = {r.name: r.seconds for r in results}
     lanes = len(config.lanes)
-    corrected = sum(lane != 'raw' for lane in config.lanes)
+    corrected = len(config.corrected)
     truth_name = f'make_truth ({config.get("imu_simulator", "profile")})'
     imu_name = results[len(PROFILES)].name
     summed = (
@@ -250,11 +251,10 @@ def main(argv: list[str] | None = None) -> int:
         + sum(
             parts[
                 'kalman estimator (+ schedules)'
-                if lane.startswith('kalman')
+                if str(config.method(lane)).startswith('kalman')
                 else 'paper estimator (+ K schedule)'
             ]
-            for lane in config.lanes
-            if lane != 'raw'
+            for lane in config.corrected
         )
     )
     print(
