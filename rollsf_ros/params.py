@@ -378,8 +378,9 @@ def _spec(node: str, name: str) -> ParamSpec:
     raise ParameterError(msg)
 
 
-WILDCARD_NAMESPACES = ('', '/', '**', '/**')
-"""Namespaces of a parameters-file key that match every node of its name (`/**/sf_corrector`)."""
+WILDCARD_NAMESPACES = ('', '/', '**', '/**', '*', '/*')
+"""Namespaces of a parameters-file key that match the node in every lane (`/**/sf_corrector`;
+`/*/` matches one namespace token, which a lane is)."""
 LANE_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
 """A lane is a namespace: one ROS name token (no leading digit; `_` would hide its topics)."""
 METHODS = next(s.choices for s in SF_CORRECTOR if s.name == 'method')

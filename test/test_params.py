@@ -136,6 +136,8 @@ rollsf:
     config = load_config(write(tmp_path, text))
     assert config.period('paper_1s') == 1.0  # before the wildcard in the file, still first
     assert config.period('paper') == 2.0
+    config = load_config(write(tmp_path, text.replace('/**/', '/*/')))
+    assert (config.period('paper_1s'), config.period('paper')) == (1.0, 2.0)
 
 
 def test_set_one_lane() -> None:
