@@ -461,6 +461,7 @@ class MonteCarloResult:
                 'sets': list(self.config_sets),
                 'lanes': list(self.config.lanes),
                 'parameters': self.config.nodes,
+                'lane_parameters': self.config.lanes_nodes,  # each lane's own: its method
             },
             'runs': self.runs,
             'seeds': {

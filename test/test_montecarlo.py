@@ -288,3 +288,19 @@ def test_dask_local_cluster_matches_in_process(short_config: RunConfig) -> None:
     local = mc.run_montecarlo(short_config, runs=4, seed=9, workers=1)
     assert _doc(dask)['summary'] == _doc(local)['summary']
     assert _doc(dask)['flights'] == _doc(local)['flights']
+
+
+def test_two_lanes_of_one_method_each_with_its_period() -> None:
+    lanes = [*SHORT, 'rollsf.lanes=[raw, paper, paper_half]',
+             '/paper_half/sf_corrector.method=paper', '/paper_half/sf_corrector.period_s=0.5']
+    config = load_config(None, lanes)
+    assert mc.describe_flight(config).endswith('Δt = 0.5, 5 s')
+    result = mc.run_montecarlo(config, runs=1, seed=1, workers=1)
+    (row,) = result.flights
+    run = simulate_offline(mc.flight_config(config, mc.flight_draws(
+        mc.flight_tasks(config, 1, 1, 'drawn')[0])))
+    # each lane's residual is taken over its own period: the mapping, not one Δt
+    assert mc.flight_metrics(run, {'raw': 5.0, 'paper': 5.0, 'paper_half': 0.5}) == row['lanes']
+    assert len(run.lanes['paper_half'].estimates) == 4
+    assert _doc(result)['config']['lane_parameters']['paper_half']['sf_corrector'][
+        'period_s'] == 0.5
