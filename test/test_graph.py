@@ -114,11 +114,15 @@ def test_imu_stream_is_what_the_contract_says(flight: tuple[GraphRun, Path]) -> 
 LANES_YAML = """
 rollsf:
   ros__parameters:
-    lanes: [raw, paper, paper_1s, kalman_aided]
+    lanes: [raw, paper, paper_1s, kalman_aided, nocone]
 /paper_1s/sf_corrector:
   ros__parameters:
     method: paper
     period_s: 1.0
+/nocone/sins_integrator:
+  ros__parameters:
+    use_correction: false
+    coning: false
 """
 
 
@@ -133,6 +137,8 @@ def test_two_lanes_of_one_method_run_side_by_side_as_offline(tmp_path: Path) -> 
     assert specs['/paper_1s/sins_integrator'].parameters['correction_period_s'] == 1.0
     assert specs['/paper/sf_corrector'].parameters['period_s'] == 5.0
     assert '/raw/sf_corrector' not in specs
+    assert '/nocone/sf_corrector' not in specs  # a lane without correction, by its setting
+    assert specs['/nocone/sins_integrator'].parameters['coning'] is False
     run = spin_graph(list(specs.values()))
     assert not run.interrupted
     assert run.published['/paper_1s/sf/correction'] == 6
@@ -147,6 +153,11 @@ def test_two_lanes_of_one_method_run_side_by_side_as_offline(tmp_path: Path) -> 
         if config.method(name) is not None:
             assert np.array_equal(data[f'/{name}/sf/correction']['data'],
                                   [e.correction for e in lane.estimates]), name
+    # the report knows an uncorrected lane by its topics, not by its name
+    report = build_report(tmp_path / 'bag', published=run.published)
+    assert set(report.lanes) == set(config.lanes)
+    assert math.isfinite(report.lanes['nocone'].max_roll_error_after_first_deg)
+    assert math.isfinite(report.lanes['raw'].max_roll_error_after_first_deg)
     # the 1 s lane corrects more often than the 5 s one: its K differ from the first second
     assert len(offline.lanes['paper_1s'].estimates) == 6
     assert offline.lanes['paper_1s'].estimates[0].t_end == pytest.approx(1.0)

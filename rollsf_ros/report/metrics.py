@@ -389,7 +389,9 @@ def _lane_truth(
         (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
         None,
     )
-    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), lane.name == 'raw')
+    # A lane without a corrector (raw, or any name with use_correction false): all of it.
+    uncorrected = f'/{lane.name}/sf/correction' not in data
+    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), uncorrected)
     if after.any():
         lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
     return t - t0, roll_err
