@@ -6,7 +6,8 @@ The node list, namespaces and parameters come from `rollsf_ros.graph`, the same 
 Arguments:
     config: ROS 2 parameters file (default: the package's config/flight.yaml).
     out: bag folder for the recorder (default: bags/<UTC time>).
-    set: space-separated NODE.PARAM=VALUE overrides, as `rollsf run --set`.
+    set: space-separated NODE.PARAM=VALUE overrides, as `rollsf run --set` (NODE
+        `/<lane>/sf_corrector` sets one lane).
 """
 
 from __future__ import annotations
