@@ -462,25 +462,27 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     # The node's inputs depend on a few of a lane's parameters only: computed once for
     # each setting of those (every lane of the default configuration shares them).
     lane_inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-    aligned: dict[tuple[Any, ...], AlignedSamples] = {}
+    aligned: dict[tuple[Any, ...], tuple[AlignedSamples, float]] = {}
     lanes: dict[str, Lane] = {}
+    # what /imu/data carries is the simulator's to say, as in the graph (flight_nodes)
+    stream = {'imu_sample_kind': imu['imu_sample_kind']}
     for name in config.lanes:
-        sins = {**config.lane_params(name, 'sins_integrator'), **initial}
+        sins = {**config.lane_params(name, 'sins_integrator'), **initial, **stream}
         kind = sins['imu_sample_kind']
         if kind not in lane_inputs:
             lane_inputs[kind] = _lane_increments(streams, truth, sins)
         t_lane, increments = lane_inputs[kind]
         estimates: list[IntervalEstimate] = []
         if config.method(name) is not None:
-            corrector = config.lane_params(name, 'sf_corrector')
+            corrector = {**config.lane_params(name, 'sf_corrector'), **stream}
             # The node's estimator on the whole record (the node feeds it in batches: the
             # same estimates), on the streams aligned onto the IMU's stamps as in the node.
-            aligner = align_streams(corrector, streams)
             key = tuple(corrector[k] for k in ALIGNER_PARAMETERS)
             if key not in aligned:
-                aligned[key] = aligner.pop(final=True)
-            samples = aligned[key]
-            estimator = make_estimator(corrector, aligner.dt_ns * 1e-9)  # type: ignore[operator]
+                aligner = align_streams(corrector, streams)
+                aligned[key] = (aligner.pop(final=True), aligner.dt_ns * 1e-9)  # type: ignore[operator]
+            samples, dt = aligned[key]
+            estimator = make_estimator(corrector, dt)
             t_rel = (samples.stamp_ns - samples.stamp_ns[0]) * 1e-9
             estimates = estimator.update(t_rel, samples.roll_rate, samples.residual_rate,
                                          samples.encoder_angle, samples.flags & _GIMBAL_SAT > 0,
