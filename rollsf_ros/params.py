@@ -270,6 +270,9 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'one is rejected (gap)', 's', 0.001, 10.0),
     P('input_timeout_s', 1.0, 'IMU stamps the gimbal streams may lag before their samples '
       'are given up on (ERROR on /diagnostics)', 's', 0.01, 3600.0),
+    P('input_wall_timeout_s', 5.0, 'wall seconds without any input while its writers are '
+      'still in the graph after which the corrector says so (ERROR on /diagnostics; 0: '
+      'never)', 's', 0.0, 3600.0),
 )
 
 BIAS_METHODS = ('kalman', 'kalman_aided')
@@ -288,6 +291,9 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'its stamp', choices=('average', 'instantaneous')),
     P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
+    P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '
+      'in the graph after which the lane says it cannot go on (ERROR on /diagnostics; 0: '
+      'never)', 's', 0.0, 3600.0),
     P('coning', True, 'coning compensation in the attitude update'),
     P('sculling', True, 'sculling compensation in the velocity update'),
     P('gravity_model', 'wgs84', 'gravity model', choices=('wgs84', 'constant')),

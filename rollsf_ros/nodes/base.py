@@ -9,10 +9,12 @@ can state, per topic, how many messages were published and how many were recorde
 from __future__ import annotations
 
 import sys
+import time
 from collections import Counter
 from typing import TYPE_CHECKING, Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
@@ -88,6 +90,83 @@ class GraphNode(Node):
         return str(self.resolve_topic_name(topic))
 
 
+class InputWatch:
+    """Says once, in wall time, that a node's inputs stopped while their writers are still there.
+
+    Sim-time checks (the aligner's gimbal timeout, the integrator's overdue K) need IMU
+    stamps to advance; when nothing comes at all (the simulator killed, a hung process)
+    they never fire. This watch runs on the steady clock: once any input has arrived, when
+    none has for ``timeout_s`` wall seconds and a writer of a silent stream is still in the
+    graph, it logs an error and publishes one ERROR on /diagnostics naming each silent
+    stream, its last stamp and how long it has been silent. A writer that left the graph
+    (an orderly end of the flight: the simulator exits once its readers acknowledged)
+    is not an error. A killed process stays in the graph until its DDS lease expires
+    (Fast DDS: 20 s), well beyond a timeout of a few seconds.
+
+    Args:
+        node: The node; its ``received`` counters show that something arrived.
+        topics: The streams watched (resolved names).
+        timeout_s: Wall seconds of silence before the ERROR (0: never).
+        publish: Publishes the DiagnosticArray (the node's /diagnostics publisher).
+        consequence: What the silence means for the node's output, ending the message.
+    """
+
+    def __init__(self, node: GraphNode, topics: Sequence[str], timeout_s: float,
+                 publish: Callable[[DiagnosticArray], None], consequence: str) -> None:
+        self.node = node
+        self.topics = tuple(topics)
+        self.timeout_s = timeout_s
+        self.last_stamp_ns: dict[str, int] = {}
+        self.said = False
+        self.finished = False
+        self._publish = publish
+        self._consequence = consequence
+        self._counts: dict[str, int] = {}
+        self._last_wall: dict[str, float] = {}
+        if timeout_s > 0:
+            period = min(0.25, timeout_s / 4)
+            node.create_timer(period, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def check(self, now: float | None = None) -> bool:
+        """Poll the counters; say so once if every input is silent. True when it said so."""
+        now = time.monotonic() if now is None else now
+        for topic in self.topics:
+            count = self.node.received[topic]
+            if count != self._counts.get(topic, 0):
+                self._counts[topic] = count
+                self._last_wall[topic] = now
+        if self.said or self.finished or self.timeout_s <= 0 or not self._last_wall:
+            return False
+        if now - max(self._last_wall.values()) < self.timeout_s:
+            return False
+        if not any(self.node.count_publishers(t) for t in self.topics):
+            return False  # the writers left the graph: an orderly end, not a death
+        self.said = True
+        parts = []
+        for topic in self.topics:
+            if topic not in self._last_wall:
+                parts.append(f'{topic} nothing received')
+                continue
+            stamp = self.last_stamp_ns.get(topic)
+            at = f'last stamp {stamp * 1e-9:.3f} s, ' if stamp is not None else ''
+            parts.append(f'{topic} {at}silent {now - self._last_wall[topic]:.1f} s')
+        msg = (f'inputs silent for {self.timeout_s} s of wall time while their writers are '
+               f'still in the graph (dead or hung?): {"; ".join(parts)}: {self._consequence}')
+        self.node.get_logger().error(msg)
+        values = [KeyValue(key=f'last_stamp:{t}', value=repr(s * 1e-9))
+                  for t, s in self.last_stamp_ns.items()]
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
+                                  name=self.node.get_fully_qualified_name(), message=msg,
+                                  values=[KeyValue(key='input_wall_timeout', value='1'),
+                                          *values])
+        diag = DiagnosticArray(status=[status])
+        if self.last_stamp_ns:
+            set_stamp(diag.header.stamp, max(self.last_stamp_ns.values()))
+        self._publish(diag)
+        self.node.published['/diagnostics'] += 1
+        return True
+
+
 def stamp_ns(stamp: Time) -> int:
     """Nanoseconds of a builtin_interfaces/Time."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
@@ -126,7 +205,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         args: Command-line arguments (``--ros-args ...``); sys.argv when None.
 
     Returns:
-        Process exit code: 0, or 2 for a parameter error (one line on stderr).
+        Process exit code: the node's ``exit_code`` (0 unless it says otherwise), or 2 for a
+        parameter error (one line on stderr).
     """
     try:
         rclpy.init(args=args)  # on Jazzy this turns SIGINT and SIGTERM into a clean shutdown
@@ -146,4 +226,4 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return int(getattr(node, 'exit_code', 0))

@@ -29,7 +29,14 @@ from rollsf_ros import qos
 from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
 from rollsf_ros.models.units import DEG
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
+from rollsf_ros.nodes.base import (
+    GraphNode,
+    InputWatch,
+    declare_parameters,
+    run_node,
+    set_stamp,
+    stamp_ns,
+)
 from rollsf_ros.params import SF_CORRECTOR, ParameterError
 from rollsf_ros.scenario import make_aligner, make_estimator
 from rollsf_ros.topics import corrector_topics
@@ -76,6 +83,8 @@ class SfCorrector(GraphNode):
                                                           'roll_correction'))
                        if t in corrector_topics(self.params['method'])]
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
+        self.watch = InputWatch(self, self.subscribed, self.params['input_wall_timeout_s'],
+                                self._pub_diag.publish, 'no GS reference, no K')
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['/imu/data'] += 1
@@ -84,17 +93,20 @@ class SfCorrector(GraphNode):
             self.rejected['nonfinite'] += 1  # bridged over like a lost sample
             return
         self._imu.append((stamp_ns(msg.header.stamp), rate))
+        self.watch.last_stamp_ns['/imu/data'] = self._imu[-1][0]
         if len(self._imu) >= BATCH:
             self._advance()
 
     def _on_joint(self, msg: JointState) -> None:
         self.received['/gimbal/joint_states'] += 1
         angle = msg.position[0] if len(msg.position) else math.nan
-        self.aligner.add_encoder(stamp_ns(msg.header.stamp), angle)
+        ns = self.watch.last_stamp_ns['/gimbal/joint_states'] = stamp_ns(msg.header.stamp)
+        self.aligner.add_encoder(ns, angle)
 
     def _on_gimbal_imu(self, msg: Imu) -> None:
         self.received['/gimbal/imu'] += 1
-        self.aligner.add_gyro(stamp_ns(msg.header.stamp), msg.angular_velocity.x)
+        ns = self.watch.last_stamp_ns['/gimbal/imu'] = stamp_ns(msg.header.stamp)
+        self.aligner.add_gyro(ns, msg.angular_velocity.x)
 
     def _advance(self, *, final: bool = False) -> None:
         """Bring what is buffered onto the IMU's stamps; hand it to the estimator."""
@@ -196,6 +208,7 @@ class SfCorrector(GraphNode):
 
     def finish(self) -> None:
         """Hand the estimator what is still buffered at the end of the flight."""
+        self.watch.finished = True  # the inputs end here: silence is no longer news
         self._advance(final=True)
         c = self.aligner.counters
         for name, count in (('gimbal_missing', c.missing), ('gimbal_gaps', c.gimbal_gaps),

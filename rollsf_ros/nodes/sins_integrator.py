@@ -29,7 +29,14 @@ from std_msgs.msg import Float64
 from rollsf_ros import qos
 from rollsf_ros.models.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.models.rotation import quat_rotate_inverse
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
+from rollsf_ros.nodes.base import (
+    GraphNode,
+    InputWatch,
+    declare_parameters,
+    run_node,
+    set_stamp,
+    stamp_ns,
+)
 from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
 from rollsf_ros.scenario import make_strapdown
 
@@ -96,6 +103,8 @@ class SinsIntegrator(GraphNode):
         self._pub_odom = self.create_publisher(Odometry, 'sins/odom', qos.SENSOR_STREAM)
         self._pub_roll = self.create_publisher(Float64, 'sins/roll', qos.SENSOR_STREAM)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
+        self.watch = InputWatch(self, ('/imu/data',), p['input_wall_timeout_s'],
+                                self._pub_diag.publish, 'this lane has no more output')
         self._odom = Odometry()
         self._odom.header.frame_id = WORLD_FRAME
         self._odom.child_frame_id = BODY_FRAME
@@ -113,7 +122,7 @@ class SinsIntegrator(GraphNode):
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['/imu/data'] += 1
-        ns = stamp_ns(msg.header.stamp)
+        ns = self.watch.last_stamp_ns['/imu/data'] = stamp_ns(msg.header.stamp)
         w, a = msg.angular_velocity, msg.linear_acceleration
         sample = (w.x, w.y, w.z, a.x, a.y, a.z)
         if ns <= self._last_ns:
@@ -276,6 +285,7 @@ class SinsIntegrator(GraphNode):
 
     def finish(self) -> None:
         """Integrate what is still buffered at the end of the flight."""
+        self.watch.finished = True  # the inputs end here: silence is no longer news
         self._integrate_ready(final=True)
 
 
