@@ -9,6 +9,13 @@ unwrapped true roll, rad) and `/clock`.
 The flight is computed once at start (one call into the models); the timer then only
 copies arrays into reused messages. Stand-alone it paces itself at `real_time_factor`;
 in one process the runner sets `credit` (a credit window over every reader) instead.
+
+Stand-alone it also watches its readers: a subscription count that drops during the flight
+is a warning naming the topic and the change; at the end it waits at most `ACK_WAIT_S` for
+every reader to acknowledge the last samples (a reader killed with SIGKILL stays matched
+until its DDS lease expires, 20 s with Fast DDS, and never acknowledges). Exit code 0:
+every reader it started with acknowledged everything; 3: the flight was published to the
+end but a reader left during it or did not acknowledge the end (named in the log).
 """
 
 from __future__ import annotations
@@ -39,6 +46,12 @@ TICK_S = 0.001
 """Wall period of the publishing timer."""
 MAX_PER_TICK = 50
 """Samples published per tick at most, so other callbacks interleave."""
+ACK_WAIT_S = 3.0
+"""Wall seconds a stand-alone simulator waits for its readers' last acknowledgements. A
+live reader's middleware acknowledges within ≈0.2 s even when its node is far behind (the
+samples wait in its history, not in the writer's)."""
+EXIT_READER_LOST = 3
+"""Exit code of a stand-alone flight that a reader did not receive to the end."""
 
 
 class ImuSimulator(GraphNode):
@@ -91,7 +104,13 @@ class ImuSimulator(GraphNode):
         self._vel_b = self.flight.velocity_body.tolist()
         self._roll = truth.roll.tolist()
         self._wall_start: float | None = None
-        self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.exit_code = 0
+        self._publishers_out = (self._pub_imu, self._pub_truth, self._pub_odom, self._pub_roll,
+                                self._pub_clock)
+        self._readers: dict[str, int] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(TICK_S, self._tick, clock=steady)
+        self.create_timer(0.2, self._watch_readers, clock=steady)
 
     def _due(self) -> int:
         """How many samples may be published now."""
@@ -103,6 +122,7 @@ class ImuSimulator(GraphNode):
             if self._pub_imu.get_subscription_count() < self.params['wait_for_readers']:
                 return 0
             self._wall_start = now + self.params['start_delay_s']
+            self._watch_readers()
         elapsed = (now - self._wall_start) * self.params['real_time_factor']
         if elapsed < 0.0:
             return 0
@@ -124,14 +144,44 @@ class ImuSimulator(GraphNode):
                     self._end_standalone()
                 return
 
+    def _watch_readers(self) -> None:
+        """Stand-alone: warn when a topic has fewer readers than the most it had in flight."""
+        if self.credit is not None or self._wall_start is None:
+            return
+        for pub in self._publishers_out:
+            topic, count = pub.topic_name, pub.get_subscription_count()
+            most = self._readers.get(topic, 0)
+            if count < most:
+                self.exit_code = EXIT_READER_LOST
+                self.get_logger().warning(
+                    f'{topic}: a reader left at t = {self.sim_time:.3f} s: {most} → {count} '
+                    'subscriptions; the flight goes on without it')
+            if count != most:
+                self._readers[topic] = count
+
     def _end_standalone(self) -> None:
         """Stand-alone: let every reader acknowledge the last samples, then stop the node.
 
-        A process that exits right after its last publish loses what is still in flight.
+        A process that exits right after its last publish loses what is still in flight. A
+        reader that stops acknowledging (killed, hung) is waited for at most ACK_WAIT_S.
         """
-        for pub in (self._pub_imu, self._pub_truth, self._pub_odom, self._pub_roll,
-                    self._pub_clock):
-            pub.wait_for_all_acked(Duration(seconds=10.0))
+        self._watch_readers()
+        deadline = time.monotonic() + ACK_WAIT_S
+        waiting = list(self._publishers_out)
+        while waiting and time.monotonic() < deadline:
+            waiting = [p for p in waiting if not p.wait_for_all_acked(Duration(seconds=0.05))]
+        self._watch_readers()  # a reader whose lease expired meanwhile is said by name
+        if waiting:
+            self.exit_code = EXIT_READER_LOST
+            topics = ', '.join(f'{p.topic_name} ({p.get_subscription_count()} readers)'
+                               for p in waiting)
+            self.get_logger().warning(
+                f'not every reader acknowledged the last samples within {ACK_WAIT_S} s on '
+                f'{topics}: a reader is dead or hung; exiting without it')
+        if self.exit_code:
+            self.get_logger().warning(
+                f'flight published to the end ({self.count} samples) but a reader did not '
+                f'receive it all: exit code {self.exit_code}')
         self.context.try_shutdown()
 
     def _publish(self, k: int) -> None:
