@@ -272,7 +272,8 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'are given up on (ERROR on /diagnostics)', 's', 0.01, 3600.0),
     P('input_wall_timeout_s', 5.0, 'wall seconds without any input while its writers are '
       'still in the graph after which the corrector says so (ERROR on /diagnostics; 0: '
-      'never)', 's', 0.0, 3600.0),
+      'never); keep it above the simulator\'s 3 s wait for its last acknowledgements', 's',
+      0.0, 3600.0),
 )
 
 BIAS_METHODS = ('kalman', 'kalman_aided')
@@ -293,7 +294,8 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
     P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '
       'in the graph after which the lane says it cannot go on (ERROR on /diagnostics; 0: '
-      'never)', 's', 0.0, 3600.0),
+      'never); keep it above the simulator\'s 3 s wait for its last acknowledgements', 's',
+      0.0, 3600.0),
     P('coning', True, 'coning compensation in the attitude update'),
     P('sculling', True, 'sculling compensation in the velocity update'),
     P('gravity_model', 'wgs84', 'gravity model', choices=('wgs84', 'constant')),
