@@ -141,6 +141,10 @@ def build_report(
         lost = sum(max(0, n - (len(data[t]) if t in data else 0)) for t, n in published.items())
     difference, difference_series = _sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG)
     _judge_sins_minus_gs(difference, reports, streams, duration)
+    for lane in reports.values():
+        k_cut = _k_short(lane, duration)
+        if k_cut is not None:
+            streams[f'/{lane.name}/sf/correction'] = k_cut
     return Report(
         bag=str(bag),
         duration_s=duration,
@@ -182,6 +186,27 @@ def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:
     if not cut:
         return None
     return {'reason': f'{topic} {cut["reason"]}', 'span': cut['span']}
+
+
+def _k_short(lane: LaneReport, duration: float) -> dict[str, Any] | None:
+    """A lane's K stream as a stream entry when it stops short of the flight (None: it does not).
+
+    Its corrector died or hung: the lane went on with its last K, so its own figures stand
+    (it is not incomplete), but the K per interval ends early. One interval less than the
+    flight is normal (a corrector started alone never flushes the last one).
+    """
+    ends = [iv['t_end_s'] for iv in lane.intervals if iv.get('t_end_s') is not None]
+    if not ends or not math.isfinite(duration):
+        return None
+    period = ends[0] / lane.intervals[0]['index']  # corrector time: interval n ends at n·Δt
+    if period <= 0 or duration - ends[-1] <= EARLY_PERIODS * period:
+        return None
+    reason = (f'ends at interval {len(lane.intervals)} (t = {ends[-1]:.3f} s) of a '
+              f'{duration:.3f} s flight (Δt {period:g} s): the lane went on with its last K')
+    return {'count': len(lane.intervals), 'span_s': [ends[0], ends[-1]],
+            'rate_hz': 1.0 / period, 'period_s': period,
+            'incomplete': {'reason': reason, 'span': [ends[0], ends[-1]],
+                           'missing_samples': round((duration - ends[-1]) / period)}}
 
 
 FINAL_FIGURES = (
