@@ -78,7 +78,8 @@ EXIT_CODES = """exit codes:
   0    done
   2    user error (one line on stderr: a bad option, parameter or bag)
   3    run, replay, report: a lane produced nothing and was left out of the report
-       (the rest of the report is printed and written)
+       (the rest of the report is printed and written); run, replay: a node raised
+       (named with its sim time; the run went on without it)
   130  run, replay: interrupted by SIGINT (143: SIGTERM); the bag and report cover the
        flight up to the stop"""
 

@@ -27,6 +27,7 @@ from rollsf_ros.graph import flight_nodes, parameters_file, replay_nodes
 from rollsf_ros.params import ParameterError
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
+from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.runner import progress_bar, spin_graph
 from rollsf_ros.scenario import check_flight, period_warning
 
@@ -110,7 +111,8 @@ def _spin_record_report(
             parameters must leave one error line alone).
 
     Returns:
-        0; 3 when a lane produced nothing (left out of the report); 130/143 when a signal
+        0; 3 when a lane produced nothing (left out of the report) or a node raised (named
+        on stderr, the run went on without it); 130/143 when a signal
         stopped the run; 2 when the recorder stopped (disk full).
 
     Raises:
@@ -128,6 +130,9 @@ def _spin_record_report(
         print(f'\ninterrupted at t = {run.sim_s:.3f} s: the bag holds every message '
               'received up to the stop', file=sys.stderr)
     print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(run.published.values())))
+    for gone in run.dead:
+        print(f'{PROG}: node {gone["node"]} raised at t = {gone["sim_s"]:.3f} s and the run went '
+              f'on without it: {gone["error"]}', file=sys.stderr)
     error = None
     fix = 'free space or choose another --out'
     try:
@@ -156,7 +161,8 @@ def _spin_record_report(
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USER_ERROR
     if not run.interrupted:
-        return report.exit_code  # 3: a lane produced nothing
+        # 3: a lane produced nothing, or a node raised (a run that lost a node is not done)
+        return report.exit_code or (LANE_LEFT_OUT_EXIT if run.dead else 0)
     return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
 
 

@@ -48,6 +48,9 @@ class GraphRun:
         interrupted: True when Ctrl-C stopped the run early.
         extra: What stopped it early: ``signal`` (its name) or ``failure`` (a node's
             one-line reason, e.g. the recorder's full disk).
+        dead: The nodes that raised, in order: ``node`` (full name), ``sim_s`` (the
+            source's sim time then) and ``error`` (one line). Each was detached and the
+            run went on without it (a source that raised ends the flight there).
     """
 
     nodes: dict[str, GraphNode]
@@ -57,6 +60,7 @@ class GraphRun:
     sim_s: float
     interrupted: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    dead: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def real_time_factor(self) -> float:
@@ -154,6 +158,18 @@ def _drain(executor: EventsExecutor, nodes: Sequence[GraphNode], timeout_s: floa
         executor.spin_once(timeout_sec=0.01)
 
 
+def _culprit(err: BaseException, nodes: Sequence[GraphNode]) -> GraphNode | None:
+    """The node in whose code an exception was raised: the innermost frame of a node's."""
+    found = None
+    tb = err.__traceback__
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get('self')
+        if any(owner is node for node in nodes):
+            found = owner
+        tb = tb.tb_next
+    return found
+
+
 def _catch_signals(stop: dict[str, Any]) -> dict[int, Any]:
     """Make SIGINT and SIGTERM request a clean stop: they only set ``stop['signal']``.
 
@@ -227,6 +243,8 @@ def spin_graph(
             os.environ[DISCOVERY_ENV] = saved
     executor = EventsExecutor(context=context)
     nodes: list[GraphNode] = []
+    live: list[GraphNode] = []  # the nodes still in the executor
+    dead: list[dict[str, Any]] = []
     interrupted = False
     start = time.perf_counter()
     try:
@@ -235,14 +253,36 @@ def spin_graph(
         source.credit = lambda: 0  # nothing before matching
         for node in nodes:
             executor.add_node(node)
+        live = list(nodes)
         if on_nodes is not None:
             on_nodes(nodes)
         _wait_matched(executor, nodes)
         source.credit = lambda: 0 if stop else max(
-            0, window - lag(nodes))
+            0, window - lag(live))
         start = time.perf_counter()
         end = Future()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+        def guarded(call: Callable[[], Any]) -> None:
+            """Run a spin or a node's call; a node that raises is named and detached.
+
+            The run goes on without it: the credit window no longer waits for its readers.
+            """
+            try:
+                call()
+            except Exception as err:
+                node = _culprit(err, nodes)
+                if node is None:
+                    raise
+                if node not in live:
+                    return  # an event queued for a node already detached
+                live.remove(node)
+                executor.remove_node(node)
+                line = f'{type(err).__name__}: {err}'.splitlines()[0]
+                dead.append({'node': node.get_fully_qualified_name(),
+                             'sim_s': float(getattr(source, 'sim_time', 0.0)), 'error': line})
+                if node is source and not end.done():
+                    end.set_result(True)
 
         def watch() -> None:
             for node in nodes:
@@ -265,16 +305,16 @@ def spin_graph(
             # into a busy loop that can starve the threads enqueuing events (a livelock seen
             # in about 1 run in 10 under load: no callback ever runs again).
             while not end.done():
-                executor.spin_until_future_complete(end, timeout_sec=0.1)
+                guarded(lambda: executor.spin_until_future_complete(end, timeout_sec=0.1))
             interrupted = bool(stop)
-            _drain(executor, nodes)
+            guarded(lambda: _drain(executor, live))
             # In graph order (a lane's corrector before its integrator), each flush reaching
             # its readers before the next node flushes.
             for node in nodes[1:]:
                 finish = getattr(node, 'finish', None)
-                if finish is not None:
-                    finish()
-                    _drain(executor, nodes)
+                if finish is not None and node in live:
+                    guarded(finish)
+                    guarded(lambda: _drain(executor, live))
         except KeyboardInterrupt:  # raised outside the handlers' reach (e.g. off-thread)
             interrupted = True
         interrupted = interrupted or bool(stop)
@@ -290,13 +330,14 @@ def spin_graph(
                     for n in nodes for t, c in n.received.items()}
         return GraphRun(nodes={n.get_fully_qualified_name(): n for n in nodes},
                         published=published, received=received, wall_s=wall, sim_s=sim,
-                        interrupted=interrupted, extra=stop)
+                        interrupted=interrupted, extra=stop, dead=dead)
     finally:
         for node in reversed(nodes):
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
-            executor.remove_node(node)
+            if node in live:
+                executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
