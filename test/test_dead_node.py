@@ -274,13 +274,16 @@ def test_killed_recorder(tmp_path: Path, ros_context: Context) -> None:
     assert 'allow-partial' in text
     rc, text = _report(out.bag, tmp_path / 'report', '--allow-partial')
     assert rc in (0, 3), text
-    data: Any = read_bag(out.bag, ['/imu/data', '/truth/imu'], allow_partial=True)
+    data: Any = read_bag(out.bag, allow_partial=True)
     recovered = len(data['/imu/data']['stamp_ns'])
+    last_s = max(float(td['stamp_ns'][-1]) for td in data.values()
+                 if 'stamp_ns' in td.arrays and len(td)) * 1e-9
     published_by_kill = round(out.kill_sim_ns / 1e6)  # 1 kHz from t0, one per ms
     assert 0 < recovered <= published_by_kill + 50
     print(f'FIGURE kill {victim}: /imu/data recovered {recovered} of ≈{published_by_kill} '
           f'published before the kill ({round(DURATION_S * 1000)} in the flight); '
-          f'/truth/imu {len(data["/truth/imu"]["stamp_ns"])}')
+          f'{sum(len(td) for td in data.values())} messages on all topics, the last stamped '
+          f'{last_s:.3f} s (killed at {out.kill_sim_ns * 1e-9:.3f} s)')
 
 
 def test_killed_imu_simulator(tmp_path: Path, ros_context: Context) -> None:
