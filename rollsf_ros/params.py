@@ -272,6 +272,10 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'one is rejected (gap)', 's', 0.001, 10.0),
     P('input_timeout_s', 1.0, 'IMU stamps the gimbal streams may lag before their samples '
       'are given up on (ERROR on /diagnostics)', 's', 0.01, 3600.0),
+    P('input_wall_timeout_s', 5.0, 'wall seconds without any input while its writers are '
+      'still in the graph after which the corrector says so (ERROR on /diagnostics; 0: '
+      'never); keep it above the simulator\'s 3 s wait for its last acknowledgements', 's',
+      0.0, 3600.0),
 )
 
 BIAS_METHODS = ('kalman', 'kalman_aided')
@@ -294,6 +298,10 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'its stamp', choices=('average', 'instantaneous')),
     P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
+    P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '
+      'in the graph after which the lane says it cannot go on (ERROR on /diagnostics; 0: '
+      'never); keep it above the simulator\'s 3 s wait for its last acknowledgements', 's',
+      0.0, 3600.0),
     P('coning', True, 'coning compensation in the attitude update'),
     P('sculling', True, 'sculling compensation in the velocity update'),
     P('gravity_model', 'wgs84', 'gravity model', choices=('wgs84', 'constant')),
