@@ -102,9 +102,11 @@ def test_gaps_and_saturation_are_found(real_report: Report) -> None:
 
 def test_sins_minus_gs_leaves_out_what_it_cannot_know(real_report: Report) -> None:
     """The roll difference over the flight gives the SF error (eq. 2 over 10 s), the gap
-    and the saturated stretch left out; the lanes' difference shows the correction."""
+    bridged as the lanes bridge it and the saturated stretch left out; the lanes'
+    difference shows the correction."""
     imu = real_report.sins_minus_gs['imu']
-    assert imu['excluded_samples'] == len(DROPPED) + len(SATURATED)
+    assert imu['excluded_samples'] == len(SATURATED)
+    assert imu['bridged_samples'] == len(DROPPED)
     full = build_report(PAPER)  # the same flight with its truth
     # The GS error over the flight: the encoder's ±20′ at both ends over 36000° swept
     # (18.5 ppm, eq. 7) and 5 ppm for the platform gyro; 150 samples fewer change it little.
@@ -115,12 +117,14 @@ def test_sins_minus_gs_leaves_out_what_it_cannot_know(real_report: Report) -> No
     # IMU's in the complete flight (to the encoder's ±20′ at two ends).
     raw = full.sins_minus_gs['raw']['final_deg']
     assert raw == pytest.approx(full.sins_minus_gs['imu']['final_deg'], abs=2 * 20 / 60)
-    # Paper lane without truth: as with it, less the 10 Hz output steps that hold the gap
-    # (≤ 2 steps of 0.1 s at Δ1·ω ≈ 2.2 °/s, before the first K); the saturated stretch
-    # comes after it, where the corrected lane's difference no longer grows.
+    # Paper lane without truth: as with it (the gap bridged, not its whole 10 Hz output
+    # steps dropped), less the saturated stretch (6.0-6.1 s, after the first K): there the
+    # corrected lane's difference grows by ≤ 10 ppm of 360°, and the GS error it leaves
+    # out is ≤ 1 encoder count at each end (the stretch is one turn: the ±20′ periodic
+    # error comes back to its value).
     paper = real_report.sins_minus_gs['paper']['final_deg']
     want = full.sins_minus_gs['paper']['final_deg']
-    assert 0.0 < want - paper <= 2 * 0.1 * 600e-6 * 3600 * 1.05
+    assert paper == pytest.approx(want, abs=2 * 0.036 + 10e-6 * 360)
 
 
 def test_with_truth_the_difference_matches_the_roll_error() -> None:

@@ -14,10 +14,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pytest
 
 from rollsf_ros import qos
-from rollsf_ros.bag import BagWriter, jazzy_typestore, read_raw
+from rollsf_ros.bag import BagWriter, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.cli import main
 from rollsf_ros.report import build_report, format_table
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
@@ -195,6 +196,151 @@ def test_lanes_are_compared_with_a_truth_on_another_rate(full: Report, tmp: Path
         assert lane.max_roll_error_after_first_deg == pytest.approx(
             whole.max_roll_error_after_first_deg, abs=1e-3
         )
+
+
+# ------------------------------------------------------------- a2: own rates and losses
+
+JITTER_NS = 20_000  # 1σ of the gimbal's stamp jitter (config/real_timing.yaml)
+IMU_BURST_NS = (2_700_000_000, 2_750_000_000)  # 50 ms: half a turn at 3600 °/s
+GIMBAL_BURST_NS = (1_500_000_000, 1_550_000_000)
+LOST = 0.001  # of each sensor stream's samples, at random
+SWEPT_DEG = 36000.0  # 10 s at 3600 °/s
+# What each impairment may move the apparent SF error by, ppm of the 36000° swept. A
+# hole left out instead of bridged drops the GS error at one of its ends: a 50 ms burst
+# is half a turn, up to 2·20′ = 0.67° of the encoder's periodic error, 18.5 ppm.
+ALLOWED_PPM = {
+    # both ends read 1.1° (ω·310 µs) further on: ≤ 1 count and the ±20′ error's change
+    # over 1.1° at each end (the bound of the 310 µs test above)
+    'late': 2 * (0.036 + 2 * 0.4 / 60) / SWEPT_DEG * 1e6,
+    # each end's reading moved by ω·20 µs = 0.072° (1σ): 3σ of the two ends' difference
+    'jitter': 3 * math.sqrt(2) * 3600 * JITTER_NS * 1e-9 / SWEPT_DEG * 1e6,
+    # the same angles, read in between (the platform is still: a 500 Hz average of a
+    # rate of 0.04 °/s changes its angle by far less than a count)
+    'encoder_2khz': 0.5,
+    'gyro_500hz': 0.5,
+    # the bridges: the lost samples' rates on a straight line (see the lane check below)
+    'imu_losses': 0.5,
+    'gimbal_losses': 0.5,
+}
+IMPAIRMENTS = tuple(ALLOWED_PPM)
+
+
+def impaired(dst: Path, what: frozenset[str]) -> Path:
+    """The paper flight as separate electronics record it, with only the ``what`` of
+    config/real_timing.yaml: ``late`` (the gimbal's stamps 310 µs late), ``jitter`` (20 µs
+    on them), ``encoder_2khz``, ``gyro_500hz`` (averaging its own 2 ms), ``imu_losses`` and
+    ``gimbal_losses`` (0.1 % lost at random and a 50 ms burst). The encoder reading is
+    wrapped to (−π, π], as a real encoder gives it, so that a burst (half a turn) is
+    ambiguous to unwrap by the nearest turn. The lanes' outputs stay as recorded, from
+    every IMU sample.
+    """
+    raw = read_raw(PAPER)
+    store = jazzy_typestore()
+    rng = np.random.default_rng(7)
+    index: dict[str, int] = {}
+    prev: dict[str, float] = {}
+    late_ns = LATE_NS if 'late' in what else 0
+    with BagWriter(dst) as bag:
+        for topic, msgtype in raw.types.items():
+            bag.add_topic(topic, msgtype, qos.qos_for_topic(topic))
+        for topic, log_ns, data in raw.messages:
+            i = index[topic] = index.get(topic, -1) + 1
+            if topic not in ('/imu/data', *STAMPED_GIMBAL):
+                bag.write(topic, log_ns, bytes(data))
+                continue
+            msg: Any = store.deserialize_cdr(data, raw.types[topic])
+            ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            out = [(ns, msg)]
+            if topic == '/gimbal/imu' and 'gyro_500hz' in what:
+                rate = float(msg.angular_velocity.x)
+                before = prev.get(topic, rate)
+                prev[topic] = rate
+                if i % 2:
+                    continue  # every other sample: a 500 Hz gyro, averaging its 2 ms
+                msg.angular_velocity.x = 0.5 * (rate + before)
+            if topic == '/gimbal/joint_states':
+                position = float(msg.position[0])
+                if 'encoder_2khz' in what and topic in prev:
+                    mid: Any = store.deserialize_cdr(data, raw.types[topic])
+                    mid.position = np.array([0.5 * (prev[topic] + position)])
+                    out.insert(0, (ns - 500_000, mid))
+                prev[topic] = position
+            imu = topic == '/imu/data'
+            burst = IMU_BURST_NS if imu else GIMBAL_BURST_NS
+            for when, m in out:
+                lost = rng.random() < LOST or burst[0] <= when < burst[1]
+                if lost and ('imu_losses' if imu else 'gimbal_losses') in what:
+                    continue
+                stamp = when
+                if not imu:
+                    jitter = round(rng.normal(0.0, JITTER_NS)) if 'jitter' in what else 0
+                    stamp += late_ns + jitter
+                if topic == '/gimbal/joint_states':
+                    m.position = np.array([math.remainder(float(m.position[0]), 2 * math.pi)])
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+                # received in stamp order: the log time late too, without the jitter
+                bag.write(topic, log_ns + (0 if imu else late_ns),
+                          bytes(store.serialize_cdr(m, raw.types[topic])))
+    return dst
+
+
+def bridge_miss(bag: Path) -> float:
+    """The roll the IMU bridge misses in ``bag``, rad: Σ (ω − its bridged value)·dt over the
+    samples lost from the shipped flight, which the recorded lanes did integrate (a live
+    run's lanes bridge them the same way, as in bags/real_timing)."""
+    whole = read_bag(PAPER, ['/imu/data'])['/imu/data']
+    kept = read_bag(bag, ['/imu/data'])['/imu/data']
+    lost = ~np.isin(whole['stamp_ns'], kept['stamp_ns'])
+    if not lost.any():
+        return 0.0
+    ns, rate = whole['stamp_ns'], whole['angular_velocity'][:, 0]
+    bridged = np.interp(ns[lost], kept['stamp_ns'], kept['angular_velocity'][:, 0])
+    return float(np.sum(rate[lost] - bridged) * 1e-3)
+
+
+@pytest.mark.parametrize('what', [*IMPAIRMENTS, 'all'])
+def test_sins_minus_gs_on_streams_with_their_own_rates_offsets_and_losses(
+    full: Report, tmp: Path, what: str
+) -> None:
+    """SINS − GS on a flight whose streams have their own rates, offsets and losses.
+
+    The apparent SF error stays the shipped flight's, and the raw lane's difference the raw
+    roll gyro's, because the holes are bridged (the IMU's as the lanes bridge them, the
+    encoder unwrapped against the SINS), not left out. Before that, the IMU's and the
+    gimbal's losses moved the apparent SF error by 9 and 12 ppm here, and the lanes'
+    difference by the whole 10 Hz output steps that held a hole (0.2° each).
+    """
+    chosen = frozenset(IMPAIRMENTS if what == 'all' else (what,))
+    bag = impaired(tmp / f'impaired_{what}', chosen)
+    r = build_report(bag)
+    imu, shipped = r.sins_minus_gs['imu'], full.sins_minus_gs['imu']
+    allowed = sum(ALLOWED_PPM[w] for w in chosen)
+    # The same flight (the true SF error is over the IMU samples kept: the bias's share).
+    assert r.true_sf_error_ppm == pytest.approx(full.true_sf_error_ppm, abs=0.1)
+    assert imu['apparent_sf_error_ppm'] == pytest.approx(
+        shipped['apparent_sf_error_ppm'], abs=allowed
+    )
+    # Against the truth: the shipped flight's own GS error (the encoder's at both ends,
+    # 1.4 ppm) and the impairments'.
+    own = abs(shipped['apparent_sf_error_ppm'] - full.true_sf_error_ppm)
+    assert imu['apparent_sf_error_ppm'] == pytest.approx(r.true_sf_error_ppm, abs=own + allowed)
+    assert imu['span_s'][1] == pytest.approx(10.0, abs=1e-3)
+    assert 'incomplete' not in imu
+    if 'imu_losses' in chosen:
+        assert imu['bridged_samples'] >= 50  # the burst at least, bridged, not left out
+    # At most the first interval (before a late gimbal's first stamp) is left out.
+    assert imu['excluded_samples'] <= 1
+    # The raw lane integrated the same samples: its difference is the raw gyro's, but for
+    # what the bridge misses of the lost ones, to the strapdown's roll against ∫ω_x
+    # (1e-4° on the shipped flight).
+    miss = bridge_miss(bag) / (math.pi / 180)
+    assert abs(miss) < ALLOWED_PPM['imu_losses'] * 1e-6 * SWEPT_DEG  # within its allowance
+    assert r.sins_minus_gs['raw']['final_deg'] == pytest.approx(imu['final_deg'] + miss,
+                                                                abs=0.002)
+    # The paper lane against the GS: as on the shipped flight, to the same allowances.
+    assert r.sins_minus_gs['paper']['final_deg'] == pytest.approx(
+        full.sins_minus_gs['paper']['final_deg'], abs=allowed * 1e-6 * SWEPT_DEG + 0.002
+    )
 
 
 # ------------------------------------------------------------------ b: stops short

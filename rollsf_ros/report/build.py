@@ -31,7 +31,7 @@ from rollsf_ros.report.metrics import (
     _window_mean,
     lanes_window,
 )
-from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, LaneReport, Report
+from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, MAX_GAP_S, LaneReport, Report
 from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types
 
@@ -141,7 +141,9 @@ def build_report(
     lost = None
     if published is not None:
         lost = sum(max(0, n - (len(data[t]) if t in data else 0)) for t, n in published.items())
-    difference, difference_series = _sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG)
+    difference, difference_series = _sins_minus_gs(
+        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
+    )
     _judge_sins_minus_gs(difference, reports, streams, duration)
     return Report(
         bag=str(bag),

@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.estimators import GAP_FACTOR
 from rollsf_ros.models.metrics import (
     applied_rate_error,
     cross_track,
@@ -22,10 +21,11 @@ from rollsf_ros.report.model import (
     LaneReport,
 )
 from rollsf_ros.report.pairing import (
+    GsReference,
     at,
-    covered,
+    bridged_intervals,
+    gs_reference,
     imu_intervals,
-    overlapping,
     true_angle,
     true_increments,
 )
@@ -221,62 +221,50 @@ def _swept_angle(
 
 
 def _sins_minus_gs(
-    data: dict[str, TopicData], lanes: list[str], t0: float, limit: float
+    data: dict[str, TopicData], lanes: list[str], t0: float, limit: float, max_gap_s: float
 ) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, Any]]]:
     """SINS − GS roll over the flight: the raw roll gyro's, and each lane's.
 
-    On the `/imu/data` sample intervals (:mod:`.pairing`): the raw SINS increment is ω_x·dt
-    of each sample; the GS roll reference γ_GS = ∫ω_n dt − encoder (METHOD.md Fig. 2) is
-    built on each gimbal stream's own stamps (the platform gyro's integral on
-    `/gimbal/imu`'s, the encoder on `/gimbal/joint_states`') and interpolated onto the ends
-    of each IMU interval, so no stream needs another's stamps, rate or count. The
-    difference is accumulated interval by interval, leaving out the intervals where the GS
-    reference is not valid or the SINS increment unknown: overlapping a platform gyro
-    sample at or above its range ``limit`` (the clipped rate misses the platform's motion)
-    or not finite, a lost encoder reading (it spoils the steps on both sides), a gap in a
-    gimbal stream, outside either gimbal stream's span; the IMU samples lost in a gap are
-    left out too (counted in ``excluded_samples``). Its end value over the SINS angle of
-    the same intervals is the SF error the flight shows (eq. 2 over the flight). A lane's
-    roll (its unwrapped Euler roll, equal to the integrated roll rate while pitch and yaw
-    stay small) is compared at its output stamps the same way, from the raw difference at
-    its first output, leaving out the output steps that hold a left-out interval.
-    ``span_s`` is the flight time covered (first to last interval compared).
+    On the `/imu/data` sample intervals with its lost samples bridged as the lanes bridge
+    them (:func:`.pairing.bridged_intervals`): the raw SINS increment is ω_x·dt of each
+    sample; the GS roll reference γ_GS = ∫ω_n dt − encoder (METHOD.md Fig. 2) is built on
+    each gimbal stream's own stamps, its holes bridged as the estimator bridges them, and
+    read at the ends of each IMU interval (:func:`.pairing.gs_reference`), so no stream
+    needs another's stamps, rate or count. The difference is accumulated interval by
+    interval; an interval is left out (counted in ``excluded_samples``) only where the
+    reference or the SINS cannot be known there: overlapping a platform gyro sample at or
+    above its range ``limit`` (the clipped rate misses the platform's motion), a hole of
+    any stream longer than ``max_gap_s``, outside either gimbal stream's span. Bridged IMU
+    samples are counted in ``bridged_samples``. Holes are bridged rather than left out
+    because the reference's errors are angle errors (the encoder's ±20′ periodic error,
+    its stamp jitter): they cancel between the increments only if the increments join up.
+    Its end value over the SINS angle of the same intervals is the SF error the flight
+    shows (eq. 2 over the flight).
+
+    A lane's roll (its unwrapped Euler roll, equal to the integrated roll rate while
+    pitch and yaw stay small) is known at its output stamps only; between two of them it
+    is spread over the IMU intervals in proportion to the raw SINS increments (the lane
+    integrates K·ω_x of the same bridged samples), so that it is compared over exactly the
+    intervals the raw roll gyro is, from the raw difference at its first output: the raw
+    lane's difference is the raw gyro's, whatever is left out. ``span_s`` is the flight
+    time covered (first to last interval compared).
     """
     imu, joint, gimu = (data.get(t) for t in ESTIMATOR_INPUTS)
     if imu is None or joint is None or gimu is None or min(map(len, (imu, joint, gimu))) < 2:
         return {}, {}
-    iv = imu_intervals(imu)
-    g_ns, j_ns = gimu['stamp_ns'], joint['stamp_ns']
-    residual = gimu['angular_velocity'][:, 0]
-    g_step = np.diff(g_ns)
-    with np.errstate(invalid='ignore'):
-        g_bad = ~np.isfinite(residual[1:]) | (np.abs(residual[1:]) >= limit)
-    g_bad |= g_step > GAP_FACTOR * np.median(g_step)
-    # Row 0 is the empty interval (gs_roll's convention); a bad row adds nothing.
-    increments = np.where(g_bad, 0.0, residual[1:]) * g_step * 1e-9
-    platform = np.concatenate(([0.0], np.cumsum(increments)))
-    encoder = joint['position']
-    good = np.isfinite(encoder)
-    if not good.any():
+    try:
+        iv, bridged = bridged_intervals(imu, max_gap_s)
+    except ValueError:
         return {}, {}
-    held = encoder[np.maximum.accumulate(np.where(good, np.arange(len(encoder)), 0))]
-    held = np.unwrap(np.where(np.isfinite(held), held, encoder[good][0]))
-    j_step = np.diff(j_ns)
-    # A lost encoder reading spoils the steps on both sides of it.
-    j_bad = ~good[1:] | ~good[:-1] | (j_step > GAP_FACTOR * np.median(j_step))
-
-    def gs(when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
-        return at(g_ns, platform, when_ns) - at(j_ns, held, when_ns)
-
-    valid = covered(iv, g_ns) & covered(iv, j_ns) & np.isfinite(iv.rate)
-    valid &= ~overlapping(iv, g_ns[:-1][g_bad], g_ns[1:][g_bad])
-    valid &= ~overlapping(iv, j_ns[:-1][j_bad], j_ns[1:][j_bad])
+    gs = gs_reference(gimu, joint, iv, limit, max_gap_s)
+    if gs is None:
+        return {}, {}
+    valid = gs.valid(iv) & ~iv.after_gap
     d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
     d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
     diff = np.cumsum(d_sins - d_gs)
     t = iv.end
     swept = float(np.sum(d_sins))
-    excluded = int(np.count_nonzero(~valid) + np.sum(iv.missing))
     used = np.flatnonzero(valid)
     span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
     summary: dict[str, dict[str, Any]] = {
@@ -284,27 +272,39 @@ def _sins_minus_gs(
             'final_deg': float(diff[-1]) / DEG,
             'at_deg': _at_times(t, diff / DEG, t0),
             'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
-            'excluded_samples': excluded,
+            'excluded_samples': int(np.count_nonzero(~valid)),
+            'bridged_samples': int(np.count_nonzero(bridged)),
             'span_s': span,
         }
     }
     series: dict[str, tuple[Any, Any]] = {'imu': (t - t0, diff / DEG)}
     if not used.size:
         return summary, series
-    # Left-out intervals (and lost samples) ending at or before each stamp.
-    bad_before = np.concatenate(([0], np.cumsum(~valid | iv.after_gap)))
-    first, last = iv.start_ns[used[0]], iv.end_ns[used[-1]]
+    # A lane's outputs within the compared span, or a stamp jitter's worth past either end
+    # of it (the stream-completeness tolerance): a last output one jittered gimbal stamp
+    # past the last compared interval is still compared (the intervals it adds are left
+    # out, as for the raw gyro), not dropped for the one before it, a whole output step
+    # short of the flight's end.
+    slack = int(EARLY_PERIODS * np.median(iv.end_ns - iv.start_ns))
+    first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[-1]] + slack
     for name in lanes:
         odom = data[f'/{name}/sins/odom']
         roll = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
         keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
         if not keep.any():
             continue
-        o_ns = odom['stamp_ns'][keep]
-        step = np.diff(roll[keep]) - np.diff(gs(o_ns))
-        clean = np.diff(bad_before[np.searchsorted(iv.end_ns, o_ns, side='right')]) == 0
+        o_ns, o_roll = odom['stamp_ns'][keep], roll[keep]
         anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
-        lane_diff = anchor + np.concatenate(([0.0], np.cumsum(np.where(clean, step, 0.0))))
+        lane_diff = np.full(len(o_ns), anchor)
+        inside = (iv.start_ns >= o_ns[0]) & (iv.end_ns <= o_ns[-1])
+        if len(o_ns) >= 2 and inside.any():
+            step = _lane_roll(gs, o_ns, o_roll, iv.end_ns[inside]) - _lane_roll(
+                gs, o_ns, o_roll, iv.start_ns[inside]
+            )
+            ok = valid[inside]
+            knots = np.concatenate((o_ns[:1], iv.end_ns[inside]))
+            run = np.cumsum(np.where(ok, step, 0.0) - d_gs[inside])
+            lane_diff = at(knots, anchor + np.concatenate(([0.0], run)), o_ns)
         tl = o_ns * 1e-9
         summary[name] = {
             'final_deg': float(lane_diff[-1]) / DEG,
@@ -313,6 +313,29 @@ def _sins_minus_gs(
         }
         series[name] = (tl - t0, lane_diff / DEG)
     return summary, series
+
+
+def _lane_roll(
+    gs: GsReference,
+    o_ns: NDArray[np.int64],
+    o_roll: NDArray[np.float64],
+    when_ns: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """A lane's roll between its output stamps, shaped by the raw SINS roll γ_B there.
+
+    Within an output step the lane's increment is split as γ_B's is (the lane integrates
+    K·ω_x of the same samples, K constant but for a correction inside the step); where γ_B
+    does not change (no spin), in proportion to time.
+    """
+    m = np.clip(np.searchsorted(o_ns, when_ns, side='left'), 1, len(o_ns) - 1)
+    g_o = gs.sins_roll(o_ns)
+    g_span = g_o[m] - g_o[m - 1]
+    t_span = (o_ns[m] - o_ns[m - 1]).astype(np.float64)
+    moving = np.abs(g_span) > 1e-12
+    by_sins = (gs.sins_roll(when_ns) - g_o[m - 1]) / np.where(moving, g_span, 1.0)
+    by_time = (when_ns - o_ns[m - 1]) / np.where(t_span > 0, t_span, 1.0)
+    frac = np.where(moving, by_sins, by_time)
+    return np.asarray(o_roll[m - 1] + (o_roll[m] - o_roll[m - 1]) * frac, dtype=np.float64)
 
 
 def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:

@@ -18,6 +18,11 @@ GIMBAL_GYRO_RANGE_DPS = float(
 )
 """Platform MEMS range (GYPRO4300, ±300 °/s): |rate| at or above it counts as saturated."""
 
+MAX_GAP_S = float(
+    next(s.default for s in SF_CORRECTOR if s.name == 'max_gap_s')  # type: ignore[arg-type]
+)
+"""Longest gap of a stream that the estimator bridges (and the SINS − GS figure with it)."""
+
 LISTED = 10
 """Gaps and saturation spans listed one by one in report.json (the rest are counted)."""
 
@@ -109,7 +114,10 @@ class Report:
         partial: True when the bag was damaged and only its readable part was used.
         sins_minus_gs: SINS − GS roll difference: for `imu` (the raw roll gyro, open loop)
             and each lane, the final value and the values at the report times, °; for
-            `imu` also the SF error it implies over the whole flight, ppm.
+            `imu` also the SF error it implies over the whole flight, ppm, the IMU
+            intervals left out (``excluded_samples``: the GS reference not known there)
+            and the lost IMU samples bridged (``bridged_samples``), as the lanes bridge
+            them (see :func:`rollsf_ros.report.metrics._sins_minus_gs`).
         gaps: Per sensor stream: stamp steps above 1.5 sample periods (count, missing
             samples, the first few with their flight time).
         saturation: Platform MEMS gyro samples at or above its range.

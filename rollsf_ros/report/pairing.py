@@ -8,7 +8,19 @@ stream it uses covers; the callers say over which span that was.
 
 An `/imu/data` sample is the average rate over the interval that ends at its stamp and
 began at the previous sample; after a gap (a step above ``GAP_FACTOR`` periods) it still
-averages one period only, so the samples lost in the gap are left out, not bridged.
+averages one period only, so the samples lost in the gap are left out, not bridged
+(:func:`imu_intervals`: against the truth, which has no gap, that loses nothing).
+
+SINS − GS is different: the GS reference's own errors (the encoder's ±20′ periodic error,
+its counts, the gimbal's stamp jitter) are errors of an *angle*, which cancel in a sum of
+increments only if the increments join up. Leaving out the increment over a hole keeps
+the reference's error at the hole's one end and drops it at the other: a 50 ms hole at
+3600 °/s is half a turn, up to 2·20′ = 0.67° added to the difference. So there the IMU
+holes are bridged as the lanes bridge them (:func:`bridged_intervals`, the estimator's
+:class:`~rollsf_ros.models.alignment.ImuBridge`), and the gimbal streams' holes as the
+estimator bridges them (:func:`gs_reference`, the rules of
+:class:`~rollsf_ros.models.alignment.GsAligner`): only what cannot be bridged (a
+saturated platform gyro, a hole longer than the estimator's ``max_gap_s``) is left out.
 """
 
 from __future__ import annotations
@@ -18,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollsf_ros.models.alignment import TWO_PI, ImuBridge
 from rollsf_ros.models.estimators import GAP_FACTOR
 
 if TYPE_CHECKING:
@@ -154,3 +167,154 @@ def overlapping(
     hit = np.zeros(len(iv), dtype=bool)
     hit[ok] = end_ns[j[ok]] > iv.start_ns[ok]
     return hit
+
+
+def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDArray[np.bool_]]:
+    """The sample intervals of `/imu/data` with its lost samples bridged as the lanes do.
+
+    The samples go through the estimator's :class:`~rollsf_ros.models.alignment.ImuBridge`
+    (a non-finite rate counts as a lost sample), so the SINS angle summed here is the one
+    the lanes integrate, on a grid without holes: each interval starts where the previous
+    one ended (the first one a median period long).
+
+    Args:
+        imu: `/imu/data`.
+        max_gap_s: Longest gap whose bridged samples are trusted (the estimator's).
+
+    Returns:
+        The intervals (``after_gap``: in a gap longer than ``max_gap_s``, whose
+        reconstructed rates are a guess; ``missing`` all 0), and which were bridged.
+
+    Raises:
+        ValueError: Fewer than two finite samples (no period can be known).
+    """
+    ns = np.asarray(imu['stamp_ns'], dtype=np.int64)
+    rate = np.asarray(imu['angular_velocity'][:, 0], dtype=np.float64)
+    finite = np.isfinite(rate)
+    if np.count_nonzero(finite) < 2:
+        msg = f'{imu.topic}: {np.count_nonzero(finite)} finite sample(s), no sample period'
+        raise ValueError(msg)
+    out = ImuBridge(max_gap_s).push(ns[finite], rate[finite].reshape(-1, 1))
+    end = out.stamp_ns
+    period = int(np.median(np.diff(ns[finite])))
+    start = np.concatenate(([end[0] - period], end[:-1]))
+    none = np.zeros(len(end), dtype=np.int64)
+    return Intervals(start, end, out.samples[:, 0], out.long_gap, none), out.bridged
+
+
+@dataclass(frozen=True)
+class GsReference:
+    """The GS roll reference γ_GS = Φ − θ (METHOD.md Fig. 2), readable at any stamp.
+
+    Built on each gimbal stream's own stamps: Φ, the platform's inertial angle, on the
+    platform gyro's; d = θ + γ_B, the encoder reading plus the raw SINS roll (which changes
+    slowly: the platform is still), on the encoder's. Between readings both are linear, so
+    that the SINS carries the encoder angle's fast change and the encoder its level, as in
+    the estimator.
+
+    Attributes:
+        gyro_ns: Platform gyro stamps, ns.
+        phi: Φ at them, rad.
+        gyro_bad: Per gyro step ``(gyro_ns[j], gyro_ns[j + 1]]``: Φ not known there (a
+            saturated sample, or a gap longer than ``max_gap_s``).
+        enc_ns: Encoder stamps (finite readings), ns.
+        level: d = θ + γ_B at them, rad (θ unwrapped against the SINS).
+        enc_bad: Per encoder step: a gap longer than ``max_gap_s``.
+        sins_ns: Knots of the raw SINS roll γ_B (the interval ends, after the first start).
+        sins: γ_B there, rad (0 at the first).
+        rate_edges: The SINS rate at the first and last interval (extrapolation), rad/s.
+    """
+
+    gyro_ns: NDArray[np.int64]
+    phi: NDArray[np.float64]
+    gyro_bad: NDArray[np.bool_]
+    enc_ns: NDArray[np.int64]
+    level: NDArray[np.float64]
+    enc_bad: NDArray[np.bool_]
+    sins_ns: NDArray[np.int64]
+    sins: NDArray[np.float64]
+    rate_edges: tuple[float, float]
+
+    def sins_roll(self, when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """γ_B, the raw SINS roll: linear in each interval, extrapolated past its ends.
+
+        A gimbal reading just outside the IMU's span is still placed right (a clamped γ_B
+        would put its d up to a sample's 3.6° off and spoil the first interval's GS).
+        """
+        out = at(self.sins_ns, self.sins, when_ns)
+        before, after = when_ns < self.sins_ns[0], when_ns > self.sins_ns[-1]
+        out[before] += self.rate_edges[0] * (when_ns[before] - self.sins_ns[0]) * 1e-9
+        out[after] += self.rate_edges[1] * (when_ns[after] - self.sins_ns[-1]) * 1e-9
+        return out
+
+    def __call__(self, when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """γ_GS at the stamps (within both gimbal streams' spans), rad."""
+        theta = at(self.enc_ns, self.level, when_ns) - self.sins_roll(when_ns)
+        return at(self.gyro_ns, self.phi, when_ns) - theta
+
+    def valid(self, iv: Intervals) -> NDArray[np.bool_]:
+        """Intervals over which the reference is known: inside both spans, no bad step."""
+        ok = covered(iv, self.gyro_ns) & covered(iv, self.enc_ns)
+        ok &= ~overlapping(iv, self.gyro_ns[:-1][self.gyro_bad], self.gyro_ns[1:][self.gyro_bad])
+        ok &= ~overlapping(iv, self.enc_ns[:-1][self.enc_bad], self.enc_ns[1:][self.enc_bad])
+        return np.asarray(ok)
+
+
+def gs_reference(
+    gyro: TopicData, joint: TopicData, iv: Intervals, limit: float, max_gap_s: float
+) -> GsReference | None:
+    """The GS reference from `/gimbal/imu` and `/gimbal/joint_states`, guided by the SINS.
+
+    As :class:`~rollsf_ros.models.alignment.GsAligner` builds it (without its calibrated
+    time offset, which a bag does not record): a platform gyro sample is the average rate
+    over its own sample interval h, and a longer step (lost samples) is bridged with the
+    mean of the two rates either side; the encoder is unwrapped by whole turns against the
+    SINS-predicted change (dθ ≈ −dγ_B), never by the nearest turn, since a 50 ms hole at
+    3600 °/s is half a turn, where nearest-turn unwrapping is a coin toss. Non-finite
+    readings count as lost. What cannot be bridged is marked: a step longer than
+    ``max_gap_s`` (the estimator rejects those too), and a gyro step whose rate is at or
+    above the range ``limit`` (the clipped rate misses the platform's motion).
+
+    Args:
+        gyro: `/gimbal/imu`.
+        joint: `/gimbal/joint_states`.
+        iv: The SINS intervals (:func:`bridged_intervals`), which guide the unwrap.
+        limit: Platform gyro range, rad/s.
+        max_gap_s: Longest gap bridged, s.
+
+    Returns:
+        The reference; None with fewer than two finite readings on either stream.
+    """
+    max_gap_ns = max_gap_s * 1e9
+    rate = np.asarray(gyro['angular_velocity'][:, 0], dtype=np.float64)
+    keep = np.isfinite(rate)
+    g_ns, rate = np.asarray(gyro['stamp_ns'], dtype=np.int64)[keep], rate[keep]
+    position = np.asarray(joint['position'], dtype=np.float64)
+    keep = np.isfinite(position)
+    j_ns, raw = np.asarray(joint['stamp_ns'], dtype=np.int64)[keep], position[keep]
+    if len(g_ns) < 2 or len(j_ns) < 2 or not len(iv):
+        return None
+    g_step = np.diff(g_ns)
+    cover = np.minimum(g_step, int(np.median(g_step)))
+    mean = 0.5 * (rate[:-1] + rate[1:])
+    phi = np.concatenate(
+        ([0.0], np.cumsum((rate[1:] * cover + mean * (g_step - cover)) * 1e-9))
+    )
+    saturated = np.abs(rate) >= limit
+    # a bridged step uses the rate before it too
+    g_bad = saturated[1:] | ((g_step > cover) & saturated[:-1]) | (g_step > max_gap_ns)
+    sins_ns = np.concatenate((iv.start_ns[:1], iv.end_ns))
+    sins = np.concatenate(([0.0], np.cumsum(iv.rate * iv.dt)))
+    partial = GsReference(
+        g_ns, phi, g_bad, j_ns, raw, np.zeros(0, dtype=bool), sins_ns, sins,
+        (float(iv.rate[0]), float(iv.rate[-1])),
+    )
+    gamma = partial.sins_roll(j_ns)
+    turns = np.concatenate(
+        ([0.0], np.cumsum(np.floor((np.diff(raw) + np.diff(gamma)) / TWO_PI + 0.5)))
+    )
+    level = raw - TWO_PI * turns + gamma
+    return GsReference(
+        g_ns, phi, g_bad, j_ns, level, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
+        partial.rate_edges,
+    )

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.report.fmt import _fmt, _num
-from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, REPORT_TIMES_S
+from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_S
 
 if TYPE_CHECKING:
     from rollsf_ros.report.model import LaneReport, Report
@@ -212,12 +212,15 @@ def _sensor_lines(report: Report) -> list[str]:
             f'{n} {_fmt(v["final_deg"])}°' for n, v in report.sins_minus_gs.items() if n != 'imu'
         )
         left_out = imu.get('excluded_samples', 0)
+        bridged = imu.get('bridged_samples', 0)
         lines += _wrap(
             f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° '
             f'(apparent SF error {_fmt(imu["apparent_sf_error_ppm"])} ppm'
+            + (f'; {bridged} lost IMU samples bridged as the lanes bridge them' if bridged else '')
             + (
-                f'; {left_out} samples left out: GS reference not valid (platform gyro saturated, '
-                'a gimbal sample lost or its stream stopped) or IMU sample missing'
+                f'; {left_out} IMU intervals left out: GS reference not known there (platform '
+                f'gyro saturated, a hole in a stream over {MAX_GAP_S:g} s, or outside a '
+                'gimbal stream)'
                 if left_out
                 else ''
             )
