@@ -343,6 +343,32 @@ def test_sins_minus_gs_on_streams_with_their_own_rates_offsets_and_losses(
     )
 
 
+def test_a_gimbal_hole_too_long_to_bridge_is_left_out_and_said(full: Report, tmp: Path) -> None:
+    """A 150 ms hole in both gimbal streams, past the estimator's 0.1 s bridge: the GS
+    reference is not known there (the platform's angle over it is not), so its intervals
+    are left out and counted, for the raw gyro and the lanes alike."""
+    hole = (4_000_000_000, 4_150_000_000)
+    bag = rewrite(
+        tmp / 'gimbal_hole',
+        lambda topic, i, log_ns, data: None
+        if topic in STAMPED_GIMBAL and hole[0] <= stamp_ns(topic, data) < hole[1]
+        else (log_ns, data),
+    )
+    r = build_report(bag)
+    imu = r.sins_minus_gs['imu']
+    # the IMU intervals from the last reading before the hole to the first after it
+    assert imu['excluded_samples'] == 151
+    assert imu['bridged_samples'] == 0
+    # Leaving the hole out drops the encoder's ±20′ error at one of its ends (2·20′ at
+    # most) on top of the flight's own (1.4 ppm of the truth), over the 36000° swept.
+    own = abs(full.sins_minus_gs['imu']['apparent_sf_error_ppm'] - full.true_sf_error_ppm)
+    bound = own + 2 * 20 / 60 / SWEPT_DEG * 1e6
+    assert imu['apparent_sf_error_ppm'] == pytest.approx(r.true_sf_error_ppm, abs=bound)
+    assert r.sins_minus_gs['raw']['final_deg'] == pytest.approx(imu['final_deg'], abs=0.002)
+    text = format_table(r).replace('\n  ', ' ')
+    assert '151 IMU intervals left out: GS reference not known there' in text
+
+
 # ------------------------------------------------------------------ b: stops short
 
 
