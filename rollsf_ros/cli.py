@@ -327,6 +327,14 @@ def _add_montecarlo(sub: argparse._SubParsersAction[_Parser]) -> None:
         help='master seed; flight i uses SeedSequence(S).spawn(N)[i] (default %(default)s)',
     )
     p.add_argument(
+        '--seeds',
+        type=_seed_list,
+        default=None,
+        metavar='LIST',
+        help='a fixed seed list instead of --runs/--seed, e.g. 1..20 or 1,4,9: flight s '
+        'flies imu_simulator.seed=s, gimbal_simulator.seed=s+1 (the headline statistics)',
+    )
+    p.add_argument(
         '--sf-mode',
         choices=SF_MODES,
         default='drawn',
@@ -364,6 +372,21 @@ def _add_montecarlo(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.set_defaults(func=_montecarlo)
 
 
+def _seed_list(text: str) -> list[int]:
+    """Argument type: seeds as ``a..b`` (inclusive) and/or a comma list of integers."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(','):
+            lo, sep, hi = part.strip().partition('..')
+            seeds += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0 or max(seeds) > 2**31 - 2 or len(set(seeds)) != len(seeds):
+        msg = f'must be distinct seeds 0 … {2**31 - 2} as a..b or a,b,c, got {text!r}'
+        raise argparse.ArgumentTypeError(msg)
+    return seeds
+
+
 def _montecarlo(args: argparse.Namespace) -> int:
     from rollsf_ros import montecarlo as mc
     from rollsf_ros.commands import run_montecarlo
@@ -372,7 +395,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
     return run_montecarlo(
         config, args.out, runs=args.runs, seed=args.seed, sf_mode=args.sf_mode,
         workers=args.workers, scheduler=mc.LOCAL_CLUSTER if args.dask else args.scheduler,
-        progress=sys.stderr.isatty() and not args.no_progress, config_sets=_sets(args))
+        progress=sys.stderr.isatty() and not args.no_progress, config_sets=_sets(args),
+        seeds=args.seeds)
 
 
 def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:

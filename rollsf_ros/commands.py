@@ -97,6 +97,7 @@ def _spin_record_report(
     progress: bool,
     discoverable: bool = False,
     warnings: Sequence[str] = (),
+    draw: str | None = None,
 ) -> int:
     """The one path of `run` and `replay`: spin the graph, then report on the bag it wrote.
 
@@ -108,6 +109,8 @@ def _spin_record_report(
         discoverable: Let other processes on the ROS domain see the run.
         warnings: Lines to show once the graph ran (not before: a node that rejects its
             parameters must leave one error line alone).
+        draw: The seeds the flight drew its sensor errors from, for the report's footer
+            (None: not known).
 
     Returns:
         0; 3 when a lane produced nothing (left out of the report); 130/143 when a signal
@@ -139,7 +142,7 @@ def _spin_record_report(
         if isinstance(err, BagDamagedError):
             error += f'; `{PROG} report {out} --allow-partial` reads what was written'
     else:
-        print(format_table(report))
+        print(format_table(report, draw=draw))
         try:
             written = write_outputs(report, out)
         except OSError as err:
@@ -188,8 +191,11 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
         return (f'recorded {out} ({messages} messages, {sim:.2f} s simulated in {wall:.2f} s '
                 f'wall, real-time factor {rtf:.2f})')
 
+    draw = (f'imu_simulator.seed {config.get("imu_simulator", "seed")}, '
+            f'gimbal_simulator.seed {config.get("gimbal_simulator", "seed")}')
     return _spin_record_report(specs, out, done=done, progress=progress,
-                               discoverable=discoverable, warnings=[text] if text else [])
+                               discoverable=discoverable, warnings=[text] if text else [],
+                               draw=draw)
 
 
 def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
@@ -306,7 +312,8 @@ def write_params(config: RunConfig, out: Path | None) -> int:
 
 def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: int,
                    sf_mode: mc.SfMode, workers: int | None, scheduler: str | None,
-                   progress: bool, config_sets: Sequence[str]) -> int:
+                   progress: bool, config_sets: Sequence[str],
+                   seeds: Sequence[int] | None = None) -> int:
     """`rollsf montecarlo`: the offline chain over many drawn flights, statistics, files.
 
     Args:
@@ -319,6 +326,7 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
         scheduler: A Dask scheduler address, :data:`montecarlo.LOCAL_CLUSTER`, or None.
         progress: Show a progress line on stderr.
         config_sets: The --set overrides, for the workers to rebuild the configuration.
+        seeds: A fixed seed list (one flight per seed; `runs` and `seed` ignored), or None.
 
     Returns:
         0, or 130 when interrupted (nothing written).
@@ -342,7 +350,8 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
     try:
         result = mc.run_montecarlo(config, runs=runs, seed=seed, sf_mode=sf_mode,
                                    workers=workers, scheduler=scheduler,
-                                   progress=show if progress else None, config_sets=config_sets)
+                                   progress=show if progress else None, config_sets=config_sets,
+                                   seeds=seeds)
     except mc.MonteCarloError as err:
         if not any(out.iterdir()):
             out.rmdir()

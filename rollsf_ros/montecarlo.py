@@ -22,7 +22,14 @@ a fixed value in the IMU model (so that a single run has the paper's 600 ppm); w
 ``sf_mode='fixed'`` keeps the configured value for every flight. Every flight row records
 its seeds and SF value, so ``rollsf run --set ...`` (row ``reproduce``) flies it again.
 
-Metrics per lane, at the last sample t_N:
+A fixed seed list (``seeds``, ``rollsf montecarlo --seeds 1..20``) replaces the master
+seed: flight ``s`` of the list flies ``imu_simulator.seed = s`` and
+``gimbal_simulator.seed = s + 1`` (seed 1 is ``rollsf run``'s default pair 1/2), and with
+``sf_mode='drawn'`` its SF value is ``σ·z`` with ``z`` from
+``default_rng(SeedSequence(s).spawn(3)[2])``. These are the headline statistics: the same
+flights every time, so a figure moves only when the code does.
+
+Metrics per lane, at the last sample t_N (and over the flight where said):
 
 - final roll error, °: lane roll − true roll, both unwrapped (the accumulated error, like
   the paper's Δγ_B; its value modulo 360° is the attitude error);
@@ -37,9 +44,21 @@ Metrics per lane, at the last sample t_N:
   that also removes a roll-rate bias (a ``bias`` array on the lane, rad/s per sample), the
   effective error over the last correction period, ``Σ(K·Δθx,meas − b·dt)/Σ Δθx,true − 1``.
 
+- largest roll error after the first correction, °: max |lane roll − true roll| over the
+  samples after the lane's first accepted interval (the whole flight for the raw lane);
+- drift left, %: ``100·that maximum / the raw lane's max |roll error| over the same
+  samples`` (drift removed = 100 − drift left): the worst the lane does after its first
+  correction, not its last sample (which an aided lane may hit near zero by chance); as a
+  share left, so that its median, p95 and worst read like the other errors';
+- roll NEES and 2σ coverage (Kalman lanes that aid the roll): at each accepted interval's
+  end the lane's true roll error just after the reset against the filter's own 1σ
+  (``roll_sigma``, which includes the GS drift it cannot see); pooled over the flights in
+  the summary's ``consistency`` (a consistent filter: NEES ≈ 1, coverage ≈ 95.4 %).
+
 Statistics per lane and metric over the flights: mean, sample standard deviation σ
-(n − 1) and RMS of the signed values; mean, 95th percentile (linear interpolation,
-``numpy.percentile``) and maximum of the absolute values.
+(n − 1) and RMS of the signed values; mean, median, 95th percentile (linear
+interpolation, ``numpy.percentile``) and maximum (worst) of the absolute values. The
+printed table shows the median, p95 and worst.
 
 Nothing here imports rclpy.
 """
@@ -131,6 +150,20 @@ METRICS: tuple[Metric, ...] = (
         'up (ENU) position error at the last sample',
     ),
     Metric(
+        'max_roll_error_after_first_deg',
+        'max roll error after 1st corr.',
+        '°',
+        'max |lane roll - true roll| over the samples after the first accepted interval '
+        '(raw lane: the whole flight)',
+    ),
+    Metric(
+        'drift_left_pct',
+        'drift left (max after 1st)',
+        '%',
+        '100*max_roll_error_after_first / max |raw roll error| over the same samples '
+        '(drift removed = 100 - this)',
+    ),
+    Metric(
         'sf_residual_ppm',
         'SF residual',
         'ppm',
@@ -155,12 +188,14 @@ class FlightTask:
         index: Flight number, 0-based.
         seed: This flight's child of the master SeedSequence.
         sf_mode: See ``SF_MODES``.
+        listed: The flight's seed from a fixed seed list (None: drawn from ``seed``).
     """
 
     config: RunConfig
     index: int
     seed: np.random.SeedSequence
     sf_mode: SfMode
+    listed: int | None = None
 
 
 @dataclass(frozen=True)
@@ -187,22 +222,41 @@ class FlightDraws:
 
 
 def flight_tasks(
-    config: RunConfig, runs: int, seed: int, sf_mode: SfMode = 'drawn'
+    config: RunConfig,
+    runs: int,
+    seed: int,
+    sf_mode: SfMode = 'drawn',
+    seeds: Sequence[int] | None = None,
 ) -> list[FlightTask]:
     """The tasks of a Monte Carlo, one per flight.
 
     Args:
         config: The run configuration.
-        runs: Number of flights, 1 … ``MAX_RUNS``.
-        seed: Master seed, an integer >= 0.
+        runs: Number of flights, 1 … ``MAX_RUNS`` (ignored with ``seeds``).
+        seed: Master seed, an integer >= 0 (ignored with ``seeds``).
         sf_mode: See ``SF_MODES``.
+        seeds: A fixed seed list (module docs), or None.
 
     Returns:
-        ``runs`` tasks, flight i seeded by ``SeedSequence(seed).spawn(runs)[i]``.
+        ``runs`` tasks, flight i seeded by ``SeedSequence(seed).spawn(runs)[i]``; with
+        ``seeds``, one task per listed seed, in order.
 
     Raises:
-        MonteCarloError: ``runs``, ``seed`` or ``sf_mode`` out of range.
+        MonteCarloError: ``runs``, ``seed``, ``seeds`` or ``sf_mode`` out of range.
     """
+    if seeds is not None:
+        listed = list(seeds)
+        bad = [v for v in listed
+               if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < _SEED_LIMIT - 1]
+        if not listed or len(listed) > MAX_RUNS or bad or len(set(listed)) != len(listed):
+            msg = (f'seeds must be 1 … {MAX_RUNS} distinct integers in 0 … {_SEED_LIMIT - 2}, '
+                   f'got {listed[:5]!r}{" …" if len(listed) > 5 else ""}')
+            raise MonteCarloError(msg)
+        if sf_mode not in SF_MODES:
+            msg = f'sf_mode must be one of {", ".join(SF_MODES)}, got {sf_mode!r}'
+            raise MonteCarloError(msg)
+        return [FlightTask(config, i, np.random.SeedSequence(v), sf_mode, v)
+                for i, v in enumerate(listed)]
     if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
         msg = f'runs must be an integer in 1 … {MAX_RUNS}, got {runs!r}'
         raise MonteCarloError(msg)
@@ -228,8 +282,11 @@ def flight_draws(task: FlightTask) -> FlightDraws:
     # A fresh copy: spawning advances a SeedSequence's child counter.
     seq = np.random.SeedSequence(task.seed.entropy, spawn_key=task.seed.spawn_key)
     imu_ss, gimbal_ss, sf_ss = seq.spawn(3)
-    imu_seed = int(imu_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
-    gimbal_seed = int(gimbal_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
+    if task.listed is not None:
+        imu_seed, gimbal_seed = task.listed, task.listed + 1
+    else:
+        imu_seed = int(imu_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
+        gimbal_seed = int(gimbal_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
     configured = float(task.config.nodes['imu_simulator']['roll_gyro_sf_error_ppm'])
     if task.sf_mode == 'drawn':
         sf = abs(configured) * float(np.random.default_rng(sf_ss).standard_normal())
@@ -306,7 +363,7 @@ def sf_residual(run: OfflineRun, lane: Lane, period_s: float) -> float:
     )
 
 
-def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, float]]:
+def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, Any]]:
     """The per-lane figures of one flight (``METRICS``, plus the final K).
 
     Args:
@@ -317,18 +374,67 @@ def flight_metrics(run: OfflineRun, period_s: float) -> dict[str, dict[str, floa
         By lane name: the value of each metric key and ``final_correction``.
     """
     truth = run.vehicle.truth
-    out: dict[str, dict[str, float]] = {}
+    out: dict[str, dict[str, Any]] = {}
+    raw = run.lanes.get('raw')
+    raw_err = (np.abs(raw.navigation.roll - truth.roll) / DEG if raw is not None else None)
     for name, lane in run.lanes.items():
         nav = lane.navigation
         _, lateral, vertical = track_frame_errors(truth, nav)
+        err = np.abs(nav.roll - truth.roll) / DEG
+        after = after_first_correction(truth.t, lane)
+        worst = float(np.max(err[after])) if after.any() else math.nan
+        raw_worst = (float(np.max(raw_err[after]))
+                     if raw_err is not None and after.any() else math.nan)
         out[name] = {
             'roll_error_deg': float(nav.roll[-1] - truth.roll[-1]) / DEG,
+            'max_roll_error_after_first_deg': worst,
+            'drift_left_pct': 100.0 * worst / raw_worst
+            if math.isfinite(raw_worst) and raw_worst > 0.0 else math.nan,
             'lateral_error_m': lateral,
             'vertical_error_m': vertical,
             'sf_residual_ppm': sf_residual(run, lane, period_s) / PPM,
             'final_correction': float(lane.correction[-1]),
         }
+        z = roll_consistency(run, lane)
+        if z is not None:
+            out[name]['roll_z'] = z
+            out[name]['nis_inflation'] = float(
+                getattr(lane.estimates[-1], 'nis_inflation', 1.0)) if lane.estimates else 1.0
     return out
+
+
+def after_first_correction(t: NDArray[np.float64], lane: Lane) -> NDArray[np.bool_]:
+    """Samples after the lane's first accepted interval (every sample for the raw lane)."""
+    if lane.name == 'raw':
+        return np.ones(t.shape, dtype=bool)
+    first = next((e.t_end for e in lane.estimates if e.accepted), None)
+    if first is None:
+        return np.zeros(t.shape, dtype=bool)
+    return np.asarray(t > first + 1e-9)
+
+
+def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:
+    """Normalised roll errors e/σ at the ends of an aided lane's accepted intervals.
+
+    e: the lane's true roll error at the first sample after the reset (the aid acts there);
+    σ: the filter's ``roll_sigma`` at that interval's end. None for a lane without aiding.
+
+    Returns:
+        One value per accepted interval whose reset lands within the flight, or None.
+    """
+    if not lane.aids:
+        return None
+    truth = run.vehicle.truth
+    err = lane.navigation.roll - truth.roll
+    z = []
+    for e in lane.estimates:
+        sigma = getattr(e, 'roll_sigma', math.nan)
+        if not e.accepted or not math.isfinite(sigma) or sigma <= 0.0:
+            continue
+        i = int(np.searchsorted(truth.t, e.t_end, side='right'))
+        if i < len(truth.t):
+            z.append(float(err[i]) / sigma)
+    return z
 
 
 def simulate_flight(task: FlightTask) -> dict[str, Any]:
@@ -364,6 +470,7 @@ def simulate_flight(task: FlightTask) -> dict[str, Any]:
         'mean_spin_rate_dps': mean_spin_rate(run.vehicle.truth) / DEG,
         'lanes': flight_metrics(run, float(task.config.nodes['sf_corrector']['period_s'])),
         'reproduce': ' '.join(f'--set {s}' for s in draws.sets()),
+        **({'listed_seed': task.listed} if task.listed is not None else {}),
     }
 
 
@@ -374,7 +481,7 @@ def statistics(values: Sequence[float]) -> dict[str, float | int]:
         values: One value per flight.
 
     Returns:
-        n, nonfinite, mean, std (n − 1), rms, mean_abs, p95_abs, max_abs.
+        n, nonfinite, mean, std (n − 1), rms, mean_abs, median_abs, p95_abs, max_abs.
     """
     x = np.asarray(values, dtype=np.float64)
     finite = x[np.isfinite(x)]
@@ -388,6 +495,7 @@ def statistics(values: Sequence[float]) -> dict[str, float | int]:
             'std': nan,
             'rms': nan,
             'mean_abs': nan,
+            'median_abs': nan,
             'p95_abs': nan,
             'max_abs': nan,
         }
@@ -399,17 +507,57 @@ def statistics(values: Sequence[float]) -> dict[str, float | int]:
         'std': float(np.std(finite, ddof=1)) if n > 1 else 0.0,
         'rms': float(np.sqrt(np.mean(finite**2))),
         'mean_abs': float(np.mean(a)),
+        'median_abs': float(np.median(a)),
         'p95_abs': float(np.percentile(a, 95.0)),
         'max_abs': float(np.max(a)),
     }
 
 
 def summarize(rows: Sequence[dict[str, Any]], lanes: Sequence[str]) -> dict[str, Any]:
-    """Statistics per lane and metric over the flight rows (in index order)."""
+    """Statistics per lane and metric over the flight rows (in index order).
+
+    A lane with roll consistency figures (``roll_z``) also gets ``consistency``.
+    """
     ordered = sorted(rows, key=lambda r: int(r['index']))
+    out: dict[str, Any] = {}
+    for lane in lanes:
+        out[lane] = {m.key: statistics([r['lanes'][lane][m.key] for r in ordered])
+                     for m in METRICS}
+        if all('roll_z' in r['lanes'][lane] for r in ordered) and ordered:
+            out[lane]['consistency'] = consistency(
+                [r['lanes'][lane]['roll_z'] for r in ordered],
+                [r['lanes'][lane]['nis_inflation'] for r in ordered])
+    return out
+
+
+COVERAGE_SIGMA = 2.0
+"""Coverage is the share of |e| within this many of the filter's 1σ (95.45 % if honest)."""
+
+
+def consistency(z: Sequence[Sequence[float]], inflation: Sequence[float]) -> dict[str, Any]:
+    """Pooled roll consistency of a lane: NEES, coverage, divergence, NIS inflation.
+
+    Args:
+        z: Per flight, e/σ at each accepted interval end (:func:`roll_consistency`).
+        inflation: Per flight, the filter's final ``nis_inflation``.
+
+    Returns:
+        n (interval ends), nees (mean of z²), coverage_pct (share of |z| ≤
+        ``COVERAGE_SIGMA``), max_abs_z, nonfinite (non-finite z: a diverged filter),
+        flights_inflated (flights whose filter inflated its covariance), max_inflation.
+    """
+    flat = np.array([v for row in z for v in row], dtype=np.float64)
+    ok = flat[np.isfinite(flat)]
     return {
-        lane: {m.key: statistics([r['lanes'][lane][m.key] for r in ordered]) for m in METRICS}
-        for lane in lanes
+        'n': int(ok.size),
+        'nees': float(np.mean(ok**2)) if ok.size else math.nan,
+        'coverage_pct': 100.0 * float(np.mean(np.abs(ok) <= COVERAGE_SIGMA))
+        if ok.size else math.nan,
+        'coverage_sigma': COVERAGE_SIGMA,
+        'max_abs_z': float(np.max(np.abs(ok))) if ok.size else math.nan,
+        'nonfinite': int(flat.size - ok.size),
+        'flights_inflated': int(sum(1 for v in inflation if v > 1.0)),
+        'max_inflation': float(max(inflation)) if inflation else 1.0,
     }
 
 
@@ -428,6 +576,7 @@ class MonteCarloResult:
         scheduler: 'in-process', 'process-pool', 'dask-local' or the Dask address.
         wall_s: Wall time of the flights, s.
         config_sets: The ``--set`` overrides behind ``config``, for the record.
+        seeds: The fixed seed list flown (None: drawn from the master seed).
     """
 
     config: RunConfig
@@ -440,6 +589,7 @@ class MonteCarloResult:
     scheduler: str
     wall_s: float
     config_sets: tuple[str, ...] = ()
+    seeds: tuple[int, ...] | None = None
     created_utc: str = field(
         default_factory=lambda: time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())
     )
@@ -466,6 +616,12 @@ class MonteCarloResult:
                 'derivation': 'flight i: numpy.random.SeedSequence(master).spawn(runs)[i]'
                 '.spawn(3) -> imu_simulator.seed, gimbal_simulator.seed (first uint32 mod '
                 '2**31 each), roll-gyro SF draw (default_rng(...).standard_normal())',
+            }
+            if self.seeds is None
+            else {
+                'list': list(self.seeds),
+                'derivation': 'listed seed s: imu_simulator.seed = s, gimbal_simulator.seed '
+                '= s + 1, roll-gyro SF draw default_rng(SeedSequence(s).spawn(3)[2])',
             },
             'sf_mode': self.sf_mode,
             'roll_gyro_sf_error_ppm': {
@@ -477,6 +633,13 @@ class MonteCarloResult:
             'metrics': {
                 m.key: {'label': m.label, 'unit': m.unit, 'definition': m.definition}
                 for m in METRICS
+            },
+            'headline': {
+                lane: {
+                    m.key: {k: stats[m.key][k] for k in ('median_abs', 'p95_abs', 'max_abs')}
+                    for m in METRICS
+                }
+                for lane, stats in self.summary.items()
             },
             'summary': self.summary,
             'draws_summary': {
@@ -529,6 +692,7 @@ def run_montecarlo(
     scheduler: str | None = None,
     progress: Progress | None = None,
     config_sets: Sequence[str] = (),
+    seeds: Sequence[int] | None = None,
 ) -> MonteCarloResult:
     """Fly ``runs`` flights of ``config`` with the errors drawn per flight; summarise.
 
@@ -543,6 +707,8 @@ def run_montecarlo(
             started here; else the address of a Dask scheduler (``tcp://host:8786``).
         progress: Called as flights finish.
         config_sets: The overrides behind ``config``, recorded in the JSON.
+        seeds: A fixed seed list (module docs): one flight per seed, ``runs`` and ``seed``
+            ignored.
 
     Returns:
         The flights and their statistics.
@@ -551,7 +717,8 @@ def run_montecarlo(
         MonteCarloError: A bad setting, Dask missing or unreachable, or a flight the models
             reject.
     """
-    tasks = flight_tasks(config, runs, seed, sf_mode)
+    tasks = flight_tasks(config, runs, seed, sf_mode, seeds)
+    runs = len(tasks)
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -583,6 +750,7 @@ def run_montecarlo(
         scheduler=where,
         wall_s=wall,
         config_sets=tuple(config_sets),
+        seeds=tuple(seeds) if seeds is not None else None,
     )
 
 
@@ -697,15 +865,27 @@ def describe_flight(config: RunConfig) -> str:
     )
 
 
+def describe_seeds(result: MonteCarloResult) -> str:
+    """The flights' seeds in a few words (a list as ``a..b`` when it is a range)."""
+    if result.seeds is None:
+        return f'master seed {result.seed}'
+    v = list(result.seeds)
+    if len(v) > 2 and v == list(range(v[0], v[0] + len(v))):
+        listed = f'{v[0]}..{v[-1]}'
+    else:
+        listed = ','.join(str(x) for x in v)
+    return f'seeds {listed} (IMU s, gimbal s + 1)'
+
+
 def format_summary(result: MonteCarloResult) -> str:
-    """The per-lane table: mean, σ, p95 and max of |x| of every metric."""
+    """The per-lane table: median, p95 and worst of |x| of every metric; consistency."""
     sf = result.config.nodes['imu_simulator']['roll_gyro_sf_error_ppm']
     mode = (
         f'roll-gyro SF drawn per flight, N(0, ({abs(sf):g} ppm)²)'
         if result.sf_mode == 'drawn'
         else f'roll-gyro SF fixed at {sf:g} ppm'
     )
-    head = [['lane', 'metric', 'unit', 'mean', 'σ', 'p95 |x|', 'max |x|']]
+    head = [['lane', 'metric', 'unit', 'median |x|', 'p95 |x|', 'worst |x|']]
     body = []
     for lane, stats in result.summary.items():
         for i, m in enumerate(METRICS):
@@ -715,18 +895,31 @@ def format_summary(result: MonteCarloResult) -> str:
                     lane if i == 0 else '',
                     m.label,
                     m.unit,
-                    _fmt(s['mean']),
-                    _fmt(s['std']),
+                    _fmt(s['median_abs']),
                     _fmt(s['p95_abs']),
                     _fmt(s['max_abs']),
                 ]
             )
+    checks = []
+    for lane, stats in result.summary.items():
+        c = stats.get('consistency')
+        if c:
+            checks.append(
+                f'  {lane}: roll NEES {_fmt(c["nees"], 3)}, |e| ≤ {c["coverage_sigma"]:g}σ in '
+                f'{_fmt(c["coverage_pct"], 3)} % of {c["n"]} interval ends (95.4 % if '
+                f'honest), max |e|/σ {_fmt(c["max_abs_z"], 3)}, {c["nonfinite"]} non-finite; '
+                f'covariance inflated by NIS in {c["flights_inflated"]} of {result.runs} '
+                f'flights (max ×{_fmt(c["max_inflation"], 3)})'
+            )
     lines = [
-        f'Monte Carlo: {result.runs} flights, seed {result.seed}, '
+        f'Monte Carlo: {result.runs} flights, {describe_seeds(result)}, '
         f'{describe_flight(result.config)}',
         f'  {mode}; other IMU, MEMS and encoder errors drawn from their 1σ figures',
         *_grid(head, body, left=3),
-        '  mean, σ (n − 1): of the signed values at the last sample; p95, max: of |x|.',
+        '  of |x| over the flights: median, 95th percentile, worst; at the last sample '
+        'unless said;',
+        '  drift left = 100 % − drift removed, from the max after the 1st correction.',
+        *checks,
         f'  {result.runs} flights in {result.wall_s:.1f} s ({result.scheduler}, '
         f'{result.workers} worker{"s" if result.workers > 1 else ""}).',
     ]

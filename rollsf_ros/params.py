@@ -199,6 +199,9 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('latitude_deg', 50.45, 'reference latitude of the local ENU frame', '°', -90.0, 90.0),
     P('imu_model', 'siimu02', 'IMU error model preset', choices=('siimu02', 'perfect')),
     P('roll_gyro_sf_error_ppm', 600.0, 'roll (x) gyro scale-factor error', 'ppm', -1e5, 1e5),
+    P('gyro_noise_scale', 1.0, 'simulated gyros\' turn-on bias, bias instability and ARW '
+      'relative to the datasheet (the sf_corrector filter assumes its own figures)', '',
+      0.0, 100.0),
     _SEED,
     P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
       'specific force over its sample interval, or their instantaneous (filtered) values at '
@@ -221,6 +224,9 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
     P('encoder_cpr', 2500, 'encoder cycles per revolution (×4 decoding)', 'CPR', 1, 1_000_000),
     P('encoder_error_arcmin', 20.0, 'amplitude of the angle-periodic encoder error', 'arcmin',
       0.0, 600.0),
+    P('gyro_noise_scale', 1.0, 'simulated platform gyro\'s bias repeatability, bias '
+      'instability and ARW relative to the datasheet (the sf_corrector filter assumes its own '
+      'figures)', '', 0.0, 100.0),
     P('friction_scale', 1.0, 'bearing friction relative to nominal (larger: platform lags)', '',
       0.0, 10000.0),
     _SEED,
@@ -266,6 +272,26 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('encoder_fit_window_s', 0.0, 'window of the straight-line fit that reads the encoder at '
       'an IMU stamp, averaging its stamp jitter (0: the two readings either side)', 's',
       0.0, 0.1),
+    # What the Kalman filter assumes of the sensors (datasheet values: RollFilterConfig's
+    # defaults), apart from what the simulators draw, so that a mismatch can be flown.
+    P('sf_error_ppm', 600.0, 'roll-gyro SF error 1σ the Kalman filter assumes', 'ppm',
+      0.0, 100000.0),
+    P('bias_dph', 150.0, 'roll-gyro turn-on bias 1σ the Kalman filter assumes', '°/h',
+      0.0, 100000.0),
+    P('bias_instability_dph', 100.0, 'roll-gyro bias instability (IEEE 952 B) the Kalman '
+      'filter assumes', '°/h', 0.0, 100000.0),
+    P('angle_random_walk_deg_rt_h', 0.5, 'roll-gyro ARW the Kalman filter assumes', '°/√h',
+      1e-6, 1000.0),
+    P('gimbal_bias_dph', 10.0, 'platform gyro bias repeatability 1σ the Kalman filter assumes',
+      '°/h', 0.0, 100000.0),
+    P('gimbal_bias_instability_dph', 7.0, 'platform gyro in-run bias stability the Kalman '
+      'filter assumes', '°/h', 0.0, 100000.0),
+    P('gimbal_angle_random_walk_deg_rt_h', 0.15, 'platform gyro ARW the Kalman filter assumes',
+      '°/√h', 0.0, 1000.0),
+    P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
+      '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
+    P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '
+      'inconsistent and its covariance is inflated by that NIS (0: never)', '', 0.0, 1000.0),
     P('max_gap_s', 0.1, 'longest gap of a stream that is bridged; an interval with a longer '
       'one is rejected (gap)', 's', 0.001, 10.0),
     P('input_timeout_s', 1.0, 'IMU stamps the gimbal streams may lag before their samples '

@@ -17,7 +17,13 @@ from rollsf_ros.models import imu as imu_model
 from rollsf_ros.models.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
 from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, PaperEstimator, correction_schedule
 from rollsf_ros.models.filters import KalmanRollEstimator, RollFilterConfig
-from rollsf_ros.models.gimbal import EncoderConfig, Gimbal, GimbalConfig, GimbalOutput
+from rollsf_ros.models.gimbal import (
+    EncoderConfig,
+    Gimbal,
+    GimbalConfig,
+    GimbalOutput,
+    MemsGyroConfig,
+)
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
 from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
@@ -67,10 +73,26 @@ def flight_profile(imu: dict[str, Any]) -> FlightProfile:
 
 
 def imu_config(imu: dict[str, Any]) -> imu_model.ImuConfig:
-    """The IMU of imu_simulator's parameters (`perfect`: no error but the roll-gyro SF)."""
+    """The IMU of imu_simulator's parameters (`perfect`: no error but the roll-gyro SF).
+
+    ``gyro_noise_scale`` scales the siimu02 gyros' turn-on bias, bias instability and ARW:
+    a sensor worse (or better) than the datasheet the filter assumes.
+    """
     if imu['imu_model'] == 'siimu02':
-        return imu_model.siimu02(imu['rate_hz'],
-                                 roll_gyro_sf_error_ppm=imu['roll_gyro_sf_error_ppm'])
+        config = imu_model.siimu02(imu['rate_hz'],
+                                   roll_gyro_sf_error_ppm=imu['roll_gyro_sf_error_ppm'])
+        scale = float(imu.get('gyro_noise_scale', 1.0))
+        if scale == 1.0:
+            return config
+        g = config.gyro
+
+        def scaled(v: tuple[float, float, float]) -> tuple[float, float, float]:
+            return (scale * v[0], scale * v[1], scale * v[2])
+
+        gyro = replace(g, turn_on_bias_sigma=scaled(g.turn_on_bias_sigma),
+                       bias_instability_sigma=scaled(g.bias_instability_sigma),
+                       random_walk=scaled(g.random_walk))
+        return replace(config, gyro=gyro)
     return imu_model.perfect(imu['rate_hz']).with_roll_gyro_sf_error_ppm(
         imu['roll_gyro_sf_error_ppm'])
 
@@ -152,9 +174,18 @@ def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
 
 
 def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
-    """The gimbal of gimbal_simulator's parameters."""
+    """The gimbal of gimbal_simulator's parameters.
+
+    ``gyro_noise_scale`` scales the platform gyro's bias repeatability, bias instability and
+    ARW against the GYPRO4300 datasheet.
+    """
+    scale = float(gimbal.get('gyro_noise_scale', 1.0))
+    d = MemsGyroConfig()
     return GimbalConfig(
         friction_scale=gimbal['friction_scale'],
+        mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
+                            bias_instability_dph=scale * d.bias_instability_dph,
+                            angle_random_walk_deg_rt_h=scale * d.angle_random_walk_deg_rt_h),
         encoder=EncoderConfig(encoder_cpr=gimbal['encoder_cpr'],
                               encoder_error_arcmin=gimbal['encoder_error_arcmin']),
     )
@@ -270,9 +301,26 @@ KALMAN_METHODS = BIAS_METHODS
 'kalman_aided' (`AIDED_METHODS`) also resets the lane's roll angle."""
 
 
+FILTER_SENSOR_FIGURES = (
+    'sf_error_ppm',
+    'bias_dph',
+    'bias_instability_dph',
+    'angle_random_walk_deg_rt_h',
+    'gimbal_bias_dph',
+    'gimbal_bias_instability_dph',
+    'gimbal_angle_random_walk_deg_rt_h',
+    'encoder_error_arcmin',
+    'nis_gate',
+)
+"""sf_corrector parameters that are RollFilterConfig fields of the same name: what the
+filter assumes of the sensors (datasheet defaults), apart from what the simulators draw."""
+
+
 def filter_config(corrector: dict[str, Any]) -> RollFilterConfig:
-    """The Kalman filter of sf_corrector's parameters (sensor figures: the paper's hardware)."""
-    return RollFilterConfig(period_s=corrector['period_s'], encoder_cpr=corrector['encoder_cpr'],
+    """The Kalman filter of sf_corrector's parameters (its own sensor figures, not the sims')."""
+    figures = {k: corrector[k] for k in FILTER_SENSOR_FIGURES if k in corrector}
+    return RollFilterConfig(**figures,
+                            period_s=corrector['period_s'], encoder_cpr=corrector['encoder_cpr'],
                             encoder_harmonics=corrector['encoder_harmonics'],
                             gimbal_gyro_range_dps=corrector['gimbal_gyro_range_dps'],
                             aid_roll=corrector['method'] in AIDED_METHODS,

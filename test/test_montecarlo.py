@@ -57,7 +57,9 @@ def test_pool_cli_matches_in_process_for_the_same_seed(
     assert 'process-pool, 2 workers' in text
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        'hist_drift_left_pct.png',
         'hist_lateral_error_m.png',
+        'hist_max_roll_error_after_first_deg.png',
         'hist_roll_error_deg.png',
         'hist_sf_residual_ppm.png',
         'hist_vertical_error_m.png',
@@ -80,6 +82,8 @@ def test_different_seed_different_statistics(short_config: RunConfig) -> None:
     b = mc.run_montecarlo(short_config, runs=3, seed=8, workers=1).summary
     for lane in short_config.lanes:
         for m in mc.METRICS:
+            if lane == 'raw' and m.key == 'drift_left_pct':
+                continue  # 100 % by definition: the raw lane is the reference
             assert a[lane][m.key]['mean'] != b[lane][m.key]['mean'], (lane, m.key)
 
 

@@ -147,6 +147,11 @@ JUMP_FRACTION = 0.1
 JUMP_FLOOR = 1e-4
 """Smallest σ of a lost angle, rad (20″: a fraction of the encoder count)."""
 
+NIS_GATE = 1.5
+"""Default ``nis_gate``: an interval's mean NIS above which the covariance is inflated."""
+MAX_INFLATION = 100.0
+"""Largest covariance inflation applied at one interval's end."""
+
 _UNCERTAIN = 64
 FILTER_REASONS: tuple[tuple[int, str], ...] = (*REASONS, (_UNCERTAIN, 'uncertain'))
 """The paper's rejection reasons plus 'uncertain' (covariance above the gates)."""
@@ -221,6 +226,9 @@ class RollFilterConfig:
             calibrated one is taken off, s (0: not estimated).
         clock_drift_sigma_ppm: Prior 1σ of the gimbal clock's drift, ppm (0: not estimated).
         stamp_jitter_s: 1σ of the gimbal stamps' jitter, s: measurement noise ω·σ.
+        nis_gate: Mean NIS of an interval above which the model is taken as inconsistent
+            (sensors worse than assumed) and the covariance is inflated by that NIS at the
+            interval's end (:class:`KalmanRollEstimator`; 0: never).
     """
 
     period_s: float = 5.0
@@ -246,6 +254,7 @@ class RollFilterConfig:
     time_offset_sigma_s: float = 0.0
     clock_drift_sigma_ppm: float = 0.0
     stamp_jitter_s: float = 0.0
+    nis_gate: float = NIS_GATE
 
     def __post_init__(self) -> None:
         self.validate()
@@ -278,6 +287,7 @@ class RollFilterConfig:
             'time_offset_sigma_s',
             'clock_drift_sigma_ppm',
             'stamp_jitter_s',
+            'nis_gate',
         ):
             _check(name, getattr(self, name), 0.0)
         for name in (
@@ -394,6 +404,9 @@ class FilterEstimate(IntervalEstimate):
             ``OBSERVED_SHRINK`` of the prior's and |corr| below ``SEPARABLE_CORRELATION``).
         state: The state vector at t_end (``state_names``).
         covariance: Its covariance.
+        nis_inflation: Product of the factors the filter has inflated its covariance and
+            measurement noise by up to t_end, because an interval's ``nis`` was above the
+            configured ``nis_gate`` (1: consistent so far); the 1σ values above include it.
     """
 
     sf_sigma: float
@@ -419,6 +432,7 @@ class FilterEstimate(IntervalEstimate):
     drift_observed: bool
     state: tuple[float, ...]
     covariance: tuple[tuple[float, ...], ...]
+    nis_inflation: float = 1.0
 
 
 # Scalar state of the kernel (float64; integer fields are exact below 2**53).
@@ -845,6 +859,7 @@ class KalmanRollEstimator:
         self._received = 0
         self._intervals = 0
         self._rejected = 0
+        self._nis_inflation = 1.0  # product of the NIS inflations so far (`_inflation`)
         self.names = state_names(config.encoder_harmonics)
 
     @property
@@ -915,6 +930,42 @@ class KalmanRollEstimator:
             residual_rate_limit=self.config.gimbal_gyro_range_dps * DEG,
             roll_rate_limit=imu_range if imu_range > 0.0 else None, gaps=gaps)
         n = ts.shape[0]
+        closed: list[IntervalEstimate] = []
+        start = 0
+        while start < n:
+            # Run the kernel up to the sample that can close the open interval, so that an
+            # inflation decided at its end (in `_close`) acts from the next sample on: the
+            # split follows from the stream alone, so any chunking gives the same result.
+            stop = self._next_stop(ts, start)
+            closed += self._run(ts[start:stop], rate[start:stop], residual[start:stop],
+                                enc[start:stop], bits[start:stop])
+            start = stop
+        self._received += n
+        return closed
+
+    def _next_stop(self, ts: NDArray[np.float64], start: int) -> int:
+        """End (exclusive) of the next kernel run.
+
+        Through the first sample at or past the open interval's boundary (the kernel's
+        closing rule), else every sample left.
+        """
+        s = self._s
+        if s[_S_STARTED] == 0.0:
+            return start + 1  # t0 is the first good sample: the boundaries follow from it
+        boundary = s[_S_T0] + s[_S_CUR] * self.config.period_s - 0.5 * self.dt
+        past = np.flatnonzero(ts[start:] >= boundary)
+        return start + int(past[0]) + 1 if past.size else ts.shape[0]
+
+    def _run(
+        self,
+        ts: NDArray[np.float64],
+        rate: NDArray[np.float64],
+        residual: NDArray[np.float64],
+        enc: NDArray[np.float64],
+        bits: NDArray[np.int64],
+    ) -> list[IntervalEstimate]:
+        """One kernel call over these samples; the intervals it closes."""
+        n = ts.shape[0]
         size = self._x.shape[0]
         rows = 2 * n
         out_f = np.empty((rows, 5))
@@ -938,8 +989,23 @@ class KalmanRollEstimator:
             out_x,
             out_p,
         )
-        self._received += n
         return [self._close(out_f[r], out_i[r], out_x[r], out_p[r]) for r in range(m)]
+
+    def _inflation(self, nis: float) -> float:
+        """The step factor for an interval of mean NIS ``nis`` (1: consistent).
+
+        A mean NIS above ``nis_gate`` says the innovations are larger than the filter's
+        innovation variance HPHᵀ + R predicts: the sensors are worse than it assumes. Both
+        parts are then multiplied by that NIS (the factor that would have made it 1: a
+        covariance-matching adaptive filter, Mehra 1972), at most ``MAX_INFLATION`` per
+        interval: P once, at the interval's end, so the 1σ reported is not smaller than the
+        data allow; R from then on (the kernel's measurement-noise parameter), so the next
+        interval's NIS comes back to ≈ 1 instead of P being inflated again and again.
+        """
+        gate = self.config.nis_gate
+        if gate <= 0.0 or not math.isfinite(nis) or nis <= gate:
+            return 1.0
+        return min(nis, MAX_INFLATION)
 
     def _close(
         self,
@@ -952,6 +1018,15 @@ class KalmanRollEstimator:
         cfg = self.config
         t_start, t_end, sins, gs, nis_sum = (float(v) for v in f)
         index, samples, reasons, skipped, n_rate, nis_n = (int(v) for v in i)
+        nis = nis_sum / nis_n if nis_n else math.nan
+        inflation = self._inflation(nis)
+        if inflation != 1.0:
+            # the reported figures and the filter from here on (P of the live filter is
+            # at this interval's end: `update` stops the kernel at its closing sample)
+            p = p * inflation
+            self._p *= inflation
+            self._prm[_P_R] *= inflation
+            self._nis_inflation *= inflation
         # The lane's offset from the raw SINS at t_end: the K and bias of this interval
         # were the ones in force (published at its start).
         offset = self._offset + (self._k - 1.0) * sins - self._bias * n_rate * self.dt
@@ -1029,7 +1104,8 @@ class KalmanRollEstimator:
             lane_roll_error=lane_roll_error,
             encoder_amplitude=amps,
             skipped=skipped,
-            nis=nis_sum / nis_n if nis_n else math.nan,
+            nis=nis,
+            nis_inflation=self._nis_inflation,
             time_offset=float(x[X_TIME]),
             time_offset_sigma=sig_t,
             time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,

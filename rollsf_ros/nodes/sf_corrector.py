@@ -44,7 +44,7 @@ FILTER_DIAGNOSTICS = (
     'effective_sf_error', 'effective_sf_sigma', 'sf_bias_correlation', 'separable',
     'roll_error', 'roll_sigma', 'lane_roll_error', 'skipped', 'nis', 'time_offset',
     'time_offset_sigma', 'time_offset_observed', 'clock_drift', 'clock_drift_sigma',
-    'drift_sf_correlation', 'drift_observed')
+    'drift_sf_correlation', 'drift_observed', 'nis_inflation')
 """Fields of a Kalman interval reported as /diagnostics key-values (SI, repr)."""
 
 
@@ -185,8 +185,14 @@ class SfCorrector(GraphNode):
                    else f'interval {est.index} rejected: {est.reason}; K held')
         if skipped:
             message += f'; {skipped} of {est.samples} samples not used'
+        inflation = float(getattr(est, 'nis_inflation', 1.0))
+        if inflation > 1.0:
+            # the sensors are worse than the filter assumes: say that its 1σ was widened
+            message += (f'; filter inconsistent (NIS {getattr(est, "nis", math.nan):.3g}): '
+                        f'covariance inflated ×{inflation:.3g} so far')
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok and not skipped else DiagnosticStatus.WARN,
+            level=(DiagnosticStatus.OK if ok and not skipped and inflation == 1.0
+                   else DiagnosticStatus.WARN),
             name=self.get_fully_qualified_name(), message=message,
             values=[KeyValue(key=k, value=repr(v)) for k, v in values])
         diag = DiagnosticArray(status=[status])

@@ -117,11 +117,13 @@ def build_report(
         if lane.incomplete:
             _leave_out_final(lane)
     raw = reports.get('raw')
-    final_raw = raw.final_roll_error_deg if raw is not None else math.nan
+    # From the worst after the first correction, not the last sample, which an aided lane
+    # can hit near zero by chance; the raw lane's worst is its drift at the end.
+    worst_raw = raw.max_roll_error_after_first_deg if raw is not None else math.nan
     for lane in reports.values():
-        if math.isfinite(final_raw) and final_raw != 0.0:
+        if math.isfinite(worst_raw) and worst_raw != 0.0:
             lane.drift_removed_pct = 100.0 * (
-                1.0 - abs(lane.final_roll_error_deg) / abs(final_raw)
+                1.0 - abs(lane.max_roll_error_after_first_deg) / abs(worst_raw)
             )
         _assign_budget(
             lane,

@@ -42,7 +42,9 @@ class LaneReport:
         residual_sf_error_ppm: K_final·(1 + Δ1_true) − 1 (− bias_final/ω̄ for a lane that
             removes a bias): the SF error left over the flight, ppm, with Δ1_true the
             whole flight's effective one (see `rate_error_ppm` for the last interval).
-        drift_removed_pct: Share of the raw lane's final roll drift this lane removes, %.
+        drift_removed_pct: ``100·(1 − max_roll_error_after_first_deg / the raw lane's)``,
+            %: the share of the raw lane's largest roll drift that this lane's largest
+            roll error after its first correction removes (not from the last sample).
         intervals: Per correction interval: index, end (flight time, s), K, Δ1 estimate
             (ppm), accepted, and why not (from `/diagnostics`, where recorded).
         rejected_intervals: How many intervals were rejected (K held).

@@ -25,8 +25,17 @@ WIDTH = 100
 """Columns of the printed report."""
 
 
-def format_table(report: Report) -> str:
-    """The comparison table and the sensor summary printed at the end of a command."""
+STATISTICS_DOC = 'docs/results.md'
+"""Where the statistics over the fixed seed list are (`rollsf montecarlo --seeds`)."""
+
+
+def format_table(report: Report, *, draw: str | None = None) -> str:
+    """The comparison table and the sensor summary printed at the end of a command.
+
+    Args:
+        report: The report.
+        draw: The seeds of the simulated flight, named in the footer (None: not known).
+    """
     head = f'bag {report.bag}: {report.duration_s:.1f} s, spin {report.mean_spin_rate_dps:.0f} °/s'
     if report.truth:
         head += f', true roll-gyro SF error {report.true_sf_error_ppm:.1f} ppm'
@@ -42,6 +51,13 @@ def format_table(report: Report) -> str:
         lines += _grid(_error_rows(report))
         if any(lane.incomplete for lane in report.lanes.values()):
             lines.append('* stops short of the flight: its end figures are left out (below)')
+        # A flight is one draw of the sensor errors: its figures are not the method's.
+        seeds = f' (seeds {draw})' if draw else ''
+        lines += _wrap(
+            f'one draw{seeds}: see {STATISTICS_DOC} for the statistics over 20 seeds; '
+            "drift rm %: 1 − the lane's max |roll error| after its first correction over "
+            "the raw lane's max"
+        )
         if any(lane.budget for lane in report.lanes.values()):
             lines.append('')
             lines += _grid(_budget_rows(report), left=2)
