@@ -278,8 +278,11 @@ def test_kalman_lanes_budget_is_the_gs_floor(every_report: Report) -> None:
     floor = aided.budget['corrected']['rate_error_ppm']
     assert floor == pytest.approx(12.2066 / 3600 / 3600 / PPM, rel=1e-4)
     assert plain.budget['corrected']['rate_error_ppm'] == floor
-    # Δ0GS·t = 0.034° at 10 s; the simulated GS bias is one draw of the same 1σ figures.
-    assert abs(aided.roll_error_deg['10']) <= aided.budget['corrected']['roll_error_deg']['10']
+    # Δ0GS·t = 0.034° at 10 s is a 1σ figure: one flight's roll against it is one draw
+    # (other seeds exceed it); the aided lane's roll against its floor over 20 seeds is
+    # test/test_scenario.py's (NEES and coverage of the filter's own 1σ).
+    assert aided.budget['corrected']['roll_error_deg']['10'] == pytest.approx(
+        12.2066 / 3600 * 10, rel=1e-4)
     # Plain: Δ1·ω·5 s kept (no reset); 0.5 % for the whole flight's Δ1 against the first 5 s.
     assert abs(plain.roll_error_deg['10']) == pytest.approx(
         plain.budget['corrected']['roll_error_deg']['10'], rel=0.005
@@ -302,6 +305,25 @@ def test_report_json_and_plots_have_the_budget(every_lane: Path) -> None:
     assert max(map(len, text.splitlines())) <= 100  # four lanes, Kalman intervals included
     assert 'eq7 corr ppm' in text
     assert 'sim δK ppm' in text
+    # one flight is one draw: the table says so, and where the statistics are
+    assert 'one draw: see docs/results.md for the statistics over 20 seeds' in text
+    seeded = format_table(build_report(every_lane), draw='imu_simulator.seed 1, '
+                          'gimbal_simulator.seed 2')
+    assert 'one draw (seeds imu_simulator.seed 1, gimbal_simulator.seed 2)' in seeded
+
+
+def test_drift_removed_is_from_the_largest_error_after_the_first_correction(
+    every_report: Report,
+) -> None:
+    raw = every_report.lanes['raw']
+    assert raw.drift_removed_pct == 0.0
+    for lane in every_report.lanes.values():
+        worst = lane.max_roll_error_after_first_deg
+        assert lane.drift_removed_pct == pytest.approx(
+            100.0 * (1.0 - worst / raw.max_roll_error_after_first_deg), rel=1e-12), lane.name
+        # never more than the last sample alone would claim
+        final = 100.0 * (1.0 - abs(lane.final_roll_error_deg) / abs(raw.final_roll_error_deg))
+        assert lane.drift_removed_pct <= final + 1e-9, lane.name
 
 
 def test_without_truth_eq7_but_no_budget(real_report: Report) -> None:

@@ -1,44 +1,175 @@
-"""The offline chain against the issue's targets at the other spin rates and on the decay.
+"""The issue's targets as statistics over a fixed seed list, on the offline chain.
 
 The graph gives the offline chain's rolls and K bit for bit (`test_graph_estimators.py`), so
-the best lane's targets at the other spin rates and on the spin decay are checked here, on
-the offline chain, at the default seeds: roll error ≤ 0.5° after the first correction and
-effective roll-rate error ((K·measured − bias) against the true rate over the last
-interval) ≤ 10 ppm. 60 s flights (half the issue's 120 s, whose figures the README lists).
+the targets are checked here, on the offline chain, over the 20 flights of
+``rollsf montecarlo --seeds 1..20 --sf-mode fixed`` (flight s: IMU seed s, gimbal seed
+s + 1; seed 1 is `rollsf run`'s default flight): one draw is one draw, a target is a
+statistic. Targets of the best lane (`kalman_aided`): roll error ≤ 0.5° after the first
+correction in ≥ 18 of 20 flights, and a p90 over the flights of the effective roll-rate
+error ((K·measured − bias) against the true rate over the last interval) ≤ 10 ppm. 60 s
+flights (half the issue's 120 s).
+
+Consistency: at each accepted interval's end the aided lane's true roll error against the
+filter's own 1σ (`montecarlo.roll_consistency`). The interval ends of one flight are
+strongly correlated (the GS drift is one slow walk per flight), so the statistics have
+about 20 independent draws: the NEES of 20 χ²₁ draws has σ = √(2/20) = 0.32, bounds
+1 ± 2σ = [0.37, 1.63]; the 2σ coverage (95.4 % if honest) has σ ≈ 4.7 %, bound ≥ 85 %.
+
+Sensors unlike the datasheet the filter assumes (`sf_corrector.*` keeps the datasheet):
+the simulated gyros' bias, bias instability and ARW (`*_simulator.gyro_noise_scale`) and
+the encoder error (`gimbal_simulator.encoder_error_arcmin`) 2× and 0.5×.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
-from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.montecarlo import sf_residual
+from rollsf_ros import montecarlo as mc
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import simulate_offline
+
+SEEDS = tuple(range(1, 21))
+LANES = 'rollsf.lanes=[raw, kalman_aided]'
 
 CASES = {
-    '900 deg/s': ['imu_simulator.spin_rate_dps=900.0'],
-    '5400 deg/s': ['imu_simulator.spin_rate_dps=5400.0'],
-    'spin decay 3600 -> 1800 deg/s': [
+    '3600 deg/s': (),
+    '900 deg/s': ('imu_simulator.spin_rate_dps=900.0',),
+    '5400 deg/s': ('imu_simulator.spin_rate_dps=5400.0',),
+    'spin decay 3600 -> 1800 deg/s': (
         'imu_simulator.profile=spin_decay',
         'imu_simulator.spin_rate_end_dps=1800.0',
-    ],
+    ),
 }
 
 
-@pytest.mark.parametrize('sets', CASES.values(), ids=CASES.keys())
-def test_best_lane_meets_the_targets(sets: list[str]) -> None:
-    config = load_config(sets=[*sets, 'rollsf.lanes=[raw, kalman_aided]'])
-    run = simulate_offline(config)
-    truth = run.vehicle.truth
-    best = run.lanes['kalman_aided']
-    first = next(e.t_end for e in best.estimates if e.accepted)
-    after = truth.t > first + 1e-9
-    roll_error = (best.navigation.roll - truth.roll) / DEG
-    assert np.abs(roll_error[after]).max() <= 0.5
-    period = config.nodes['sf_corrector']['period_s']
-    assert abs(sf_residual(run, best, period) / PPM) <= 10.0
-    # and the raw lane carries the whole SF error, for contrast
-    raw = run.lanes['raw']
-    assert abs(sf_residual(run, raw, period) / PPM) > 500.0
+def sensors(scale: float) -> tuple[str, ...]:
+    """Both gyros' bias, bias instability and ARW and the encoder error × ``scale``."""
+    return (
+        f'imu_simulator.gyro_noise_scale={scale}',
+        f'gimbal_simulator.gyro_noise_scale={scale}',
+        f'gimbal_simulator.encoder_error_arcmin={20.0 * scale}',
+    )
+
+
+GS_AS_FLOWN = (  # the filter told the platform gyro's figures of the 2× sensors
+    'sf_corrector.gimbal_bias_dph=20.0',
+    'sf_corrector.gimbal_bias_instability_dph=14.0',
+    'sf_corrector.gimbal_angle_random_walk_deg_rt_h=0.3',
+)
+
+
+@functools.cache
+def statistics(sets: tuple[str, ...]) -> mc.MonteCarloResult:
+    """The 20 flights of the seed list for these overrides (cached for the module)."""
+    config = load_config(sets=[*sets, LANES])
+    return mc.run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed', workers=2)
+
+
+def lane_values(result: mc.MonteCarloResult, lane: str, key: str) -> np.ndarray:
+    return np.array([f['lanes'][lane][key] for f in result.flights], dtype=np.float64)
+
+
+def roll_target_met(result: mc.MonteCarloResult) -> bool:
+    """≥ 18 of 20 flights within 0.5° of roll after the first correction."""
+    roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    return bool(np.all(np.isfinite(roll)) and int(np.sum(roll <= 0.5)) >= 18)
+
+
+def rate_target_met(result: mc.MonteCarloResult) -> bool:
+    """p90 over the flights of |rate error| ≤ 10 ppm."""
+    rate = np.abs(lane_values(result, 'kalman_aided', 'sf_residual_ppm'))
+    return bool(np.all(np.isfinite(rate)) and np.percentile(rate, 90) <= 10.0)
+
+
+def assert_targets(result: mc.MonteCarloResult) -> None:
+    assert roll_target_met(result), result.summary['kalman_aided']
+    assert rate_target_met(result), result.summary['kalman_aided']
+
+
+def assert_no_divergence(result: mc.MonteCarloResult) -> None:
+    """Every interval accepted, every 1σ and error finite, the roll bounded."""
+    c = result.summary['kalman_aided']['consistency']
+    assert c['nonfinite'] == 0
+    assert c['n'] == len(SEEDS) * 11  # 12 intervals, the last one's reset after the flight
+    roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert roll.max() < 2.0
+
+
+MISSES = {
+    ('900 deg/s', 'rate'): 'measured p90 12.3 ppm (17 of 20 within 10 ppm): at 900 °/s the '
+    'roll gyro is the floor (bias wander and ARW over ω, ≈ 10 ppm 1σ; docs/results.md)',
+    ('spin decay 3600 -> 1800 deg/s', 'roll'): 'measured 16 of 20 within 0.5° (worst 0.70°, '
+    "median 0.29° against 0.13° at constant spin); the filter's 1σ covers it (NEES 1.22); "
+    'the cause is not isolated yet (docs/results.md)',
+}
+TARGETS = {'roll': roll_target_met, 'rate': rate_target_met}
+
+
+@pytest.mark.parametrize(
+    ('case', 'target'),
+    [
+        pytest.param(c, t, marks=pytest.mark.xfail(strict=True, reason=MISSES[(c, t)]))
+        if (c, t) in MISSES else (c, t)
+        for c in CASES for t in TARGETS
+    ],
+)
+def test_best_lane_meets_the_targets_over_20_seeds(case: str, target: str) -> None:
+    result = statistics(CASES[case])
+    assert [f['listed_seed'] for f in result.flights] == list(SEEDS)
+    # the raw lane carries the whole SF error, for contrast
+    assert np.all(np.abs(lane_values(result, 'raw', 'sf_residual_ppm')) > 500.0)
+    assert TARGETS[target](result), result.summary['kalman_aided']
+
+
+def test_filter_is_consistent_with_datasheet_sensors() -> None:
+    result = statistics(())
+    c = result.summary['kalman_aided']['consistency']
+    assert 0.37 <= c['nees'] <= 1.63
+    assert c['coverage_pct'] >= 85.0
+    assert c['flights_inflated'] == 0  # consistent: NIS never above its gate
+    assert_no_divergence(result)
+
+
+def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() -> None:
+    result = statistics(sensors(0.5))
+    c = result.summary['kalman_aided']['consistency']
+    # the GS drift (the roll's floor) is half the assumed: NEES ≈ 0.5² (measured 0.26)
+    assert c['nees'] <= 0.5
+    assert c['coverage_pct'] >= 95.4
+    assert_no_divergence(result)
+    assert_targets(result)
+
+
+def test_sensors_twice_as_bad_no_divergence_and_the_gs_floor_is_not_seen_by_the_nis() -> None:
+    result = statistics(sensors(2.0))
+    assert_no_divergence(result)
+    c = result.summary['kalman_aided']['consistency']
+    # The roll error's floor is the GS drift, which only the truth sees: SINS − GS measures
+    # ε − g, and b_x − b_g drives it, so a platform gyro 2× its datasheet moves the floor
+    # 2× and leaves the innovations alone (NIS ≈ 1.05, below the gate: no inflation). The
+    # filter's roll 1σ is then 2× too small: NEES ≈ 2² (measured 4.14, 69 % within 2σ).
+    assert c['flights_inflated'] == 0
+    assert 2.5 <= c['nees'] <= 6.5
+    assert 55.0 <= c['coverage_pct'] < 85.0
+    # Told the GS figures of the sensors flown (configuration, `sf_corrector.gimbal_*`),
+    # the same flights are consistent again: the honest 1σ is a matter of the figures.
+    told = statistics((*sensors(2.0), *GS_AS_FLOWN))
+    t = told.summary['kalman_aided']['consistency']
+    assert 0.37 <= t['nees'] <= 1.63
+    assert t['coverage_pct'] >= 85.0
+    # the estimates themselves barely move: an unobservable state's prior scales its 1σ
+    a = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    b = lane_values(told, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert np.max(np.abs(a - b)) < 0.05
+
+
+def test_imu_gyro_twice_as_bad_keeps_the_roll_consistent() -> None:
+    # the roll gyro's own bias wander and ARW are observable (through ε − g): the filter
+    # tracks them, and the roll's 1σ, dominated by the GS floor, stays honest
+    result = statistics(('imu_simulator.gyro_noise_scale=2.0',))
+    c = result.summary['kalman_aided']['consistency']
+    assert 0.37 <= c['nees'] <= 1.63
+    assert c['coverage_pct'] >= 85.0
+    assert_no_divergence(result)

@@ -21,6 +21,7 @@ from scipy import stats
 
 from rollsf_ros.models.estimators import PaperEstimator
 from rollsf_ros.models.filters import (
+    MAX_INFLATION,
     SEPARABLE_CORRELATION,
     X_BIAS,
     X_DRIFT,
@@ -249,11 +250,43 @@ def test_encoder_harmonics_are_recovered() -> None:
 
 def test_without_harmonics_the_encoder_error_is_left_in_the_innovations() -> None:
     f = flight(np.random.default_rng(5), duration=10.0)
-    bare = dataclasses.replace(CONFIG, encoder_harmonics=0)
+    bare = dataclasses.replace(CONFIG, encoder_harmonics=0, nis_gate=0.0)  # no inflation
     g = dataclasses.replace(f, truth=f.truth[:, :X_ENC])
     last = run(g, bare)[-1]
     # a ~20′ periodic error against a 37″ count noise: NIS ≫ 1 flags the model error
     assert last.nis > 10.0
+    assert last.nis_inflation == 1.0
+
+
+def _unmodelled_encoder_error() -> tuple[Flight, RollFilterConfig]:
+    """A sensor worse than the filter assumes: a 20′ encoder error it has no state for."""
+    f = flight(np.random.default_rng(5), duration=20.0)
+    return dataclasses.replace(f, truth=f.truth[:, :X_ENC]), dataclasses.replace(
+        CONFIG, encoder_harmonics=0)
+
+
+def test_an_inconsistent_filter_inflates_its_covariance_and_says_so() -> None:
+    g, bare = _unmodelled_encoder_error()
+    off = run(g, dataclasses.replace(bare, nis_gate=0.0))
+    on = run(g, bare)
+    first = on[0]
+    # the first interval's NIS is the uninflated filter's: far above the gate
+    assert first.nis == off[0].nis > bare.nis_gate
+    assert first.nis_inflation == min(first.nis, MAX_INFLATION)
+    # its reported 1σ is widened by √inflation (the state itself is the same)
+    assert first.roll_sigma == pytest.approx(off[0].roll_sigma * math.sqrt(first.nis_inflation))
+    assert first.roll_error == off[0].roll_error
+    # with R matched, the later intervals' NIS comes down towards 1; the factor is carried
+    assert all(e.nis < 0.2 * first.nis for e in on[2:])
+    assert [e.nis_inflation for e in on] == sorted(e.nis_inflation for e in on)
+    # and the inflated filter is honest about the roll where the uninflated one is not
+    z_on = [abs(e.roll_error - g.truth[i, X_ROLL]) / e.roll_sigma
+            for e, i in zip(on, _end_indices(g, on), strict=True)]
+    assert max(z_on) < 3.0
+
+
+def _end_indices(f: Flight, estimates: list[FilterEstimate]) -> list[int]:
+    return [int(np.searchsorted(f.t, e.t_end)) for e in estimates]
 
 
 # --- interface: chunks, intervals, rejections ----------------------------------------------
@@ -270,6 +303,20 @@ def test_chunks_of_any_size_give_the_same_estimates() -> None:
     assert [dataclasses.astuple(e) for e in parts] == [dataclasses.astuple(e) for e in whole]
     assert est.correction == whole[-1].correction
     assert est.bias == whole[-1].bias
+
+
+def test_chunks_give_the_same_estimates_when_the_covariance_is_inflated() -> None:
+    # the inflation acts at an interval's closing sample, wherever the chunks are cut
+    g, bare = _unmodelled_encoder_error()
+    whole = run(g, bare)
+    assert whole[0].nis_inflation > 1.0
+    est = KalmanRollEstimator(bare, dt=DT)
+    parts = []
+    cuts = np.sort(np.random.default_rng(1).choice(len(g.t), 60, replace=False))
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(g.t)], strict=True):
+        parts += est.update(g.t[a:b], g.roll_rate[a:b], g.residual_rate[a:b],
+                            g.encoder_angle[a:b])
+    assert [dataclasses.astuple(e) for e in parts] == [dataclasses.astuple(e) for e in whole]
 
 
 def damaged(f: Flight) -> Flight:
