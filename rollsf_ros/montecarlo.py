@@ -908,7 +908,7 @@ def format_summary(result: MonteCarloResult) -> str:
                 f'  {lane}: roll NEES {_fmt(c["nees"], 3)}, |e| ≤ {c["coverage_sigma"]:g}σ in '
                 f'{_fmt(c["coverage_pct"], 3)} % of {c["n"]} interval ends (95.4 % if '
                 f'honest), max |e|/σ {_fmt(c["max_abs_z"], 3)}, {c["nonfinite"]} non-finite; '
-                f'covariance inflated by NIS in {c["flights_inflated"]} of {result.runs} '
+                f'NIS inflation in {c["flights_inflated"]} of {result.runs} '
                 f'flights (max ×{_fmt(c["max_inflation"], 3)})'
             )
     lines = [

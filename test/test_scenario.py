@@ -173,3 +173,18 @@ def test_imu_gyro_twice_as_bad_keeps_the_roll_consistent() -> None:
     assert 0.37 <= c['nees'] <= 1.63
     assert c['coverage_pct'] >= 85.0
     assert_no_divergence(result)
+
+
+def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates() -> None:
+    # 50 µs of gimbal stamp jitter the filter does not assume (sf_corrector's 0): ω·σ =
+    # 3.1 mrad of measurement noise against the 0.18 mrad count noise it assumes. The NIS
+    # sees it (≈ 250 in the first interval), R is inflated from then on, that interval's 1σ
+    # widened, and the roll's 1σ stays honest.
+    result = statistics(('gimbal_simulator.stamp_jitter_s=5e-05',))
+    c = result.summary['kalman_aided']['consistency']
+    assert c['flights_inflated'] == len(SEEDS)
+    assert c['max_inflation'] > 100.0
+    assert 0.37 <= c['nees'] <= 1.63
+    assert c['coverage_pct'] >= 85.0
+    assert_no_divergence(result)
+    assert_targets(result)

@@ -150,7 +150,7 @@ JUMP_FLOOR = 1e-4
 NIS_GATE = 1.5
 """Default ``nis_gate``: an interval's mean NIS above which the covariance is inflated."""
 MAX_INFLATION = 100.0
-"""Largest covariance inflation applied at one interval's end."""
+"""Largest inflation decided at one interval's end."""
 
 _UNCERTAIN = 64
 FILTER_REASONS: tuple[tuple[int, str], ...] = (*REASONS, (_UNCERTAIN, 'uncertain'))
@@ -227,8 +227,9 @@ class RollFilterConfig:
         clock_drift_sigma_ppm: Prior 1σ of the gimbal clock's drift, ppm (0: not estimated).
         stamp_jitter_s: 1σ of the gimbal stamps' jitter, s: measurement noise ω·σ.
         nis_gate: Mean NIS of an interval above which the model is taken as inconsistent
-            (sensors worse than assumed) and the covariance is inflated by that NIS at the
-            interval's end (:class:`KalmanRollEstimator`; 0: never).
+            (sensors worse than assumed): that interval's covariance and the measurement
+            noise from then on are inflated by that NIS (:class:`KalmanRollEstimator`;
+            0: never).
     """
 
     period_s: float = 5.0
@@ -404,9 +405,10 @@ class FilterEstimate(IntervalEstimate):
             ``OBSERVED_SHRINK`` of the prior's and |corr| below ``SEPARABLE_CORRELATION``).
         state: The state vector at t_end (``state_names``).
         covariance: Its covariance.
-        nis_inflation: Product of the factors the filter has inflated its covariance and
-            measurement noise by up to t_end, because an interval's ``nis`` was above the
-            configured ``nis_gate`` (1: consistent so far); the 1σ values above include it.
+        nis_inflation: Product of the factors the filter has inflated its measurement
+            noise by up to t_end, because an interval's ``nis`` was above the configured
+            ``nis_gate`` (1: consistent so far); the interval that raised it also has its
+            1σ values above widened by its own factor.
     """
 
     sf_sigma: float
@@ -859,7 +861,7 @@ class KalmanRollEstimator:
         self._received = 0
         self._intervals = 0
         self._rejected = 0
-        self._nis_inflation = 1.0  # product of the NIS inflations so far (`_inflation`)
+        self._nis_inflation = 1.0  # product of the R inflations so far (`_inflation`)
         self.names = state_names(config.encoder_harmonics)
 
     @property
@@ -995,15 +997,18 @@ class KalmanRollEstimator:
         """The step factor for an interval of mean NIS ``nis`` (1: consistent).
 
         A mean NIS above ``nis_gate`` says the innovations are larger than the filter's
-        innovation variance HPHᵀ + R predicts: the sensors are worse than it assumes. Both
-        parts are then multiplied by that NIS (the factor that would have made it 1: a
-        covariance-matching adaptive filter, Mehra 1972), at most ``MAX_INFLATION`` per
-        interval: P once, at the interval's end, so the 1σ reported is not smaller than the
-        data allow; R from then on (the kernel's measurement-noise parameter), so the next
-        interval's NIS comes back to ≈ 1 instead of P being inflated again and again.
+        innovation variance HPHᵀ + R predicts: the sensors are worse than it assumes. The
+        factor is that NIS (the one that would have made it 1: covariance matching, Mehra
+        1972), at most ``MAX_INFLATION`` per interval. It widens the interval's reported
+        covariance (its 1σ, and so its gates), and the measurement noise R from then on, so
+        that the next interval's NIS comes back to ≈ 1. The live P is left alone: most of
+        the roll's 1σ is the GS drift's prior, which no innovation informs (ε − g is what
+        is measured), and scaling all of P made that 1σ ≈ 11× too wide in a measured run
+        (docs/results.md).
         """
         gate = self.config.nis_gate
-        if gate <= 0.0 or not math.isfinite(nis) or nis <= gate:
+        # never below 1: a gate under 1 must not shrink R (that would claim confidence)
+        if gate <= 0.0 or not math.isfinite(nis) or nis <= max(gate, 1.0):
             return 1.0
         return min(nis, MAX_INFLATION)
 
@@ -1021,10 +1026,9 @@ class KalmanRollEstimator:
         nis = nis_sum / nis_n if nis_n else math.nan
         inflation = self._inflation(nis)
         if inflation != 1.0:
-            # the reported figures and the filter from here on (P of the live filter is
-            # at this interval's end: `update` stops the kernel at its closing sample)
+            # this interval's figures, and R from its closing sample on (`update` stops the
+            # kernel there, so any chunking of the samples gives the same result)
             p = p * inflation
-            self._p *= inflation
             self._prm[_P_R] *= inflation
             self._nis_inflation *= inflation
         # The lane's offset from the raw SINS at t_end: the K and bias of this interval

@@ -189,7 +189,7 @@ class SfCorrector(GraphNode):
         if inflation > 1.0:
             # the sensors are worse than the filter assumes: say that its 1σ was widened
             message += (f'; filter inconsistent (NIS {getattr(est, "nis", math.nan):.3g}): '
-                        f'covariance inflated ×{inflation:.3g} so far')
+                        f'measurement noise inflated ×{inflation:.3g} so far')
         status = DiagnosticStatus(
             level=(DiagnosticStatus.OK if ok and not skipped and inflation == 1.0
                    else DiagnosticStatus.WARN),

@@ -333,6 +333,26 @@ def test_kalman_lane_bridges_lost_gimbal_readings(bench: Bench) -> None:
     assert values['separable'] in ('True', 'False')
     assert float(values['effective_sf_sigma']) > 0.0
     assert values['time_offset_observed'] in ('True', 'False')
+    assert values['nis_inflation'] == '1.0'  # consistent: nothing inflated
+
+
+def test_an_inconsistent_kalman_lane_says_so_on_diagnostics(bench: Bench) -> None:
+    # An encoder noisier than the filter assumes (1 mrad of white noise against its count's
+    # 0.18 mrad): the NIS is above the gate, the filter inflates its measurement noise,
+    # and /diagnostics says so (WARN, the factor as a key-value).
+    s = synthetic(2.0, lambda t: 600.0, spin_dps=4320.0, wobble_rad=1.0, wobble_hz=0.5)
+    noise = np.random.default_rng(3).normal(0.0, 1e-3, len(s.encoder))
+    s.encoder = (np.asarray(s.encoder) + noise).tolist()
+    out = run(bench, s, period_s=1.0, method='kalman_aided')
+    st = status(out)
+    assert len(st) == 2
+    first = {v.key: v.value for v in st[0].values}
+    nis = float(first['nis'])
+    assert nis > 1.5
+    assert float(first['nis_inflation']) == pytest.approx(min(nis, 100.0))
+    assert all(x.level == DiagnosticStatus.WARN for x in st)
+    assert 'filter inconsistent' in st[0].message
+    assert 'measurement noise inflated' in st[0].message
 
 
 @pytest.mark.parametrize(
