@@ -147,6 +147,11 @@ JUMP_FRACTION = 0.1
 JUMP_FLOOR = 1e-4
 """Smallest σ of a lost angle, rad (20″: a fraction of the encoder count)."""
 
+NIS_GATE = 1.5
+"""Default ``nis_gate``: an interval's mean NIS above which the covariance is inflated."""
+MAX_INFLATION = 100.0
+"""Largest inflation decided at one interval's end."""
+
 _UNCERTAIN = 64
 FILTER_REASONS: tuple[tuple[int, str], ...] = (*REASONS, (_UNCERTAIN, 'uncertain'))
 """The paper's rejection reasons plus 'uncertain' (covariance above the gates)."""
@@ -221,6 +226,10 @@ class RollFilterConfig:
             calibrated one is taken off, s (0: not estimated).
         clock_drift_sigma_ppm: Prior 1σ of the gimbal clock's drift, ppm (0: not estimated).
         stamp_jitter_s: 1σ of the gimbal stamps' jitter, s: measurement noise ω·σ.
+        nis_gate: Mean NIS of an interval above which the model is taken as inconsistent
+            (sensors worse than assumed): that interval's covariance and the measurement
+            noise from then on are inflated by that NIS (:class:`KalmanRollEstimator`;
+            0: never).
     """
 
     period_s: float = 5.0
@@ -246,6 +255,7 @@ class RollFilterConfig:
     time_offset_sigma_s: float = 0.0
     clock_drift_sigma_ppm: float = 0.0
     stamp_jitter_s: float = 0.0
+    nis_gate: float = NIS_GATE
 
     def __post_init__(self) -> None:
         self.validate()
@@ -278,6 +288,7 @@ class RollFilterConfig:
             'time_offset_sigma_s',
             'clock_drift_sigma_ppm',
             'stamp_jitter_s',
+            'nis_gate',
         ):
             _check(name, getattr(self, name), 0.0)
         for name in (
@@ -394,6 +405,10 @@ class FilterEstimate(IntervalEstimate):
             ``OBSERVED_SHRINK`` of the prior's and |corr| below ``SEPARABLE_CORRELATION``).
         state: The state vector at t_end (``state_names``).
         covariance: Its covariance.
+        nis_inflation: Product of the factors the filter has inflated its measurement
+            noise by up to t_end, because an interval's ``nis`` was above the configured
+            ``nis_gate`` (1: consistent so far); the interval that raised it also has its
+            1σ values above widened by its own factor.
     """
 
     sf_sigma: float
@@ -419,6 +434,7 @@ class FilterEstimate(IntervalEstimate):
     drift_observed: bool
     state: tuple[float, ...]
     covariance: tuple[tuple[float, ...], ...]
+    nis_inflation: float = 1.0
 
 
 # Scalar state of the kernel (float64; integer fields are exact below 2**53).
@@ -845,6 +861,7 @@ class KalmanRollEstimator:
         self._received = 0
         self._intervals = 0
         self._rejected = 0
+        self._nis_inflation = 1.0  # product of the R inflations so far (`_inflation`)
         self.names = state_names(config.encoder_harmonics)
 
     @property
@@ -915,6 +932,42 @@ class KalmanRollEstimator:
             residual_rate_limit=self.config.gimbal_gyro_range_dps * DEG,
             roll_rate_limit=imu_range if imu_range > 0.0 else None, gaps=gaps)
         n = ts.shape[0]
+        closed: list[IntervalEstimate] = []
+        start = 0
+        while start < n:
+            # Run the kernel up to the sample that can close the open interval, so that an
+            # inflation decided at its end (in `_close`) acts from the next sample on: the
+            # split follows from the stream alone, so any chunking gives the same result.
+            stop = self._next_stop(ts, start)
+            closed += self._run(ts[start:stop], rate[start:stop], residual[start:stop],
+                                enc[start:stop], bits[start:stop])
+            start = stop
+        self._received += n
+        return closed
+
+    def _next_stop(self, ts: NDArray[np.float64], start: int) -> int:
+        """End (exclusive) of the next kernel run.
+
+        Through the first sample at or past the open interval's boundary (the kernel's
+        closing rule), else every sample left.
+        """
+        s = self._s
+        if s[_S_STARTED] == 0.0:
+            return start + 1  # t0 is the first good sample: the boundaries follow from it
+        boundary = s[_S_T0] + s[_S_CUR] * self.config.period_s - 0.5 * self.dt
+        past = np.flatnonzero(ts[start:] >= boundary)
+        return start + int(past[0]) + 1 if past.size else ts.shape[0]
+
+    def _run(
+        self,
+        ts: NDArray[np.float64],
+        rate: NDArray[np.float64],
+        residual: NDArray[np.float64],
+        enc: NDArray[np.float64],
+        bits: NDArray[np.int64],
+    ) -> list[IntervalEstimate]:
+        """One kernel call over these samples; the intervals it closes."""
+        n = ts.shape[0]
         size = self._x.shape[0]
         rows = 2 * n
         out_f = np.empty((rows, 5))
@@ -938,8 +991,26 @@ class KalmanRollEstimator:
             out_x,
             out_p,
         )
-        self._received += n
         return [self._close(out_f[r], out_i[r], out_x[r], out_p[r]) for r in range(m)]
+
+    def _inflation(self, nis: float) -> float:
+        """The step factor for an interval of mean NIS ``nis`` (1: consistent).
+
+        A mean NIS above ``nis_gate`` says the innovations are larger than the filter's
+        innovation variance HPHᵀ + R predicts: the sensors are worse than it assumes. The
+        factor is that NIS (the one that would have made it 1: covariance matching, Mehra
+        1972), at most ``MAX_INFLATION`` per interval. It widens the interval's reported
+        covariance (its 1σ, and so its gates), and the measurement noise R from then on, so
+        that the next interval's NIS comes back to ≈ 1. The live P is left alone: most of
+        the roll's 1σ is the GS drift's prior, which no innovation informs (ε − g is what
+        is measured), and scaling all of P made that 1σ ≈ 11× too wide in a measured run
+        (docs/results.md).
+        """
+        gate = self.config.nis_gate
+        # never below 1: a gate under 1 must not shrink R (that would claim confidence)
+        if gate <= 0.0 or not math.isfinite(nis) or nis <= max(gate, 1.0):
+            return 1.0
+        return min(nis, MAX_INFLATION)
 
     def _close(
         self,
@@ -952,6 +1023,14 @@ class KalmanRollEstimator:
         cfg = self.config
         t_start, t_end, sins, gs, nis_sum = (float(v) for v in f)
         index, samples, reasons, skipped, n_rate, nis_n = (int(v) for v in i)
+        nis = nis_sum / nis_n if nis_n else math.nan
+        inflation = self._inflation(nis)
+        if inflation != 1.0:
+            # this interval's figures, and R from its closing sample on (`update` stops the
+            # kernel there, so any chunking of the samples gives the same result)
+            p = p * inflation
+            self._prm[_P_R] *= inflation
+            self._nis_inflation *= inflation
         # The lane's offset from the raw SINS at t_end: the K and bias of this interval
         # were the ones in force (published at its start).
         offset = self._offset + (self._k - 1.0) * sins - self._bias * n_rate * self.dt
@@ -1029,7 +1108,8 @@ class KalmanRollEstimator:
             lane_roll_error=lane_roll_error,
             encoder_amplitude=amps,
             skipped=skipped,
-            nis=nis_sum / nis_n if nis_n else math.nan,
+            nis=nis,
+            nis_inflation=self._nis_inflation,
             time_offset=float(x[X_TIME]),
             time_offset_sigma=sig_t,
             time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,
