@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rollsf_ros.scenario import check_flight, initial_state_parameters
+from rollsf_ros.scenario import check_flight, correction_period, initial_state_parameters
 from rollsf_ros.topics import COMMON_TOPICS, corrector_topics, lane_topics, run_topics
 
 if TYPE_CHECKING:
@@ -70,7 +70,7 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
             integrator['use_correction'] = False
         else:
             integrator['use_correction'] = True
-            integrator['correction_period_s'] = corrector['period_s']
+            integrator['correction_period_s'] = correction_period({**corrector, 'method': lane})
             topics = corrector_topics(lane)
             integrator['use_bias'] = 'sf/bias' in topics
             integrator['use_roll_aiding'] = 'sf/roll_correction' in topics

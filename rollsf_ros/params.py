@@ -243,6 +243,11 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
 
 SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('period_s', 5.0, 'correction period Δt', 's', 0.01, 3600.0),
+    P('aiding_period_s', 0.1, 'correction period of an aided lane (kalman_aided): K, bias and '
+      'roll corrections at this period once the filter\'s gates pass (the paper lane keeps '
+      'period_s)', 's', 0.002, 3600.0),
+    P('max_roll_step_deg', 0.05, 'largest roll correction of an aided lane after its first: '
+      'a larger one is spread over the next intervals', '°', 1e-6, 360.0),
     P('method', 'paper', 'estimator: the paper (K = 1 − Δ1), its exact inverse 1/(1 + Δ1), '
       'a Kalman filter over every sample (SF and bias), or that filter also resetting the '
       'lane roll', choices=('paper', 'paper_exact', 'kalman', 'kalman_aided')),

@@ -270,12 +270,32 @@ KALMAN_METHODS = BIAS_METHODS
 'kalman_aided' (`AIDED_METHODS`) also resets the lane's roll angle."""
 
 
+def correction_period(corrector: dict[str, Any]) -> float:
+    """The period at which a lane's sf_corrector publishes its results, s.
+
+    The paper's Δt (`period_s`) for every method but an aided one, which corrects its
+    roll at `aiding_period_s`: the sins_integrator of the lane must count its K messages
+    at this period (`graph.estimator_nodes` sets its `correction_period_s` from here).
+    """
+    if corrector['method'] in AIDED_METHODS:
+        return float(corrector['aiding_period_s'])
+    return float(corrector['period_s'])
+
+
 def filter_config(corrector: dict[str, Any]) -> RollFilterConfig:
-    """The Kalman filter of sf_corrector's parameters (sensor figures: the paper's hardware)."""
-    return RollFilterConfig(period_s=corrector['period_s'], encoder_cpr=corrector['encoder_cpr'],
+    """The Kalman filter of sf_corrector's parameters (sensor figures: the paper's hardware).
+
+    An aided lane corrects at `aiding_period_s` (:func:`correction_period`), its roll steps
+    after the first limited to `max_roll_step_deg`.
+    """
+    aided = corrector['method'] in AIDED_METHODS
+    return RollFilterConfig(period_s=correction_period(corrector),
+                            encoder_cpr=corrector['encoder_cpr'],
                             encoder_harmonics=corrector['encoder_harmonics'],
                             gimbal_gyro_range_dps=corrector['gimbal_gyro_range_dps'],
-                            aid_roll=corrector['method'] in AIDED_METHODS,
+                            aid_roll=aided,
+                            max_roll_step_deg=corrector['max_roll_step_deg'] if aided
+                            else math.inf,
                             time_offset_sigma_s=corrector['gimbal_time_offset_sigma_s'],
                             clock_drift_sigma_ppm=corrector['gimbal_clock_drift_sigma_ppm'],
                             stamp_jitter_s=corrector['gimbal_stamp_jitter_s'])

@@ -41,8 +41,14 @@ CORRECTOR_TOPICS: dict[str, str] = {
 }
 BIAS_TOPICS: dict[str, str] = {'sf/bias': 'std_msgs/msg/Float64'}
 """Published (besides CORRECTOR_TOPICS) by a lane whose method removes a roll-gyro bias."""
-AIDING_TOPICS: dict[str, str] = {'sf/roll_correction': 'std_msgs/msg/Float64'}
-"""Published by a lane whose method also resets the roll angle."""
+AIDING_TOPICS: dict[str, str] = {
+    'sf/roll_correction': 'std_msgs/msg/Float64',
+    'sf/interval_end': 'std_msgs/msg/Float64',
+}
+"""Published by a lane whose method also resets the roll angle. `sf/interval_end` is the
+stamp beside each result: the interval's end, s after the corrector's first IMU sample (a
+Float64 like the results; exact to the ns over any flight), by which the lane's
+integrator checks that it counts the results at the corrector's period."""
 INTEGRATOR_TOPICS: dict[str, str] = {
     'sins/odom': 'nav_msgs/msg/Odometry',
     'sins/roll': 'std_msgs/msg/Float64',

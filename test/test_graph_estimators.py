@@ -104,20 +104,27 @@ def test_bias_and_roll_corrections_are_on_the_wire(
 ) -> None:
     _, out, _ = nominal
     data = read_bag(out)
-    n = 3  # 15 s / 5 s
-    for topic in ('correction', 'error', 'bias', 'roll_correction'):
+    # the aided lane corrects every aiding_period_s (0.1 s), the paper lane every 5 s
+    n = 150  # 15 s / 0.1 s
+    for topic in ('correction', 'error', 'bias', 'roll_correction', 'interval_end'):
         assert len(data[f'/kalman_aided/sf/{topic}']) == n, topic
+    assert len(data['/paper/sf/correction']) == 3
     assert '/paper/sf/bias' not in data
     assert '/paper/sf/roll_correction' not in data
-    # anyone can recompute the lane's roll rate: its twist is K·ω_x − bias
+    # each result's stamp: the n-th interval ends at n × 0.1 s after the first IMU sample
+    ends = data['/kalman_aided/sf/interval_end']['data']
+    assert np.allclose(ends, 0.1 * np.arange(1, n + 1), atol=1e-9)
+    # anyone can recompute the lane's roll rate: its twist is K·ω_x − bias, the K and bias
+    # of interval j on the samples of interval j + 1 (t0 + j·0.1 s, t0 + (j + 1)·0.1 s]
     k = data['/kalman_aided/sf/correction']['data']
     bias = data['/kalman_aided/sf/bias']['data']
     odom = data['/kalman_aided/sins/odom']
     imu = data['/imu/data']
     t = odom['stamp_ns']
     i = np.searchsorted(imu['stamp_ns'], t)
-    later = t > 10_000_000_000  # interval 3: the second K and bias apply
-    expected = k[1] * imu['angular_velocity'][i[later], 0] - bias[1]
+    due = -(-t // 100_000_000) - 1  # results due before the sample
+    later = due >= 1
+    expected = k[due[later] - 1] * imu['angular_velocity'][i[later], 0] - bias[due[later] - 1]
     assert np.array_equal(odom['angular_velocity'][later, 0], expected)
 
 
@@ -148,11 +155,13 @@ def test_non_ideal_gimbal_rejections_are_reported_and_drift_is_removed(
     assert report.saturation['samples'] > 500
     assert report.saturation['max_abs_rate_dps'] >= 300.0
     best = report.lanes['kalman_aided']
-    verdicts = [(iv['index'], iv['accepted'], iv['reason']) for iv in best.intervals]
-    # the weave (8–13 s) falls in intervals 2 and 3: rejected, and the report says why
-    assert verdicts == [(1, True, ''), (2, False, 'gimbal_saturation'),
-                        (3, False, 'gimbal_saturation'), (4, True, '')]
-    assert all(best.intervals[i]['filter']['skipped'] > 100 for i in (1, 2))
+    # the weave (8–13 s): its 0.1 s intervals with a saturated sample are rejected, and the
+    # report says why; every interval outside it is accepted
+    rejected = [iv for iv in best.intervals if not iv['accepted']]
+    assert len(rejected) > 10
+    assert all(iv['reason'] == 'gimbal_saturation' for iv in rejected)
+    assert all(8.0 <= iv['t_end_s'] <= 13.5 for iv in rejected)
+    assert all(iv['filter']['skipped'] > 0 for iv in rejected)
     assert any(
         r['node'] == '/kalman_aided/sf_corrector' and 'gimbal_saturation' in r['message']
         for r in report.rejections

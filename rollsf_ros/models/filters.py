@@ -217,6 +217,8 @@ class RollFilterConfig:
             'uncertain', ppm.
         max_roll_sigma_deg: Gate on the roll error's 1σ for aiding, °.
         aid_roll: Publish roll corrections (the aided lane).
+        max_roll_step_deg: Largest roll correction after the first, °: a larger one is
+            applied up to it and the rest left for the next intervals (inf: no limit).
         time_offset_sigma_s: Prior 1σ of the gimbal stamps' offset left after the
             calibrated one is taken off, s (0: not estimated).
         clock_drift_sigma_ppm: Prior 1σ of the gimbal clock's drift, ppm (0: not estimated).
@@ -243,6 +245,7 @@ class RollFilterConfig:
     max_sf_sigma_ppm: float = 100.0
     max_roll_sigma_deg: float = 5.0
     aid_roll: bool = False
+    max_roll_step_deg: float = math.inf
     time_offset_sigma_s: float = 0.0
     clock_drift_sigma_ppm: float = 0.0
     stamp_jitter_s: float = 0.0
@@ -297,6 +300,11 @@ class RollFilterConfig:
             and not math.isnan(r)
         ):
             msg = f'roll_gyro_range_dps must be a number > 0 (inf: none), got {r!r}'
+            raise ValueError(msg)
+        step = self.max_roll_step_deg
+        if not (isinstance(step, int | float) and not isinstance(step, bool) and step > 0.0
+                and not math.isnan(step)):
+            msg = f'max_roll_step_deg must be a number > 0 (inf: no limit), got {step!r}'
             raise ValueError(msg)
         if not isinstance(self.aid_roll, bool):
             msg = f'aid_roll must be a bool, got {self.aid_roll!r}'
@@ -454,8 +462,9 @@ class FilterEstimate(IntervalEstimate):
     _S_ENC0,
     _S_WSET,
     _S_W0,
-) = range(31)
-_S_SIZE = 31
+    _S_ANCHOR,
+) = range(32)
+_S_SIZE = 32
 # Parameters of the kernel.
 (
     _P_HALF_Q,
@@ -506,6 +515,30 @@ def _propagate(
     p[X_GS_BIAS, X_GS_BIAS] += prm[_P_QBG] * dt
 
 
+@numba.njit(cache=True, inline='always')
+def _measurement_row(  # pragma: no cover - compiled
+    h: NDArray[np.float64],
+    sa: float,
+    ca: float,
+    prm: NDArray[np.float64],
+    h_time: float,
+    h_drift: float,
+) -> None:
+    """The measurement row H of one sample (module docs) into h."""
+    h[:] = 0.0
+    h[X_ROLL] = 1.0
+    h[X_GS] = -1.0
+    h[X_OFFSET] = 1.0
+    h[X_TIME] = h_time
+    h[X_DRIFT] = h_drift
+    # sin hα, cos hα by the angle-addition recursion
+    s, c = sa, ca
+    for k in range(int(prm[_P_NH])):
+        h[X_ENC + 2 * k] = s
+        h[X_ENC + 2 * k + 1] = c
+        s, c = s * ca + c * sa, c * ca - s * sa
+
+
 @numba.njit(cache=True)
 def _update(
     x: NDArray[np.float64],
@@ -526,18 +559,7 @@ def _update(
     (ω·(t − t0)); r_extra: variance added to the encoder's (the stamp jitter's ω²σ²).
     """
     n = x.shape[0]
-    h[:] = 0.0
-    h[X_ROLL] = 1.0
-    h[X_GS] = -1.0
-    h[X_OFFSET] = 1.0
-    h[X_TIME] = h_time
-    h[X_DRIFT] = h_drift
-    # sin hα, cos hα by the angle-addition recursion
-    s, c = sa, ca
-    for k in range(int(prm[_P_NH])):
-        h[X_ENC + 2 * k] = s
-        h[X_ENC + 2 * k + 1] = c
-        s, c = s * ca + c * sa, c * ca - s * sa
+    _measurement_row(h, sa, ca, prm, h_time, h_drift)
     pred = 0.0
     for i in range(n):
         pred += h[i] * x[i]
@@ -559,6 +581,50 @@ def _update(
         for j in range(n):
             p[i, j] -= ki * ph[j]
     return float(nu * nu * inv)
+
+
+@numba.njit(cache=True)
+def _reanchor(
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    z: float,
+    sa: float,
+    ca: float,
+    prm: NDArray[np.float64],
+    h: NDArray[np.float64],
+    ph: NDArray[np.float64],
+    h_time: float,
+    h_drift: float,
+    r_extra: float,
+) -> None:  # pragma: no cover
+    """Re-anchor the GS reference on this sample after it lost its inertial angle.
+
+    A saturated platform gyro misses an unknown angle L of the platform's motion, so the
+    GS drift g jumps by L. With L diffuse (no prior), the first good measurement tells
+    only L: ĝ ← Σ_{i≠g} h_i x̂_i − z, so that the innovation is zero and no other state
+    moves; the error of the new ĝ is Σ_{i≠g} h_i e_i + v, which gives its row of P. The
+    roll error ε, SF error and bias are then what the SINS carried across the span.
+    """
+    n = x.shape[0]
+    _measurement_row(h, sa, ca, prm, h_time, h_drift)
+    h[X_GS] = 0.0
+    pred = 0.0
+    for i in range(n):
+        pred += h[i] * x[i]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            if h[j] != 0.0:
+                acc += p[i, j] * h[j]
+        ph[i] = acc
+    var = prm[_P_R] + r_extra
+    for i in range(n):
+        var += h[i] * ph[i]
+    x[X_GS] = pred - z
+    for j in range(n):
+        p[X_GS, j] = ph[j]
+        p[j, X_GS] = ph[j]
+    p[X_GS, X_GS] = var
 
 
 @numba.njit(cache=True, inline='always')
@@ -746,8 +812,13 @@ def _filter_kernel(
         # angles lost over a gap, at a non-finite reading, or clipped (saturation): SINS, GS
         _angle_lost(x, p, s, X_ROLL, _S_SINSLOST, s[_S_LASTRATE], missing, dt, rate_ok,
                     sins_ok, prm[_P_IMU_RANGE])
-        _angle_lost(x, p, s, X_GS, _S_GSLOST, s[_S_LASTRES], missing, dt, res_ok, gs_ok,
-                    prm[_P_GS_RANGE])
+        # a clipped platform gyro: the GS is re-anchored on its next good sample (no σ
+        # guessed for the missed angle, which can exceed the range per sample)
+        gs_sat = res_ok and not gs_ok
+        if gs_sat:
+            s[_S_ANCHOR] = 1.0
+        _angle_lost(x, p, s, X_GS, _S_GSLOST, s[_S_LASTRES], missing, dt, res_ok,
+                    gs_ok or gs_sat, prm[_P_GS_RANGE])
         if rate_ok:
             s[_S_LASTRATE] = rate[k] / one_plus
             # the rate regresses the timing states (its ARW times 100 µs: below 1e-6 rad)
@@ -776,9 +847,14 @@ def _filter_kernel(
             mid = enc[k] + prm[_P_HALF_Q]
             w = s[_S_LASTRATE]
             jit = w * prm[_P_JITTER]
-            s[_S_NIS] += _update(x, p, z, math.sin(mid), math.cos(mid), prm, h, ph,
-                                 w - s[_S_W0], w * (tk - s[_S_T0]), jit * jit)
-            s[_S_NISN] += 1.0
+            if s[_S_ANCHOR] != 0.0:
+                s[_S_ANCHOR] = 0.0
+                _reanchor(x, p, z, math.sin(mid), math.cos(mid), prm, h, ph, w - s[_S_W0],
+                          w * (tk - s[_S_T0]), jit * jit)
+            else:
+                s[_S_NIS] += _update(x, p, z, math.sin(mid), math.cos(mid), prm, h, ph,
+                                     w - s[_S_W0], w * (tk - s[_S_T0]), jit * jit)
+                s[_S_NISN] += 1.0
             s[_S_UPDATES] += 1.0
         else:
             s[_S_SKIPPED] += 1.0
@@ -842,6 +918,7 @@ class KalmanRollEstimator:
         self._k = 1.0
         self._bias = 0.0
         self._offset = 0.0  # the lane's roll minus the raw SINS roll, rad
+        self._aided = False  # a roll correction has been made (the next ones are limited)
         self._received = 0
         self._intervals = 0
         self._rejected = 0
@@ -984,6 +1061,11 @@ class KalmanRollEstimator:
             self._bias = self._k * bias  # K·ω_x − K·b̂ = K·(ω_x − b̂)
             if cfg.aid_roll:
                 roll_correction = -lane_roll_error
+                if self._aided:
+                    # a bounded jump in the published roll; the rest comes next interval
+                    step = cfg.max_roll_step_deg * DEG
+                    roll_correction = min(max(roll_correction, -step), step)
+                self._aided = True
         else:
             self._rejected += 1
         self._offset = offset + roll_correction

@@ -8,11 +8,14 @@ applies to the raw roll rate from then on) and `sf/error` (Float64, the Δ1 esti
 method that also removes a roll-gyro bias (`kalman`, `kalman_aided`) publishes it on
 `sf/bias` (Float64, rad/s, subtracted after scaling: the lane integrates K·ω_x − bias), and
 an aided one (`kalman_aided`) the roll correction on `sf/roll_correction` (Float64, rad,
-added to the lane's roll after the interval's last sample). One message per interval on
-each, in the same order. Every interval is reported on `/diagnostics`: OK with its figures,
-or WARN with why it was rejected (gap, saturation, non-finite or backwards samples,
-estimate too uncertain) or which samples the filter skipped; a rejected interval holds K
-and bias and corrects no roll, so the n-th message always belongs to the n-th interval.
+added to the lane's roll after the interval's last sample) and the interval's end on
+`sf/interval_end` (Float64, s after the first IMU sample: the stamp of its results). An
+aided lane publishes every `aiding_period_s` instead of every `period_s`. One message per
+interval on each, in the same order. Every interval is reported on `/diagnostics`: OK with
+its figures, or WARN with why it was rejected (gap, saturation, non-finite or backwards
+samples, estimate too uncertain) or which samples the filter skipped; a rejected interval
+holds K and bias and corrects no roll, so the n-th message always belongs to the n-th
+interval.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from rollsf_ros.models.filters import FilterEstimate
 from rollsf_ros.models.units import DEG
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
 from rollsf_ros.params import SF_CORRECTOR, ParameterError
-from rollsf_ros.scenario import make_aligner, make_estimator
+from rollsf_ros.scenario import correction_period, make_aligner, make_estimator
 from rollsf_ros.topics import corrector_topics
 
 if TYPE_CHECKING:
@@ -72,8 +75,9 @@ class SfCorrector(GraphNode):
         self._pub_error = self.create_publisher(Float64, 'sf/error', qos.RESULT)
         # The optional outputs of the method: (topic, resolved name, publisher, field).
         self._extra = [(t, self.resolve(t), self.create_publisher(Float64, t, qos.RESULT), f)
-                       for t, f in (('sf/bias', 'bias'), ('sf/roll_correction',
-                                                          'roll_correction'))
+                       for t, f in (('sf/bias', 'bias'),
+                                    ('sf/roll_correction', 'roll_correction'),
+                                    ('sf/interval_end', 't_end'))
                        if t in corrector_topics(self.params['method'])]
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
 
@@ -147,7 +151,7 @@ class SfCorrector(GraphNode):
         The estimator skips it; it is published rejected with K held, so that the n-th K
         stays the n-th interval's (the integrators count the K messages: no stamp).
         """
-        period = self.params['period_s']
+        period = correction_period(self.params)
         return IntervalEstimate(
             index=index,
             t_start=(index - 1) * period,

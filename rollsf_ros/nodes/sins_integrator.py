@@ -1,8 +1,8 @@
 """sins_integrator: the strapdown INS of one lane, applying that lane's roll-gyro correction K.
 
-Subscribes to `/imu/data` and, in a corrected lane, to `sf/correction` (its namespace),
-and, where the lane's method publishes them, to `sf/bias` (`use_bias`) and
-`sf/roll_correction` (`use_roll_aiding`); publishes `sins/odom` (Odometry: ENU pose,
+Subscribes to `/imu/data` and, in a corrected lane, to `sf/correction` (its namespace), and,
+where the lane's method publishes them, to `sf/bias` (`use_bias`) and `sf/roll_correction`
+and `sf/interval_end` (`use_roll_aiding`); publishes `sins/odom` (Odometry: ENU pose,
 body-frame twist, stamped with the IMU sample it represents) and `sins/roll` (Float64,
 unwrapped roll, rad) at the output rate.
 
@@ -13,6 +13,12 @@ integrated is K·ω_x − bias). The n-th roll correction is added to the roll
 odometry stamped t_n is still uncorrected. A sample is integrated only once everything that
 applies to it is known, so the result depends on stamps alone, never on the order in which
 messages happen to arrive.
+
+The lane counts its results at `correction_period_s`, which must be its corrector's period
+(`graph.estimator_nodes` sets it; an aided lane's is the corrector's `aiding_period_s`). An
+aided lane checks it on every result: the n-th `sf/interval_end` must lie within half a
+period of n·period, else the node stops with an error instead of applying the results to
+the wrong samples.
 """
 
 from __future__ import annotations
@@ -65,6 +71,7 @@ class SinsIntegrator(GraphNode):
         self.corrections: list[float] = []
         self.biases: list[float] = []
         self.roll_corrections: list[float] = []
+        self.interval_ends: list[float] = []
         self.use_bias = bool(p['use_correction'] and p['use_bias'])
         self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
         self._aids_applied = 0
@@ -90,6 +97,10 @@ class SinsIntegrator(GraphNode):
                 topics.append(self.resolve(name))
                 self.create_subscription(Float64, name, self._receiver(topics[-1], values),
                                          qos.RESULT)
+        if self.use_aiding:
+            topics.append(self.resolve('sf/interval_end'))
+            self.create_subscription(Float64, 'sf/interval_end',
+                                     self._on_interval_end(topics[-1]), qos.RESULT)
         self.subscribed = tuple(topics)
         self._topic_odom = self.resolve('sins/odom')
         self._topic_roll = self.resolve('sins/roll')
@@ -110,6 +121,23 @@ class SinsIntegrator(GraphNode):
             values.append(msg.data)
             self._integrate_ready()
         return on_value
+
+    def _on_interval_end(self, topic: str) -> Callable[[Float64], None]:
+        """The callback of `sf/interval_end`: the n-th result must end at ≈ n·period."""
+        period = self.params['correction_period_s']
+
+        def on_end(msg: Float64) -> None:
+            self.received[topic] += 1
+            self.interval_ends.append(msg.data)
+            n = len(self.interval_ends)
+            if not abs(msg.data - n * period) <= 0.5 * period:
+                text = (f'sins_integrator: result {n} of the corrector ends at {msg.data!r} s, '
+                        f'not at {n} × correction_period_s = {n * period!r} s: the corrector '
+                        'publishes at another period (an aided lane at sf_corrector.'
+                        'aiding_period_s); set sins_integrator.correction_period_s to it')
+                self.get_logger().error(text)
+                raise ParameterError(text)
+        return on_end
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['/imu/data'] += 1

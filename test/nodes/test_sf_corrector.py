@@ -316,13 +316,15 @@ def test_kalman_lane_bridges_lost_gimbal_readings(bench: Bench) -> None:
         s.gimbal[j] = False
     bias = bench.collect(Float64, f'{LANE}/sf/bias', qos.RESULT)
     roll = bench.collect(Float64, f'{LANE}/sf/roll_correction', qos.RESULT)
-    out = run(bench, s, period_s=1.0, method='kalman_aided')
+    # an aided lane publishes at aiding_period_s: here the paper's 1 s, for 3 intervals
+    out = run(bench, s, period_s=1.0, aiding_period_s=1.0, method='kalman_aided')
     assert bench.spin_until(lambda: len(bias) == len(roll) == 3)
     assert [e.accepted for e in out.node.estimates] == [True, True, True]
     assert all(m.data != 0.0 for m in roll)
     # the same filter on the complete record: the bridge costs < 2e-9 of K, < 1 µrad of roll
     t, rate, residual, encoder = s.arrays()
-    config = RollFilterConfig(period_s=1.0, aid_roll=True, time_offset_sigma_s=1e-4)
+    config = RollFilterConfig(period_s=1.0, aid_roll=True, time_offset_sigma_s=1e-4,
+                              max_roll_step_deg=0.05)
     expected = kalman_estimates(t, rate, residual, encoder, config, dt=1e-3)
     assert [m.data for m in out.k] == pytest.approx([e.correction for e in expected],
                                                      abs=2e-9, rel=0)

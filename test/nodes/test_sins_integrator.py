@@ -340,7 +340,25 @@ def test_bias_and_roll_corrections_are_applied_by_stamp(bench: Bench) -> None:
         '/late/sf/correction',
         '/late/sf/bias',
         '/late/sf/roll_correction',
+        '/late/sf/interval_end',
     )
+
+
+def test_an_aided_lane_checks_the_correctors_period(bench: Bench) -> None:
+    # The integrator counts results at its correction_period_s (0.25 s here): results that
+    # end at another period (a corrector at 0.1 s) stop it with an error, not a drift.
+    ok = lane(bench, '/ok', use_bias=True, use_roll_aiding=True)
+    ends = bench.publisher(Float64, '/ok/sf/interval_end', qos.RESULT)
+    bench.wait_matched()
+    for n in (1, 2, 3):
+        ends.publish(Float64(data=n * PERIOD_S + 0.4 * DT))  # its own stamps: accepted
+    assert bench.spin_until(lambda: len(ok.node.interval_ends) == 3)
+    bad = lane(bench, '/bad', use_bias=True, use_roll_aiding=True)
+    wrong = bench.publisher(Float64, '/bad/sf/interval_end', qos.RESULT)
+    bench.wait_matched()
+    wrong.publish(Float64(data=0.1))
+    with pytest.raises(ParameterError, match='aiding_period_s'):
+        bench.spin_until(lambda: len(bad.node.interval_ends) == 1)
 
 
 def test_a_corrected_lane_without_k_flushes_at_the_end(bench: Bench) -> None:
