@@ -10,7 +10,6 @@ and `/gimbal/residual_rate` (Float64). The physics is `rollsf_ros.models.gimbal`
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -70,7 +69,9 @@ class GimbalSimulator(GraphNode):
         self.received['/truth/imu'] += 1
         ns = stamp_ns(msg.header.stamp)
         roll_rate = msg.angular_velocity.x
-        lateral = math.hypot(msg.linear_acceleration.y, msg.linear_acceleration.z)
+        # numpy's hypot, as the offline chain (scenario.sensor_streams): math.hypot rounds
+        # differently in the last bit, which a g-dependent friction carries into the gyro
+        lateral = float(np.hypot(msg.linear_acceleration.y, msg.linear_acceleration.z))
         if self._t0_ns is None:
             # The first true sample is t0; the second gives the sample interval, and the
             # loop is taken as settled on the t0 rate (see the model).
