@@ -1,0 +1,168 @@
+"""An aided lane at its own period: statistics over a fixed seed list, on the offline chain.
+
+The offline chain runs the nodes' models on the same parameters (the graph equals it bit
+for bit: test_graph_estimators.py), so its figures are the graph's. Every target is a
+statistic over SEEDS (IMU seed i, gimbal seed i + 1), never one draw. The figures measured
+when these tests were written are in docs/aiding.md.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pytest
+
+from rollsf_ros.models.filters import FilterEstimate, KalmanRollEstimator, RollFilterConfig
+from rollsf_ros.models.units import DEG
+from rollsf_ros.montecarlo import track_frame_errors
+from rollsf_ros.params import load_config
+from rollsf_ros.scenario import simulate_offline
+
+if TYPE_CHECKING:
+    from rollsf_ros.scenario import OfflineRun
+
+SEEDS = range(1, 21)
+HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'
+SHORT_WEAVE = [  # config/high_g.yaml in 20 s: the 50 g weave from 8 s to 13 s
+    'imu_simulator.duration_s=20.0',
+    'imu_simulator.maneuver_start_s=8.0',
+    'imu_simulator.maneuver_duration_s=5.0',
+]
+
+
+def flight(seed: int, sets: list[str], path: Path | None = None) -> OfflineRun:
+    config = load_config(path, sets=[f'imu_simulator.seed={seed}',
+                                     f'gimbal_simulator.seed={seed + 1}',
+                                     'rollsf.lanes=[kalman_aided]', *sets])
+    return simulate_offline(config)
+
+
+def lane_figures(run: OfflineRun) -> dict[str, Any]:
+    """What the tests assert on, from one flight's aided lane."""
+    truth = run.vehicle.truth
+    lane = run.lanes['kalman_aided']
+    nav = lane.navigation
+    err = nav.roll - truth.roll
+    first_index, first = lane.aids[0]
+    _, lateral, vertical = track_frame_errors(truth, nav)
+    # the published roll's jumps: its step minus the true step, after the first correction
+    jumps = np.abs(np.diff(err[first_index:]))
+    return {
+        'first_t': float(truth.t[first_index]),
+        'first': first,
+        'error_before_first': float(err[first_index - 1]),
+        'later_steps': [abs(a) for _, a in lane.aids[1:]],
+        'largest_jump': float(jumps.max()),
+        'max_after_first': float(np.abs(err[first_index:]).max()),
+        'lateral': abs(lateral),
+        'vertical': abs(vertical),
+        'step_limit': load_config().get('sf_corrector', 'max_roll_step_deg') * DEG,
+    }
+
+
+@pytest.fixture(scope='module')
+def default_flights() -> list[dict[str, Any]]:
+    return [lane_figures(flight(seed, [])) for seed in SEEDS]
+
+
+def test_the_default_scenarios_position_error_at_60_s(
+    default_flights: list[dict[str, Any]],
+) -> None:
+    # The floor: the GS MEMS bias (12.2 °/h 1σ) is a roll error b·t, which level flight
+    # turns into g·b·t³/6 ≈ 21 m 1σ of cross-track error at 60 s.
+    lateral = np.array([f['lateral'] for f in default_flights])
+    vertical = np.array([f['vertical'] for f in default_flights])
+    assert np.median(lateral) <= 25.0
+    assert np.percentile(lateral, 95) <= 60.0
+    assert np.median(vertical) <= 10.0
+
+
+def test_the_first_correction_comes_within_a_second_and_takes_the_error_grown(
+    default_flights: list[dict[str, Any]],
+) -> None:
+    for f in default_flights:
+        assert f['first_t'] <= 1.0
+        # as large as the roll error grown until then (≈ 2.2 °/s × t at 600 ppm, 3600 °/s),
+        # less what the filter has not yet seen after 0.1 s (measured ≤ 0.016°)
+        assert f['first'] == pytest.approx(-f['error_before_first'], abs=0.03 * DEG)
+        assert abs(f['first']) == pytest.approx(2.16 * DEG * f['first_t'], rel=0.2)
+
+
+def test_after_the_first_correction_no_jump_exceeds_the_step_limit(
+    default_flights: list[dict[str, Any]],
+) -> None:
+    for f in default_flights:
+        assert max(f['later_steps']) <= f['step_limit'] * (1.0 + 1e-12)
+        # the published roll: a correction plus what one sample's SF residual adds
+        assert f['largest_jump'] <= f['step_limit'] + 0.001 * DEG
+
+
+def test_a_large_correction_is_spread_over_intervals() -> None:
+    # A 0.5° roll error appears after the first correction (the model's jump of a lost
+    # angle, as a stamp gap): the lane takes it back in steps of max_roll_step_deg.
+    dt, spin = 1e-3, 3600.0 * DEG
+    n = 3000
+    t = np.arange(n) * dt
+    rate = np.full(n, spin * (1.0 + 600e-6))
+    enc = np.mod(-spin * t, 2.0 * np.pi)
+    residual = np.zeros(n)
+    cfg = RollFilterConfig(period_s=0.1, aid_roll=True, max_roll_step_deg=0.05)
+    est = KalmanRollEstimator(cfg, dt=dt)
+    out = est.update(t[:1000], rate[:1000], residual[:1000], enc[:1000])
+    # the SINS loses 0.5° (a corrupted increment) at 1 s: the GS (absolute) shows it
+    rate[1000] += 0.5 * DEG / dt
+    out += est.update(t[1000:], rate[1000:], residual[1000:], enc[1000:])
+    steps = np.array([e.roll_correction for e in out if e.roll_correction != 0.0])
+    assert abs(steps[0]) > 0.1 * DEG  # the first: the error grown before it
+    later = np.abs(steps[1:])
+    assert later.max() <= 0.05 * DEG * (1.0 + 1e-12)
+    # the filter takes part of the step for SF and bias at first; what it puts in the
+    # roll goes in steps of 0.05°, several in a row
+    assert np.sum(later >= 0.05 * DEG * (1.0 - 1e-9)) >= 3
+    last = out[-1]
+    assert isinstance(last, FilterEstimate)
+    assert abs(last.lane_roll_error) < 0.05 * DEG
+
+
+def test_a_saturated_span_is_bridged_on_the_sins_and_the_gs_re_anchored() -> None:
+    # The platform slips at 1347 °/s for 0.2 s (the high_g flight's peak at friction 2.3)
+    # while its ±300 °/s gyro reads 300 °/s: the GS misses 209° of platform motion. The
+    # encoder keeps measuring; the lane, carried on its corrected SINS, must not take the
+    # lost angle.
+    dt, spin = 1e-3, 3600.0 * DEG
+    n = 4000
+    t = np.arange(n) * dt
+    rate = np.full(n, spin * (1.0 + 600e-6))
+    slip = np.where((t > 2.0) & (t <= 2.2), 1347.0 * DEG, 0.0)
+    platform = np.concatenate(([0.0], np.cumsum(slip[1:] * dt)))
+    enc = np.mod(platform - spin * t, 2.0 * np.pi)
+    residual = np.clip(slip, -300.0 * DEG, 300.0 * DEG)
+    cfg = RollFilterConfig(period_s=0.1, aid_roll=True, max_roll_step_deg=0.05)
+    out = KalmanRollEstimator(cfg, dt=dt).update(t, rate, residual, enc)
+    span = [e for e in out if 2.0 < e.t_end <= 2.25]
+    assert span
+    assert all(not e.accepted and e.reason == 'gimbal_saturation' for e in span)
+    assert all(e.roll_correction == 0.0 for e in span)  # carried on the SINS
+    after = [e for e in out if e.t_end > 2.25]
+    assert all(e.accepted for e in after)
+    assert max(abs(e.roll_correction) for e in after) < 0.001 * DEG
+    assert abs(out[-1].correction * (1.0 + 600e-6) - 1.0) < 1e-6
+
+
+@pytest.mark.parametrize('friction', [2.0])
+def test_the_weave_through_a_saturating_platform(friction: float) -> None:
+    # config/high_g.yaml in 20 s (50 g weave 8–13 s), over 8 seeds: the saturated
+    # intervals are rejected and bridged; the largest roll error after the first
+    # correction stays small (measured: median 0.10°, p95 0.21°, worst 0.24°).
+    worst = []
+    for seed in range(1, 9):
+        run = flight(seed, [*SHORT_WEAVE, f'gimbal_simulator.friction_scale={friction}'], HIGH_G)
+        lane = run.lanes['kalman_aided']
+        rejected = [e for e in lane.estimates if not e.accepted]
+        assert rejected
+        assert all(e.reason == 'gimbal_saturation' and e.roll_correction == 0.0
+                   for e in rejected)
+        worst.append(lane_figures(run)['max_after_first'])
+    assert np.percentile(worst, 95) <= 0.5 * DEG
