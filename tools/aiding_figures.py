@@ -1,0 +1,66 @@
+"""The aided lane's figures over a fixed seed list, on the offline chain (docs/aiding.md).
+
+Seed i flies IMU seed i and gimbal seed i + 1, lane ``kalman_aided`` only; prints the
+median, p95 and worst of each figure over the seeds::
+
+    .venv/bin/python tools/aiding_figures.py [--config FILE] [--seeds N] [--set K=V ...]
+
+Figures: ``first_t_s`` / ``first_deg`` the first roll correction's time and size;
+``max_after_deg`` the largest |roll error| from it on; ``final_deg`` |roll error| at the
+end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame;
+``jump_deg`` the largest one-sample change of the roll error after the first correction
+(what a correction adds to the published odometry); ``rejected`` intervals rejected.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from rollsf_ros.models.units import DEG
+from rollsf_ros.montecarlo import track_frame_errors
+from rollsf_ros.params import load_config
+from rollsf_ros.scenario import simulate_offline
+
+
+def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, float]:
+    """One flight's figures."""
+    config = load_config(config_path, sets=[f'imu_simulator.seed={seed}',
+                                            f'gimbal_simulator.seed={seed + 1}',
+                                            'rollsf.lanes=[kalman_aided]', *sets])
+    run = simulate_offline(config)
+    truth = run.vehicle.truth
+    lane = run.lanes['kalman_aided']
+    err = (lane.navigation.roll - truth.roll) / DEG
+    first, angle = lane.aids[0]
+    _, cross, vertical = track_frame_errors(truth, lane.navigation)
+    return {
+        'first_t_s': float(truth.t[first]),
+        'first_deg': abs(angle) / DEG,
+        'max_after_deg': float(np.abs(err[first:]).max()),
+        'final_deg': float(abs(err[-1])),
+        'cross_m': abs(cross),
+        'vertical_m': abs(vertical),
+        'jump_deg': float(np.abs(np.diff(err[first:])).max()),
+        'rejected': float(sum(not e.accepted for e in lane.estimates)),
+    }
+
+
+def main() -> None:
+    """Print the statistics."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--config', type=Path, default=None)
+    parser.add_argument('--seeds', type=int, default=20)
+    parser.add_argument('--set', dest='sets', action='append', default=[])
+    args = parser.parse_args()
+    rows = [figures(args.config, seed, args.sets) for seed in range(1, args.seeds + 1)]
+    print(f'{"figure":14s} {"median":>10s} {"p95":>10s} {"worst":>10s}   ({args.seeds} seeds)')
+    for key in rows[0]:
+        v = np.array([r[key] for r in rows])
+        print(f'{key:14s} {np.median(v):10.4f} {np.percentile(v, 95):10.4f} {v.max():10.4f}')
+
+
+if __name__ == '__main__':
+    main()
