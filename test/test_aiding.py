@@ -166,3 +166,28 @@ def test_the_weave_through_a_saturating_platform(friction: float) -> None:
                    for e in rejected)
         worst.append(lane_figures(run)['max_after_first'])
     assert np.percentile(worst, 95) <= 0.5 * DEG
+
+
+def test_the_aided_budget_names_its_floors() -> None:
+    from rollsf_ros.models.budget import BudgetInputs, gs_bias
+    from rollsf_ros.report.budget import lane_budget
+
+    spin = 3600.0 * DEG
+    budget = lane_budget('kalman_aided', sf_error=600e-6, spin_rate=spin, residual_rate=0.0,
+                         period=0.1, first_correction=0.1, duration=60.0)
+    floors = budget['corrected']['floors']
+    inputs = BudgetInputs()
+    b = gs_bias(inputs.gs_bias_repeatability, inputs.gs_bias_stability)
+    # the GS MEMS bias: g·b·t³/6 ≈ 21 m of cross-track error at 60 s
+    assert floors['gs_bias']['final_lateral_error_m'] == pytest.approx(
+        9.80665 * b * 60.0**3 / 6.0, rel=0.01)
+    assert 20.0 < floors['gs_bias']['final_lateral_error_m'] < 22.0
+    # an ideal platform (ω_n = 0) has no SF term; the first 0.1 s leaves < 0.2 m
+    assert floors['gs_sf_residual']['final_roll_error_deg'] == 0.0
+    assert floors['before_first']['final_lateral_error_m'] < 0.2
+    slipping = lane_budget('kalman_aided', sf_error=600e-6, spin_rate=spin,
+                           residual_rate=237.0 * DEG, period=0.1, first_correction=0.1,
+                           duration=60.0)['corrected']['floors']['gs_sf_residual']
+    assert slipping['final_roll_error_deg'] == pytest.approx(280e-6 * 237.0 * 60.0, rel=1e-6)
+    assert lane_budget('paper', sf_error=600e-6, spin_rate=spin, residual_rate=0.0, period=5.0,
+                       first_correction=5.0, duration=60.0)['corrected']['floors'] == {}

@@ -215,6 +215,9 @@ def lane_budget(
     theta_grid = theta(grid)
     theta_first = float(theta(first_correction)) if math.isfinite(first_correction) else math.inf
     raw_final = abs(sf_error) * float(theta(duration)) / DEG
+    floors = (_aided_floors(grid, bias_gs, datasheet.gs_sf_error * residual_dps * DEG,
+                            np.where(grid < first_correction, abs(sf_error) * theta_grid, 0.0))
+              if kind == 'kalman_aided' else {})
     out: dict[str, Any] = {}
     for variant in ('printed', 'corrected'):
         printed = variant == 'printed'
@@ -271,6 +274,7 @@ def lane_budget(
             'drift_removed_pct': (
                 100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
             ),
+            'floors': floors,
         }
     out['basis'] = BUDGET_BASIS[kind] + POSITION_BASIS
     out['inputs'] = {
@@ -286,6 +290,36 @@ def lane_budget(
         'gs_sf_error_ppm': datasheet.gs_sf_error / PPM,
         'encoder_error_arcmin': datasheet.encoder_error / ARCMIN,
     }
+    return out
+
+
+def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: float,
+                  before_first: NDArray[np.float64]) -> dict[str, dict[str, float]]:
+    """What limits an aided lane, term by term, at the end of the flight (datasheet 1σ).
+
+    The aided lane's roll error is what the filter cannot see: the GS's own drift. Its
+    terms, each alone as a roll error history and the position error it makes (the
+    picture of :func:`position_error_from_roll`):
+
+    - ``gs_bias``: the platform MEMS bias Δ0GS·t (12.2 °/h: g·b·t³/6 ≈ 21 m lateral at
+      60 s); only ε − g is measured, so it is common to the SINS and the GS;
+    - ``gs_sf_residual``: the platform MEMS SF error times the residual rate, s_g·|ω_n|·t
+      (eq. 6's middle term): at a constant spin ω_n ∝ ω, one regressor with the roll
+      gyro's SF, so a platform that keeps slipping (friction 2.3 in config/high_g.yaml:
+      ω_n ≈ 237 °/s) leaves 280 ppm × 237 °/s ≈ 0.066 °/s of roll drift;
+    - ``before_first``: the roll error grown before the first correction (Δ1·θ up to T),
+      which leaves a velocity error behind.
+
+    A span with the platform gyro saturated is bridged on the corrected SINS; it adds
+    |Δ1 − Δ̂1|·∫ω dt + |b − b̂|·T over the span (the filter's roll σ says how much).
+    """
+    out: dict[str, dict[str, float]] = {}
+    for name, phi in (('gs_bias', gs_bias_rate * grid), ('gs_sf_residual', gs_sf_rate * grid),
+                      ('before_first', before_first)):
+        lat, vert = position_error_from_roll(grid, phi)
+        out[name] = {'final_roll_error_deg': float(phi[-1]) / DEG,
+                     'final_lateral_error_m': float(lat[-1]),
+                     'final_vertical_error_m': float(vert[-1])}
     return out
 
 
