@@ -250,6 +250,11 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
 
 SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('period_s', 5.0, 'correction period Δt', 's', 0.01, 3600.0),
+    P('aiding_period_s', 0.1, 'correction period of an aided lane (kalman_aided): K, bias and '
+      'roll corrections at this period once the filter\'s gates pass (the paper lane keeps '
+      'period_s)', 's', 0.002, 3600.0),
+    P('max_roll_step_deg', 0.05, 'largest roll correction of an aided lane after its first: '
+      'a larger one is spread over the next intervals', '°', 1e-6, 360.0),
     P('method', 'paper', 'estimator: the paper (K = 1 − Δ1), its exact inverse 1/(1 + Δ1), '
       'a Kalman filter over every sample (SF and bias), or that filter also resetting the '
       'lane roll (default: the lane\'s name, when it is one of these)',
@@ -634,16 +639,28 @@ def _lane_nodes(lane: str, values: dict[str, dict[str, Any]],
                    f' the methods are {", ".join(METHODS)}')
             raise ParameterError(msg)
         corrector['method'] = lane
-    period = corrector['period_s']
+    period = correction_period(corrector)
     if 'correction_period_s' in explicit and explicit['correction_period_s'] != period:
+        name = 'aiding_period_s' if corrector['method'] in AIDED_METHODS else 'period_s'
         msg = (f'/{lane}/sins_integrator.correction_period_s = '
-               f'{explicit["correction_period_s"]} s is not its corrector\'s period_s = '
+               f'{explicit["correction_period_s"]} s is not its corrector\'s {name} = '
                f'{period} s: leave it out, the lane\'s integrator takes its corrector\'s')
         raise ParameterError(msg)
     method = corrector['method']
     integrator.update(use_correction=True, correction_period_s=period,
                       use_bias=method in BIAS_METHODS, use_roll_aiding=method in AIDED_METHODS)
     return {'sf_corrector': corrector, 'sins_integrator': integrator}
+
+
+def correction_period(corrector: dict[str, Any]) -> float:
+    """The period at which a lane's sf_corrector publishes its results, s.
+
+    The paper's Δt (`period_s`) for every method but an aided one, which corrects its roll
+    at `aiding_period_s`: the lane's sins_integrator counts its results at this period.
+    """
+    if corrector['method'] in AIDED_METHODS:
+        return float(corrector['aiding_period_s'])
+    return float(corrector['period_s'])
 
 
 def _is_int(value: Any) -> bool:

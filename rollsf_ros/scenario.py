@@ -31,7 +31,7 @@ from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
 from rollsf_ros.models.units import DEG
-from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError
+from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError, correction_period
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -321,13 +321,21 @@ filter assumes of the sensors (datasheet defaults), apart from what the simulato
 
 
 def filter_config(corrector: dict[str, Any]) -> RollFilterConfig:
-    """The Kalman filter of sf_corrector's parameters (its own sensor figures, not the sims')."""
+    """The Kalman filter of sf_corrector's parameters (its own sensor figures, not the sims').
+
+    An aided lane corrects at `aiding_period_s` (:func:`correction_period`), its roll steps
+    after the first limited to `max_roll_step_deg`.
+    """
+    aided = corrector['method'] in AIDED_METHODS
     figures = {k: corrector[k] for k in FILTER_SENSOR_FIGURES if k in corrector}
     return RollFilterConfig(**figures,
-                            period_s=corrector['period_s'], encoder_cpr=corrector['encoder_cpr'],
+                            period_s=correction_period(corrector),
+                            encoder_cpr=corrector['encoder_cpr'],
                             encoder_harmonics=corrector['encoder_harmonics'],
                             gimbal_gyro_range_dps=corrector['gimbal_gyro_range_dps'],
-                            aid_roll=corrector['method'] in AIDED_METHODS,
+                            aid_roll=aided,
+                            max_roll_step_deg=corrector['max_roll_step_deg'] if aided
+                            else math.inf,
                             time_offset_sigma_s=corrector['gimbal_time_offset_sigma_s'],
                             clock_drift_sigma_ppm=corrector['gimbal_clock_drift_sigma_ppm'],
                             stamp_jitter_s=corrector['gimbal_stamp_jitter_s'])
