@@ -2,8 +2,8 @@
 
 The tables here are the one place a parameter is defined: the nodes declare them with a
 ROS descriptor built from these specs, `rollsf run --set` validates against them before any
-node starts, and the README's configuration reference is generated from them. Nothing
-here imports rclpy, so the CLI can check a configuration without a ROS context.
+node starts, and the configuration reference (docs/configuration.md) is generated from
+them. Nothing here imports rclpy, so the CLI can check a configuration without ROS.
 """
 
 from __future__ import annotations

@@ -165,7 +165,7 @@ def test_a_wheel_installed_in_a_fresh_venv_runs(wheel: Path, tmp_path: Path) -> 
 
 def test_installed_nodes_start_from_the_written_parameters_file(colcon_install: Path,
                                                                  tmp_path: Path) -> None:
-    """The README's separate-process commands: `rollsf params --out FILE`, then each node
+    """The separate-process commands of docs/ros2.md: `rollsf params --out FILE`, then each node
     with `--params-file FILE` (a lane's with `-r __ns:=/<lane>`). Each must take the file
     (a rejected or unparsable one exits 2 at once) and stop cleanly on SIGINT."""
     import signal

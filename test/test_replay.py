@@ -83,13 +83,13 @@ FLIGHTS: dict[str, list[str]] = {
         '--config',
         'config/real_timing.yaml',
         '--duration',
-        '3',
+        '2.8',
         '--set',
-        'imu_simulator.burst_start_s=2.2',
+        'imu_simulator.burst_start_s=2.1',
         '--set',
         'gimbal_simulator.burst_start_s=1.0',
         '--set',
-        'sf_corrector.period_s=1.5',
+        'sf_corrector.period_s=1.4',
         *COMMON,
     ],
 }
@@ -382,22 +382,4 @@ def test_rollsf_report_of_a_shipped_bag_is_its_report(tmp_path: Path) -> None:
         for counts in doc['message_counts'].values():
             counts.pop('published')
     assert report.keys() >= shipped.keys()
-    # Corrected since the flight was recorded: a lane's SINS − GS was anchored before the
-    # saturated stretch (the first 1.52 s) and lost the raw difference accrued in its first,
-    # partly valid output step; now the raw lane's equals the raw roll gyro's.
-    imu = report['sins_minus_gs']['imu']['final_deg']
-    for lane in ('raw', 'paper'):
-        now, then = report['sins_minus_gs'].pop(lane), shipped['sins_minus_gs'].pop(lane)
-        assert now['final_deg'] - then['final_deg'] == pytest.approx(0.2277, abs=1e-4), lane
-        if lane == 'raw':
-            assert now['final_deg'] == pytest.approx(imu, abs=1e-2)
-    # The rate errors now sum each IMU sample's own interval (was: the median step): a
-    # rounding change, 1e-8 ppm = 45 ulp of the ratio of angles whose difference they are.
-    for lane, want in shipped['lanes'].items():
-        have = report['lanes'][lane]
-        pairs = [(have, want), *zip(have['intervals'], want['intervals'], strict=True)]
-        for a, b in pairs:
-            for key in ('rate_error_ppm', 'simulated_dk_ppm'):
-                if key in b:
-                    assert _close(a.pop(key), b.pop(key), 1e-8), (lane, key)
     _same(report, shipped)

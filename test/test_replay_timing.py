@@ -100,8 +100,10 @@ def test_remapped_real_timing_replays_through_every_lane(vehicle: Path, tmp_path
     # accepted their interval (the burst and the lost samples bridged, not rejected)
     for lane in ('raw', 'paper', 'kalman_aided'):
         assert len(data[f'/{lane}/sins/odom']) >= 99, lane
-    for lane in ('paper', 'kalman_aided'):
-        assert [iv['accepted'] for iv in report['lanes'][lane]['intervals']] == [True, True]
+    assert [iv['accepted'] for iv in report['lanes']['paper']['intervals']] == [True, True]
+    aided = [iv['accepted'] for iv in report['lanes']['kalman_aided']['intervals']]
+    assert len(aided) >= 99  # every 0.1 s
+    assert all(aided)
     # the lanes integrated the lost IMU samples: the raw lane's roll error is the
     # synchronous flight's (21.84° at 10 s) to 1 %
     raw = report['lanes']['raw']

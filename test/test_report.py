@@ -209,7 +209,7 @@ def test_raw_lane_budget_is_its_drift(every_report: Report) -> None:
     """The raw drift IS Δ1·ω·t (eq. 4): the corrected budget must match the measurement."""
     raw = every_report.lanes['raw']
     b = raw.budget['corrected']
-    # 1 %: the strapdown's coning/sculling and the level-flight dynamics (README: ±1 %).
+    # 1 %: the strapdown's coning/sculling and the level-flight dynamics (docs/results.md: ±1 %).
     assert b['roll_error_deg']['10'] == pytest.approx(abs(raw.roll_error_deg['10']), rel=0.01)
     # Lateral: ∬g·sin φ of the same drift, 1 % for the same reason.
     assert b['lateral_error_m']['10'] == pytest.approx(abs(raw.lateral_error_m['10']), rel=0.01)

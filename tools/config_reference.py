@@ -3,8 +3,8 @@
 The default column is what a user gets: the value of the embedded default configuration
 (config/flight.yaml), with the node's own default beside it where the two differ (what a
 node started without the file uses). A lane node's table is what its `/**/` section and
-each lane's own section (`/<lane>/sf_corrector`) may set. The README's reference section is
-this script's output; test/test_readme.py keeps them equal.
+each lane's own section (`/<lane>/sf_corrector`) may set. The reference section of
+docs/configuration.md is this script's output; test/test_readme.py keeps them equal.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ stamped with the receive time on the node's clock, which is the sim time when
 ``use_sim_time`` is true. Before the first ``/clock`` message a sim-time node reads 0, so
 messages received then are logged at t = 0.
 
-Parameters (:data:`rollsf_ros.params.RECORDER`, the README's configuration reference):
+Parameters (:data:`rollsf_ros.params.RECORDER`, docs/configuration.md):
 ``output_dir`` (empty: ``bags/<UTC timestamp>``), ``topics`` (empty: every topic,
 discovered periodically), ``compression``, ``discovery_period_s`` (wall time, so discovery
 also runs while a sim clock is paused) and ``min_free_mib`` (0: no free-space check).

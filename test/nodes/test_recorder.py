@@ -400,7 +400,7 @@ def test_parameters_are_validated(ros_context: Context, tmp_path: Path) -> None:
 def test_the_recorder_is_a_graph_node_of_the_runner_contract(
     ros_context: Context, tmp_path: Path
 ) -> None:
-    # its parameters are the spec block of params.py (the README's reference table)
+    # its parameters are the spec block of params.py (docs/configuration.md's reference table)
     specs = {s.name: s for s in RECORDER}
     assert specs['compression'].choices == COMPRESSIONS
     recorder = Recorder(context=ros_context, parameter_overrides=[
