@@ -7,8 +7,7 @@
 # 50 µs off the true 310 µs (the Kalman lanes estimate the rest; a constant offset at
 # constant spin merges with the encoder's zero offset). The encoder is read at each IMU
 # stamp from a straight line fitted over 5 ms of its readings, which averages the jitter.
-# Variant with a free-running gimbal clock: --set gimbal_simulator.clock_drift_ppm=20.0
-# (and sf_corrector.gimbal_clock_drift_sigma_ppm=50.0 to estimate it).
+# Variant with a free-running gimbal clock 20 ppm fast: config/real_timing_drift.yaml.
 imu_simulator:
   ros__parameters:
     profile: level_cruise
