@@ -131,30 +131,57 @@ def _true_sf_error(data: dict[str, TopicData]) -> tuple[float, tuple[float, floa
     return effective_sf_error(iv.rate * iv.dt, swept_true), span
 
 
+Segment = tuple[float, float, float, float]
+"""(start, end] in s of the bag's stamps, and the K and bias (rad/s) applied there."""
+
+
+def rate_window_s(reports: dict[str, LaneReport]) -> float:
+    """The span of every lane's rate error: the longest last interval of any lane, s."""
+    lengths = [float(r.intervals[-1]['t_end_s']) - float(r.intervals[-1]['t_start_s'])
+               for r in reports.values() if r.intervals
+               and r.intervals[-1].get('t_start_s') is not None
+               and r.intervals[-1].get('t_end_s') is not None]
+    return max(lengths, default=0.0)
+
+
 def lanes_window(
     reports: dict[str, LaneReport], lane: LaneReport, t0: float
-) -> tuple[float, float, float, float] | None:
-    """The last complete interval (flight time start, end) and the K, bias applied there.
+) -> list[Segment] | None:
+    """The window of a lane's rate error: its last complete intervals, with their K and bias.
 
-    The lane's own intervals; for a lane without any (raw) those of another lane, with
-    K = 1, bias = 0. None when no interval is known.
+    The window spans the longest last interval of any lane (:func:`rate_window_s`: the same
+    span for every lane of a flight, so a lane correcting every 0.1 s is judged beside a
+    5 s one over the same 5 s, not over 0.1 s of ARW), made of the lane's own intervals,
+    each with the K and bias applied in it (the previous interval's); for a lane without
+    any (raw) another lane's, with K = 1, bias = 0. None when no interval is known.
     """
+    own = bool(lane.intervals)
     ivs = lane.intervals or next((r.intervals for r in reports.values() if r.intervals), [])
     if not ivs or ivs[-1].get('t_start_s') is None or ivs[-1].get('t_end_s') is None:
         return None
-    k, bias = 1.0, 0.0
-    if lane.intervals and len(ivs) >= 2:
-        k = float(ivs[-2]['correction'])
-        bias = float(ivs[-2].get('bias_dph', 0.0)) * DEG_PER_HOUR
-    return t0 + float(ivs[-1]['t_start_s']), t0 + float(ivs[-1]['t_end_s']), k, bias
+    span = rate_window_s(reports)
+    end = float(ivs[-1]['t_end_s'])
+    segments: list[Segment] = []
+    for i in range(len(ivs) - 1, -1, -1):
+        iv = ivs[i]
+        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+            break
+        k, bias = 1.0, 0.0
+        if own and i >= 1:
+            k = float(ivs[i - 1]['correction'])
+            bias = float(ivs[i - 1].get('bias_dph', 0.0)) * DEG_PER_HOUR
+        segments.insert(0, (t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s']), k, bias))
+        if end - float(iv['t_start_s']) >= span - 1e-9:
+            break
+    return segments
 
 
 def _rate_error(
-    data: dict[str, TopicData], window: tuple[float, float, float, float] | None
+    data: dict[str, TopicData], window: Segment | list[Segment] | None
 ) -> float:
     """Effective roll-rate error over a window, ppm: Σ(K·ω_x − bias)·dt / ∫ω_true dt − 1.
 
-    One function for the lane's last interval (the K and bias it applied there,
+    One function for a lane's last intervals (the K and bias it applied in each,
     :func:`lanes_window`) and for each interval's own estimate on its own interval
     (`simulated_dk_ppm`, the δK eq. 7 bounds), on the `/imu/data` sample intervals in the
     window with the truth interpolated onto their ends. NaN without the truth, and where
@@ -163,25 +190,34 @@ def _rate_error(
 
     Args:
         data: The bag's topics (`/imu/data`, `/truth/imu`).
-        window: Stamps (start, end] in s, and the K and bias (rad/s) applied there.
+        window: Segments (start, end] in s, each with the K and bias (rad/s) applied there.
 
     Returns:
         The rate error, ppm (NaN where it cannot be computed).
     """
     meas, true = data.get('/imu/data'), data.get('/truth/imu')
-    if window is None or meas is None or true is None or len(meas) < 2 or len(true) < 2:
+    segments = [window] if isinstance(window, tuple) else window
+    if not segments or meas is None or true is None or len(meas) < 2 or len(true) < 2:
         return math.nan
-    start, end, k, bias = window
+    start, end = segments[0][0], segments[-1][1]
     iv = imu_intervals(meas)
     inside = iv.select((iv.end > start + 1e-9) & (iv.end <= end + 1e-9))
     if len(inside) < 2:
         return math.nan
     paired, swept = true_increments(inside, true)
-    # Covered to within the stream-completeness tolerance at either end, or no figure
-    # (rather than one over a shorter span, said to be the window's).
+    # Both streams must cover the window to within the stream-completeness tolerance at
+    # either end, or no figure (rather than one over a shorter span, said to be the
+    # window's); samples lost inside it (a burst, even at its start) are left out of both
+    # sums alike, so the ratio stands.
     slack = (EARLY_PERIODS + 0.5) * float(np.median(inside.dt))
-    if len(paired) < 2 or paired.start[0] > start + slack or paired.end[-1] < end - slack:
+    t_true = true['stamp']
+    if (len(paired) < 2 or iv.start[0] > start + slack or iv.end[-1] < end - slack
+            or t_true[0] > start + slack or t_true[-1] < end - slack):
         return math.nan
+    ends = np.array([seg[1] for seg in segments]) + 1e-9
+    which = np.minimum(np.searchsorted(ends, paired.end, side='left'), len(segments) - 1)
+    k = np.array([seg[2] for seg in segments])[which]
+    bias = np.array([seg[3] for seg in segments])[which]
     return applied_rate_error(k, paired.rate * paired.dt, bias, paired.dt, swept) / PPM
 
 

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.report.fmt import _fmt, _num
+from rollsf_ros.report.metrics import rate_window_s
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_S
 
 if TYPE_CHECKING:
@@ -70,7 +71,8 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     for lane in report.lanes.values():
         said = []
         if math.isfinite(lane.rate_error_ppm):
-            said.append(f'roll-rate error over the last interval {_fmt(lane.rate_error_ppm)} ppm')
+            window, rate = _fmt(rate_window_s(report.lanes)), _fmt(lane.rate_error_ppm)
+            said.append(f'roll-rate error over the last {window} s {rate} ppm')
         if math.isfinite(lane.max_roll_error_after_first_deg):
             when = ' after the first correction' if lane.intervals else ''
             said.append(f'max |roll error|{when} {_fmt(lane.max_roll_error_after_first_deg)}°')
