@@ -555,6 +555,31 @@ def _measurement_row(  # pragma: no cover - compiled
         s, c = s * ca + c * sa, c * ca - s * sa
 
 
+@numba.njit(cache=True, inline='always')
+def _predicted(
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    h: NDArray[np.float64],
+    ph: NDArray[np.float64],
+    r: float,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The predicted measurement h·x̂ and its variance h·P·h + r; P·h into ph."""
+    n = x.shape[0]
+    pred = 0.0
+    for i in range(n):
+        pred += h[i] * x[i]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            if h[j] != 0.0:
+                acc += p[i, j] * h[j]
+        ph[i] = acc
+    sv = r
+    for i in range(n):
+        sv += h[i] * ph[i]
+    return pred, sv
+
+
 @numba.njit(cache=True)
 def _update(
     x: NDArray[np.float64],
@@ -576,18 +601,7 @@ def _update(
     """
     n = x.shape[0]
     _measurement_row(h, sa, ca, prm, h_time, h_drift)
-    pred = 0.0
-    for i in range(n):
-        pred += h[i] * x[i]
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            if h[j] != 0.0:
-                acc += p[i, j] * h[j]
-        ph[i] = acc
-    sv = prm[_P_R] + r_extra
-    for i in range(n):
-        sv += h[i] * ph[i]
+    pred, sv = _predicted(x, p, h, ph, prm[_P_R] + r_extra)
     nu = z - pred
     inv = 1.0 / sv
     for i in range(n):
@@ -624,18 +638,7 @@ def _reanchor(
     n = x.shape[0]
     _measurement_row(h, sa, ca, prm, h_time, h_drift)
     h[X_GS] = 0.0
-    pred = 0.0
-    for i in range(n):
-        pred += h[i] * x[i]
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            if h[j] != 0.0:
-                acc += p[i, j] * h[j]
-        ph[i] = acc
-    var = prm[_P_R] + r_extra
-    for i in range(n):
-        var += h[i] * ph[i]
+    pred, var = _predicted(x, p, h, ph, prm[_P_R] + r_extra)
     x[X_GS] = pred - z
     for j in range(n):
         p[X_GS, j] = ph[j]
