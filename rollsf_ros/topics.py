@@ -65,6 +65,60 @@ ESTIMATOR_INPUTS: dict[str, str] = {
 """The streams the estimator side of the graph needs, with their types."""
 
 
+INTERVAL_DIAGNOSTICS: dict[str, type] = {
+    'interval': int, 't_start': float, 't_end': float, 'sf_error': float,
+    'correction': float, 'reason': str, 'accepted': bool,
+}
+"""Key-values of every lane's per-interval status on /diagnostics, with their types (SI)."""
+KALMAN_DIAGNOSTICS: dict[str, type] = {
+    'bias': float, 'roll_correction': float, 'sf_sigma': float, 'bias_estimate': float,
+    'bias_sigma': float, 'mean_rate': float, 'effective_sf_error': float,
+    'effective_sf_sigma': float, 'sf_bias_correlation': float, 'separable': bool,
+    'roll_error': float, 'roll_sigma': float, 'lane_roll_error': float, 'skipped': int,
+    'nis': float, 'time_offset': float, 'time_offset_sigma': float,
+    'time_offset_observed': bool, 'clock_drift': float, 'clock_drift_sigma': float,
+    'drift_sf_correlation': float, 'drift_observed': bool, 'nis_inflation': float,
+}
+"""Added by a Kalman lane: fields of its interval estimate of the same names."""
+_DIAGNOSTIC_TYPES = {**INTERVAL_DIAGNOSTICS, **KALMAN_DIAGNOSTICS}
+
+
+def diagnostic_text(value: object) -> str:
+    """A /diagnostics value as text, the one format every node writes.
+
+    ``true``/``false``, an integer, a float that reads back exactly (``repr``: ``nan`` and
+    ``inf`` too), or the string itself.
+    """
+    if isinstance(value, bool | np.bool_):
+        return 'true' if value else 'false'
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    return str(value)
+
+
+def diagnostic_values(pairs: Iterable[tuple[str, str]]) -> dict[str, Any]:
+    """Key-values of a status read back: the keys above typed, any other kept as text.
+
+    A value that does not parse as its key's type is kept as text too. Bags recorded before
+    this format wrote Python ``repr()`` (``True``, ``'gap'``), which reads back the same.
+    """
+    out: dict[str, Any] = {}
+    for key, text in pairs:
+        kind = _DIAGNOSTIC_TYPES.get(key)
+        value: Any = text
+        if kind is bool and text.lower() in ('true', 'false'):
+            value = text.lower() == 'true'
+        elif kind is str and len(text) >= 2 and text[0] == text[-1] and text[0] in '\'"':
+            value = text[1:-1]
+        elif kind is int or kind is float:
+            try:
+                value = kind(text)
+            except ValueError:
+                value = text
+        out[key] = value
+    return out
+
+
 def corrector_topics(method: str) -> dict[str, str]:
     """Topics (relative to the lane's namespace) the sf_corrector of a method publishes."""
     topics = dict(CORRECTOR_TOPICS)

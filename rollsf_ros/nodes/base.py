@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rollsf_ros.params import ParameterError, ParamSpec
+from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -236,7 +237,7 @@ class InputWatch:
         msg = (f'inputs silent for {self.timeout_s} s of wall time while their writers are '
                f'still in the graph (dead or hung?): {"; ".join(parts)}: {self._consequence}')
         self.node.get_logger().error(msg)
-        values = [KeyValue(key=f'last_stamp:{t}', value=repr(s * 1e-9))
+        values = [KeyValue(key=f'last_stamp:{t}', value=diagnostic_text(s * 1e-9))
                   for t, s in self.last_stamp_ns.items()]
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
                                   name=self.node.get_fully_qualified_name(), message=msg,

@@ -44,20 +44,18 @@ from rollsf_ros.nodes.base import (
 )
 from rollsf_ros.params import SF_CORRECTOR, ParameterError, correction_period
 from rollsf_ros.scenario import make_aligner, make_estimator
-from rollsf_ros.topics import corrector_topics
+from rollsf_ros.topics import (
+    INTERVAL_DIAGNOSTICS,
+    KALMAN_DIAGNOSTICS,
+    corrector_topics,
+    diagnostic_text,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
 BATCH = 10
 """IMU samples buffered before the streams are aligned and handed to the estimator."""
-FILTER_DIAGNOSTICS = (
-    'bias', 'roll_correction', 'sf_sigma', 'bias_estimate', 'bias_sigma', 'mean_rate',
-    'effective_sf_error', 'effective_sf_sigma', 'sf_bias_correlation', 'separable',
-    'roll_error', 'roll_sigma', 'lane_roll_error', 'skipped', 'nis', 'time_offset',
-    'time_offset_sigma', 'time_offset_observed', 'clock_drift', 'clock_drift_sigma',
-    'drift_sf_correlation', 'drift_observed', 'nis_inflation')
-"""Fields of a Kalman interval reported as /diagnostics key-values (SI, repr)."""
 
 
 class SfCorrector(GraphNode):
@@ -152,7 +150,8 @@ class SfCorrector(GraphNode):
         self.get_logger().error(msg)
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
                                   name=self.get_fully_qualified_name(), message=msg,
-                                  values=[KeyValue(key='silent_since', value=repr(since * 1e-9))])
+                                  values=[KeyValue(key='silent_since',
+                                                  value=diagnostic_text(since * 1e-9))])
         diag = DiagnosticArray(status=[status])
         set_stamp(diag.header.stamp, since)
         self._pub_diag.publish(diag)
@@ -191,13 +190,11 @@ class SfCorrector(GraphNode):
             self.published[resolved] += 1
         ok = est.accepted
         values: list[tuple[str, Any]] = [
-            ('interval', est.index), ('t_start', est.t_start), ('t_end', est.t_end),
-            ('sf_error', est.sf_error), ('correction', est.correction),
-            ('reason', est.reason or ''), ('accepted', est.accepted)]
+            (k, getattr(est, 'index' if k == 'interval' else k)) for k in INTERVAL_DIAGNOSTICS]
         skipped = 0
         if isinstance(est, FilterEstimate):
             skipped = est.skipped
-            values += [(k, getattr(est, k)) for k in FILTER_DIAGNOSTICS]
+            values += [(k, getattr(est, k)) for k in KALMAN_DIAGNOSTICS]
         message = (f'interval {est.index} accepted' if ok
                    else f'interval {est.index} rejected: {est.reason}; K held')
         if skipped:
@@ -211,7 +208,7 @@ class SfCorrector(GraphNode):
             level=(DiagnosticStatus.OK if ok and not skipped and inflation == 1.0
                    else DiagnosticStatus.WARN),
             name=self.get_fully_qualified_name(), message=message,
-            values=[KeyValue(key=k, value=repr(v)) for k, v in values])
+            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values])
         diag = DiagnosticArray(status=[status])
         set_stamp(diag.header.stamp, (self._first_ns or 0) + round(est.t_end * 1e9))
         self._pub_diag.publish(diag)

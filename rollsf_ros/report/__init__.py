@@ -28,7 +28,6 @@ report's data model), :mod:`.metrics` (figures over the bag's arrays), :mod:`.di
 
 from rollsf_ros.report.budget import BUDGET_BASIS, INTERVAL_BUDGET_FIELDS, lane_budget
 from rollsf_ros.report.build import build_report
-from rollsf_ros.report.diagnostics import FILTER_FIELDS
 from rollsf_ros.report.metrics import lanes_window
 from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, REPORT_TIMES_S, LaneReport, Report
 from rollsf_ros.report.plots import write_outputs
@@ -38,7 +37,6 @@ from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types, expec
 __all__ = [
     'BUDGET_BASIS',
     'ESTIMATOR_INPUTS',
-    'FILTER_FIELDS',
     'GIMBAL_GYRO_RANGE_DPS',
     'INTERVAL_BUDGET_FIELDS',
     'REPORT_TIMES_S',

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -15,21 +14,16 @@ from rollsf_ros.report.fmt import (
 from rollsf_ros.report.model import (
     LaneReport,
 )
+from rollsf_ros.topics import KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
 
 
 def _status_values(status: dict[str, Any]) -> dict[str, Any]:
-    """A DiagnosticStatus's key/values, parsed back from the repr() the nodes write."""
-    out: dict[str, Any] = {}
-    for kv in status.get('values', []):
-        text = str(kv.get('value', ''))
-        try:
-            out[str(kv.get('key'))] = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            out[str(kv.get('key'))] = text
-    return out
+    """A DiagnosticStatus's key-values, typed as the topic contract says."""
+    return diagnostic_values(
+        (str(kv.get('key')), str(kv.get('value', ''))) for kv in status.get('values', []))
 
 
 def _level(status: dict[str, Any]) -> int:
@@ -84,34 +78,12 @@ def _intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
         if 'accepted' in verdict:
             iv['accepted'] = bool(verdict['accepted'])
         if 'separable' in verdict:
-            iv['filter'] = {k: verdict.get(k) for k in FILTER_FIELDS}
+            iv['filter'] = {k: verdict.get(k) for k in KALMAN_DIAGNOSTICS}
     last = next((iv for iv in reversed(lane.intervals) if iv['accepted'] and 'filter' in iv), None)
     if last is not None:
         lane.estimate = _estimate(last['filter'])
 
 
-FILTER_FIELDS = (
-    'sf_sigma',
-    'bias_estimate',
-    'bias_sigma',
-    'mean_rate',
-    'effective_sf_error',
-    'effective_sf_sigma',
-    'sf_bias_correlation',
-    'separable',
-    'roll_correction',
-    'roll_sigma',
-    'skipped',
-    'nis',
-    'time_offset',
-    'time_offset_sigma',
-    'time_offset_observed',
-    'clock_drift',
-    'clock_drift_sigma',
-    'drift_sf_correlation',
-    'drift_observed',
-)
-"""Kalman-interval fields read back from the corrector's /diagnostics key-values."""
 
 
 def _estimate(f: dict[str, Any]) -> dict[str, Any]:

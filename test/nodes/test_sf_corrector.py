@@ -20,6 +20,7 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sf_corrector import SfCorrector
 from rollsf_ros.params import ParameterError
+from rollsf_ros.topics import INTERVAL_DIAGNOSTICS, KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -262,7 +263,7 @@ def test_a_saturated_interval_is_rejected_and_k_held(bench: Bench) -> None:
     assert levels == [DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.OK]
     warn = status(out)[1]
     assert warn.message == f'interval 2 rejected: {fault}; K held'
-    assert {v.key: v.value for v in warn.values}['reason'] == repr(fault)
+    assert {v.key: v.value for v in warn.values}['reason'] == fault
     # the same as the model on the same sample sequence
     expected = offline(s, 1.0)
     assert [m.data for m in out.k] == pytest.approx(
@@ -332,10 +333,17 @@ def test_kalman_lane_bridges_lost_gimbal_readings(bench: Bench) -> None:
                                                    abs=1e-6, rel=0)
     assert out.node.aligner.counters.missing == 0
     values = {v.key: v.value for v in status(out)[2].values}
-    assert values['separable'] in ('True', 'False')
-    assert float(values['effective_sf_sigma']) > 0.0
-    assert values['time_offset_observed'] in ('True', 'False')
+    # every key of the contract, in its plain-text format, typed back by the report's reader
+    assert set(values) == {*INTERVAL_DIAGNOSTICS, *KALMAN_DIAGNOSTICS}
+    assert values['separable'] in ('true', 'false')
+    assert values['time_offset_observed'] in ('true', 'false')
     assert values['nis_inflation'] == '1.0'  # consistent: nothing inflated
+    typed = diagnostic_values(values.items())
+    assert typed['interval'] == 3
+    assert typed['accepted'] is True
+    assert typed['reason'] == ''
+    assert typed['effective_sf_sigma'] > 0.0
+    assert typed['roll_correction'] == roll[2].data  # floats read back exactly
 
 
 def test_an_inconsistent_kalman_lane_says_so_on_diagnostics(bench: Bench) -> None:
