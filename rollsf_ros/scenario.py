@@ -15,8 +15,9 @@ import numpy as np
 
 from rollsf_ros.models import imu as imu_model
 from rollsf_ros.models.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
-from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, PaperEstimator, correction_schedule
-from rollsf_ros.models.filters import KalmanRollEstimator, RollFilterConfig
+from rollsf_ros.models.estimators import PaperEstimator, correction_schedule
+from rollsf_ros.models.filter_config import RollFilterConfig
+from rollsf_ros.models.filters import KalmanRollEstimator
 from rollsf_ros.models.gimbal import (
     EncoderConfig,
     Gimbal,
@@ -26,6 +27,7 @@ from rollsf_ros.models.gimbal import (
 )
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
+from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT
 from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate

@@ -12,6 +12,9 @@ from typing import TYPE_CHECKING, Literal, Protocol
 import numba
 import numpy as np
 
+from rollsf_ros.models import intervals as iv
+from rollsf_ros.models.intervals import _GAP, _LOW_RATE, _NONFINITE, REASONS, sample_arrays
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -24,33 +27,8 @@ METHODS: tuple[Method, ...] = ('paper', 'paper_exact')
 DEFAULT_MIN_SWEPT_ANGLE = 10.0 * 2.0 * math.pi
 """Smallest |∫ω_x dt| over an interval that is estimated from, rad (10 turns).
 
-The encoder's ±20′ periodic error enters an interval's GS increment at both of its ends,
-so one estimate carries up to 2·20′/θ of SF error for a swept angle θ: 1850 ppm for one
-turn, 185 ppm for ten. Below ten turns the estimate would likely be worse than the 600 ppm
-(1σ) SF error it is meant to remove, so the interval is rejected as ``'low_rate'`` and K is
-held. At the paper's Δt = 5 s this is a mean spin of 720 °/s (2 Hz), well under the
-5-15 Hz of the vehicles the method is for.
+Why ten: docs/models.md, "The paper's estimator".
 """
-
-GAP_FACTOR = 1.5
-"""A stamp step above this many sample periods is a gap (samples missing)."""
-
-# Reason bits, in the order they are reported (the first that applies is the reason).
-_BACKWARDS = 1
-_GAP = 2
-_NONFINITE = 4
-_GIMBAL_SAT = 8
-_IMU_SAT = 16
-_LOW_RATE = 32
-REASONS: tuple[tuple[int, str], ...] = (
-    (_BACKWARDS, 'stamp_backwards'),
-    (_GAP, 'gap'),
-    (_NONFINITE, 'nonfinite'),
-    (_GIMBAL_SAT, 'gimbal_saturation'),
-    (_IMU_SAT, 'imu_saturation'),
-    (_LOW_RATE, 'low_rate'),
-)
-"""Rejection reasons, most basic first: an interval reports the first one that applies."""
 
 
 def gs_roll(
@@ -106,7 +84,7 @@ class IntervalEstimate:
         sins_increment: Raw SINS roll increment ∫ω_x dt, rad.
         gs_increment: GS roll increment γ_GS(t_end) − γ_GS(t_start), rad.
         roll_difference: Δγ_i = sins_increment − gs_increment, rad (eq. 1 on increments).
-        sf_error: Δ1,i (eq. 2; see the module notes for the two methods). Computed for
+        sf_error: Δ1,i (eq. 2; the two methods: docs/models.md). Computed for
             rejected intervals too, for diagnostics (NaN when its denominator is 0).
         correction: K in force from t_end on.
         accepted: Whether this interval's estimate set K.
@@ -162,14 +140,6 @@ class RollScaleEstimator(Protocol):
         ...
 
 
-# State vector of the interval kernel (float64; integer fields are exact below 2**53).
-_S_STARTED, _S_T0, _S_TPREV, _S_ENCPREV, _S_ENCBAD, _S_CUR = 0, 1, 2, 3, 4, 5
-_S_N, _S_SINS, _S_GSRES, _S_REASONS, _S_TSTART = 6, 7, 8, 9, 10
-_S_ENCOFF, _S_ENCSTART, _S_ENCLAST = 11, 12, 13
-_S_BACKWARDS, _S_NONFINITE_T, _S_GAPS = 14, 15, 16
-_S_SIZE = 17
-
-
 @numba.njit(cache=True)
 def _interval_kernel(
     t: NDArray[np.float64],
@@ -182,174 +152,34 @@ def _interval_kernel(
     state: NDArray[np.float64],
     out_f: NDArray[np.float64],
     out_i: NDArray[np.int64],
-) -> int:
+) -> int:  # pragma: no cover - compiled
     """Accumulate samples into intervals; write each closed one to out; return the count.
 
-    Sequential over samples with all state in ``state``, so feeding the data in chunks
-    gives bit-for-bit the same sums as one call. out_f rows: t_start, t_end, sins, gs;
-    out_i rows: index, samples, reason bits.
+    Sequential over samples with all state in ``state`` (the
+    :mod:`~rollsf_ros.models.intervals` slots), so feeding the data in chunks gives
+    bit-for-bit the same sums as one call. out_f rows:
+    t_start, t_end, sins, gs; out_i rows: index, samples, reason bits.
     """
-    two_pi = 2.0 * math.pi
     m = 0
     for k in range(t.shape[0]):
         tk = t[k]
-        if state[_S_STARTED] == 0.0:
-            # The first sample with a finite stamp and encoder reading is the reference t_0.
-            if math.isfinite(tk) and math.isfinite(enc[k]):
-                state[_S_STARTED] = 1.0
-                state[_S_T0] = tk
-                state[_S_TPREV] = tk
-                state[_S_TSTART] = tk
-                state[_S_ENCPREV] = enc[k]
-                state[_S_ENCSTART] = enc[k]
-                state[_S_ENCLAST] = enc[k]
-                state[_S_CUR] = 1.0
-            else:
-                state[_S_NONFINITE_T] += 1.0
+        if state[iv.S_STARTED] == 0.0:
+            iv.start(state, tk, enc[k])
             continue
-        if not math.isfinite(tk):
-            state[_S_NONFINITE_T] += 1.0
-            state[_S_REASONS] = float(int(state[_S_REASONS]) | _NONFINITE)
+        if not iv.admit(state, tk):
             continue
-        if tk <= state[_S_TPREV]:
-            # Out of order or repeated: skip the sample, reject the open interval.
-            state[_S_BACKWARDS] += 1.0
-            state[_S_REASONS] = float(int(state[_S_REASONS]) | _BACKWARDS)
-            continue
-        gap = tk - state[_S_TPREV] > GAP_FACTOR * dt
-        if gap:
-            state[_S_GAPS] += 1.0
-        cur = state[_S_CUR]
-        # Interval i holds stamps in (t_{i-1} + dt/2, t_i + dt/2]: a boundary sample within
-        # half a sample of t_i is the interval's last.
-        j = max(math.ceil((tk - state[_S_T0] - 0.5 * dt) / period), cur)
-        reasons = int(state[_S_REASONS])
-        if gap:
-            reasons |= _GAP
-        if j > cur:
-            # The open interval's boundary sample never came: close it at the last sample.
-            out_f[m, 0] = state[_S_TSTART]
-            out_f[m, 1] = state[_S_TPREV]
-            out_f[m, 2] = state[_S_SINS]
-            out_f[m, 3] = state[_S_GSRES] - (state[_S_ENCLAST] - state[_S_ENCSTART])
-            out_i[m, 0] = int(cur)
-            out_i[m, 1] = int(state[_S_N])
-            out_i[m, 2] = reasons
-            m += 1
-            state[_S_CUR] = j
-            state[_S_TSTART] = state[_S_TPREV]
-            state[_S_N] = 0.0
-            state[_S_SINS] = 0.0
-            state[_S_GSRES] = 0.0
-            state[_S_ENCSTART] = state[_S_ENCLAST]
+        gap, j, reasons = iv.locate(state, tk, dt, period)
+        if j > state[iv.S_CUR]:
+            m = iv.close(state, out_f, out_i, m, state[iv.S_TPREV], reasons, j)
             reasons = _GAP if gap else 0
-        state[_S_N] += 1.0
-        state[_S_TPREV] = tk
-        if math.isfinite(rate[k]):
-            state[_S_SINS] += rate[k] * dt
-        else:
-            reasons |= _NONFINITE
-        if math.isfinite(residual[k]):
-            state[_S_GSRES] += residual[k] * dt
-        else:
-            reasons |= _NONFINITE
-        if math.isfinite(enc[k]):
-            # Unwrap by whole turns: the identity for a continuous reading moving < π per
-            # sample, so the increment is then exactly enc(t_end) - enc(t_start).
-            d = enc[k] - state[_S_ENCPREV]
-            state[_S_ENCOFF] -= two_pi * math.floor(d / two_pi + 0.5)
-            state[_S_ENCPREV] = enc[k]
-            state[_S_ENCLAST] = enc[k] + state[_S_ENCOFF]
-            if state[_S_ENCBAD] != 0.0:
-                # This step spans a lost reading, maybe across a boundary: reject too.
-                reasons |= _NONFINITE
-                state[_S_ENCBAD] = 0.0
-        else:
-            reasons |= _NONFINITE
-            state[_S_ENCBAD] = 1.0
+        reasons |= iv.take(state, tk, rate[k], residual[k], dt)
+        reasons |= iv.unwrap_encoder(state, enc[k])
         reasons |= bits[k]
-        state[_S_REASONS] = float(reasons)
-        if tk >= state[_S_T0] + state[_S_CUR] * period - 0.5 * dt:
-            out_f[m, 0] = state[_S_TSTART]
-            out_f[m, 1] = tk
-            out_f[m, 2] = state[_S_SINS]
-            out_f[m, 3] = state[_S_GSRES] - (state[_S_ENCLAST] - state[_S_ENCSTART])
-            out_i[m, 0] = int(state[_S_CUR])
-            out_i[m, 1] = int(state[_S_N])
-            out_i[m, 2] = reasons
-            m += 1
-            state[_S_CUR] += 1.0
-            state[_S_TSTART] = tk
-            state[_S_N] = 0.0
-            state[_S_SINS] = 0.0
-            state[_S_GSRES] = 0.0
-            state[_S_ENCSTART] = state[_S_ENCLAST]
-            state[_S_REASONS] = 0.0
+        state[iv.S_REASONS] = float(reasons)
+        if tk >= iv.boundary(state, dt, period):
+            m = iv.close(state, out_f, out_i, m, tk, reasons, state[iv.S_CUR] + 1.0)
+            state[iv.S_REASONS] = 0.0
     return m
-
-
-def sample_arrays(
-    t: ArrayLike,
-    roll_rate: ArrayLike,
-    residual_rate: ArrayLike,
-    encoder_angle: ArrayLike,
-    flags: ArrayLike | None,
-    imu_flags: ArrayLike | None,
-    *,
-    residual_rate_limit: float | None,
-    roll_rate_limit: float | None,
-    gaps: ArrayLike | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
-           NDArray[np.float64], NDArray[np.int64]]:
-    """The inputs every estimator's ``update`` takes, checked, with the saturation bits.
-
-    Args:
-        t: Stamps, s, (n,).
-        roll_rate: Raw SINS roll-gyro rate, rad/s, (n,).
-        residual_rate: Platform MEMS gyro rate, rad/s, (n,).
-        encoder_angle: Platform angle relative to the body, rad, (n,).
-        flags: Gimbal MEMS saturation flags, bool (n,), or None.
-        imu_flags: IMU roll-gyro saturation flags, bool (n,), or None.
-        residual_rate_limit: |residual_rate| at or above it is a gimbal saturation (None: off).
-        roll_rate_limit: |roll_rate| at or above it is an IMU saturation (None: off).
-        gaps: Samples inside a gap too long to bridge, bool (n,), or None.
-
-    Returns:
-        t, roll rate, residual rate, encoder angle as contiguous float64, and per-sample
-        reason bits (gimbal and IMU saturation).
-
-    Raises:
-        ValueError: The arrays are not 1-D of one length.
-    """
-    ts = np.ascontiguousarray(t, dtype=np.float64)
-    arrays = []
-    for name, a in (('roll_rate', roll_rate), ('residual_rate', residual_rate),
-                    ('encoder_angle', encoder_angle)):
-        arr = np.ascontiguousarray(a, dtype=np.float64)
-        if ts.ndim != 1 or arr.shape != ts.shape:
-            msg = f'{name} must be 1-D with the length of t {ts.shape}, got {arr.shape}'
-            raise ValueError(msg)
-        arrays.append(arr)
-    rate, residual, enc = arrays
-    n = ts.shape[0]
-    bits = np.zeros(n, dtype=np.int64)
-    for given, limit, values, bit, name in (
-        (flags, residual_rate_limit, residual, _GIMBAL_SAT, 'flags'),
-        (imu_flags, roll_rate_limit, rate, _IMU_SAT, 'imu_flags'),
-        (gaps, None, rate, _GAP, 'gaps'),
-    ):
-        hit = np.zeros(n, dtype=bool)
-        if given is not None:
-            g = np.asarray(given, dtype=bool)
-            if g.shape != ts.shape:
-                msg = f'{name} must be 1-D with the length of t {ts.shape}, got {g.shape}'
-                raise ValueError(msg)
-            hit |= g
-        if limit is not None:
-            with np.errstate(invalid='ignore'):
-                hit |= np.abs(values) >= limit
-        bits[hit] |= bit
-    return ts, rate, residual, enc, bits
 
 
 class PaperEstimator:
@@ -370,7 +200,7 @@ class PaperEstimator:
     Args:
         period_s: Correction period Δt, s.
         method: ``'paper'`` (K = 1 − Δ1,i, Δ1,i = Δγ/∫ω_x dt, faithful) or ``'paper_exact'``
-            (Δ1,i = Δγ/ΔGS, K = 1/(1 + Δ1,i)); see the module notes.
+            (Δ1,i = Δγ/ΔGS, K = 1/(1 + Δ1,i)); see docs/models.md.
         dt: Sample period of the rate samples, s: ``rate[k]·dt`` is an increment.
         min_swept_angle: See ``DEFAULT_MIN_SWEPT_ANGLE``, rad.
         roll_rate_limit: Roll-gyro range, rad/s: |roll_rate| at or above it is an IMU
@@ -418,7 +248,7 @@ class PaperEstimator:
         self.min_swept_angle = float(min_swept_angle)
         self.roll_rate_limit = roll_rate_limit
         self.residual_rate_limit = residual_rate_limit
-        self._state = np.zeros(_S_SIZE)
+        self._state = np.zeros(iv.S_SIZE)
         self._k = 1.0
         self._received = 0
         self._intervals = 0
@@ -440,9 +270,9 @@ class PaperEstimator:
         s = self._state
         return {
             'samples': self._received,
-            'stamp_backwards': int(s[_S_BACKWARDS]),
-            'skipped_nonfinite': int(s[_S_NONFINITE_T]),
-            'gaps': int(s[_S_GAPS]),
+            'stamp_backwards': int(s[iv.S_BACKWARDS]),
+            'skipped_nonfinite': int(s[iv.S_NONFINITE_T]),
+            'gaps': int(s[iv.S_GAPS]),
             'intervals': self._intervals,
             'rejected': self._rejected,
         }
@@ -562,12 +392,7 @@ def paper_estimates(
         ValueError: Bad shapes or parameters, or dt None with fewer than 2 finite stamps.
     """
     if dt is None:
-        steps = np.diff(np.asarray(t, dtype=np.float64))
-        steps = steps[np.isfinite(steps) & (steps > 0.0)]
-        if steps.size == 0:
-            msg = 'dt cannot be inferred: t needs at least 2 increasing finite stamps'
-            raise ValueError(msg)
-        dt = float(np.median(steps))
+        dt = iv.sample_period(t)
     est = PaperEstimator(
         period_s,
         method,

@@ -32,8 +32,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.models.estimators import _GAP, _GIMBAL_SAT, IntervalEstimate
+from rollsf_ros.models.estimators import IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
+from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,

@@ -38,7 +38,7 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.models.alignment import ImuBridge, IntervalAverage
-from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.models.intervals import GAP_FACTOR
 from rollsf_ros.models.rotation import quat_rotate_inverse
 from rollsf_ros.nodes.base import (
     GraphNode,

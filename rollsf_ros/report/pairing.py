@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollsf_ros.models.alignment import TWO_PI, ImuBridge
-from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.models.intervals import GAP_FACTOR
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.estimators import GAP_FACTOR
+from rollsf_ros.models.intervals import GAP_FACTOR
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
 

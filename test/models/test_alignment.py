@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.models.alignment import GsAligner, ImuBridge, IntervalAverage
-from rollsf_ros.models.estimators import _GAP
+from rollsf_ros.models.intervals import _GAP
 from rollsf_ros.models.units import DEG
 
 W0 = 3600.0 * DEG

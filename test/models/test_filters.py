@@ -20,9 +20,7 @@ import pytest
 from scipy import stats
 
 from rollsf_ros.models.estimators import PaperEstimator
-from rollsf_ros.models.filters import (
-    MAX_INFLATION,
-    SEPARABLE_CORRELATION,
+from rollsf_ros.models.filter_config import (
     X_BIAS,
     X_DRIFT,
     X_ENC,
@@ -33,11 +31,15 @@ from rollsf_ros.models.filters import (
     X_ROLL,
     X_SF,
     X_TIME,
+    RollFilterConfig,
+    state_names,
+)
+from rollsf_ros.models.filters import (
+    MAX_INFLATION,
+    SEPARABLE_CORRELATION,
     FilterEstimate,
     KalmanRollEstimator,
-    RollFilterConfig,
     kalman_estimates,
-    state_names,
 )
 from rollsf_ros.models.units import DEG, PPM
 
@@ -446,26 +448,6 @@ def test_a_lane_without_aiding_gets_no_roll_correction() -> None:
 
 
 # --- configuration ---------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    ('field', 'value'),
-    [
-        ('period_s', 0.0),
-        ('encoder_cpr', 0),
-        ('encoder_harmonics', -1),
-        ('encoder_harmonics', 17),
-        ('sf_error_ppm', math.nan),
-        ('angle_random_walk_deg_rt_h', 0.0),
-        ('bias_dph', -1.0),
-        ('gimbal_gyro_range_dps', 0.0),
-        ('roll_gyro_range_dps', math.nan),
-        ('aid_roll', 1),
-    ],
-)
-def test_bad_configuration_is_rejected_by_name(field: str, value: object) -> None:
-    with pytest.raises(ValueError, match=field):
-        RollFilterConfig(**{field: value})  # type: ignore[arg-type]
 
 
 def test_bad_inputs_are_rejected() -> None:
