@@ -1,66 +1,13 @@
 """Monte Carlo over flights: the offline chain with the sensor errors drawn per flight.
 
-Each flight is one independent task: the run configuration with its own seeds, passed to
-:func:`rollsf_ros.scenario.simulate_offline` (truth → IMU → gimbal → estimator →
-strapdown, every lane the configuration names), reduced to a few numbers per lane at the
-last sample. The tasks run in this process, on a process pool
-(:class:`concurrent.futures.ProcessPoolExecutor`) or on Dask distributed (``client.map``:
-a local cluster, or a scheduler spanning several machines); the results do not depend on
-which, nor on the number of workers or the order in which flights finish.
-
-Random draws. Flight ``i`` of master seed ``s`` takes the child
-``numpy.random.SeedSequence(s).spawn(runs)[i]`` (the same for every ``runs > i``) and
-spawns three grandchildren from it: the IMU seed (``imu_simulator.seed``), the gimbal seed
-(``gimbal_simulator.seed``) and the roll-gyro scale-factor draw. Through those seeds the
-models draw, as in any run, the IMU turn-on biases, y/z scale-factor errors,
-misalignments, Gauss–Markov initial states and noise (:mod:`rollsf_ros.models.imu`), and
-the MEMS turn-on bias and scale-factor error, its noise and the encoder-error phases
-(:mod:`rollsf_ros.models.gimbal`), each from its 1σ figure. The roll-gyro SF error is
-a fixed value in the IMU model (so that a single run has the paper's 600 ppm); with
-``sf_mode='drawn'`` (the default) the configured ``roll_gyro_sf_error_ppm`` is read as the
-1σ figure it is in the paper and each flight uses ``σ·z``, ``z ~ N(0, 1)``;
-``sf_mode='fixed'`` keeps the configured value for every flight. Every flight row records
-its seeds and SF value, so ``rollsf run --set ...`` (row ``reproduce``) flies it again.
-
-A fixed seed list (``seeds``, ``rollsf montecarlo --seeds 1..20``) replaces the master
-seed: flight ``s`` of the list flies ``imu_simulator.seed = s`` and
-``gimbal_simulator.seed = s + 1`` (seed 1 is ``rollsf run``'s default pair 1/2), and with
-``sf_mode='drawn'`` its SF value is ``σ·z`` with ``z`` from
-``default_rng(SeedSequence(s).spawn(3)[2])``. These are the headline statistics: the same
-flights every time, so a figure moves only when the code does.
-
-Metrics per lane, at the last sample t_N (and over the flight where said):
-
-- final roll error, °: lane roll − true roll, both unwrapped (the accumulated error, like
-  the paper's Δγ_B; its value modulo 360° is the attitude error);
-- lateral (cross-track) position error, m: the horizontal error along the horizontal unit
-  vector left of the true track (ẑ × u, u the true horizontal velocity direction;
-  :mod:`rollsf_ros.models.metrics`, the same function as the run report's);
-- vertical position error, m: up component (ENU);
-- SF residual, ppm: the roll-rate scale error left after correction. For a lane that only
-  scales the roll gyro, ``K_N·(1 + Δ1_eff) − 1`` with the effective SF error
-  ``Δ1_eff = Σ measured Δθx / Σ true Δθx − 1`` over the flight (it holds the bias and
-  misalignment contributions at this spin rate, as the estimator sees them). For a lane
-  that also removes a roll-rate bias (a ``bias`` array on the lane, rad/s per sample), the
-  effective error over the last correction period, ``Σ(K·Δθx,meas − b·dt)/Σ Δθx,true − 1``.
-
-- largest roll error after the first correction, °: max |lane roll − true roll| over the
-  samples after the lane's first accepted interval (the whole flight for the raw lane);
-- drift left, %: ``100·that maximum / the raw lane's max |roll error| over the same
-  samples`` (drift removed = 100 − drift left): the worst the lane does after its first
-  correction, not its last sample (which an aided lane may hit near zero by chance); as a
-  share left, so that its median, p95 and worst read like the other errors';
-- roll NEES and 2σ coverage (Kalman lanes that aid the roll): at each accepted interval's
-  end the lane's true roll error just after the reset against the filter's own 1σ
-  (``roll_sigma``, which includes the GS drift it cannot see); pooled over the flights in
-  the summary's ``consistency`` (a consistent filter: NEES ≈ 1, coverage ≈ 95.4 %).
-
-Statistics per lane and metric over the flights: mean, sample standard deviation σ
-(n − 1) and RMS of the signed values; mean, median, 95th percentile (linear
-interpolation, ``numpy.percentile``) and maximum (worst) of the absolute values. The
-printed table shows the median, p95 and worst.
-
-Nothing here imports rclpy.
+Each flight is one independent task: the run configuration with its own seeds, flown by
+:func:`rollsf_ros.scenario.simulate_offline` (every lane the configuration names) and
+reduced to a few numbers per lane. The tasks run in this process, on a process pool or on
+Dask distributed; the results depend on none of these, nor on the order flights finish in.
+A flight's seeds come from a master seed (``SeedSequence(s).spawn(runs)[i]``) or from a
+fixed seed list (flight ``s`` flies ``imu_simulator.seed = s``, ``gimbal_simulator.seed =
+s + 1``: the headline statistics). The draws, the metrics and the statistics are defined
+in docs/results.md. Nothing here imports rclpy.
 """
 
 from __future__ import annotations

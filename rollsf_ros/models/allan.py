@@ -1,36 +1,8 @@
 """Overlapping Allan deviation and the noise terms read from it (IEEE Std 952-1997, Annex C).
 
-The Allan variance of a rate signal Ω sampled every ``dt`` is computed from its integral
-θ (angle for a gyro, velocity for an accelerometer), sampled at ``t_k = k·dt``::
-
-    σ²(τ) = Σ_k (θ[k+2m] − 2θ[k+m] + θ[k])² / (2 τ² (M − 2m)),   τ = m·dt
-
-over all M − 2m overlapping triples (IEEE 952 eq. C.9, the overlapping estimator). Each τ is
-one vectorised pass over the cumulative sum, so hours of 100 Hz data take a fraction of a
-second.
-
-On a log-log plot the common noise terms are straight lines (IEEE 952 Table C.1):
-
-- angle (velocity) random walk N: σ(τ) = N/√τ, slope −½, read at τ = 1 s;
-- rate random walk K: σ(τ) = K·√(τ/3), slope +½, read at τ = 3 s;
-- bias instability B (flicker noise): a flat floor σ = B·√(2 ln 2/π) ≈ 0.664·B.
-
-A first-order Gauss–Markov (GM) bias of standard deviation σ_GM and correlation time T_c is
-not flicker noise, but its Allan deviation has a flat top that stands in for the floor.
-IEEE 952 Annex C gives the exponentially correlated (Markov) term with driving-noise
-amplitude q_c; with q_c² = 2σ_GM²/T_c it reads::
-
-    σ²(τ) = (2 σ_GM² / u) · [1 − (3 − 4e^(−u) + e^(−2u)) / (2u)],   u = τ/T_c
-
-which peaks at τ ≈ 1.893·T_c with σ ≈ 0.6174·σ_GM (= 0.4365·q_c·√T_c, the "0.437" often
-quoted). This project models bias instability as
-a GM process and matches that peak to the flicker floor of the datasheet figure B::
-
-    0.6174·σ_GM = 0.6643·B   ⇒   σ_GM = 1.076·B
-
-(see :func:`gm_sigma_from_bias_instability`). The two readings of a datasheet's "bias
-instability (1σ)" — an Allan floor coefficient or the 1σ of a wandering bias — therefore
-differ by only 7.6 % here.
+One vectorised pass over the cumulative sum per τ; the estimator, the slopes of the noise
+terms and the Gauss–Markov reading of a datasheet's bias instability are in docs/models.md
+("Allan deviation").
 """
 
 from __future__ import annotations
