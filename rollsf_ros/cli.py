@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
 from rollsf_ros.models import budget as bd
+from rollsf_ros.models.checks import RangeError, check_range, interval
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
 if TYPE_CHECKING:
@@ -37,41 +38,29 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _number(
-    *, low: float | None = None, high: float | None = None, strict: bool = False
-) -> Callable[[str], float]:
-    """Argument type: a finite float in a range (low excluded when strict)."""
+def _number(lo: float, hi: float, *, lo_open: bool = False) -> Callable[[str], float]:
+    """Argument type: a finite float in a range, by :func:`~rollsf_ros.models.checks.check_range`.
+
+    argparse names the option (``argument --duration: must be ...``), so only the
+    requirement of the range error is kept.
+    """
 
     def parse(text: str) -> float:
         try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        ok = math.isfinite(value)
-        if ok and low is not None:
-            ok = value > low if strict else value >= low
-        if ok and high is not None:
-            ok = value <= high
-        if not ok:
-            bounds = []
-            if low is not None:
-                bounds.append(f'{">" if strict else ">="} {low:g}')
-            if high is not None:
-                bounds.append(f'<= {high:g}')
-            rng = ' ' + ' and '.join(bounds) if bounds else ''
-            msg = f'must be a finite number{rng}, got {text!r}'
-            raise argparse.ArgumentTypeError(msg)
-        return value
+            return check_range('', text, lo, hi, lo_open=lo_open)
+        except RangeError as e:
+            msg = f'must be {e.requirement}, got {text!r}'
+            raise argparse.ArgumentTypeError(msg) from None
 
     return parse
 
 
-_RATE_DPS = _number(low=0.0, strict=True, high=1e5)
-_RATE0_DPS = _number(low=0.0, high=1e5)
-_TIME_S = _number(low=0.0, strict=True, high=1e6)
-_PPM = _number(low=-1e5, high=1e5)
-_DPH = _number(low=0.0, high=1e6)
-_ARCMIN = _number(low=0.0, high=600.0)
+_RATE_DPS = _number(0.0, 1e5, lo_open=True)
+_RATE0_DPS = _number(0.0, 1e5)
+_TIME_S = _number(0.0, 1e6, lo_open=True)
+_PPM = _number(-1e5, 1e5)
+_DPH = _number(0.0, 1e6)
+_ARCMIN = _number(0.0, 600.0)
 
 
 EXIT_CODES = """exit codes:
@@ -293,11 +282,10 @@ def _integer(low: int, high: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
             value = int(text)
-        except ValueError:
-            value = low - 1
-        if not low <= value <= high:
-            msg = f'must be an integer in {low} … {high}, got {text!r}'
-            raise argparse.ArgumentTypeError(msg)
+            check_range('', value, low, high)
+        except ValueError:  # a RangeError too
+            msg = f'must be an integer in {interval(low, high)}, got {text!r}'
+            raise argparse.ArgumentTypeError(msg) from None
         return value
 
     return parse

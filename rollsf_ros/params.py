@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from rollsf_ros.models.checks import RangeError, check_range
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -128,15 +130,13 @@ class ParamSpec:
         if isinstance(value, bool) is not (want is bool) or not isinstance(value, want):
             msg = f'{where}: expected {_KINDS[want]}, got {value!r}; allowed: {self.allowed()}'
             raise ParameterError(msg)
-        if isinstance(value, float) and not math.isfinite(value):
-            msg = f'{where} = {value} is not finite; allowed: {self.allowed()}'
-            raise ParameterError(msg)
-        if isinstance(value, int | float) and not isinstance(value, bool) and (
-            (self.low is not None and value < self.low)
-            or (self.high is not None and value > self.high)
-        ):
-            msg = f'{where} = {value} is out of range; allowed: {self.allowed()}'
-            raise ParameterError(msg)
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            lo = -math.inf if self.low is None else self.low
+            hi = math.inf if self.high is None else self.high
+            try:
+                check_range(where, value, lo, hi, unit=self.unit)
+            except RangeError as e:
+                raise ParameterError(str(e)) from None
         if self.choices and value not in self.choices:
             msg = f'{where} = {value!r} is not allowed; allowed: {self.allowed()}'
             raise ParameterError(msg)

@@ -148,7 +148,7 @@ def test_module_entry_point() -> None:
     )
     assert bad.returncode == 2
     assert bad.stderr.splitlines() == [
-        "rollsf: error: argument --period-s: must be a finite number > 0 and <= 1e+06, got 'x'"
+        "rollsf: error: argument --period-s: must be a finite number in (0, 1000000], got 'x'"
     ]
     assert 'Traceback' not in bad.stderr
 

@@ -175,7 +175,7 @@ def test_set_reads_exponents_yaml_would_leave_as_strings() -> None:
         == 1000.0
     )
     assert error(sets=('imu_simulator.duration_s=nan',)) == (
-        'imu_simulator.duration_s = nan is not finite; allowed: 0.01 … 7200.0 s'
+        'imu_simulator.duration_s must be a finite number in [0.01, 7200] s, got nan'
     )
 
 
@@ -218,7 +218,7 @@ def test_set_keeps_integers_integers() -> None:
         ),
         (
             'imu_simulator.duration_s=-5',
-            'imu_simulator.duration_s = -5.0 is out of range; allowed: 0.01 … 7200.0 s',
+            'imu_simulator.duration_s must be in [0.01, 7200] s, got -5.0',
         ),
         (
             'imu_simulator.profile=corkscrew',
@@ -300,7 +300,7 @@ def test_a_missing_file(tmp_path: Path) -> None:
         ),
         (
             'gimbal_simulator:\n  ros__parameters:\n    friction_scale: .nan\n',
-            'gimbal_simulator.friction_scale = nan is not finite; allowed: 0.0 … 10000.0',
+            'gimbal_simulator.friction_scale must be a finite number in [0, 10000], got nan',
         ),
         (
             '/**/sins_integrator:\n  ros__parameters:\n    initial_position: [0, 0, 0]\n',

@@ -14,6 +14,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rollsf_ros.models.checks import check_integer, check_range
+
 FLICKER_FLOOR_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """Allan-deviation floor of flicker rate noise per unit bias instability B (IEEE 952, 0.664)."""
 
@@ -116,9 +118,7 @@ def log_tau_grid(n_samples: int, *, points_per_decade: int = 10) -> NDArray[np.i
     Raises:
         ValueError: Too few samples or a non-positive density.
     """
-    if points_per_decade < 1:
-        msg = f'points_per_decade must be an integer >= 1, got {points_per_decade}'
-        raise ValueError(msg)
+    check_integer('points_per_decade', points_per_decade, 1)
     m_max = n_samples // 2
     if m_max < 1:
         msg = f'an Allan deviation needs at least 2 samples, got {n_samples}'
@@ -155,9 +155,7 @@ def allan_deviation(
     Raises:
         ValueError: Bad ``dt``, ``kind``, shape, non-finite samples or τ out of the record.
     """
-    if not (math.isfinite(dt) and dt > 0.0):
-        msg = f'dt must be finite and > 0 s, got {dt}'
-        raise ValueError(msg)
+    check_range('dt', dt, 0.0, lo_open=True, unit='s')
     if kind not in ('rate', 'increment'):
         msg = f"kind must be 'rate' or 'increment', got {kind!r}"
         raise ValueError(msg)

@@ -32,6 +32,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
 FloatArray = TypeVar('FloatArray', float, NDArray[np.float64])
@@ -360,25 +361,25 @@ class BudgetInputs:
     gravity: float = G0
 
     def __post_init__(self) -> None:
-        _finite('sf_error', self.sf_error, low=-0.5, high=0.5)
-        _finite('spin_rate', self.spin_rate, low=0.0, strict=True)
+        check_range('sf_error', self.sf_error, -0.5, 0.5)
+        check_range('spin_rate', self.spin_rate, 0.0, lo_open=True)
         if not self.times:
             msg = 'times must hold at least one time'
             raise ValueError(msg)
         for v in self.times:
-            _finite('times', v, low=0.0, strict=True)
-        _finite('gs_bias_repeatability', self.gs_bias_repeatability, low=0.0)
-        _finite('gs_bias_stability', self.gs_bias_stability, low=0.0)
-        _finite('gs_sf_error', self.gs_sf_error, low=-0.5, high=0.5)
-        _finite('encoder_error', self.encoder_error, low=0.0, high=math.pi)
-        _finite('period', self.period, low=0.0, strict=True)
-        _finite('residual_rate', self.residual_rate, low=0.0)
+            check_range('times', v, 0.0, lo_open=True)
+        check_range('gs_bias_repeatability', self.gs_bias_repeatability, 0.0)
+        check_range('gs_bias_stability', self.gs_bias_stability, 0.0)
+        check_range('gs_sf_error', self.gs_sf_error, -0.5, 0.5)
+        check_range('encoder_error', self.encoder_error, 0.0, math.pi)
+        check_range('period', self.period, 0.0, lo_open=True)
+        check_range('residual_rate', self.residual_rate, 0.0)
         if not self.headline_spin_rates:
             msg = 'headline_spin_rates must hold at least one rate'
             raise ValueError(msg)
         for v in self.headline_spin_rates:
-            _finite('headline_spin_rates', v, low=0.0, strict=True)
-        _finite('gravity', self.gravity, low=0.0, strict=True)
+            check_range('headline_spin_rates', v, 0.0, lo_open=True)
+        check_range('gravity', self.gravity, 0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -728,29 +729,6 @@ def _paper_cols(times: tuple[float, ...]) -> Any:
         return tuple(float(by_time[t]) if t in by_time else None for t in times)
 
     return cols
-
-
-def _finite(
-    name: str,
-    value: float,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    strict: bool = False,
-) -> None:
-    ok = isinstance(value, int | float) and math.isfinite(value)
-    if ok and low is not None:
-        ok = value > low if strict else value >= low
-    if ok and high is not None:
-        ok = value <= high
-    if not ok:
-        rng = []
-        if low is not None:
-            rng.append(f'{">" if strict else ">="} {low:g}')
-        if high is not None:
-            rng.append(f'<= {high:g}')
-        msg = f'{name} must be a finite number {" and ".join(rng)}, got {value!r}'
-        raise ValueError(msg)
 
 
 # ---------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from rollsf_ros.models.checks import check_range
+from rollsf_ros.models.checks import check_integer, check_range
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
 __all__ = [
@@ -109,10 +109,7 @@ class EncoderConfig:
         Raises:
             ValueError: Naming the field and its allowed range.
         """
-        cpr = self.encoder_cpr
-        if not isinstance(cpr, int | np.integer) or isinstance(cpr, bool) or cpr < 1:
-            msg = f'encoder_cpr must be an integer >= 1, got {cpr!r}'
-            raise ValueError(msg)
+        check_integer('encoder_cpr', self.encoder_cpr, 1)
         check_range('encoder_error_arcmin', self.encoder_error_arcmin, 0.0, 10800.0)
         weights = self.encoder_error_harmonics
         if (
@@ -200,10 +197,7 @@ class GimbalConfig:
         check_range('torque_limit', self.torque_limit, 0.0, lo_open=True)
         check_range('loop_bandwidth_hz', self.loop_bandwidth_hz, 0.0, lo_open=True)
         check_range('integral_zero_hz', self.integral_zero_hz, 0.0, lo_open=True)
-        sub = self.substeps
-        if not isinstance(sub, int | np.integer) or isinstance(sub, bool) or sub < 1:
-            msg = f'substeps must be an integer >= 1, got {sub!r}'
-            raise ValueError(msg)
+        check_integer('substeps', self.substeps, 1)
         if not isinstance(self.mems, MemsGyroConfig):
             msg = f'mems must be a MemsGyroConfig, got {type(self.mems).__name__}'
             raise ValueError(msg)
@@ -518,8 +512,8 @@ class Gimbal:
     ) -> None:
         config.validate()
         check_range('dt', dt, 0.0, lo_open=True)
-        check_range('initial_roll_rate', float(initial_roll_rate), -math.inf)
-        check_range('initial_lateral_accel', float(initial_lateral_accel), -math.inf)
+        check_range('initial_roll_rate', initial_roll_rate)
+        check_range('initial_lateral_accel', initial_lateral_accel)
         h = dt / config.substeps
         if config.rate_gain / config.platform_inertia * h > 0.25:
             most = 0.25 / (2.0 * math.pi * config.loop_bandwidth_hz)

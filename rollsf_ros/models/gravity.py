@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.units import DEG, G0
 
 FloatArray = NDArray[np.float64]
@@ -67,14 +68,8 @@ class GravityModel:
         if self.model not in GRAVITY_MODELS:
             msg = f'model must be one of {GRAVITY_MODELS}, got {self.model!r}'
             raise ValueError(msg)
-        lat = float(self.latitude_deg)
-        if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
-            msg = f'latitude_deg must be in [-90, 90] deg, got {self.latitude_deg}'
-            raise ValueError(msg)
-        g = float(self.g_mps2)
-        if not (math.isfinite(g) and 0.0 < g <= 100.0):
-            msg = f'g_mps2 must be in (0, 100] m/s^2, got {self.g_mps2}'
-            raise ValueError(msg)
+        check_range('latitude_deg', self.latitude_deg, -90.0, 90.0, unit='deg')
+        check_range('g_mps2', self.g_mps2, 0.0, 100.0, lo_open=True, unit='m/s^2')
 
     @property
     def coefficients(self) -> tuple[float, float, float]:

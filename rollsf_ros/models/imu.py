@@ -19,6 +19,7 @@ from rollsf_ros.models.allan import (
     bias_instability_from_gm_sigma,
     gm_sigma_from_bias_instability,
 )
+from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0, PPM
 
 SQRT_HOUR = 60.0
@@ -56,23 +57,12 @@ class _Rule:
     allow_inf: bool = False
     unit: str = ''
 
-    def ok(self, v: float) -> bool:
-        if math.isnan(v) or (math.isinf(v) and not self.allow_inf):
-            return False
-        above = v > self.low if self.low_open else v >= self.low
-        return above and v <= self.high
-
-    def describe(self, factor: float, unit: str) -> str:
-        """The rule in the units of the caller (value_si = value·factor)."""
-        u = f' {unit}' if unit else ''
+    def check(self, name: str, value: object, factor: float, unit: str) -> float:
+        """``value`` in the caller's unit (value_si = value·factor) checked; returned in SI."""
         low, high = self.low / factor, self.high / factor
-        if math.isinf(self.low) and math.isinf(self.high):
-            return f'finite{u}'
-        if math.isinf(self.high):
-            op = '>' if self.low_open else '>='
-            tail = ' (inf = no limit)' if self.allow_inf else ', finite'
-            return f'{op} {low:g}{u}{tail}'
-        return f'in [{low:g}, {high:g}]{u}'
+        v = check_range(name, value, low, high, lo_open=self.low_open, unit=unit,
+                        allow_inf=self.allow_inf)
+        return v * factor
 
 
 _RULES: dict[str, _Rule] = {
@@ -126,14 +116,8 @@ def _checked_axes(
     if arr.shape != (3,):
         msg = f'{kind} {name} must be a number or 3 numbers (x, y, z), got shape {arr.shape}'
         raise ValueError(msg)
-    out = []
-    for axis, v in zip(AXES, arr.tolist(), strict=True):
-        si = v * factor
-        if not rule.ok(si):
-            allowed = rule.describe(factor, shown_unit)
-            msg = f'{kind} {name} ({axis} axis) must be {allowed}, got {v}'
-            raise ValueError(msg)
-        out.append(si)
+    out = [rule.check(f'{kind} {name} ({axis} axis)', v, factor, shown_unit)
+           for axis, v in zip(AXES, arr.tolist(), strict=True)]
     return (out[0], out[1], out[2])
 
 
@@ -156,26 +140,14 @@ def _checked_misalignment(kind: str, name: str, value: Any) -> Matrix3:
     rule = _RULES['misalignment']
     for i in range(3):
         for j in range(3):
-            if not rule.ok(float(arr[i, j])):
-                msg = (
-                    f'{kind} {name}[{i}][{j}] must be {rule.describe(1.0, "rad")}, got {arr[i, j]}'
-                )
-                raise ValueError(msg)
+            rule.check(f'{kind} {name}[{i}][{j}]', float(arr[i, j]), 1.0, 'rad')
     rows = [(float(r[0]), float(r[1]), float(r[2])) for r in arr]
     return (rows[0], rows[1], rows[2])
 
 
 def _checked_scalar(kind: str, field: str, name: str, value: Any, factor: float = 1.0) -> float:
     rule = _RULES[field]
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        msg = f'{kind} {name} must be a number, got {value!r}'
-        raise ValueError(msg) from None
-    if not rule.ok(v * factor):
-        msg = f'{kind} {name} must be {rule.describe(factor, _si_unit(kind, rule))}, got {v}'
-        raise ValueError(msg)
-    return v * factor
+    return rule.check(f'{kind} {name}', value, factor, _si_unit(kind, rule))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -455,10 +427,7 @@ class ImuConfig:
         if not isinstance(self.accel, SensorErrors) or self.accel.kind != 'accel':
             msg = f"accel must be a SensorErrors with kind='accel', got {self.accel!r}"
             raise ValueError(msg)
-        r = float(self.rate_hz)
-        if not (math.isfinite(r) and r > 0.0):
-            msg = f'rate_hz must be finite and > 0 Hz, got {self.rate_hz}'
-            raise ValueError(msg)
+        r = check_range('rate_hz', self.rate_hz, 0.0, lo_open=True, unit='Hz')
         object.__setattr__(self, 'rate_hz', r)
 
     @property
@@ -491,7 +460,7 @@ class ImuConfig:
         )
         return dataclasses.replace(self, gyro=gyro)
 
-    def check_range(
+    def check_measurement_range(
         self, *, max_rate: ArrayLike = 0.0, max_specific_force: ArrayLike = 0.0
     ) -> None:
         """Raise if the configured ranges cannot hold the flight's largest inputs.
@@ -522,7 +491,7 @@ class ImuConfig:
                     raise ValueError(msg)
 
     def check_truth(self, delta_theta_true: ArrayLike, delta_v_true: ArrayLike, dt: float) -> None:
-        """:meth:`check_range` for the largest average rates in a truth record.
+        """:meth:`check_measurement_range` for the largest average rates in a truth record.
 
         Args:
             delta_theta_true: True angle increments, (N+1, 3), rad.
@@ -536,7 +505,7 @@ class ImuConfig:
         dv = _as_increments('delta_v_true', delta_v_true)
         if dth.shape[0] == 0:
             return
-        self.check_range(
+        self.check_measurement_range(
             max_rate=np.max(np.abs(dth), axis=0) / dt,
             max_specific_force=np.max(np.abs(dv), axis=0) / dt,
         )
@@ -793,9 +762,7 @@ class ImuModel:
     ) -> None:
         if dt is None:
             dt = config.dt
-        if not (math.isfinite(dt) and dt > 0.0):
-            msg = f'dt must be finite and > 0 s, got {dt}'
-            raise ValueError(msg)
+        check_range('dt', dt, 0.0, lo_open=True, unit='s')
         if abs(dt * config.rate_hz - 1.0) > 1e-9:
             msg = (
                 f'dt = {dt} s does not match rate_hz = {config.rate_hz} Hz: dt must be '

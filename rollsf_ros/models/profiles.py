@@ -174,8 +174,8 @@ class FlightProfile:
                     f'spin_ramp, got {self.spin_rate_dps!r} and {self.spin_rate_end_dps!r}'
                 )
                 raise ValueError(msg)
-        check_range('initial_roll_deg', self.initial_roll_deg, -math.inf, math.inf)
-        check_range('heading_deg', self.heading_deg, -math.inf, math.inf)
+        check_range('initial_roll_deg', self.initial_roll_deg)
+        check_range('heading_deg', self.heading_deg)
         check_range('speed_mps', self.speed_mps, 0.0, 3000.0, unit='m/s')
         check_range('altitude_m', self.altitude_m, -1000.0, 50000.0, unit='m')
         beta = check_range('cone_half_angle_deg', self.cone_half_angle_deg, 0.0, 45.0, unit='deg')

@@ -13,6 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.gravity import GravityModel
 from rollsf_ros.models.rotation import (
     quat_from_rotvec,
@@ -131,9 +132,7 @@ class Strapdown:
         sculling: bool = True,
         earth_rate: bool = False,
     ) -> None:
-        if not (math.isfinite(dt) and dt > 0.0):
-            msg = f'dt must be a finite time > 0 s, got {dt!r}'
-            raise ValueError(msg)
+        check_range('dt', dt, 0.0, lo_open=True, unit='s')
         q = np.asarray(initial.quat_nb, dtype=np.float64).reshape(-1)
         v = np.asarray(initial.vel_n, dtype=np.float64).reshape(-1)
         p = np.asarray(initial.pos_n, dtype=np.float64).reshape(-1)
@@ -143,9 +142,8 @@ class Strapdown:
         if v.shape != (3,) or p.shape != (3,) or not np.all(np.isfinite(np.r_[v, p])):
             msg = 'initial.vel_n and initial.pos_n must be finite 3-vectors'
             raise ValueError(msg)
-        if not (math.isfinite(initial.t) and math.isfinite(initial.roll_unwrapped)):
-            msg = 'initial.t and initial.roll_unwrapped must be finite'
-            raise ValueError(msg)
+        check_range('initial.t', initial.t)
+        check_range('initial.roll_unwrapped', initial.roll_unwrapped)
         self.dt = float(dt)
         self.gravity = gravity
         self.coning = bool(coning)
@@ -262,10 +260,7 @@ class Strapdown:
         changed. A zero correction (a rejected interval) changes nothing: the error then
         keeps accumulating until a correction undoes all of it.
         """
-        d = float(delta_roll)
-        if not math.isfinite(d):
-            msg = f'delta_roll must be finite, got {delta_roll!r}'
-            raise ValueError(msg)
+        d = check_range('delta_roll', delta_roll)
         if d == 0.0:  # nothing corrected (a rejected interval): the error keeps its axes
             return
         s = self._s

@@ -207,7 +207,7 @@ def test_siimu02_figures() -> None:
     np.testing.assert_allclose(np.array(cfg.gyro.bias_instability) / DEG_PER_HOUR, 100.0)
     assert cfg.gyro.scale_factor_error[0] == 600.0 * PPM
     assert cfg.gyro.scale_factor_error_sigma[0] == 0.0
-    cfg.check_range(
+    cfg.check_measurement_range(
         max_rate=(5400.0 * DEG, 100.0 * DEG, 100.0 * DEG), max_specific_force=30.0 * G0
     )
     text = ImuModel(cfg, np.random.default_rng(0)).describe()
@@ -385,10 +385,10 @@ def test_bad_parameters_raise_naming_them(build: Callable[[], object], word: str
 def test_range_check_says_what_to_set() -> None:
     cfg = _config(SensorErrors.gyro(range_dps=2000.0), SensorErrors.accel(range_g=20.0))
     with pytest.raises(ValueError, match=r'gyro range_dps 2000 .*spin rate 3600 °/s.*>= 3600'):
-        cfg.check_range(max_rate=3600.0 * DEG)
+        cfg.check_measurement_range(max_rate=3600.0 * DEG)
     with pytest.raises(ValueError, match=r'accel range_g 20 on the z axis .*>= 30'):
-        cfg.check_range(max_specific_force=(0.0, 0.0, 30.0 * G0))
-    cfg.check_range(max_rate=1999.0 * DEG, max_specific_force=19.0 * G0)
+        cfg.check_measurement_range(max_specific_force=(0.0, 0.0, 30.0 * G0))
+    cfg.check_measurement_range(max_rate=1999.0 * DEG, max_specific_force=19.0 * G0)
     dth = np.zeros((11, 3))
     dth[1:, 0] = 3600.0 * DEG * 0.01
     with pytest.raises(ValueError, match='range_dps'):

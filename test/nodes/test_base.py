@@ -46,11 +46,11 @@ SPECS = (RATE, COUNT, MODE, FLAG, VEC, NAMES)
         (RATE, 12, 'n.rate_hz: expected a double, got the integer 12 (write 12.0)'),
         (RATE, 'fast', "n.rate_hz: expected a double, got 'fast'; allowed: 1.0 … 1000.0 Hz"),
         (RATE, True, 'n.rate_hz: expected a double, got True; allowed: 1.0 … 1000.0 Hz'),
-        (RATE, math.nan, 'n.rate_hz = nan is not finite; allowed: 1.0 … 1000.0 Hz'),
-        (RATE, -math.inf, 'n.rate_hz = -inf is not finite; allowed: 1.0 … 1000.0 Hz'),
-        (RATE, 0.5, 'n.rate_hz = 0.5 is out of range; allowed: 1.0 … 1000.0 Hz'),
-        (RATE, 1000.5, 'n.rate_hz = 1000.5 is out of range; allowed: 1.0 … 1000.0 Hz'),
-        (COUNT, 0, 'n.encoder_cpr = 0 is out of range; allowed: 1 … 1000000 CPR'),
+        (RATE, math.nan, 'n.rate_hz must be a finite number in [1, 1000] Hz, got nan'),
+        (RATE, -math.inf, 'n.rate_hz must be a finite number in [1, 1000] Hz, got -inf'),
+        (RATE, 0.5, 'n.rate_hz must be in [1, 1000] Hz, got 0.5'),
+        (RATE, 1000.5, 'n.rate_hz must be in [1, 1000] Hz, got 1000.5'),
+        (COUNT, 0, 'n.encoder_cpr must be in [1, 1000000] CPR, got 0'),
         (
             COUNT,
             2500.0,
@@ -192,13 +192,16 @@ def test_declare_parameters_gives_the_defaults_and_overrides(ros_context: Contex
         ),
         (
             Parameter('rate_hz', value=5000.0),
-            'n.rate_hz = 5000.0 is out of range; allowed: 1.0 … 1000.0 Hz',
+            'n.rate_hz must be in [1, 1000] Hz, got 5000.0',
         ),
-        (Parameter('rate_hz', value=math.nan), 'n.rate_hz = nan is not finite'),
+        (
+            Parameter('rate_hz', value=math.nan),
+            'n.rate_hz must be a finite number in [1, 1000] Hz, got nan',
+        ),
         (Parameter('encoder_cpr', value='many'), "n.encoder_cpr: expected an integer, got 'many'"),
         (
             Parameter('encoder_cpr', value=-1),
-            'n.encoder_cpr = -1 is out of range; allowed: 1 … 1000000 CPR',
+            'n.encoder_cpr must be in [1, 1000000] CPR, got -1',
         ),
         (Parameter('method', value='kalman'), "n.method = 'kalman' is not allowed"),
         (Parameter('coning', value=1), 'n.coning: expected a bool, got 1'),
@@ -284,13 +287,13 @@ def test_run_node_reports_a_parameter_error_in_one_line(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     def factory() -> GraphNode:
-        msg = 'imu_simulator.duration_s = -1.0 is out of range; allowed: 0.01 … 7200.0 s'
+        msg = 'imu_simulator.duration_s must be in [0.01, 7200] s, got -1.0'
         raise ParameterError(msg)
 
     assert run_node(factory, args=['--ros-args']) == 2
     err = capsys.readouterr().err
     assert err.splitlines() == [
-        'error: imu_simulator.duration_s = -1.0 is out of range; allowed: 0.01 … 7200.0 s'
+        'error: imu_simulator.duration_s must be in [0.01, 7200] s, got -1.0'
     ]
 
 

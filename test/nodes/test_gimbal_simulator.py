@@ -155,7 +155,7 @@ def test_a_stamp_going_backwards_is_skipped(bench: Bench) -> None:
     [
         (
             {'encoder_cpr': 0},
-            'gimbal_simulator.encoder_cpr = 0 is out of range; allowed: 1 … 1000000 CPR',
+            'gimbal_simulator.encoder_cpr must be in [1, 1000000] CPR, got 0',
         ),
         (
             {'encoder_cpr': 2500.0},
@@ -163,16 +163,16 @@ def test_a_stamp_going_backwards_is_skipped(bench: Bench) -> None:
         ),
         (
             {'friction_scale': -1.0},
-            'gimbal_simulator.friction_scale = -1.0 is out of range; allowed: 0.0 … 10000.0',
+            'gimbal_simulator.friction_scale must be in [0, 10000], got -1.0',
         ),
         (
             {'encoder_error_arcmin': math.nan},
-            'gimbal_simulator.encoder_error_arcmin = nan is not finite; allowed: 0.0 … 600.0 '
-            'arcmin',
+            'gimbal_simulator.encoder_error_arcmin must be a finite number in [0, 600] '
+            'arcmin, got nan',
         ),
         (
             {'output_rate_hz': math.inf},
-            'gimbal_simulator.output_rate_hz = inf is not finite; allowed: 1.0 … 1000.0 Hz',
+            'gimbal_simulator.output_rate_hz must be a finite number in [1, 1000] Hz, got inf',
         ),
     ],
 )

@@ -159,11 +159,11 @@ def make(bench: Bench, **params: Any) -> ImuSimulator:
     [
         (
             {'duration_s': math.nan},
-            'imu_simulator.duration_s = nan is not finite; allowed: 0.01 … 7200.0 s',
+            'imu_simulator.duration_s must be a finite number in [0.01, 7200] s, got nan',
         ),
         (
             {'duration_s': -1.0},
-            'imu_simulator.duration_s = -1.0 is out of range; allowed: 0.01 … 7200.0 s',
+            'imu_simulator.duration_s must be in [0.01, 7200] s, got -1.0',
         ),
         (
             {'duration_s': 12},
@@ -171,7 +171,7 @@ def make(bench: Bench, **params: Any) -> ImuSimulator:
         ),
         (
             {'spin_rate_dps': 1e6},
-            'imu_simulator.spin_rate_dps = 1000000.0 is out of range; allowed: 0.0 … 20000.0 °/s',
+            'imu_simulator.spin_rate_dps must be in [0, 20000] °/s, got 1000000.0',
         ),
         (
             {'profile': 'corkscrew'},

@@ -371,9 +371,12 @@ def test_an_inconsistent_kalman_lane_says_so_on_diagnostics(bench: Bench) -> Non
     [
         (
             {'period_s': 0.0},
-            'sf_corrector.period_s = 0.0 is out of range; allowed: 0.01 … 3600.0 s',
+            'sf_corrector.period_s must be in [0.01, 3600] s, got 0.0',
         ),
-        ({'period_s': math.nan}, 'sf_corrector.period_s = nan is not finite'),
+        (
+            {'period_s': math.nan},
+            'sf_corrector.period_s must be a finite number in [0.01, 3600] s, got nan',
+        ),
         (
             {'period_s': 5},
             'sf_corrector.period_s: expected a double, got the integer 5 (write 5.0)',
@@ -385,8 +388,7 @@ def test_an_inconsistent_kalman_lane_says_so_on_diagnostics(bench: Bench) -> Non
         ),
         (
             {'gimbal_gyro_range_dps': -300.0},
-            'sf_corrector.gimbal_gyro_range_dps = -300.0 is out of range; allowed: 1.0 … '
-            '100000.0 °/s',
+            'sf_corrector.gimbal_gyro_range_dps must be in [1, 100000] °/s, got -300.0',
         ),
     ],
 )

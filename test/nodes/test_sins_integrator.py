@@ -448,14 +448,14 @@ def test_a_bad_first_sample_does_not_set_the_sample_interval(bench: Bench) -> No
             {'initial_velocity': [0.0, math.nan, 0.0]},
             'sins_integrator.initial_velocity = [0.0, nan, 0.0] holds a value that is not finite',
         ),
-        ({'initial_roll': math.inf}, 'sins_integrator.initial_roll = inf is not finite'),
+        ({'initial_roll': math.inf}, 'sins_integrator.initial_roll must be a finite number'),
         (
             {'correction_period_s': 0.0},
-            'sins_integrator.correction_period_s = 0.0 is out of range; allowed: 0.01 … 3600.0 s',
+            'sins_integrator.correction_period_s must be in [0.01, 3600] s, got 0.0',
         ),
         (
             {'output_rate_hz': 0.5},
-            'sins_integrator.output_rate_hz = 0.5 is out of range; allowed: 1.0 … 1000.0 Hz',
+            'sins_integrator.output_rate_hz must be in [1, 1000] Hz, got 0.5',
         ),
         ({'use_correction': 1}, 'sins_integrator.use_correction: expected a bool, got 1'),
         ({'gravity_model': 'flat'}, "sins_integrator.gravity_model = 'flat' is not allowed"),
