@@ -29,6 +29,117 @@ GYRO_PERIOD_STEPS = 9
 """Stamp steps of the platform gyro whose median is taken as its sample interval."""
 
 
+# -- the alignment rules, one implementation for the estimator and the report ---------------
+
+
+def lost_samples(step_ns: int, dt_ns: int) -> int:
+    """Samples lost in a stamp step of a stream sampled every ``dt_ns``.
+
+    A step longer than ``GAP_FACTOR`` intervals holds ``round(step/dt) − 1`` lost samples
+    (at least one); a shorter one none (stamp jitter).
+    """
+    return max(round(step_ns / dt_ns) - 1, 1) if step_ns > GAP_FACTOR * dt_ns else 0
+
+
+def gyro_sample_interval(stamp_ns: IntArray) -> int:
+    """The platform gyro's sample interval h: the median of its first stamp steps, ns."""
+    return int(np.median(np.diff(stamp_ns[:GYRO_PERIOD_STEPS + 1])))
+
+
+def platform_angle_steps(
+    step_ns: IntArray, rate_before: FloatArray, rate: FloatArray, h_ns: int
+) -> tuple[FloatArray, IntArray]:
+    """The platform's inertial angle Φ swept over each stamp step of its gyro, rad.
+
+    A sample is the average rate over its own window ``(t − h, t]``; the rest of a longer
+    step (lost samples) is bridged with the mean of the rates either side.
+
+    Args:
+        step_ns: Stamp steps, ns.
+        rate_before: The rate of the sample that opens each step, rad/s.
+        rate: The rate of the sample that closes it, rad/s.
+        h_ns: The gyro's sample interval (:func:`gyro_sample_interval`), ns.
+
+    Returns:
+        Φ's increment over each step, and the part of the step the closing sample covers.
+    """
+    cover = np.minimum(step_ns, h_ns)
+    mean = 0.5 * (rate_before + rate)
+    inc: FloatArray = rate * (cover * 1e-9) + mean * ((step_ns - cover) * 1e-9)
+    return inc, cover
+
+
+def platform_angle_at(
+    stamp_ns: IntArray, rate: FloatArray, phi: FloatArray, cover: IntArray, t: IntArray
+) -> FloatArray:
+    """Φ(t) between the gyro's samples (:func:`platform_angle_steps`), extrapolated past them.
+
+    Args:
+        stamp_ns: Gyro stamps, ns.
+        rate: Its rates, rad/s.
+        phi: Φ at the stamps, rad.
+        cover: The part of the step before each stamp its sample covers, ns.
+        t: Where Φ is wanted, ns.
+    """
+    j = np.searchsorted(stamp_ns, t, side='left')
+    out = np.empty(t.size)
+    before = j == 0
+    after = j >= stamp_ns.size
+    inside = ~(before | after)
+    if np.any(before):
+        r1 = rate[1] if rate.size > 1 else 0.0
+        out[before] = phi[0] - r1 * ((stamp_ns[0] - t[before]) * 1e-9)
+    if np.any(after):
+        out[after] = phi[-1] + rate[-1] * ((t[after] - stamp_ns[-1]) * 1e-9)
+    ji = j[inside]
+    ti = t[inside]
+    start = stamp_ns[ji] - cover[ji]
+    in_window = ti >= start
+    mean = 0.5 * (rate[ji - 1] + rate[ji])
+    out[inside] = np.where(
+        in_window, phi[ji] - rate[ji] * ((stamp_ns[ji] - ti) * 1e-9),
+        phi[ji - 1] + mean * ((ti - stamp_ns[ji - 1]) * 1e-9))
+    return out
+
+
+def sins_roll_at(
+    stamp_ns: IntArray, roll: FloatArray, rate: FloatArray, t: IntArray
+) -> FloatArray:
+    """Γ(t), the raw SINS roll between its samples: linear in each (its average rate).
+
+    Past either end, extrapolated with the first (last) interval's rate.
+
+    Args:
+        stamp_ns: Interval ends, ns (the first: the start of the first interval).
+        roll: Γ there, rad.
+        rate: The rate of the interval ending at each stamp, rad/s (the first unused).
+        t: Where Γ is wanted, ns.
+    """
+    i = np.clip(np.searchsorted(stamp_ns, t, side='left'), 1, stamp_ns.size - 1)
+    i[t > stamp_ns[-1]] = stamp_ns.size - 1
+    out: FloatArray = roll[i] - rate[i] * ((stamp_ns[i] - t) * 1e-9)
+    return out
+
+
+def encoder_turns(d_raw: FloatArray, d_gamma: FloatArray, turns0: float = 0.0) -> FloatArray:
+    """Whole turns to take off each encoder reading, unwrapped against the SINS.
+
+    The platform is still, so the encoder angle changes as −dγ_B: each step's turn count
+    is the whole turns by which the reading's change misses that (never the nearest turn
+    of the reading alone: a 50 ms hole at 3600 °/s is half a turn).
+
+    Args:
+        d_raw: Change of the raw (wrapped or not) reading over each step, rad.
+        d_gamma: Change of the raw SINS roll γ_B over the same steps, rad.
+        turns0: Turns before the first step.
+
+    Returns:
+        The turns at the end of each step.
+    """
+    out: FloatArray = turns0 + np.cumsum(np.floor((d_raw + d_gamma) / TWO_PI + 0.5))
+    return out
+
+
 @dataclass(frozen=True)
 class BridgedImu:
     """IMU samples on a grid without holes.
@@ -105,8 +216,7 @@ class ImuBridge:
                     continue
                 if self.dt_ns is None:
                     self.dt_ns = step
-                elif step > GAP_FACTOR * self.dt_ns:
-                    lost = max(round(step / self.dt_ns) - 1, 1)
+                elif lost := lost_samples(step, self.dt_ns):
                     long = step - self.dt_ns > self.max_bridge_ns
                     self.gaps += 1
                     self.bridged += lost
@@ -348,11 +458,7 @@ class GsAligner:
 
     def _sins_roll(self, t: IntArray) -> FloatArray:
         """Γ(t): the raw SINS roll, linear within each IMU sample (its average rate)."""
-        ht = self._ht
-        i = np.clip(np.searchsorted(ht, t, side='left'), 1, ht.size - 1)
-        after = t > ht[-1]
-        i[after] = ht.size - 1
-        return self._hg[i] - self._hr[i] * ((ht[i] - t) * 1e-9)
+        return sins_roll_at(self._ht, self._hg, self._hr, t)
 
     # -- placing gimbal readings -------------------------------------------------------
 
@@ -373,7 +479,7 @@ class GsAligner:
         # dθ ≈ −dγ_B), so that a gap of any length keeps its turns
         d_raw = np.diff(np.concatenate(([raw_prev], raw)))
         d_gamma = np.diff(np.concatenate(([gamma_prev], gamma)))
-        turns = turns_prev + np.cumsum(np.floor((d_raw + d_gamma) / TWO_PI + 0.5))
+        turns = encoder_turns(d_raw, d_gamma, turns_prev)
         th = raw - TWO_PI * turns
         self._enc_prev = (float(raw[-1]), float(turns[-1]), float(gamma[-1]))
         self._et = np.concatenate((self._et, t))
@@ -391,7 +497,7 @@ class GsAligner:
         if self._gyro_h is None:
             if self._gt.size <= GYRO_PERIOD_STEPS and not (final and self._gt.size > 1):
                 return
-            self._gyro_h = int(np.median(np.diff(self._gt[:GYRO_PERIOD_STEPS + 1])))
+            self._gyro_h = gyro_sample_interval(self._gt)
         # Φ at the stamps not yet integrated
         done = self._gphi.size
         if done == 0:
@@ -400,39 +506,13 @@ class GsAligner:
             done = 1
         if done >= self._gt.size:
             return
-        step = np.diff(self._gt[done - 1:])
-        cover = np.minimum(step, self._gyro_h)
-        rate = self._gr[done:]
-        mean = 0.5 * (self._gr[done - 1:-1] + rate)
-        inc = rate * (cover * 1e-9) + mean * ((step - cover) * 1e-9)
+        inc, cover = platform_angle_steps(
+            np.diff(self._gt[done - 1:]), self._gr[done - 1:-1], self._gr[done:], self._gyro_h)
         phi = np.cumsum(np.concatenate(([self._gphi[-1]], inc)))[1:]
         self._gphi = np.concatenate((self._gphi, phi))
         self._gcover = np.concatenate((self._gcover, cover))
 
     # -- the reference at the IMU stamps -----------------------------------------------
-
-    def _phi(self, t: IntArray) -> FloatArray:
-        """Φ(t) from the gyro's piecewise-constant rate (extrapolated past its ends)."""
-        gt, gr, phi, cover = self._gt, self._gr, self._gphi, self._gcover
-        j = np.searchsorted(gt, t, side='left')
-        out = np.empty(t.size)
-        before = j == 0
-        after = j >= gt.size
-        inside = ~(before | after)
-        if np.any(before):
-            r1 = gr[1] if gr.size > 1 else 0.0
-            out[before] = phi[0] - r1 * ((gt[0] - t[before]) * 1e-9)
-        if np.any(after):
-            out[after] = phi[-1] + gr[-1] * ((t[after] - gt[-1]) * 1e-9)
-        ji = j[inside]
-        ti = t[inside]
-        start = gt[ji] - cover[ji]
-        in_window = ti >= start
-        mean = 0.5 * (gr[ji - 1] + gr[ji])
-        out[inside] = np.where(
-            in_window, phi[ji] - gr[ji] * ((gt[ji] - ti) * 1e-9),
-            phi[ji - 1] + mean * ((ti - gt[ji - 1]) * 1e-9))
-        return out
 
     def pop(self, *, final: bool = False) -> AlignedSamples:
         """Every IMU stamp whose GS reference is now known (or given up on).
@@ -474,7 +554,7 @@ class GsAligner:
         else:
             missing[:] = True
         if self._gt.size > 1 and self._gyro_h is not None:
-            phi = self._phi(t)
+            phi = platform_angle_at(self._gt, self._gr, self._gphi, self._gcover, t)
             missing |= self._gyro_gap(t)
         else:
             missing[:] = True

@@ -30,8 +30,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rollsf_ros.models.alignment import TWO_PI, ImuBridge
-from rollsf_ros.models.intervals import GAP_FACTOR
+from rollsf_ros.models.alignment import (
+    TWO_PI,
+    ImuBridge,
+    encoder_turns,
+    gyro_sample_interval,
+    lost_samples,
+    platform_angle_at,
+    platform_angle_steps,
+    sins_roll_at,
+)
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -97,10 +105,10 @@ def imu_intervals(imu: TopicData) -> Intervals:
         msg = f'{imu.topic}: {len(ns)} sample(s), no sample period'
         raise ValueError(msg)
     steps = np.diff(ns)
-    period = int(np.median(steps))
+    period = max(int(np.median(steps)), 1)  # ≥ 1 ns: mostly repeated stamps, no division by 0
     own = np.concatenate(([period], steps))
-    gap = own > GAP_FACTOR * period
-    missing = np.where(gap, np.rint(own / period).astype(np.int64) - 1, 0)
+    missing = np.array([lost_samples(s, period) for s in own.tolist()], dtype=np.int64)
+    gap = missing > 0
     length = np.where(gap, period, own)
     return Intervals(ns - length, ns, imu['angular_velocity'][:, 0], gap, missing)
 
@@ -206,34 +214,39 @@ def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDAr
 class GsReference:
     """The GS roll reference γ_GS = Φ − θ (METHOD.md Fig. 2), readable at any stamp.
 
-    Built on each gimbal stream's own stamps: Φ, the platform's inertial angle, on the
-    platform gyro's; d = θ + γ_B, the encoder reading plus the raw SINS roll (which changes
-    slowly: the platform is still), on the encoder's. Between readings both are linear, so
-    that the SINS carries the encoder angle's fast change and the encoder its level, as in
-    the estimator.
+    Built on each gimbal stream's own stamps, read between them as the estimator's
+    :class:`~rollsf_ros.models.alignment.GsAligner` reads them: Φ, the platform's inertial
+    angle, on the platform gyro's (:func:`~rollsf_ros.models.alignment.platform_angle_at`);
+    d = θ + γ_B, the encoder reading plus the raw SINS roll (which changes slowly: the
+    platform is still), on the encoder's, linear between readings, so that the SINS
+    carries the encoder angle's fast change and the encoder its level.
 
     Attributes:
         gyro_ns: Platform gyro stamps, ns.
+        gyro_rate: Its rates, rad/s.
         phi: Φ at them, rad.
+        gyro_cover: The part of the step before each stamp its sample covers, ns.
         gyro_bad: Per gyro step ``(gyro_ns[j], gyro_ns[j + 1]]``: Φ not known there (a
-            saturated sample, or a gap longer than ``max_gap_s``).
+            saturated sample, or a bridged part longer than ``max_gap_s``).
         enc_ns: Encoder stamps (finite readings), ns.
         level: d = θ + γ_B at them, rad (θ unwrapped against the SINS).
         enc_bad: Per encoder step: a gap longer than ``max_gap_s``.
         sins_ns: Knots of the raw SINS roll γ_B (the interval ends, after the first start).
         sins: γ_B there, rad (0 at the first).
-        rate_edges: The SINS rate at the first and last interval (extrapolation), rad/s.
+        sins_rate: The SINS rate of the interval ending at each knot, rad/s.
     """
 
     gyro_ns: NDArray[np.int64]
+    gyro_rate: NDArray[np.float64]
     phi: NDArray[np.float64]
+    gyro_cover: NDArray[np.int64]
     gyro_bad: NDArray[np.bool_]
     enc_ns: NDArray[np.int64]
     level: NDArray[np.float64]
     enc_bad: NDArray[np.bool_]
     sins_ns: NDArray[np.int64]
     sins: NDArray[np.float64]
-    rate_edges: tuple[float, float]
+    sins_rate: NDArray[np.float64]
 
     def sins_roll(self, when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         """γ_B, the raw SINS roll: linear in each interval, extrapolated past its ends.
@@ -241,16 +254,13 @@ class GsReference:
         A gimbal reading just outside the IMU's span is still placed right (a clamped γ_B
         would put its d up to a sample's 3.6° off and spoil the first interval's GS).
         """
-        out = at(self.sins_ns, self.sins, when_ns)
-        before, after = when_ns < self.sins_ns[0], when_ns > self.sins_ns[-1]
-        out[before] += self.rate_edges[0] * (when_ns[before] - self.sins_ns[0]) * 1e-9
-        out[after] += self.rate_edges[1] * (when_ns[after] - self.sins_ns[-1]) * 1e-9
-        return out
+        return sins_roll_at(self.sins_ns, self.sins, self.sins_rate, when_ns)
 
     def __call__(self, when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         """γ_GS at the stamps (within both gimbal streams' spans), rad."""
         theta = at(self.enc_ns, self.level, when_ns) - self.sins_roll(when_ns)
-        return at(self.gyro_ns, self.phi, when_ns) - theta
+        phi = platform_angle_at(self.gyro_ns, self.gyro_rate, self.phi, self.gyro_cover, when_ns)
+        return phi - theta
 
     def valid(self, iv: Intervals) -> NDArray[np.bool_]:
         """Intervals over which the reference is known: inside both spans, no bad step."""
@@ -265,13 +275,13 @@ def gs_reference(
 ) -> GsReference | None:
     """The GS reference from `/gimbal/imu` and `/gimbal/joint_states`, guided by the SINS.
 
-    As :class:`~rollsf_ros.models.alignment.GsAligner` builds it (without its calibrated
-    time offset, which a bag does not record): a platform gyro sample is the average rate
-    over its own sample interval h, and a longer step (lost samples) is bridged with the
-    mean of the two rates either side; the encoder is unwrapped by whole turns against the
-    SINS-predicted change (dθ ≈ −dγ_B), never by the nearest turn, since a 50 ms hole at
-    3600 °/s is half a turn, where nearest-turn unwrapping is a coin toss. Non-finite
-    readings count as lost. What cannot be bridged is marked: a step longer than
+    As :class:`~rollsf_ros.models.alignment.GsAligner` builds it, with its rules (without
+    its calibrated time offset, which a bag does not record): the platform gyro's lost
+    samples bridged (:func:`~rollsf_ros.models.alignment.platform_angle_steps`, its sample
+    interval :func:`~rollsf_ros.models.alignment.gyro_sample_interval`), the encoder
+    unwrapped by whole turns against the SINS-predicted change
+    (:func:`~rollsf_ros.models.alignment.encoder_turns`). Non-finite readings count as
+    lost. What cannot be bridged is marked: a step whose bridged part is longer than
     ``max_gap_s`` (the estimator rejects those too), and a gyro step whose rate is at or
     above the range ``limit`` (the clipped rate misses the platform's motion).
 
@@ -295,26 +305,17 @@ def gs_reference(
     if len(g_ns) < 2 or len(j_ns) < 2 or not len(iv):
         return None
     g_step = np.diff(g_ns)
-    cover = np.minimum(g_step, int(np.median(g_step)))
-    mean = 0.5 * (rate[:-1] + rate[1:])
-    phi = np.concatenate(
-        ([0.0], np.cumsum((rate[1:] * cover + mean * (g_step - cover)) * 1e-9))
-    )
+    inc, cover = platform_angle_steps(g_step, rate[:-1], rate[1:], gyro_sample_interval(g_ns))
     saturated = np.abs(rate) >= limit
     # a bridged step uses the rate before it too
-    g_bad = saturated[1:] | ((g_step > cover) & saturated[:-1]) | (g_step > max_gap_ns)
+    g_bad = saturated[1:] | ((g_step > cover) & saturated[:-1]) | (g_step - cover > max_gap_ns)
     sins_ns = np.concatenate((iv.start_ns[:1], iv.end_ns))
     sins = np.concatenate(([0.0], np.cumsum(iv.rate * iv.dt)))
-    partial = GsReference(
-        g_ns, phi, g_bad, j_ns, raw, np.zeros(0, dtype=bool), sins_ns, sins,
-        (float(iv.rate[0]), float(iv.rate[-1])),
-    )
-    gamma = partial.sins_roll(j_ns)
-    turns = np.concatenate(
-        ([0.0], np.cumsum(np.floor((np.diff(raw) + np.diff(gamma)) / TWO_PI + 0.5)))
-    )
-    level = raw - TWO_PI * turns + gamma
+    sins_rate = np.concatenate((iv.rate[:1], iv.rate))
+    gamma = sins_roll_at(sins_ns, sins, sins_rate, j_ns)
+    turns = np.concatenate(([0.0], encoder_turns(np.diff(raw), np.diff(gamma))))
     return GsReference(
-        g_ns, phi, g_bad, j_ns, level, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
-        partial.rate_edges,
+        g_ns, rate, np.concatenate(([0.0], np.cumsum(inc))), np.concatenate(([0], cover)),
+        g_bad, j_ns, raw - TWO_PI * turns + gamma, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
+        sins_rate,
     )

@@ -14,9 +14,19 @@ import math
 import numpy as np
 import pytest
 
-from rollsf_ros.models.alignment import GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.bag import TopicData
+from rollsf_ros.models.alignment import (
+    GsAligner,
+    ImuBridge,
+    IntervalAverage,
+    encoder_turns,
+    lost_samples,
+    platform_angle_at,
+    platform_angle_steps,
+)
 from rollsf_ros.models.intervals import _GAP
 from rollsf_ros.models.units import DEG
+from rollsf_ros.report.pairing import at, bridged_intervals, gs_reference
 
 W0 = 3600.0 * DEG
 A, OMEGA = 0.5, 2.0 * math.pi * 0.7  # wobble of the spin: ±0.5 rad at 0.7 Hz
@@ -197,3 +207,77 @@ def test_a_bridged_vector_fixed_in_space_keeps_its_length_and_direction() -> Non
     assert np.array_equal(out.stamp_ns, stamps)
     assert out.samples == pytest.approx(rows, abs=1e-9)
     assert list(out.bridged) == [False, False, True, True, False, False, False]
+
+
+# ------------------------------------------------- the rules, as the report uses them
+
+
+def test_lost_samples_in_a_step() -> None:
+    dt = 1_000_000
+    assert [lost_samples(s, dt) for s in (1_000_000, 1_400_000, 1_500_000)] == [0, 0, 0]
+    assert lost_samples(1_600_000, dt) == 1  # round(1.6) − 1
+    assert lost_samples(2_000_000, dt) == 1
+    assert lost_samples(50_400_000, dt) == 49
+
+
+def test_the_encoder_keeps_its_turns_across_half_a_turn_lost() -> None:
+    # a still platform on a body at 3600 °/s, read every 0.5 ms with a 50 ms hole (half a
+    # turn, where the nearest-turn unwrap is a coin toss): θ + γ_B stays 0
+    t = np.concatenate((np.arange(0, 0.2, 5e-4), np.arange(0.25, 0.4, 5e-4)))
+    g = W0 * t
+    raw = np.mod(-g, 2.0 * math.pi)
+    turns = np.concatenate(([0.0], encoder_turns(np.diff(raw), np.diff(g))))
+    assert np.max(np.abs(raw - 2.0 * math.pi * turns + g - raw[0])) < 1e-9
+    nearest = np.unwrap(raw)
+    assert np.max(np.abs(nearest + g - raw[0])) > 1.0  # what the SINS guide is for
+
+
+def test_a_lost_gyro_sample_is_bridged_with_the_mean_rate() -> None:
+    h = 2_000_000
+    ns = np.array([0, 2, 4, 8, 10], dtype=np.int64) * 1_000_000  # the sample at 6 ms lost
+    rate = np.array([0.0, 1.0, 1.0, 3.0, 3.0])
+    inc, cover = platform_angle_steps(np.diff(ns), rate[:-1], rate[1:], h)
+    assert cover.tolist() == [h] * 4
+    # the lost 2 ms at the mean (1 + 3)/2, then the closing sample's own 2 ms at 3
+    assert inc == pytest.approx([2e-3, 2e-3, 2e-3 * 2.0 + 2e-3 * 3.0, 6e-3], abs=1e-15)
+    p = np.concatenate(([0.0], np.cumsum(inc)))
+    c = np.concatenate(([0], cover))
+    at = platform_angle_at(ns, rate, p, c, np.array([5, 6, 7, 12], dtype=np.int64) * 1_000_000)
+    assert at == pytest.approx([4e-3 + 2e-3, 14e-3 - 6e-3, 14e-3 - 3e-3, 20e-3 + 6e-3], abs=1e-15)
+
+
+def _topic(name: str, ns: np.ndarray, **arrays: np.ndarray) -> TopicData:
+    return TopicData(name, 'x', ns, {'stamp_ns': ns, **arrays})
+
+
+def test_the_report_reads_the_gs_reference_as_the_estimator_aligns_it() -> None:
+    # the same streams (3 IMU samples lost, a 50 ms gimbal burst, the gyro's stamps
+    # jittered ±20 µs, no time offset: a bag has none) through the report's GS reference and
+    # the estimator's aligner: the same platform angle over every IMU interval and the same
+    # encoder angle at every IMU stamp, to rounding
+    imu_ns, rate, enc_ns, enc, gyro_ns, gyro = streams(
+        late_ns=0, imu_lost=(500, 501, 502), gimbal_lost=(1.2, 1.25))
+    gyro_ns = gyro_ns + np.random.default_rng(1).integers(-20_000, 20_000, gyro_ns.size)
+    al = GsAligner(time_offset_s=0.0, max_gap_s=0.1, timeout_s=1.0, gyro_range=300.0 * DEG)
+    al.add_imu(imu_ns, rate)
+    for ns, v in zip(enc_ns, enc, strict=True):
+        al.add_encoder(int(ns), float(v))
+    for ns, v in zip(gyro_ns, gyro, strict=True):
+        al.add_gyro(int(ns), float(v))
+    out = al.pop(final=True)
+    zeros = np.zeros(imu_ns.size)
+    imu = _topic('/imu/data', imu_ns, angular_velocity=np.column_stack((rate, zeros, zeros)))
+    g0 = np.zeros(gyro_ns.size)
+    gimu = _topic('/gimbal/imu', gyro_ns, angular_velocity=np.column_stack((gyro, g0, g0)))
+    joint = _topic('/gimbal/joint_states', enc_ns, position=enc)
+    iv, bridged = bridged_intervals(imu, 0.1)
+    gs = gs_reference(gimu, joint, iv, 300.0 * DEG, 0.1)
+    assert gs is not None
+    assert np.count_nonzero(bridged) == 3
+    assert np.array_equal(iv.end_ns, out.stamp_ns[1:])
+    ok = gs.valid(iv) & (out.flags[1:] == 0)
+    assert np.count_nonzero(ok) >= iv.end_ns.size - 2  # the edges, outside the gimbal's span
+    phi = platform_angle_at(gs.gyro_ns, gs.gyro_rate, gs.phi, gs.gyro_cover, out.stamp_ns)
+    theta = at(gs.enc_ns, gs.level, out.stamp_ns) - gs.sins_roll(out.stamp_ns)
+    assert np.diff(phi)[ok] == pytest.approx(out.residual_rate[1:][ok] * 1e-3, abs=1e-12)
+    assert theta[1:][ok] == pytest.approx(out.encoder_angle[1:][ok], abs=1e-9)
