@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.models.alignment import lost_samples
 from rollsf_ros.models.intervals import GAP_FACTOR
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
@@ -130,7 +131,7 @@ def stream_timing(
         period = float(np.median(steps))
         gap = steps > GAP_FACTOR * period
         where = np.flatnonzero(gap)
-        missing = np.rint(steps[where] / period).astype(np.int64) - 1
+        missing = [lost_samples(int(step), round(period)) for step in steps[where]]
         entry['rate_hz'] = 1e9 / period if period > 0 else math.nan
         entry['period_s'] = period * 1e-9
         entry['jitter_s'] = float(np.std(steps[~gap])) * 1e-9 if (~gap).any() else math.nan
@@ -138,7 +139,7 @@ def stream_timing(
             entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid, period)
         entry['gaps'] = {
             'count': int(where.size),
-            'missing_samples': int(missing.sum()),
+            'missing_samples': sum(missing),
             'sample_period_s': period * 1e-9,
             'first': [
                 {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
