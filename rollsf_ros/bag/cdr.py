@@ -1,10 +1,14 @@
-"""The CDR column decoder: a topic's messages of one layout decoded at once into arrays.
+"""The CDR decoder: a topic's messages decoded at once into arrays, or one message's fields.
 
 Per-message deserialization in Python costs ≈20 µs, so for the streams that make up the
 bulk of a run (Imu, Float64, JointState, Odometry, Clock) the CDR layout of the first
 message is worked out once and, when every message on the topic has the same length and
 the same string/sequence lengths (which fix the CDR layout), all messages are decoded at
 once as a 2-D byte array; otherwise each message is deserialized with rosbags.
+
+The same layout serves the nodes' raw subscriptions and publishers: :class:`FieldReader`
+reads chosen fields of one message with one ``struct`` call, :class:`MessageTemplate`
+writes chosen fields into a message's bytes, so no Python message is built per sample.
 """
 
 from __future__ import annotations
@@ -20,7 +24,15 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-__all__ = ['DECODED_TYPES', 'decode_columns', 'empty_arrays', 'to_builtin']
+__all__ = [
+    'DECODED_TYPES',
+    'FieldReader',
+    'MessageTemplate',
+    'canonical',
+    'decode_columns',
+    'empty_arrays',
+    'to_builtin',
+]
 
 _CDR_LE = b'\x00\x01'
 """First two bytes of the CDR encapsulation header for little-endian plain CDR."""
@@ -32,16 +44,21 @@ class _Layout:
     Offsets are absolute (the 4-byte encapsulation header included); CDR aligns each
     primitive to its size, relative to the end of that header. ``checks`` holds the
     offsets of the string-length and sequence-count words: when these are equal across
-    messages of equal length, every field is at the same offset in all of them.
+    messages of equal length, every field is at the same offset in all of them. ``pads``
+    holds the alignment padding, as (start, end) offsets.
     """
 
     def __init__(self, raw: bytes) -> None:
         self.raw = raw
         self.pos = 0
         self.checks: list[int] = []
+        self.pads: list[tuple[int, int]] = []
 
     def _align(self, size: int) -> None:
-        self.pos += -self.pos % size
+        pad = -self.pos % size
+        if pad:
+            self.pads.append((4 + self.pos, 4 + self.pos + pad))
+        self.pos += pad
 
     def count(self) -> int:
         """Read a uint32 string length or sequence count."""
@@ -343,3 +360,194 @@ def decode_columns(
     if arrays is None:
         arrays = _decode_each(msgtype, raws, deserialize)
     return _finish(arrays)
+
+
+_COMPONENTS = 'xyzw'
+"""Field suffixes: the element of a vector or quaternion, in message order (x, y, z, w)."""
+_NS = 1_000_000_000
+
+
+def canonical(raw: bytes, msgtype: str) -> bytes:
+    """A message's CDR bytes as a DDS publisher sends them: padding zero, nothing after the end.
+
+    rclpy's ``serialize_message`` leaves the alignment padding as it was in memory and may
+    end with unused bytes (8 on a JointState with empty sequences); what a typed publisher
+    sends, and the recorder stores, has neither.
+
+    Args:
+        raw: Little-endian CDR bytes of one message of a :data:`DECODED_TYPES` type.
+        msgtype: Its type, e.g. ``sensor_msgs/msg/Imu``.
+
+    Returns:
+        The same message in the bytes a typed publisher would send.
+
+    Raises:
+        ValueError: Not little-endian plain CDR, or too short for its layout.
+    """
+    layout, _ = _walk(raw, msgtype)
+    out = bytearray(raw[: 4 + layout.pos])
+    for start, end in layout.pads:
+        out[start:end] = bytes(end - start)
+    return bytes(out)
+
+
+def _walk(raw: bytes | bytearray, msgtype: str) -> tuple[_Layout, _Spec]:
+    """The layout of one message and its fields' offsets."""
+    if raw[:2] != _CDR_LE:
+        msg = f'{msgtype}: not little-endian plain CDR (header {bytes(raw[:4]).hex()})'
+        raise ValueError(msg)
+    layout = _Layout(bytes(raw))
+    try:
+        spec = _DECODERS[msgtype][0](layout)
+    except struct.error as err:
+        msg = f'{msgtype}: CDR message too short'
+        raise ValueError(msg) from err
+    return layout, spec
+
+
+class _Fields:
+    """Chosen fields of one message type in CDR bytes of one layout: one ``struct`` for all.
+
+    Args:
+        msgtype: One of :data:`DECODED_TYPES`.
+        fields: Field names of the column decoder (``stamp``, ``angular_velocity``,
+            ``position`` ...), each optionally one element (``angular_velocity.x``,
+            ``orientation.w``), in message order.
+        raw: One message of the layout.
+
+    Raises:
+        ValueError: An unknown field, fields out of message order, or a message that does
+            not decode.
+    """
+
+    def __init__(self, msgtype: str, fields: Sequence[str], raw: bytes | bytearray) -> None:
+        layout, spec = _walk(raw, msgtype)
+        self.length = len(raw)
+        self.checks = tuple((o, bytes(raw[o : o + 4])) for o in [0, *layout.checks])
+        fmt, pos = '<', 0
+        kinds: list[tuple[str, int]] = []
+        runs: list[tuple[int, str, int]] = []  # contiguous fields: (offset, format, values)
+        for name in fields:
+            base, _, part = name.partition('.')
+            if base not in spec or (part and _COMPONENTS.find(part) not in range(spec[base][2])):
+                msg = f'{msgtype} has no field {name!r} (fields: {", ".join(spec)})'
+                raise ValueError(msg)
+            kind, offset, count = spec[base]
+            if part:
+                offset, count = offset + 8 * _COMPONENTS.index(part), 1
+            kinds.append((kind, count))
+            if kind == 'n':
+                continue
+            if offset < pos:
+                msg = f'{msgtype}: fields {", ".join(fields)} are not in message order'
+                raise ValueError(msg)
+            piece, values = ('iI', 2) if kind == 't' else (f'{count}d', count)
+            fmt += f'{offset - pos}x{piece}'
+            if runs and offset == pos:
+                start, run, n = runs.pop()
+                runs.append((start, run + piece, n + values))
+            else:
+                runs.append((offset, piece, values))
+            pos = offset + 8 * values if kind == 'f' else offset + 8
+        self.struct = struct.Struct(fmt)
+        """Unpacks every field at once (packing would zero the bytes between fields)."""
+        self.runs = tuple((offset, struct.Struct('<' + run), n) for offset, run, n in runs)
+        """Packs each run of adjacent fields in place: (offset, struct, number of values)."""
+        self.kinds = tuple(kinds)
+        rest = [k for k, _ in kinds[1:]]
+        self.plain = all(k == 'f' for k, _ in kinds)
+        """Floats only: the struct's values are the fields."""
+        self.stamped = bool(kinds) and kinds[0][0] == 't' and all(k == 'f' for k in rest)
+        """A time, then floats: the struct's first two values (sec, nanosec) are one field."""
+
+    def matches(self, raw: bytes) -> bool:
+        """Whether a message has this layout (same length, header and length words)."""
+        return len(raw) == self.length and all(raw[o : o + 4] == w for o, w in self.checks)
+
+    def assemble(self, values: tuple[Any, ...]) -> tuple[Any, ...]:
+        """The fields from the struct's values in the general case (several times, NaNs)."""
+        out: list[Any] = []
+        i = 0
+        for kind, count in self.kinds:
+            if kind == 't':
+                out.append(values[i] * _NS + values[i + 1])
+                i += 2
+            elif kind == 'f':
+                out.extend(values[i : i + count])
+                i += count
+            else:
+                out.extend([float('nan')] * count)
+        return tuple(out)
+
+
+class FieldReader:
+    """Reads chosen fields of one message type from its CDR bytes (a raw subscription's).
+
+    One ``struct`` call per message, at the offsets the column decoder's layout walker
+    found; a message of another layout (another length, or string or sequence lengths) is
+    walked again, so every message is read right. Times are int ns; a sequence field
+    (JointState ``position``) is its first element, NaN when empty.
+
+    Args:
+        msgtype: One of :data:`DECODED_TYPES`, e.g. ``sensor_msgs/msg/Imu``.
+        fields: The fields returned, in message order, e.g. ``('stamp', 'angular_velocity.x')``
+            (names as :func:`decode_columns` gives them; ``.x`` ... ``.w`` picks one element).
+
+    Raises:
+        ValueError: At the first message: an unknown field or fields out of order; at any
+            message: not little-endian plain CDR, or too short.
+    """
+
+    def __init__(self, msgtype: str, fields: Sequence[str]) -> None:
+        self.msgtype = msgtype
+        self.fields = tuple(fields)
+        self._at: _Fields | None = None
+
+    def __call__(self, raw: bytes) -> tuple[Any, ...]:
+        """The fields of one message, flattened (a 3-vector gives three floats)."""
+        at = self._at
+        if at is None or not at.matches(raw):
+            at = self._at = _Fields(self.msgtype, self.fields, raw)
+        values = at.struct.unpack_from(raw)
+        if at.plain:
+            return values
+        if at.stamped:
+            return (values[0] * _NS + values[1], *values[2:])
+        return at.assemble(values)
+
+
+class MessageTemplate:
+    """One message as CDR bytes with chosen fields rewritten per publish (a raw publisher's).
+
+    Publishing the bytes skips rclpy's conversion of a Python message (≈10 µs for an Imu,
+    ≈60 µs for an Odometry with its covariances) and sends what a typed publisher would.
+
+    Args:
+        msgtype: One of :data:`DECODED_TYPES`.
+        raw: The message with every other field set, serialized (``serialize_message``);
+            made :func:`canonical` here.
+        fields: The fields written per message, in message order: floats only, or a time
+            (``stamp``, ``clock``) first and then floats.
+
+    Raises:
+        ValueError: Fields that are not in the message, out of order, or not of that form.
+    """
+
+    def __init__(self, msgtype: str, raw: bytes, fields: Sequence[str]) -> None:
+        self._buffer = bytearray(canonical(raw, msgtype))
+        at = _Fields(msgtype, fields, self._buffer)
+        if not (at.plain or at.stamped):
+            msg = f'{msgtype}: a template writes floats, or a time and then floats: {fields}'
+            raise ValueError(msg)
+        self._runs = tuple((offset, run.pack_into, n) for offset, run, n in at.runs)
+        self._stamped = at.stamped
+
+    def __call__(self, *values: float) -> bytes:
+        """The message with these field values (a time as int ns, vectors flattened)."""
+        if self._stamped:
+            values = (*divmod(int(values[0]), _NS), *values[1:])
+        buffer, i = self._buffer, 0
+        for offset, pack, n in self._runs:
+            pack(buffer, offset, *values[i : i + n])
+            i += n
+        return bytes(buffer)
