@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.commands import run_flight
 from rollsf_ros.nodes import sins_integrator
-from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sins_integrator import SinsIntegrator
 from rollsf_ros.params import load_config
 
@@ -23,11 +22,11 @@ CRASH_NS = 1_500_000_000
 class CrashingIntegrator(SinsIntegrator):
     """The paper lane's integrator with a bug that shows at t = 1.5 s."""
 
-    def _on_imu(self, msg: Any) -> None:
-        if self.get_namespace() == '/paper' and stamp_ns(msg.header.stamp) > CRASH_NS:
+    def _on_imu(self, data: Any) -> None:
+        if self.get_namespace() == '/paper' and self._read_imu(data)[0] > CRASH_NS:
             msg = 'integrator bug'
             raise RuntimeError(msg)
-        super()._on_imu(msg)
+        super()._on_imu(data)
 
 
 def test_a_node_that_raises_is_named_and_the_run_goes_on(

@@ -16,11 +16,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp, stamp_ns
+from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
 from rollsf_ros.scenario import make_gimbal, make_gimbal_sensors
 
@@ -47,8 +49,13 @@ class GimbalSimulator(GraphNode):
         self._t0_ns: int | None = None
         self._out_period_ns = round(1e9 / self.params['output_rate_hz'])
         self._last_ns: int | None = None
-        self._first: tuple[Imu, float, float] | None = None
-        self.create_subscription(Imu, '/truth/imu', self._on_truth, qos.SENSOR_STREAM)
+        self._first: tuple[float, float] | None = None
+        # Raw bytes in and out: only the fields used are read and written (≈5 µs a message
+        # instead of ≈25 for rclpy's conversion to and from Python messages).
+        self._read_truth = FieldReader('sensor_msgs/msg/Imu', (
+            'stamp', 'angular_velocity.x', 'linear_acceleration.y', 'linear_acceleration.z'))
+        self.create_subscription(Imu, '/truth/imu', self._on_truth, qos.SENSOR_STREAM,
+                                 raw=True)
         self._pub_joint = self.create_publisher(JointState, '/gimbal/joint_states',
                                                 qos.SENSOR_STREAM)
         self._pub_imu = self.create_publisher(Imu, '/gimbal/imu', qos.SENSOR_STREAM)
@@ -56,36 +63,39 @@ class GimbalSimulator(GraphNode):
                                                   qos.SENSOR_STREAM)
         self._pub_residual = self.create_publisher(Float64, '/gimbal/residual_rate',
                                                    qos.SENSOR_STREAM)
-        self._joint = JointState(name=[JOINT], position=[0.0])
-        self._imu = Imu()
-        self._imu.header.frame_id = PLATFORM_FRAME
-        self._imu.orientation_covariance[0] = -1.0
-        self._float = Float64()
+        imu = Imu()
+        imu.header.frame_id = PLATFORM_FRAME
+        imu.orientation_covariance[0] = -1.0
+        self._joint = MessageTemplate('sensor_msgs/msg/JointState', serialize_message(
+            JointState(name=[JOINT], position=[0.0])), ('stamp', 'position'))
+        self._imu = MessageTemplate('sensor_msgs/msg/Imu', serialize_message(imu),
+                                    ('stamp', 'angular_velocity.x'))
+        self._float = MessageTemplate('std_msgs/msg/Float64', serialize_message(Float64()),
+                                      ('data',))
         self._pending: list[tuple[int, float, float]] = []
         self.sensors: GimbalSensors | None = None
         self._next_mirror_ns = [0, 0]
         self._pending_ticks = 0
         self.create_timer(0.05, self._flush_stale, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _on_truth(self, msg: Imu) -> None:
+    def _on_truth(self, data: bytes) -> None:
         self.received['/truth/imu'] += 1
-        ns = stamp_ns(msg.header.stamp)
-        roll_rate = msg.angular_velocity.x
+        ns, roll_rate, ay, az = self._read_truth(data)
         # numpy's hypot, as the offline chain (scenario.sensor_streams): math.hypot rounds
         # differently in the last bit, which a g-dependent friction carries into the gyro
-        lateral = float(np.hypot(msg.linear_acceleration.y, msg.linear_acceleration.z))
+        lateral = float(np.hypot(ay, az))
         if self._t0_ns is None:
             # The first true sample is t0; the second gives the sample interval, and the
             # loop is taken as settled on the t0 rate (see the model).
             self._t0_ns = self._last_ns = ns
-            self._first = (msg, roll_rate, lateral)
+            self._first = (roll_rate, lateral)
             self._next_mirror_ns = [ns, ns]
             return
-        if ns <= self._last_ns:  # type: ignore[operator]
+        if ns <= self._last_ns:
             self.rejected['stamp_backwards'] += 1
             return
         if self.gimbal is None:
-            _, rate0, lateral0 = self._first  # type: ignore[misc]  # set with _t0_ns
+            rate0, lateral0 = self._first  # type: ignore[misc]  # set with _t0_ns
             try:
                 self.gimbal = make_gimbal(self.params, (ns - self._t0_ns) * 1e-9, rate0,
                                           lateral0)
@@ -131,15 +141,11 @@ class GimbalSimulator(GraphNode):
     def _publish(self, stream: int, ns: int, value: float) -> None:
         """One reading: the encoder (stream 0) or the platform gyro (1), and its mirror."""
         if stream == 0:
-            set_stamp(self._joint.header.stamp, ns)
-            self._joint.position[0] = value
-            self._pub_joint.publish(self._joint)
+            self._pub_joint.publish(self._joint(ns, value))
             self.published['/gimbal/joint_states'] += 1
             mirror, topic = self._pub_encoder, '/gimbal/encoder_angle'
         else:
-            set_stamp(self._imu.header.stamp, ns)
-            self._imu.angular_velocity.x = value
-            self._pub_imu.publish(self._imu)
+            self._pub_imu.publish(self._imu(ns, value))
             self.published['/gimbal/imu'] += 1
             mirror, topic = self._pub_residual, '/gimbal/residual_rate'
         # the plain mirrors at the output rate: the first reading at or after each instant
@@ -147,8 +153,7 @@ class GimbalSimulator(GraphNode):
             period = self._out_period_ns
             self._next_mirror_ns[stream] += period * ((ns - self._next_mirror_ns[stream])
                                                       // period + 1)
-            self._float.data = value
-            mirror.publish(self._float)
+            mirror.publish(self._float(value))
             self.published[topic] += 1
 
 

@@ -7,8 +7,9 @@ rate `/truth/odom` (nav_msgs/Odometry, ENU pose, body-frame twist), `/truth/roll
 unwrapped true roll, rad) and `/clock`.
 
 The flight is computed once at start (one call into the models); the timer then only
-copies arrays into reused messages. Stand-alone it paces itself at `real_time_factor`;
-in one process the runner sets `credit` (a credit window over every reader) instead.
+writes each sample's fields into serialized messages. Stand-alone it paces itself at
+`real_time_factor`; in one process the runner sets `credit` (a credit window over every
+reader) instead.
 
 Stand-alone it also watches its readers: a subscription count that drops during the flight
 is a warning naming the topic and the change; at the end it waits at most `ACK_WAIT_S` for
@@ -27,13 +28,15 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.serialization import serialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
+from rollsf_ros.bag.cdr import MessageTemplate
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
 from rollsf_ros.scenario import imu_schedule, simulate_vehicle
 
@@ -83,25 +86,30 @@ class ImuSimulator(GraphNode):
         self._pub_odom = self.create_publisher(Odometry, '/truth/odom', qos.SENSOR_STREAM)
         self._pub_roll = self.create_publisher(Float64, '/truth/roll', qos.SENSOR_STREAM)
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_SOURCE)
-        self._msg_imu = Imu()
-        self._msg_imu.header.frame_id = BODY_FRAME
-        self._msg_imu.orientation_covariance[0] = -1.0  # REP-145: no orientation given
-        self._msg_truth = Imu()
-        self._msg_truth.header.frame_id = BODY_FRAME
-        self._msg_odom = Odometry()
-        self._msg_odom.header.frame_id = WORLD_FRAME
-        self._msg_odom.child_frame_id = BODY_FRAME
-        self._msg_roll = Float64()
-        self._msg_clock = ClockMsg()
-        # Plain lists: indexing them is several times faster than numpy scalars.
-        published = self.flight.published  # average or instantaneous (imu_sample_kind)
-        self._rate = published[:, :3].tolist()
-        self._force = published[:, 3:].tolist()
-        self._true_rate = truth.omega_b.tolist()
-        self._true_force = truth.specific_force_b.tolist()
-        self._quat = truth.quat_nb.tolist()
-        self._pos = truth.pos_n.tolist()
-        self._vel_b = self.flight.velocity_body.tolist()
+        # Published as bytes: each sample's fields written into a serialized message
+        # (rclpy's conversion of a Python message costs more than the transport).
+        imu, truth_imu, odom = Imu(), Imu(), Odometry()
+        imu.header.frame_id = truth_imu.header.frame_id = BODY_FRAME
+        imu.orientation_covariance[0] = -1.0  # REP-145: no orientation given
+        odom.header.frame_id, odom.child_frame_id = WORLD_FRAME, BODY_FRAME
+        rates = ('angular_velocity', 'linear_acceleration')
+        self._msg_imu = MessageTemplate('sensor_msgs/msg/Imu', serialize_message(imu),
+                                        ('stamp', *rates))
+        self._msg_truth = MessageTemplate('sensor_msgs/msg/Imu', serialize_message(truth_imu),
+                                          ('stamp', 'orientation', *rates))
+        self._msg_odom = MessageTemplate('nav_msgs/msg/Odometry', serialize_message(odom), (
+            'stamp', 'position', 'orientation', 'linear_velocity', 'angular_velocity'))
+        self._msg_roll = MessageTemplate('std_msgs/msg/Float64', serialize_message(Float64()),
+                                         ('data',))
+        self._msg_clock = MessageTemplate('rosgraph_msgs/msg/Clock',
+                                          serialize_message(ClockMsg()), ('clock',))
+        # Each message's fields per sample as plain lists, in message order (quaternions
+        # x, y, z, w): indexing them is several times faster than numpy scalars.
+        quat = truth.quat_nb[:, [1, 2, 3, 0]]
+        self._imu_fields = self.flight.published.tolist()  # average or instantaneous
+        self._truth_fields = np.hstack([quat, truth.omega_b, truth.specific_force_b]).tolist()
+        self._odom_fields = np.hstack([truth.pos_n, quat, self.flight.velocity_body,
+                                       truth.omega_b]).tolist()
         self._roll = truth.roll.tolist()
         self._wall_start: float | None = None
         self.exit_code = 0
@@ -187,42 +195,18 @@ class ImuSimulator(GraphNode):
     def _publish(self, k: int) -> None:
         ns = self.stamps_ns[k]
         self.sim_time = ns * 1e-9
-        tr = self._msg_truth
-        set_stamp(tr.header.stamp, ns)
-        q = self._quat[k]
-        tr.orientation.w, tr.orientation.x, tr.orientation.y, tr.orientation.z = q
-        w = self._true_rate[k]
-        tr.angular_velocity.x, tr.angular_velocity.y, tr.angular_velocity.z = w
-        f = self._true_force[k]
-        tr.linear_acceleration.x, tr.linear_acceleration.y, tr.linear_acceleration.z = f
-        self._pub_truth.publish(tr)
+        self._pub_truth.publish(self._msg_truth(ns, *self._truth_fields[k]))
         self.published['/truth/imu'] += 1
         if k > 0 and self._kept[k]:  # a measurement needs an interval: none at t0
-            m = self._msg_imu
-            m.header.stamp = tr.header.stamp
-            w = self._rate[k]
-            m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = w
-            f = self._force[k]
-            m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = f
-            self._pub_imu.publish(m)
+            self._pub_imu.publish(self._msg_imu(ns, *self._imu_fields[k]))
             self.published['/imu/data'] += 1
         if k % self.decimation == 0:
-            self._publish_output(k, tr)
+            self._publish_output(k, ns)
 
-    def _publish_output(self, k: int, tr: Imu) -> None:
-        od = self._msg_odom
-        od.header.stamp = tr.header.stamp
-        p = self._pos[k]
-        od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = p
-        od.pose.pose.orientation = tr.orientation
-        v = self._vel_b[k]
-        od.twist.twist.linear.x, od.twist.twist.linear.y, od.twist.twist.linear.z = v
-        od.twist.twist.angular = tr.angular_velocity
-        self._pub_odom.publish(od)
-        self._msg_roll.data = self._roll[k]
-        self._pub_roll.publish(self._msg_roll)
-        self._msg_clock.clock = tr.header.stamp
-        self._pub_clock.publish(self._msg_clock)
+    def _publish_output(self, k: int, ns: int) -> None:
+        self._pub_odom.publish(self._msg_odom(ns, *self._odom_fields[k]))
+        self._pub_roll.publish(self._msg_roll(self._roll[k]))
+        self._pub_clock.publish(self._msg_clock(ns))
         self.published['/truth/odom'] += 1
         self.published['/truth/roll'] += 1
         self.published['/clock'] += 1

@@ -28,10 +28,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
+from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.models.estimators import IntervalEstimate
 from rollsf_ros.models.filters import FilterEstimate
 from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT
@@ -41,7 +43,6 @@ from rollsf_ros.nodes.base import (
     declare_parameters,
     run_node,
     set_stamp,
-    stamp_ns,
 )
 from rollsf_ros.params import SF_CORRECTOR, ParameterError, correction_period
 from rollsf_ros.scenario import make_aligner, make_estimator
@@ -72,10 +73,18 @@ class SfCorrector(GraphNode):
         self._imu: list[tuple[int, float]] = []
         self._first_ns: int | None = None
         self._silent_said = False
-        self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM)
+        # Raw subscriptions: a stamp and one float read from the bytes of each message.
+        self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x'))
+        self._read_gimbal_imu = FieldReader('sensor_msgs/msg/Imu',
+                                            ('stamp', 'angular_velocity.x'))
+        self._read_joint = FieldReader('sensor_msgs/msg/JointState', ('stamp', 'position'))
+        self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM, raw=True)
         self.create_subscription(JointState, '/gimbal/joint_states', self._on_joint,
-                                 qos.SENSOR_STREAM)
-        self.create_subscription(Imu, '/gimbal/imu', self._on_gimbal_imu, qos.SENSOR_STREAM)
+                                 qos.SENSOR_STREAM, raw=True)
+        self.create_subscription(Imu, '/gimbal/imu', self._on_gimbal_imu, qos.SENSOR_STREAM,
+                                 raw=True)
+        self._float = MessageTemplate('std_msgs/msg/Float64', serialize_message(Float64()),
+                                      ('data',))
         self._topic_k = self.resolve('sf/correction')
         self._topic_error = self.resolve('sf/error')
         self._pub_k = self.create_publisher(Float64, 'sf/correction', qos.RESULT)
@@ -90,27 +99,28 @@ class SfCorrector(GraphNode):
         self.watch = InputWatch(self, self.subscribed, self.params['input_wall_timeout_s'],
                                 self._pub_diag.publish, 'no GS reference, no K')
 
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu(self, data: bytes) -> None:
         self.received['/imu/data'] += 1
-        rate = msg.angular_velocity.x
+        ns, rate = self._read_imu(data)
         if not math.isfinite(rate):
             self.rejected['nonfinite'] += 1  # bridged over like a lost sample
             return
-        self._imu.append((stamp_ns(msg.header.stamp), rate))
-        self.watch.last_stamp_ns['/imu/data'] = self._imu[-1][0]
+        self._imu.append((ns, rate))
+        self.watch.last_stamp_ns['/imu/data'] = ns
         if len(self._imu) >= BATCH:
             self._advance()
 
-    def _on_joint(self, msg: JointState) -> None:
+    def _on_joint(self, data: bytes) -> None:
         self.received['/gimbal/joint_states'] += 1
-        angle = msg.position[0] if len(msg.position) else math.nan
-        ns = self.watch.last_stamp_ns['/gimbal/joint_states'] = stamp_ns(msg.header.stamp)
+        ns, angle = self._read_joint(data)  # an empty position reads NaN
+        self.watch.last_stamp_ns['/gimbal/joint_states'] = ns
         self.aligner.add_encoder(ns, angle)
 
-    def _on_gimbal_imu(self, msg: Imu) -> None:
+    def _on_gimbal_imu(self, data: bytes) -> None:
         self.received['/gimbal/imu'] += 1
-        ns = self.watch.last_stamp_ns['/gimbal/imu'] = stamp_ns(msg.header.stamp)
-        self.aligner.add_gyro(ns, msg.angular_velocity.x)
+        ns, rate = self._read_gimbal_imu(data)
+        self.watch.last_stamp_ns['/gimbal/imu'] = ns
+        self.aligner.add_gyro(ns, rate)
 
     def _advance(self, *, final: bool = False) -> None:
         """Bring what is buffered onto the IMU's stamps; hand it to the estimator."""
@@ -182,12 +192,12 @@ class SfCorrector(GraphNode):
 
     def _publish(self, est: IntervalEstimate) -> None:
         self.estimates.append(est)
-        self._pub_k.publish(Float64(data=float(est.correction)))
-        self._pub_error.publish(Float64(data=float(est.sf_error)))
+        self._pub_k.publish(self._float(float(est.correction)))
+        self._pub_error.publish(self._float(float(est.sf_error)))
         self.published[self._topic_k] += 1
         self.published[self._topic_error] += 1
         for _, resolved, pub, name in self._extra:
-            pub.publish(Float64(data=float(getattr(est, name))))
+            pub.publish(self._float(float(getattr(est, name))))
             self.published[resolved] += 1
         ok = est.accepted
         values: list[tuple[str, Any]] = [

@@ -33,10 +33,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
+from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.models.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.models.intervals import GAP_FACTOR
 from rollsf_ros.models.rotation import quat_rotate_inverse
@@ -46,7 +48,6 @@ from rollsf_ros.nodes.base import (
     declare_parameters,
     run_node,
     set_stamp,
-    stamp_ns,
 )
 from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
 from rollsf_ros.scenario import make_strapdown
@@ -101,7 +102,10 @@ class SinsIntegrator(GraphNode):
         self._stamps: list[int] = []
         self._rates: list[tuple[float, float, float, float, float, float]] = []
         topics = ['/imu/data']
-        self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM)
+        # Raw: the stamp and the six rates read from the bytes, no Python message built.
+        self._read_imu = FieldReader('sensor_msgs/msg/Imu',
+                                     ('stamp', 'angular_velocity', 'linear_acceleration'))
+        self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM, raw=True)
         for use, name, values in ((p['use_correction'], 'sf/correction', self.corrections),
                                   (self.use_bias, 'sf/bias', self.biases),
                                   (self.use_aiding, 'sf/roll_correction',
@@ -122,10 +126,15 @@ class SinsIntegrator(GraphNode):
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
         self.watch = InputWatch(self, ('/imu/data',), p['input_wall_timeout_s'],
                                 self._pub_diag.publish, 'this lane has no more output')
-        self._odom = Odometry()
-        self._odom.header.frame_id = WORLD_FRAME
-        self._odom.child_frame_id = BODY_FRAME
-        self._roll = Float64()
+        odom = Odometry()
+        odom.header.frame_id = WORLD_FRAME
+        odom.child_frame_id = BODY_FRAME
+        # Published as bytes: the fields written into a serialized message (the
+        # covariances, 72 zeros, are not converted from Python at every publish).
+        self._odom = MessageTemplate('nav_msgs/msg/Odometry', serialize_message(odom), (
+            'stamp', 'position', 'orientation', 'linear_velocity', 'angular_velocity'))
+        self._roll = MessageTemplate('std_msgs/msg/Float64', serialize_message(Float64()),
+                                     ('data',))
 
     # -- inputs -------------------------------------------------------------------------
 
@@ -154,11 +163,11 @@ class SinsIntegrator(GraphNode):
                 raise ParameterError(text)
         return on_end
 
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu(self, data: bytes) -> None:
         self.received['/imu/data'] += 1
-        ns = self.watch.last_stamp_ns['/imu/data'] = stamp_ns(msg.header.stamp)
-        w, a = msg.angular_velocity, msg.linear_acceleration
-        sample = (w.x, w.y, w.z, a.x, a.y, a.z)
+        values = self._read_imu(data)
+        ns, sample = values[0], values[1:]  # sample: ω x, y, z, f x, y, z
+        self.watch.last_stamp_ns['/imu/data'] = ns
         if ns <= self._last_ns:
             self._reject('stamp_backwards', ns)
             return
@@ -310,18 +319,10 @@ class SinsIntegrator(GraphNode):
             start = stop
 
     def _publish(self, ns: int, nav: Any, i: int, vel_b: np.ndarray, rate: np.ndarray) -> None:
-        od = self._odom
-        set_stamp(od.header.stamp, ns)
-        q = nav.quat_nb[i]
-        pose = od.pose.pose
-        pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = q
-        pose.position.x, pose.position.y, pose.position.z = nav.pos_n[i]
-        tw = od.twist.twist
-        tw.linear.x, tw.linear.y, tw.linear.z = vel_b.tolist()
-        tw.angular.x, tw.angular.y, tw.angular.z = rate
-        self._pub_odom.publish(od)
-        self._roll.data = float(nav.roll[i])
-        self._pub_roll.publish(self._roll)
+        w, x, y, z = nav.quat_nb[i].tolist()
+        self._pub_odom.publish(self._odom(ns, *nav.pos_n[i].tolist(), x, y, z, w,
+                                          *vel_b.tolist(), *rate.tolist()))
+        self._pub_roll.publish(self._roll(float(nav.roll[i])))
         self.published[self._topic_odom] += 1
         self.published[self._topic_roll] += 1
 
