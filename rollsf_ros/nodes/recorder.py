@@ -267,7 +267,9 @@ class Recorder(GraphNode):
         the 4-byte CDR header), which saves a clock query (≈3 µs) per message.
         """
         write = self._write
-        now = self.get_clock().now
+        # The clock handle's time: what Clock.now() returns, without an rclpy Time built
+        # per message.
+        now = self.get_clock().handle.get_now
         sim = self.get_parameter('use_sim_time').value
         latest = self._sim_now
         if topic == qos.CLOCK_TOPIC and sim:
