@@ -423,7 +423,12 @@ class _Fields:
     def __init__(self, msgtype: str, fields: Sequence[str], raw: bytes | bytearray) -> None:
         layout, spec = _walk(raw, msgtype)
         self.length = len(raw)
-        self.checks = tuple((o, bytes(raw[o : o + 4])) for o in [0, *layout.checks])
+        # The header and every length word, read as one struct: what fixes the layout.
+        words, end = '<I', 4
+        for offset in layout.checks:
+            words, end = f'{words}{offset - end}xI', offset + 4
+        self._words = struct.Struct(words)
+        self.words = self._words.unpack_from(raw)
         fmt, pos = '<', 0
         kinds: list[tuple[str, int]] = []
         runs: list[tuple[int, str, int]] = []  # contiguous fields: (offset, format, values)
@@ -462,7 +467,7 @@ class _Fields:
 
     def matches(self, raw: bytes) -> bool:
         """Whether a message has this layout (same length, header and length words)."""
-        return len(raw) == self.length and all(raw[o : o + 4] == w for o, w in self.checks)
+        return len(raw) == self.length and self._words.unpack_from(raw) == self.words
 
     def assemble(self, values: tuple[Any, ...]) -> tuple[Any, ...]:
         """The fields from the struct's values in the general case (several times, NaNs)."""

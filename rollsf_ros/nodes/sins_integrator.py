@@ -171,7 +171,7 @@ class SinsIntegrator(GraphNode):
         if ns <= self._last_ns:
             self._reject('stamp_backwards', ns)
             return
-        if not all(math.isfinite(v) for v in sample):
+        if not all(map(math.isfinite, sample)):
             self._reject('nonfinite', ns)  # bridged over like a lost sample
             if self.dt_ns is None:
                 self._last_ns = ns  # the sample interval comes from the next two samples
