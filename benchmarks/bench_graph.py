@@ -15,7 +15,7 @@ For each run it checks that nothing was lost (every subscription received every 
 published on its topic) and prints messages published, wall s, sim s, RTF, and the
 process CPU time with its RTF (steadier than wall time when other work shares the
 machine); then the real/skeleton ratio, and (unless --no-breakdown) the wall time spent
-in each node's callbacks. Targets: real RTF ≥ 2, ratio ≥ 0.7. A measurement: PASS/FAIL
+in each node's callbacks. Targets: real RTF ≥ 2, ratio ≥ 0.8. A measurement: PASS/FAIL
 is printed and the exit status is 0 either way; 1 only when the measurement is not valid
 (a run lost messages or was interrupted, or the two graphs published different counts).
 
@@ -64,8 +64,8 @@ if TYPE_CHECKING:
 
 TARGET_RTF = 2.0
 """The real graph must run at least twice as fast as real time."""
-TARGET_RATIO = 0.7
-"""The real graph must keep at least 70 % of the skeleton's pace (the transport's limit)."""
+TARGET_RATIO = 0.8
+"""The real graph must keep at least 80 % of the skeleton's pace (the transport's limit)."""
 KINDS = ('real', 'skeleton')
 
 

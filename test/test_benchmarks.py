@@ -66,7 +66,7 @@ def test_bench_graph_prints_both_runs_the_ratio_and_loses_nothing() -> None:
         ), kind
     assert 'same message counts on all' in out
     assert re.search(rf'real graph RTF: {NUMBER} \(target ≥ 2\) (PASS|FAIL)', out)
-    assert re.search(rf'ratio real/skeleton: {NUMBER} \(target ≥ 0.7\) (PASS|FAIL)', out)
+    assert re.search(rf'ratio real/skeleton: {NUMBER} \(target ≥ 0.8\) (PASS|FAIL)', out)
     assert 'nothing lost: PASS' in out
     assert re.search(r'^\s+/paper/sf_corrector\s', out, re.MULTILINE)  # the breakdown
 

@@ -50,8 +50,8 @@ class GimbalSimulator(GraphNode):
         self._out_period_ns = round(1e9 / self.params['output_rate_hz'])
         self._last_ns: int | None = None
         self._first: tuple[float, float] | None = None
-        # Raw bytes in and out: only the fields used are read and written (≈5 µs a message
-        # instead of ≈25 for rclpy's conversion to and from Python messages).
+        # Raw bytes in and out: only the fields used are read and written, no Python
+        # message converted per sample.
         self._read_truth = FieldReader('sensor_msgs/msg/Imu', (
             'stamp', 'angular_velocity.x', 'linear_acceleration.y', 'linear_acceleration.z'))
         self.create_subscription(Imu, '/truth/imu', self._on_truth, qos.SENSOR_STREAM,

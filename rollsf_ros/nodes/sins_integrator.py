@@ -102,7 +102,7 @@ class SinsIntegrator(GraphNode):
         self._stamps: list[int] = []
         self._rates: list[tuple[float, float, float, float, float, float]] = []
         topics = ['/imu/data']
-        # Raw: the stamp and the six rates read from the bytes, no Python message built.
+        # Raw: the stamp, ω and f read from the bytes, no Python message built.
         self._read_imu = FieldReader('sensor_msgs/msg/Imu',
                                      ('stamp', 'angular_velocity', 'linear_acceleration'))
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM, raw=True)
