@@ -21,7 +21,8 @@ Modules:
 - :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`read_bag`, :class:`RawBag`,
   :class:`TopicData`.
 - :mod:`~rollsf_ros.bag.storage`: the MCAP file read chunk by chunk, each one checked.
-- :mod:`~rollsf_ros.bag.cdr`: the CDR column decoder behind :func:`read_bag`.
+- :mod:`~rollsf_ros.bag.cdr`: the CDR layout walker behind :func:`read_bag`, the nodes' field
+  readers and their message templates.
 - :mod:`~rollsf_ros.bag.recovery`: the error that says what is damaged and readable.
 - :mod:`~rollsf_ros.bag.typestore`: the Jazzy typestore both sides share.
 """

@@ -374,8 +374,8 @@ def test_parameters_are_validated(ros_context: Context, tmp_path: Path) -> None:
                 Parameter('output_dir', value=str(tmp_path / 'exists')),
             ],
         )
-    with pytest.raises(ParameterError, match=r'recorder.discovery_period_s = 0.0 is out of '
-                       r'range; allowed: 0.01 … 60.0 s'):
+    with pytest.raises(ParameterError, match=r'recorder.discovery_period_s must be in '
+                       r'\[0.01, 60\] s, got 0.0'):
         Recorder(
             context=ros_context,
             parameter_overrides=[
