@@ -295,6 +295,9 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'filter assumes', '°/h', 0.0, 100000.0),
     P('gimbal_angle_random_walk_deg_rt_h', 0.15, 'platform gyro ARW the Kalman filter assumes',
       '°/√h', 0.0, 1000.0),
+    P('gimbal_bias_margin', 2.0, 'factor on both platform gyro bias figures the Kalman filter '
+      'assumes: no innovation checks them and the roll\'s 1σ rests on them (2: honest up to '
+      '2× the datasheet)', '', 1.0, 100.0),
     P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
       '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
     P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '

@@ -315,6 +315,7 @@ FILTER_SENSOR_FIGURES = (
     'gimbal_bias_dph',
     'gimbal_bias_instability_dph',
     'gimbal_angle_random_walk_deg_rt_h',
+    'gimbal_bias_margin',
     'encoder_error_arcmin',
     'nis_gate',
 )

@@ -17,7 +17,10 @@ about 20 independent draws: the NEES of 20 χ²₁ draws has σ = √(2/20) = 0.
 
 Sensors unlike the datasheet the filter assumes (`sf_corrector.*` keeps the datasheet):
 the simulated gyros' bias, bias instability and ARW (`*_simulator.gyro_noise_scale`) and
-the encoder error (`gimbal_simulator.encoder_error_arcmin`) 2× and 0.5×.
+the encoder error (`gimbal_simulator.encoder_error_arcmin`) 2× and 0.5×. The roll's 1σ
+rests on the platform gyro's bias, which no innovation checks (SINS − GS measures ε − g):
+the filter assumes it `sf_corrector.gimbal_bias_margin` (2) × its datasheet figures, so
+that it is honest up to 2× and conservative below (NEES ≈ 1/4 at the datasheet).
 """
 
 from __future__ import annotations
@@ -53,11 +56,7 @@ def sensors(scale: float) -> tuple[str, ...]:
     )
 
 
-GS_AS_FLOWN = (  # the filter told the platform gyro's figures of the 2× sensors
-    'sf_corrector.gimbal_bias_dph=20.0',
-    'sf_corrector.gimbal_bias_instability_dph=14.0',
-    'sf_corrector.gimbal_angle_random_walk_deg_rt_h=0.3',
-)
+NO_MARGIN = ('sf_corrector.gimbal_bias_margin=1.0',)  # the GS bias at its datasheet figures
 
 
 @functools.cache
@@ -88,13 +87,14 @@ def assert_targets(result: mc.MonteCarloResult) -> None:
     assert rate_target_met(result), result.summary['kalman_aided']
 
 
-def assert_no_divergence(result: mc.MonteCarloResult) -> None:
-    """Every interval accepted, every 1σ and error finite, the roll bounded."""
+def assert_no_divergence(result: mc.MonteCarloResult, *, uncertain_first: int = 0) -> None:
+    """Every interval accepted (but each flight's first ``uncertain_first``), every 1σ and
+    error finite, the roll bounded."""
     c = result.summary['kalman_aided']['consistency']
     assert c['nonfinite'] == 0
     # every aided interval (60 s at aiding_period_s = 0.1 s), the last one's reset after the
     # flight
-    assert c['n'] == len(SEEDS) * (round(60.0 / 0.1) - 1)
+    assert c['n'] == len(SEEDS) * (round(60.0 / 0.1) - 1 - uncertain_first)
     roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
     assert roll.max() < 2.0
 
@@ -123,72 +123,90 @@ def test_best_lane_meets_the_targets_over_20_seeds(case: str, target: str) -> No
     assert TARGETS[target](result), result.summary['kalman_aided']
 
 
-def test_filter_is_consistent_with_datasheet_sensors() -> None:
-    result = statistics(())
+def assert_honest(result: mc.MonteCarloResult) -> None:
+    """The roll NEES and 2σ coverage within the bounds of an honest filter's."""
     c = result.summary['kalman_aided']['consistency']
-    assert 0.37 <= c['nees'] <= 1.63
-    assert c['coverage_pct'] >= 85.0
+    assert c['nees'] <= 1.63, c
+    assert c['coverage_pct'] >= 85.0, c
+
+
+def test_with_datasheet_sensors_the_filter_is_honest_and_conservative_by_its_gs_margin() -> None:
+    result = statistics(())
+    assert_honest(result)
+    c = result.summary['kalman_aided']['consistency']
+    # the GS floor's 1σ is 2× the drawn one's: NEES ≈ 1/2² (measured 0.28)
+    assert c['nees'] <= 0.5
     assert c['flights_inflated'] == 0  # consistent: NIS never above its gate
     assert_no_divergence(result)
+    # Without the margin the model itself is consistent: the margin is all the conservatism.
+    bare = statistics(NO_MARGIN).summary['kalman_aided']['consistency']
+    assert 0.37 <= bare['nees'] <= 1.63
+    assert bare['coverage_pct'] >= 85.0
 
 
 def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() -> None:
     result = statistics(sensors(0.5))
     c = result.summary['kalman_aided']['consistency']
-    # the GS drift (the roll's floor) is half the assumed: NEES ≈ 0.5² (measured 0.26)
+    # the GS drift (the roll's floor) is a quarter of the assumed: NEES ≈ 0.25² (measured 0.066)
     assert c['nees'] <= 0.5
     assert c['coverage_pct'] >= 95.4
     assert_no_divergence(result)
     assert_targets(result)
 
 
-def test_sensors_twice_as_bad_no_divergence_and_the_gs_floor_is_not_seen_by_the_nis() -> None:
+def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_honest() -> None:
     result = statistics(sensors(2.0))
     assert_no_divergence(result)
     c = result.summary['kalman_aided']['consistency']
     # The roll error's floor is the GS drift, which only the truth sees: SINS − GS measures
     # ε − g, and b_x − b_g drives it, so a platform gyro 2× its datasheet moves the floor
-    # 2× and leaves the innovations alone (NIS ≈ 1.05, below the gate: no inflation). The
-    # filter's roll 1σ is then 2× too small: NEES ≈ 2² (measured 4.14, 69 % within 2σ).
+    # 2× and leaves the innovations alone (no inflation). The margin covers it (measured
+    # NEES 1.09, 94.4 % within 2σ).
     assert c['flights_inflated'] == 0
-    assert 2.5 <= c['nees'] <= 6.5
-    assert 55.0 <= c['coverage_pct'] < 85.0
-    # Told the GS figures of the sensors flown (configuration, `sf_corrector.gimbal_*`),
-    # the same flights are consistent again: the honest 1σ is a matter of the figures.
-    told = statistics((*sensors(2.0), *GS_AS_FLOWN))
-    t = told.summary['kalman_aided']['consistency']
-    assert 0.37 <= t['nees'] <= 1.63
-    assert t['coverage_pct'] >= 85.0
+    assert_honest(result)
+    # Without the margin the filter's roll 1σ is 2× too small: NEES ≈ 2² (measured 4.17).
+    bare = statistics((*sensors(2.0), *NO_MARGIN))
+    b = bare.summary['kalman_aided']['consistency']
+    assert b['flights_inflated'] == 0
+    assert 2.5 <= b['nees'] <= 6.5
+    assert 55.0 <= b['coverage_pct'] < 85.0
     # the estimates themselves barely move: an unobservable state's prior scales its 1σ
     a = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
-    b = lane_values(told, 'kalman_aided', 'max_roll_error_after_first_deg')
-    assert np.max(np.abs(a - b)) < 0.05
+    z = lane_values(bare, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert np.max(np.abs(a - z)) < 0.05
 
 
 def test_imu_gyro_twice_as_bad_keeps_the_roll_consistent() -> None:
     # the roll gyro's own bias wander and ARW are observable (through ε − g): the filter
-    # tracks them, and the roll's 1σ, dominated by the GS floor, stays honest
+    # tracks them, and the roll's 1σ, dominated by the GS floor, stays what it is with
+    # datasheet sensors
     result = statistics(('imu_simulator.gyro_noise_scale=2.0',))
-    c = result.summary['kalman_aided']['consistency']
-    assert 0.37 <= c['nees'] <= 1.63
-    assert c['coverage_pct'] >= 85.0
+    assert_honest(result)
+    nees = result.summary['kalman_aided']['consistency']['nees']
+    datasheet = statistics(()).summary['kalman_aided']['consistency']['nees']
+    assert abs(nees - datasheet) <= 0.2 * datasheet
     assert_no_divergence(result)
 
 
-@pytest.mark.xfail(strict=True, reason='since the aided lane corrects every 0.1 s: roll NEES '
-                   '2.40 (bound 1.63). The first 0.1 s interval runs on the 300× too small R '
-                   'before the NIS gate inflates it (×100 at most per interval), and the live P '
-                   'keeps that overconfidence; at 5 s intervals NEES was 1.08 (docs/results.md)')
-def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates() -> None:
+JITTER = ('gimbal_simulator.stamp_jitter_s=5e-05',)
+
+
+@pytest.mark.parametrize('margin', [(), NO_MARGIN], ids=['gs_margin', 'no_margin'])
+def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates(
+    margin: tuple[str, ...],
+) -> None:
     # 50 µs of gimbal stamp jitter the filter does not assume (sf_corrector's 0): ω·σ =
     # 3.1 mrad of measurement noise against the 0.18 mrad count noise it assumes. The NIS
-    # sees it (≈ 250 in the first interval), R is inflated from then on, that interval's 1σ
-    # widened, and the roll's 1σ stays honest.
-    result = statistics(('gimbal_simulator.stamp_jitter_s=5e-05',))
+    # sees it (≈ 250 in the first interval), which is filtered again with R inflated (×100
+    # at most per interval; the rest in the next), R stays inflated, and the roll's 1σ
+    # stays honest. The first 0.1 s does not pin the SF error with that noise (1σ ≈
+    # 180 ppm > max_sf_sigma_ppm): each flight's first interval is 'uncertain', K held.
+    result = statistics((*JITTER, *margin))
     c = result.summary['kalman_aided']['consistency']
     assert c['flights_inflated'] == len(SEEDS)
     assert c['max_inflation'] > 100.0
-    assert 0.37 <= c['nees'] <= 1.63
-    assert c['coverage_pct'] >= 85.0
-    assert_no_divergence(result)
+    assert_honest(result)
+    if margin:  # the model's own 1σ (measured NEES 1.10; 0.33 with the GS margin)
+        assert c['nees'] >= 0.37
+    assert_no_divergence(result, uncertain_first=1)
     assert_targets(result)

@@ -71,6 +71,10 @@ class RollFilterConfig:
         gimbal_bias_dph: Platform gyro bias repeatability 1σ, °/h.
         gimbal_bias_instability_dph: Platform gyro in-run bias stability (GM σ), °/h.
         gimbal_bias_correlation_time_s: Its correlation time, s.
+        gimbal_bias_margin: Factor on both platform gyro bias figures above (turn-on and
+            in-run): the one term no innovation checks (SINS − GS measures ε − g; the GS
+            drift follows its prior), so the roll's 1σ rests on it; 2 keeps that 1σ
+            honest for a platform gyro up to 2× its datasheet (docs/results.md).
         gimbal_sf_error_ppm: Platform gyro SF error 1σ, ppm.
         gimbal_angle_random_walk_deg_rt_h: Platform gyro ARW, °/√h.
         gimbal_gyro_range_dps: Platform gyro range, °/s: at or above it a sample is
@@ -105,6 +109,7 @@ class RollFilterConfig:
     gimbal_bias_dph: float = 10.0
     gimbal_bias_instability_dph: float = 7.0
     gimbal_bias_correlation_time_s: float = 100.0
+    gimbal_bias_margin: float = 2.0
     gimbal_sf_error_ppm: float = 280.0
     gimbal_angle_random_walk_deg_rt_h: float = 0.15
     gimbal_gyro_range_dps: float = 300.0
@@ -161,6 +166,8 @@ class RollFilterConfig:
             'max_roll_sigma_deg',
         ):
             check_range(name, getattr(self, name), 0.0, lo_open=True)
+        # below 1 it would claim more of the platform gyro than its datasheet does
+        check_range('gimbal_bias_margin', self.gimbal_bias_margin, 1.0, 100.0)
         for name in ('roll_gyro_range_dps', 'max_roll_step_deg'):
             # inf: no range (only given flags count) / no limit on a roll step
             check_range(name, getattr(self, name), 0.0, lo_open=True, allow_inf=True)
@@ -194,9 +201,9 @@ class RollFilterConfig:
         ) ** 2
         p[X_SF, X_SF] = (self.sf_error_ppm * PPM) ** 2
         p[X_BIAS, X_BIAS] = (self.bias_dph * DEG_PER_HOUR) ** 2 + self.bias_gm_sigma**2
-        p[X_GS_BIAS, X_GS_BIAS] = (self.gimbal_bias_dph * DEG_PER_HOUR) ** 2 + (
-            self.gimbal_bias_instability_dph * DEG_PER_HOUR
-        ) ** 2
+        p[X_GS_BIAS, X_GS_BIAS] = (self.gimbal_bias_margin * DEG_PER_HOUR) ** 2 * (
+            self.gimbal_bias_dph**2 + self.gimbal_bias_instability_dph**2
+        )
         p[X_GS_SF, X_GS_SF] = (self.gimbal_sf_error_ppm * PPM) ** 2
         p[X_TIME, X_TIME] = self.time_offset_sigma_s**2
         p[X_DRIFT, X_DRIFT] = (self.clock_drift_sigma_ppm * PPM) ** 2
@@ -210,7 +217,7 @@ class RollFilterConfig:
         arw_g = self.gimbal_angle_random_walk_deg_rt_h * DEG / 60.0
         rrw = self.rate_random_walk_dph_rt_h * DEG_PER_HOUR / 60.0
         gm = self.bias_gm_sigma
-        gm_g = self.gimbal_bias_instability_dph * DEG_PER_HOUR
+        gm_g = self.gimbal_bias_margin * self.gimbal_bias_instability_dph * DEG_PER_HOUR
         return np.array(
             [
                 arw * arw,

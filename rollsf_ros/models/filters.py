@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -122,6 +122,17 @@ class FilterEstimate(IntervalEstimate):
     nis_inflation: float = 1.0
 
 
+_Row = tuple['NDArray[np.float64]', 'NDArray[np.int64]', 'NDArray[np.float64]',
+             'NDArray[np.float64]']
+"""A closed interval as the kernel writes it: its out_f, out_i, out_x, out_p rows."""
+
+
+def _mean_nis(row: _Row) -> float:
+    """The mean NIS of a closed interval's row (NaN without an update)."""
+    count = int(row[1][5])
+    return float(row[0][4]) / count if count else math.nan
+
+
 class KalmanRollEstimator:
     """The per-sample Kalman filter (docs/models.md), fed samples as they come.
 
@@ -160,6 +171,10 @@ class KalmanRollEstimator:
         self._intervals = 0
         self._rejected = 0
         self._nis_inflation = 1.0  # product of the R inflations so far (`_inflation`)
+        # the open interval's start (kernel state, x, P) and its samples since: an interval
+        # found inconsistent at its end is filtered again from there (`_run`)
+        self._start = (self._s.copy(), self._x.copy(), self._p.copy())
+        self._pending: list[tuple[NDArray[Any], ...]] = []
         self.names = state_names(config.encoder_harmonics)
 
     @property
@@ -234,8 +249,8 @@ class KalmanRollEstimator:
         start = 0
         while start < n:
             # Run the kernel up to the sample that can close the open interval, so that an
-            # inflation decided at its end (in `_close`) acts from the next sample on: the
-            # split follows from the stream alone, so any chunking gives the same result.
+            # inflation decided at its end acts on that whole interval (`_run`): the split
+            # follows from the stream alone, so any chunking gives the same result.
             stop = self._next_stop(ts, start)
             closed += self._run(ts[start:stop], rate[start:stop], residual[start:stop],
                                 enc[start:stop], bits[start:stop])
@@ -264,7 +279,48 @@ class KalmanRollEstimator:
         enc: NDArray[np.float64],
         bits: NDArray[np.int64],
     ) -> list[IntervalEstimate]:
-        """One kernel call over these samples; the intervals it closes."""
+        """Filter these samples; the intervals they close, each filtered with R matched.
+
+        A run that closes the open interval with a mean NIS above the gate is filtered
+        again from the interval's start with R inflated (:meth:`_inflation`), until its NIS
+        is below the gate or the interval's inflation reaches ``MAX_INFLATION``: its state
+        and covariance are then the inflated R's, and nothing learnt under the too small R
+        is left in the live P. R stays inflated from then on.
+        """
+        segment = (ts, rate, residual, enc, bits)
+        rows = self._kernel(*segment)
+        if not rows:
+            self._pending.append(tuple(a.copy() for a in segment))
+            return []
+        detected = _mean_nis(rows[0])
+        factor = self._inflation(detected, 1.0)
+        here = 1.0  # this interval's inflation
+        if factor != 1.0:
+            whole = [np.concatenate([*(part[j] for part in self._pending), segment[j]])
+                     for j in range(len(segment))]
+            while factor != 1.0:
+                self._s[:], self._x[:], self._p[:] = self._start
+                self._prm[fk.P_R] *= factor
+                here *= factor
+                rows = self._kernel(*whole)
+                factor = self._inflation(_mean_nis(rows[0]), here)
+        self._nis_inflation *= here
+        # a later row of the run (after a gap) holds its one last sample: its NIS is its own
+        closed = [self._close(*row, nis=detected if r == 0 else _mean_nis(row))
+                  for r, row in enumerate(rows)]
+        self._pending = []
+        self._start = (self._s.copy(), self._x.copy(), self._p.copy())
+        return closed
+
+    def _kernel(
+        self,
+        ts: NDArray[np.float64],
+        rate: NDArray[np.float64],
+        residual: NDArray[np.float64],
+        enc: NDArray[np.float64],
+        bits: NDArray[np.int64],
+    ) -> list[_Row]:
+        """One kernel call over these samples; the rows of the intervals it closes."""
         n = ts.shape[0]
         size = self._x.shape[0]
         rows = 2 * n
@@ -289,20 +345,21 @@ class KalmanRollEstimator:
             out_x,
             out_p,
         )
-        return [self._close(out_f[r], out_i[r], out_x[r], out_p[r]) for r in range(m)]
+        return [(out_f[r], out_i[r], out_x[r], out_p[r]) for r in range(m)]
 
-    def _inflation(self, nis: float) -> float:
-        """The step factor for an interval of mean NIS ``nis`` (1: consistent).
+    def _inflation(self, nis: float, so_far: float) -> float:
+        """The factor on R for an interval of mean NIS ``nis`` (1: consistent).
 
-        The factor is the NIS when it is above ``nis_gate`` (and 1), at most
-        ``MAX_INFLATION``; it widens the interval's reported covariance and the measurement
-        noise R from then on, not the live P (why: docs/models.md, "The Kalman filter").
+        The factor is the NIS when it is above ``nis_gate`` (and 1), with the interval's
+        inflation ``so_far`` at most ``MAX_INFLATION``; R is inflated from the interval's
+        start (:meth:`_run`), the live P only through it (why: docs/models.md, "The Kalman
+        filter").
         """
         gate = self.config.nis_gate
         # never below 1: a gate under 1 must not shrink R (that would claim confidence)
         if gate <= 0.0 or not math.isfinite(nis) or nis <= max(gate, 1.0):
             return 1.0
-        return min(nis, MAX_INFLATION)
+        return min(nis, MAX_INFLATION / so_far)
 
     def _close(
         self,
@@ -310,19 +367,16 @@ class KalmanRollEstimator:
         i: NDArray[np.int64],
         x: NDArray[np.float64],
         p: NDArray[np.float64],
+        *,
+        nis: float,
     ) -> FilterEstimate:
-        """Turn a closed interval's filter state into K, bias and a roll correction."""
+        """Turn a closed interval's filter state into K, bias and a roll correction.
+
+        ``nis`` is the interval's mean NIS as first filtered (before its own inflation).
+        """
         cfg = self.config
-        t_start, t_end, sins, gs, nis_sum = (float(v) for v in f)
-        index, samples, reasons, skipped, n_rate, nis_n = (int(v) for v in i)
-        nis = nis_sum / nis_n if nis_n else math.nan
-        inflation = self._inflation(nis)
-        if inflation != 1.0:
-            # this interval's figures, and R from its closing sample on (`update` stops the
-            # kernel there, so any chunking of the samples gives the same result)
-            p = p * inflation
-            self._prm[fk.P_R] *= inflation
-            self._nis_inflation *= inflation
+        t_start, t_end, sins, gs, _ = (float(v) for v in f)
+        index, samples, reasons, skipped, n_rate, _ = (int(v) for v in i)
         # The lane's offset from the raw SINS at t_end: the K and bias of this interval
         # were the ones in force (published at its start).
         offset = self._offset + (self._k - 1.0) * sins - self._bias * n_rate * self.dt

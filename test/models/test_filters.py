@@ -275,16 +275,18 @@ def test_an_inconsistent_filter_inflates_its_covariance_and_says_so() -> None:
     # the first interval's NIS is the uninflated filter's: far above the gate
     assert first.nis == off[0].nis > bare.nis_gate
     assert first.nis_inflation == min(first.nis, MAX_INFLATION)
-    # its reported 1σ is widened by √inflation (the state itself is the same)
-    assert first.roll_sigma == pytest.approx(off[0].roll_sigma * math.sqrt(first.nis_inflation))
-    assert first.roll_error == off[0].roll_error
+    # the interval is filtered again from its start with R inflated: another estimate
+    assert first.roll_error != off[0].roll_error
     # with R matched, the later intervals' NIS comes down towards 1; the factor is carried
     assert all(e.nis < 0.2 * first.nis for e in on[2:])
     assert [e.nis_inflation for e in on] == sorted(e.nis_inflation for e in on)
     # and the inflated filter is honest about the roll where the uninflated one is not
-    z_on = [abs(e.roll_error - g.truth[i, X_ROLL]) / e.roll_sigma
-            for e, i in zip(on, _end_indices(g, on), strict=True)]
-    assert max(z_on) < 3.0
+    def worst_z(estimates: list[FilterEstimate]) -> float:
+        ends = _end_indices(g, estimates)
+        return max(abs(e.roll_error - g.truth[i, X_ROLL]) / e.roll_sigma
+                   for e, i in zip(estimates, ends, strict=True))
+
+    assert worst_z(on) < 3.0 < worst_z(off)
 
 
 def _end_indices(f: Flight, estimates: list[FilterEstimate]) -> list[int]:
