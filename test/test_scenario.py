@@ -88,8 +88,12 @@ def assert_targets(result: mc.MonteCarloResult) -> None:
 
 
 def assert_no_divergence(result: mc.MonteCarloResult, *, uncertain_first: int = 0) -> None:
-    """Every interval accepted (but each flight's first ``uncertain_first``), every 1σ and
-    error finite, the roll bounded."""
+    """Every interval accepted, every 1σ and error finite, the roll bounded.
+
+    Args:
+        result: The flights.
+        uncertain_first: Intervals at the start of each flight expected 'uncertain' instead.
+    """
     c = result.summary['kalman_aided']['consistency']
     assert c['nonfinite'] == 0
     # every aided interval (60 s at aiding_period_s = 0.1 s), the last one's reset after the

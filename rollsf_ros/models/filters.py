@@ -306,8 +306,9 @@ class KalmanRollEstimator:
                 factor = self._inflation(_mean_nis(rows[0]), here)
         self._nis_inflation *= here
         # a later row of the run (after a gap) holds its one last sample: its NIS is its own
-        closed = [self._close(*row, nis=detected if r == 0 else _mean_nis(row))
-                  for r, row in enumerate(rows)]
+        closed: list[IntervalEstimate] = [
+            self._close(*row, nis=detected if r == 0 else _mean_nis(row))
+            for r, row in enumerate(rows)]
         self._pending = []
         self._start = (self._s.copy(), self._x.copy(), self._p.copy())
         return closed
