@@ -301,8 +301,9 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
       '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
     P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '
-      'inconsistent: that interval\'s covariance and the measurement noise from then on are '
-      'inflated by that NIS, said on /diagnostics (0: never)', '', 0.0, 1000.0),
+      'inconsistent: the measurement noise is inflated by that NIS (×100 at most per '
+      'interval) from the interval\'s start, which is filtered again, and from then on; said '
+      'on /diagnostics (0: never)', '', 0.0, 1000.0),
     P('max_gap_s', 0.1, 'longest gap of a stream that is bridged; an interval with a longer '
       'one is rejected (gap)', 's', 0.001, 10.0),
     P('input_timeout_s', 1.0, 'IMU stamps the gimbal streams may lag before their samples '

@@ -76,7 +76,8 @@ class FilterEstimate(IntervalEstimate):
             correction (its offset from the raw SINS plus ε̂), rad.
         encoder_amplitude: Estimated amplitude of each encoder harmonic, rad.
         skipped: Samples whose measurement was not used.
-        nis: Mean normalised innovation squared over the interval (≈ 1 if consistent).
+        nis: Mean normalised innovation squared over the interval as first filtered,
+            before its own inflation (≈ 1 if consistent).
         time_offset: Estimated gimbal stamp offset left after the calibrated one, s.
         time_offset_sigma: Its 1σ, s (its prior's while not observed).
         time_offset_observed: Whether the flight has made it observable (1σ below
@@ -92,8 +93,8 @@ class FilterEstimate(IntervalEstimate):
         covariance: Its covariance.
         nis_inflation: Product of the factors the filter has inflated its measurement
             noise by up to t_end, because an interval's ``nis`` was above the configured
-            ``nis_gate`` (1: consistent so far); the interval that raised it also has its
-            1σ values above widened by its own factor.
+            ``nis_gate`` (1: consistent so far); the interval that raised it was filtered
+            again with it, so its state and 1σ values above are the inflated R's.
     """
 
     sf_sigma: float
@@ -293,17 +294,18 @@ class KalmanRollEstimator:
             self._pending.append(tuple(a.copy() for a in segment))
             return []
         detected = _mean_nis(rows[0])
-        factor = self._inflation(detected, 1.0)
+        factor = self._inflation(detected)
         here = 1.0  # this interval's inflation
         if factor != 1.0:
             whole = [np.concatenate([*(part[j] for part in self._pending), segment[j]])
                      for j in range(len(segment))]
-            while factor != 1.0:
+            r0 = self._prm[fk.P_R]
+            while factor != 1.0 and here < MAX_INFLATION:
+                here = min(here * factor, MAX_INFLATION)
                 self._s[:], self._x[:], self._p[:] = self._start
-                self._prm[fk.P_R] *= factor
-                here *= factor
+                self._prm[fk.P_R] = r0 * here
                 rows = self._kernel(*whole)
-                factor = self._inflation(_mean_nis(rows[0]), here)
+                factor = self._inflation(_mean_nis(rows[0]))
         self._nis_inflation *= here
         # a later row of the run (after a gap) holds its one last sample: its NIS is its own
         closed: list[IntervalEstimate] = [
@@ -348,19 +350,18 @@ class KalmanRollEstimator:
         )
         return [(out_f[r], out_i[r], out_x[r], out_p[r]) for r in range(m)]
 
-    def _inflation(self, nis: float, so_far: float) -> float:
+    def _inflation(self, nis: float) -> float:
         """The factor on R for an interval of mean NIS ``nis`` (1: consistent).
 
-        The factor is the NIS when it is above ``nis_gate`` (and 1), with the interval's
-        inflation ``so_far`` at most ``MAX_INFLATION``; R is inflated from the interval's
-        start (:meth:`_run`), the live P only through it (why: docs/models.md, "The Kalman
-        filter").
+        The factor is the NIS when it is above ``nis_gate`` (and 1); :meth:`_run` inflates R
+        by it from the interval's start, the interval's inflation at most ``MAX_INFLATION``,
+        and the live P only through R (why: docs/models.md, "The Kalman filter").
         """
         gate = self.config.nis_gate
         # never below 1: a gate under 1 must not shrink R (that would claim confidence)
         if gate <= 0.0 or not math.isfinite(nis) or nis <= max(gate, 1.0):
             return 1.0
-        return min(nis, MAX_INFLATION / so_far)
+        return nis
 
     def _close(
         self,
