@@ -168,7 +168,7 @@ def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_hon
     # NEES 1.09, 94.4 % within 2σ).
     assert c['flights_inflated'] == 0
     assert_honest(result)
-    # Without the margin the filter's roll 1σ is 2× too small: NEES ≈ 2² (measured 4.17).
+    # Without the margin the filter's roll 1σ is 2× too small: NEES ≈ 2² (measured 4.18).
     bare = statistics((*sensors(2.0), *NO_MARGIN))
     b = bare.summary['kalman_aided']['consistency']
     assert b['flights_inflated'] == 0
