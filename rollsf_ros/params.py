@@ -230,6 +230,11 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
       'figures)', '', 0.0, 100.0),
     P('friction_scale', 1.0, 'bearing friction relative to nominal (larger: platform lags)', '',
       0.0, 10000.0),
+    P('rate_modulation_dps', 0.0, 'amplitude of a square-wave platform rate setpoint ±a (0: '
+      'off, the loop nulls the platform rate); where the motor cannot hold the platform it '
+      'still swings between its dragged rate and +a, which lets the filter calibrate the '
+      'platform gyro\'s SF', '°/s', 0.0, 299.0),
+    P('rate_modulation_period_s', 2.0, 'period of that square wave', 's', 0.001, 3600.0),
     _SEED,
     _OUTPUT_RATE,
     P('encoder_rate_hz', 0.0, 'encoder sample rate (0: on the IMU samples, same stamps)', 'Hz',

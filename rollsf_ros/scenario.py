@@ -185,6 +185,8 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
     d = MemsGyroConfig()
     return GimbalConfig(
         friction_scale=gimbal['friction_scale'],
+        rate_modulation_dps=gimbal['rate_modulation_dps'],
+        rate_modulation_period_s=gimbal['rate_modulation_period_s'],
         mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
                             bias_instability_dph=scale * d.bias_instability_dph,
                             angle_random_walk_deg_rt_h=scale * d.angle_random_walk_deg_rt_h),

@@ -162,6 +162,11 @@ class GimbalConfig:
         loop_bandwidth_hz: Open-loop crossover of the rate loop, Hz (sets Kp = J·2π·f).
         integral_zero_hz: Zero of the PI controller, Hz (sets Ki = Kp·2π·f).
         substeps: Integration sub-steps per IMU sample.
+        rate_modulation_dps: Amplitude of a square-wave rate setpoint ±a the loop tracks,
+            °/s (0: off, the loop nulls the platform rate). Where the motor cannot hold
+            the platform, the low half leaves it at its dragged rate and the high half
+            holds it at +a, so its rate no longer follows the body's (docs/aiding.md).
+        rate_modulation_period_s: Period of that square wave, s.
         mems: The platform MEMS gyro.
         encoder: The encoder.
     """
@@ -176,6 +181,8 @@ class GimbalConfig:
     loop_bandwidth_hz: float = 30.0
     integral_zero_hz: float = 7.5
     substeps: int = 10
+    rate_modulation_dps: float = 0.0
+    rate_modulation_period_s: float = 2.0
     mems: MemsGyroConfig = field(default_factory=MemsGyroConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
 
@@ -203,6 +210,15 @@ class GimbalConfig:
             raise ValueError(msg)
         if not isinstance(self.encoder, EncoderConfig):
             msg = f'encoder must be an EncoderConfig, got {type(self.encoder).__name__}'
+            raise ValueError(msg)
+        check_range('rate_modulation_dps', self.rate_modulation_dps, 0.0)
+        check_range('rate_modulation_period_s', self.rate_modulation_period_s, 0.0,
+                    lo_open=True)
+        if self.rate_modulation_dps >= self.mems.range_dps:
+            msg = (
+                f'rate_modulation_dps must be below the platform gyro range '
+                f'({self.mems.range_dps} °/s), got {self.rate_modulation_dps}'
+            )
             raise ValueError(msg)
 
     @property
@@ -256,12 +272,11 @@ class GimbalOutput:
 
 # Indices into the kernel's state and parameter vectors (plain float64 arrays keep the
 # numba kernel small and its signature fixed).
-_W, _ALPHA, _INTEG, _RATE_PREV, _ACC_PREV, _BIAS_GM, _MEAS_PREV = range(7)
-_N_STATE = 7
-(_J, _CV, _TC, _KG, _EPS, _SCALE, _KP, _KI, _TMAX, _SF, _B0, _SIG, _PHI, _DRIVE, _RANGE, _DT) = (
-    range(16)
-)
-_N_PARAM = 16
+_W, _ALPHA, _INTEG, _RATE_PREV, _ACC_PREV, _BIAS_GM, _MEAS_PREV, _SUBSTEP = range(8)
+_N_STATE = 8
+(_J, _CV, _TC, _KG, _EPS, _SCALE, _KP, _KI, _TMAX, _SF, _B0, _SIG, _PHI, _DRIVE, _RANGE, _DT,
+ _MOD, _MOD_SUBSTEPS) = range(18)
+_N_PARAM = 18
 
 
 @numba.njit(cache=True)
@@ -304,6 +319,9 @@ def _gimbal_kernel(
     a0 = state[_ACC_PREV]
     gm = state[_BIAS_GM]
     m_prev = state[_MEAS_PREV]
+    n_sub = state[_SUBSTEP]
+    mod = p[_MOD]
+    half = 0.5 * p[_MOD_SUBSTEPS]
     u = 0.0
     for k in range(roll_rate.shape[0]):
         r1 = roll_rate[k]
@@ -320,10 +338,17 @@ def _gimbal_kernel(
             rb_end = r0 + (r1 - r0) * frac
             a_end = a0 + (a1 - a0) * frac
             # Digital PI on the last measured sub-step rate, torque held over the sub-step.
+            # A setpoint enters the integral only (I-P form: a critically damped step
+            # response, no overshoot into the MEMS range); counting sub-steps keeps the
+            # square wave exact across chunks.
+            e = m_prev
+            if mod > 0.0:
+                e -= mod if n_sub % p[_MOD_SUBSTEPS] < half else -mod
+                n_sub += 1.0
             u_cmd = -(kp * m_prev + ki * integ)
             u = min(max(u_cmd, -tmax), tmax)
-            if not ((u_cmd > tmax and m_prev < 0.0) or (u_cmd < -tmax and m_prev > 0.0)):
-                integ += m_prev * h
+            if not ((u_cmd > tmax and e < 0.0) or (u_cmd < -tmax and e > 0.0)):
+                integ += e * h
             f, df = _friction(w - rb_end, a_end, p[_SCALE], p[_CV], p[_TC], p[_KG], p[_EPS])
             w_new = w + h * (u + f) / (j_inertia - h * df)
             w_mid = 0.5 * (w + w_new)
@@ -359,6 +384,7 @@ def _gimbal_kernel(
     state[_ACC_PREV] = a0
     state[_BIAS_GM] = gm
     state[_MEAS_PREV] = m_prev
+    state[_SUBSTEP] = n_sub
 
 
 def friction_torque(config: GimbalConfig, relative_rate: float, lateral_accel: float) -> float:
@@ -522,6 +548,12 @@ class Gimbal:
                 f'{config.loop_bandwidth_hz} Hz loop, got {config.substeps} (dt={dt})'
             )
             raise ValueError(msg)
+        if config.rate_modulation_dps > 0.0 and config.rate_modulation_period_s < 2.0 * h:
+            msg = (
+                f'rate_modulation_period_s must be at least two sub-steps ({2.0 * h:.3g} s), '
+                f'got {config.rate_modulation_period_s}'
+            )
+            raise ValueError(msg)
         mems = config.mems
         self._config = config
         self._dt = float(dt)
@@ -555,6 +587,8 @@ class Gimbal:
                 sigma_gm * math.sqrt(1.0 - phi * phi),
                 mems.range,
                 self._dt,
+                config.rate_modulation_dps * DEG,
+                float(round(config.rate_modulation_period_s / h)),
             ],
             dtype=np.float64,
         )
