@@ -228,6 +228,8 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
     P('gyro_noise_scale', 1.0, 'simulated platform gyro\'s bias repeatability, bias '
       'instability and ARW relative to the datasheet (the sf_corrector filter assumes its own '
       'figures)', '', 0.0, 100.0),
+    P('gyro_sf_error_ppm', 280.0, 'simulated platform gyro SF error 1σ, drawn once per run '
+      '(a gyro calibrated before flight: what the calibration leaves)', 'ppm', 0.0, 100000.0),
     P('friction_scale', 1.0, 'bearing friction relative to nominal (larger: platform lags)', '',
       0.0, 10000.0),
     P('rate_modulation_dps', 0.0, 'amplitude of a square-wave platform rate setpoint ±a (0: '
@@ -300,6 +302,8 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'filter assumes', '°/h', 0.0, 100000.0),
     P('gimbal_angle_random_walk_deg_rt_h', 0.15, 'platform gyro ARW the Kalman filter assumes',
       '°/√h', 0.0, 1000.0),
+    P('gimbal_sf_error_ppm', 280.0, 'platform gyro SF error 1σ the Kalman filter assumes',
+      'ppm', 0.0, 100000.0),
     P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
       '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
     P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '

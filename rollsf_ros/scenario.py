@@ -189,6 +189,7 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
         rate_modulation_period_s=gimbal['rate_modulation_period_s'],
         mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
                             bias_instability_dph=scale * d.bias_instability_dph,
+                            scale_factor_error_ppm=gimbal['gyro_sf_error_ppm'],
                             angle_random_walk_deg_rt_h=scale * d.angle_random_walk_deg_rt_h),
         encoder=EncoderConfig(encoder_cpr=gimbal['encoder_cpr'],
                               encoder_error_arcmin=gimbal['encoder_error_arcmin']),
@@ -317,6 +318,7 @@ FILTER_SENSOR_FIGURES = (
     'gimbal_bias_dph',
     'gimbal_bias_instability_dph',
     'gimbal_angle_random_walk_deg_rt_h',
+    'gimbal_sf_error_ppm',
     'encoder_error_arcmin',
     'nis_gate',
 )

@@ -9,7 +9,9 @@ Figures: ``first_t_s`` / ``first_deg`` the first roll correction's time and size
 ``max_after_deg`` the largest |roll error| from it on; ``final_deg`` |roll error| at the
 end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame;
 ``jump_deg`` the largest one-sample change of the roll error after the first correction
-(what a correction adds to the published odometry); ``rejected`` intervals rejected.
+(what a correction adds to the published odometry); ``rejected`` intervals rejected;
+``sg_sigma_ppm`` / ``sg_error_ppm`` / ``sg_sf_corr`` the filter's platform-gyro SF error at
+the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsf_ros.models.units import DEG
+from rollsf_ros.models.filter_config import X_GS_SF, X_SF
+from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
 from rollsf_ros.scenario import simulate_offline
@@ -36,6 +39,9 @@ def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, f
     err = (lane.navigation.roll - truth.roll) / DEG
     first, angle = lane.aids[0]
     _, cross, vertical = track_frame_errors(truth, lane.navigation)
+    last = [e for e in lane.estimates if e.accepted][-1]
+    p = np.asarray(last.covariance)
+    scale = float(np.sqrt(p[X_SF, X_SF] * p[X_GS_SF, X_GS_SF]))
     return {
         'first_t_s': float(truth.t[first]),
         'first_deg': abs(angle) / DEG,
@@ -45,6 +51,9 @@ def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, f
         'vertical_m': abs(vertical),
         'jump_deg': float(np.abs(np.diff(err[first:])).max()),
         'rejected': float(sum(not e.accepted for e in lane.estimates)),
+        'sg_sigma_ppm': float(np.sqrt(p[X_GS_SF, X_GS_SF])) / PPM,
+        'sg_error_ppm': abs(last.state[X_GS_SF] - run.gimbal.mems_scale_factor_error) / PPM,
+        'sg_sf_corr': float(p[X_SF, X_GS_SF]) / scale if scale > 0.0 else 0.0,
     }
 
 
