@@ -228,8 +228,15 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
     P('gyro_noise_scale', 1.0, 'simulated platform gyro\'s bias repeatability, bias '
       'instability and ARW relative to the datasheet (the sf_corrector filter assumes its own '
       'figures)', '', 0.0, 100.0),
+    P('gyro_sf_error_ppm', 280.0, 'simulated platform gyro SF error 1σ, drawn once per run '
+      '(a gyro calibrated before flight: what the calibration leaves)', 'ppm', 0.0, 100000.0),
     P('friction_scale', 1.0, 'bearing friction relative to nominal (larger: platform lags)', '',
       0.0, 10000.0),
+    P('rate_modulation_dps', 0.0, 'amplitude of a square-wave platform rate setpoint ±a (0: '
+      'off, the loop nulls the platform rate); where the motor cannot hold the platform it '
+      'still swings between its dragged rate and +a, which lets the filter calibrate the '
+      'platform gyro\'s SF', '°/s', 0.0, 299.0),
+    P('rate_modulation_period_s', 2.0, 'period of that square wave', 's', 0.001, 3600.0),
     _SEED,
     _OUTPUT_RATE,
     P('encoder_rate_hz', 0.0, 'encoder sample rate (0: on the IMU samples, same stamps)', 'Hz',
@@ -298,6 +305,8 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('gimbal_bias_margin', 2.0, 'factor on both platform gyro bias figures the Kalman filter '
       'assumes: no innovation checks them and the roll\'s 1σ rests on them (2: honest up to '
       '2× the datasheet)', '', 1.0, 100.0),
+    P('gimbal_sf_error_ppm', 280.0, 'platform gyro SF error 1σ the Kalman filter assumes',
+      'ppm', 0.0, 100000.0),
     P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
       '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
     P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '
