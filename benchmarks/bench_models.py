@@ -48,7 +48,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rollsf_ros import scenario  # noqa: E402
-from rollsf_ros.models.estimators import correction_schedule, paper_estimates  # noqa: E402
+from rollsf_ros.estimation.estimators import correction_schedule, paper_estimates  # noqa: E402
 from rollsf_ros.models.gimbal import simulate_gimbal  # noqa: E402
 from rollsf_ros.models.imu import simulate_imu  # noqa: E402
 from rollsf_ros.models.profiles import make_truth  # noqa: E402

@@ -13,11 +13,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.estimation.estimators import PaperEstimator, correction_schedule
+from rollsf_ros.estimation.filter_config import RollFilterConfig
+from rollsf_ros.estimation.filters import KalmanRollEstimator
+from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT
 from rollsf_ros.models import imu as imu_model
-from rollsf_ros.models.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
-from rollsf_ros.models.estimators import PaperEstimator, correction_schedule
-from rollsf_ros.models.filter_config import RollFilterConfig
-from rollsf_ros.models.filters import KalmanRollEstimator
 from rollsf_ros.models.gimbal import (
     EncoderConfig,
     Gimbal,
@@ -27,7 +28,6 @@ from rollsf_ros.models.gimbal import (
 )
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT
 from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
@@ -38,7 +38,7 @@ from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError, corre
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from rollsf_ros.models.estimators import IntervalEstimate
+    from rollsf_ros.estimation.estimators import IntervalEstimate
     from rollsf_ros.models.imu import ImuMeasurement
     from rollsf_ros.params import RunConfig
 
@@ -306,7 +306,7 @@ def make_strapdown(sins: dict[str, Any], dt: float) -> Strapdown:
 
 
 KALMAN_METHODS = BIAS_METHODS
-"""sf_corrector methods of the per-sample Kalman filter (:mod:`rollsf_ros.models.filters`);
+"""sf_corrector methods of the per-sample Kalman filter (:mod:`rollsf_ros.estimation.filters`);
 'kalman_aided' (`AIDED_METHODS`) also resets the lane's roll angle."""
 
 

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 
-from rollsf_ros.models.filter_config import RollFilterConfig
-from rollsf_ros.models.filters import FilterEstimate, KalmanRollEstimator
+from rollsf_ros.estimation.filter_config import RollFilterConfig
+from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config

@@ -18,6 +18,7 @@ PACKAGE = ROOT / 'rollsf_ros'
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.models'),
+    ('rollsf_ros.estimation',),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
     ('rollsf_ros.bag', 'rollsf_ros.scenario'),
     ('rollsf_ros.topics',),
@@ -27,7 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros.cli',),
 )
 """Lowest first. A module may import only from a lower layer, or from its own package
-(models.* among themselves, nodes.* among themselves) without a cycle. The graph
+(models.*, estimation.* or nodes.* among themselves) without a cycle. The graph
 description sits under the runner, which spins its NodeSpecs."""
 
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rollsf_ros.models.filter_config import X_GS_SF
+from rollsf_ros.estimation.filter_config import X_GS_SF
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.scenario import simulate_offline

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsf_ros.models.filter_config import X_GS_SF, X_SF
+from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config

@@ -24,11 +24,12 @@ if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   touch "$stamp"
 fi
 warm=.venv/.rollsf-warm
-# numba recompiles a kernel whose source changed: warm up again when a model is newer.
-if [ ! -f "$warm" ] || [ -n "$(find rollsf_ros/models -name '*.py' -newer "$warm" -print -quit)" ]; then
+# numba recompiles a kernel whose source changed: warm up again when a model or an
+# estimator is newer.
+if [ ! -f "$warm" ] || [ -n "$(find rollsf_ros/models rollsf_ros/estimation -name '*.py' -newer "$warm" -print -quit)" ]; then
   # numba checks a cached kernel against its own file only, and the kernels inline steps of
-  # other modules (models/intervals.py): drop every cached kernel, compile afresh.
-  find rollsf_ros/models -name '*.nb[ic]' -delete
+  # other modules (estimation/intervals.py): drop every cached kernel, compile afresh.
+  find rollsf_ros/models rollsf_ros/estimation -name '*.nb[ic]' -delete
   .venv/bin/python tools/warmup.py 2>&1 | grep '^warmup:' \
     || { echo 'bootstrap: compiling the numba kernels failed: run .venv/bin/python tools/warmup.py' >&2; exit 1; }
   touch "$warm"

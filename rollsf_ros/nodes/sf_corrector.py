@@ -3,7 +3,7 @@
 Subscribes to `/imu/data` (the raw roll gyro) and the two stamped gimbal readings,
 `/gimbal/joint_states` (encoder angle) and `/gimbal/imu` (platform MEMS residual rate),
 each at its own rate and stamps; brings the GS roll reference (∫ω_n dt − encoder angle,
-METHOD.md Fig. 2) onto the IMU's stamps (`models.alignment.GsAligner`: lost samples
+METHOD.md Fig. 2) onto the IMU's stamps (`estimation.alignment.GsAligner`: lost samples
 bridged, the calibrated gimbal time offset taken off) and, every `period_s`, publishes in
 its namespace `sf/correction` (Float64, the K the lane applies to the raw roll rate from
 then on) and `sf/error` (Float64, the Δ1 estimate). A method that also removes a roll-gyro
@@ -34,9 +34,9 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
-from rollsf_ros.models.estimators import IntervalEstimate
-from rollsf_ros.models.filters import FilterEstimate
-from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT
+from rollsf_ros.estimation.estimators import IntervalEstimate
+from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.alignment import lost_samples
-from rollsf_ros.models.intervals import GAP_FACTOR
+from rollsf_ros.estimation.alignment import lost_samples
+from rollsf_ros.estimation.intervals import GAP_FACTOR
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
 

@@ -14,9 +14,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.models.estimators import paper_estimates
-from rollsf_ros.models.filter_config import RollFilterConfig
-from rollsf_ros.models.filters import kalman_estimates
+from rollsf_ros.estimation.estimators import paper_estimates
+from rollsf_ros.estimation.filter_config import RollFilterConfig
+from rollsf_ros.estimation.filters import kalman_estimates
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sf_corrector import SfCorrector

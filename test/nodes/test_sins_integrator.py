@@ -15,7 +15,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
-from rollsf_ros.models.estimators import IntervalEstimate, correction_schedule
+from rollsf_ros.estimation.estimators import IntervalEstimate, correction_schedule
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import integrate
 from rollsf_ros.models.units import DEG, PPM

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT, GAP_FACTOR
+from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT, GAP_FACTOR
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

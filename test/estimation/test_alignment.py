@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import TopicData
-from rollsf_ros.models.alignment import (
+from rollsf_ros.estimation.alignment import (
     GsAligner,
     ImuBridge,
     IntervalAverage,
@@ -24,7 +24,7 @@ from rollsf_ros.models.alignment import (
     platform_angle_at,
     platform_angle_steps,
 )
-from rollsf_ros.models.intervals import _GAP
+from rollsf_ros.estimation.intervals import _GAP
 from rollsf_ros.models.units import DEG
 from rollsf_ros.report.pairing import at, bridged_intervals, gs_reference
 

@@ -1,7 +1,7 @@
 """The Kalman roll filter's numba kernel: propagation, updates and the per-sample loop.
 
 One call filters a run of samples with all state in arrays (the interval bookkeeping's
-slots of :mod:`~rollsf_ros.models.intervals`, then this kernel's), so feeding the samples
+slots of :mod:`~rollsf_ros.estimation.intervals`, then this kernel's), so feeding the samples
 in chunks gives bit for bit the result of one call. The model it implements:
 docs/models.md, "The Kalman filter".
 """
@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
-from rollsf_ros.models import intervals as iv
-from rollsf_ros.models.filter_config import (
+from rollsf_ros.estimation import intervals as iv
+from rollsf_ros.estimation.filter_config import (
     X_BIAS,
     X_DRIFT,
     X_ENC,
@@ -27,13 +27,13 @@ from rollsf_ros.models.filter_config import (
     X_SF,
     X_TIME,
 )
-from rollsf_ros.models.intervals import _GAP, _GIMBAL_SAT, _IMU_SAT
+from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT, _IMU_SAT
 from rollsf_ros.models.units import DEG
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from rollsf_ros.models.filter_config import RollFilterConfig
+    from rollsf_ros.estimation.filter_config import RollFilterConfig
 
 JUMP_FRACTION = 0.1
 """σ of a lost angle, as a fraction of the angle predicted from the last rate."""
@@ -265,7 +265,7 @@ def _close_interval(  # pragma: no cover - compiled
 ) -> int:
     """Write the open interval (ending at t_end) to row m, open interval next_index there.
 
-    The interval's columns (:func:`~rollsf_ros.models.intervals.close`), then the
+    The interval's columns (:func:`~rollsf_ros.estimation.intervals.close`), then the
     filter's: out_f column 4 the NIS sum, out_i columns 3-5 the skipped, finite-rate and
     NIS samples, x and P at t_end.
 
@@ -342,7 +342,7 @@ def filter_samples(
 ) -> int:  # pragma: no cover
     """Filter the samples; write each closed interval (with x and P at its end) to out.
 
-    The interval bookkeeping is :mod:`~rollsf_ros.models.intervals`', as in the paper's
+    The interval bookkeeping is :mod:`~rollsf_ros.estimation.intervals`', as in the paper's
     kernel, so the intervals and their reasons are the same. out_f rows: t_start, t_end,
     sins, gs, nis sum; out_i rows: index, samples, reason bits, skipped, finite-rate
     samples, nis count. Returns the number of rows written.

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rollsf_ros.models import intervals as iv
-from rollsf_ros.models.intervals import _BACKWARDS, _GAP, _NONFINITE
+from rollsf_ros.estimation import intervals as iv
+from rollsf_ros.estimation.intervals import _BACKWARDS, _GAP, _NONFINITE
 
 DT = 1e-3
 PERIOD = 0.01

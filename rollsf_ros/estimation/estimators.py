@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, Literal, Protocol
 import numba
 import numpy as np
 
-from rollsf_ros.models import intervals as iv
-from rollsf_ros.models.intervals import _GAP, _LOW_RATE, _NONFINITE, REASONS, sample_arrays
+from rollsf_ros.estimation import intervals as iv
+from rollsf_ros.estimation.intervals import _GAP, _LOW_RATE, _NONFINITE, REASONS, sample_arrays
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -117,7 +117,7 @@ class RollScaleEstimator(Protocol):
     error, SF error, GS bias and encoder harmonics fits the same shape: fed samples in
     stamp order in batches of any size, it returns the intervals it has closed and holds
     the K in force. An interval's ``bias`` and ``roll_correction`` (0 for the paper's
-    method) go with its K (:mod:`rollsf_ros.models.filters`).
+    method) go with its K (:mod:`rollsf_ros.estimation.filters`).
     """
 
     @property
@@ -156,7 +156,7 @@ def _interval_kernel(
     """Accumulate samples into intervals; write each closed one to out; return the count.
 
     Sequential over samples with all state in ``state`` (the
-    :mod:`~rollsf_ros.models.intervals` slots), so feeding the data in chunks gives
+    :mod:`~rollsf_ros.estimation.intervals` slots), so feeding the data in chunks gives
     bit-for-bit the same sums as one call. out_f rows:
     t_start, t_end, sins, gs; out_i rows: index, samples, reason bits.
     """

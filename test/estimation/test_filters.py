@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from rollsf_ros.models.estimators import PaperEstimator
-from rollsf_ros.models.filter_config import (
+from rollsf_ros.estimation.estimators import PaperEstimator
+from rollsf_ros.estimation.filter_config import (
     X_BIAS,
     X_DRIFT,
     X_ENC,
@@ -34,7 +34,7 @@ from rollsf_ros.models.filter_config import (
     RollFilterConfig,
     state_names,
 )
-from rollsf_ros.models.filters import (
+from rollsf_ros.estimation.filters import (
     MAX_INFLATION,
     SEPARABLE_CORRELATION,
     FilterEstimate,

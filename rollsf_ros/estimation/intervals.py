@@ -3,7 +3,7 @@
 The paper's rule for cutting a sample stream into correction intervals: t0, the checks of
 each sample's stamp, stamp gaps, the boundary rule, the encoder unwrap and closing an
 interval, with the reason bits an interval is rejected for. Both kernels
-(:mod:`rollsf_ros.models.estimators`, :mod:`rollsf_ros.models.filter_kernel`) keep this
+(:mod:`rollsf_ros.estimation.estimators`, :mod:`rollsf_ros.estimation.filter_kernel`) keep this
 state in the first ``S_SIZE`` slots of their state vector and their own slots after it.
 Conventions: docs/models.md, "The paper's estimator".
 """

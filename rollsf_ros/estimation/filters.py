@@ -1,6 +1,6 @@
 """The Kalman roll estimator: the filter kernel fed as a stream, its intervals as estimates.
 
-:class:`KalmanRollEstimator` runs :mod:`~rollsf_ros.models.filter_kernel` over the samples
+:class:`KalmanRollEstimator` runs :mod:`~rollsf_ros.estimation.filter_kernel` over the samples
 it is fed, turns each closed interval's state and covariance into K, bias and roll
 correction (:class:`FilterEstimate`) and gates them. The model and its behaviour:
 docs/models.md, "The Kalman filter".
@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models import filter_kernel as fk
-from rollsf_ros.models import intervals as iv
-from rollsf_ros.models.estimators import IntervalEstimate
-from rollsf_ros.models.filter_config import (
+from rollsf_ros.estimation import filter_kernel as fk
+from rollsf_ros.estimation import intervals as iv
+from rollsf_ros.estimation.estimators import IntervalEstimate
+from rollsf_ros.estimation.filter_config import (
     X_BIAS,
     X_DRIFT,
     X_ENC,
@@ -26,13 +26,13 @@ from rollsf_ros.models.filter_config import (
     X_TIME,
     state_names,
 )
-from rollsf_ros.models.intervals import _LOW_RATE, _NONFINITE, REASONS, sample_arrays
+from rollsf_ros.estimation.intervals import _LOW_RATE, _NONFINITE, REASONS, sample_arrays
 from rollsf_ros.models.units import DEG, PPM
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-    from rollsf_ros.models.filter_config import RollFilterConfig
+    from rollsf_ros.estimation.filter_config import RollFilterConfig
 
 OBSERVED_SHRINK = 0.5
 """A timing state is reported observed once its 1σ is below this share of its prior's."""
@@ -137,7 +137,7 @@ def _mean_nis(row: _Row) -> float:
 class KalmanRollEstimator:
     """The per-sample Kalman filter (docs/models.md), fed samples as they come.
 
-    Satisfies :class:`~rollsf_ros.models.estimators.RollScaleEstimator`: ``update``
+    Satisfies :class:`~rollsf_ros.estimation.estimators.RollScaleEstimator`: ``update``
     returns the intervals the samples close (as :class:`FilterEstimate`), ``correction``
     and ``bias`` are what the lane applies from then on. Feeding the samples in chunks of
     any size gives exactly the same estimates as one call.

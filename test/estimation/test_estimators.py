@@ -16,14 +16,14 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from rollsf_ros.models import budget as bd
-from rollsf_ros.models.estimators import (
+from rollsf_ros.estimation.estimators import (
     IntervalEstimate,
     PaperEstimator,
     correction_schedule,
     gs_roll,
     paper_estimates,
 )
+from rollsf_ros.models import budget as bd
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
 DT = 1e-3

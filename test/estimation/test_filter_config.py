@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from rollsf_ros.models.filter_config import X_ENC, X_GS_BIAS, RollFilterConfig, state_names
+from rollsf_ros.estimation.filter_config import X_ENC, X_GS_BIAS, RollFilterConfig, state_names
 
 
 @pytest.mark.parametrize(
