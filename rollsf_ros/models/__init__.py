@@ -1,4 +1,4 @@
-"""Physics models: flight profiles, sensors, gimbal, strapdown, the error budget; plain numpy, no ROS.
+"""Physics models: profiles, sensors, gimbal, strapdown, the error budget; numpy, no ROS.
 
 Conventions (REP-103): SI units, body frame FLU (x forward = roll axis), navigation frame
 ENU, quaternions scalar first ``[w, x, y, z]`` rotating body vectors into ENU. Rate sensors
