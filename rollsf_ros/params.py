@@ -237,6 +237,11 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
       'still swings between its dragged rate and +a, which lets the filter calibrate the '
       'platform gyro\'s SF', '°/s', 0.0, 299.0),
     P('rate_modulation_period_s', 2.0, 'period of that square wave', 's', 0.001, 3600.0),
+    P('ground_calibration_s', 0.0, 'pre-launch calibration of the platform gyro\'s SF: with the '
+      'body at rest the motor swings the platform ±295 °/s (2.5 s period) this long and the '
+      'board fits the gyro against the encoder; from launch on it reports the reading divided '
+      'by 1 + ŝ_g (0: off; else at least 7.5 s; 60 s leaves ≈1.2 ppm 1σ: set '
+      'sf_corrector.gimbal_sf_error_ppm to 1.5)', 's', 0.0, 3600.0),
     _SEED,
     _OUTPUT_RATE,
     P('encoder_rate_hz', 0.0, 'encoder sample rate (0: on the IMU samples, same stamps)', 'Hz',

@@ -187,6 +187,7 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
         friction_scale=gimbal['friction_scale'],
         rate_modulation_dps=gimbal['rate_modulation_dps'],
         rate_modulation_period_s=gimbal['rate_modulation_period_s'],
+        ground_calibration_s=gimbal['ground_calibration_s'],
         mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
                             bias_instability_dph=scale * d.bias_instability_dph,
                             scale_factor_error_ppm=gimbal['gyro_sf_error_ppm'],
@@ -259,7 +260,11 @@ def check_flight(config: RunConfig) -> None:
         ParameterError: One line naming the parameters and the fix.
     """
     rate = config.get('imu_simulator', 'rate_hz')
-    lowest = math.ceil(lowest_imu_rate_hz(config.nodes['gimbal_simulator']) * 10.0) / 10.0
+    try:
+        lowest = math.ceil(lowest_imu_rate_hz(config.nodes['gimbal_simulator']) * 10.0) / 10.0
+    except ValueError as err:  # a gimbal no node could build (ground_calibration_s)
+        msg = f'gimbal_simulator.{err}'
+        raise ParameterError(msg) from err
     if rate < lowest:
         msg = (
             f'imu_simulator.rate_hz = {rate} Hz is below {lowest} Hz, the lowest the gimbal '

@@ -168,6 +168,14 @@ def test_the_lowest_imu_rate_is_the_gimbal_models_own_bound() -> None:
         check_flight(load_config(sets=['imu_simulator.rate_hz=75.3']))
 
 
+def test_a_ground_calibration_shorter_than_three_swings_is_refused_before_the_flight() -> None:
+    check_flight(load_config(sets=['gimbal_simulator.ground_calibration_s=7.5']))
+    with pytest.raises(ParameterError,
+                       match=r'^gimbal_simulator\.ground_calibration_s must be 0 \(off\) or at '
+                             r'least 3 swing periods \(7\.5 s\), got 7\.0$'):
+        check_flight(load_config(sets=['gimbal_simulator.ground_calibration_s=7.0']))
+
+
 def test_a_period_longer_than_the_flight_is_said(
     tmp_path: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:

@@ -11,7 +11,8 @@ end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame
 ``jump_deg`` the largest one-sample change of the roll error after the first correction
 (what a correction adds to the published odometry); ``rejected`` intervals rejected;
 ``sg_sigma_ppm`` / ``sg_error_ppm`` / ``sg_sf_corr`` the filter's platform-gyro SF error at
-the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance.
+the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance
+(s_g of the readings as reported: what a ground calibration leaves of the drawn one).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, f
         'jump_deg': float(np.abs(np.diff(err[first:])).max()),
         'rejected': float(sum(not e.accepted for e in lane.estimates)),
         'sg_sigma_ppm': float(np.sqrt(p[X_GS_SF, X_GS_SF])) / PPM,
-        'sg_error_ppm': abs(last.state[X_GS_SF] - run.gimbal.mems_scale_factor_error) / PPM,
+        'sg_error_ppm': abs(last.state[X_GS_SF] - run.gimbal.reported_sf_error) / PPM,
         'sg_sf_corr': float(p[X_SF, X_GS_SF]) / scale if scale > 0.0 else 0.0,
     }
 

@@ -1,10 +1,9 @@
-"""The platform gyro's SF error from a pre-launch calibration: body at rest, platform swung.
+"""The gimbal board's pre-launch calibration of its platform gyro's SF error, over seeds.
 
-The gimbal's rate modulation (±295 °/s, 2.5 s) turns the platform while the body stands
-still, so the encoder reads the platform angle itself. The SF error is the slope of the
-gyro's integrated reading minus the encoder angle on that angle, fitted by least squares
-with a bias and the encoder's first two harmonics. Gimbal seeds 2 … N + 1 (those of the
-flights' seed list); prints the median, p95 and worst of |ŝ_g − s_g| (docs/aiding.md)::
+Body at rest, the loop swings the platform by ±295 °/s (2.5 s period) and the board fits
+the MEMS reading against the encoder (`models.gimbal.estimate_sf_error`). Gimbal seeds
+2 … N + 1 (those of the flights' seed list); prints the median, p95 and worst of
+|ŝ_g − s_g|, of the board's 1σ and of |ŝ_g − s_g|/σ (docs/aiding.md)::
 
     .venv/bin/python tools/sg_ground_calibration.py [--duration S] [--seeds N]
 """
@@ -15,25 +14,24 @@ import argparse
 
 import numpy as np
 
-from rollsf_ros.models.gimbal import GimbalConfig, simulate_gimbal
+from rollsf_ros.models.gimbal import GROUND_PERIODS, Gimbal, GimbalConfig
 from rollsf_ros.models.units import PPM
 
 DT = 1e-3
-CONFIG = GimbalConfig(rate_modulation_dps=295.0, rate_modulation_period_s=2.5)
 
 
-def sf_error(duration: float, seed: int) -> float:
-    """|ŝ_g − s_g| of one calibration, ppm."""
-    n = round(duration / DT) + 1
-    out = simulate_gimbal(np.zeros(n), np.zeros(n), DT, CONFIG, np.random.default_rng(seed))
-    t = np.arange(n) * DT
-    reading = np.concatenate(([0.0], np.cumsum(out.residual_rate[1:]) * DT))
-    angle = out.encoder_angle - out.encoder_angle[0]  # the body at rest: the platform's
-    theta = out.encoder_angle
-    design = np.column_stack([angle, t, np.ones(n), np.sin(theta), np.cos(theta),
-                              np.sin(2.0 * theta), np.cos(2.0 * theta)])
-    fit, *_ = np.linalg.lstsq(design, reading - angle, rcond=None)
-    return abs(float(fit[0]) - out.mems_scale_factor_error) / PPM
+def calibration(duration: float, seed: int) -> tuple[float, float]:
+    """|ŝ_g − s_g| and the board's 1σ of one calibration, ppm."""
+    gimbal = Gimbal(GimbalConfig(ground_calibration_s=duration), DT,
+                    np.random.default_rng(seed), 0.0)
+    cal = gimbal.ground_calibration
+    assert cal is not None  # calibrated: duration > 0
+    return abs(cal.sf_error - gimbal.mems_scale_factor_error) / PPM, cal.sigma / PPM
+
+
+def _line(name: str, v: np.ndarray) -> str:
+    return (f'{name:18s} median {np.median(v):6.2f}  p95 {np.percentile(v, 95):6.2f}  '
+            f'worst {v.max():6.2f}')
 
 
 def main() -> None:
@@ -42,14 +40,15 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=30.0)
     parser.add_argument('--seeds', type=int, default=20)
     args = parser.parse_args()
-    shortest = 3.0 * CONFIG.rate_modulation_period_s
+    shortest = GROUND_PERIODS * GimbalConfig().ground_swing_period_s
     if not (args.duration >= shortest and args.seeds >= 1):
-        parser.error(f'--duration must be at least 3 periods ({shortest} s) and --seeds at '
-                     'least 1')
-    errors = np.array([sf_error(args.duration, seed + 1) for seed in range(1, args.seeds + 1)])
-    print(f'|s_g error|, ppm, {args.duration} s at rest ({args.seeds} seeds): median '
-          f'{np.median(errors):.2f}  p95 {np.percentile(errors, 95):.2f}  worst '
-          f'{errors.max():.2f}')
+        parser.error(f'--duration must be at least {GROUND_PERIODS} periods ({shortest} s) '
+                     'and --seeds at least 1')
+    rows = np.array([calibration(args.duration, seed + 1) for seed in range(1, args.seeds + 1)])
+    print(f'{args.duration} s at rest, {args.seeds} seeds')
+    print(_line('|s_g error|, ppm', rows[:, 0]))
+    print(_line('board 1σ, ppm', rows[:, 1]))
+    print(_line('|error| / 1σ', rows[:, 0] / rows[:, 1]))
 
 
 if __name__ == '__main__':

@@ -21,8 +21,10 @@ __all__ = [
     'Gimbal',
     'GimbalConfig',
     'GimbalOutput',
+    'GroundCalibration',
     'MemsGyroConfig',
     'encoder_reading',
+    'estimate_sf_error',
     'friction_scale_for_residual',
     'friction_torque',
     'simulate_gimbal',
@@ -147,6 +149,10 @@ class EncoderConfig:
         return np.asarray(self.encoder_error_arcmin * ARCMIN * w / w.sum(), dtype=np.float64)
 
 
+GROUND_PERIODS = 3
+"""Fewest whole swing periods in a ground calibration: its 1σ is their scatter."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class GimbalConfig:
     """Gimbal mechanics, loop and sensors; defaults are assumptions for a small GS.
@@ -167,6 +173,12 @@ class GimbalConfig:
             the platform, the low half leaves it at its dragged rate and the high half
             holds it at +a, so its rate no longer follows the body's (docs/aiding.md).
         rate_modulation_period_s: Period of that square wave, s.
+        ground_calibration_s: Length of the pre-launch calibration of the MEMS SF error, s
+            (0: none, the raw reading is reported). With the body at rest the loop swings
+            the platform by ±``ground_swing_dps``; from launch on the board reports the
+            reading divided by 1 + ŝ_g (docs/aiding.md).
+        ground_swing_dps: Amplitude of that calibration's square-wave setpoint, °/s.
+        ground_swing_period_s: Its period, s.
         mems: The platform MEMS gyro.
         encoder: The encoder.
     """
@@ -183,6 +195,9 @@ class GimbalConfig:
     substeps: int = 10
     rate_modulation_dps: float = 0.0
     rate_modulation_period_s: float = 2.0
+    ground_calibration_s: float = 0.0
+    ground_swing_dps: float = 295.0
+    ground_swing_period_s: float = 2.5
     mems: MemsGyroConfig = field(default_factory=MemsGyroConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
 
@@ -214,10 +229,21 @@ class GimbalConfig:
         check_range('rate_modulation_dps', self.rate_modulation_dps, 0.0)
         check_range('rate_modulation_period_s', self.rate_modulation_period_s, 0.0,
                     lo_open=True)
-        if self.rate_modulation_dps >= self.mems.range_dps:
+        check_range('ground_calibration_s', self.ground_calibration_s, 0.0)
+        check_range('ground_swing_dps', self.ground_swing_dps, 0.0, lo_open=True)
+        check_range('ground_swing_period_s', self.ground_swing_period_s, 0.0, lo_open=True)
+        for name in ('rate_modulation_dps', 'ground_swing_dps'):
+            if getattr(self, name) >= self.mems.range_dps:
+                msg = (
+                    f'{name} must be below the platform gyro range '
+                    f'({self.mems.range_dps} °/s), got {getattr(self, name)}'
+                )
+                raise ValueError(msg)
+        shortest = GROUND_PERIODS * self.ground_swing_period_s
+        if 0.0 < self.ground_calibration_s < shortest:
             msg = (
-                f'rate_modulation_dps must be below the platform gyro range '
-                f'({self.mems.range_dps} °/s), got {self.rate_modulation_dps}'
+                f'ground_calibration_s must be 0 (off) or at least {GROUND_PERIODS} swing '
+                f'periods ({shortest:g} s), got {self.ground_calibration_s}'
             )
             raise ValueError(msg)
 
@@ -239,7 +265,8 @@ class GimbalOutput:
     Attributes:
         encoder_angle: Encoder reading, count × step, rad (platform relative to body).
         encoder_count: Raw ×4-decoded encoder count (multi-turn).
-        residual_rate: MEMS measured platform rate, interval average, rad/s (clipped).
+        residual_rate: MEMS measured platform rate, interval average, rad/s (clipped; divided
+            by 1 + ``mems_sf_calibration``).
         residual_rate_true: True platform inertial rate, interval average, rad/s.
         saturated: MEMS saturated at some time in the interval.
         relative_angle_true: True platform angle relative to the body at t[k], rad.
@@ -247,6 +274,8 @@ class GimbalOutput:
         motor_torque: Motor torque applied in the last sub-step before t[k], N·m.
         mems_bias: The MEMS turn-on bias drawn for this run, rad/s.
         mems_scale_factor_error: The MEMS scale-factor error drawn for this run (fraction).
+        mems_sf_calibration: The board's ground-calibrated ŝ_g: the readings are divided by
+            1 + ŝ_g (0: not calibrated).
     """
 
     encoder_angle: FloatArray
@@ -259,6 +288,12 @@ class GimbalOutput:
     motor_torque: FloatArray
     mems_bias: float
     mems_scale_factor_error: float
+    mems_sf_calibration: float = 0.0
+
+    @property
+    def reported_sf_error(self) -> float:
+        """SF error of the readings as reported, (1 + s_g)/(1 + ŝ_g) − 1 (fraction)."""
+        return (1.0 + self.mems_scale_factor_error) / (1.0 + self.mems_sf_calibration) - 1.0
 
     def then(self, later: GimbalOutput) -> GimbalOutput:
         """These rows followed by a later step's (the drawn errors are the same)."""
@@ -267,7 +302,8 @@ class GimbalOutput:
                              'residual_rate_true', 'saturated', 'relative_angle_true',
                              'encoder_error', 'motor_torque')}
         return GimbalOutput(**rows, mems_bias=later.mems_bias,
-                            mems_scale_factor_error=later.mems_scale_factor_error)
+                            mems_scale_factor_error=later.mems_scale_factor_error,
+                            mems_sf_calibration=later.mems_sf_calibration)
 
 
 # Indices into the kernel's state and parameter vectors (plain float64 arrays keep the
@@ -385,6 +421,142 @@ def _gimbal_kernel(
     state[_BIAS_GM] = gm
     state[_MEAS_PREV] = m_prev
     state[_SUBSTEP] = n_sub
+
+
+def _kernel_params(config: GimbalConfig, dt: float, sf: float, bias0: float,
+                   modulation_dps: float, modulation_period_s: float) -> FloatArray:
+    """The kernel's parameter vector for one unit (its drawn SF error and turn-on bias)."""
+    mems = config.mems
+    h = dt / config.substeps
+    sigma_gm = mems.bias_instability_dph * DEG_PER_HOUR
+    phi = math.exp(-dt / mems.bias_correlation_time_s)
+    return np.array(
+        [
+            config.platform_inertia,
+            config.viscous_friction,
+            config.coulomb_friction,
+            config.coulomb_g_gain / G0,
+            config.coulomb_smoothing_rate,
+            config.friction_scale,
+            config.rate_gain,
+            config.integral_gain,
+            config.torque_limit,
+            sf,
+            bias0,
+            mems.noise_density / math.sqrt(h),
+            phi,
+            sigma_gm * math.sqrt(1.0 - phi * phi),
+            mems.range,
+            dt,
+            modulation_dps * DEG,
+            float(round(modulation_period_s / h)),
+        ],
+        dtype=np.float64,
+    )
+
+
+def _settled_state(config: GimbalConfig, sf: float, bias: float, gm0: float, rate0: float,
+                   acc0: float) -> tuple[FloatArray, float]:
+    """The kernel's state with the loop settled on a constant spin, and its friction torque.
+
+    The measured rate is nulled (omega_n = -bias/(1 + SF)) unless the platform is dragged.
+    """
+    acc0 = abs(acc0)
+    w0 = _settled_rate(config, rate0, acc0, -bias / (1.0 + sf))
+    m0 = min(max((1.0 + sf) * w0 + bias, -config.mems.range), config.mems.range)
+    tau0 = friction_torque(config, w0 - rate0, acc0)
+    state = np.zeros(_N_STATE)
+    state[_W] = w0
+    state[_INTEG] = (tau0 - config.rate_gain * m0) / config.integral_gain
+    state[_RATE_PREV] = rate0
+    state[_ACC_PREV] = acc0
+    state[_BIAS_GM] = gm0
+    state[_MEAS_PREV] = m0
+    return state, tau0
+
+
+@dataclass(frozen=True)
+class GroundCalibration:
+    """The board's pre-launch estimate of its MEMS gyro's scale-factor error.
+
+    Attributes:
+        sf_error: Estimated SF error ŝ_g (fraction).
+        sigma: Its 1σ, from the scatter of the per-period estimates (fraction).
+        periods: Whole swing periods that scatter is taken over.
+    """
+
+    sf_error: float
+    sigma: float
+    periods: int
+
+
+def _ground_swing(config: GimbalConfig, dt: float, sf: float, bias0: float,
+                  phases: FloatArray, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+    """The calibration swing with the body at rest: MEMS readings and encoder angles.
+
+    The loop tracks ±``ground_swing_dps`` from a settled null; the unit's SF error, turn-on
+    bias and encoder phases are the flight's, its bias drift and noise drawn from ``rng``.
+    Returns the n interval-average readings and the n + 1 encoder angles at their ends.
+    """
+    n = round(config.ground_calibration_s / dt)
+    sub = int(config.substeps)
+    gm0 = float(rng.standard_normal() * config.mems.bias_instability_dph * DEG_PER_HOUR)
+    params = _kernel_params(config, dt, sf, bias0, config.ground_swing_dps,
+                            config.ground_swing_period_s)
+    state, _ = _settled_state(config, sf, bias0 + gm0, gm0, 0.0, 0.0)
+    normals = rng.standard_normal((n, sub + 1))
+    rest = np.zeros(n)
+    true, meas, alpha, torque = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    sat = np.empty(n, dtype=np.bool_)
+    _gimbal_kernel(state, params, rest, rest, normals, sub, true, meas, sat, alpha, torque)
+    encoder, _, _ = encoder_reading(config.encoder, np.concatenate(([0.0], alpha)), phases)
+    return meas, encoder
+
+
+def estimate_sf_error(reading: FloatArray, encoder_angle: FloatArray, dt: float,
+                      period_samples: int) -> GroundCalibration:
+    """The platform gyro's SF error from a swing with the body at rest (encoder = reference).
+
+    Least squares of ∫reading − encoder angle on that angle, with a bias (the Earth rate's
+    roll component included), an offset and the encoder's first two harmonics: over the whole
+    swing for ŝ_g, and over each whole period for the scatter that gives its 1σ.
+
+    Args:
+        reading: MEMS readings, interval averages over each dt, rad/s, shape (n,).
+        encoder_angle: Encoder angles at the n + 1 interval ends, rad.
+        dt: Sample interval, s.
+        period_samples: Samples per swing period.
+
+    Returns:
+        The estimate and its 1σ.
+
+    Raises:
+        ValueError: If the shapes disagree or fewer than three periods were swung.
+    """
+    n = reading.shape[0]
+    periods = n // period_samples if period_samples > 0 else 0
+    if encoder_angle.shape != (n + 1,) or periods < GROUND_PERIODS:
+        msg = (
+            f'estimate_sf_error needs n readings, n + 1 encoder angles and at least '
+            f'{GROUND_PERIODS} periods, got {n}, {encoder_angle.shape[0]} and {periods}'
+        )
+        raise ValueError(msg)
+    integral = np.concatenate(([0.0], np.cumsum(reading) * dt))
+
+    def fit(lo: int, hi: int) -> float:
+        theta = encoder_angle[lo:hi]
+        angle = theta - theta[0]
+        t = np.arange(hi - lo) * dt
+        design = np.column_stack([angle, t, np.ones(hi - lo), np.sin(theta), np.cos(theta),
+                                  np.sin(2.0 * theta), np.cos(2.0 * theta)])
+        rhs = integral[lo:hi] - integral[lo] - angle
+        solution, *_ = np.linalg.lstsq(design, rhs, rcond=None)
+        return float(solution[0])
+
+    parts = np.array([fit(i * period_samples, (i + 1) * period_samples + 1)
+                      for i in range(periods)])
+    sigma = float(np.std(parts, ddof=1) / math.sqrt(periods))
+    return GroundCalibration(sf_error=fit(0, n + 1), sigma=sigma, periods=periods)
 
 
 def friction_torque(config: GimbalConfig, relative_rate: float, lateral_accel: float) -> float:
@@ -510,7 +682,9 @@ class Gimbal:
     encoder phases are drawn from ``rng`` at construction (always all of them, so that
     changing one sigma or giving the phases does not shift the other draws); the gimbal then
     keeps its own generator seeded from ``rng``, so that stepping in chunks draws exactly the
-    numbers of one step over everything, whatever else the caller does with ``rng``.
+    numbers of one step over everything, whatever else the caller does with ``rng``. A ground
+    calibration (``config.ground_calibration_s``) is run at construction, before launch, on a
+    generator drawn from ``rng`` after all of these.
 
     Initial condition: the loop has settled before t[0] on the initial spin (the measured rate
     nulled, the integrator holding the friction torque, alpha = 0; or, if the friction exceeds
@@ -567,47 +741,20 @@ class Gimbal:
         given = config.encoder.encoder_error_phases_rad
         self._phases = np.asarray(drawn if given is None else given, dtype=np.float64)
         self._rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
-        phi = math.exp(-dt / mems.bias_correlation_time_s)
         self._stochastic = sigma_gm > 0.0 or mems.noise_density > 0.0
-        self._params = np.array(
-            [
-                config.platform_inertia,
-                config.viscous_friction,
-                config.coulomb_friction,
-                config.coulomb_g_gain / G0,
-                config.coulomb_smoothing_rate,
-                config.friction_scale,
-                config.rate_gain,
-                config.integral_gain,
-                config.torque_limit,
-                self._sf,
-                self._bias0,
-                mems.noise_density / math.sqrt(h),
-                phi,
-                sigma_gm * math.sqrt(1.0 - phi * phi),
-                mems.range,
-                self._dt,
-                config.rate_modulation_dps * DEG,
-                float(round(config.rate_modulation_period_s / h)),
-            ],
-            dtype=np.float64,
-        )
-        # Settled loop: measured rate nulled, i.e. omega_n = -bias/(1 + SF), unless dragged.
-        rate0 = float(initial_roll_rate)
-        acc0 = abs(float(initial_lateral_accel))
-        bias = self._bias0 + gm0
-        w0 = _settled_rate(config, rate0, acc0, -bias / (1.0 + self._sf))
-        m0 = min(max((1.0 + self._sf) * w0 + bias, -mems.range), mems.range)
-        tau0 = friction_torque(config, w0 - rate0, acc0)
-        state = np.zeros(_N_STATE)
-        state[_W] = w0
-        state[_INTEG] = (tau0 - config.rate_gain * m0) / config.integral_gain
-        state[_RATE_PREV] = rate0
-        state[_ACC_PREV] = acc0
-        state[_BIAS_GM] = gm0
-        state[_MEAS_PREV] = m0
-        self._state = state
+        self._params = _kernel_params(config, self._dt, self._sf, self._bias0,
+                                      config.rate_modulation_dps, config.rate_modulation_period_s)
+        self._state, tau0 = _settled_state(config, self._sf, self._bias0 + gm0, gm0,
+                                           float(initial_roll_rate), float(initial_lateral_accel))
         self._initial_torque = -tau0
+        self._calibration: GroundCalibration | None = None
+        if config.ground_calibration_s > 0.0:
+            # its own generator, drawn last: the flight's draws stay those of no calibration
+            ground = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
+            reading, encoder = _ground_swing(config, self._dt, self._sf, self._bias0,
+                                             self._phases, ground)
+            self._calibration = estimate_sf_error(
+                reading, encoder, self._dt, round(config.ground_swing_period_s / self._dt))
 
     @property
     def config(self) -> GimbalConfig:
@@ -630,6 +777,15 @@ class Gimbal:
         return self._sf
 
     @property
+    def _sf_calibration(self) -> float:
+        return 0.0 if self._calibration is None else self._calibration.sf_error
+
+    @property
+    def ground_calibration(self) -> GroundCalibration | None:
+        """The board's pre-launch estimate of the MEMS SF error (None: not calibrated)."""
+        return self._calibration
+
+    @property
     def encoder_error_phases(self) -> FloatArray:
         """Phase of each harmonic of the encoder position error, rad."""
         return self._phases.copy()
@@ -649,6 +805,7 @@ class Gimbal:
             motor_torque=np.array([self._initial_torque]),
             mems_bias=self._bias0,
             mems_scale_factor_error=self._sf,
+            mems_sf_calibration=self._sf_calibration,
         )
 
     def step(self, roll_rate: FloatArray, lateral_accel: FloatArray) -> GimbalOutput:
@@ -686,6 +843,11 @@ class Gimbal:
         _gimbal_kernel(
             self._state, self._params, rate, acc, normals, sub, true, meas, sat, alpha, torque
         )
+        if self._calibration is not None:
+            # a full-scale reading stays full scale: the corrector's saturation test reads it
+            limit = self._config.mems.range
+            calibrated = np.clip(meas / (1.0 + self._calibration.sf_error), -limit, limit)
+            meas = np.where(np.abs(meas) >= limit, meas, calibrated)
         enc, count, err = encoder_reading(self._config.encoder, alpha, self._phases)
         return GimbalOutput(
             encoder_angle=enc,
@@ -698,6 +860,7 @@ class Gimbal:
             motor_torque=torque,
             mems_bias=self._bias0,
             mems_scale_factor_error=self._sf,
+            mems_sf_calibration=self._sf_calibration,
         )
 
 
