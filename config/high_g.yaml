@@ -5,6 +5,9 @@
 # 30 s it weaves with a lift of 50 g·sin(2π t / 1 s) normal to the velocity, so the
 # bearings carry up to 50 g (a ballistic arc alone is in free fall: 0 g lateral). The dry
 # bearing friction is 2.0× nominal and grows 1 %/g: the residual rate peaks at ≈390 °/s.
+# On the launcher the gimbal board calibrates its platform gyro's SF for 60 s (body at rest,
+# platform swung ±295 °/s against the encoder): ≈1.2 ppm 1σ left, 1.5 ppm assumed by the
+# filter (docs/aiding.md, "Ground calibration").
 #   .venv/bin/rollsf run --config config/high_g.yaml
 # Doubles are written with a decimal point (ROS rejects an integer for a double parameter).
 imu_simulator:
@@ -28,12 +31,14 @@ gimbal_simulator:
     encoder_cpr: 2500
     encoder_error_arcmin: 20.0
     friction_scale: 2.0
+    ground_calibration_s: 60.0
     seed: 2
     output_rate_hz: 100.0
 /**/sf_corrector:
   ros__parameters:
     period_s: 5.0
     gimbal_gyro_range_dps: 300.0
+    gimbal_sf_error_ppm: 1.5
 /**/sins_integrator:
   ros__parameters:
     output_rate_hz: 100.0

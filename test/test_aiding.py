@@ -154,11 +154,13 @@ def test_a_saturated_span_is_bridged_on_the_sins_and_the_gs_re_anchored() -> Non
     assert abs(out[-1].correction * (1.0 + 600e-6) - 1.0) < 1e-6
 
 
-@pytest.mark.parametrize('friction', [2.0])
+@pytest.mark.parametrize('friction', [2.0, 2.3])
 def test_the_weave_through_a_saturating_platform(friction: float) -> None:
     # config/high_g.yaml in 20 s (50 g weave 8–13 s), over 8 seeds: the saturated
     # intervals are rejected and bridged; the largest roll error after the first
-    # correction stays small (measured: median 0.10°, p95 0.21°, worst 0.24°).
+    # correction stays small (measured, median / p95 / worst: 0.10 / 0.19 / 0.22° at
+    # friction 2.0; 0.12 / 0.19 / 0.20° at 2.3, where the ground-calibrated platform gyro
+    # keeps its dragged 237 °/s out of the roll).
     worst = []
     for seed in range(1, 9):
         run = flight(seed, [*SHORT_WEAVE, f'gimbal_simulator.friction_scale={friction}'], HIGH_G)

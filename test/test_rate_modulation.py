@@ -25,6 +25,9 @@ MODULATED = [
     'gimbal_simulator.friction_scale=2.3',
     'gimbal_simulator.rate_modulation_dps=295.0',
     'gimbal_simulator.rate_modulation_period_s=2.5',
+    # the in-flight calibration alone: no ground calibration, the datasheet's s_g prior
+    'gimbal_simulator.ground_calibration_s=0.0',
+    'sf_corrector.gimbal_sf_error_ppm=280.0',
 ]
 
 
