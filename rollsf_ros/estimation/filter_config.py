@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollsf_ros.models.allan import gm_sigma_from_bias_instability
-from rollsf_ros.models.checks import check_range
+from rollsf_ros.models.checks import check_integer, check_range
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
 if TYPE_CHECKING:
@@ -133,14 +133,8 @@ class RollFilterConfig:
             ValueError: Naming the field and its allowed range.
         """
         check_range('period_s', self.period_s, 0.0, lo_open=True)
-        cpr = self.encoder_cpr
-        if not isinstance(cpr, int | np.integer) or isinstance(cpr, bool) or cpr < 1:
-            msg = f'encoder_cpr must be an integer >= 1, got {cpr!r}'
-            raise ValueError(msg)
-        h = self.encoder_harmonics
-        if not isinstance(h, int | np.integer) or isinstance(h, bool) or not 0 <= h <= 16:
-            msg = f'encoder_harmonics must be an integer in [0, 16], got {h!r}'
-            raise ValueError(msg)
+        check_integer('encoder_cpr', self.encoder_cpr, 1)
+        check_integer('encoder_harmonics', self.encoder_harmonics, 0, 16)
         for name in (
             'encoder_error_arcmin',
             'sf_error_ppm',
