@@ -103,11 +103,8 @@ def assert_no_divergence(result: mc.MonteCarloResult, *, uncertain_first: int = 
     assert roll.max() < 2.0
 
 
-MISSES = {
-    ('spin decay 3600 -> 1800 deg/s', 'roll'): 'measured 16 of 20 within 0.5° (worst 0.75°, '
-    "median 0.28° against 0.10° at constant spin); the filter's 1σ covers it (NEES 1.25); "
-    'the cause is not isolated yet (docs/results.md)',
-}
+MISSES: dict[tuple[str, str], str] = {}
+"""Targets missed, with their measured figures (strict xfail); none at present."""
 TARGETS = {'roll': roll_target_met, 'rate': rate_target_met}
 
 

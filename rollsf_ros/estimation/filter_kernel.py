@@ -35,6 +35,10 @@ if TYPE_CHECKING:
 
     from rollsf_ros.estimation.filter_config import RollFilterConfig
 
+TIMING_RATE_TAU_S = 0.5
+"""Time constant of each of the two exponential averages of the timing states' rate, s."""
+TIMING_RATE_DELAY_S = 0.05
+"""Age of the newest roll rate in the timing states' rate, s (extrapolated to now)."""
 JUMP_FRACTION = 0.1
 """σ of a lost angle, as a fraction of the angle predicted from the last rate."""
 JUMP_FLOOR = 1e-4
@@ -58,8 +62,12 @@ JUMP_FLOOR = 1e-4
     _S_WSET,  # 1 once the timing states' reference rate is set
     _S_W0,  # that rate, rad/s
     _S_ANCHOR,  # 1 while the GS waits to be re-anchored
-) = range(iv.S_SIZE, iv.S_SIZE + 15)
-S_SIZE = iv.S_SIZE + 15
+    _S_WE1,  # the timing rate's first exponential average, rad/s
+    _S_WE2,  # its second (the average of the first), rad/s
+    _S_WNEXT,  # next slot of the delay line
+) = range(iv.S_SIZE, iv.S_SIZE + 18)
+S_SIZE = iv.S_SIZE + 18
+"""Slots before the delay line of the timing rate (its length: :func:`delay_samples`)."""
 # Parameters of the kernel (:func:`parameters`).
 (
     _P_HALF_Q,
@@ -74,7 +82,9 @@ S_SIZE = iv.S_SIZE + 15
     P_IMU_RANGE,
     _P_GS_RANGE,
     _P_JITTER,
-) = range(12)
+    _P_WGAIN,
+    _P_WLEAD,
+) = range(14)
 
 
 @numba.njit(cache=True)
@@ -225,9 +235,17 @@ def _reanchor(
 
 
 
-def parameters(config: RollFilterConfig) -> NDArray[np.float64]:
-    """The kernel's parameter vector (the ``P_*`` slots) for a configuration."""
+def delay_samples(dt: float) -> int:
+    """Length of the timing rate's delay line: ``TIMING_RATE_DELAY_S`` in samples of dt."""
+    return max(round(TIMING_RATE_DELAY_S / dt), 1)
+
+
+def parameters(config: RollFilterConfig, dt: float) -> NDArray[np.float64]:
+    """The kernel's parameter vector (the ``P_*`` slots) for a configuration and dt."""
     q = config.count_step
+    gain = min(dt / TIMING_RATE_TAU_S, 0.5)
+    # an average's lag on a ramp is (1 − gain)/gain samples: the lead over the delay line
+    lead = delay_samples(dt) * gain / (1.0 - gain)
     qd = config.process_noise()
     return np.array(
         [
@@ -245,8 +263,35 @@ def parameters(config: RollFilterConfig) -> NDArray[np.float64]:
             else 0.0,
             config.gimbal_gyro_range_dps * DEG,
             config.stamp_jitter_s,
+            gain,
+            lead,
         ]
     )
+
+
+@numba.njit(cache=True, inline='always')
+def _timing_rate(s: NDArray[np.float64], rate: float, prm: NDArray[np.float64]
+                 ) -> float:  # pragma: no cover - compiled
+    """The roll rate that regresses the timing states, with ``rate`` the newest sample's.
+
+    The rates of the last ``delay_samples`` go through a delay line (the slots after
+    ``S_SIZE``), then two exponential averages; their zero-lag combination, extrapolated
+    over the delay on their slope, is the rate now without the newest samples' noise.
+    """
+    if s[_S_WSET] == 0.0:
+        s[_S_WSET] = 1.0
+        s[_S_W0] = rate
+        s[_S_WE1] = rate
+        s[_S_WE2] = rate
+        s[S_SIZE:] = rate
+    slot = S_SIZE + int(s[_S_WNEXT])
+    oldest = s[slot]
+    s[slot] = rate
+    s[_S_WNEXT] = float((int(s[_S_WNEXT]) + 1) % (s.shape[0] - S_SIZE))
+    s[_S_WE1] += prm[_P_WGAIN] * (oldest - s[_S_WE1])
+    s[_S_WE2] += prm[_P_WGAIN] * (s[_S_WE1] - s[_S_WE2])
+    lead = prm[_P_WLEAD]
+    return float((2.0 + lead) * s[_S_WE1] - (1.0 + lead) * s[_S_WE2])
 
 
 @numba.njit(cache=True, inline='always')
@@ -350,6 +395,7 @@ def filter_samples(
     n = x.shape[0]
     h = np.zeros(n)
     ph = np.zeros(n)
+    w = 0.0  # the timing states' rate: set at every finite rate, which an update needs
     m = 0
     for k in range(t.shape[0]):
         tk = t[k]
@@ -406,10 +452,9 @@ def filter_samples(
                     gs_ok or gs_sat, prm[_P_GS_RANGE])
         if rate_ok:
             s[_S_LASTRATE] = rate[k] / one_plus
-            # the rate regresses the timing states (its ARW times 100 µs: below 1e-6 rad)
-            if s[_S_WSET] == 0.0:
-                s[_S_WSET] = 1.0
-                s[_S_W0] = s[_S_LASTRATE]
+            # not the sample's rate: its noise is in ε's latest increments, and the offset
+            # would fit it (docs/models.md, "The timing states' rate")
+            w = _timing_rate(s, s[_S_LASTRATE], prm)
         if res_ok:
             s[_S_LASTRES] = residual[k]
         enc_ok = math.isfinite(enc[k])
@@ -419,7 +464,6 @@ def filter_samples(
             z = s[_S_GB] - (s[_S_GR] - s[iv.S_ENCLAST]) - s[_S_ENC0] + prm[_P_HALF_Q]
             # the harmonics' argument: the middle of the count (the reading's mean)
             mid = enc[k] + prm[_P_HALF_Q]
-            w = s[_S_LASTRATE]
             jit = w * prm[_P_JITTER]
             if s[_S_ANCHOR] != 0.0:
                 s[_S_ANCHOR] = 0.0

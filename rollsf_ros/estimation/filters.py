@@ -160,8 +160,8 @@ class KalmanRollEstimator:
             raise ValueError(msg)
         self.config = config
         self.dt = float(dt)
-        self._prm = fk.parameters(config)
-        self._s = np.zeros(fk.S_SIZE)
+        self._prm = fk.parameters(config, self.dt)
+        self._s = np.zeros(fk.S_SIZE + fk.delay_samples(self.dt))
         self._x = np.zeros(config.size)
         self._p = config.initial_covariance()
         self._k = 1.0

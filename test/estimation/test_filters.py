@@ -494,6 +494,24 @@ def test_time_offset_is_consistent_where_a_ramp_makes_it_observable() -> None:
     assert np.median(sigmas) < 0.5 * TIMED.time_offset_sigma_s
 
 
+def test_on_a_linear_decay_the_time_offset_does_not_fit_the_roll_gyro_noise() -> None:
+    # 20 flights of 60 s, 3600 → 1800 °/s (the spin decay's): there the offset has the
+    # shape of a bias, so the prior decides it, and its regressor must not carry the roll
+    # gyro's noise, which is also ε's latest increment. With the sample's own rate the
+    # filter fitted that noise: (τ̂ − τ)/σ averaged +1.14 (mean square 2.21) on these
+    # flights; measured now −0.30 (0.85).
+    runs = 20
+    z = []
+    for i in range(runs):
+        f = flight(np.random.default_rng(3000 + i), duration=60.0, rate_end_dps=1800.0,
+                   config=TIMED)
+        last = run(f, TIMED)[-1]
+        z.append((last.time_offset - f.truth[-1, X_TIME]) / last.time_offset_sigma)
+    assert abs(np.mean(z)) < 3.0 / math.sqrt(runs)
+    low, high = stats.chi2.ppf([0.025, 0.975], runs) / runs
+    assert low < np.mean(np.square(z)) < high
+
+
 def test_at_constant_spin_the_time_offset_is_not_observable_and_keeps_its_prior() -> None:
     # (ω − ω0)·δτ is 0 at constant spin: the offset is a constant roll offset, merged with
     # the encoder's zero offset, harmless to the SF. The filter says so and keeps its prior.
