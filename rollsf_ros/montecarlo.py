@@ -917,7 +917,11 @@ def write_outputs(result: MonteCarloResult, out_dir: Path) -> list[Path]:
         for ax, lane in zip(axes[:, 0], lanes, strict=True):
             values = _values(result.flights, lane, m.key)
             s = result.summary[lane][m.key]
-            ax.hist(values[np.isfinite(values)], bins=bins, color='tab:blue', alpha=0.8)
+            finite = values[np.isfinite(values)]
+            # one bin for a figure equal in every flight but for rounding (the raw lane's
+            # drift left: 100 % ± 1e-14), which numpy cannot split into bins
+            spread = finite.size > 0 and np.ptp(finite) > 1e-9 * max(1.0, np.abs(finite).max())
+            ax.hist(finite, bins=bins if spread else 1, color='tab:blue', alpha=0.8)
             for sign in (-1.0, 1.0):
                 if s['p95_abs'] is not None and math.isfinite(s['p95_abs']):
                     ax.axvline(sign * s['p95_abs'], color='k', ls='--', lw=1)
