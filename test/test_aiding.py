@@ -8,6 +8,7 @@ when these tests were written are in docs/aiding.md.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,12 +17,19 @@ import pytest
 
 from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
+from rollsf_ros.graph import flight_nodes
+from rollsf_ros.models.budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
+from rollsf_ros.report import build_report, format_table
+from rollsf_ros.report.table import WIDTH
+from rollsf_ros.runner import spin_graph
 from rollsf_ros.scenario import simulate_offline
+from tools.aiding_figures import span_figures
 
 if TYPE_CHECKING:
+    from rollsf_ros.report import Report
     from rollsf_ros.scenario import OfflineRun
 
 SEEDS = range(1, 21)
@@ -161,7 +169,7 @@ def test_the_weave_through_a_saturating_platform(friction: float) -> None:
     # correction stays small (measured, median / p95 / worst: 0.10 / 0.19 / 0.22° at
     # friction 2.0; 0.12 / 0.19 / 0.20° at 2.3, where the ground-calibrated platform gyro
     # keeps its dragged 237 °/s out of the roll).
-    worst = []
+    worst, z = [], []
     for seed in range(1, 9):
         run = flight(seed, [*SHORT_WEAVE, f'gimbal_simulator.friction_scale={friction}'], HIGH_G)
         lane = run.lanes['kalman_aided']
@@ -170,7 +178,12 @@ def test_the_weave_through_a_saturating_platform(friction: float) -> None:
         assert all(e.reason == 'gimbal_saturation' and e.roll_correction == 0.0
                    for e in rejected)
         worst.append(lane_figures(run)['max_after_first'])
+        z.append(span_figures(run)['span_filter_z'])
     assert np.percentile(worst, 95) <= 0.5 * DEG
+    # The bridge's budget (SF and bias left × angle and time) covers what the GS sees of
+    # the roll channel over every span: the largest |growth|/budget of a flight measured
+    # 1.18 median, 1.67 worst (docs/aiding.md).
+    assert np.max(z) <= 3.0
 
 
 def test_the_aided_budget_names_its_floors() -> None:
@@ -196,3 +209,59 @@ def test_the_aided_budget_names_its_floors() -> None:
     assert slipping['final_roll_error_deg'] == pytest.approx(280e-6 * 237.0 * 60.0, rel=1e-6)
     assert lane_budget('paper', sf_error=600e-6, spin_rate=spin, residual_rate=0.0, period=5.0,
                        first_correction=5.0, duration=60.0)['corrected']['floors'] == {}
+
+
+BRIDGED_WEAVE = [  # config/high_g.yaml in 12 s: the 50 g weave from 6 s to 8 s, four peaks
+    'imu_simulator.duration_s=12.0',
+    'imu_simulator.maneuver_start_s=6.0',
+    'imu_simulator.maneuver_duration_s=2.0',
+    'rollsf.lanes=[raw, kalman_aided]',
+]
+
+
+@pytest.fixture(scope='module')
+def weave_report(tmp_path_factory: pytest.TempPathFactory) -> Report:
+    """The report of a short weave flown through the graph (raw and aided lanes)."""
+    out = tmp_path_factory.mktemp('weave') / 'bag'
+    run = spin_graph(flight_nodes(load_config(HIGH_G, sets=BRIDGED_WEAVE), out))
+    assert not run.interrupted
+    return build_report(out, published=run.published)
+
+
+def test_the_report_gives_each_bridged_span_its_budget_beside_what_happened(
+    weave_report: Report,
+) -> None:
+    lane = weave_report.lanes['kalman_aided']
+    rejected = [iv for iv in lane.intervals if iv['accepted'] is False]
+    bridges = lane.bridges
+    assert len(bridges) == 4  # one span per load peak
+    assert sum(b['intervals'] for b in bridges) == len(rejected)
+    before = {round(iv['t_end_s'], 6): iv['filter'] for iv in lane.intervals if iv['accepted']}
+    for b in bridges:
+        duration = b['t_end_s'] - b['t_start_s']
+        assert b['reasons'] == ['gimbal_saturation']
+        assert 0.0 < b['saturated_s'] < duration
+        # the angle the roll gyro swept: 3600 °/s and its 600 ppm
+        assert b['angle_deg'] == pytest.approx(3600.0 * duration, rel=1e-3)
+        # the budget from the filter's SF and bias 1σ at the span's start, and their
+        # correlation: at constant spin only their sum is seen (ρ ≈ −0.99), so the 1σ is a
+        # fraction of the two terms' sum
+        f = before[round(b['t_start_s'], 6)]
+        assert b['budget_deg'] * DEG == pytest.approx(bridge_roll_sigma(
+            f['sf_sigma'], f['bias_sigma'], f['sf_bias_correlation'], b['angle_deg'] * DEG,
+            duration))
+        assert b['budget_deg'] < 0.5 * (b['sf_term_deg'] + b['bias_term_deg'])
+        # what happened: as the filter saw it, within 3σ of the budget; from the truth
+        assert abs(b['filter_deg']) <= 3.0 * b['budget_deg']
+        assert np.isfinite(b['truth_deg'])
+    # in report.json, and in the text beside the budget table, within its width
+    doc = json.loads(weave_report.to_json())
+    assert doc['lanes']['kalman_aided']['bridges'][0]['budget_deg'] == pytest.approx(
+        bridges[0]['budget_deg'])
+    assert doc['lanes']['raw']['bridges'] == []
+    text = format_table(weave_report).splitlines()
+    head = next(i for i, line in enumerate(text) if 'spans carried on the corrected SINS' in line)
+    section = text[head:head + 10]
+    assert any(line.lstrip().startswith(f'{bridges[0]["t_start_s"]:.2f}–') for line in section)
+    assert any('budget 1σ °' in line and 'truth °' in line for line in section)
+    assert max(map(len, section)) <= WIDTH

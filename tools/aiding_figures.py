@@ -13,20 +13,31 @@ end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame
 ``sg_sigma_ppm`` / ``sg_error_ppm`` / ``sg_sf_corr`` the filter's platform-gyro SF error at
 the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance
 (s_g of the readings as reported: what a ground calibration leaves of the drawn one).
+Over the spans of rejected intervals (carried on the corrected SINS), the largest of the
+flight: ``span_budget_deg`` the bridge's budget 1σ (``models.budget.bridge_roll_sigma``, as
+in the report's ``bridges``), ``span_truth_deg`` |roll error growth|, ``span_filter_deg``
+|growth as the filter saw it| and ``span_filter_z`` that over the budget (NaN: no span).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
+from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.models.budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
 from rollsf_ros.scenario import simulate_offline
+
+if TYPE_CHECKING:
+    from rollsf_ros.scenario import OfflineRun
 
 
 def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, float]:
@@ -55,7 +66,39 @@ def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, f
         'sg_sigma_ppm': float(np.sqrt(p[X_GS_SF, X_GS_SF])) / PPM,
         'sg_error_ppm': abs(last.state[X_GS_SF] - run.gimbal.reported_sf_error) / PPM,
         'sg_sf_corr': float(p[X_SF, X_GS_SF]) / scale if scale > 0.0 else 0.0,
+        **span_figures(run),
     }
+
+
+def span_figures(run: OfflineRun) -> dict[str, float]:
+    """The largest figures over the spans of rejected intervals (NaN without a span)."""
+    truth = run.vehicle.truth
+    lane = run.lanes['kalman_aided']
+    err = lane.navigation.roll - truth.roll
+    spans, before, rows = [], None, []
+    for e in [*lane.estimates, None]:
+        if e is not None and not e.accepted:
+            rows.append(e)
+            continue
+        if rows and isinstance(before, FilterEstimate):
+            spans.append((before, rows))
+        rows = []
+        if e is not None:
+            before = e
+    out = {'span_budget_deg': [], 'span_truth_deg': [], 'span_filter_deg': [],
+           'span_filter_z': []}
+    for b, span in spans:
+        start, end = span[0].t_start, span[-1].t_end
+        i0, i1 = np.searchsorted(truth.t - truth.t[0], [start + 1e-9, end + 1e-9])
+        angle = abs(float(np.sum(truth.delta_theta[i0:i1, 0])))
+        sigma = bridge_roll_sigma(b.sf_sigma, b.bias_sigma, b.sf_bias_correlation, angle,
+                                  end - start)
+        seen = span[-1].lane_roll_error - (b.lane_roll_error + b.roll_correction)
+        out['span_budget_deg'].append(sigma / DEG)
+        out['span_truth_deg'].append(abs(err[i1 - 1] - err[i0]) / DEG)
+        out['span_filter_deg'].append(abs(seen) / DEG)
+        out['span_filter_z'].append(abs(seen) / sigma)
+    return {k: max(v) if v else math.nan for k, v in out.items()}
 
 
 def main() -> None:
@@ -66,10 +109,12 @@ def main() -> None:
     parser.add_argument('--set', dest='sets', action='append', default=[])
     args = parser.parse_args()
     rows = [figures(args.config, seed, args.sets) for seed in range(1, args.seeds + 1)]
-    print(f'{"figure":14s} {"median":>10s} {"p95":>10s} {"worst":>10s}   ({args.seeds} seeds)')
+    print(f'{"figure":15s} {"median":>10s} {"p95":>10s} {"worst":>10s}   ({args.seeds} seeds)')
     for key in rows[0]:
         v = np.array([r[key] for r in rows])
-        print(f'{key:14s} {np.median(v):10.4f} {np.percentile(v, 95):10.4f} {v.max():10.4f}')
+        v = v[np.isfinite(v)]
+        if v.size:
+            print(f'{key:15s} {np.median(v):10.4f} {np.percentile(v, 95):10.4f} {v.max():10.4f}')
 
 
 if __name__ == '__main__':

@@ -759,6 +759,30 @@ def gs_rate_floor(gs_bias: float, spin_rate: float) -> float:
     return abs(gs_bias) / abs(spin_rate)
 
 
+def bridge_roll_sigma(
+    sf_sigma: float, bias_sigma: float, correlation: float, angle: float, duration: float
+) -> float:
+    """1σ of the roll error a span carried on the corrected SINS adds: δΔ1·θ + δb·T.
+
+    The SF and bias errors left (1σ each, and their correlation) times the angle θ swept
+    and the span's time T. At a constant spin the two are strongly anticorrelated (only
+    their sum Δ1 + b/ω is seen), so their correlation is kept: the sum of the two terms
+    alone can be many times the 1σ.
+
+    Args:
+        sf_sigma: 1σ of δΔ1 (dimensionless).
+        bias_sigma: 1σ of δb, rad/s.
+        correlation: corr(δΔ1, δb).
+        angle: θ, rad.
+        duration: T, s.
+
+    Returns:
+        The 1σ, rad (NaN where an input is).
+    """
+    a, b = sf_sigma * abs(angle), bias_sigma * duration
+    return math.sqrt(max(a * a + 2.0 * correlation * a * b + b * b, 0.0))
+
+
 def corrected_sins_roll_error(
     sf_error: float,
     residual_sf_error: float,

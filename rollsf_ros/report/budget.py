@@ -13,6 +13,7 @@ from rollsf_ros.models.budget import (
     PAPER_GS_BIAS_DPS,
     PAPER_GS_SF_ERROR_AS_PRINTED,
     BudgetInputs,
+    bridge_roll_sigma,
     corrected_sins_roll_error,
     correction_error,
     correction_error_worst_case,
@@ -23,6 +24,7 @@ from rollsf_ros.models.budget import (
     position_error_from_roll,
 )
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
+from rollsf_ros.report.fmt import _num
 from rollsf_ros.report.metrics import (
     _rate_error,
     _window_mean,
@@ -310,8 +312,8 @@ def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: fl
     - ``before_first``: the roll error grown before the first correction (Δ1·θ up to T),
       which leaves a velocity error behind.
 
-    A span with the platform gyro saturated is bridged on the corrected SINS; it adds
-    |Δ1 − Δ̂1|·∫ω dt + |b − b̂|·T over the span (the filter's roll σ says how much).
+    A span of rejected intervals is bridged on the corrected SINS: its own budget, beside
+    what happened, is one row per span (:func:`bridged_spans`).
     """
     out: dict[str, dict[str, float]] = {}
     for name, phi in (('gs_bias', gs_bias_rate * grid), ('gs_sf_residual', gs_sf_rate * grid),
@@ -362,3 +364,102 @@ def _assign_budget(
         duration=duration,
         swept=swept,
     )
+
+
+def bridged_spans(
+    lane: LaneReport,
+    data: dict[str, TopicData],
+    t0: float,
+    *,
+    limit: float,
+    roll_error: tuple[Any, Any] | None,
+) -> list[dict[str, Any]]:
+    """Each span an aided lane carried on its corrected SINS: its budget beside what happened.
+
+    A span is a run of rejected intervals (K and bias held, no roll correction; after a
+    saturated platform gyro the filter re-anchors the GS reference on the SINS). Its
+    budget is the 1σ of δΔ1·θ + δb·T: the SF and bias errors left at the span's start (1σ
+    and correlation of the last accepted interval before it) times the angle θ the roll
+    gyro swept and the span's time T. What happened: the lane's roll error growth over the
+    span from the truth (``truth_deg``, between the lane's first output after the span's
+    start and its last one at its end), and as the filter saw it (``filter_deg``): its
+    lane roll error at the span's last interval (SINS − GS with the encoder error fitted,
+    the GS re-anchored after the saturated samples, ``saturated_s``, which no sensor but
+    the SINS saw) less the one it left at the span's start.
+
+    Args:
+        lane: An aided lane with its intervals.
+        data: The bag's topics.
+        t0: Stamp of the flight start, s.
+        limit: Platform gyro range, rad/s (a sample at or above it is saturated).
+        roll_error: The lane's (flight time s, roll error °), or None without truth.
+
+    Returns:
+        One entry per span, in flight order.
+    """
+    spans: list[dict[str, Any]] = []
+    before: dict[str, Any] = {}
+    run: list[dict[str, Any]] = []
+    for iv in [*lane.intervals, None]:
+        if iv is not None and iv['accepted'] is False and iv.get('t_start_s') is not None:
+            run.append(iv)
+            continue
+        if run:
+            spans.append(_span(run, before, data, t0, limit, roll_error))
+            run = []
+        if iv is not None and iv['accepted'] and 'filter' in iv:
+            before = iv['filter']
+    return spans
+
+
+def _span(
+    run: list[dict[str, Any]],
+    before: dict[str, Any],
+    data: dict[str, TopicData],
+    t0: float,
+    limit: float,
+    roll_error: tuple[Any, Any] | None,
+) -> dict[str, Any]:
+    """One span's entry of :func:`bridged_spans` (``before``: the filter's figures then)."""
+    start, end = float(run[0]['t_start_s']), float(run[-1]['t_end_s'])
+    duration = end - start
+    angle = abs(_window_mean(data.get('/imu/data'), t0 + start, t0 + end)) * duration
+    sf, bias = _num(before.get('sf_sigma')), _num(before.get('bias_sigma'))
+    rho = _num(before.get('sf_bias_correlation'))
+    left = _num(before.get('lane_roll_error')) + _num(before.get('roll_correction'))
+    seen = _num((run[-1].get('filter') or {}).get('lane_roll_error')) - left
+    return {
+        't_start_s': start,
+        't_end_s': end,
+        'intervals': len(run),
+        'reasons': sorted({str(iv['reason']) for iv in run}),
+        'angle_deg': angle / DEG,
+        'saturated_s': _saturated_time(data.get('/gimbal/imu'), t0 + start, t0 + end, limit),
+        'sf_term_deg': sf * angle / DEG,
+        'bias_term_deg': bias * duration / DEG,
+        'sf_bias_correlation': rho,
+        'budget_deg': bridge_roll_sigma(sf, bias, rho, angle, duration) / DEG,
+        'truth_deg': _change(roll_error, start, end),
+        'filter_deg': seen / DEG,
+    }
+
+
+def _change(series: tuple[Any, Any] | None, start: float, end: float) -> float:
+    """A series' change from its first sample after ``start`` to its last at ``end``."""
+    if series is None:
+        return math.nan
+    t, v = (np.asarray(a, dtype=np.float64) for a in series)
+    i0 = int(np.searchsorted(t, start + 1e-9, side='right'))
+    i1 = int(np.searchsorted(t, end + 1e-9, side='right')) - 1
+    return float(v[i1] - v[i0]) if i0 < i1 else math.nan
+
+
+def _saturated_time(gimu: TopicData | None, start: float, end: float, limit: float) -> float:
+    """Time the platform gyro spent at or above ``limit`` within (start, end], s."""
+    if gimu is None or len(gimu) < 2:
+        return math.nan
+    t = gimu['stamp']
+    inside = (t > start + 1e-9) & (t <= end + 1e-9)
+    rate = gimu['angular_velocity'][inside, 0]
+    step = float(np.median(np.diff(t)))
+    return float(np.count_nonzero(np.abs(rate) >= limit)) * step

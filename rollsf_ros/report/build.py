@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.budget import _assign_budget, _interval_budget
+from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _intervals, _rejections
 from rollsf_ros.report.metrics import (
     _flight_span,
@@ -147,6 +147,11 @@ def build_report(
         data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
     )
     _judge_sins_minus_gs(difference, reports, streams, duration)
+    for lane in reports.values():
+        if _lane_kind(lane, data) == 'kalman_aided':
+            lane.bridges = bridged_spans(
+                lane, data, t0, limit=gimbal_gyro_range_dps * DEG,
+                roll_error=series.get(lane.name))
     for lane in reports.values():
         k_cut = _k_short(lane, duration)
         if k_cut is not None:

@@ -70,6 +70,11 @@ class LaneReport:
             rate_error_ppm (residual SF error) and drift_removed_pct; magnitudes (worst
             case); `basis` says what was used and `inputs` the flight's measured inputs
             (see :func:`lane_budget`).
+        bridges: For an aided lane, each span of rejected intervals it carried on its
+            corrected SINS: span (flight time s), angle swept, the budget 1σ of the SF and
+            bias left times angle and time, and what happened (the roll error growth from
+            the truth, and as the filter saw it after the GS re-anchor); see
+            :func:`rollsf_ros.report.budget.bridged_spans`.
         span_s: Flight time of the lane's first and last output (`sins/odom`), s.
         incomplete: Where the lane (or a stream its figures need) stops short of the
             flight: ``reason`` and ``span`` (flight time s); the figures judged at the
@@ -93,6 +98,7 @@ class LaneReport:
     max_roll_error_after_first_deg: float = math.nan
     estimate: dict[str, Any] = field(default_factory=dict)
     budget: dict[str, Any] = field(default_factory=dict)
+    bridges: list[dict[str, Any]] = field(default_factory=list)
     span_s: list[float] | None = None
     incomplete: dict[str, Any] | None = None
 

@@ -25,6 +25,9 @@ if TYPE_CHECKING:
 WIDTH = 100
 """Columns of the printed report."""
 
+BRIDGES_LISTED = 5
+"""Bridged spans printed per lane (all are in report.json)."""
+
 
 STATISTICS_DOC = 'docs/results.md'
 """Where the statistics over the fixed seed list are (`rollsf montecarlo --seeds`)."""
@@ -68,6 +71,7 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
                 'lanes.<lane>.budget.basis. SF ppm: measured, the rate error over the last '
                 'interval; budget, the residual SF error (eq. 7 / GS floor)'
             )
+    lines += _bridge_lines(report)
     for lane in report.lanes.values():
         said = []
         if math.isfinite(lane.rate_error_ppm):
@@ -176,6 +180,36 @@ def _budget_rows(report: Report) -> list[list[str]]:
                 ]
             )
     return rows
+
+
+def _bridge_lines(report: Report) -> list[str]:
+    """Per aided lane: the spans it carried on its SINS, their budget beside what happened."""
+    lines: list[str] = []
+    for lane in report.lanes.values():
+        if not lane.bridges:
+            continue
+        lines.append('')
+        lines += _wrap(f'{lane.name}: {len(lane.bridges)} spans carried on the corrected SINS '
+                       '(intervals rejected: K and bias held, no roll correction)')
+        rows = [['span s', 'angle °', 'sat. s', 'budget 1σ °', 'filter saw °', 'truth °']]
+        for b in lane.bridges[:BRIDGES_LISTED]:
+            rows.append([f'{b["t_start_s"]:.2f}–{b["t_end_s"]:.2f}', _fmt(b['angle_deg']),
+                         _fmt(b['saturated_s']), _fmt(b['budget_deg']), _fmt(b['filter_deg']),
+                         _fmt(b['truth_deg'])])
+        lines += ['  ' + line for line in _grid(_drop_empty(rows))]
+        more = len(lane.bridges) - BRIDGES_LISTED
+        note = f'{more} more in report.json (lanes.{lane.name}.bridges); ' if more > 0 else ''
+        seen = [b for b in lane.bridges if math.isfinite(_num(b['truth_deg']))]
+        if seen:
+            worst = max(seen, key=lambda b: abs(b['truth_deg']))
+            note += (f'largest |truth| {_fmt(abs(worst["truth_deg"]))}° at '
+                     f'{worst["t_start_s"]:.2f} s against a budget of '
+                     f'{_fmt(worst["budget_deg"])}°; ')
+        lines += _wrap(
+            f'  {note}budget: the 1σ of residual SF × angle + bias × time (the filter\'s at the '
+            "span's start, with their correlation); filter saw: its lane roll error after the GS "
+            're-anchor less the one left at the start; truth: the roll error growth')
+    return lines
 
 
 def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
