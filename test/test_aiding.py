@@ -182,7 +182,7 @@ def test_the_weave_through_a_saturating_platform(friction: float) -> None:
     assert np.percentile(worst, 95) <= 0.5 * DEG
     # The bridge's budget (SF and bias left × angle and time) covers what the GS sees of
     # the roll channel over every span: the largest |growth|/budget of a flight measured
-    # 1.18 median, 1.67 worst (docs/aiding.md).
+    # 0.98 median, 1.40 worst (docs/aiding.md).
     assert np.max(z) <= 3.0
 
 
