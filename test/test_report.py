@@ -346,3 +346,20 @@ def test_without_truth_eq7_but_no_budget(real_report: Report) -> None:
         len(SATURATED) * 1e-3 * FAKE_RATE / DEG / 5.0, rel=0.05
     )
     assert second['eq7_printed_ppm'] > 10 * second['eq7_corrected_ppm']
+
+
+def test_a_long_lane_lists_its_ends_and_each_run_of_rejections() -> None:
+    """An aided lane's 0.1 s intervals: the table keeps to the ends and the rejected runs."""
+    report = build_report(BAGS / 'gimbal_friction')
+    lane = report.lanes['paper']
+    accepted = next(iv for iv in lane.intervals if iv['accepted'])
+    rejected = next(iv for iv in lane.intervals if not iv['accepted'])
+    lane.intervals = [
+        {**(rejected if 10 <= i < 15 else accepted), 'index': i + 1} for i in range(40)
+    ]
+    text = format_table(report)
+    listed = [line.split()[0] for line in text.splitlines() if line.startswith('  ')]
+    table = listed[listed.index('#') + 1:listed.index('#') + 10]
+    assert table == ['1', '2', '3', '…', '11', '…', '38', '39', '40']
+    assert 'intervals 11–15 rejected: gimbal_saturation, K held' in text
+    assert '33 intervals more in report.json: lanes.paper.intervals' in text

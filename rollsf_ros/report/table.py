@@ -29,6 +29,8 @@ BRIDGES_LISTED = 5
 """Bridged spans printed per lane (all are in report.json)."""
 
 
+SHOWN_ENDS = 3
+"""Intervals listed at each end of a long lane's table (the rest: report.json)."""
 STATISTICS_DOC = 'docs/results.md'
 """Where the statistics over the fixed seed list are (`rollsf montecarlo --seeds`)."""
 
@@ -108,7 +110,10 @@ def _times(report: Report) -> list[str]:
 
 
 def _error_rows(report: Report) -> list[list[str]]:
-    """Per lane: roll error at the report times and the end, position at the end, K, SF."""
+    """Per lane: roll error at the report times and the end, position at the end, SF left.
+
+    The final K is the last row of the lane's interval table.
+    """
     times = _times(report)
     head = [
         'lane',
@@ -116,7 +121,6 @@ def _error_rows(report: Report) -> list[list[str]]:
         'roll end °',
         'lat end m',
         'vert end m',
-        'K final',
         'SF left ppm',
         'rate ppm',
         'drift rm %',
@@ -131,7 +135,6 @@ def _error_rows(report: Report) -> list[list[str]]:
                 _fmt(lane.final_roll_error_deg),
                 _fmt(end['lat']),
                 _fmt(end['vert']),
-                '—' if lane.incomplete else f'{lane.final_correction:.6f}',
                 _fmt(lane.residual_sf_error_ppm),
                 _fmt(lane.rate_error_ppm),
                 _fmt(lane.drift_removed_pct),
@@ -223,7 +226,12 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
         columns += ['|ω_n| °/s', 'eq7 print ppm', 'eq7 corr ppm', 'sim δK ppm']
     rows = [[*columns, 'verdict']]
     notes = []
-    for iv in lane.intervals:
+    shown = _shown(lane.intervals)
+    for i, iv in enumerate(lane.intervals):
+        if i not in shown:
+            if i - 1 in shown:
+                rows.append(['…'] + [''] * (len(columns)))
+            continue
         f = iv.get('filter') or {}
         if iv['accepted'] is None:
             verdict = '—'
@@ -231,8 +239,6 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
             verdict = 'accepted'
         else:
             verdict = 'rejected'
-            skipped = f' ({f["skipped"]} samples not used)' if f.get('skipped') else ''
-            notes.append(f'interval {iv["index"]} rejected: {iv["reason"]}, K held{skipped}')
         row = [str(iv['index']), _fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
         if kalman:
             # Δ1 and bias alone only where observable; their sum always.
@@ -252,7 +258,51 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
                 _fmt(iv.get('eq7_corrected_ppm')),
             ]
         rows.append([*row, _fmt(iv.get('simulated_dk_ppm')), verdict])
+    notes += _rejected_notes(lane.intervals)
+    hidden = len(lane.intervals) - len(shown)
+    if hidden:
+        notes.append(f'{hidden} intervals more in report.json: lanes.{lane.name}.intervals')
     return rows, notes
+
+
+def _rejected_runs(intervals: list[dict[str, Any]]) -> list[tuple[int, int]]:
+    """Runs [first, last] of consecutive rejected intervals with the same reason."""
+    runs: list[tuple[int, int]] = []
+    for i, iv in enumerate(intervals):
+        if iv['accepted'] is not False:
+            continue
+        if runs and runs[-1][1] == i - 1 and intervals[i - 1]['reason'] == iv['reason']:
+            runs[-1] = (runs[-1][0], i)
+        else:
+            runs.append((i, i))
+    return runs
+
+
+def _rejected_notes(intervals: list[dict[str, Any]]) -> list[str]:
+    """One line per run of rejected intervals."""
+    notes = []
+    for a, b in _rejected_runs(intervals):
+        first, last = intervals[a], intervals[b]
+        skipped = sum(int((iv.get('filter') or {}).get('skipped') or 0)
+                      for iv in intervals[a:b + 1])
+        which = (f'interval {first["index"]}' if a == b
+                 else f'intervals {first["index"]}–{last["index"]}')
+        used = f' ({skipped} samples not used)' if skipped else ''
+        notes.append(f'{which} rejected: {first["reason"]}, K held{used}')
+    return notes
+
+
+def _shown(intervals: list[dict[str, Any]]) -> set[int]:
+    """The intervals a table lists.
+
+    All of a short lane; of a long one (an aided lane's 0.1 s intervals) the first and last
+    few and the first of each run of rejected ones.
+    """
+    n = len(intervals)
+    if n <= 2 * SHOWN_ENDS + 2:
+        return set(range(n))
+    firsts = {a for a, _ in _rejected_runs(intervals)}
+    return {*range(SHOWN_ENDS), *range(n - SHOWN_ENDS, n), *firsts}
 
 
 def _sensor_lines(report: Report) -> list[str]:
