@@ -80,7 +80,13 @@ KALMAN_DIAGNOSTICS: dict[str, type] = {
     'drift_sf_correlation': float, 'drift_observed': bool, 'nis_inflation': float,
 }
 """Added by a Kalman lane: fields of its interval estimate of the same names."""
-_DIAGNOSTIC_TYPES = {**INTERVAL_DIAGNOSTICS, **KALMAN_DIAGNOSTICS}
+GROUND_CALIBRATION_DIAGNOSTICS: dict[str, type] = {
+    'ground_calibration_s': float, 'ground_sf_error': float, 'ground_sf_sigma': float,
+    'ground_periods': int,
+}
+"""The gimbal board's pre-launch calibration of its platform gyro's SF (one status)."""
+_DIAGNOSTIC_TYPES = {**INTERVAL_DIAGNOSTICS, **KALMAN_DIAGNOSTICS,
+                     **GROUND_CALIBRATION_DIAGNOSTICS}
 
 
 def diagnostic_text(value: object) -> str:

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -22,9 +23,11 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
+from rollsf_ros.models.units import PPM
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
 from rollsf_ros.scenario import make_gimbal, make_gimbal_sensors
+from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -63,6 +66,7 @@ class GimbalSimulator(GraphNode):
                                                   qos.SENSOR_STREAM)
         self._pub_residual = self.create_publisher(Float64, '/gimbal/residual_rate',
                                                    qos.SENSOR_STREAM)
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
         imu = Imu()
         imu.header.frame_id = PLATFORM_FRAME
         imu.orientation_covariance[0] = -1.0
@@ -102,6 +106,7 @@ class GimbalSimulator(GraphNode):
             except ValueError as err:
                 raise ParameterError(f'gimbal_simulator: {err}') from err
             self.sensors = make_gimbal_sensors(self.params, self.gimbal, self._t0_ns)
+            self._say_ground_calibration()
         self._last_ns = ns
         self._pending.append((ns, roll_rate, lateral))
         # One model call per BATCH samples (≈2 µs a sample instead of ≈20 µs for one).
@@ -127,6 +132,26 @@ class GimbalSimulator(GraphNode):
                                                 gyro.kept.tolist(), strict=True) if k],
                 key=lambda e: (e[1], e[0])):
             self._publish(stream, ns, value)
+
+    def _say_ground_calibration(self) -> None:
+        """The board's pre-launch SF calibration, once on /diagnostics and in the log."""
+        cal = self.gimbal.ground_calibration if self.gimbal is not None else None
+        if cal is None:
+            return
+        seconds = self.params['ground_calibration_s']
+        msg = (f'platform gyro SF calibrated at rest before launch ({seconds:g} s, '
+               f'{cal.periods} swing periods): s_g {cal.sf_error / PPM:.3f} ± '
+               f'{cal.sigma / PPM:.3f} ppm (1σ); readings divided by 1 + s_g from launch on')
+        self.get_logger().info(msg)
+        values = {'ground_calibration_s': seconds, 'ground_sf_error': cal.sf_error,
+                  'ground_sf_sigma': cal.sigma, 'ground_periods': cal.periods}
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
+            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
+        diag = DiagnosticArray(status=[status])
+        set_stamp(diag.header.stamp, self._t0_ns or 0)
+        self._pub_diag.publish(diag)
+        self.published['/diagnostics'] += 1
 
     def _flush_stale(self) -> None:
         """Stand-alone, the stream may stop mid-batch: publish what waits (wall timer)."""

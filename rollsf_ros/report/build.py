@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
-from rollsf_ros.report.diagnostics import _intervals, _rejections
+from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
 from rollsf_ros.report.metrics import (
     _flight_span,
     _lane_truth,
@@ -171,6 +171,7 @@ def build_report(
         sins_minus_gs=difference,
         gaps={t: streams[t]['gaps'] for t in ESTIMATOR_INPUTS if 'gaps' in streams.get(t, {})},
         saturation=_saturation(data, t0, gimbal_gyro_range_dps * DEG),
+        ground_calibration=_ground_calibration(data),
         flight_s=[flight[0] * 1e-9 - t0, flight[1] * 1e-9 - t0] if flight else None,
         true_sf_span_s=[sf_span[0] - t0, sf_span[1] - t0] if sf_span else None,
         streams=streams,

@@ -163,3 +163,18 @@ def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
             if _level(status) > 0:
                 out.append({'node': status.get('name'), 'message': status.get('message')})
     return out
+
+
+def _ground_calibration(data: dict[str, TopicData]) -> dict[str, Any]:
+    """The gimbal board's pre-launch SF calibration, if it said one (ppm; {}: none)."""
+    diag = data.get('/diagnostics')
+    for msg in diag.messages if diag is not None else ():
+        for status in msg.get('status', []):
+            values = _status_values(status)
+            sf, sigma = values.get('ground_sf_error'), values.get('ground_sf_sigma')
+            if isinstance(sf, float) and isinstance(sigma, float):
+                return {'node': status.get('name'),
+                        'duration_s': values.get('ground_calibration_s'),
+                        'periods': values.get('ground_periods'),
+                        'sf_error_ppm': sf / PPM, 'sf_sigma_ppm': sigma / PPM}
+    return {}

@@ -116,6 +116,8 @@ class Report:
         lanes: Per lane.
         message_counts: Per topic: recorded, and published (None for a bag alone).
         rejections: Every WARN/ERROR status on `/diagnostics`: node and message.
+        ground_calibration: The gimbal board's pre-launch SF calibration of its platform
+            gyro, as it said it on `/diagnostics` (ppm; empty: none said).
         lost_messages: Published − recorded over all topics (None for a bag alone).
         truth: Whether the bag has the truth topics.
         t0_s: Stamp of the flight start (the first gimbal reading, or the first truth), s.
@@ -153,6 +155,7 @@ class Report:
     sins_minus_gs: dict[str, dict[str, Any]] = field(default_factory=dict)
     gaps: dict[str, dict[str, Any]] = field(default_factory=dict)
     saturation: dict[str, Any] = field(default_factory=dict)
+    ground_calibration: dict[str, Any] = field(default_factory=dict)
     flight_s: list[float] | None = None
     true_sf_span_s: list[float] | None = None
     streams: dict[str, dict[str, Any]] = field(default_factory=dict)

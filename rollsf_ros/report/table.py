@@ -345,6 +345,13 @@ def _sensor_lines(report: Report) -> list[str]:
             f'{sat["samples"]} samples ({sat["share_pct"]:.2f} %) in '
             f'{sat["span_count"]} spans, max {sat["max_abs_rate_dps"]:.1f} °/s'
         )
+    cal = report.ground_calibration
+    if cal:
+        lines += _wrap(
+            f'platform gyro SF calibrated at rest before launch ({_fmt(cal["duration_s"])} s): '
+            f's_g {_fmt(cal["sf_error_ppm"])} ± {_fmt(cal["sf_sigma_ppm"])} ppm (1σ), '
+            'taken out of its readings'
+        )
     if report.lost_messages is not None:
         lines.append(f'messages lost: {report.lost_messages}')
     if report.rejections:

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
@@ -18,6 +19,7 @@ from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.gimbal_simulator import GimbalSimulator
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
 from rollsf_ros.scenario import gimbal_config
+from rollsf_ros.topics import diagnostic_values
 
 if TYPE_CHECKING:
     from conftest import Bench
@@ -183,3 +185,22 @@ def test_bad_parameters_are_rejected_by_name(
         bench.add(GimbalSimulator, **params)
     assert text in str(err.value)
     assert '\n' not in str(err.value)
+
+
+def test_a_ground_calibration_is_said_once_on_diagnostics(bench: Bench) -> None:
+    # the board's pre-launch SF calibration, as the model makes it, in the record
+    diag = bench.collect(DiagnosticArray, '/diagnostics', qos.RESULT)
+    node, got = run(bench, [truth_imu(k) for k in range(50)], ground_calibration_s=10.0)
+    assert bench.spin_until(lambda: len(diag) == node.published['/diagnostics'] == 1)
+    cal = node.gimbal.ground_calibration if node.gimbal is not None else None
+    assert cal is not None
+    (status,) = diag[0].status
+    values = diagnostic_values((v.key, v.value) for v in status.values)
+    assert values == {'ground_calibration_s': 10.0, 'ground_sf_error': cal.sf_error,
+                      'ground_sf_sigma': cal.sigma, 'ground_periods': cal.periods}
+    assert status.level == DiagnosticStatus.OK
+    assert 'platform gyro SF calibrated at rest before launch (10 s' in status.message
+    # the readings are divided by 1 + ŝ_g: without it they differ
+    _, raw = run(bench, [truth_imu(k) for k in range(50)])
+    assert [m.angular_velocity.x for m in got['/gimbal/imu']] != [
+        m.angular_velocity.x for m in raw['/gimbal/imu']]
