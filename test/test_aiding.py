@@ -9,6 +9,7 @@ when these tests were written are in docs/aiding.md.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,7 +19,7 @@ import pytest
 from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
 from rollsf_ros.graph import flight_nodes
-from rollsf_ros.models.budget import bridge_roll_sigma
+from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
@@ -181,16 +182,29 @@ def test_the_weave_through_a_saturating_platform(friction: float) -> None:
     assert np.percentile(worst, 95) <= 0.5 * DEG
 
 
-@pytest.mark.xfail(strict=True, reason='since the platform gyro is ground-calibrated '
-                   '(config/high_g.yaml: s_g 1.5 ppm assumed) the filter sees 2.34 / 3.50 / '
-                   '3.55 budgets (median / p95 / worst) over the spans of seeds 1..8; before, '
-                   '0.98 / 1.34 / 1.40: more than the SF and bias left, which the budget '
-                   'counts; not isolated (docs/aiding.md)')
-def test_the_bridge_budget_covers_what_the_filter_sees_over_a_span() -> None:
-    # The bridge's budget (SF and bias left × angle and time) against the lane's roll error
-    # growth over each span as the filter saw it (after the GS re-anchor), in the short
-    # weave over 8 seeds: the largest |growth| / budget of each flight within 3.
-    z = [span_figures(flight(seed, SHORT_WEAVE, HIGH_G))['span_filter_z'] for seed in range(1, 9)]
+@pytest.fixture(scope='module')
+def weave_spans() -> list[dict[str, float]]:
+    """The span figures of the short weave (config/high_g.yaml) over seeds 1..8."""
+    return [span_figures(flight(seed, SHORT_WEAVE, HIGH_G)) for seed in range(1, 9)]
+
+
+def test_the_bridge_budget_covers_the_roll_axis_growth_over_a_span(
+    weave_spans: list[dict[str, float]],
+) -> None:
+    # The bridge's budget (SF and bias left × angle and time, the roll gyro's ARW over the
+    # time) against what it describes: the lane's roll-axis error growth over each span from
+    # the truth (K·Δθ − b̂·dt less the true ∫ω_x). The largest |growth| / budget of each
+    # flight within 3. Without the ARW term the worst is 4.6 (docs/aiding.md).
+    z = [f['span_axis_z'] for f in weave_spans]
+    assert np.max(z) <= 3.0
+
+
+def test_the_bridge_budget_covers_what_the_filter_sees_over_a_span(
+    weave_spans: list[dict[str, float]],
+) -> None:
+    # The same budget against the lane's roll error growth over each span as the filter saw
+    # it (after the GS re-anchor): the largest |growth| / budget of each flight within 3.
+    z = [f['span_filter_z'] for f in weave_spans]
     assert np.max(z) <= 3.0
 
 
@@ -253,12 +267,13 @@ def test_the_report_gives_each_bridged_span_its_budget_beside_what_happened(
         assert b['angle_deg'] == pytest.approx(3600.0 * duration, rel=1e-3)
         # the budget from the filter's SF and bias 1σ at the span's start, and their
         # correlation: at constant spin only their sum is seen (ρ ≈ −0.99), so the 1σ is a
-        # fraction of the two terms' sum
+        # fraction of the two terms' sum; and the ARW's 0.5 °/√h over the span's time
         f = before[round(b['t_start_s'], 6)]
         assert b['budget_deg'] * DEG == pytest.approx(bridge_roll_sigma(
             f['sf_sigma'], f['bias_sigma'], f['sf_bias_correlation'], b['angle_deg'] * DEG,
-            duration))
+            duration, random_walk=BudgetInputs().roll_gyro_random_walk))
         assert b['budget_deg'] < 0.5 * (b['sf_term_deg'] + b['bias_term_deg'])
+        assert b['walk_term_deg'] == pytest.approx(0.5 / 60.0 * math.sqrt(duration))
         # what happened: as the filter saw it, and from the truth
         assert np.isfinite(b['filter_deg'])
         assert np.isfinite(b['truth_deg'])

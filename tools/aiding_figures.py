@@ -15,8 +15,10 @@ the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its 
 (s_g of the readings as reported: what a ground calibration leaves of the drawn one).
 Over the spans of rejected intervals (carried on the corrected SINS), the largest of the
 flight: ``span_budget_deg`` the bridge's budget 1σ (``models.budget.bridge_roll_sigma``, as
-in the report's ``bridges``), ``span_truth_deg`` |roll error growth|, ``span_filter_deg``
-|growth as the filter saw it| and ``span_filter_z`` that over the budget (NaN: no span).
+in the report's ``bridges``), ``span_truth_deg`` |Euler roll error growth|,
+``span_axis_deg`` |roll-axis error growth| (the lane's K·Δθ − b̂·dt less the true ∫ω_x: what
+the budget describes) and ``span_axis_z`` that over the budget, ``span_filter_deg`` |growth
+as the filter saw it| and ``span_filter_z`` that over the budget (NaN: no span).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.estimation.filters import FilterEstimate
-from rollsf_ros.models.budget import bridge_roll_sigma
+from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
@@ -75,6 +77,10 @@ def span_figures(run: OfflineRun) -> dict[str, float]:
     truth = run.vehicle.truth
     lane = run.lanes['kalman_aided']
     err = lane.navigation.roll - truth.roll
+    # the lane's roll-axis error: its corrected roll-gyro increments less the true ones
+    axis = np.cumsum(lane.correction * run.vehicle.measured.delta_theta[:, 0]
+                     - lane.bias * truth.dt - truth.delta_theta[:, 0])
+    walk = BudgetInputs().roll_gyro_random_walk
     spans, before, rows = [], None, []
     for e in [*lane.estimates, None]:
         if e is not None and not e.accepted:
@@ -85,17 +91,21 @@ def span_figures(run: OfflineRun) -> dict[str, float]:
         rows = []
         if e is not None:
             before = e
-    out = {'span_budget_deg': [], 'span_truth_deg': [], 'span_filter_deg': [],
-           'span_filter_z': []}
+    out: dict[str, list[float]] = {'span_budget_deg': [], 'span_truth_deg': [],
+                                   'span_axis_deg': [], 'span_axis_z': [],
+                                   'span_filter_deg': [], 'span_filter_z': []}
     for b, span in spans:
         start, end = span[0].t_start, span[-1].t_end
         i0, i1 = np.searchsorted(truth.t - truth.t[0], [start + 1e-9, end + 1e-9])
         angle = abs(float(np.sum(truth.delta_theta[i0:i1, 0])))
         sigma = bridge_roll_sigma(b.sf_sigma, b.bias_sigma, b.sf_bias_correlation, angle,
-                                  end - start)
+                                  end - start, random_walk=walk)
         seen = span[-1].lane_roll_error - (b.lane_roll_error + b.roll_correction)
         out['span_budget_deg'].append(sigma / DEG)
         out['span_truth_deg'].append(abs(err[i1 - 1] - err[i0]) / DEG)
+        grown = abs(float(axis[i1 - 1] - axis[i0 - 1]))
+        out['span_axis_deg'].append(grown / DEG)
+        out['span_axis_z'].append(grown / sigma)
         out['span_filter_deg'].append(abs(seen) / DEG)
         out['span_filter_z'].append(abs(seen) / sigma)
     return {k: max(v) if v else math.nan for k, v in out.items()}

@@ -341,6 +341,8 @@ class BudgetInputs:
         encoder_error: Encoder position error amplitude Δenc, rad (20′, AEDB-9340).
         period: Correction period Δt, s.
         residual_rate: Uncompensated platform rate ω_n of a non-ideal GS, rad/s (300 °/s).
+        roll_gyro_random_walk: SINS roll-gyro angle random walk, rad/√s (0.5 °/√h: the SIIMU02
+            figure the simulator and the Kalman filter assume).
         headline_spin_rates: Roll rates of the δK cases, rad/s (900 and 3600 °/s).
         gravity: g, m/s².
 
@@ -357,6 +359,7 @@ class BudgetInputs:
     encoder_error: float = 20.0 * ARCMIN
     period: float = PAPER_PERIOD_S
     residual_rate: float = PAPER_RESIDUAL_RATE_DPS * DEG
+    roll_gyro_random_walk: float = 0.5 * DEG / 60.0
     headline_spin_rates: tuple[float, ...] = (PAPER_HEADLINE_SPIN_RATE_DPS * DEG, 3600.0 * DEG)
     gravity: float = G0
 
@@ -374,6 +377,7 @@ class BudgetInputs:
         check_range('encoder_error', self.encoder_error, 0.0, math.pi)
         check_range('period', self.period, 0.0, lo_open=True)
         check_range('residual_rate', self.residual_rate, 0.0)
+        check_range('roll_gyro_random_walk', self.roll_gyro_random_walk, 0.0)
         if not self.headline_spin_rates:
             msg = 'headline_spin_rates must hold at least one rate'
             raise ValueError(msg)
@@ -760,14 +764,21 @@ def gs_rate_floor(gs_bias: float, spin_rate: float) -> float:
 
 
 def bridge_roll_sigma(
-    sf_sigma: float, bias_sigma: float, correlation: float, angle: float, duration: float
+    sf_sigma: float,
+    bias_sigma: float,
+    correlation: float,
+    angle: float,
+    duration: float,
+    *,
+    random_walk: float,
 ) -> float:
-    """1σ of the roll error a span carried on the corrected SINS adds: δΔ1·θ + δb·T.
+    """1σ of the roll error a span carried on the corrected SINS adds: δΔ1·θ + δb·T + ARW.
 
     The SF and bias errors left (1σ each, and their correlation) times the angle θ swept
-    and the span's time T. At a constant spin the two are strongly anticorrelated (only
-    their sum Δ1 + b/ω is seen), so their correlation is kept: the sum of the two terms
-    alone can be many times the 1σ.
+    and the span's time T, and the roll gyro's angle random walk over T (N·√T), which no
+    correction before the span can take out. At a constant spin the SF and bias are
+    strongly anticorrelated (only their sum Δ1 + b/ω is seen), so their correlation is
+    kept: the sum of the two terms alone can be many times their 1σ.
 
     Args:
         sf_sigma: 1σ of δΔ1 (dimensionless).
@@ -775,12 +786,14 @@ def bridge_roll_sigma(
         correlation: corr(δΔ1, δb).
         angle: θ, rad.
         duration: T, s.
+        random_walk: N, the roll gyro's angle random walk, rad/√s.
 
     Returns:
         The 1σ, rad (NaN where an input is).
     """
     a, b = sf_sigma * abs(angle), bias_sigma * duration
-    return math.sqrt(max(a * a + 2.0 * correlation * a * b + b * b, 0.0))
+    walk = random_walk * random_walk * duration
+    return math.sqrt(max(a * a + 2.0 * correlation * a * b + b * b + walk, 0.0))
 
 
 def corrected_sins_roll_error(

@@ -378,14 +378,15 @@ def bridged_spans(
 
     A span is a run of rejected intervals (K and bias held, no roll correction; after a
     saturated platform gyro the filter re-anchors the GS reference on the SINS). Its
-    budget is the 1σ of δΔ1·θ + δb·T: the SF and bias errors left at the span's start (1σ
-    and correlation of the last accepted interval before it) times the angle θ the roll
-    gyro swept and the span's time T. What happened: the lane's roll error growth over the
-    span from the truth (``truth_deg``, between the lane's first output after the span's
-    start and its last one at its end), and as the filter saw it (``filter_deg``): its
-    lane roll error at the span's last interval (SINS − GS with the encoder error fitted,
-    the GS re-anchored after the saturated samples, ``saturated_s``, which no sensor but
-    the SINS saw) less the one it left at the span's start.
+    budget is the 1σ of δΔ1·θ + δb·T + N·√T: the SF and bias errors left at the span's
+    start (1σ and correlation of the last accepted interval before it) times the angle θ
+    the roll gyro swept and the span's time T, and the roll gyro's angle random walk N
+    (the datasheet's, ``BudgetInputs``) over T. What happened: the lane's Euler roll error
+    growth over the span from the truth (``truth_deg``, between the lane's first output
+    after the span's start and its last one at its end), and as the filter saw it
+    (``filter_deg``): its lane roll error at the span's last interval (SINS − GS with the
+    encoder error fitted, the GS re-anchored after the saturated samples, ``saturated_s``,
+    which no sensor but the SINS saw) less the one it left at the span's start.
 
     Args:
         lane: An aided lane with its intervals.
@@ -426,6 +427,7 @@ def _span(
     angle = abs(_window_mean(data.get('/imu/data'), t0 + start, t0 + end)) * duration
     sf, bias = _num(before.get('sf_sigma')), _num(before.get('bias_sigma'))
     rho = _num(before.get('sf_bias_correlation'))
+    walk = BudgetInputs().roll_gyro_random_walk
     left = _num(before.get('lane_roll_error')) + _num(before.get('roll_correction'))
     seen = _num((run[-1].get('filter') or {}).get('lane_roll_error')) - left
     return {
@@ -438,7 +440,8 @@ def _span(
         'sf_term_deg': sf * angle / DEG,
         'bias_term_deg': bias * duration / DEG,
         'sf_bias_correlation': rho,
-        'budget_deg': bridge_roll_sigma(sf, bias, rho, angle, duration) / DEG,
+        'walk_term_deg': walk * math.sqrt(duration) / DEG,
+        'budget_deg': bridge_roll_sigma(sf, bias, rho, angle, duration, random_walk=walk) / DEG,
         'truth_deg': _change(roll_error, start, end),
         'filter_deg': seen / DEG,
     }

@@ -210,8 +210,9 @@ def _bridge_lines(report: Report) -> list[str]:
                      f'{_fmt(worst["budget_deg"])}°; ')
         lines += _wrap(
             f'  {note}budget: the 1σ of residual SF × angle + bias × time (the filter\'s at the '
-            "span's start, with their correlation); filter saw: its lane roll error after the GS "
-            're-anchor less the one left at the start; truth: the roll error growth')
+            "span's start, with their correlation) + the roll gyro's ARW × √time; filter saw: "
+            'its lane roll error after the GS re-anchor less the one left at the start; truth: '
+            'the Euler roll error growth')
     return lines
 
 
