@@ -124,6 +124,38 @@ def test_best_lane_meets_the_targets_over_20_seeds(case: str, target: str) -> No
     assert TARGETS[target](result), result.summary['kalman_aided']
 
 
+MAX_Z = 4.0
+"""Bound on max |e|/σ over a case's interval ends: an honest filter's |z| > 4 has probability
+6e-5 per independent draw (about 20 here, the ends of one flight being correlated)."""
+RESONANT = {
+    '900 deg/s': 'count resonance: 0.9° per 1 ms sample is 25 counts, the count error repeats '
+    'every turn (corr 0.77 at one turn) and the first turn (0.4 s) cannot average it: '
+    'filter NEES 2.9 at intervals 3-4, max 4.2σ, 7.9σ in the lane after a 0.05° step '
+    '(docs/results.md)',
+}
+"""Cases whose max |e|/σ exceeds ``MAX_Z``, with the measured cause (strict xfail)."""
+
+
+@pytest.mark.parametrize(
+    'case',
+    [pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=RESONANT[c]))
+     if c in RESONANT else c for c in CASES],
+)
+def test_no_interval_end_beyond_4_sigma_over_20_seeds(case: str) -> None:
+    c = statistics(CASES[case]).summary['kalman_aided']['consistency']
+    assert c['max_abs_z'] <= MAX_Z, c
+
+
+def test_off_the_count_resonance_at_910_deg_s_no_interval_end_beyond_4_sigma() -> None:
+    # 0.91° per sample is 25.28 counts: the count error walks through the count and the
+    # white model holds (measured max 1.87σ), as it does with 2× the encoder error at 900 °/s
+    # (its e(α) dithers the count: max 2.34σ)
+    dithered = ('imu_simulator.spin_rate_dps=900.0', 'gimbal_simulator.encoder_error_arcmin=40.0')
+    for sets in (('imu_simulator.spin_rate_dps=910.0',), dithered):
+        c = statistics(sets).summary['kalman_aided']['consistency']
+        assert c['max_abs_z'] <= MAX_Z, (sets, c)
+
+
 def assert_honest(result: mc.MonteCarloResult) -> None:
     """The roll NEES and 2σ coverage within the bounds of an honest filter's."""
     c = result.summary['kalman_aided']['consistency']
