@@ -128,10 +128,10 @@ MAX_Z = 4.0
 """Bound on max |e|/σ over a case's interval ends: an honest filter's |z| > 4 has probability
 6e-5 per independent draw (about 20 here, the ends of one flight being correlated)."""
 RESONANT = {
-    '900 deg/s': 'count resonance: 0.9° per 1 ms sample is 25 counts, the count error repeats '
-    'every turn (corr 0.77 at one turn) and the first turn (0.4 s) cannot average it: '
-    'filter NEES 2.9 at intervals 3-4, max 4.2σ, 7.9σ in the lane after a 0.05° step '
-    '(docs/results.md)',
+    '900 deg/s': 'count resonance: 0.9° per 1 ms sample is 25 whole counts, the count error '
+    'walks slowly (0.1 s means 1.15-1.59× white) and repeats every turn, which the first turn '
+    '(0.4 s) cannot average: filter NEES 2.9 at intervals 3-4, max 4.2σ; 7.9σ in the lane '
+    'after a 0.05° step limit (docs/results.md)',
 }
 """Cases whose max |e|/σ exceeds ``MAX_Z``, with the measured cause (strict xfail)."""
 
