@@ -270,9 +270,7 @@ class PaperEstimator:
         s = self._state
         return {
             'samples': self._received,
-            'stamp_backwards': int(s[iv.S_BACKWARDS]),
-            'skipped_nonfinite': int(s[iv.S_NONFINITE_T]),
-            'gaps': int(s[iv.S_GAPS]),
+            **iv.skip_counters(s),
             'intervals': self._intervals,
             'rejected': self._rejected,
         }

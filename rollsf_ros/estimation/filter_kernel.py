@@ -77,14 +77,12 @@ S_SIZE = iv.S_SIZE + 18
     _P_QB,
     _P_QBG,
     _P_NH,
-    _P_JUMP,
-    _P_FLOOR,
     P_IMU_RANGE,
     _P_GS_RANGE,
     _P_JITTER,
     _P_WGAIN,
     _P_WLEAD,
-) = range(14)
+) = range(12)
 
 
 @numba.njit(cache=True)
@@ -256,8 +254,6 @@ def parameters(config: RollFilterConfig, dt: float) -> NDArray[np.float64]:
             qd[2],
             qd[3],
             float(config.encoder_harmonics),
-            JUMP_FRACTION,
-            JUMP_FLOOR,
             config.roll_gyro_range_dps * DEG
             if math.isfinite(config.roll_gyro_range_dps)
             else 0.0,

@@ -204,9 +204,7 @@ class KalmanRollEstimator:
         s = self._s
         return {
             'samples': self._received,
-            'stamp_backwards': int(s[iv.S_BACKWARDS]),
-            'skipped_nonfinite': int(s[iv.S_NONFINITE_T]),
-            'gaps': int(s[iv.S_GAPS]),
+            **iv.skip_counters(s),
             'updates': int(s[fk.S_UPDATES]),
             'intervals': self._intervals,
             'rejected': self._rejected,

@@ -141,6 +141,12 @@ def sample_period(t: ArrayLike) -> float:
 S_SIZE = 17
 
 
+def skip_counters(s: NDArray[np.float64]) -> dict[str, int]:
+    """The samples an estimator with state ``s`` skipped, and the stamp gaps it saw."""
+    return {'stamp_backwards': int(s[S_BACKWARDS]),
+            'skipped_nonfinite': int(s[S_NONFINITE_T]), 'gaps': int(s[S_GAPS])}
+
+
 @numba.njit(cache=True, inline='always')
 def start(s: NDArray[np.float64], tk: float, enc_k: float) -> bool:  # pragma: no cover
     """Set t0 on this sample if its stamp and encoder reading are finite; else count it.

@@ -170,6 +170,8 @@ def _ground_calibration(data: dict[str, TopicData]) -> dict[str, Any]:
     diag = data.get('/diagnostics')
     for msg in diag.messages if diag is not None else ():
         for status in msg.get('status', []):
+            if not any(kv.get('key') == 'ground_sf_error' for kv in status.get('values', [])):
+                continue  # the one status that says it; every other left unparsed
             values = _status_values(status)
             sf, sigma = values.get('ground_sf_error'), values.get('ground_sf_sigma')
             if isinstance(sf, float) and isinstance(sigma, float):

@@ -227,7 +227,8 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
         columns += ['|ω_n| °/s', 'eq7 print ppm', 'eq7 corr ppm', 'sim δK ppm']
     rows = [[*columns, 'verdict']]
     notes = []
-    shown = _shown(lane.intervals)
+    runs = _rejected_runs(lane.intervals)
+    shown = _shown(len(lane.intervals), runs)
     for i, iv in enumerate(lane.intervals):
         if i not in shown:
             if i - 1 in shown:
@@ -259,7 +260,7 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
                 _fmt(iv.get('eq7_corrected_ppm')),
             ]
         rows.append([*row, _fmt(iv.get('simulated_dk_ppm')), verdict])
-    notes += _rejected_notes(lane.intervals)
+    notes += _rejected_notes(lane.intervals, runs)
     hidden = len(lane.intervals) - len(shown)
     if hidden:
         notes.append(f'{hidden} intervals more in report.json: lanes.{lane.name}.intervals')
@@ -279,10 +280,10 @@ def _rejected_runs(intervals: list[dict[str, Any]]) -> list[tuple[int, int]]:
     return runs
 
 
-def _rejected_notes(intervals: list[dict[str, Any]]) -> list[str]:
+def _rejected_notes(intervals: list[dict[str, Any]], runs: list[tuple[int, int]]) -> list[str]:
     """One line per run of rejected intervals."""
     notes = []
-    for a, b in _rejected_runs(intervals):
+    for a, b in runs:
         first, last = intervals[a], intervals[b]
         skipped = sum(int((iv.get('filter') or {}).get('skipped') or 0)
                       for iv in intervals[a:b + 1])
@@ -293,17 +294,15 @@ def _rejected_notes(intervals: list[dict[str, Any]]) -> list[str]:
     return notes
 
 
-def _shown(intervals: list[dict[str, Any]]) -> set[int]:
+def _shown(n: int, runs: list[tuple[int, int]]) -> set[int]:
     """The intervals a table lists.
 
     All of a short lane; of a long one (an aided lane's 0.1 s intervals) the first and last
     few and the first of each run of rejected ones.
     """
-    n = len(intervals)
     if n <= 2 * SHOWN_ENDS + 2:
         return set(range(n))
-    firsts = {a for a, _ in _rejected_runs(intervals)}
-    return {*range(SHOWN_ENDS), *range(n - SHOWN_ENDS, n), *firsts}
+    return {*range(SHOWN_ENDS), *range(n - SHOWN_ENDS, n), *(a for a, _ in runs)}
 
 
 def _sensor_lines(report: Report) -> list[str]:
