@@ -26,6 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag import read_bag
@@ -65,6 +66,7 @@ class Seen:
     end_wall: float | None = None
     diags: list[tuple[float, int, int, str, str]] = field(default_factory=list)
     odom: dict[str, list[tuple[float, int]]] = field(default_factory=dict)
+    ks: list[float] = field(default_factory=list)
 
     def first(self, since: float, name: str, level: int, text: str
               ) -> tuple[float, int] | None:
@@ -119,6 +121,8 @@ def _fly_and_kill(tmp_path: Path, context: Context, victim: str,
     for lane in LANES:
         watcher.create_subscription(Odometry, f'/{lane}/sins/odom', on_odom(lane),
                                     qos.SENSOR_STREAM)
+    watcher.create_subscription(Float64, '/paper/sf/correction',
+                                lambda m: seen.ks.append(m.data), qos.RESULT)
     executor = EventsExecutor(context=context)
     executor.add_node(watcher)
 
@@ -145,6 +149,10 @@ def _fly_and_kill(tmp_path: Path, context: Context, victim: str,
                                                    stderr=subprocess.STDOUT, text=True)
         simulator = procs['/imu_simulator']
         assert spin_until(lambda: seen.clock_ns >= KILL_AT_S * 1e9, START_S), 'no flight'
+        if victim == '/paper/sf_corrector':
+            # killed once it has published a K (a loaded machine can hold its first back
+            # past KILL_AT_S): what the lane goes on with is then the dead corrector's
+            assert spin_until(lambda: bool(seen.ks), STEP_S), 'no K before the kill'
         procs[victim].send_signal(how)
         kill_wall, kill_sim = time.monotonic(), seen.clock_ns
         procs[victim].wait(timeout=STEP_S)
