@@ -153,6 +153,7 @@ def _fly_and_kill(tmp_path: Path, context: Context, victim: str,
             # killed once it has published a K (a loaded machine can hold its first back
             # past KILL_AT_S): what the lane goes on with is then the dead corrector's
             assert spin_until(lambda: bool(seen.ks), STEP_S), 'no K before the kill'
+            spin_until(lambda: False, 1.0)  # and it has reached the other processes
         procs[victim].send_signal(how)
         kill_wall, kill_sim = time.monotonic(), seen.clock_ns
         procs[victim].wait(timeout=STEP_S)
