@@ -249,10 +249,14 @@ def test_killed_corrector(tmp_path: Path, ros_context: Context) -> None:
     out = _fly_and_kill(tmp_path, ros_context, victim)
     overdue = out.seen.first(out.kill_wall, '/paper/sins_integrator', 1, 'overdue')
     _figure(victim, 'paper integrator WARN overdue K', overdue, out)
-    # it goes on with the last K the dead corrector published (as recorded)
+    # it goes on with the last K the dead corrector published (as recorded), and says so
+    # (on a loaded machine a slow start can make an earlier K overdue too: not this one)
     ks = read_bag(out.bag, ['/paper/sf/correction'])['/paper/sf/correction']['data']
     assert len(ks) >= 1
-    assert f'going on with K = {float(ks[-1])!r}' in out.logs['/paper/sins_integrator']
+    said = [m for _, _, level, who, m in out.seen.diags
+            if who == '/paper/sins_integrator' and level == 1 and 'overdue' in m]
+    assert any(m.endswith(f'going on with K = {float(ks[-1])!r}') for m in said), said
+    assert 'overdue' in out.logs['/paper/sins_integrator']
     for lane in LANES:
         _lane_went_on(out, lane)
     _simulator_exit(out, victim)

@@ -264,7 +264,7 @@ class SinsIntegrator(GraphNode):
         k = self.corrections[-1] if self.corrections else 1.0
         msg = (f'K of interval {index} overdue at {ns * 1e-9:.3f} s (waited '
                f'{self.params["correction_wait_s"]} s of IMU stamps): going on with K = {k!r}')
-        if len(self._overdue_said) == 1:
+        if index - 1 not in self._overdue_said:  # the log: the first of each overdue run
             self.get_logger().warning(msg)
         status = DiagnosticStatus(level=DiagnosticStatus.WARN,
                                   name=self.get_fully_qualified_name(), message=msg,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -99,9 +100,11 @@ def lane(bench: Bench, ns: str, **params: Any) -> Lane:
 def send(bench: Bench, msgs: list[Imu], *lanes: Lane) -> None:
     pub = bench.publisher(Imu, '/imu/data', qos.SENSOR_STREAM)
     bench.wait_matched()
+    before = [ln.node.received['/imu/data'] for ln in lanes]
     bench.feed([lambda m=m: pub.publish(m) for m in msgs], lanes[0].node, ['/imu/data'])
     assert bench.spin_until(
-        lambda: all(ln.node.received['/imu/data'] == len(msgs) for ln in lanes)
+        lambda: all(ln.node.received['/imu/data'] == b + len(msgs)
+                    for ln, b in zip(lanes, before, strict=True))
     )
 
 
@@ -373,6 +376,29 @@ def test_a_corrected_lane_without_k_flushes_at_the_end(bench: Bench) -> None:
     assert ln.node.rejected == {'correction_overdue': N - round(PERIOD_S / DT)}
     rows = list(range(1, N + 1))
     assert_lane_is(ln, rows, offline(rows))
+
+
+def test_each_run_of_overdue_intervals_is_logged(bench: Bench,
+                                                 capfd: pytest.CaptureFixture[str]) -> None:
+    # A corrector late with its first K and dead after its second: both are in the log (the
+    # second is the one that matters), once each; /diagnostics has one WARN per overdue interval.
+    ln = lane(bench, '/paper', correction_wait_s=0.1)
+    diagnostics = bench.collect(DiagnosticArray, '/diagnostics', qos.RESULT)
+    send(bench, [imu_msg(k) for k in range(1, 451)], ln)  # K1 overdue from 0.35 s on
+    for k in K[:2]:
+        ln.k_pub.publish(Float64(data=k))
+    assert bench.spin_until(lambda: len(ln.node.corrections) == 2)
+    send(bench, [imu_msg(k) for k in range(451, N + 1)], ln)  # K3 overdue from 0.85 s on
+    settle(bench, ln)
+    logged = re.findall(r'K of interval (\d) overdue .*going on with K = (\S+)',
+                        capfd.readouterr().err)
+    assert logged == [('1', '1.0'), ('3', repr(K[1]))]
+    def overdue() -> list[str]:
+        return [s.values[0].value for d in diagnostics for s in d.status
+                if s.level == DiagnosticStatus.WARN and 'overdue' in s.message]
+
+    assert bench.spin_until(lambda: len(overdue()) == 2)
+    assert overdue() == ['1', '3']
 
 
 def test_bad_samples_are_counted_reported_and_bridged(bench: Bench) -> None:
