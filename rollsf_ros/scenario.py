@@ -370,6 +370,23 @@ def make_estimator(corrector: dict[str, Any], dt: float) -> PaperEstimator | Kal
                           residual_rate_limit=corrector['gimbal_gyro_range_dps'] * DEG)
 
 
+def load_estimator_kernels(corrector: dict[str, Any], dt: float = 1e-3) -> None:
+    """Run a throwaway estimator of sf_corrector's parameters on a few still samples.
+
+    Loading its compiled kernels from numba's cache takes 0.3 s on an idle 2-core machine
+    and more under load: done before the flight, it does not hold back the first K.
+    """
+    try:
+        estimator = make_estimator(corrector, dt)
+    except ValueError:
+        return  # the flight's own estimator says what is wrong, with the flight's dt
+    n = 4
+    still = np.zeros(n)
+    clear = np.zeros(n, dtype=np.bool_)
+    for _ in estimator.update(np.arange(n) * dt, still, still, still, clear, None, gaps=clear):
+        pass
+
+
 def lane_schedules(t: NDArray[np.float64], estimates: list[IntervalEstimate]
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[tuple[int, float]]]:
     """Per sample K and bias, and the roll aids (index of the first sample after, angle).

@@ -39,6 +39,7 @@ LANES = 'rollsf.lanes=[raw, kalman_aided]'
 CASES = {
     '3600 deg/s': (),
     '900 deg/s': ('imu_simulator.spin_rate_dps=900.0',),
+    '1800 deg/s': ('imu_simulator.spin_rate_dps=1800.0',),  # 5 Hz, the envelope's low end
     '5400 deg/s': ('imu_simulator.spin_rate_dps=5400.0',),
     'spin decay 3600 -> 1800 deg/s': (
         'imu_simulator.profile=spin_decay',

@@ -45,7 +45,7 @@ from rollsf_ros.nodes.base import (
     set_stamp,
 )
 from rollsf_ros.params import SF_CORRECTOR, ParameterError, correction_period
-from rollsf_ros.scenario import make_aligner, make_estimator
+from rollsf_ros.scenario import load_estimator_kernels, make_aligner, make_estimator
 from rollsf_ros.topics import (
     INTERVAL_DIAGNOSTICS,
     KALMAN_DIAGNOSTICS,
@@ -67,6 +67,7 @@ class SfCorrector(GraphNode):
         super().__init__('sf_corrector', **kwargs)
         self.params = declare_parameters(self, SF_CORRECTOR)
         self.estimator: Any = None
+        load_estimator_kernels(self.params)  # before the flight, not at its first interval
         self.estimates: list[IntervalEstimate] = []
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -398,3 +400,31 @@ def test_bad_parameters_are_rejected_by_name(
     with pytest.raises(ParameterError) as err:
         bench.add(SfCorrector, namespace=LANE, **params)
     assert text in str(err.value)
+
+
+WARM_UP_CHECK = '''
+import sys
+from rollsf_ros.estimation.estimators import _interval_kernel
+from rollsf_ros.estimation.filter_kernel import filter_samples
+from rollsf_ros.params import load_config
+from rollsf_ros.scenario import load_estimator_kernels, simulate_offline
+
+config = load_config(sets=['imu_simulator.duration_s=1.0',
+                           'rollsf.lanes=[paper, kalman_aided]'])
+def loaded():
+    return len(_interval_kernel.signatures), len(filter_samples.signatures)
+print(*loaded())
+for lane in config.lanes:
+    load_estimator_kernels(config.lane_params(lane, 'sf_corrector'))
+print(*loaded())
+simulate_offline(config)
+print(*loaded())
+'''
+
+
+def test_the_estimator_kernels_are_loaded_before_the_flight() -> None:
+    # A fresh process: the corrector's warm-up loads both kernels with the types the
+    # flight's estimator calls them with, so the flight's first interval loads nothing.
+    out = subprocess.run([sys.executable, '-c', WARM_UP_CHECK], capture_output=True,
+                         text=True, check=True, timeout=120).stdout.split('\n')
+    assert out[:3] == ['0 0', '1 1', '1 1'], out
