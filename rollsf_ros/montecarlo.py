@@ -365,8 +365,10 @@ def after_first_correction(t: NDArray[np.float64], lane: Lane) -> NDArray[np.boo
 def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:
     """Normalised roll errors e/σ at the ends of an aided lane's accepted intervals.
 
-    e: the lane's true roll error at the first sample after the reset (the aid acts there);
-    σ: the filter's ``roll_sigma`` at that interval's end. None for a lane without aiding.
+    e: the lane's true roll error at the first sample after the reset (the aid acts there),
+    less what the filter expects to be left of it (the part a step limit held back on
+    purpose: ``lane_roll_error + roll_correction``, 0 without one); σ: the filter's
+    ``roll_sigma`` at that interval's end. None for a lane without aiding.
 
     Returns:
         One value per accepted interval whose reset lands within the flight, or None.
@@ -382,7 +384,8 @@ def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:
             continue
         i = int(np.searchsorted(truth.t, e.t_end, side='right'))
         if i < len(truth.t):
-            z.append(float(err[i]) / sigma)
+            left = getattr(e, 'lane_roll_error', 0.0) + e.roll_correction
+            z.append((float(err[i]) - left) / sigma)
     return z
 
 

@@ -308,3 +308,27 @@ def test_two_lanes_of_one_method_each_with_its_period() -> None:
     assert len(run.lanes['paper_half'].estimates) == 4
     assert _doc(result)['config']['lane_parameters']['paper_half']['sf_corrector'][
         'period_s'] == 0.5
+
+
+def test_roll_consistency_credits_what_a_step_limit_held_back() -> None:
+    # The filter runs on the raw streams, so a tighter step limit changes only how much of
+    # each correction the lane takes now: the pooled z, which takes out the part held back
+    # (the filter knows it), is the same; the lane's raw error over σ is not.
+    def flight(step_deg: float) -> tuple[list[float], list[float]]:
+        config = load_config(sets=['imu_simulator.duration_s=3.0', 'rollsf.lanes=[kalman_aided]',
+                                   f'sf_corrector.max_roll_step_deg={step_deg}'])
+        run = simulate_offline(config)
+        lane = run.lanes['kalman_aided']
+        z = mc.roll_consistency(run, lane)
+        assert z
+        err = lane.navigation.roll - run.vehicle.truth.roll
+        t = run.vehicle.truth.t
+        raw = [float(err[i]) / e.roll_sigma for e in lane.estimates if e.accepted
+               and (i := int(np.searchsorted(t, e.t_end, side='right'))) < len(t)]
+        assert len(raw) == len(z)
+        return z, raw
+
+    free, free_raw = flight(360.0)
+    held, held_raw = flight(0.002)
+    assert np.allclose(held, free, atol=0.05)
+    assert np.max(np.abs(np.array(held_raw) - np.array(free_raw))) > 1.0

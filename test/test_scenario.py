@@ -131,8 +131,8 @@ MAX_Z = 4.0
 RESONANT = {
     '900 deg/s': 'count resonance: 0.9° per 1 ms sample is 25 whole counts, the count error '
     'walks slowly (0.1 s means 1.15-1.59× white) and repeats every turn, which the first turn '
-    '(0.4 s) cannot average: filter NEES 2.9 at intervals 3-4, max 4.2σ; 7.9σ in the lane '
-    'after a 0.05° step limit (docs/results.md)',
+    '(0.4 s) cannot average: filter NEES 2.9 at intervals 3-4, max 4.2σ; 4.3σ in the lane '
+    '(docs/results.md)',
 }
 """Cases whose max |e|/σ exceeds ``MAX_Z``, with the measured cause (strict xfail)."""
 

@@ -3,10 +3,10 @@
 Over the seed list 1..20 of ``rollsf montecarlo --seeds 1..20 --sf-mode fixed`` (IMU seed s,
 gimbal seed s + 1), lanes raw and kalman_aided, on the offline chain: per interval 1..8 the
 NEES and max |z| of the filter's roll (z = (ε − ε̂)/σ, ε the raw SINS roll error) and of the
-aided lane (its roll error after the reset over the filter's σ, as ``rollsf montecarlo``
-pools it; and its max over all interval ends), and the count error u = reading − (true
-angle + e(α)): the correlation of u one turn of 900 °/s apart (400 samples) and the rms of
-its 0.1 s means over a white count's.
+aided lane (its roll error after the reset, less what a step limit held back, over the
+filter's σ, as ``rollsf montecarlo`` pools it; and its max over all interval ends), and the
+count error u = reading − (true angle + e(α)): the correlation of u one turn of 900 °/s
+apart (400 samples) and the rms of its 0.1 s means over a white count's.
 
 Usage: python tools/count_resonance.py [--set KEY=VALUE ...]
 """
@@ -46,7 +46,8 @@ def main() -> None:
             filt[r, e.index - 1] = (eps[j] - eps[0] - e.roll_error) / e.roll_sigma
             if e.accepted:
                 i = int(np.searchsorted(truth.t, e.t_end, side='right'))
-                lane[r, e.index - 1] = err[i] / e.roll_sigma
+                left = e.lane_roll_error + e.roll_correction  # held back by the step limit
+                lane[r, e.index - 1] = (err[i] - left) / e.roll_sigma
         pooled += mc.roll_consistency(run, run.lanes['kalman_aided']) or []
         g = run.gimbal
         u = (g.encoder_angle - (g.relative_angle_true + g.encoder_error))[1:6001] / q
