@@ -365,19 +365,26 @@ def after_first_correction(t: NDArray[np.float64], lane: Lane) -> NDArray[np.boo
 def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:
     """Normalised roll errors e/σ at the ends of an aided lane's accepted intervals.
 
+    The values of :func:`roll_z_by_interval`, in interval order; None for a lane without
+    aiding.
+    """
+    return list(roll_z_by_interval(run, lane).values()) if lane.aids else None
+
+
+def roll_z_by_interval(run: OfflineRun, lane: Lane) -> dict[int, float]:
+    """Normalised roll error e/σ of each accepted interval whose reset lands in the flight.
+
     e: the lane's true roll error at the first sample after the reset (the aid acts there),
     less what the filter expects to be left of it (the part a step limit held back on
     purpose: ``lane_roll_error + roll_correction``, 0 without one); σ: the filter's
-    ``roll_sigma`` at that interval's end. None for a lane without aiding.
+    ``roll_sigma`` at that interval's end.
 
     Returns:
-        One value per accepted interval whose reset lands within the flight, or None.
+        Interval index → z.
     """
-    if not lane.aids:
-        return None
     truth = run.vehicle.truth
     err = lane.navigation.roll - truth.roll
-    z = []
+    z: dict[int, float] = {}
     for e in lane.estimates:
         sigma = getattr(e, 'roll_sigma', math.nan)
         if not e.accepted or not math.isfinite(sigma) or sigma <= 0.0:
@@ -385,7 +392,7 @@ def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:
         i = int(np.searchsorted(truth.t, e.t_end, side='right'))
         if i < len(truth.t):
             left = getattr(e, 'lane_roll_error', 0.0) + e.roll_correction
-            z.append((float(err[i]) - left) / sigma)
+            z[e.index] = (float(err[i]) - left) / sigma
     return z
 
 

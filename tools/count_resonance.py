@@ -40,15 +40,15 @@ def main() -> None:
         run = mc.simulate_offline(mc.flight_config(task.config, mc.flight_draws(task)))
         truth = run.vehicle.truth
         eps = run.lanes['raw'].navigation.roll - truth.roll
-        err = run.lanes['kalman_aided'].navigation.roll - truth.roll
-        for e in run.lanes['kalman_aided'].estimates[:INTERVALS]:
+        aided = run.lanes['kalman_aided']
+        for e in aided.estimates[:INTERVALS]:
             j = int(np.searchsorted(truth.t, e.t_end - 1e-9, side='left'))
             filt[r, e.index - 1] = (eps[j] - eps[0] - e.roll_error) / e.roll_sigma
-            if e.accepted:
-                i = int(np.searchsorted(truth.t, e.t_end, side='right'))
-                left = e.lane_roll_error + e.roll_correction  # held back by the step limit
-                lane[r, e.index - 1] = (err[i] - left) / e.roll_sigma
-        pooled += mc.roll_consistency(run, run.lanes['kalman_aided']) or []
+        z = mc.roll_z_by_interval(run, aided)
+        for index, value in z.items():
+            if index <= INTERVALS:
+                lane[r, index - 1] = value
+        pooled += list(z.values())
         g = run.gimbal
         u = (g.encoder_angle - (g.relative_angle_true + g.encoder_error))[1:6001] / q
         u -= u.mean()
