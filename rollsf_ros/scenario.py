@@ -17,7 +17,7 @@ from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner, ImuBridge
 from rollsf_ros.estimation.estimators import PaperEstimator, correction_schedule
 from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import KalmanRollEstimator
-from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT
+from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.models import imu as imu_model
 from rollsf_ros.models.gimbal import (
     EncoderConfig,
@@ -570,8 +570,8 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
             estimator = make_estimator(corrector, dt)
             t_rel = (samples.stamp_ns - samples.stamp_ns[0]) * 1e-9
             estimates = estimator.update(t_rel, samples.roll_rate, samples.residual_rate,
-                                         samples.encoder_angle, samples.flags & _GIMBAL_SAT > 0,
-                                         None, gaps=samples.flags & _GAP > 0)
+                                         samples.encoder_angle, samples.flags & GIMBAL_SAT > 0,
+                                         None, gaps=samples.flags & GAP > 0)
         k, bias, aids = lane_schedules(t_lane, estimates)
         nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
                              sins, k, bias, aids)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT, GAP_FACTOR
+from rollsf_ros.estimation.intervals import GAP, GAP_FACTOR, GIMBAL_SAT
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -295,8 +295,8 @@ class AlignedSamples:
         residual_rate: Platform inertial angle swept since the previous stamp over the IMU
             sample interval, rad/s (the platform gyro's rate as the IMU's sample sees it).
         encoder_angle: Encoder reading at the stamp, rad, continuous.
-        flags: Reason bits (``estimators._GAP``: no GS reference here;
-            ``estimators._GIMBAL_SAT``: a platform-gyro sample it overlaps was saturated).
+        flags: Reason bits (``estimators.GAP``: no GS reference here;
+            ``estimators.GIMBAL_SAT``: a platform-gyro sample it overlaps was saturated).
     """
 
     stamp_ns: IntArray
@@ -347,11 +347,11 @@ class GsAligner:
     across a gap uses the SINS increment too (a burst of any length keeps its turns).
 
     An IMU stamp between two gimbal readings more than ``max_gap_s`` apart gets no GS
-    reference (``_GAP``), as does one the gimbal has not covered once ``timeout_s`` of IMU
+    reference (``GAP``), as does one the gimbal has not covered once ``timeout_s`` of IMU
     samples have come in without a gimbal reading (a dead gimbal).
 
     The SINS samples go through an :class:`ImuBridge` first (``bridge``); an interval of a
-    gap longer than ``max_gap_s`` is flagged ``_GAP``.
+    gap longer than ``max_gap_s`` is flagged ``GAP``.
 
     Args:
         time_offset_s: Calibrated gimbal stamp offset (gimbal stamp − IMU time), s.
@@ -415,7 +415,7 @@ class GsAligner:
         r = bridged.samples[:, 0]
         if self._average is not None:
             r = self._average.push(r[:, None])[:, 0]
-        f = np.where(bridged.long_gap, _GAP, 0).astype(np.int64)
+        f = np.where(bridged.long_gap, GAP, 0).astype(np.int64)
         if t.size == 0:
             return
         if self._ht.size == 0:
@@ -569,8 +569,8 @@ class GsAligner:
                 ends = [e for e in (enc_end, gyro_end) if e is not None]
                 self.counters.silent_since_ns = min(ends) if ends else int(t[0])
         missing |= late
-        flags = np.where(missing, _GAP, 0).astype(np.int64) | self._hf[self._emit:self._emit + n]
-        flags |= np.where(self._saturated(t), _GIMBAL_SAT, 0).astype(np.int64)
+        flags = np.where(missing, GAP, 0).astype(np.int64) | self._hf[self._emit:self._emit + n]
+        flags |= np.where(self._saturated(t), GIMBAL_SAT, 0).astype(np.int64)
         rate = self._hr[self._emit:self._emit + n].copy()
         residual = self._residual(t, phi)
         if self._emit == 0:

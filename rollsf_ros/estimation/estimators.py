@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from rollsf_ros.estimation import intervals as iv
-from rollsf_ros.estimation.intervals import _GAP, _LOW_RATE, _NONFINITE, REASONS, sample_arrays
+from rollsf_ros.estimation.intervals import GAP, LOW_RATE, NONFINITE, REASONS, sample_arrays
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -171,7 +171,7 @@ def _interval_kernel(
         gap, j, reasons = iv.locate(state, tk, dt, period)
         if j > state[iv.S_CUR]:
             m = iv.close(state, out_f, out_i, m, state[iv.S_TPREV], reasons, j)
-            reasons = _GAP if gap else 0
+            reasons = GAP if gap else 0
         reasons |= iv.take(state, tk, rate[k], residual[k], dt)
         reasons |= iv.unwrap_encoder(state, enc[k])
         reasons |= bits[k]
@@ -326,9 +326,9 @@ class PaperEstimator:
         ref = sins if self.method == 'paper' else gs
         sf_error = roll_difference / ref if ref != 0.0 else math.nan  # eq. (2)
         if not (abs(sins) >= self.min_swept_angle):
-            reasons |= _LOW_RATE
+            reasons |= LOW_RATE
         elif not math.isfinite(sf_error):
-            reasons |= _NONFINITE
+            reasons |= NONFINITE
         accepted = reasons == 0
         if accepted:
             # eq. (3): K for the next interval's samples.

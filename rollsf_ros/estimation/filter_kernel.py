@@ -27,7 +27,7 @@ from rollsf_ros.estimation.filter_config import (
     X_SF,
     X_TIME,
 )
-from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT, _IMU_SAT
+from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT, IMU_SAT
 from rollsf_ros.models.units import DEG
 
 if TYPE_CHECKING:
@@ -412,14 +412,14 @@ def filter_samples(
         if j > s[iv.S_CUR]:
             m = _close_interval(s, x, p, out_f, out_i, out_x, out_p, m, s[iv.S_TPREV], reasons,
                                 float(j))
-            reasons = _GAP if gap else 0
+            reasons = GAP if gap else 0
         flags = bits[k]
         # --- what this sample lost: missing time (gap), SINS and GS readings
         missing = step - dt if gap else 0.0
         rate_ok = math.isfinite(rate[k])
         res_ok = math.isfinite(residual[k])
-        gs_ok = res_ok and (flags & _GIMBAL_SAT) == 0
-        sins_ok = rate_ok and (flags & _IMU_SAT) == 0
+        gs_ok = res_ok and (flags & GIMBAL_SAT) == 0
+        sins_ok = rate_ok and (flags & IMU_SAT) == 0
         reasons |= iv.take(s, tk, rate[k], residual[k], dt)
         one_plus = 1.0 + x[X_SF]
         u = 0.0

@@ -26,7 +26,7 @@ from rollsf_ros.estimation.filter_config import (
     X_TIME,
     state_names,
 )
-from rollsf_ros.estimation.intervals import _LOW_RATE, _NONFINITE, REASONS, sample_arrays
+from rollsf_ros.estimation.intervals import LOW_RATE, NONFINITE, REASONS, sample_arrays
 from rollsf_ros.models.units import DEG, PPM
 
 if TYPE_CHECKING:
@@ -394,9 +394,9 @@ class KalmanRollEstimator:
         roll_sigma = math.sqrt(max(float(p[X_ROLL, X_ROLL]), 0.0))
         finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(p)))
         if not finite:
-            reasons |= _NONFINITE
+            reasons |= NONFINITE
         elif not math.isfinite(mean_rate) or mean_rate == 0.0:
-            reasons |= _LOW_RATE
+            reasons |= LOW_RATE
         elif eff_sigma > cfg.max_sf_sigma_ppm * PPM or (
             cfg.aid_roll and roll_sigma > cfg.max_roll_sigma_deg * DEG
         ):

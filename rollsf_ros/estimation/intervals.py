@@ -23,19 +23,19 @@ GAP_FACTOR = 1.5
 """A stamp step above this many sample periods is a gap (samples missing)."""
 
 # Reason bits, in the order they are reported (the first that applies is the reason).
-_BACKWARDS = 1
-_GAP = 2
-_NONFINITE = 4
-_GIMBAL_SAT = 8
-_IMU_SAT = 16
-_LOW_RATE = 32
+BACKWARDS = 1
+GAP = 2
+NONFINITE = 4
+GIMBAL_SAT = 8
+IMU_SAT = 16
+LOW_RATE = 32
 REASONS: tuple[tuple[int, str], ...] = (
-    (_BACKWARDS, 'stamp_backwards'),
-    (_GAP, 'gap'),
-    (_NONFINITE, 'nonfinite'),
-    (_GIMBAL_SAT, 'gimbal_saturation'),
-    (_IMU_SAT, 'imu_saturation'),
-    (_LOW_RATE, 'low_rate'),
+    (BACKWARDS, 'stamp_backwards'),
+    (GAP, 'gap'),
+    (NONFINITE, 'nonfinite'),
+    (GIMBAL_SAT, 'gimbal_saturation'),
+    (IMU_SAT, 'imu_saturation'),
+    (LOW_RATE, 'low_rate'),
 )
 """Rejection reasons, most basic first: an interval reports the first one that applies."""
 
@@ -85,9 +85,9 @@ def sample_arrays(
     n = ts.shape[0]
     bits = np.zeros(n, dtype=np.int64)
     for given, limit, values, bit, name in (
-        (flags, residual_rate_limit, residual, _GIMBAL_SAT, 'flags'),
-        (imu_flags, roll_rate_limit, rate, _IMU_SAT, 'imu_flags'),
-        (gaps, None, rate, _GAP, 'gaps'),
+        (flags, residual_rate_limit, residual, GIMBAL_SAT, 'flags'),
+        (imu_flags, roll_rate_limit, rate, IMU_SAT, 'imu_flags'),
+        (gaps, None, rate, GAP, 'gaps'),
     ):
         hit = np.zeros(n, dtype=bool)
         if given is not None:
@@ -177,11 +177,11 @@ def admit(s: NDArray[np.float64], tk: float) -> bool:  # pragma: no cover
     """
     if not math.isfinite(tk):
         s[S_NONFINITE_T] += 1.0
-        s[S_REASONS] = float(int(s[S_REASONS]) | _NONFINITE)
+        s[S_REASONS] = float(int(s[S_REASONS]) | NONFINITE)
         return False
     if tk <= s[S_TPREV]:
         s[S_BACKWARDS] += 1.0
-        s[S_REASONS] = float(int(s[S_REASONS]) | _BACKWARDS)
+        s[S_REASONS] = float(int(s[S_REASONS]) | BACKWARDS)
         return False
     return True
 
@@ -206,7 +206,7 @@ def locate(
     j = max(math.ceil((tk - s[S_T0] - 0.5 * dt) / period), s[S_CUR])
     reasons = int(s[S_REASONS])
     if gap:
-        reasons |= _GAP
+        reasons |= GAP
     return gap, j, reasons
 
 
@@ -217,7 +217,7 @@ def take(
     """Count the sample into the open interval and add its finite rates to the sums.
 
     Returns:
-        ``_NONFINITE`` if a rate is not finite, else 0.
+        ``NONFINITE`` if a rate is not finite, else 0.
     """
     s[S_N] += 1.0
     s[S_TPREV] = tk
@@ -225,11 +225,11 @@ def take(
     if math.isfinite(rate_k):
         s[S_SINS] += rate_k * dt
     else:
-        bad = _NONFINITE
+        bad = NONFINITE
     if math.isfinite(residual_k):
         s[S_GSRES] += residual_k * dt
     else:
-        bad = _NONFINITE
+        bad = NONFINITE
     return bad
 
 
@@ -241,7 +241,7 @@ def unwrap_encoder(s: NDArray[np.float64], enc_k: float) -> int:  # pragma: no c
     an interval's encoder increment is then exactly enc(t_end) − enc(t_start).
 
     Returns:
-        ``_NONFINITE`` for a non-finite reading or the first finite one after it (that step
+        ``NONFINITE`` for a non-finite reading or the first finite one after it (that step
         spans a lost reading, maybe across a boundary), else 0.
     """
     if math.isfinite(enc_k):
@@ -252,10 +252,10 @@ def unwrap_encoder(s: NDArray[np.float64], enc_k: float) -> int:  # pragma: no c
         s[S_ENCLAST] = enc_k + s[S_ENCOFF]
         if s[S_ENCBAD] != 0.0:
             s[S_ENCBAD] = 0.0
-            return _NONFINITE
+            return NONFINITE
         return 0
     s[S_ENCBAD] = 1.0
-    return _NONFINITE
+    return NONFINITE
 
 
 @numba.njit(cache=True)

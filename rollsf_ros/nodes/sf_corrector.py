@@ -36,7 +36,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
-from rollsf_ros.estimation.intervals import _GAP, _GIMBAL_SAT
+from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -144,8 +144,8 @@ class SfCorrector(GraphNode):
         # ≈0.2 µs, which is 240 ppm of a 1 ms sample interval.
         t_rel = (aligned.stamp_ns - self._first_ns) * 1e-9
         for est in self.estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
-                                         aligned.encoder_angle, aligned.flags & _GIMBAL_SAT > 0,
-                                         None, gaps=aligned.flags & _GAP > 0):
+                                         aligned.encoder_angle, aligned.flags & GIMBAL_SAT > 0,
+                                         None, gaps=aligned.flags & GAP > 0):
             for index in range(len(self.estimates) + 1, est.index):
                 self._publish(self._empty_interval(index))
             self._publish(est)

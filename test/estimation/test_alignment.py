@@ -24,7 +24,7 @@ from rollsf_ros.estimation.alignment import (
     platform_angle_at,
     platform_angle_steps,
 )
-from rollsf_ros.estimation.intervals import _GAP
+from rollsf_ros.estimation.intervals import GAP
 from rollsf_ros.models.units import DEG
 from rollsf_ros.report.pairing import at, bridged_intervals, gs_reference
 
@@ -157,9 +157,9 @@ def test_a_gap_longer_than_the_limit_has_no_gs_reference() -> None:
     out = joined(tuple(outs))
     t = out['stamp_ns'] * 1e-9
     inside = (t > 1.0 + 1e-3) & (t < 1.29)
-    assert np.all(out['flags'][inside] & _GAP)
+    assert np.all(out['flags'][inside] & GAP)
     assert np.all(np.isnan(out['encoder_angle'][inside]))
-    assert not np.any(out['flags'][t < 0.99] & _GAP)
+    assert not np.any(out['flags'][t < 0.99] & GAP)
     assert al.counters.gimbal_gaps > 0
 
 

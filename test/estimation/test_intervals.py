@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.estimation import intervals as iv
-from rollsf_ros.estimation.intervals import _BACKWARDS, _GAP, _NONFINITE
+from rollsf_ros.estimation.intervals import BACKWARDS, GAP, NONFINITE
 
 DT = 1e-3
 PERIOD = 0.01
@@ -35,7 +35,7 @@ def test_a_bad_stamp_is_skipped_counted_and_rejects_the_open_interval() -> None:
     assert not iv.admit(s, math.inf)
     assert not iv.admit(s, 10.0)  # not advancing
     assert (s[iv.S_NONFINITE_T], s[iv.S_BACKWARDS]) == (1.0, 1.0)
-    assert int(s[iv.S_REASONS]) == _NONFINITE | _BACKWARDS
+    assert int(s[iv.S_REASONS]) == NONFINITE | BACKWARDS
     assert iv.admit(s, 10.0 + DT)
 
 
@@ -48,7 +48,7 @@ def test_the_boundary_sample_is_the_one_within_half_a_sample() -> None:
     gap, j, reasons = iv.locate(s, 10.0 + 1.5 * PERIOD, DT, PERIOD)
     assert gap
     assert j == 2
-    assert reasons == _GAP
+    assert reasons == GAP
     assert s[iv.S_GAPS] == 1.0
 
 
@@ -56,8 +56,8 @@ def test_encoder_unwraps_by_whole_turns_and_flags_the_step_over_a_lost_reading()
     s = started(enc0=3.0)
     assert iv.unwrap_encoder(s, 3.1 - 2.0 * math.pi) == 0
     assert s[iv.S_ENCLAST] == pytest.approx(3.1)
-    assert iv.unwrap_encoder(s, math.nan) == _NONFINITE
-    assert iv.unwrap_encoder(s, 3.2 - 2.0 * math.pi) == _NONFINITE  # spans the lost one
+    assert iv.unwrap_encoder(s, math.nan) == NONFINITE
+    assert iv.unwrap_encoder(s, 3.2 - 2.0 * math.pi) == NONFINITE  # spans the lost one
     assert iv.unwrap_encoder(s, 3.3 - 2.0 * math.pi) == 0
     assert s[iv.S_ENCLAST] == pytest.approx(3.3)
 
@@ -66,11 +66,11 @@ def test_closing_writes_the_increments_and_opens_the_next_interval() -> None:
     s = started(enc0=1.0)
     out_f = np.zeros((1, 4))
     out_i = np.zeros((1, 3), dtype=np.int64)
-    assert iv.take(s, 10.0 + DT, 2.0, math.nan, DT) == _NONFINITE
+    assert iv.take(s, 10.0 + DT, 2.0, math.nan, DT) == NONFINITE
     iv.unwrap_encoder(s, 1.25)
-    assert iv.close(s, out_f, out_i, 0, 10.0 + DT, _NONFINITE, 2.0) == 1
+    assert iv.close(s, out_f, out_i, 0, 10.0 + DT, NONFINITE, 2.0) == 1
     assert out_f[0].tolist() == pytest.approx([10.0, 10.0 + DT, 2.0 * DT, -0.25])
-    assert out_i[0].tolist() == [1, 1, _NONFINITE]
+    assert out_i[0].tolist() == [1, 1, NONFINITE]
     assert (s[iv.S_CUR], s[iv.S_N], s[iv.S_SINS], s[iv.S_TSTART]) == (2.0, 0.0, 0.0, 10.0 + DT)
     assert s[iv.S_ENCSTART] == s[iv.S_ENCLAST]
 
