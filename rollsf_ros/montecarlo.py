@@ -376,7 +376,7 @@ def roll_z_by_interval(run: OfflineRun, lane: Lane) -> dict[int, float]:
 
     e: the lane's true roll error at the first sample after the reset (the aid acts there),
     less what the filter expects to be left of it (the part a step limit held back on
-    purpose: ``lane_roll_error + roll_correction``, 0 without one); σ: the filter's
+    purpose: ``roll_error_left``, 0 without one); σ: the filter's
     ``roll_sigma`` at that interval's end.
 
     Returns:
@@ -391,8 +391,7 @@ def roll_z_by_interval(run: OfflineRun, lane: Lane) -> dict[int, float]:
             continue
         i = int(np.searchsorted(truth.t, e.t_end, side='right'))
         if i < len(truth.t):
-            left = getattr(e, 'lane_roll_error', 0.0) + e.roll_correction
-            z[e.index] = (float(err[i]) - left) / sigma
+            z[e.index] = (float(err[i]) - getattr(e, 'roll_error_left', 0.0)) / sigma
     return z
 
 

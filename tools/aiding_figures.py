@@ -100,7 +100,7 @@ def span_figures(run: OfflineRun) -> dict[str, float]:
         angle = abs(float(np.sum(truth.delta_theta[i0:i1, 0])))
         sigma = bridge_roll_sigma(b.sf_sigma, b.bias_sigma, b.sf_bias_correlation, angle,
                                   end - start, random_walk=walk)
-        seen = span[-1].lane_roll_error - (b.lane_roll_error + b.roll_correction)
+        seen = span[-1].lane_roll_error - b.roll_error_left
         out['span_budget_deg'].append(sigma / DEG)
         out['span_truth_deg'].append(abs(err[i1 - 1] - err[i0]) / DEG)
         grown = abs(float(axis[i1 - 1] - axis[i0 - 1]))

@@ -122,6 +122,14 @@ class FilterEstimate(IntervalEstimate):
     covariance: tuple[tuple[float, ...], ...]
     nis_inflation: float = 1.0
 
+    @property
+    def roll_error_left(self) -> float:
+        """The lane's roll error the filter expects after this interval's correction, rad.
+
+        What a step limit (``max_roll_step_deg``) held back on purpose; 0 without one.
+        """
+        return self.lane_roll_error + self.roll_correction
+
 
 _Row = tuple['NDArray[np.float64]', 'NDArray[np.int64]', 'NDArray[np.float64]',
              'NDArray[np.float64]']
