@@ -71,7 +71,6 @@ setup(
         'test': [*TEST_REQUIRES, *DASK, 'colcon-common-extensions>=0.3', 'colcon-bash>=0.5',
                  'ros-jazzy-ament-package>=0.16', 'ruff>=0.6', 'mypy>=1.10'],
     },
-    tests_require=TEST_REQUIRES,
     zip_safe=True,
     maintainer='rollsf_ros developers',
     maintainer_email='rollsf@example.com',

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create (or update) the project's virtual environment in .venv from PyPI alone:
-# rclpy and the message packages from the ros-jazzy-* wheels, the package itself editable.
+# rclpy and the message packages from the ros-jazzy-* wheels, the package itself editable,
+# every package at the version requirements.lock pins (tools/lock.sh refreshes it).
 # Then compiles the models' numba kernels once (tools/warmup.py), so that the first
 # `rollsf run` runs at full speed. Idempotent: a second run only checks that everything is
 # installed and the kernels are compiled for the current models.
@@ -15,10 +16,11 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 stamp=.venv/.rollsf-installed
-if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
-  .venv/bin/python -m pip install -q --upgrade pip 2>&1 | grep -v 'is ignored' || true
+if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ] || [ requirements.lock -nt "$stamp" ]; then
+  .venv/bin/python -m pip install -q -c requirements.lock pip 2>&1 | grep -v 'is ignored' || true
   # The ros-jazzy wheels print a harmless 'Location ... is ignored' warning per package.
-  .venv/bin/python -m pip install -q -e '.[ros,test]' 2>&1 | grep -v 'is ignored' || true
+  .venv/bin/python -m pip install -q -c requirements.lock -e '.[ros,test]' 2>&1 \
+    | grep -v 'is ignored' || true
   .venv/bin/python -c 'import rclpy, sensor_msgs.msg, nav_msgs.msg, rosbags, mcap_ros2, numba, rollsf_ros' \
     || { echo 'bootstrap: the install did not complete (see the pip output above)' >&2; exit 1; }
   touch "$stamp"

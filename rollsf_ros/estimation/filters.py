@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -136,6 +136,25 @@ _Row = tuple['NDArray[np.float64]', 'NDArray[np.int64]', 'NDArray[np.float64]',
 """A closed interval as the kernel writes it: its out_f, out_i, out_x, out_p rows."""
 
 
+class _Segment(NamedTuple):
+    """The samples of one :meth:`KalmanRollEstimator._run` call, as the kernel takes them."""
+
+    ts: NDArray[np.float64]
+    rate: NDArray[np.float64]
+    residual: NDArray[np.float64]
+    enc: NDArray[np.float64]
+    bits: NDArray[np.int64]
+
+
+def _joined(parts: list[_Segment]) -> _Segment:
+    """The segments one after the other, as one."""
+    return _Segment(np.concatenate([p.ts for p in parts]),
+                    np.concatenate([p.rate for p in parts]),
+                    np.concatenate([p.residual for p in parts]),
+                    np.concatenate([p.enc for p in parts]),
+                    np.concatenate([p.bits for p in parts]))
+
+
 def _mean_nis(row: _Row) -> float:
     """The mean NIS of a closed interval's row (NaN without an update)."""
     count = int(row[1][5])
@@ -183,7 +202,7 @@ class KalmanRollEstimator:
         # the open interval's start (kernel state, x, P) and its samples since: an interval
         # found inconsistent at its end is filtered again from there (`_run`)
         self._start = (self._s.copy(), self._x.copy(), self._p.copy())
-        self._pending: list[tuple[NDArray[Any], ...]] = []
+        self._pending: list[_Segment] = []
         self.names = state_names(config.encoder_harmonics)
 
     @property
@@ -294,17 +313,16 @@ class KalmanRollEstimator:
         and covariance are then the inflated R's, and nothing learnt under the too small R
         is left in the live P. R stays inflated from then on.
         """
-        segment = (ts, rate, residual, enc, bits)
+        segment = _Segment(ts, rate, residual, enc, bits)
         rows = self._kernel(*segment)
         if not rows:
-            self._pending.append(tuple(a.copy() for a in segment))
+            self._pending.append(_joined([segment]))  # a copy: the caller's arrays move on
             return []
         detected = _mean_nis(rows[0])
         factor = self._inflation(detected)
         here = 1.0  # this interval's inflation
         if factor != 1.0:
-            whole = [np.concatenate([*(part[j] for part in self._pending), segment[j]])
-                     for j in range(len(segment))]
+            whole = _joined([*self._pending, segment])
             r0 = self._prm[fk.P_R]
             while factor != 1.0 and here < MAX_INFLATION:
                 here = min(here * factor, MAX_INFLATION)
