@@ -17,18 +17,34 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
+from rollsf_ros.errors import shown
 from rollsf_ros.models.checks import RangeError, check_range
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-
-    from rcl_interfaces.msg import ParameterDescriptor
 
 ParamValue = bool | int | float | str | list[float] | list[str] | list[int]
 
 
 class ParameterError(ValueError):
     """A parameter or configuration value that is wrong (a user error: exit code 2)."""
+
+
+# Checked before anything is built: the longest list (lanes, topics), string (PATH_MAX), and
+# the most lanes (each is two nodes and a filter).
+MAX_ITEMS, MAX_TEXT, MAX_LANES = 256, 4096, 16
+
+
+def _check_size(where: str, value: Any) -> None:
+    """A list of at most MAX_ITEMS, strings of at most MAX_TEXT characters."""
+    if isinstance(value, list) and len(value) > MAX_ITEMS:
+        msg = f'{where}: a list of {len(value)} items; at most {MAX_ITEMS}'
+        raise ParameterError(msg)
+    for v in value if isinstance(value, list) else [value]:
+        if isinstance(v, str) and len(v) > MAX_TEXT:
+            msg = f'{where}: a string of {len(v)} characters; at most {MAX_TEXT}'
+            raise ParameterError(msg)
 
 
 _KINDS: dict[type, str] = {
@@ -82,30 +98,6 @@ class ParamSpec:
         default = self.default
         return _KINDS[type(default[0])] if isinstance(default, list) and default else 'a string'
 
-    def descriptor(self) -> ParameterDescriptor:
-        """The ROS descriptor, so that `ros2 param describe` shows unit and range."""
-        from rcl_interfaces.msg import (
-            FloatingPointRange,
-            IntegerRange,
-            ParameterDescriptor,
-        )
-
-        unit = f' [{self.unit}]' if self.unit else ''
-        desc = ParameterDescriptor(
-            name=self.name, description=f'{self.description}{unit}', dynamic_typing=False
-        )
-        if self.choices:
-            desc.additional_constraints = 'one of: ' + ', '.join(self.choices)
-        elif isinstance(self.default, bool):
-            pass
-        elif isinstance(self.default, int) and self.low is not None and self.high is not None:
-            desc.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high))]
-        elif isinstance(self.default, float) and self.low is not None and self.high is not None:
-            desc.floating_point_range = [
-                FloatingPointRange(from_value=float(self.low), to_value=float(self.high))
-            ]
-        return desc
-
     def check(self, node_name: str, value: Any) -> ParamValue:
         """Validate a value against this spec.
 
@@ -121,6 +113,7 @@ class ParamSpec:
                 list, an element of the wrong type or not finite, or the wrong length.
         """
         where = f'{node_name}.{self.name}'
+        _check_size(where, value)
         want = type(self.default)
         if want is list:
             return self._check_list(where, value)
@@ -128,7 +121,8 @@ class ParamSpec:
             msg = f'{where}: expected a double, got the integer {value} (write {value}.0)'
             raise ParameterError(msg)
         if isinstance(value, bool) is not (want is bool) or not isinstance(value, want):
-            msg = f'{where}: expected {_KINDS[want]}, got {value!r}; allowed: {self.allowed()}'
+            msg = (f'{where}: expected {_KINDS[want]}, got {shown(value)}; '
+                   f'allowed: {self.allowed()}')
             raise ParameterError(msg)
         if isinstance(value, int | float) and not isinstance(value, bool):
             lo = -math.inf if self.low is None else self.low
@@ -138,14 +132,14 @@ class ParamSpec:
             except RangeError as e:
                 raise ParameterError(str(e)) from None
         if self.choices and value not in self.choices:
-            msg = f'{where} = {value!r} is not allowed; allowed: {self.allowed()}'
+            msg = f'{where} = {shown(value)} is not allowed; allowed: {self.allowed()}'
             raise ParameterError(msg)
         return value
 
     def _check_list(self, where: str, value: Any) -> ParamValue:
         """A list parameter: a list of the default's element type, finite, of its size."""
         if not isinstance(value, list):
-            msg = f'{where}: expected {self.allowed()}, got {value!r}'
+            msg = f'{where}: expected {self.allowed()}, got {shown(value)}'
             raise ParameterError(msg)
         default = self.default
         item = type(default[0]) if isinstance(default, list) and default else str
@@ -154,13 +148,13 @@ class ParamSpec:
                 msg = f'{where}: expected {self.allowed()}, got the integer {v} (write {v}.0)'
                 raise ParameterError(msg)
             if isinstance(v, bool) is not (item is bool) or not isinstance(v, item):
-                msg = f'{where}: expected {self.allowed()}, got {value!r}'
+                msg = f'{where}: expected {self.allowed()}, got {shown(value)}'
                 raise ParameterError(msg)
             if isinstance(v, float) and not math.isfinite(v):
-                msg = f'{where} = {value} holds a value that is not finite'
+                msg = f'{where} = {shown(value)} holds a value that is not finite'
                 raise ParameterError(msg)
         if self.size is not None and len(value) != self.size:
-            msg = f'{where}: expected {self.allowed()}, got {len(value)}: {value!r}'
+            msg = f'{where}: expected {self.allowed()}, got {len(value)}: {shown(value)}'
             raise ParameterError(msg)
         return value
 
@@ -426,13 +420,13 @@ def default_config_path() -> Path:
 def _spec(node: str, name: str) -> ParamSpec:
     specs = RUN if node == 'rollsf' else NODES.get(node)
     if specs is None:
-        msg = f'unknown node {node!r}: the nodes are {", ".join(["rollsf", *NODES])}'
+        msg = f'unknown node {shown(node)}: the nodes are {", ".join(["rollsf", *NODES])}'
         raise ParameterError(msg)
     for spec in specs:
         if spec.name == name:
             return spec
     names = ', '.join(s.name for s in specs)
-    msg = f'{node} has no parameter {name!r}; its parameters are: {names}'
+    msg = f'{node} has no parameter {shown(name)}; its parameters are: {names}'
     raise ParameterError(msg)
 
 
@@ -462,11 +456,11 @@ def _node_key(key: str) -> tuple[str | None, str]:
         return None, node
     lane = namespace.removeprefix('/')
     if node not in LANE_NODES:
-        msg = f'{key!r}: {node} runs in the root namespace: write {node} or /**/{node}'
+        msg = f'{shown(key)}: {node} runs in the root namespace: write {node} or /**/{node}'
         raise ParameterError(msg)
     if not LANE_NAME.fullmatch(lane):
-        msg = (f'{key!r}: {lane!r} is not a lane name (a letter, then letters, digits and '
-               f'_): write /<lane>/{node}')
+        msg = (f'{shown(key)}: {shown(lane)} is not a lane name (a letter, then letters, '
+               f'digits and _): write /<lane>/{node}')
         raise ParameterError(msg)
     return lane, node
 
@@ -545,9 +539,12 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
     """
     path = path or default_config_path()
     try:
-        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
+        doc = load_yaml(read_text(path))
     except OSError as err:
-        msg = f'{path}: cannot read the configuration ({err.strerror})'
+        msg = f'{path}: cannot read the configuration ({err.strerror}): give a readable --config'
+        raise ParameterError(msg) from err
+    except LimitError as err:
+        msg = f'{path}: not read as a configuration: {err}'
         raise ParameterError(msg) from err
     except yaml.YAMLError as err:
         msg = f'{path}: not valid YAML ({str(err).splitlines()[0]})'
@@ -566,7 +563,7 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         try:
             lane, node = _node_key(str(key))
             if not isinstance(params, dict):
-                msg = f'section {key!r} has no ros__parameters mapping'
+                msg = f'section {shown(key)} has no ros__parameters mapping'
                 raise ParameterError(msg)
             for name, value in params.items():
                 spec = _spec(node, str(name))
@@ -579,14 +576,18 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         target, sep, text = item.partition('=')
         key, dot, name = target.partition('.')
         if not sep or not dot:
-            msg = f'--set {item!r}: expected NODE.PARAM=VALUE, e.g. imu_simulator.duration_s=12.0'
+            msg = (f'--set {shown(item)}: expected NODE.PARAM=VALUE, e.g. '
+                   'imu_simulator.duration_s=12.0')
             raise ParameterError(msg)
         lane, node = _node_key(key)
         spec = _spec(node, name)
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml(text)
+        except LimitError as err:
+            msg = f'--set {shown(item)}: {err}'
+            raise ParameterError(msg) from err
         except yaml.YAMLError as err:
-            msg = f'--set {item!r}: the value is not valid YAML'
+            msg = f'--set {shown(item)}: the value is not valid YAML'
             raise ParameterError(msg) from err
         if isinstance(spec.default, float) and _is_int(value):
             value = float(value)  # on the command line 12 means 12.0
@@ -601,18 +602,19 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         if lane is None:
             values[node].update(params)
     lanes = tuple(values['rollsf']['lanes'])
-    if len(set(lanes)) != len(lanes) or not lanes:
-        msg = f'rollsf.lanes = {list(lanes)}: give each lane once, at least one'
+    if len(set(lanes)) != len(lanes) or not 1 <= len(lanes) <= MAX_LANES:
+        msg = (f'rollsf.lanes = {shown(list(lanes))}: give each lane once, at least one'
+               f' and at most {MAX_LANES}')
         raise ParameterError(msg)
     for lane in lanes:
         if not LANE_NAME.fullmatch(lane):
-            msg = (f'rollsf.lanes: {lane!r} is not a lane name (a namespace: a letter, then '
+            msg = (f'rollsf.lanes: {shown(lane)} is not a lane name (a namespace: a letter, then '
                    'letters, digits and _)')
             raise ParameterError(msg)
     # A section for a lane that is not run is kept for another --lanes; a --set is not.
     for lane, node in from_sets:
         if lane is not None and lane not in lanes:
-            msg = (f'--set /{lane}/{node}: {lane!r} is not a lane of this run '
+            msg = (f'--set /{lane}/{node}: {shown(lane)} is not a lane of this run '
                    f'(rollsf.lanes: {", ".join(lanes)})')
             raise ParameterError(msg)
     wildcard = {node: {**given.get((None, node), {}), **from_sets.get((None, node), {})}
@@ -652,7 +654,7 @@ def _lane_nodes(lane: str, values: dict[str, dict[str, Any]],
     corrector = {**values['sf_corrector'], **own['sf_corrector']}
     if 'method' not in own['sf_corrector']:
         if lane not in METHODS:
-            msg = (f'rollsf.lanes: lane {lane!r} has no method: set one under /{lane}/'
+            msg = (f'rollsf.lanes: lane {shown(lane)} has no method: set one under /{lane}/'
                    f'sf_corrector (method: paper) or --set /{lane}/sf_corrector.method=paper;'
                    f' the methods are {", ".join(METHODS)}')
             raise ParameterError(msg)

@@ -273,7 +273,8 @@ def test_a_bad_set_is_one_line_naming_the_parameter(item: str, text: str) -> Non
 
 def test_a_missing_file(tmp_path: Path) -> None:
     path = tmp_path / 'nowhere.yaml'
-    assert error(path) == f'{path}: cannot read the configuration (No such file or directory)'
+    assert error(path) == (f'{path}: cannot read the configuration (No such file or directory): '
+                          'give a readable --config')
 
 
 @pytest.mark.parametrize(

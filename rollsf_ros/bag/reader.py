@@ -18,6 +18,7 @@ from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.storage import read_storage
 from rollsf_ros.bag.typestore import jazzy_typestore
+from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -28,6 +29,9 @@ if TYPE_CHECKING:
     from rollsf_ros.bag.storage import Storage
 
 __all__ = ['RawBag', 'TopicData', 'read_bag', 'read_raw']
+
+METADATA_BYTES = 16 << 20
+"""Largest metadata.yaml read (a bag of thousands of files and topics is a few MB)."""
 
 
 @dataclass(frozen=True)
@@ -87,8 +91,11 @@ def _check_folder(path: Path) -> tuple[Path, int | None]:
         msg = f'{path}: not a bag folder (no metadata.yaml and no .mcap file)'
         raise BagError(msg)
     try:
-        meta = yaml.safe_load(meta_path.read_text(encoding='utf-8'))
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        meta = load_yaml(read_text(meta_path, limit=METADATA_BYTES))
+    except OSError as err:
+        msg = f'{meta_path}: cannot read metadata.yaml ({err.strerror})'
+        raise BagError(msg) from err
+    except (yaml.YAMLError, LimitError) as err:
         where = ''
         if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
             where = f' at line {err.problem_mark.line + 1}, column {err.problem_mark.column + 1}'

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
@@ -37,6 +38,24 @@ if TYPE_CHECKING:
     from rclpy.task import Future
 
 
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of a parameter, so that `ros2 param describe` shows unit and range."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    desc = ParameterDescriptor(
+        name=spec.name, description=f'{spec.description}{unit}', dynamic_typing=False
+    )
+    low, high = spec.low, spec.high
+    if spec.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    elif isinstance(spec.default, bool) or low is None or high is None:
+        pass
+    elif isinstance(spec.default, int):
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high))]
+    elif isinstance(spec.default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    return desc
+
+
 def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """Declare every spec on a node and return the validated values by name.
 
@@ -56,7 +75,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
             values[spec.name] = _declare_empty_list(node, spec)
             continue
         try:
-            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            param = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterTypeException as err:
             given = node._parameter_overrides.get(spec.name)
             spec.check(node.get_name(), given.value if given is not None else None)
@@ -84,7 +103,7 @@ def _declare_empty_list(node: Node, spec: ParamSpec) -> list[str]:
     rejects a string-list override.
     """
     try:
-        node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor())
+        node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, descriptor(spec))
     except (InvalidParameterTypeException, InvalidParameterValueException,
             ParameterException) as err:
         raise ParameterError(f'{node.get_name()}.{spec.name}: {err}') from err

@@ -19,6 +19,7 @@ from rollsf_ros.nodes.base import (
     GraphNode,
     Source,
     declare_parameters,
+    descriptor,
     overrides,
     run_node,
     set_stamp,
@@ -112,14 +113,14 @@ def test_check_returns_a_good_value_unchanged(spec: ParamSpec, value: Any) -> No
 
 
 def test_descriptor_carries_unit_range_and_choices() -> None:
-    d = RATE.descriptor()
+    d = descriptor(RATE)
     assert (d.name, d.description, d.dynamic_typing) == ('rate_hz', 'output rate [Hz]', False)
     assert [(r.from_value, r.to_value) for r in d.floating_point_range] == [(1.0, 1000.0)]
     assert not d.integer_range
-    d = COUNT.descriptor()
+    d = descriptor(COUNT)
     assert [(r.from_value, r.to_value) for r in d.integer_range] == [(1, 1_000_000)]
-    assert MODE.descriptor().additional_constraints == 'one of: paper, paper_exact'
-    d = FLAG.descriptor()
+    assert descriptor(MODE).additional_constraints == 'one of: paper, paper_exact'
+    d = descriptor(FLAG)
     assert not d.floating_point_range
     assert not d.integer_range
     assert d.description == 'coning compensation'
