@@ -25,6 +25,8 @@ MAX_TEXT_BYTES = 1 << 20
 MAX_DEPTH = 32
 """Deepest nesting of sequences and mappings (a parameters file needs 4)."""
 
+_PIECE = 1 << 16
+"""Bytes read at a time (a read of `limit` bytes would allocate them all first)."""
 _KINDS = (
     (stat.S_ISDIR, 'a folder'),
     (stat.S_ISFIFO, 'a FIFO'),
@@ -66,7 +68,7 @@ def read_text(path: Path, *, limit: int = MAX_TEXT_BYTES) -> str:
         chunks: list[bytes] = []
         size = 0
         while size <= limit:
-            chunk = os.read(fd, limit + 1 - size)
+            chunk = os.read(fd, min(_PIECE, limit + 1 - size))
             if not chunk:
                 break
             chunks.append(chunk)

@@ -28,6 +28,7 @@ from rollsf_ros.params import ParameterError
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
+from rollsf_ros.report.table import skipped_line
 from rollsf_ros.runner import progress_bar, spin_graph
 from rollsf_ros.scenario import check_flight, period_warning
 
@@ -232,6 +233,8 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
     warnings = [f'{bag}: damaged; replaying the readable part '
                 f'({sum(flight.counts.values())} sensor messages): {flight.damage}'
                 ] if flight.partial else []
+    if flight.skipped:
+        warnings.append(f'{bag}: {skipped_line(flight.skipped)}')
     if (text := period_warning(config, flight.duration_s)) is not None:
         warnings.append(text)
 

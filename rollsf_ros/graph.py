@@ -156,7 +156,7 @@ def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
     player = NodeSpec('player', 'player', '/', {
         'bag': str(bag),
         'topics': sorted(flight.topics),
-        'allow_partial': flight.partial,
+        'allow_partial': flight.partial or flight.allow_partial,
         # an empty list has no ROS type: [''] is "none" (the player skips empty rules)
         'remap': [f'{old}:={new}' for old, new in sorted(flight.remap.items())] or [''],
         'wait_for_readers': _readers(config),

@@ -71,8 +71,10 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
             f'(it has: {", ".join(sorted(types)) or "no topics"})'
         )
         raise BagError(msg)
-    wanted = [*ESTIMATOR_INPUTS, *(t for t in INITIAL_STATE_TOPICS if t in types)]
-    data = read_bag(bag, wanted, allow_partial=partial, remap=remap)
+    # every topic the player plays: what it will skip (allow_partial) is said before
+    wanted = list(dict.fromkeys(t for t in [*ESTIMATOR_INPUTS, *INITIAL_STATE_TOPICS,
+                                            *SENSOR_TOPICS] if t in types))
+    data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap)
     check_stamps(data, bag)
     joint = data['/gimbal/joint_states']
     if not len(joint) or not len(data['/imu/data']):
@@ -90,6 +92,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     return Flight(
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial,
         counts=counts, t_end_ns=t_end_ns, damage=damage, remap=dict(remap or {}),
+        skipped={t: dict(data[t].skipped) for t in wanted if data[t].skipped},
+        allow_partial=allow_partial,
     )
 
 

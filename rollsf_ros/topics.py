@@ -246,6 +246,8 @@ class Flight:
         t_end_ns: The last stamp of the estimator's inputs: the flight end, ns (0: unknown).
         damage: When ``partial``, what is damaged and lost, on one line.
         remap: Recorded topic -> the contract topic it is played under.
+        skipped: Per topic, messages left out by the fault of their times (allow_partial).
+        allow_partial: The user allowed a partial replay (damage, or such messages skipped).
     """
 
     bag: Path
@@ -257,6 +259,8 @@ class Flight:
     t_end_ns: int = 0
     damage: str = ''
     remap: dict[str, str] = field(default_factory=dict)
+    skipped: dict[str, dict[str, int]] = field(default_factory=dict)
+    allow_partial: bool = False
 
     @property
     def has_truth(self) -> bool:

@@ -10,13 +10,19 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MEMORY_BYTES = 500 * 2**20
-"""Address space a case may take (RLIMIT_AS): issue 21's 500 MB."""
+"""Memory a case may take: issue 21's 500 MB, of resident memory (peak RSS), and of address
+space (RLIMIT_AS) where the command refuses before it imports rclpy (which maps ≈800 MB of
+address space it never touches)."""
+ROS_ADDRESS_SPACE = 2 * 2**30
+"""Address space of a command that imports rclpy: a runaway stops here, not at the swap."""
+TIME = Path('/usr/bin/time')
 TIMEOUT_S = 10.0
 """Wall time a case may take: issue 21's 10 s (a hang fails the test, it does not stall it)."""
 
@@ -29,38 +35,49 @@ class Outcome:
     stdout: str
     stderr: str
     wall_s: float
+    peak_rss: int
 
     def refused(self, code: int = 2) -> str:
         """Assert a one-line refusal with `code` and no traceback; return that line."""
         assert self.code == code, (self.code, self.stderr[-2000:])
         assert 'Traceback' not in self.stderr, self.stderr[-2000:]
+        assert self.peak_rss < MEMORY_BYTES, self.peak_rss
         lines = self.stderr.strip().splitlines()
         errors = [x for x in lines if x.startswith('rollsf: error: ')]
         assert len(errors) == 1, lines
         return errors[0].removeprefix('rollsf: error: ')
 
 
-def _bounded() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
-
-
-def rollsf(*argv: str, cwd: Path | None = None, memory: bool = True,
+def rollsf(*argv: str, cwd: Path | None = None, address_space: int | None = MEMORY_BYTES,
            timeout: float = TIMEOUT_S) -> Outcome:
     """Run `python -m rollsf_ros.cli ARGV` in a subprocess under the bounds of issue 21.
 
     Args:
         argv: The command line after `rollsf`.
         cwd: Working directory (default: the repository root).
-        memory: Bound the address space to :data:`MEMORY_BYTES` (off for a graph run:
-            DDS maps large shared-memory segments of address space it never touches).
+        address_space: RLIMIT_AS, bytes (None: none; :data:`ROS_ADDRESS_SPACE` for a
+            command that gets as far as importing rclpy).
         timeout: Wall seconds before the case fails as a hang.
+
+    Returns:
+        What it did, with its peak resident memory (GNU time's %M).
     """
     env = {**os.environ, 'PYTHONPATH': str(ROOT), 'OPENBLAS_NUM_THREADS': '1',
            'NUMBA_NUM_THREADS': '1'}
-    start = time.perf_counter()
-    done = subprocess.run(
-        [sys.executable, '-m', 'rollsf_ros.cli', *argv], cwd=cwd or ROOT, env=env,
-        capture_output=True, text=True, timeout=timeout, check=False,
-        preexec_fn=_bounded if memory else None,
-    )
-    return Outcome(done.returncode, done.stdout, done.stderr, time.perf_counter() - start)
+
+    def bounded() -> None:
+        if address_space is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (address_space, address_space))
+
+    with tempfile.NamedTemporaryFile('r', suffix='.rss') as rss:
+        start = time.perf_counter()
+        done = subprocess.run(
+            [str(TIME), '-q', '-f', '%M', '-o', rss.name, sys.executable, '-m',
+             'rollsf_ros.cli', *argv], cwd=cwd or ROOT, env=env, capture_output=True,
+            text=True, timeout=timeout, check=False,
+            preexec_fn=bounded,
+        )
+        wall = time.perf_counter() - start
+        kib = rss.read().strip().splitlines()
+    peak = int(kib[-1]) * 1024 if kib and kib[-1].isdigit() else 0
+    return Outcome(done.returncode, done.stdout, done.stderr, wall, peak)

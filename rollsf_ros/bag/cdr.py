@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'DECODED_TYPES',
+    'STAMPED_TYPES',
     'FieldReader',
     'MessageTemplate',
     'canonical',
@@ -336,6 +337,9 @@ def to_builtin(value: Any) -> Any:
 
 DECODED_TYPES = frozenset(_DECODERS)
 """The message types decoded into arrays; others are returned as dicts."""
+STAMPED_TYPES = frozenset(t for t in _DECODERS if t != 'std_msgs/msg/Float64')
+"""The decoded types whose first field is a Time (a header stamp, or a clock): its
+``sec``, ``nanosec`` are the 8 bytes after the encapsulation header."""
 
 
 def decode_columns(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import struct
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.recovery import damage_error, readable_messages
+from rollsf_ros.bag.screen import screen_times
 from rollsf_ros.bag.storage import read_storage
 from rollsf_ros.bag.typestore import jazzy_typestore
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
@@ -56,6 +58,8 @@ class TopicData:
             - ``rosgraph_msgs/msg/Clock``: ``clock``.
         messages: For other types (e.g. ``diagnostic_msgs/msg/DiagnosticArray``): every
             message as a dict of its fields, nested messages as dicts.
+        skipped: Messages left out, by fault: of their times (``allow_partial``, see
+            :func:`~rollsf_ros.bag.screen.screen_times`) or ``nonfinite`` samples.
     """
 
     topic: str
@@ -63,6 +67,7 @@ class TopicData:
     log_time_ns: NDArray[np.int64]
     arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
     messages: list[dict[str, Any]] = field(default_factory=list)
+    skipped: dict[str, int] = field(default_factory=dict)
 
     @property
     def log_time(self) -> NDArray[np.float64]:
@@ -184,6 +189,8 @@ class RawBag:
         available: Topic -> message type of every topic in the bag (read or not).
         damage: When ``partial``, what was damaged and lost, on one line (the text of the
             :class:`BagDamagedError` a read without ``allow_partial`` raises).
+        skipped: Per topic, messages left out (``allow_partial``) by the fault of their
+            times (:func:`~rollsf_ros.bag.screen.screen_times`).
     """
 
     path: Path
@@ -193,6 +200,7 @@ class RawBag:
     expected: int | None = None
     available: dict[str, str] = field(default_factory=dict)
     damage: str = ''
+    skipped: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
 def _read(
@@ -230,6 +238,7 @@ def _read(
     channels = storage.channels
     messages = [(rename.get(channels[c].topic, channels[c].topic), t, data)
                 for c, t, data in storage.messages]
+    messages, skipped = screen_times(messages, selected, path, allow_partial=allow_partial)
     messages.sort(key=lambda m: m[1])  # stable: file order within a log time
     schemas = {
         c.schema_name: (c.schema_encoding, c.schema)
@@ -245,6 +254,7 @@ def _read(
         expected=expected,
         available=available,
         damage='' if damage is None else str(damage),
+        skipped=skipped,
     )
     return raw, schemas
 
@@ -356,6 +366,8 @@ def _decode_raw(
         log_time_ns = np.asarray(times[topic], dtype=np.int64)
         try:
             result[topic] = _decode_topic(topic, msgtype, raws[topic], log_time_ns, deserialize)
+            if topic in raw.skipped:
+                result[topic] = dataclasses.replace(result[topic], skipped=raw.skipped[topic])
         except (SerdeError, TypesysError, ValueError, KeyError, struct.error) as err:
             msg = f'{raw.path}: cannot decode {topic} ({msgtype}): {one_line(err)}'
             raise BagError(msg) from err

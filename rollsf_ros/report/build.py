@@ -13,6 +13,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
+from rollsf_ros.bag.screen import BagStampError, skipped_messages
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
@@ -66,6 +67,8 @@ def build_report(
             stamps that go backwards, or nothing to report on.
     """
     data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
+    recorded = {t: len(td) for t, td in data.items()}
+    data, skipped = skipped_messages(data)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
     check_stamps(data, bag)
     lanes = _lanes(data)
@@ -137,12 +140,12 @@ def build_report(
             swept=swept,
         )
     counts = {
-        topic: {'recorded': len(td), 'published': (published or {}).get(topic)}
-        for topic, td in sorted(data.items())
+        topic: {'recorded': n, 'published': (published or {}).get(topic)}
+        for topic, n in sorted(recorded.items())
     }
     lost = None
     if published is not None:
-        lost = sum(max(0, n - (len(data[t]) if t in data else 0)) for t, n in published.items())
+        lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
     difference, difference_series = _sins_minus_gs(
         data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
     )
@@ -179,6 +182,7 @@ def build_report(
         roll_error_series=series,
         sins_minus_gs_series=difference_series,
         residual_rate_series=_residual_rate_series(data, t0),
+        skipped=skipped,
     )
 
 
@@ -191,6 +195,10 @@ def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
         if not allow_partial:
             raise
         return read_bag(bag, allow_partial=True, remap=remap), True
+    except BagStampError:  # raised after the damage check: the bag is not damaged
+        if not allow_partial:
+            raise
+        return read_bag(bag, allow_partial=True, remap=remap), False
 
 
 def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:

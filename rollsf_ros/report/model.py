@@ -139,6 +139,9 @@ class Report:
             `/imu/data`'s grid, gaps, and ``incomplete`` where it stops short of the
             flight (see :func:`rollsf_ros.report.streams.stream_timing`).
         left_out: Lanes left out of the report because they produced nothing: lane → why.
+        skipped: Per topic, messages left out and not used, by fault: ``log_time``,
+            ``nanosec``, ``negative_sec`` (``--allow-partial``) and ``nonfinite`` IMU
+            samples (see :mod:`rollsf_ros.bag.screen`).
     """
 
     bag: str
@@ -160,6 +163,7 @@ class Report:
     true_sf_span_s: list[float] | None = None
     streams: dict[str, dict[str, Any]] = field(default_factory=dict)
     left_out: dict[str, str] = field(default_factory=dict)
+    skipped: dict[str, dict[str, int]] = field(default_factory=dict)
     roll_error_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
     """Per lane (flight time s, roll error °), for the plots; not in report.json."""
     sins_minus_gs_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)

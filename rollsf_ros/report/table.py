@@ -53,6 +53,8 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     if report.partial:
         head += ' [PARTIAL: only the readable part of a damaged bag]'
     lines = _wrap(head)
+    if report.skipped:
+        lines += _wrap(skipped_line(report.skipped))
     if report.truth and report.lanes:
         lines += _grid(_error_rows(report))
         if any(lane.incomplete for lane in report.lanes.values()):
@@ -97,6 +99,17 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     lines += _sensor_lines(report)
     lines += _incomplete_lines(report)
     return '\n'.join(lines)
+
+
+_FAULT_WORDS = {'log_time': 'log time past 2262', 'nanosec': 'stamp nanosec ≥ 10^9',
+                'negative_sec': 'negative stamp', 'nonfinite': 'NaN/Inf sample'}
+
+
+def skipped_line(skipped: dict[str, dict[str, int]]) -> str:
+    """The messages left out of the report, per topic and fault, on one line."""
+    said = [f'{topic}: ' + ', '.join(f'{n} {_FAULT_WORDS.get(k, k)}' for k, n in faults.items())
+            for topic, faults in skipped.items()]
+    return 'messages left out, not used (the figures are from the rest): ' + '; '.join(said)
 
 
 def _times(report: Report) -> list[str]:
