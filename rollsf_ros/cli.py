@@ -18,13 +18,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
-from rollsf_ros.models import budget as bd
 from rollsf_ros.models.checks import RangeError, check_range, interval
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
+    from rollsf_ros.models import budget as bd
     from rollsf_ros.params import RunConfig
 
 class UsageError(UserError):
@@ -63,6 +63,9 @@ _DPH = _number(0.0, 1e6)
 _ARCMIN = _number(0.0, 600.0)
 
 
+SIGINT_EXIT = 130
+"""Exit code of a command stopped by Ctrl-C: 128 + SIGINT."""
+
 EXIT_CODES = """exit codes:
   0    done
   2    user error (one line on stderr: a bad option, parameter or bag)
@@ -70,7 +73,8 @@ EXIT_CODES = """exit codes:
        (the rest of the report is printed and written); run, replay: a node raised
        (named with its sim time; the run went on without it)
   130  run, replay: interrupted by SIGINT (143: SIGTERM); the bag and report cover the
-       flight up to the stop"""
+       flight up to the stop; report (or a run's report step): interrupted, no
+       report.json written"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,6 +156,17 @@ def _run(args: argparse.Namespace) -> int:
                       discoverable=args.discoverable)
 
 
+def _check_bag_path(bag: Path) -> None:
+    """A bag path the OS refuses to look at (name too long, no permission): one line."""
+    try:
+        bag.stat()
+    except FileNotFoundError:
+        return  # the reader says so, naming what a bag is
+    except OSError as err:
+        msg = f'{bag}: cannot read the bag ({err.strerror}): give a readable BAG'
+        raise UsageError(msg) from err
+
+
 def _bag_error(err: Exception) -> UsageError:
     """A bag that cannot be used: one line naming the file; damage offers --allow-partial."""
     from rollsf_ros.bag import BagDamagedError
@@ -214,6 +229,7 @@ def _replay(args: argparse.Namespace) -> int:
             msg = (f'--set {item!r}: a replay does not run the {node}, the bag holds what it '
                    f'published; set it on `{PROG} run` and replay that bag')
             raise UsageError(msg)
+    _check_bag_path(args.bag)
     lanes = [] if args.lanes is None else [f'rollsf.lanes=[{", ".join(args.lanes)}]']
     config = _config(args, lanes)
     from rollsf_ros.commands import run_replay
@@ -248,6 +264,7 @@ def _report(args: argparse.Namespace) -> int:
     from rollsf_ros.bag import BagError
     from rollsf_ros.commands import report_bag
 
+    _check_bag_path(args.bag)
     try:
         return report_bag(args.bag, args.out, allow_partial=args.allow_partial,
                           remap=_remaps(args))
@@ -393,6 +410,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
 
 def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
+    from rollsf_ros.models import budget as bd  # scipy: not before main's try
+
     d = bd.BudgetInputs()
     p = sub.add_parser(
         'budget',
@@ -479,6 +498,8 @@ def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 
 def _budget(args: argparse.Namespace) -> int:
+    from rollsf_ros.models import budget as bd  # scipy: not before main's try
+
     try:
         inputs = bd.BudgetInputs(
             sf_error=args.sf_error_ppm * PPM,
@@ -563,6 +584,8 @@ def _table_lines(table: bd.BudgetTable) -> list[str]:
 
 
 def _headline_lines(h: bd.Headline) -> list[str]:
+    from rollsf_ros.models import budget as bd  # scipy: not before main's try
+
     head = [
         [
             'case',
@@ -625,8 +648,8 @@ def format_budget(result: bd.Budget) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rollsf``; return the exit code (``EXIT_CODES``: 0 ok, 2 user error, 3 ...)."""
-    parser = build_parser()
     try:
+        parser = build_parser()
         args = parser.parse_args(argv)
         if args.command is None:
             msg = f'a command is required (choose from: {", ".join(_commands(parser))})'
@@ -637,6 +660,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USER_ERROR
     except SystemExit as err:  # --help / --version: argparse exits 0
         return err.code if isinstance(err.code, int) else 0
+    except KeyboardInterrupt:
+        # Ctrl-C outside a graph's spin (which stops cleanly by itself): reading a bag,
+        # computing a report. What was not finished is not written (commands.write_report).
+        print(f'\n{PROG}: interrupted (SIGINT): what was not finished is not written',
+              file=sys.stderr)
+        return SIGINT_EXIT
     except BrokenPipeError:
         # Output piped into e.g. `head`: not an error; silence the flush at exit.
         devnull = os.open(os.devnull, os.O_WRONLY)

@@ -14,7 +14,11 @@ with the bag and its report covering the flight up to the stop.
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +33,7 @@ from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
-from rollsf_ros.runner import progress_bar, spin_graph
+from rollsf_ros.runner import ForeignGraphError, progress_bar, spin_graph
 from rollsf_ros.scenario import check_flight, period_warning
 
 if TYPE_CHECKING:
@@ -37,6 +41,7 @@ if TYPE_CHECKING:
 
     from rollsf_ros.graph import NodeSpec
     from rollsf_ros.params import RunConfig
+    from rollsf_ros.report.model import Report
 
 SIGNAL_EXIT = {'SIGINT': 130, 'SIGTERM': 143}
 """Exit code of a run stopped by a signal: 128 + the signal number."""
@@ -76,19 +81,82 @@ def check_out_dir(out: Path) -> None:
     Raises:
         CommandError: One line naming the folder and what to do.
     """
-    if out.exists() or out.is_symlink():
-        msg = f'{out} already exists: choose another --out'
-        raise CommandError(msg)
-    blocker = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
-    if blocker is not None:
-        msg = f'{out}: {blocker} is a file, not a folder: choose an --out outside it'
-        raise CommandError(msg)
-    try:
-        out.mkdir(parents=True)
+    try:  # exists() raises on a name the OS refuses (too long, a loop of links)
+        if out.exists() or out.is_symlink():
+            msg = f'{out} already exists: choose another --out'
+            raise CommandError(msg)
+        blocker = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            msg = f'{out}: {blocker} is a file, not a folder: choose an --out outside it'
+            raise CommandError(msg)
+        make_folder(out)
         out.rmdir()
     except OSError as err:
         msg = f'{out}: cannot create the folder ({err.strerror}): choose a writable --out'
         raise CommandError(msg) from err
+
+
+def make_folder(folder: Path) -> None:
+    """Create a folder and its missing parents; where the OS refuses one, none is left.
+
+    Raises:
+        OSError: The OS refused a folder (the parents made before it are removed).
+    """
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        for made in (p for p in missing if p.is_dir()):  # deepest first
+            made.rmdir()  # a refused place is left as it was
+        raise
+
+
+def check_report_dir(out: Path) -> None:
+    """Refuse a report folder the OS will not let us write, before the report is computed.
+
+    A folder that exists must be one we may write into; a new one is probed as by
+    :func:`check_out_dir` (its missing parents are created).
+
+    Raises:
+        CommandError: One line naming the folder, the reason and the fix.
+    """
+    try:
+        if out.is_dir():
+            if not os.access(out, os.W_OK | os.X_OK):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES))
+            return
+    except OSError as err:
+        msg = f'{out}: cannot write the report ({err.strerror}): choose a writable --out'
+        raise CommandError(msg) from err
+    check_out_dir(out)
+
+
+REPORT_JSON = 'report.json'
+
+
+def write_report(report: Report, out: Path) -> list[Path]:
+    """Write report.json and the plots so that an interruption leaves no report.json half done.
+
+    Everything is written into a staging folder inside `out`, then moved in by rename: the
+    plots first, report.json last, an older report.json taken away before the first plot
+    replaces one of its own. Interrupted (Ctrl-C, SIGTERM, a full disk), `out` holds the old
+    report whole, or new plots and no report.json; never a new report.json without its plots.
+
+    Raises:
+        OSError: A file cannot be written (the staging folder is removed).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f'.{REPORT_JSON}.partial-', dir=out))
+    try:
+        staged = write_outputs(report, stage)
+        (out / REPORT_JSON).unlink(missing_ok=True)
+        written = []
+        for path in sorted(staged, key=lambda p: p.name == REPORT_JSON):
+            path.replace(out / path.name)
+            written.append(out / path.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return sorted(written, key=lambda p: p.name != REPORT_JSON)
 
 
 def _spin_record_report(
@@ -125,7 +193,7 @@ def _spin_record_report(
     try:
         run = spin_graph(specs, progress=progress_bar() if progress else None,
                          discoverable=discoverable)
-    except (ParameterError, BagError) as err:
+    except (ParameterError, BagError, ForeignGraphError) as err:
         raise CommandError(str(err)) from err
     for text in warnings:
         warn(text)
@@ -150,7 +218,7 @@ def _spin_record_report(
     else:
         print(format_table(report, draw=draw))
         try:
-            written = write_outputs(report, out)
+            written = write_report(report, out)
         except OSError as err:
             written = []
             error = f'{out}: report.json and plots not written ({err.strerror}); {fix}'
@@ -160,7 +228,7 @@ def _spin_record_report(
             stopped = f'{failure}: the bag and its report cover the flight up to there'
             if error is not None:
                 stopped += '; report.json and plots not written'
-            error = f'{stopped}; {fix}'
+            error = stopped if run.extra.get('foreign') else f'{stopped}; {fix}'
     if error is not None:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USER_ERROR
@@ -226,7 +294,11 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
         CommandError: An unusable `out_dir`.
     """
     out = out_dir or default_replay_dir(bag)
-    if out.exists():  # before the bag is read: the cheap refusal first
+    try:
+        taken = out.exists()
+    except OSError:  # a name the OS refuses: check_out_dir says so
+        taken = True
+    if taken:  # before the bag is read: the cheap refusal first
         check_out_dir(out)
     flight = inspect_flight(bag, allow_partial=allow_partial, remap=remap)
     check_out_dir(out)
@@ -263,11 +335,12 @@ def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = 
         BagError: The bag cannot be read (the CLI turns it into one line and exit 2).
         CommandError: The report cannot be written.
     """
+    out = out_dir or (bag if bag.is_dir() else bag.parent)
+    check_report_dir(out)
     report = build_report(bag, allow_partial=allow_partial, remap=remap)
     print(format_table(report))
-    out = out_dir or (bag if bag.is_dir() else bag.parent)
     try:
-        written = write_outputs(report, out)
+        written = write_report(report, out)
     except OSError as err:
         msg = f'{out}: cannot write the report ({err.strerror}): choose a writable --out'
         raise CommandError(msg) from err
@@ -307,13 +380,13 @@ def write_params(config: RunConfig, out: Path | None) -> int:
     if out is None:
         print(text, end='')
         return 0
-    if out.exists():
-        msg = f'{out} already exists: choose another --out'
-        raise CommandError(msg)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(out.parent)
         with out.open('x', encoding='utf-8') as f:
             f.write(text)
+    except FileExistsError as err:
+        msg = f'{out} already exists: choose another --out'
+        raise CommandError(msg) from err
     except OSError as err:
         msg = f'{out}: cannot write the parameters file ({err.strerror}): choose another --out'
         raise CommandError(msg) from err
@@ -378,6 +451,6 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
     return 0
 
 
-__all__ = ['EXIT_USER_ERROR', 'CommandError', 'check_out_dir', 'default_replay_dir',
-           'default_run_dir', 'report_bag', 'run_flight', 'run_montecarlo', 'run_replay',
-           'write_params']
+__all__ = ['EXIT_USER_ERROR', 'REPORT_JSON', 'CommandError', 'check_out_dir', 'check_report_dir',
+           'default_replay_dir', 'default_run_dir', 'make_folder', 'report_bag', 'run_flight',
+           'run_montecarlo', 'run_replay', 'write_params', 'write_report']

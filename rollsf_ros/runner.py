@@ -32,6 +32,7 @@ from rollsf_ros.nodes.base import (
     Source,
     overrides,
 )
+from rollsf_ros.nodes.run_guard import ForeignGraphError, RunGuard
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -55,7 +56,8 @@ class GraphRun:
         sim_s: Simulated time reached.
         interrupted: True when Ctrl-C stopped the run early.
         extra: What stopped it early: ``signal`` (its name) or ``failure`` (a node's
-            one-line reason, e.g. the recorder's full disk).
+            one-line reason, e.g. the recorder's full disk; with ``foreign`` True when it
+            was a publisher outside the run).
         dead: The nodes that raised, in order: ``node`` (full name), ``sim_s`` (the
             source's sim time then) and ``error`` (one line). Each was detached and the
             run went on without it (a source that raised ends the flight there).
@@ -245,6 +247,8 @@ def spin_graph(
 
     Raises:
         ParameterError: A node rejected its parameters.
+        ForeignGraphError: Discoverable, and another graph publishes the run's topics (or
+            an earlier discoverable run is on the domain): nothing was published.
     """
     stop: dict[str, Any] = {}
     previous_handlers = _catch_signals(stop)
@@ -271,7 +275,10 @@ def spin_graph(
     dead: list[dict[str, Any]] = []
     interrupted = False
     start = time.perf_counter()
+    guard = RunGuard(context, run_topics(specs)) if discoverable else None
     try:
+        if guard is not None:
+            guard.check_alone(executor)  # before the run has a publisher
         nodes = create_nodes(specs, context, classes)
         source = _source(nodes)
         source.credit = lambda: 0  # nothing before matching
@@ -281,6 +288,10 @@ def spin_graph(
         if on_nodes is not None:
             on_nodes(nodes)
         _wait_matched(executor, nodes)
+        if guard is not None:
+            guard.check_matched()
+            nodes[0].create_timer(GUARD_PERIOD_S, lambda: _guard(guard, source, stop),
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         source.credit = lambda: 0 if stop else max(
             0, window - lag(live))
         start = time.perf_counter()
@@ -360,10 +371,33 @@ def spin_graph(
             if node in live:
                 executor.remove_node(node)
             node.destroy_node()
+        if guard is not None:
+            guard.node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
         for sig, previous in previous_handlers.items():
             signal.signal(sig, previous)
+
+
+GUARD_PERIOD_S = 0.25
+"""Wall period of a discoverable run's look at the graph for foreign publishers."""
+
+
+def run_topics(specs: Sequence[NodeSpec]) -> list[str]:
+    """The topics of a run: every node's `topics` parameter (the recorder's: all of them)."""
+    found: set[str] = set()
+    for spec in specs:
+        topics = spec.parameters.get('topics')
+        if isinstance(topics, list):
+            found.update(str(t) for t in topics if t)
+    return sorted(found)
+
+
+def _guard(guard: RunGuard, source: Source, stop: dict[str, Any]) -> None:
+    """A foreign publisher mid-run stops the run as a failure (said by the guard)."""
+    if (text := guard.check_during(float(source.sim_time))) is not None:
+        stop.setdefault('failure', text)
+        stop.setdefault('foreign', True)
 
 
 def progress_bar(stream: Any = None) -> Callable[[float, float, float], None]:
@@ -387,4 +421,5 @@ def progress_bar(stream: Any = None) -> Callable[[float, float, float], None]:
     return show
 
 
-__all__ = ['WINDOW', 'GraphRun', 'create_nodes', 'lag', 'progress_bar', 'spin_graph']
+__all__ = ['GUARD_PERIOD_S', 'WINDOW', 'ForeignGraphError', 'GraphRun', 'create_nodes', 'lag',
+           'progress_bar', 'run_topics', 'spin_graph']

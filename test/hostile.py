@@ -23,8 +23,11 @@ address space it never touches)."""
 ROS_ADDRESS_SPACE = 2 * 2**30
 """Address space of a command that imports rclpy: a runaway stops here, not at the swap."""
 TIME = Path('/usr/bin/time')
-TIMEOUT_S = 10.0
-"""Wall time a case may take: issue 21's 10 s (a hang fails the test, it does not stall it)."""
+CPU_S = 10.0
+"""CPU time (user + system) a case may take: issue 21's 10 s, judged on the time the process
+used, which does not depend on how loaded the machine is."""
+TIMEOUT_S = 60.0
+"""Wall time after which a case fails as a hang (it does not stall the test run)."""
 
 
 @dataclass(frozen=True)
@@ -36,12 +39,14 @@ class Outcome:
     stderr: str
     wall_s: float
     peak_rss: int
+    cpu_s: float
 
     def refused(self, code: int = 2) -> str:
         """Assert a one-line refusal with `code` and no traceback; return that line."""
         assert self.code == code, (self.code, self.stderr[-2000:])
         assert 'Traceback' not in self.stderr, self.stderr[-2000:]
         assert self.peak_rss < MEMORY_BYTES, self.peak_rss
+        assert self.cpu_s < CPU_S, self.cpu_s
         lines = self.stderr.strip().splitlines()
         errors = [x for x in lines if x.startswith('rollsf: error: ')]
         assert len(errors) == 1, lines
@@ -60,7 +65,7 @@ def rollsf(*argv: str, cwd: Path | None = None, address_space: int | None = MEMO
         timeout: Wall seconds before the case fails as a hang.
 
     Returns:
-        What it did, with its peak resident memory (GNU time's %M).
+        What it did, with its peak resident memory and CPU time (GNU time's %M %U %S).
     """
     env = {**os.environ, 'PYTHONPATH': str(ROOT), 'OPENBLAS_NUM_THREADS': '1',
            'NUMBA_NUM_THREADS': '1'}
@@ -72,12 +77,13 @@ def rollsf(*argv: str, cwd: Path | None = None, address_space: int | None = MEMO
     with tempfile.NamedTemporaryFile('r', suffix='.rss') as rss:
         start = time.perf_counter()
         done = subprocess.run(
-            [str(TIME), '-q', '-f', '%M', '-o', rss.name, sys.executable, '-m',
+            [str(TIME), '-q', '-f', '%M %U %S', '-o', rss.name, sys.executable, '-m',
              'rollsf_ros.cli', *argv], cwd=cwd or ROOT, env=env, capture_output=True,
             text=True, timeout=timeout, check=False,
             preexec_fn=bounded,
         )
         wall = time.perf_counter() - start
-        kib = rss.read().strip().splitlines()
-    peak = int(kib[-1]) * 1024 if kib and kib[-1].isdigit() else 0
-    return Outcome(done.returncode, done.stdout, done.stderr, wall, peak)
+        used = (rss.read().strip().splitlines() or [''])[-1].split()
+    kib, user, system = (float(x) for x in used) if len(used) == 3 else (0.0, 0.0, 0.0)
+    return Outcome(done.returncode, done.stdout, done.stderr, wall, int(kib) * 1024,
+                   user + system)
