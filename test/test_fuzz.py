@@ -118,6 +118,7 @@ def _worker(seed: int) -> int:
     from rollsf_ros.params import ParameterError, default_config_path, load_config
 
     rng = random.Random(seed)
+    outcomes = {'config loaded': 0, 'config refused': 0, 'bag read': 0, 'bag refused': 0}
     lines = default_config_path().read_text(encoding='utf-8').splitlines()
     tmp = Path(tempfile.mkdtemp(prefix='rollsf_fuzz_'))
     config = tmp / 'config.yaml'
@@ -126,7 +127,9 @@ def _worker(seed: int) -> int:
         config.write_text(text, encoding='utf-8', errors='surrogateescape')
         try:
             load_config(config, sets)
+            outcomes['config loaded'] += 1
         except ParameterError as err:
+            outcomes['config refused'] += 1
             if '\n' in str(err):
                 print(f'config case {case}: not one line: {err}', file=sys.stderr)
                 return 1
@@ -151,7 +154,9 @@ def _worker(seed: int) -> int:
                 read_bag(bag, allow_partial=partial)
             else:
                 read_raw(mcap if rng.random() < 0.3 else bag, allow_partial=partial)
+            outcomes['bag read'] += 1
         except BagError as err:
+            outcomes['bag refused'] += 1
             if '\n' in str(err):
                 print(f'bag case {case}: not one line: {err}', file=sys.stderr)
                 return 1
@@ -160,6 +165,7 @@ def _worker(seed: int) -> int:
             traceback.print_exc()
             return 1
     print(f'{CONFIG_CASES} config cases, {BAG_CASES} bag cases: no traceback')
+    print(' '.join(f'{k.replace(" ", "_")}={n}' for k, n in outcomes.items()))
     return 0
 
 
@@ -173,8 +179,11 @@ def test_fuzz_the_config_loader_and_the_bag_reader() -> None:
                           capture_output=True, text=True, timeout=600, check=False,
                           preexec_fn=_bounded)
     assert done.returncode == 0, done.stderr[-6000:]
-    assert done.stdout.strip() == (f'{CONFIG_CASES} config cases, {BAG_CASES} bag cases: '
-                                   'no traceback')
+    said, counts = done.stdout.strip().splitlines()
+    assert said == f'{CONFIG_CASES} config cases, {BAG_CASES} bag cases: no traceback'
+    outcomes = {k: int(v) for k, v in (x.split('=') for x in counts.split())}
+    # The mutations reach both sides of each reader: not all refused, not all accepted.
+    assert all(n > 0.05 * min(CONFIG_CASES, BAG_CASES) for n in outcomes.values()), outcomes
 
 
 if __name__ == '__main__':
