@@ -14,6 +14,10 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 MEMORY_BYTES = 500 * 2**20
@@ -23,6 +27,8 @@ address space it never touches)."""
 ROS_ADDRESS_SPACE = 2 * 2**30
 """Address space of a command that imports rclpy: a runaway stops here, not at the swap."""
 TIME = Path('/usr/bin/time')
+SOURCE = ROOT / 'bags' / 'gimbal_friction'
+"""A shipped flight, 7 s: the bag the hostile bags are made from."""
 CPU_S = 10.0
 """CPU time (user + system) a case may take: issue 21's 10 s, judged on the time the process
 used, which does not depend on how loaded the machine is."""
@@ -87,3 +93,19 @@ def rollsf(*argv: str, cwd: Path | None = None, address_space: int | None = MEMO
     kib, user, system = (float(x) for x in used) if len(used) == 3 else (0.0, 0.0, 0.0)
     return Outcome(done.returncode, done.stdout, done.stderr, wall, int(kib) * 1024,
                    user + system)
+
+
+def derive_bag(dst: Path, edit: Callable[[str, int, int, bytes], tuple[int, bytes]]) -> Path:
+    """A copy of the shipped flight, (log time, bytes) of each message through `edit`."""
+    from rollsf_ros import qos
+    from rollsf_ros.bag import BagWriter, read_raw
+
+    raw = read_raw(SOURCE)
+    index: dict[str, int] = {}
+    with BagWriter(dst) as bag:
+        for topic, msgtype in raw.types.items():
+            bag.add_topic(topic, msgtype, qos.SENSOR_STREAM)
+        for topic, log_ns, data in raw.messages:
+            i = index[topic] = index.get(topic, -1) + 1
+            bag.write(topic, *edit(topic, i, log_ns, data))
+    return dst

@@ -1,22 +1,16 @@
-"""Messages of a bag that cannot be used as they are: refused, or skipped and counted.
+"""Messages of a bag whose times cannot be used: refused, or skipped and counted.
 
-Two screens, each called at the one place its data is read:
-
-- :func:`screen_times` on the raw messages (:func:`rollsf_ros.bag.reader.read_raw`, so the
-  report and the replay's player alike): a log time MCAP can hold but a signed 64-bit ns
-  count cannot (≥ 2^63 ns, past 2262-04-11), and a header stamp that no clock gives
-  (``nanosec`` ≥ 10^9, negative ``sec``). Without ``allow_partial`` the first is refused in
-  one line naming its topic and its index on that topic; with it every such message is
-  left out and counted per topic.
-- :func:`drop_nonfinite` on the decoded IMU arrays (the report): a sample whose rate or
-  specific force is NaN or ±Inf is left out and counted per stream, as the nodes do
-  (sins_integrator and sf_corrector bridge it like a lost sample), so one bad sample does
-  not turn every figure after it into NaN.
+:func:`screen_times` runs on the raw messages at the one place they are read
+(:func:`rollsf_ros.bag.reader.read_raw`, so the report and the replay's player alike): a log
+time MCAP can hold but a signed 64-bit ns count cannot (≥ 2^63 ns, past 2262-04-11), and a
+header stamp that no clock gives (``nanosec`` ≥ 10^9, negative ``sec``). Without
+``allow_partial`` the first is refused in one line naming its topic and its index on that
+topic; with it every such message is left out and counted per topic. (The report's own
+screen, of non-finite IMU samples, is :mod:`rollsf_ros.report.samples`.)
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,19 +24,12 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-    from rollsf_ros.bag.reader import TopicData
-
-__all__ = ['MAX_LOG_TIME_NS', 'NONFINITE', 'BagStampError', 'drop_nonfinite', 'screen_times',
-           'skipped_messages']
+__all__ = ['MAX_LOG_TIME_NS', 'BagStampError', 'screen_times']
 
 MAX_LOG_TIME_NS = 2**63 - 1
 """Latest log time read, ns (int64, as rosbag2's rcutils_time_point_value_t)."""
 _NS = 1_000_000_000
 _FAULTS = ('log_time', 'nanosec', 'negative_sec')
-NONFINITE = 'nonfinite'
-"""The count's key of a sample left out because a value is not finite."""
-_IMU_FIELDS = ('angular_velocity', 'linear_acceleration')
-"""What the lanes integrate: a sample with one of these not finite is rejected."""
 
 Message = tuple[str, int, bytes]
 
@@ -131,51 +118,3 @@ def screen_times(
     if not skipped:
         return list(messages), skipped
     return [m for m, b in zip(messages, bad.tolist(), strict=True) if not b], skipped
-
-
-def skipped_messages(data: Mapping[str, TopicData]
-                     ) -> tuple[dict[str, TopicData], dict[str, dict[str, int]]]:
-    """The topics without their non-finite IMU samples, and every message left out.
-
-    Args:
-        data: Topics as :func:`~rollsf_ros.bag.reader.read_bag` gives them.
-
-    Returns:
-        The topics as :func:`drop_nonfinite` leaves them, and per topic the messages left
-        out by fault: of their times (the read's ``skipped``) and ``nonfinite``.
-    """
-    kept, dropped = drop_nonfinite(data)
-    skipped = {t: dict(td.skipped) for t, td in data.items() if td.skipped}
-    for topic, n in dropped.items():
-        skipped.setdefault(topic, {})[NONFINITE] = n
-    return kept, dict(sorted(skipped.items()))
-
-
-def drop_nonfinite(data: Mapping[str, TopicData]) -> tuple[dict[str, TopicData],
-                                                           dict[str, int]]:
-    """Leave out the IMU samples whose rate or specific force is not finite.
-
-    Args:
-        data: Topics as :func:`~rollsf_ros.bag.reader.read_bag` gives them.
-
-    Returns:
-        The same topics, each ``sensor_msgs/msg/Imu`` topic without such samples, and the
-        samples left out per topic (only topics that had one).
-    """
-    out = dict(data)
-    dropped: dict[str, int] = {}
-    for topic, td in data.items():
-        if td.msgtype != 'sensor_msgs/msg/Imu' or not len(td):
-            continue
-        keep = np.ones(len(td), dtype=bool)
-        for name in _IMU_FIELDS:
-            keep &= np.isfinite(td.arrays[name]).all(axis=1)
-        if keep.all():
-            continue
-        dropped[topic] = int((~keep).sum())
-        out[topic] = dataclasses.replace(
-            td,
-            log_time_ns=td.log_time_ns[keep],
-            arrays={k: v[keep] for k, v in td.arrays.items()},
-        )
-    return out, dropped

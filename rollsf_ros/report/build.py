@@ -13,7 +13,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
-from rollsf_ros.bag.screen import BagStampError, skipped_messages
+from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
@@ -33,6 +33,7 @@ from rollsf_ros.report.metrics import (
     lanes_window,
 )
 from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, MAX_GAP_S, LaneReport, Report
+from rollsf_ros.report.samples import skipped_messages
 from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types
 

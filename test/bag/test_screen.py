@@ -7,7 +7,6 @@ one message's log time, header stamp or IMU sample made hostile.
 from __future__ import annotations
 
 import json
-import math
 import struct
 import sys
 from pathlib import Path
@@ -15,20 +14,16 @@ from typing import TYPE_CHECKING
 
 import pytest
 
-from rollsf_ros import qos
-from rollsf_ros.bag import BagWriter, read_bag, read_raw
 from rollsf_ros.bag.cdr import FieldReader
-from rollsf_ros.bag.screen import BagStampError, drop_nonfinite, screen_times
+from rollsf_ros.bag.screen import BagStampError, screen_times
 from rollsf_ros.cli import main
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from hostile import ROS_ADDRESS_SPACE, rollsf
+from hostile import ROS_ADDRESS_SPACE, derive_bag, rollsf
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-ROOT = Path(__file__).resolve().parents[2]
-SOURCE = ROOT / 'bags' / 'gimbal_friction'  # a shipped flight, 7 s
 IMU = 'sensor_msgs/msg/Imu'
 RATE_X = FieldReader(IMU, ('angular_velocity.x',))
 
@@ -80,19 +75,6 @@ def test_a_big_endian_stamp_is_read_in_its_byte_order() -> None:
         '/c': {'nanosec': 1}}
 
 
-def _derive(dst: Path, edit: Callable[[str, int, int, bytes], tuple[int, bytes]]) -> Path:
-    """A copy of the shipped flight, (log time, bytes) of each message through `edit`."""
-    raw = read_raw(SOURCE)
-    index: dict[str, int] = {}
-    with BagWriter(dst) as bag:
-        for topic, msgtype in raw.types.items():
-            bag.add_topic(topic, msgtype, qos.SENSOR_STREAM)
-        for topic, log_ns, data in raw.messages:
-            i = index[topic] = index.get(topic, -1) + 1
-            bag.write(topic, *edit(topic, i, log_ns, data))
-    return dst
-
-
 def _stamp(sec: int, nanosec: int) -> Callable[[str, int, int, bytes], tuple[int, bytes]]:
     def edit(topic: str, i: int, log_ns: int, data: bytes) -> tuple[int, bytes]:
         if topic == '/gimbal/joint_states' and i == 99:
@@ -118,7 +100,7 @@ def _late(topic: str, i: int, log_ns: int, data: bytes) -> tuple[int, bytes]:
 def test_report_and_replay_refuse_a_bad_time_in_one_line(
         tmp_path: Path, edit: Callable[[str, int, int, bytes], tuple[int, bytes]],
         said: str) -> None:
-    bag = _derive(tmp_path / 'bag', edit)
+    bag = derive_bag(tmp_path / 'bag', edit)
     for command in ('report', 'replay'):
         out = tmp_path / f'{command}_out'
         line = rollsf(command, str(bag), '--out', str(out),
@@ -131,7 +113,7 @@ def test_report_and_replay_refuse_a_bad_time_in_one_line(
 
 def test_report_with_allow_partial_skips_and_counts_a_bad_time(
         tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
-    bag = _derive(tmp_path / 'bag', _late)
+    bag = derive_bag(tmp_path / 'bag', _late)
     out = tmp_path / 'report'
     assert main(['report', str(bag), '--out', str(out), '--allow-partial']) == 0
     text = capfd.readouterr().out
@@ -144,7 +126,7 @@ def test_report_with_allow_partial_skips_and_counts_a_bad_time(
 
 
 def test_replay_with_allow_partial_skips_a_bad_stamp(tmp_path: Path) -> None:
-    bag = _derive(tmp_path / 'bag', _stamp(3, 10**9))
+    bag = derive_bag(tmp_path / 'bag', _stamp(3, 10**9))
     out = tmp_path / 'replay'
     done = rollsf('replay', str(bag), '--out', str(out), '--allow-partial', '--no-progress',
                   '--lanes', 'raw', 'paper', address_space=None, timeout=120)
@@ -153,46 +135,3 @@ def test_replay_with_allow_partial_skips_a_bad_stamp(tmp_path: Path) -> None:
             '/gimbal/joint_states: 1 stamp nanosec ≥ 10^9') in done.stderr
     counts = json.loads((out / 'report.json').read_text())['message_counts']
     assert counts['/gimbal/joint_states']['recorded'] == 7000  # the player left it out
-
-
-def _nonfinite(topic: str, i: int, log_ns: int, data: bytes) -> tuple[int, bytes]:
-    if topic == '/imu/data' and i in {3000, 4500}:
-        value = math.nan if i == 3000 else math.inf
-        offset = data.index(struct.pack('<d', RATE_X(data)[0]))  # angular_velocity.x
-        data = data[:offset] + struct.pack('<d', value) + data[offset + 8:]
-    return log_ns, data
-
-
-def test_drop_nonfinite_leaves_out_only_those_samples(tmp_path: Path) -> None:
-    bag = _derive(tmp_path / 'bag', _nonfinite)
-    data = read_bag(bag)
-    kept, dropped = drop_nonfinite(data)
-    assert dropped == {'/imu/data': 2}
-    imu, before = kept['/imu/data'], data['/imu/data']
-    assert len(imu) == len(before) - 2
-    assert math.isfinite(imu['angular_velocity'].sum())
-    assert imu['stamp_ns'].tolist() == [s for i, s in enumerate(before['stamp_ns'].tolist())
-                                        if i not in {3000, 4500}]
-    assert kept['/truth/imu'] is data['/truth/imu']
-
-
-def test_report_of_a_bag_with_nonfinite_samples_keeps_every_figure(
-        tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
-    clean, dirty = tmp_path / 'clean', tmp_path / 'dirty'
-    assert main(['report', str(SOURCE), '--out', str(clean)]) == 0
-    assert main(['report', str(_derive(tmp_path / 'bag', _nonfinite)), '--out', str(dirty)]) == 0
-    text = capfd.readouterr().out
-    assert 'nan' not in text.lower().replace('nan/inf', '')
-    assert 'messages left out, not used (the figures are from the rest): /imu/data: 2 NaN/Inf ' \
-           'sample' in text
-    a = json.loads((clean / 'report.json').read_text())
-    b = json.loads((dirty / 'report.json').read_text())
-    assert b['skipped'] == {'/imu/data': {'nonfinite': 2}}
-    assert b['message_counts']['/imu/data']['recorded'] == 7000  # what the bag holds
-    assert b['true_sf_error_ppm'] == pytest.approx(a['true_sf_error_ppm'], abs=0.1)
-    for name, lane in a['lanes'].items():
-        other = b['lanes'][name]
-        for figure in ('residual_sf_error_ppm', 'rate_error_ppm', 'final_roll_error_deg'):
-            assert other[figure] is not None, (name, figure)
-            assert other[figure] == pytest.approx(lane[figure], abs=0.1), (name, figure)
-        assert other['budget'].keys() == lane['budget'].keys()
