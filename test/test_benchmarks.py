@@ -86,3 +86,23 @@ def test_bench_bag_damage_detects_every_flip_and_recovers_every_intact_chunk() -
     assert re.search(r'^  CRCs 0\s+: detected\s+[0-6] of 6, ', out, re.M)
     assert len(re.findall(r'^  cut at byte .* messages recovered .* PASS$', out, re.M)) == 2
     assert 'no silent flip, every recovery complete: PASS' in out
+
+
+def test_bench_scale_prints_every_job_its_growth_and_the_monte_carlo_cost() -> None:
+    out = run('bench_scale.py', '--durations', '1,2,3', '--mc-flights', '1,2',
+              '--mc-duration', '1', timeout=1200)
+    for job in ('run', 'report', 'replay'):
+        for d in (1, 2, 3):
+            # job, flight s, wall s, peak RSS MB
+            assert re.search(rf'^{job}\s+{d}\s+{NUMBER}\s+[0-9]+$', out, re.M), (job, d)
+        # at 1..3 s the start-up may swamp the growth: a figure, or saying there is none
+        assert re.search(
+            rf'^  {job}\s+({NUMBER}  exponent p = ({NUMBER}|nan)  (PASS|FAIL)|no figure: )',
+            out, re.M), job
+        assert re.search(
+            rf'^  {job}\s+-?{NUMBER} MB/s\s+-?[0-9]+ MB at 3600 s \(limit [0-9]+ MB\)  '
+            r'(PASS|FAIL)$', out, re.M), job
+    assert len(re.findall(rf'^report inside run at [123] s: {NUMBER} s of {NUMBER} s', out,
+                          re.M)) == 3
+    assert re.search(r'^montecarlo: .* per 1 s flight \(2 − 1 flights\); a worker holds ≤ '
+                     r'[0-9]+ MB', out, re.M)

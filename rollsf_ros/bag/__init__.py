@@ -12,7 +12,7 @@ in: each chunk's CRC32 of its uncompressed records and the footer's summary CRC.
 messages are stored as the CDR bytes the recorder received, never re-serialized. Reading
 checks every chunk on its own (index, decompression, CRC): a damaged chunk is named in a
 one-line :class:`BagDamagedError` and, with ``allow_partial``, left out while the chunks
-after it are still read.
+after it are still read. The file is read one chunk at a time, never whole.
 
 Modules:
 
@@ -21,6 +21,8 @@ Modules:
 - :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`read_bag`, :class:`RawBag`,
   :class:`TopicData`.
 - :mod:`~rollsf_ros.bag.storage`: the MCAP file read chunk by chunk, each one checked.
+- :mod:`~rollsf_ros.bag.columns`: each chunk decoded into per-topic columns as it is read
+  (:class:`TopicData`).
 - :mod:`~rollsf_ros.bag.cdr`: the CDR layout walker behind :func:`read_bag`, the nodes' field
   readers and their message templates.
 - :mod:`~rollsf_ros.bag.recovery`: the error that says what is damaged and readable.

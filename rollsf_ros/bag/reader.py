@@ -3,82 +3,26 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-import numpy as np
 import yaml
-from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
-from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
+from rollsf_ros.bag.columns import ColumnReader, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.recovery import damage_error, readable_messages
-from rollsf_ros.bag.screen import screen_times
-from rollsf_ros.bag.storage import read_storage
-from rollsf_ros.bag.typestore import jazzy_typestore
+from rollsf_ros.bag.screen import TimeScreen
+from rollsf_ros.bag.storage import Storage, read_chunks
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterable, Mapping, Sequence
-
-    from numpy.typing import NDArray
-    from rosbags.typesys.store import Typestore
-
-    from rollsf_ros.bag.storage import Storage
+    from collections.abc import Callable, Iterable, Mapping
 
 __all__ = ['RawBag', 'TopicData', 'read_bag', 'read_raw']
 
 METADATA_BYTES = 16 << 20
 """Largest metadata.yaml read (a bag of thousands of files and topics is a few MB)."""
-
-
-@dataclass(frozen=True)
-class TopicData:
-    """One topic of a bag as arrays, N = message count.
-
-    Attributes:
-        topic: Topic name.
-        msgtype: ROS 2 type name.
-        log_time_ns: Log (receive) time of every message, ns, shape (N,), in bag order.
-        arrays: Decoded fields; times in s (float64) with an exact ``*_ns`` int64 twin,
-            quaternions ``[w, x, y, z]``:
-
-            - ``sensor_msgs/msg/Imu``: ``stamp``, ``orientation`` (N,4),
-              ``angular_velocity`` (N,3), ``linear_acceleration`` (N,3).
-            - ``std_msgs/msg/Float64``: ``data``.
-            - ``sensor_msgs/msg/JointState``: ``stamp``, ``position``, ``velocity`` of
-              the first joint (NaN where a message has none).
-            - ``nav_msgs/msg/Odometry``: ``stamp``, ``position`` (N,3), ``orientation``
-              (N,4), ``linear_velocity`` (N,3), ``angular_velocity`` (N,3) (the twist,
-              in the child frame).
-            - ``rosgraph_msgs/msg/Clock``: ``clock``.
-        messages: For other types (e.g. ``diagnostic_msgs/msg/DiagnosticArray``): every
-            message as a dict of its fields, nested messages as dicts.
-        skipped: Messages left out, by fault: of their times (``allow_partial``, see
-            :func:`~rollsf_ros.bag.screen.screen_times`) or ``nonfinite`` samples.
-    """
-
-    topic: str
-    msgtype: str
-    log_time_ns: NDArray[np.int64]
-    arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
-    messages: list[dict[str, Any]] = field(default_factory=list)
-    skipped: dict[str, int] = field(default_factory=dict)
-
-    @property
-    def log_time(self) -> NDArray[np.float64]:
-        """Log time in s."""
-        return (self.log_time_ns * 1e-9).astype(np.float64)
-
-    def __len__(self) -> int:
-        return int(self.log_time_ns.shape[0])
-
-    def __getitem__(self, key: str) -> NDArray[Any]:
-        return self.arrays[key]
 
 
 def _check_folder(path: Path) -> tuple[Path, int | None]:
@@ -190,7 +134,7 @@ class RawBag:
         damage: When ``partial``, what was damaged and lost, on one line (the text of the
             :class:`BagDamagedError` a read without ``allow_partial`` raises).
         skipped: Per topic, messages left out (``allow_partial``) by the fault of their
-            times (:func:`~rollsf_ros.bag.screen.screen_times`).
+            times (:class:`~rollsf_ros.bag.screen.TimeScreen`).
     """
 
     path: Path
@@ -203,18 +147,25 @@ class RawBag:
     skipped: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
-def _read(
+@dataclass(frozen=True)
+class _Opened:
+    """A bag's storage file located, before its messages are read."""
+
+    mcap: Path
+    expected: int | None
+    unclosed: BagDamagedError | None
+    rename: dict[str, str]
+    names: set[str] | None
+
+
+def _open(
     path: Path,
     topics: Iterable[str] | Mapping[str, str] | None,
     *,
     allow_partial: bool,
-    remap: Mapping[str, str] | None = None,
-) -> tuple[RawBag, dict[str, tuple[str, bytes]]]:
-    """The one core of :func:`read_raw` and :func:`read_bag`.
-
-    Returns:
-        The messages, and the schema (encoding, text) of each selected type.
-    """
+    remap: Mapping[str, str] | None,
+) -> _Opened:
+    """The storage file of a bag and the recorded names of the topics asked for."""
     rename = dict(remap or {})
     recorded = {new: old for old, new in rename.items()}
     unclosed: BagDamagedError | None = None
@@ -225,33 +176,62 @@ def _read(
             raise
         mcap_path, expected, unclosed = err.storage, None, err
     names = None if topics is None else {recorded.get(t, t) for t in topics}
+    return _Opened(mcap_path, expected, unclosed, rename, names)
+
+
+def _read(
+    path: Path,
+    topics: Iterable[str] | Mapping[str, str] | None,
+    *,
+    allow_partial: bool,
+    remap: Mapping[str, str] | None = None,
+    sink: Callable[[Storage, list[tuple[int, int, bytes]]], None],
+) -> tuple[RawBag, dict[str, tuple[str, bytes]]]:
+    """The one core of :func:`read_raw` and :func:`read_bag`: the file read chunk by chunk.
+
+    Each chunk's messages go to ``sink`` as they are read (the storage's channels known by
+    then beside them), less those whose times cannot be used (:class:`.screen.TimeScreen`:
+    refused once the whole file is read, or skipped and counted with ``allow_partial``);
+    nothing is kept here.
+
+    Returns:
+        The bag (its ``messages`` empty), and the schema (encoding, text) of each selected
+        type.
+    """
+    opened = _open(path, topics, allow_partial=allow_partial, remap=remap)
+    storage = Storage()
+    screen = TimeScreen(path, allow_partial=allow_partial)
     try:
-        storage = read_storage(mcap_path, names)
+        for messages in read_chunks(opened.mcap, storage, opened.names):
+            named = {c: (opened.rename.get(ch.topic, ch.topic), ch.schema_name)
+                     for c, ch in storage.channels.items()}
+            sink(storage, screen(messages, named))
     except OSError as err:
-        msg = f'{mcap_path}: cannot read the storage file: {err.strerror or one_line(err)}'
+        msg = f'{opened.mcap}: cannot read the storage file: {err.strerror or one_line(err)}'
         raise BagError(msg) from err
-    error = None if storage.intact else damage_error(mcap_path, storage, storage.count, expected)
+    error = (
+        None
+        if storage.intact
+        else damage_error(opened.mcap, storage, storage.count, opened.expected)
+    )
     if error is not None and not allow_partial:
         raise error
+    rename = opened.rename
     available = {rename.get(t, t): ty for t, ty in _available(storage, path).items()}
     selected = _select(available, path, topics)
-    channels = storage.channels
-    messages = [(rename.get(channels[c].topic, channels[c].topic), t, data)
-                for c, t, data in storage.messages]
-    messages, skipped = screen_times(messages, selected, path, allow_partial=allow_partial)
-    messages.sort(key=lambda m: m[1])  # stable: file order within a log time
+    skipped = screen.finish()
     schemas = {
         c.schema_name: (c.schema_encoding, c.schema)
-        for c in channels.values()
+        for c in storage.channels.values()
         if c.schema_name in selected.values()
     }
-    damage = error or unclosed
+    damage = error or opened.unclosed
     raw = RawBag(
         path,
         selected,
-        messages,
+        [],
         partial=damage is not None,
-        expected=expected,
+        expected=opened.expected,
         available=available,
         damage='' if damage is None else str(damage),
         skipped=skipped,
@@ -284,7 +264,17 @@ def read_raw(
         BagError: As :func:`read_bag`; :class:`BagDamagedError` for damaged storage unless
             ``allow_partial``.
     """
-    return _read(Path(path), topics, allow_partial=allow_partial, remap=remap)[0]
+    rename = dict(remap or {})
+    messages: list[tuple[str, int, bytes]] = []
+
+    def keep(storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+        channels = storage.channels
+        messages.extend((rename.get(channels[c].topic, channels[c].topic), t, data)
+                        for c, t, data in chunk)
+
+    raw, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap, sink=keep)
+    messages.sort(key=lambda m: m[1])  # stable: file order within a log time
+    return dataclasses.replace(raw, messages=messages)
 
 
 def read_bag(
@@ -314,77 +304,8 @@ def read_bag(
             many messages could still be read), a requested topic missing or of another
             type.
     """
-    raw, schemas = _read(Path(path), topics, allow_partial=allow_partial, remap=remap)
-    deserializer = _Deserializer(tuple(sorted((k, *v) for k, v in schemas.items())))
-    return _decode_raw(raw, deserializer)
-
-
-class _Deserializer:
-    """``(cdr, msgtype) -> message`` with the bag's own ros2msg schemas (Jazzy's otherwise).
-
-    The typestore is built on the first call only: the column decoder rarely needs it.
-    """
-
-    def __init__(self, schemas: tuple[tuple[str, str, bytes], ...]) -> None:
-        self._schemas = schemas
-
-    def __call__(self, raw: bytes, msgtype: str) -> Any:
-        return _typestore(self._schemas).deserialize_cdr(raw, msgtype)
-
-
-@functools.lru_cache(maxsize=8)
-def _typestore(schemas: tuple[tuple[str, str, bytes], ...]) -> Typestore:
-    """A typestore of the bag's embedded ros2msg schemas (Jazzy's when it embeds none)."""
-    types: dict[str, Any] = {}
-    for name, encoding, text in schemas:
-        if encoding != 'ros2msg' or not text:
-            return jazzy_typestore()
-        try:
-            types.update(get_types_from_msg(text.decode(), name))
-        except (TypesysError, UnicodeDecodeError) as err:
-            msg = f'the schema of {name} embedded in the bag does not parse: {one_line(err)}'
-            raise ValueError(msg) from err
-    if not types:
-        return jazzy_typestore()
-    store = get_typestore(Stores.EMPTY)
-    store.register(types)
-    return store
-
-
-def _decode_raw(
-    raw: RawBag, deserialize: Callable[[bytes, str], Any]
-) -> dict[str, TopicData]:
-    """Decode every topic of a RawBag (a BagError names the topic that does not decode)."""
-    raws: dict[str, list[bytes]] = {x: [] for x in raw.types}
-    times: dict[str, list[int]] = {x: [] for x in raw.types}
-    for topic, timestamp, data in raw.messages:
-        if topic in raws:
-            raws[topic].append(data)
-            times[topic].append(timestamp)
-    result: dict[str, TopicData] = {}
-    for topic, msgtype in raw.types.items():
-        log_time_ns = np.asarray(times[topic], dtype=np.int64)
-        try:
-            result[topic] = _decode_topic(topic, msgtype, raws[topic], log_time_ns, deserialize)
-            if topic in raw.skipped:
-                result[topic] = dataclasses.replace(result[topic], skipped=raw.skipped[topic])
-        except (SerdeError, TypesysError, ValueError, KeyError, struct.error) as err:
-            msg = f'{raw.path}: cannot decode {topic} ({msgtype}): {one_line(err)}'
-            raise BagError(msg) from err
-    return result
-
-
-def _decode_topic(
-    topic: str,
-    msgtype: str,
-    raws: Sequence[bytes],
-    log_time_ns: NDArray[np.int64],
-    deserialize: Callable[[bytes, str], Any],
-) -> TopicData:
-    """Decode one topic's messages."""
-    if msgtype not in DECODED_TYPES:
-        messages = [to_builtin(deserialize(raw, msgtype)) for raw in raws]
-        return TopicData(topic, msgtype, log_time_ns, {}, messages)
-    if not raws:
-        return TopicData(topic, msgtype, log_time_ns, empty_arrays(msgtype))
-    return TopicData(topic, msgtype, log_time_ns, decode_columns(msgtype, raws, deserialize))
+    columns = ColumnReader(dict(remap or {}))
+    raw, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap, sink=columns)
+    result = columns.finish(raw.path, raw.types)
+    return {topic: dataclasses.replace(td, skipped=raw.skipped[topic]) if topic in raw.skipped
+            else td for topic, td in result.items()}

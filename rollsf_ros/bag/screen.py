@@ -1,7 +1,8 @@
 """Messages of a bag whose times cannot be used: refused, or skipped and counted.
 
-:func:`screen_times` runs on the raw messages at the one place they are read
-(:func:`rollsf_ros.bag.reader.read_raw`, so the report and the replay's player alike): a log
+:class:`TimeScreen` runs on the raw messages at the one place they are read, chunk by
+chunk (:func:`rollsf_ros.bag.reader.read_raw` and ``read_bag``, so the report and the
+replay's player alike): a log
 time MCAP can hold but a signed 64-bit ns count cannot (≥ 2^63 ns, past 2262-04-11), and a
 header stamp that no clock gives (``nanosec`` ≥ 10^9, negative ``sec``). Without
 ``allow_partial`` the first is refused in one line naming its topic and its index on that
@@ -11,7 +12,7 @@ screen, of non-finite IMU samples, is :mod:`rollsf_ros.report.samples`.)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-__all__ = ['MAX_LOG_TIME_NS', 'BagStampError', 'screen_times']
+__all__ = ['MAX_LOG_TIME_NS', 'BagStampError', 'TimeScreen', 'screen_times']
 
 MAX_LOG_TIME_NS = 2**63 - 1
 """Latest log time read, ns (int64, as rosbag2's rcutils_time_point_value_t)."""
@@ -32,6 +33,8 @@ _NS = 1_000_000_000
 _FAULTS = ('log_time', 'nanosec', 'negative_sec')
 
 Message = tuple[str, int, bytes]
+Keyed = tuple[Any, int, bytes]
+"""A message as read: its channel (or topic), log time ns and CDR bytes."""
 
 
 class BagStampError(BagError):
@@ -74,10 +77,84 @@ def _faults(topic_messages: Sequence[Message], stamped: bool) -> NDArray[np.int6
     return fault
 
 
+class TimeScreen:
+    """The messages whose times cannot be used, screened as a bag is read chunk by chunk.
+
+    Each call takes one chunk's messages and returns the usable ones (order kept);
+    :meth:`finish`, once the whole file is read, refuses the first unusable message
+    (without ``allow_partial``: the totals it names are the whole bag's) or gives the
+    counts of those left out. A message's index is its place on its topic in file order.
+    """
+
+    def __init__(self, path: Path, *, allow_partial: bool) -> None:
+        self._path = path
+        self._allow_partial = allow_partial
+        self._seen: dict[str, int] = {}
+        self._counts: dict[str, NDArray[np.int64]] = {}
+        self._first: dict[str, tuple[int, int, int, bytes]] = {}  # index, fault, log, cdr
+
+    def __call__(self, messages: Sequence[Keyed], names: Mapping[Any, tuple[str, str]]
+                 ) -> list[Keyed]:
+        """The usable messages of a chunk.
+
+        Args:
+            messages: ``(key, log_time_ns, cdr)`` in file order.
+            names: Key -> (topic, message type); the header stamps of
+                :data:`~rollsf_ros.bag.cdr.STAMPED_TYPES` are checked.
+
+        Returns:
+            The messages whose times can be used, in their order.
+        """
+        by_topic: dict[str, list[int]] = {}
+        for i, m in enumerate(messages):
+            by_topic.setdefault(names[m[0]][0], []).append(i)
+        bad: NDArray[np.bool_] | None = None
+        for topic, where in by_topic.items():
+            seen = self._seen.get(topic, 0)
+            self._seen[topic] = seen + len(where)
+            stamped = names[messages[where[0]][0]][1] in STAMPED_TYPES
+            fault = _faults([messages[i] for i in where], stamped)
+            hits = np.flatnonzero(fault)
+            if not hits.size:
+                continue
+            if topic not in self._first:
+                k = int(hits[0])
+                _, log_ns, data = messages[where[k]]
+                self._first[topic] = (seen + k, int(fault[k]), log_ns, data)
+            counts = np.bincount(fault[hits], minlength=len(_FAULTS) + 1)
+            self._counts[topic] = self._counts.get(topic, 0) + counts
+            if bad is None:
+                bad = np.zeros(len(messages), dtype=bool)
+            bad[np.asarray(where)[hits]] = True
+        if bad is None:
+            return list(messages)
+        return [m for m, b in zip(messages, bad.tolist(), strict=True) if not b]
+
+    def finish(self) -> dict[str, dict[str, int]]:
+        """Per topic, the messages left out by fault (``log_time``, ``nanosec``, ``negative_sec``).
+
+        Raises:
+            BagStampError: Without ``allow_partial``, for the first such message: one line
+                naming its topic, its index on the topic and the fault.
+        """
+        if self._first and not self._allow_partial:
+            topic, (index, fault, log_ns, data) = next(iter(self._first.items()))
+            sec, nanosec = (int(x[0]) for x in _stamps([data]))
+            what = _what(_FAULTS[fault - 1], log_ns, sec, nanosec)
+            such = int(self._counts[topic].sum())
+            msg = (f'{self._path}: {topic} message {index + 1} of {self._seen[topic]}: {what} '
+                   f'({such} such on {topic}); run again with --allow-partial to skip them')
+            raise BagStampError(msg)
+        return {topic: {f: int(c[i + 1]) for i, f in enumerate(_FAULTS) if c[i + 1]}
+                for topic, c in self._counts.items()}
+
+
 def screen_times(
     messages: Sequence[Message], types: Mapping[str, str], path: Path, *, allow_partial: bool
 ) -> tuple[list[Message], dict[str, dict[str, int]]]:
     """Refuse, or leave out and count, the messages whose times cannot be used.
+
+    :class:`TimeScreen` over one list of messages.
 
     Args:
         messages: ``(topic, log_time_ns, cdr)`` in file order.
@@ -87,34 +164,11 @@ def screen_times(
         allow_partial: Leave such messages out instead of raising.
 
     Returns:
-        The usable messages (order kept), and per topic the messages left out by fault
-        (``log_time``, ``nanosec``, ``negative_sec``); empty when none was.
+        The usable messages (order kept), and per topic the messages left out by fault.
 
     Raises:
-        BagStampError: Without ``allow_partial``, at the first such message: one line
-            naming its topic, its index on the topic and the fault.
+        BagStampError: As :meth:`TimeScreen.finish`.
     """
-    by_topic: dict[str, list[int]] = {}
-    for i, m in enumerate(messages):
-        by_topic.setdefault(m[0], []).append(i)
-    bad = np.zeros(len(messages), dtype=bool)
-    skipped: dict[str, dict[str, int]] = {}
-    for topic, where in by_topic.items():
-        fault = _faults([messages[i] for i in where], types.get(topic) in STAMPED_TYPES)
-        if not fault.any():
-            continue
-        hits = np.flatnonzero(fault)
-        if not allow_partial:
-            k = int(hits[0])
-            _, log_ns, data = messages[where[k]]
-            sec, nanosec = (int(x[0]) for x in _stamps([data]))
-            what = _what(_FAULTS[int(fault[k]) - 1], log_ns, sec, nanosec)
-            msg = (f'{path}: {topic} message {k + 1} of {len(where)}: {what} ({hits.size} such '
-                   f'on {topic}); run again with --allow-partial to skip them')
-            raise BagStampError(msg)
-        bad[np.asarray(where)[hits]] = True
-        counts = np.bincount(fault[hits], minlength=len(_FAULTS) + 1)
-        skipped[topic] = {f: int(counts[i + 1]) for i, f in enumerate(_FAULTS) if counts[i + 1]}
-    if not skipped:
-        return list(messages), skipped
-    return [m for m, b in zip(messages, bad.tolist(), strict=True) if not b], skipped
+    screen = TimeScreen(path, allow_partial=allow_partial)
+    kept = screen(messages, {m[0]: (m[0], types.get(m[0], '')) for m in messages})
+    return kept, screen.finish()

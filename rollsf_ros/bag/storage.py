@@ -7,21 +7,25 @@ decompressed and, when it carries one, against its CRC32 of the uncompressed rec
 chunk indexes. A file without a readable footer and summary (truncated, killed while
 recording, summary CRC mismatch) is scanned forward record by record instead, skipping a
 damaged chunk by its record length, up to the end of the readable data.
+
+The file is read by offset, one record at a time (:func:`read_chunks` yields each chunk's
+messages as it is read): what is in memory is the chunk being read, never the whole file.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 import lz4.frame
 import zstandard
 
 if TYPE_CHECKING:
-    from collections.abc import Collection, Iterator
+    from collections.abc import Collection, Container, Iterator
     from pathlib import Path
 
 __all__ = [
@@ -33,6 +37,7 @@ __all__ = [
     'Storage',
     'chunk_records',
     'decompress',
+    'read_chunks',
     'read_storage',
 ]
 
@@ -53,6 +58,8 @@ _U64 = struct.Struct('<Q')
 _RECORD = struct.Struct('<BQ')
 _MESSAGE_HEAD = struct.Struct('<HIQQ')
 _CHUNK_HEAD = struct.Struct('<QQQI')
+_STATISTICS_HEAD = struct.Struct('<QHIIIIQQ')
+_CHANNEL_COUNT = struct.Struct('<HQ')
 
 
 class _CorruptError(ValueError):
@@ -99,7 +106,8 @@ class Storage:
     Attributes:
         channels: Channel id -> channel, every channel seen.
         messages: ``(channel_id, log_time_ns, data)`` of the messages read (of the topics
-            asked for), file order.
+            asked for), file order (:func:`read_storage`; :func:`read_chunks` yields them
+            chunk by chunk instead).
         count: Messages read, of every topic.
         damage: The damaged chunks left out.
         chunks: Chunks in the file (the summary's count, or those the scan reached).
@@ -110,6 +118,8 @@ class Storage:
         expected: Messages the summary's statistics count (None without them).
         indexed: True when the chunks were found through the summary's chunk indexes
             (``chunks`` is then the file's count, not the count a forward scan reached).
+        channel_counts: Channel id -> messages, from the summary's statistics (empty
+            without them): what a reader may allocate for.
     """
 
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -122,6 +132,7 @@ class Storage:
     size: int = 0
     expected: int | None = None
     indexed: bool = False
+    channel_counts: dict[int, int] = field(default_factory=dict)
 
     @property
     def intact(self) -> bool:
@@ -130,6 +141,22 @@ class Storage:
 
 
 # ------------------------------------------------------------------------ primitives
+
+
+class _File:
+    """A storage file read by offset: only the bytes asked for are read into memory."""
+
+    def __init__(self, handle: BinaryIO) -> None:
+        self._handle = handle
+        self.size = handle.seek(0, os.SEEK_END)
+
+    def read(self, offset: int, n: int) -> bytes:
+        """``n`` bytes from ``offset``, fewer at the end of the file (none before its start)."""
+        n = min(n, self.size - offset)
+        if offset < 0 or n <= 0:
+            return b''
+        self._handle.seek(offset)
+        return self._handle.read(n)
 
 
 def _string(buf: memoryview, pos: int) -> tuple[str, int]:
@@ -268,7 +295,7 @@ def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
 
 
 def _read_chunk(
-    buf: memoryview, index: _Index, builder: _Builder, wanted: Collection[int] | None
+    file: _File, index: _Index, builder: _Builder, wanted: Container[int] | None
 ) -> tuple[list[tuple[int, int, bytes]], int]:
     """The messages of one chunk (of the channels wanted, and how many of all channels).
 
@@ -278,14 +305,15 @@ def _read_chunk(
         _CorruptError: The chunk fails a check; the message says which.
     """
     pos = index.offset
-    if pos + 9 > len(buf) or buf[pos] != _CHUNK:
+    head = file.read(pos, 9)
+    if len(head) < 9 or head[0] != _CHUNK:
         msg = 'no chunk record at its offset'
         raise _CorruptError(msg)
-    (length,) = _U64.unpack_from(buf, pos + 1)
+    (length,) = _U64.unpack_from(head, 1)
     if index.length is not None and length + 9 != index.length:
         msg = 'record length differs from the index'
         raise _CorruptError(msg)
-    body = buf[pos + 9 : pos + 9 + length]
+    body = memoryview(file.read(pos + 9, length))
     if len(body) != length or length < _CHUNK_HEAD.size + 12:
         msg = 'chunk record cut short'
         raise _CorruptError(msg)
@@ -314,23 +342,49 @@ def _read_chunk(
     if crc and zlib.crc32(raw) != crc:
         msg = 'CRC mismatch'
         raise _CorruptError(msg)
-    records = memoryview(raw)
+    return _chunk_messages(raw, builder, wanted)
+
+
+def _chunk_messages(
+    raw: bytes, builder: _Builder, wanted: Container[int] | None
+) -> tuple[list[tuple[int, int, bytes]], int]:
+    """The messages of a chunk's records (of the channels wanted), and how many of all.
+
+    The records walked as :func:`_records` walks them, inline: this loop runs once per
+    message of the bag.
+
+    Raises:
+        _CorruptError: A record does not parse.
+    """
     messages: list[tuple[int, int, bytes]] = []
-    count = 0
-    for opcode, start, end in _records(records):
+    keep = messages.append
+    channels = builder.storage.channels
+    unpack_record, unpack_message = _RECORD.unpack_from, _MESSAGE_HEAD.unpack_from
+    count, pos, size = 0, 0, len(raw)
+    while pos < size:
+        if pos + 9 > size:
+            msg = f'record header cut at byte {pos}'
+            raise _CorruptError(msg)
+        opcode, length = unpack_record(raw, pos)
+        start = pos + 9
+        if length > size - start:
+            msg = f'record at byte {pos} runs past the end ({length} bytes)'
+            raise _CorruptError(msg)
+        end = start + length
         if opcode == _MESSAGE:
             count += 1
-            if end - start < _MESSAGE_HEAD.size:
+            if length < _MESSAGE_HEAD.size:
                 msg = 'message record too short'
                 raise _CorruptError(msg)
-            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, start)
-            if channel_id not in builder.storage.channels:
+            channel_id, _, log_time, _ = unpack_message(raw, start)
+            if channel_id not in channels:
                 msg = f'message on channel {channel_id}, which the file does not define'
                 raise _CorruptError(msg)
             if wanted is None or channel_id in wanted:
-                messages.append((channel_id, log_time, bytes(records[start + 22 : end])))
+                keep((channel_id, log_time, raw[start + 22 : end]))
         elif opcode in {_SCHEMA, _CHANNEL}:
-            builder.record(opcode, records[start:end])
+            builder.record(opcode, memoryview(raw)[start:end])
+        pos = end
     return messages, count
 
 
@@ -353,11 +407,12 @@ def chunk_records(buf: memoryview) -> Iterator[tuple[int, int]]:
             yield body - 9, end - body + 9
 
 
-def _index_count(buf: memoryview, start: int, end: int) -> int | None:
-    """Messages listed by the MessageIndex records in ``buf[start:end]`` (None: unreadable)."""
+def _index_count(file: _File, start: int, end: int) -> int | None:
+    """Messages listed by the MessageIndex records in ``[start, end)`` (None: unreadable)."""
+    buf = memoryview(file.read(start, end - start))
     count = 0
     try:
-        for opcode, body, _ in _records(buf, start, min(end, len(buf))):
+        for opcode, body, _ in _records(buf):
             if opcode != _MESSAGE_INDEX:
                 break
             count += _U32.unpack_from(buf, body + 2)[0] // 16
@@ -369,35 +424,39 @@ def _index_count(buf: memoryview, start: int, end: int) -> int | None:
 # ------------------------------------------------------------------------- the file
 
 
-def _summary(buf: memoryview, storage: Storage) -> list[_Index] | None:
+def _summary(file: _File, storage: Storage) -> list[_Index] | None:
     """Chunk indexes, channels and start time from the summary (None: no usable summary)."""
-    size = len(buf)
-    if size < 2 * len(MCAP_MAGIC) + FOOTER_SIZE or bytes(buf[-8:]) != MCAP_MAGIC:
+    size = file.size
+    if size < 2 * len(MCAP_MAGIC) + FOOTER_SIZE or file.read(size - 8, 8) != MCAP_MAGIC:
         storage.truncated = f'no MCAP footer, {size} bytes'
         return None
     footer = size - 8 - FOOTER_SIZE
-    opcode, length = _RECORD.unpack_from(buf, footer)
-    summary_start, _, summary_crc = struct.unpack_from('<QQI', buf, footer + 9)
+    tail = file.read(footer, FOOTER_SIZE)
+    opcode, length = _RECORD.unpack_from(tail, 0)
+    summary_start, _, summary_crc = struct.unpack_from('<QQI', tail, 9)
     if opcode != _FOOTER or length != FOOTER_SIZE - 9:
         storage.truncated = 'footer does not parse'
         return None
     if not 8 <= summary_start <= footer:
         storage.truncated = 'no summary section' if summary_start == 0 else 'footer corrupt'
         return None
-    if summary_crc and zlib.crc32(buf[summary_start : footer + FOOTER_SIZE - 4]) != summary_crc:
+    # The summary section and the footer up to its CRC (what the CRC covers).
+    buf = memoryview(file.read(summary_start, footer + FOOTER_SIZE - 4 - summary_start))
+    if summary_crc and zlib.crc32(buf) != summary_crc:
         storage.truncated = 'summary section CRC mismatch'
         return None
     builder = _Builder(storage)
     indexes: list[_Index] = []
     try:
-        for opcode, start, end in _records(buf, summary_start, footer):
+        for opcode, start, end in _records(buf, 0, footer - summary_start):
             body = buf[start:end]
             if opcode == _CHUNK_INDEX:
                 indexes.append(_chunk_index(body))
             elif opcode == _STATISTICS:
-                count, *_rest, message_start, _end = struct.unpack_from('<QHIIIIQQ', body, 0)
+                count, *_rest, message_start, _end = _STATISTICS_HEAD.unpack_from(body, 0)
                 storage.start_ns = message_start if count else None
                 storage.expected = count
+                storage.channel_counts = _channel_counts(body)
             else:
                 builder.record(opcode, body)
     except (_CorruptError, struct.error) as err:
@@ -407,49 +466,82 @@ def _summary(buf: memoryview, storage: Storage) -> list[_Index] | None:
     return sorted(indexes, key=lambda x: x.offset)
 
 
+def _channel_counts(body: memoryview) -> dict[int, int]:
+    """The Statistics record's ``channel_message_counts`` (channel id -> messages).
+
+    Empty where they do not parse: they only size a reader's columns.
+    """
+    start = _STATISTICS_HEAD.size + 4
+    if start > len(body):
+        return {}
+    (size,) = _U32.unpack_from(body, start - 4)
+    if start + size > len(body) or size % _CHANNEL_COUNT.size:
+        return {}
+    return dict(_CHANNEL_COUNT.iter_unpack(body[start : start + size]))
+
+
 def _stop(storage: Storage, why: str) -> None:
     """Say why a forward scan stopped before the end of the data."""
     storage.truncated = f'{storage.truncated}, {why}' if storage.truncated else why
 
 
-def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | None) -> None:
-    """Read the file record by record from its start (no usable summary)."""
+class _TopicFilter:
+    """Channel ids whose topic is wanted, resolved as the channels are met (forward scan)."""
+
+    def __init__(self, channels: dict[int, Channel], topics: Collection[str]) -> None:
+        self._channels = channels
+        self._topics = topics
+
+    def __contains__(self, channel_id: object) -> bool:
+        channel = self._channels.get(channel_id) if isinstance(channel_id, int) else None
+        return channel is not None and channel.topic in self._topics
+
+
+def _scan_forward(
+    file: _File, storage: Storage, wanted: Container[int] | None
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Read the file record by record from its start (no usable summary).
+
+    Yields:
+        The wanted messages of each intact chunk (a message outside a chunk on its own).
+    """
     builder = _Builder(storage)
     pos = len(MCAP_MAGIC)
     last: ChunkDamage | None = None
-    while pos < len(buf):
-        if pos + 9 > len(buf):
+    while pos < file.size:
+        head = file.read(pos, 9)
+        if len(head) < 9:
             return
-        opcode, length = _RECORD.unpack_from(buf, pos)
+        opcode, length = _RECORD.unpack_from(head, 0)
         end = pos + 9 + length
         if opcode in {_DATA_END, _FOOTER}:
             return
-        if end > len(buf):
+        if end > file.size:
             return  # the record was being written when the file ended
         if opcode == _MESSAGE_INDEX and last is not None and last.messages is not None:
-            listed = _index_count(buf, pos, end)
+            listed = _index_count(file, pos, end)
             lost = None if listed is None else last.messages + listed
             storage.damage[-1] = last = dataclasses.replace(last, messages=lost)
         elif opcode != _MESSAGE_INDEX:
             last = None
         if opcode == _CHUNK:
             try:
-                start_ns, end_ns = struct.unpack_from('<QQ', buf, pos + 9)
+                start_ns, end_ns = struct.unpack_from('<QQ', file.read(pos + 9, 16), 0)
             except struct.error:
                 return
             if storage.start_ns is None or start_ns < storage.start_ns:
                 storage.start_ns = start_ns
             index = _Index(start_ns, end_ns, pos, None, None, None, None, None)
             try:
-                messages, count = _read_chunk(buf, index, builder, wanted)
-                storage.messages += messages
+                messages, count = _read_chunk(file, index, builder, wanted)
                 storage.count += count
+                yield messages
             except (_CorruptError, struct.error) as err:
                 last = ChunkDamage(storage.chunks, pos, start_ns, end_ns, 0, str(err))
                 storage.damage.append(last)
             storage.chunks += 1
         elif opcode in {_SCHEMA, _CHANNEL, _MESSAGE}:
-            body = buf[pos + 9 : end]
+            body = memoryview(file.read(pos + 9, length))
             try:
                 if opcode == _MESSAGE:
                     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
@@ -458,7 +550,7 @@ def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | N
                         return
                     storage.count += 1
                     if wanted is None or channel_id in wanted:
-                        storage.messages.append((channel_id, log_time, bytes(body[22:])))
+                        yield [(channel_id, log_time, bytes(body[22:]))]
                 else:
                     builder.record(opcode, body)
             except (_CorruptError, struct.error):
@@ -471,8 +563,79 @@ def _scan_forward(buf: memoryview, storage: Storage, wanted: Collection[int] | N
         pos = end
 
 
+def _read_indexed(
+    file: _File, storage: Storage, indexes: list[_Index], wanted: Container[int] | None
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Read the chunks the summary indexes, in file order, each checked on its own.
+
+    Yields:
+        The wanted messages of each intact chunk.
+    """
+    builder = _Builder(storage)
+    storage.chunks = len(indexes)
+    storage.indexed = True
+    for number, index in enumerate(indexes):
+        if storage.start_ns is None or index.start_ns < storage.start_ns:
+            storage.start_ns = index.start_ns
+        try:
+            messages, count = _read_chunk(file, index, builder, wanted)
+        except (_CorruptError, struct.error) as err:
+            after = index.offset + (index.length or 0)
+            listed = _index_count(file, after, after + (index.index_length or 0))
+            storage.damage.append(
+                ChunkDamage(number, index.offset, index.start_ns, index.end_ns, listed, str(err))
+            )
+            continue
+        storage.count += count
+        yield messages
+
+
+def read_chunks(
+    path: Path, storage: Storage, topics: Collection[str] | None = None
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Read an MCAP file chunk by chunk, leaving out (and naming) the chunks that fail.
+
+    ``storage`` is filled as the file is read (channels first where the summary has them,
+    count, damage, truncation): complete once the iterator is exhausted. Only the chunk
+    being read is in memory.
+
+    Args:
+        path: The ``.mcap`` file.
+        storage: Where to put what is found (a new :class:`Storage`).
+        topics: Topics whose messages to yield (all when None); every channel is listed.
+
+    Yields:
+        ``(channel_id, log_time_ns, data)`` of the wanted messages of each intact chunk,
+        file order.
+
+    Raises:
+        OSError: The file cannot be read.
+    """
+    with path.open('rb') as handle:
+        file = _File(handle)
+        storage.size = file.size
+        magic = file.read(0, len(MCAP_MAGIC))
+        if magic != MCAP_MAGIC:
+            storage.truncated = 'empty file' if not file.size else 'not an MCAP file (no magic)'
+            return
+        indexes = _summary(file, storage)
+        if indexes is not None and not indexes and storage.expected:
+            indexes = None  # messages outside chunks (an unchunked file): read it in order
+        if indexes is None:
+            # Channels are met as the scan goes: each message's topic is checked then.
+            wanted = None if topics is None else _TopicFilter(storage.channels, topics)
+            yield from _scan_forward(file, storage, wanted)
+            return
+        wanted_ids = (
+            None
+            if topics is None
+            else {i for i, c in storage.channels.items() if c.topic in topics}
+        )
+        yield from _read_indexed(file, storage, indexes, wanted_ids)
+
+
 def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
-    """Read an MCAP file, leaving out (and naming) the chunks that fail their checks.
+    """Read an MCAP file whole, leaving out (and naming) the chunks that fail their checks.
 
     Args:
         path: The ``.mcap`` file.
@@ -484,42 +647,7 @@ def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
     Raises:
         OSError: The file cannot be read.
     """
-    data = path.read_bytes()
-    buf = memoryview(data)
-    storage = Storage(size=len(data))
-    if bytes(buf[:8]) != MCAP_MAGIC:
-        storage.truncated = 'empty file' if not data else 'not an MCAP file (no magic)'
-        return storage
-    indexes = _summary(buf, storage)
-    if indexes is not None and not indexes and storage.expected:
-        indexes = None  # messages outside chunks (an unchunked file): read it in order
-    if indexes is None:
-        # Channels are resolved before the messages are filtered: scan once for them.
-        wanted = None
-        _scan_forward(buf, storage, wanted)
-        if topics is not None:
-            keep = {i for i, c in storage.channels.items() if c.topic in topics}
-            storage.messages = [m for m in storage.messages if m[0] in keep]
-        return storage
-    wanted_ids = (
-        None
-        if topics is None
-        else {i for i, c in storage.channels.items() if c.topic in topics}
-    )
-    builder = _Builder(storage)
-    storage.chunks = len(indexes)
-    storage.indexed = True
-    for number, index in enumerate(indexes):
-        if storage.start_ns is None or index.start_ns < storage.start_ns:
-            storage.start_ns = index.start_ns
-        try:
-            messages, count = _read_chunk(buf, index, builder, wanted_ids)
-            storage.messages += messages
-            storage.count += count
-        except (_CorruptError, struct.error) as err:
-            after = index.offset + (index.length or 0)
-            listed = _index_count(buf, after, after + (index.index_length or 0))
-            storage.damage.append(
-                ChunkDamage(number, index.offset, index.start_ns, index.end_ns, listed, str(err))
-            )
+    storage = Storage()
+    for messages in read_chunks(path, storage, topics):
+        storage.messages += messages
     return storage

@@ -25,10 +25,6 @@ from rollsf_ros.models.budget import (
 )
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import _num
-from rollsf_ros.report.metrics import (
-    _rate_error,
-    _window_mean,
-)
 from rollsf_ros.report.model import (
     REPORT_TIMES_S,
     LaneReport,
@@ -38,6 +34,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData
+    from rollsf_ros.report.metrics import FlightWindows
 
 
 INTERVAL_BUDGET_FIELDS = (
@@ -50,7 +47,7 @@ INTERVAL_BUDGET_FIELDS = (
 """Per-interval eq. (7) figures added by :func:`_interval_budget`."""
 
 
-def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
+def _interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> None:
     """Eq. (7) beside the simulation, per interval of a corrected lane.
 
     ω_x is the roll gyro's mean over the interval, ω_n the platform MEMS's mean |ω_n|
@@ -60,7 +57,6 @@ def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) ->
     applied on its own interval (for a rejected interval, whose K was held, the estimate
     it did not publish: K = 1/(1 + Δ1 estimate)).
     """
-    imu, gimu = data.get('/imu/data'), data.get('/gimbal/imu')
     datasheet = BudgetInputs()
     bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
     for iv in lane.intervals:
@@ -70,8 +66,8 @@ def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) ->
             continue
         start, end = t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s'])
         period = end - start
-        omega = _window_mean(imu, start, end)
-        residual = _window_mean(gimu, start, end, absolute=True)
+        omega = windows.imu.mean(start, end)
+        residual = windows.gimbal.mean(start, end, absolute=True)
         iv['spin_rate_dps'] = omega / DEG
         iv['residual_rate_dps'] = residual / DEG
         if period > 0.0 and math.isfinite(omega) and omega != 0.0 and math.isfinite(residual):
@@ -101,7 +97,7 @@ def _interval_budget(lane: LaneReport, data: dict[str, TopicData], t0: float) ->
         if iv['accepted'] is False:
             k = 1.0 / (1.0 + float(iv['sf_error_ppm']) * PPM)
         bias = float(iv.get('bias_dph', 0.0)) * DEG_PER_HOUR
-        iv['simulated_dk_ppm'] = _rate_error(data, (start, end, k, bias))
+        iv['simulated_dk_ppm'] = windows.rate_error((start, end, k, bias))
 
 
 def _lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
@@ -368,7 +364,7 @@ def _assign_budget(
 
 def bridged_spans(
     lane: LaneReport,
-    data: dict[str, TopicData],
+    windows: FlightWindows,
     t0: float,
     *,
     limit: float,
@@ -390,7 +386,7 @@ def bridged_spans(
 
     Args:
         lane: An aided lane with its intervals.
-        data: The bag's topics.
+        windows: The bag's streams, indexed (:class:`.metrics.FlightWindows`).
         t0: Stamp of the flight start, s.
         limit: Platform gyro range, rad/s (a sample at or above it is saturated).
         roll_error: The lane's (flight time s, roll error °), or None without truth.
@@ -406,7 +402,7 @@ def bridged_spans(
             run.append(iv)
             continue
         if run:
-            spans.append(_span(run, before, data, t0, limit, roll_error))
+            spans.append(_span(run, before, windows, t0, limit, roll_error))
             run = []
         if iv is not None and iv['accepted'] and 'filter' in iv:
             before = iv['filter']
@@ -416,7 +412,7 @@ def bridged_spans(
 def _span(
     run: list[dict[str, Any]],
     before: dict[str, Any],
-    data: dict[str, TopicData],
+    windows: FlightWindows,
     t0: float,
     limit: float,
     roll_error: tuple[Any, Any] | None,
@@ -424,7 +420,7 @@ def _span(
     """One span's entry of :func:`bridged_spans` (``before``: the filter's figures then)."""
     start, end = float(run[0]['t_start_s']), float(run[-1]['t_end_s'])
     duration = end - start
-    angle = abs(_window_mean(data.get('/imu/data'), t0 + start, t0 + end)) * duration
+    angle = abs(windows.imu.mean(t0 + start, t0 + end)) * duration
     sf, bias = _num(before.get('sf_sigma')), _num(before.get('bias_sigma'))
     rho = _num(before.get('sf_bias_correlation'))
     walk = BudgetInputs().roll_gyro_random_walk
@@ -436,7 +432,7 @@ def _span(
         'intervals': len(run),
         'reasons': sorted({str(iv['reason']) for iv in run}),
         'angle_deg': angle / DEG,
-        'saturated_s': _saturated_time(data.get('/gimbal/imu'), t0 + start, t0 + end, limit),
+        'saturated_s': windows.gimbal.time_at_limit(t0 + start, t0 + end, limit),
         'sf_term_deg': sf * angle / DEG,
         'bias_term_deg': bias * duration / DEG,
         'sf_bias_correlation': rho,
@@ -455,14 +451,3 @@ def _change(series: tuple[Any, Any] | None, start: float, end: float) -> float:
     i0 = int(np.searchsorted(t, start + 1e-9, side='right'))
     i1 = int(np.searchsorted(t, end + 1e-9, side='right')) - 1
     return float(v[i1] - v[i0]) if i0 < i1 else math.nan
-
-
-def _saturated_time(gimu: TopicData | None, start: float, end: float, limit: float) -> float:
-    """Time the platform gyro spent at or above ``limit`` within (start, end], s."""
-    if gimu is None or len(gimu) < 2:
-        return math.nan
-    t = gimu['stamp']
-    inside = (t > start + 1e-9) & (t <= end + 1e-9)
-    rate = gimu['angular_velocity'][inside, 0]
-    step = float(np.median(np.diff(t)))
-    return float(np.count_nonzero(np.abs(rate) >= limit)) * step

@@ -18,18 +18,17 @@ from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
 from rollsf_ros.report.metrics import (
+    FlightWindows,
     _flight_span,
     _lane_truth,
     _lanes,
     _mean_spin,
-    _rate_error,
     _residual_rate_series,
     _roll,
     _saturation,
     _sins_minus_gs,
     _swept_angle,
     _true_sf_error,
-    _window_mean,
     lanes_window,
 )
 from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, MAX_GAP_S, LaneReport, Report
@@ -92,7 +91,8 @@ def build_report(
     flight = flight_window(data)
     duration = flight[1] * 1e-9 - t0 if flight is not None else math.nan
     streams = stream_timing(data, t0, flight)
-    true_sf, sf_span = _true_sf_error(data)
+    windows = FlightWindows.of(data)
+    true_sf, sf_span = _true_sf_error(windows.rate_error)
     spin = _mean_spin(data, duration)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
     reports: dict[str, LaneReport] = {}
@@ -115,11 +115,11 @@ def build_report(
                 # the bias the lane subtracts, as a scale error at the flight's mean spin
                 lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
         reports[name] = lane
-    residual_rate = _window_mean(data.get('/gimbal/imu'), -math.inf, math.inf, absolute=True)
+    residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
     swept = _swept_angle(data, t0)
     for lane in reports.values():
-        lane.rate_error_ppm = _rate_error(data, lanes_window(reports, lane, t0))
-        _interval_budget(lane, data, t0)
+        lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
+        _interval_budget(lane, windows, t0)
         if lane.incomplete:
             _leave_out_final(lane)
     raw = reports.get('raw')
@@ -154,7 +154,7 @@ def build_report(
     for lane in reports.values():
         if _lane_kind(lane, data) == 'kalman_aided':
             lane.bridges = bridged_spans(
-                lane, data, t0, limit=gimbal_gyro_range_dps * DEG,
+                lane, windows, t0, limit=gimbal_gyro_range_dps * DEG,
                 roll_error=series.get(lane.name))
     for lane in reports.values():
         k_cut = _k_short(lane, duration)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,6 +31,7 @@ from rollsf_ros.report.pairing import (
     true_increments,
 )
 from rollsf_ros.report.streams import EARLY_PERIODS
+from rollsf_ros.report.windows import WINDOW_SLACK_S, RateWindows, StampIndex
 from rollsf_ros.topics import ESTIMATOR_INPUTS
 
 if TYPE_CHECKING:
@@ -112,23 +114,21 @@ def _track_direction(odom: TopicData) -> NDArray[np.float64]:
     return track_direction(velocity, odom['position'] - odom['position'][:1])
 
 
-def _true_sf_error(data: dict[str, TopicData]) -> tuple[float, tuple[float, float] | None]:
+def _true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
     """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1, paired by stamp.
 
     Over the `/imu/data` sample intervals that `/truth/imu` covers (the truth interpolated
-    onto their ends), so that streams ending apart do not compare different spans.
+    onto their ends: the flight's pairing, :class:`RateErrors`), so that streams ending
+    apart do not compare different spans.
 
     Returns:
         The SF error (NaN without both streams) and the span it covers (stamps s).
     """
-    meas, true = data.get('/imu/data'), data.get('/truth/imu')
-    if meas is None or true is None or len(meas) < 2 or len(true) < 2:
+    if not rates.usable or not len(rates.paired):
         return math.nan, None
-    iv, swept_true = true_increments(imu_intervals(meas), true)
-    if not len(iv):
-        return math.nan, None
+    iv = rates.paired
     span = (float(iv.start[0]), float(iv.end[-1]))
-    return effective_sf_error(iv.rate * iv.dt, swept_true), span
+    return effective_sf_error(iv.rate * iv.dt, rates.swept), span
 
 
 Segment = tuple[float, float, float, float]
@@ -176,73 +176,93 @@ def lanes_window(
     return segments
 
 
-def _rate_error(
-    data: dict[str, TopicData], window: Segment | list[Segment] | None
-) -> float:
-    """Effective roll-rate error over a window, ppm: Σ(K·ω_x − bias)·dt / ∫ω_true dt − 1.
+class RateErrors:
+    """Effective roll-rate errors over windows of one flight, ppm (:meth:`__call__`).
 
     One function for a lane's last intervals (the K and bias it applied in each,
     :func:`lanes_window`) and for each interval's own estimate on its own interval
-    (`simulated_dk_ppm`, the δK eq. 7 bounds), on the `/imu/data` sample intervals in the
-    window with the truth interpolated onto their ends. NaN without the truth, and where
-    the IMU and the truth together do not cover the window to within ``EARLY_PERIODS``
-    IMU periods at either end (a stream that ended in it).
-
-    Args:
-        data: The bag's topics (`/imu/data`, `/truth/imu`).
-        window: Segments (start, end] in s, each with the K and bias (rad/s) applied there.
-
-    Returns:
-        The rate error, ppm (NaN where it cannot be computed).
+    (`simulated_dk_ppm`, the δK eq. 7 bounds): Σ(K·ω_x − bias)·dt / ∫ω_true dt − 1 on the
+    `/imu/data` sample intervals in the window, with the truth interpolated onto their
+    ends. The intervals are paired with the truth once for the flight (the pairing is
+    interval by interval, so a window's pairs are the ones it would get alone) and each
+    window's found by binary search: the cost is the window's samples, not the flight's.
     """
-    meas, true = data.get('/imu/data'), data.get('/truth/imu')
-    segments = [window] if isinstance(window, tuple) else window
-    if not segments or meas is None or true is None or len(meas) < 2 or len(true) < 2:
-        return math.nan
-    start, end = segments[0][0], segments[-1][1]
-    iv = imu_intervals(meas)
-    inside = iv.select((iv.end > start + 1e-9) & (iv.end <= end + 1e-9))
-    if len(inside) < 2:
-        return math.nan
-    paired, swept = true_increments(inside, true)
-    # Both streams must cover the window to within the stream-completeness tolerance at
-    # either end, or no figure (rather than one over a shorter span, said to be the
-    # window's); samples lost inside it (a burst, even at its start) are left out of both
-    # sums alike, so the ratio stands.
-    slack = (EARLY_PERIODS + 0.5) * float(np.median(inside.dt))
-    t_true = true['stamp']
-    if (len(paired) < 2 or iv.start[0] > start + slack or iv.end[-1] < end - slack
-            or t_true[0] > start + slack or t_true[-1] < end - slack):
-        return math.nan
-    ends = np.array([seg[1] for seg in segments]) + 1e-9
-    which = np.minimum(np.searchsorted(ends, paired.end, side='left'), len(segments) - 1)
-    k = np.array([seg[2] for seg in segments])[which]
-    bias = np.array([seg[3] for seg in segments])[which]
-    return applied_rate_error(k, paired.rate * paired.dt, bias, paired.dt, swept) / PPM
 
+    def __init__(self, data: dict[str, TopicData]) -> None:
+        """Pair the bag's `/imu/data` intervals with `/truth/imu` (NaN figures without)."""
+        meas, true = data.get('/imu/data'), data.get('/truth/imu')
+        self.usable = not (meas is None or true is None or len(meas) < 2 or len(true) < 2)
+        if meas is None or true is None or not self.usable:
+            return
+        iv = imu_intervals(meas)
+        self._first_start, self._last_end = float(iv.start[0]), float(iv.end[-1])
+        self._dt = iv.dt
+        self._ends = StampIndex.of(iv.end)
+        self.paired, self.swept = true_increments(iv, true)
+        self._paired_ends = StampIndex.of(self.paired.end)
+        self._paired_end, self._paired_dt = self.paired.end, self.paired.dt
+        t_true = true['stamp']
+        self._true_span = (float(t_true[0]), float(t_true[-1]))
 
-def _window_mean(
-    td: TopicData | None, start: float, end: float, *, absolute: bool = False
-) -> float:
-    """Mean of angular_velocity.x (|·| if absolute) over the samples stamped in (start, end].
+    def __call__(self, window: Segment | list[Segment] | None) -> float:
+        """The rate error over a window, ppm.
 
-    NaN where the stream does not cover a finite window to within ``EARLY_PERIODS`` of its
-    own periods at either end (it started late or stopped in it): a mean over part of the
-    window would be given as the window's.
-    """
-    if td is None or len(td) < 2:
-        return math.nan
-    t = td['stamp']
-    if math.isfinite(start) and math.isfinite(end):
-        slack = (EARLY_PERIODS + 1.0) * float(np.median(np.diff(t)))
-        if t[0] > start + slack or t[-1] < end - slack:
+        NaN without the truth, and where the IMU and the truth together do not cover the
+        window to within ``EARLY_PERIODS`` IMU periods at either end (a stream that ended
+        in it).
+
+        Args:
+            window: Segments (start, end] in s, each with the K and bias (rad/s) applied
+                there.
+
+        Returns:
+            The rate error, ppm (NaN where it cannot be computed).
+        """
+        segments = [window] if isinstance(window, tuple) else window
+        if not segments or not self.usable:
             return math.nan
-    inside = (t > start + 1e-9) & (t <= end + 1e-9)
-    w = td['angular_velocity'][inside, 0]
-    w = w[np.isfinite(w)]
-    if not w.size:
-        return math.nan
-    return float(np.mean(np.abs(w) if absolute else w))
+        start, end = segments[0][0], segments[-1][1]
+        inside = self._ends.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)
+        dt_inside = self._dt[inside]
+        if len(dt_inside) < 2:
+            return math.nan
+        pairs = self._paired_ends.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)
+        paired_end, dt = self._paired_end[pairs], self._paired_dt[pairs]
+        # Both streams must cover the window to within the stream-completeness tolerance at
+        # either end, or no figure (rather than one over a shorter span, said to be the
+        # window's); samples lost inside it (a burst, even at its start) are left out of
+        # both sums alike, so the ratio stands.
+        slack = (EARLY_PERIODS + 0.5) * float(np.median(dt_inside))
+        if (len(dt) < 2 or self._first_start > start + slack or self._last_end < end - slack
+                or self._true_span[0] > start + slack or self._true_span[1] < end - slack):
+            return math.nan
+        ends = np.array([seg[1] for seg in segments]) + WINDOW_SLACK_S
+        which = np.minimum(np.searchsorted(ends, paired_end, side='left'), len(segments) - 1)
+        k = np.array([seg[2] for seg in segments])[which]
+        bias = np.array([seg[3] for seg in segments])[which]
+        rate = self.paired.rate[pairs]
+        return applied_rate_error(k, rate * dt, bias, dt, self.swept[pairs]) / PPM
+
+
+@dataclass(frozen=True)
+class FlightWindows:
+    """The flight's streams indexed once, for the figures over each interval and span.
+
+    Attributes:
+        imu: `/imu/data`'s roll rate.
+        gimbal: `/gimbal/imu`'s (the platform MEMS) rate.
+        rate_error: The rate errors against the truth.
+    """
+
+    imu: RateWindows
+    gimbal: RateWindows
+    rate_error: RateErrors
+
+    @classmethod
+    def of(cls, data: dict[str, TopicData]) -> FlightWindows:
+        """Index a bag's topics."""
+        return cls(RateWindows(data.get('/imu/data')), RateWindows(data.get('/gimbal/imu')),
+                   RateErrors(data))
 
 
 def _swept_angle(

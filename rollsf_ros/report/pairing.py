@@ -40,6 +40,7 @@ from rollsf_ros.estimation.alignment import (
     platform_angle_steps,
     sins_roll_at,
 )
+from rollsf_ros.estimation.intervals import GAP_FACTOR
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -107,7 +108,10 @@ def imu_intervals(imu: TopicData) -> Intervals:
     steps = np.diff(ns)
     period = max(int(np.median(steps)), 1)  # ≥ 1 ns: mostly repeated stamps, no division by 0
     own = np.concatenate(([period], steps))
-    missing = np.array([lost_samples(s, period) for s in own.tolist()], dtype=np.int64)
+    missing = np.zeros(len(own), dtype=np.int64)
+    # lost_samples itself on the few steps that can be gaps (its rounding, not a copy of it)
+    where = np.flatnonzero(own > GAP_FACTOR * period * (1.0 - 1e-9))
+    missing[where] = [lost_samples(s, period) for s in own[where].tolist()]
     gap = missing > 0
     length = np.where(gap, period, own)
     return Intervals(ns - length, ns, imu['angular_velocity'][:, 0], gap, missing)

@@ -1,5 +1,11 @@
 """report.json and the PNG plots written next to a bag.
 
+Every time series is drawn decimated to at most ``PLOT_POINTS`` points (:func:`_decimated`:
+each bucket's minimum and maximum, in time order, so spikes, saturation and the envelope
+stay visible): a one-hour flight's 3.6 M IMU intervals are drawn as 20 000 points, the
+same picture at the plots' resolution (880 px wide). The per-interval correction plot is
+not decimated (one point per interval).
+
 Lanes often coincide (every lane is the raw one until its first correction), so each is
 drawn in its own style: line style, width (the first widest, drawn underneath) and
 markers at staggered samples, so that a line on top never hides one below it.
@@ -60,7 +66,8 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         series = report.roll_error_series
         for style, (name, (t, err)) in zip(_styles(len(series)), series.items(), strict=True):
-            ax.semilogy(t, np.maximum(np.abs(err), 1e-6), label=name, **style)
+            tp, yp = _decimated(*_floats(t, np.maximum(np.abs(err), 1e-6)), PLOT_POINTS)
+            ax.semilogy(tp, yp, label=name, **style)
         ax.set_xlabel('flight time, s')
         ax.set_ylabel('|roll error|, °')
         ax.set_title('Roll error per lane (against the truth)')
@@ -84,7 +91,7 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         series = report.sins_minus_gs_series
         for style, (name, (t, diff)) in zip(_styles(len(series)), series.items(), strict=True):
             label = 'raw roll gyro (open loop)' if name == 'imu' else f'lane {name}'
-            ax.plot(t, diff, label=label, **style)
+            ax.plot(*_decimated(*_floats(t, diff), PLOT_POINTS), label=label, **style)
         for i, span in enumerate(report.saturation.get('spans', [])):
             ax.axvspan(
                 span['t_start_s'],
@@ -143,8 +150,10 @@ def _residual_rate(
                 lw=1,
                 label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
             )
-        for i, (a, b) in enumerate(_spans(np.abs(rate) >= limit)):
-            ax.axvspan(t[a], t[b], color='r', alpha=0.15, label='saturated' if i == 0 else None)
+        spans = _merged([(t[a], t[b]) for a, b in _spans(np.abs(rate) >= limit)],
+                        (t[-1] - t[0]) / PLOT_SPANS)
+        for i, (a, b) in enumerate(spans):
+            ax.axvspan(a, b, color='r', alpha=0.15, label='saturated' if i == 0 else None)
         where = 'saturated' if peak >= limit else 'near its range'
     else:
         where = f'{100 * peak / limit:.2g} % of its ±{limit:g} °/s range'
@@ -153,25 +162,50 @@ def _residual_rate(
     ax.set_title(f'Platform MEMS rate ω_n (measured): max {peak:.3g} °/s, {where}')
 
 
-PLOT_POINTS = 200_000
+PLOT_POINTS = 20_000
 """Above this many samples a series is decimated for plotting (min/max per bucket)."""
+
+
+def _floats(t: Any, y: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    return np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
 
 
 def _decimated(
     t: NDArray[np.float64], y: NDArray[np.float64], points: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """At most ``points`` samples: each bucket's min and max (peaks and saturation stay)."""
+    """At most ``points`` samples: each bucket's min and max, in time order.
+
+    Peaks and saturation stay; NaN samples are ignored in a bucket (a bucket of NaN only
+    stays NaN: a gap in the line). The samples after the last whole bucket are kept.
+    """
     if len(t) <= points:
         return t, y
     size = -(-2 * len(t) // points)  # two samples per bucket
     n = len(t) // size * size
     tb, yb = t[:n].reshape(-1, size), y[:n].reshape(-1, size)
-    lo, hi = np.nanargmin(yb, axis=1), np.nanargmax(yb, axis=1)
+    nan = np.isnan(yb)
+    lo = np.argmin(np.where(nan, np.inf, yb), axis=1)
+    hi = np.argmax(np.where(nan, -np.inf, yb), axis=1)
     rows = np.arange(len(tb))
     first, second = np.minimum(lo, hi), np.maximum(lo, hi)
     tt = np.column_stack((tb[rows, first], tb[rows, second])).ravel()
     yy = np.column_stack((yb[rows, first], yb[rows, second])).ravel()
     return np.concatenate((tt, t[n:])), np.concatenate((yy, y[n:]))
+
+
+PLOT_SPANS = 2000
+"""Saturated spans closer than 1/PLOT_SPANS of the flight are shaded as one (< a pixel)."""
+
+
+def _merged(spans: list[tuple[float, float]], gap: float) -> list[tuple[float, float]]:
+    """Time spans (in order) joined where they are less than ``gap`` apart."""
+    out: list[tuple[float, float]] = []
+    for a, b in spans:
+        if out and a - out[-1][1] < gap:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
 
 
 def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:

@@ -1,0 +1,235 @@
+#!/usr/bin/env python3
+"""How `rollsf run`, `report` and `replay` grow with the flight, and a Monte Carlo flight's cost.
+
+For each flight duration (default 60, 300 and 900 s) it runs, each in a subprocess of its
+own, ``rollsf run --duration D`` (the graph, its bag and its report), ``rollsf report`` of
+that bag and ``rollsf replay`` of it, and prints each one's wall time (measured here, from
+start to exit) and peak RSS (the child's own ``ru_maxrss`` from ``os.wait4``, its children
+included). Then, from the figures of this one run:
+
+- the growth of each job's wall time with the start-up removed,
+  (t₃ − t₂) / (t₂ − t₁) for the three durations d₁ < d₂ < d₃, against the target
+  1.1 × (d₃ − d₂) / (d₂ − d₁) (2.75 for 60/300/900 s: 10 % over linear), and the exponent p
+  of t = c + a·dᵖ through the three points (1: linear, 2: quadratic);
+- the report's share of `run` (from the moment `run` prints ``recorded ...``, the end of the
+  flight and its bag, to its exit);
+- each job's peak RSS per added flight second, and the peak it would reach at 3600 s,
+  extrapolated linearly from the two longest flights, against the target (≤ the peak at the
+  shortest flight + 100 MB, and ≤ 700 MB);
+- the Monte Carlo's cost per flight, ``rollsf montecarlo --workers 1`` (flights in the
+  process itself) at two campaign sizes, (t_b − t_a) / (b − a), after one untimed flight
+  (numba's compilation or cache load), and its peak RSS (what one worker holds, the
+  parent's share included).
+
+A measurement, not a test: PASS/FAIL is printed and the exit status is 0 either way; 1 only
+when a job failed (its figures would not be valid).
+
+Usage::
+
+    python benchmarks/bench_scale.py [--durations 60,300,900] [--mc-flights 2,6]
+        [--mc-duration 60] [--keep DIR] [--jobs run,report,replay] [--bags DIR]
+        [--no-montecarlo]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, '-m', 'rollsf_ros.cli']
+JOBS = ('run', 'report', 'replay')
+GROWTH_SLACK = 1.1
+"""The growth target: 10 % over what a linear cost gives."""
+RSS_TARGET_S = 3600.0
+RSS_OVER_SHORTEST_MB = 100.0
+RSS_CEILING_MB = 700.0
+
+
+@dataclass(frozen=True)
+class Measure:
+    """One child process: wall time s, peak RSS MB, its output lines with their times."""
+
+    wall: float
+    rss_mb: float
+    lines: list[tuple[float, str]]
+
+
+def measure(args: list[str]) -> Measure:
+    """Run ``rollsf <args>`` in a child process and measure it.
+
+    Raises:
+        SystemExit: The child failed (its output is printed).
+    """
+    env = {**os.environ, 'PYTHONPATH': str(ROOT)}
+    start = time.perf_counter()
+    proc = subprocess.Popen(
+        [*CLI, *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert proc.stdout is not None
+    lines = [(time.perf_counter() - start, line) for line in proc.stdout]
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        sys.stdout.write(''.join(line for _, line in lines[-30:]))
+        print(f'rollsf {" ".join(args)}: exit {code}: no valid measurement')
+        raise SystemExit(1)
+    return Measure(wall, usage.ru_maxrss / 1024.0, lines)
+
+
+def report_share(run: Measure) -> float:
+    """Seconds from the line `run` prints when its bag is closed to its exit (NaN: none)."""
+    at = next((t for t, line in run.lines if line.startswith('recorded ')), math.nan)
+    return run.wall - at
+
+
+def exponent(d: tuple[float, float, float], t: tuple[float, float, float]) -> float:
+    """p of t = c + a·dᵖ through three points (NaN where none fits in 0.05..5)."""
+    if not t[1] - t[0] > 0 or not t[2] - t[1] > 0:
+        return math.nan
+    ratio = (t[2] - t[1]) / (t[1] - t[0])
+
+    def through(p: float) -> float:
+        return float((d[2] ** p - d[1] ** p) / (d[1] ** p - d[0] ** p))
+
+    lo, hi = 0.05, 5.0
+    if not through(lo) <= ratio <= through(hi):
+        return math.nan
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if through(mid) < ratio else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def verdict(ok: bool) -> str:
+    return 'PASS' if ok else 'FAIL'
+
+
+def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
+            bags: Path | None) -> dict[str, dict[float, Measure]]:
+    """Run, report and replay each duration; print one row each as it completes.
+
+    With ``bags`` the flights are not flown: ``bags/run_<D>`` (a ``--keep`` folder of an
+    earlier run) are reported and replayed.
+    """
+    out: dict[str, dict[float, Measure]] = {job: {} for job in jobs}
+    print(f'{"job":8}{"flight s":>10}{"wall s":>10}{"peak RSS MB":>13}')
+    for d in durations:
+        bag = (bags or scratch) / f'run_{d:g}'
+        commands = {
+            'run': ['run', '--duration', f'{d:g}', '--out', str(bag), '--no-progress'],
+            'report': ['report', str(bag), '--out', str(scratch / f'report_{d:g}')],
+            'replay': ['replay', str(bag), '--out', str(scratch / f'replay_{d:g}'),
+                       '--no-progress'],
+        }
+        for job in jobs:
+            m = out[job][d] = measure(commands[job])
+            print(f'{job:8}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}', flush=True)
+    return out
+
+
+def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) -> None:
+    """The wall-time growth of each job (three durations) and its RSS per flight second."""
+    jobs = [job for job in JOBS if job in measured]
+    if len(durations) >= 3:
+        d = (durations[-3], durations[-2], durations[-1])
+        target = GROWTH_SLACK * (d[2] - d[1]) / (d[1] - d[0])
+        print(f'wall-time growth, start-up removed: (t{d[2]:g} − t{d[1]:g}) / '
+              f'(t{d[1]:g} − t{d[0]:g}); target ≤ {target:.2f} ({GROWTH_SLACK:g} × linear)')
+        for job in jobs:
+            t = (measured[job][d[0]].wall, measured[job][d[1]].wall, measured[job][d[2]].wall)
+            if not (t[1] > t[0] and t[2] > t[1]):
+                print(f'  {job:8}   no figure: the wall times {t[0]:.1f}, {t[1]:.1f}, '
+                      f'{t[2]:.1f} s do not grow (start-up and load swamp the flight)')
+                continue
+            ratio = (t[2] - t[1]) / (t[1] - t[0])
+            p = exponent(d, t)
+            print(f'  {job:8}{ratio:8.2f}  exponent p = {p:.2f}  {verdict(ratio <= target)}')
+    for flight in durations if 'run' in measured else ():
+        run = measured['run'][flight]
+        share = report_share(run)
+        print(f'report inside run at {flight:g} s: {share:.1f} s of {run.wall:.1f} s '
+              f'({100 * share / run.wall:.0f} %)')
+    if len(durations) < 2:
+        return
+    a, b = durations[-2], durations[-1]
+    print(f'peak RSS: MB per flight second ({a:g} → {b:g} s) and at {RSS_TARGET_S:g} s '
+          f'extrapolated linearly; target ≤ peak at {durations[0]:g} s + '
+          f'{RSS_OVER_SHORTEST_MB:g} MB and ≤ {RSS_CEILING_MB:g} MB')
+    for job in jobs:
+        slope = (measured[job][b].rss_mb - measured[job][a].rss_mb) / (b - a)
+        at = measured[job][b].rss_mb + slope * (RSS_TARGET_S - b)
+        limit = min(measured[job][durations[0]].rss_mb + RSS_OVER_SHORTEST_MB, RSS_CEILING_MB)
+        print(f'  {job:8}{slope:8.3f} MB/s  {at:8.0f} MB at {RSS_TARGET_S:g} s '
+              f'(limit {limit:.0f} MB)  {verdict(at <= limit)}')
+
+
+def montecarlo(sizes: tuple[int, int], duration: float, scratch: Path) -> None:
+    """A flight's cost and memory in a Monte Carlo campaign (flown in one process)."""
+    # One flight untimed first: numba compiles (or loads its cache) in the first process.
+    measure(['montecarlo', '--seeds', '1', '--workers', '1', '--duration', f'{duration:g}',
+             '--out', str(scratch / 'mc_warmup'), '--no-progress'])
+    walls = []
+    rss = 0.0
+    for n in sizes:
+        m = measure(['montecarlo', '--seeds', f'1..{n}', '--sf-mode', 'fixed', '--workers', '1',
+                     '--duration', f'{duration:g}', '--out', str(scratch / f'mc_{n}'),
+                     '--no-progress'])
+        walls.append(m.wall)
+        rss = max(rss, m.rss_mb)
+        print(f'montecarlo {n} flights of {duration:g} s (--workers 1): {m.wall:.1f} s wall, '
+              f'{m.rss_mb:.0f} MB peak RSS', flush=True)
+    per = (walls[1] - walls[0]) / (sizes[1] - sizes[0])
+    cost = f'{per:.2f} s' if per > 0 else 'not measurable (start-up and load swamp it)'
+    print(f'montecarlo: {cost} per {duration:g} s flight ({sizes[1]} − {sizes[0]} flights); '
+          f'a worker holds ≤ {rss:.0f} MB (peak RSS of one process flying them itself)')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--durations', default='60,300,900',
+                        help='flight durations, s, comma-separated (default 60,300,900)')
+    parser.add_argument('--mc-flights', default='2,6',
+                        help='two Monte Carlo campaign sizes (default 2,6)')
+    parser.add_argument('--mc-duration', type=float, default=60.0,
+                        help='Monte Carlo flight duration, s (default 60)')
+    parser.add_argument('--keep', type=Path, default=None,
+                        help='keep the bags and reports in this (new) folder')
+    parser.add_argument('--jobs', default=','.join(JOBS),
+                        help='of run,report,replay (default all three)')
+    parser.add_argument('--bags', type=Path, default=None,
+                        help='report and replay the bags run_<D> of this folder (an earlier '
+                        '--keep) instead of flying them')
+    parser.add_argument('--no-montecarlo', action='store_true',
+                        help='leave the Monte Carlo out')
+    args = parser.parse_args()
+    durations = sorted(float(x) for x in args.durations.split(','))
+    sizes = sorted(int(x) for x in args.mc_flights.split(','))
+    if len(sizes) != 2 or sizes[0] == sizes[1]:
+        parser.error('--mc-flights: two different campaign sizes, e.g. 2,6')
+    jobs = tuple(j for j in JOBS if j in args.jobs.split(','))
+    if not jobs or (args.bags is not None and 'run' in jobs):
+        parser.error('--jobs: some of run,report,replay (not run with --bags)')
+    print(f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the start')
+    with tempfile.TemporaryDirectory(prefix='bench_scale_') as tmp:
+        scratch = args.keep or Path(tmp)
+        scratch.mkdir(parents=True, exist_ok=True)
+        if not args.no_montecarlo:
+            montecarlo((sizes[0], sizes[1]), args.mc_duration, scratch)
+        measured = flights(durations, scratch, jobs, args.bags)
+        growth(durations, measured)
+    print(f'load average {os.getloadavg()[0]:.1f} at the end')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

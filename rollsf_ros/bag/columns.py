@@ -1,0 +1,266 @@
+"""A bag's topics as numpy columns, built chunk by chunk as its storage is read.
+
+:func:`~rollsf_ros.bag.reader.read_bag` hands each chunk's messages to a
+:class:`ColumnReader`, which decodes them topic by topic (:func:`.cdr.decode_columns`) into
+columns allocated once for the topic's message count (from the summary's statistics; grown
+where a file has none): what is held is the decoded columns and the chunk being read, never
+every message's bytes. Decoding is message by message, so the columns equal those of the
+whole topic decoded at once; at the end each topic is put in log-time order (stable: file
+order within a log time), as the messages of the whole bag sorted by log time would be.
+"""
+
+from __future__ import annotations
+
+import functools
+import struct
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+
+from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
+from rollsf_ros.bag.errors import BagError, one_line
+from rollsf_ros.bag.typestore import jazzy_typestore
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from numpy.typing import NDArray
+    from rosbags.typesys.store import Typestore
+
+    from rollsf_ros.bag.storage import Storage
+
+__all__ = ['ColumnReader', 'TopicData']
+
+_DECODE_ERRORS = (SerdeError, TypesysError, ValueError, KeyError, struct.error)
+
+
+@dataclass(frozen=True)
+class TopicData:
+    """One topic of a bag as arrays, N = message count.
+
+    Attributes:
+        topic: Topic name.
+        msgtype: ROS 2 type name.
+        log_time_ns: Log (receive) time of every message, ns, shape (N,), in bag order.
+        arrays: Decoded fields; times in s (float64) with an exact ``*_ns`` int64 twin,
+            quaternions ``[w, x, y, z]``:
+
+            - ``sensor_msgs/msg/Imu``: ``stamp``, ``orientation`` (N,4),
+              ``angular_velocity`` (N,3), ``linear_acceleration`` (N,3).
+            - ``std_msgs/msg/Float64``: ``data``.
+            - ``sensor_msgs/msg/JointState``: ``stamp``, ``position``, ``velocity`` of
+              the first joint (NaN where a message has none).
+            - ``nav_msgs/msg/Odometry``: ``stamp``, ``position`` (N,3), ``orientation``
+              (N,4), ``linear_velocity`` (N,3), ``angular_velocity`` (N,3) (the twist,
+              in the child frame).
+            - ``rosgraph_msgs/msg/Clock``: ``clock``.
+        messages: For other types (e.g. ``diagnostic_msgs/msg/DiagnosticArray``): every
+            message as a dict of its fields, nested messages as dicts.
+        skipped: Messages left out, by fault: of their times (``allow_partial``, see
+            :class:`~rollsf_ros.bag.screen.TimeScreen`) or ``nonfinite`` samples.
+    """
+
+    topic: str
+    msgtype: str
+    log_time_ns: NDArray[np.int64]
+    arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
+    messages: list[dict[str, Any]] = field(default_factory=list)
+    skipped: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def log_time(self) -> NDArray[np.float64]:
+        """Log time in s."""
+        return (self.log_time_ns * 1e-9).astype(np.float64)
+
+    def __len__(self) -> int:
+        return int(self.log_time_ns.shape[0])
+
+    def __getitem__(self, key: str) -> NDArray[Any]:
+        return self.arrays[key]
+
+
+
+class _Deserializer:
+    """``(cdr, msgtype) -> message`` with the bag's own ros2msg schemas (Jazzy's otherwise).
+
+    The typestore is built on the first call only: the column decoder rarely needs it.
+    """
+
+    def __init__(self, schemas: tuple[tuple[str, str, bytes], ...]) -> None:
+        self._schemas = schemas
+
+    def __call__(self, raw: bytes, msgtype: str) -> Any:
+        return _typestore(self._schemas).deserialize_cdr(raw, msgtype)
+
+
+@functools.lru_cache(maxsize=8)
+def _typestore(schemas: tuple[tuple[str, str, bytes], ...]) -> Typestore:
+    """A typestore of the bag's embedded ros2msg schemas (Jazzy's when it embeds none)."""
+    types: dict[str, Any] = {}
+    for name, encoding, text in schemas:
+        if encoding != 'ros2msg' or not text:
+            return jazzy_typestore()
+        try:
+            types.update(get_types_from_msg(text.decode(), name))
+        except (TypesysError, UnicodeDecodeError) as err:
+            msg = f'the schema of {name} embedded in the bag does not parse: {one_line(err)}'
+            raise ValueError(msg) from err
+    if not types:
+        return jazzy_typestore()
+    store = get_typestore(Stores.EMPTY)
+    store.register(types)
+    return store
+
+
+
+
+class _Columns:
+    """One topic's decoded columns and log times, filled chunk by chunk.
+
+    Allocated on the first chunk for the topic's expected count (grown, by doubling, past
+    it); ``filled`` rows are valid.
+    """
+
+    def __init__(self, msgtype: str, expected: int) -> None:
+        self.msgtype = msgtype
+        self.expected = expected
+        self.filled = 0
+        self.log_ns = np.empty(0, dtype=np.int64)
+        self.arrays: dict[str, NDArray[Any]] = {}
+        self.messages: list[dict[str, Any]] = []
+        self.error: Exception | None = None
+
+    def _reserve(self, n: int) -> None:
+        """Room for n more rows."""
+        need = self.filled + n
+        if need <= len(self.log_ns):
+            return
+        held = len(self.log_ns)
+        size = max(need, 2 * held if held else self.expected)
+        for name, old in [('', self.log_ns), *self.arrays.items()]:
+            new = np.empty((size, *old.shape[1:]), dtype=old.dtype)
+            new[: self.filled] = old[: self.filled]
+            if name:
+                self.arrays[name] = new
+            else:
+                self.log_ns = new
+
+    def add(self, log_ns: list[int], arrays: dict[str, NDArray[Any]] | None,
+            messages: list[dict[str, Any]]) -> None:
+        """Append one chunk's rows (decoded ``arrays``, or ``messages`` for other types)."""
+        n = len(log_ns)
+        if arrays is not None:
+            if not self.arrays:
+                self.arrays = {k: np.empty((0, *a.shape[1:]), a.dtype) for k, a in arrays.items()}
+            elif arrays.keys() != self.arrays.keys():
+                msg = f'fields {sorted(arrays)} differ from {sorted(self.arrays)}'
+                raise ValueError(msg)
+        self._reserve(n)
+        rows = slice(self.filled, self.filled + n)
+        self.log_ns[rows] = log_ns
+        for name, values in (arrays or {}).items():
+            self.arrays[name][rows] = values
+        self.messages += messages
+        self.filled += n
+
+    def topic_data(self, topic: str) -> TopicData:
+        """The topic's columns in log-time order."""
+        log_ns = self.log_ns[: self.filled]
+        arrays = {k: v[: self.filled] for k, v in self.arrays.items()}
+        messages = self.messages
+        if self.filled > 1 and not bool(np.all(log_ns[1:] >= log_ns[:-1])):
+            order = np.argsort(log_ns, kind='stable')
+            log_ns, arrays = log_ns[order], {k: v[order] for k, v in arrays.items()}
+            messages = [messages[i] for i in order] if messages else messages
+        if not self.filled and self.msgtype in DECODED_TYPES:
+            arrays = empty_arrays(self.msgtype)
+        return TopicData(topic, self.msgtype, log_ns, arrays, messages)
+
+
+class ColumnReader:
+    """Decodes each chunk's messages into per-topic columns (the sink of a bag read).
+
+    A topic that does not decode keeps its first error, raised by :meth:`finish` only if
+    the topic is selected (after the read's own checks, as a whole-bag decode would).
+    """
+
+    def __init__(self, rename: dict[str, str]) -> None:
+        """Read under the names ``rename`` gives (recorded topic -> new name)."""
+        self._rename = rename
+        self._topics: dict[str, _Columns] = {}
+
+    def __call__(self, storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+        """Decode one chunk's messages (``(channel_id, log_time_ns, cdr)``, file order)."""
+        by_topic: dict[str, tuple[str, list[int], list[bytes]]] = {}
+        # Per channel: its topic's lists in this chunk (None: not read). A topic's
+        # channels share them, so its messages stay in file order.
+        lists: dict[int, tuple[list[int], list[bytes]] | None] = {}
+        for channel_id, log_ns, data in chunk:
+            try:
+                entry = lists[channel_id]
+            except KeyError:
+                entry = lists[channel_id] = self._lists(storage, channel_id, by_topic)
+            if entry is not None:
+                entry[0].append(log_ns)
+                entry[1].append(data)
+        for topic, (msgtype, log, raws) in by_topic.items():
+            columns = self._topics.get(topic)
+            if columns is None:
+                expected = sum(n for c, n in storage.channel_counts.items()
+                               if c in storage.channels
+                               and self._rename.get(storage.channels[c].topic,
+                                                    storage.channels[c].topic) == topic)
+                columns = self._topics[topic] = _Columns(msgtype, expected)
+            if columns.error is not None or columns.msgtype != msgtype:
+                continue
+            deserialize = _Deserializer(_schemas(storage, self._types()))
+            try:
+                if msgtype in DECODED_TYPES:
+                    columns.add(log, decode_columns(msgtype, raws, deserialize), [])
+                else:
+                    columns.add(log, None, [to_builtin(deserialize(r, msgtype)) for r in raws])
+            except _DECODE_ERRORS as err:
+                columns.error = err
+
+    def _lists(
+        self, storage: Storage, channel_id: int,
+        by_topic: dict[str, tuple[str, list[int], list[bytes]]],
+    ) -> tuple[list[int], list[bytes]] | None:
+        """Where a channel's messages of this chunk go (None: nowhere)."""
+        channel = storage.channels[channel_id]
+        if not channel.schema_name:
+            return None  # not a ROS 2 message this reader can type
+        topic = self._rename.get(channel.topic, channel.topic)
+        entry = by_topic.setdefault(topic, (channel.schema_name, [], []))
+        if entry[0] != channel.schema_name:
+            return None  # a second type on the topic is the read's error
+        return entry[1], entry[2]
+
+    def _types(self) -> set[str]:
+        return {c.msgtype for c in self._topics.values()}
+
+    def finish(self, path: Path, types: dict[str, str]) -> dict[str, TopicData]:
+        """``{topic: TopicData}`` of the bag's selected topics (topic -> type), in order.
+
+        Raises:
+            BagError: A selected topic does not decode (the message names it).
+        """
+        result: dict[str, TopicData] = {}
+        for topic, msgtype in types.items():
+            columns = self._topics.pop(topic, None) or _Columns(msgtype, 0)
+            if columns.error is not None:
+                err = columns.error
+                msg = f'{path}: cannot decode {topic} ({msgtype}): {one_line(err)}'
+                raise BagError(msg) from err
+            result[topic] = columns.topic_data(topic)
+        return result
+
+
+def _schemas(storage: Storage, types: set[str]) -> tuple[tuple[str, str, bytes], ...]:
+    """(name, encoding, text) of the storage's schemas of the given types, sorted."""
+    found = {c.schema_name: (c.schema_encoding, c.schema)
+             for c in storage.channels.values() if c.schema_name in types}
+    return tuple(sorted((k, *v) for k, v in found.items()))
