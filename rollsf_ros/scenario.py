@@ -28,7 +28,7 @@ from rollsf_ros.models.gimbal import (
 )
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
+from rollsf_ros.models.profiles import FlightProfile, Truth, TruthStream, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
@@ -124,31 +124,139 @@ class Vehicle:
         return out
 
 
+CHUNK_S = 1.0
+"""Flight seconds generated at a time (the simulators and the offline chain alike): the
+truth, the IMU's noise and the losses are drawn window by window, each process carrying its
+state across, so any windows give the numbers of one window over the flight, bit for bit."""
+
+
+class VehicleSimulation:
+    """The flight and its IMU, generated as they are flown: the next rows on each call.
+
+    Args:
+        imu: imu_simulator's parameters.
+
+    Raises:
+        ValueError: A parameter the models reject (named in the message).
+    """
+
+    def __init__(self, imu: dict[str, Any]) -> None:
+        self.params = imu
+        self.truth = TruthStream(flight_profile(imu))
+        self.config = imu_config(imu)
+        self.dt = self.truth.dt
+        self.model = imu_model.ImuModel(self.config, np.random.default_rng(imu['seed']),
+                                        self.dt)
+        self.rows_total = self.truth.rows_total
+        self.chunk_rows = max(1, round(CHUNK_S / self.dt))
+        self.next_row = 0
+
+    @property
+    def finished(self) -> bool:
+        """Whether every row has been generated."""
+        return self.next_row >= self.rows_total
+
+    def check_range(self) -> None:
+        """The IMU's ranges checked against the whole flight, before it is flown.
+
+        One pass over the true increments, window by window: what
+        :meth:`ImuConfig.check_truth` says of the whole record.
+
+        Raises:
+            ValueError: The IMU cannot measure this flight (the message says what to set).
+        """
+        most = np.zeros(6)
+        for start in range(0, self.rows_total, self.chunk_rows):
+            inc = self.truth.increments(start, min(start + self.chunk_rows, self.rows_total))
+            np.maximum(most, np.max(np.abs(inc), axis=0), out=most)
+        try:
+            self.config.check_measurement_range(max_rate=most[:3] / self.dt,
+                                                max_specific_force=most[3:] / self.dt)
+        except ValueError as err:
+            raise _cannot_measure(self.params, err) from err
+
+    def check_truth(self, truth: Truth) -> None:
+        """The IMU's ranges checked against a truth record of this flight.
+
+        Raises:
+            ValueError: The IMU cannot measure it (the message says what to set).
+        """
+        try:
+            self.config.check_truth(truth.delta_theta, truth.delta_v, truth.dt)
+        except ValueError as err:
+            raise _cannot_measure(self.params, err) from err
+
+    def advance(self, count: int | None = None) -> Vehicle:
+        """The next ``count`` rows (default ``chunk_rows``; fewer at the end of the flight).
+
+        Raises:
+            ValueError: Every row has been generated.
+        """
+        if self.finished:
+            msg = 'the flight is over: every row has been generated'
+            raise ValueError(msg)
+        start = self.next_row
+        stop = min(start + (self.chunk_rows if count is None else count), self.rows_total)
+        self.next_row = stop
+        truth = self.truth.rows(start, stop)
+        if self.params['imu_sample_kind'] == 'instantaneous':
+            # the error model on the rate and specific force at each stamp (times dt)
+            rate, force = truth.omega_b * truth.dt, truth.specific_force_b * truth.dt
+            if start == 0:
+                rate[0] = force[0] = 0.0
+            measured = self.model.measure(rate, force)
+        else:
+            measured = self.model.measure(truth.delta_theta, truth.delta_v)
+        return Vehicle(truth=truth, measured=measured, imu=self.model,
+                       velocity_body=quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n))
+
+
 def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
     """Truth and IMU measurement of a whole flight, from imu_simulator's parameters.
+
+    Generated window by window (:class:`VehicleSimulation`, as the node does), joined.
 
     Raises:
         ValueError: A parameter the models reject (named in the message), or an IMU range
             that cannot hold the flight.
     """
-    truth = make_truth(flight_profile(imu))
-    config = imu_config(imu)
-    try:
-        config.check_truth(truth.delta_theta, truth.delta_v, truth.dt)
-    except ValueError as err:
-        msg = (f'the {imu["imu_model"]} IMU cannot measure this flight (spin_rate_dps '
-               f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
-        raise ValueError(msg) from err
-    model = imu_model.ImuModel(config, np.random.default_rng(imu['seed']), truth.dt)
-    if imu['imu_sample_kind'] == 'instantaneous':
-        # the error model on the rate and specific force at each stamp (times dt)
-        zero = np.zeros((1, 3))
-        measured = model.measure(np.vstack((zero, truth.omega_b[1:] * truth.dt)),
-                                 np.vstack((zero, truth.specific_force_b[1:] * truth.dt)))
-    else:
-        measured = model.measure(truth.delta_theta, truth.delta_v)
-    return Vehicle(truth=truth, measured=measured, imu=model,
-                   velocity_body=quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n))
+    sim = VehicleSimulation(imu)
+    parts = []
+    while not sim.finished:
+        parts.append(sim.advance())
+    vehicle = join_vehicle(parts)
+    sim.check_truth(vehicle.truth)
+    return vehicle
+
+
+def _cannot_measure(imu: dict[str, Any], err: ValueError) -> ValueError:
+    msg = (f'the {imu["imu_model"]} IMU cannot measure this flight (spin_rate_dps '
+           f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
+    return ValueError(msg)
+
+
+def join_vehicle(parts: list[Vehicle]) -> Vehicle:
+    """Consecutive windows of one flight as one."""
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0].truth
+
+    def rows(get: Any) -> Any:
+        return np.concatenate([get(p) for p in parts])
+
+    truth = replace(first, **{name: rows(lambda p, name=name: getattr(p.truth, name))
+                              for name in TRUTH_ROWS})
+    m = parts[0].measured
+    measured = type(m)(*(rows(lambda p, name=name: getattr(p.measured, name))
+                         for name in ('delta_theta', 'delta_v', 'gyro_saturated',
+                                      'accel_saturated')))
+    return Vehicle(truth=truth, measured=measured, imu=parts[0].imu,
+                   velocity_body=rows(lambda p: p.velocity_body))
+
+
+TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
+              'delta_theta', 'delta_v', 'lateral_accel')
+"""The per-row fields of a :class:`Truth`."""
 
 
 def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
@@ -203,9 +311,14 @@ def imu_timing(imu: dict[str, Any]) -> StreamTiming:
                         burst_duration_s=imu['burst_duration_s'])
 
 
+def imu_clock(imu: dict[str, Any]) -> StreamClock:
+    """The losses of /imu/data, drawn as the grid advances (any batches: the same)."""
+    return StreamClock(imu_timing(imu), imu['seed'], 0)
+
+
 def imu_schedule(imu: dict[str, Any], grid_ns: NDArray[np.int64]) -> Schedule:
     """Which IMU samples of the grid reach the graph."""
-    return StreamClock(imu_timing(imu), imu['seed'], 0).take(grid_ns)
+    return imu_clock(imu).take(grid_ns)
 
 
 def gimbal_timing(gimbal: dict[str, Any], rate_hz: float) -> StreamTiming:

@@ -90,9 +90,10 @@ class GimbalSensors:
         a = np.concatenate(([a_last], alpha))
         dt_s = np.diff(t) * 1e-9
         # cumulative measured platform angle, and cumulative time spent saturated: both
-        # piecewise linear between grid points, so any window's share is an interpolation
-        m = np.concatenate(([m_last], m_last + np.cumsum(rate * dt_s)))
-        s = np.concatenate(([s_last], s_last + np.cumsum(saturated * dt_s)))
+        # piecewise linear between grid points, so any window's share is an interpolation;
+        # summed left to right from the carried value, so any batches give the same sums
+        m = np.cumsum(np.concatenate(([m_last], rate * dt_s)))
+        s = np.cumsum(np.concatenate(([s_last], saturated * dt_s)))
         self._last = (float(t[-1]), float(a[-1]), float(m[-1]), float(s[-1]))
         full = np.concatenate(([self._t0], grid)) if self._first else grid
         self._first = False

@@ -626,6 +626,70 @@ def gauss_legendre_increments(
     return out
 
 
+class TruthStream:
+    """The truth of a flight, generated a window of rows at a time.
+
+    Every row is a function of its own instant (and of the interval before it), so any
+    windows give, row for row, the numbers of one window over the whole flight (bit for
+    bit: the same arithmetic on the same instants ``k·dt``).
+
+    Args:
+        profile: the flight parameters (validated on construction).
+    """
+
+    def __init__(self, profile: FlightProfile) -> None:
+        self.profile = profile
+        self._motion = _motion(profile)
+        self.gravity = profile.gravity
+        self.earth_rate = bool(profile.earth_rate)
+        self.dt = profile.dt
+        self.rows_total = profile.n_samples + 1
+        self._nodes = quadrature_nodes(self._motion.omega_max, self.dt)
+
+    def _integrand(self, tn: FloatArray) -> FloatArray:
+        return _sensed_array(self._motion.evaluate(tn), self.gravity, self.earth_rate)
+
+    def increments(self, start: int, stop: int) -> FloatArray:
+        """Exact ``[∫ω_b dt, ∫f_b dt]`` over the intervals ending at rows start … stop − 1.
+
+        Returns:
+            ``(stop − start, 6)``; row 0 of the flight (the empty interval) is zeros.
+        """
+        first = max(start - 1, 0)
+        if stop - first < 2:  # row 0 alone
+            return np.zeros((stop - start, 6))
+        t = np.arange(first, stop, dtype=np.float64) * self.dt
+        inc = gauss_legendre_increments(self._integrand, t, self._nodes)
+        return inc[start - first:]
+
+    def rows(self, start: int, stop: int) -> Truth:
+        """Rows start … stop − 1 of the flight's truth (``0 <= start < stop <= rows_total``).
+
+        Returns:
+            A :class:`Truth` of those rows (``t[0]`` is ``start·dt``).
+        """
+        t = np.arange(start, stop, dtype=np.float64) * self.dt
+        kin = self._motion.evaluate(t)
+        omega_b, f_b = sensed(kin, self.gravity, self.earth_rate)
+        inc = self.increments(start, stop)
+        return Truth(
+            t=t,
+            dt=self.dt,
+            quat_nb=kin.quat_nb,
+            omega_b=omega_b,
+            specific_force_b=f_b,
+            vel_n=kin.vel_n,
+            pos_n=kin.pos_n,
+            roll=self._motion.roll(t, kin.quat_nb),
+            delta_theta=np.ascontiguousarray(inc[:, :3]),
+            delta_v=np.ascontiguousarray(inc[:, 3:]),
+            lateral_accel=np.hypot(f_b[:, 1], f_b[:, 2]),
+            gravity=self.gravity,
+            profile=self.profile.profile,
+            earth_rate=self.earth_rate,
+        )
+
+
 def make_truth(profile: FlightProfile) -> Truth:
     """Generate the truth of a flight profile, with exact IMU increments.
 
@@ -635,32 +699,5 @@ def make_truth(profile: FlightProfile) -> Truth:
     Returns:
         The :class:`Truth`, N + 1 rows at ``t = k/rate_hz``.
     """
-    motion = _motion(profile)
-    gravity = profile.gravity
-    earth_rate = bool(profile.earth_rate)
-    n = profile.n_samples
-    dt = profile.dt
-    t = np.arange(n + 1, dtype=np.float64) * dt
-    kin = motion.evaluate(t)
-    omega_b, f_b = sensed(kin, gravity, earth_rate)
-
-    def integrand(tn: FloatArray) -> FloatArray:
-        return _sensed_array(motion.evaluate(tn), gravity, earth_rate)
-
-    inc = gauss_legendre_increments(integrand, t, quadrature_nodes(motion.omega_max, dt))
-    return Truth(
-        t=t,
-        dt=dt,
-        quat_nb=kin.quat_nb,
-        omega_b=omega_b,
-        specific_force_b=f_b,
-        vel_n=kin.vel_n,
-        pos_n=kin.pos_n,
-        roll=motion.roll(t, kin.quat_nb),
-        delta_theta=np.ascontiguousarray(inc[:, :3]),
-        delta_v=np.ascontiguousarray(inc[:, 3:]),
-        lateral_accel=np.hypot(f_b[:, 1], f_b[:, 2]),
-        gravity=gravity,
-        profile=profile.profile,
-        earth_rate=earth_rate,
-    )
+    stream = TruthStream(profile)
+    return stream.rows(0, stream.rows_total)

@@ -6,8 +6,11 @@ specific force and orientation at the sample time, every sample from t0), and at
 rate `/truth/odom` (nav_msgs/Odometry, ENU pose, body-frame twist), `/truth/roll` (Float64,
 unwrapped true roll, rad) and `/clock`.
 
-The flight is computed once at start (one call into the models); the timer then only
-writes each sample's fields into serialized messages. Stand-alone it paces itself at
+The flight is generated as it is flown (`scenario.VehicleSimulation`), a window of
+`scenario.CHUNK_S` at a time when the previous one has been published, so memory does not
+grow with the flight; the timer writes each sample's fields into serialized messages. The
+IMU's ranges are checked against the whole flight at start (one pass over the true
+increments, window by window). Stand-alone it paces itself at
 `real_time_factor`; in one process the runner sets `credit` (a credit window over every
 reader) instead.
 
@@ -38,7 +41,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag.cdr import MessageTemplate
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import imu_schedule, simulate_vehicle
+from rollsf_ros.scenario import VehicleSimulation, imu_clock
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -64,18 +67,19 @@ class ImuSimulator(GraphNode):
         super().__init__('imu_simulator', **kwargs)
         self.params = declare_parameters(self, IMU_SIMULATOR)
         try:
-            self.flight = simulate_vehicle(self.params)
+            self.flight = VehicleSimulation(self.params)
+            self.flight.check_range()
         except ValueError as err:
             raise ParameterError(f'imu_simulator: {err}') from err
-        truth = self.flight.truth
-        self.count = len(truth.t)
-        self.duration = float(truth.t[-1] - truth.t[0])
+        self.count = self.flight.rows_total
+        self.duration = float((self.count - 1) * self.flight.dt)
         self.decimation = max(1, round(self.params['rate_hz'] / self.params['output_rate_hz']))
-        self.stamps_ns = [round(t * 1e9) for t in truth.t]
         # Which /imu/data samples reach the graph (the truth keeps every one).
-        self._kept = imu_schedule(self.params, np.asarray(self.stamps_ns)).kept.tolist()
+        self._losses = imu_clock(self.params)
+        self._chunk_start = 0
+        self._chunk_stop = 0
         self.next_index = 0
-        self.sim_time = float(truth.t[0])
+        self.sim_time = 0.0
         self.finished = False
         self.done = Future()
         self.credit: Callable[[], int] | None = None
@@ -103,14 +107,14 @@ class ImuSimulator(GraphNode):
                                          ('data',))
         self._msg_clock = MessageTemplate('rosgraph_msgs/msg/Clock',
                                           serialize_message(ClockMsg()), ('clock',))
-        # Each message's fields per sample as plain lists, in message order (quaternions
+        # The window's fields per sample as plain lists, in message order (quaternions
         # x, y, z, w): indexing them is several times faster than numpy scalars.
-        quat = truth.quat_nb[:, [1, 2, 3, 0]]
-        self._imu_fields = self.flight.published.tolist()  # average or instantaneous
-        self._truth_fields = np.hstack([quat, truth.omega_b, truth.specific_force_b]).tolist()
-        self._odom_fields = np.hstack([truth.pos_n, quat, self.flight.velocity_body,
-                                       truth.omega_b]).tolist()
-        self._roll = truth.roll.tolist()
+        self._stamps_ns: list[int] = []
+        self._kept: list[bool] = []
+        self._imu_fields: list[list[float]] = []
+        self._truth_fields: list[list[float]] = []
+        self._odom_fields: list[list[float]] = []
+        self._roll: list[float] = []
         self._wall_start: float | None = None
         self.exit_code = 0
         self._publishers_out = (self._pub_imu, self._pub_truth, self._pub_odom, self._pub_roll,
@@ -192,16 +196,34 @@ class ImuSimulator(GraphNode):
                 f'receive it all: exit code {self.exit_code}')
         self.context.try_shutdown()
 
+    def _next_chunk(self) -> None:
+        """Generate the next window of the flight and keep its messages' fields."""
+        window = self.flight.advance()
+        truth = window.truth
+        stamps = np.round(truth.t * 1e9).astype(np.int64)
+        self._chunk_start, self._chunk_stop = self._chunk_stop, self._chunk_stop + len(stamps)
+        self._stamps_ns = stamps.tolist()
+        self._kept = self._losses.take(stamps).kept.tolist()
+        quat = truth.quat_nb[:, [1, 2, 3, 0]]
+        self._imu_fields = window.published.tolist()  # average or instantaneous
+        self._truth_fields = np.hstack([quat, truth.omega_b, truth.specific_force_b]).tolist()
+        self._odom_fields = np.hstack([truth.pos_n, quat, window.velocity_body,
+                                       truth.omega_b]).tolist()
+        self._roll = truth.roll.tolist()
+
     def _publish(self, k: int) -> None:
-        ns = self.stamps_ns[k]
+        if k >= self._chunk_stop:
+            self._next_chunk()
+        i = k - self._chunk_start
+        ns = self._stamps_ns[i]
         self.sim_time = ns * 1e-9
-        self._pub_truth.publish(self._msg_truth(ns, *self._truth_fields[k]))
+        self._pub_truth.publish(self._msg_truth(ns, *self._truth_fields[i]))
         self.published['/truth/imu'] += 1
-        if k > 0 and self._kept[k]:  # a measurement needs an interval: none at t0
-            self._pub_imu.publish(self._msg_imu(ns, *self._imu_fields[k]))
+        if k > 0 and self._kept[i]:  # a measurement needs an interval: none at t0
+            self._pub_imu.publish(self._msg_imu(ns, *self._imu_fields[i]))
             self.published['/imu/data'] += 1
         if k % self.decimation == 0:
-            self._publish_output(k, ns)
+            self._publish_output(i, ns)
 
     def _publish_output(self, k: int, ns: int) -> None:
         self._pub_odom.publish(self._msg_odom(ns, *self._odom_fields[k]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ from rollsf_ros.models.profiles import (
     PROFILES,
     FlightProfile,
     Truth,
+    TruthStream,
     gauss_legendre_increments,
     make_truth,
     quadrature_nodes,
@@ -374,3 +376,23 @@ def test_make_truth_is_deterministic() -> None:
     a, b = make_truth(p), make_truth(p)
     assert np.array_equal(a.delta_v, b.delta_v)
     assert np.array_equal(a.quat_nb, b.quat_nb)
+
+
+TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
+              'delta_theta', 'delta_v', 'lateral_accel')
+
+
+@pytest.mark.parametrize('name', PROFILES)
+def test_truth_in_windows_equals_the_whole_flight_bit_for_bit(name: str) -> None:
+    extra: dict[str, object] = {'spin_rate_end_dps': 900.0, 'spin_ramp': 'exponential'} \
+        if name == 'spin_decay' else {}
+    if name == 'ballistic':  # a weave: its kinks are on ODE piece boundaries
+        extra = {'maneuver_g': 5.0, 'maneuver_start_s': 0.4, 'maneuver_duration_s': 1.0}
+    p = _profile(name, duration_s=2.0, **extra)
+    whole = make_truth(p)
+    stream = TruthStream(p)
+    edges = [0, 1, 2, 3, 10, 999, 1000, 1733, stream.rows_total]  # 1-row windows too
+    parts = [stream.rows(a, b) for a, b in itertools.pairwise(edges)]
+    for field in TRUTH_ROWS:
+        joined = np.concatenate([getattr(part, field) for part in parts])
+        assert joined.tobytes() == getattr(whole, field).tobytes(), field

@@ -90,3 +90,32 @@ def test_the_gimbal_sensors_read_at_their_own_instants() -> None:
     assert gyro2[1:] == pytest.approx(0.5 * (rate[1::2] + rate[2::2])[: gyro2.size - 1],
                                       abs=1e-15)
     assert np.flatnonzero(gsat2).tolist() == [500]  # the one that holds grid interval 1000
+
+
+def test_the_gimbal_sensors_in_batches_of_any_size_give_the_same_readings() -> None:
+    # the gimbal node steps 10 samples at a time, the offline chain the whole flight: the
+    # platform gyro's cumulative angle is summed left to right either way
+    encoder = EncoderConfig(encoder_cpr=2500, encoder_error_arcmin=20.0)
+    phases = np.linspace(0.3, 1.1, len(encoder.encoder_error_harmonics))
+    grid = GRID[:3001]
+    t = (grid - grid[0]) * 1e-9
+    alpha = -3600.0 * np.pi / 180.0 * t
+    rate = 0.01 * np.sin(2 * np.pi * t) + 1e-3 * np.cos(37.0 * t)
+    sat = np.zeros(t.size, dtype=bool)
+    sat[1000:1003] = True
+
+    def run(batch: int) -> list[np.ndarray]:
+        timing = StreamTiming(rate_hz=1900.0, latency_s=300e-6, jitter_s=20e-6,
+                              drop_fraction=0.01)
+        sensors = GimbalSensors(encoder, phases, StreamClock(timing, 4, 1),
+                                StreamClock(StreamTiming(rate_hz=733.0, jitter_s=1e-5), 4, 2),
+                                int(grid[0]))
+        out = [sensors.push(grid[s:s + batch], alpha[s:s + batch], rate[s:s + batch],
+                            sat[s:s + batch]) for s in range(1, grid.size, batch)]
+        return [np.concatenate([getattr(o[i], k) for o in out])
+                for i in (0, 1) for k in ('stamp_ns', 'value', 'kept', 'saturated')]
+
+    whole = run(grid.size)
+    for batch in (1, 7, 10, 1000):
+        for a, b in zip(run(batch), whole, strict=True):
+            assert a.tobytes() == b.tobytes(), batch

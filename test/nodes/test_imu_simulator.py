@@ -17,7 +17,7 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.imu_simulator import ImuSimulator
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import simulate_vehicle
+from rollsf_ros.scenario import imu_schedule, simulate_vehicle
 
 if TYPE_CHECKING:
     from conftest import Bench
@@ -209,3 +209,32 @@ def test_a_gyro_range_error_names_the_node_parameter(bench: Bench) -> None:
     with pytest.raises(ParameterError) as err:
         make(bench, profile='spin', spin_rate_dps=12000.0, imu_model='siimu02')
     assert 'spin_rate_dps' in str(err.value)
+
+
+def test_flown_in_windows_it_publishes_the_whole_flights_samples(
+    bench: Bench, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # windows of 7 samples (the flight is generated as it is flown; 1 s windows in a run)
+    monkeypatch.setattr('rollsf_ros.scenario.CHUNK_S', 0.007)
+    params = {s.name: s.default for s in IMU_SIMULATOR} | FLIGHT | {'drop_fraction': 0.2}
+    sim: ImuSimulator = bench.add(ImuSimulator, **FLIGHT, drop_fraction=0.2)
+    assert sim.flight.chunk_rows == 7
+    sim.credit = lambda: 0
+    imu = bench.collect(Imu, '/imu/data', qos.SENSOR_STREAM)
+    truth = bench.collect(Imu, '/truth/imu', qos.SENSOR_STREAM)
+    bench.wait_matched()
+    sim.credit = lambda: 1_000_000
+    assert bench.spin_until(lambda: sim.done.done())
+    assert bench.spin_until(lambda: len(imu) == sim.published['/imu/data']
+                            and len(truth) == sim.published['/truth/imu'])
+    monkeypatch.undo()
+    vehicle = simulate_vehicle(params)
+    grid = np.round(vehicle.truth.t * 1e9).astype(np.int64)
+    kept = imu_schedule(params, grid).kept
+    kept[0] = False
+    assert 0 < np.count_nonzero(~kept[1:]) < N  # some samples lost, as asked
+    assert [stamp_ns(m.header.stamp) for m in imu] == grid[kept].tolist()
+    assert np.array_equal([vec(m.angular_velocity) for m in imu],
+                          vehicle.measured.delta_theta[kept] / vehicle.truth.dt)
+    assert np.array_equal([vec(m.angular_velocity) for m in truth], vehicle.truth.omega_b)
+    assert np.array_equal([quat(m.orientation) for m in truth], vehicle.truth.quat_nb)
