@@ -214,17 +214,15 @@ class VehicleSimulation:
 def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
     """Truth and IMU measurement of a whole flight, from imu_simulator's parameters.
 
-    Generated window by window (:class:`VehicleSimulation`, as the node does), joined.
+    :class:`VehicleSimulation` in one window over the flight (the node flies it in
+    windows of ``CHUNK_S``: the same numbers, bit for bit, test/test_scenario_flight.py).
 
     Raises:
         ValueError: A parameter the models reject (named in the message), or an IMU range
             that cannot hold the flight.
     """
     sim = VehicleSimulation(imu)
-    parts = []
-    while not sim.finished:
-        parts.append(sim.advance())
-    vehicle = join_vehicle(parts)
+    vehicle = sim.advance(sim.rows_total)
     sim.check_truth(vehicle.truth)
     return vehicle
 
@@ -512,9 +510,10 @@ def lane_schedules(t: NDArray[np.float64], estimates: list[IntervalEstimate]
     ends = np.array([e.t_end for e in estimates], dtype=np.float64)
     biases = np.concatenate(([0.0], [e.bias for e in estimates]))
     bias = biases[np.searchsorted(ends, t, side='left')]
-    aids = [(int(np.searchsorted(t, e.t_end, side='right')), e.roll_correction)
-            for e in estimates if e.roll_correction != 0.0]
-    return k, bias, [(i, r) for i, r in aids if i < len(t)]
+    aided = [e for e in estimates if e.roll_correction != 0.0]
+    after = np.searchsorted(t, [e.t_end for e in aided], side='right').tolist()
+    return k, bias, [(i, e.roll_correction) for i, e in zip(after, aided, strict=True)
+                     if i < len(t)]
 
 
 def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
@@ -636,10 +635,8 @@ def align_streams(corrector: dict[str, Any], streams: SensorStreams) -> GsAligne
     """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's)."""
     aligner = make_aligner(corrector)
     aligner.add_imu(streams.imu_ns, streams.imu[:, 0])
-    for ns, value in zip(streams.encoder_ns.tolist(), streams.encoder.tolist(), strict=True):
-        aligner.add_encoder(ns, value)
-    for ns, value in zip(streams.gyro_ns.tolist(), streams.gyro.tolist(), strict=True):
-        aligner.add_gyro(ns, value)
+    aligner.add_encoders(streams.encoder_ns, streams.encoder)
+    aligner.add_gyros(streams.gyro_ns, streams.gyro)
     return aligner
 
 

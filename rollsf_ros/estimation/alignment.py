@@ -202,43 +202,126 @@ class ImuBridge:
         rows = np.asarray(samples, dtype=np.float64)
         width = rows.shape[1] if rows.ndim == 2 else 1
         rows = rows.reshape(-1, width)
-        out_t: list[int] = []
+        stamps = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
+        if stamps.size != rows.shape[0]:
+            msg = f'{stamps.size} stamps for {rows.shape[0]} samples'
+            raise ValueError(msg)
+        # whole arrays: a stamp that does not pass every earlier one is dropped
+        last = self._last
+        keep = advancing(stamps, None if last is None else last[0])
+        self.backwards += int(keep.size - np.count_nonzero(keep))
+        t, rows = stamps[keep], rows[keep]
+        empty = np.zeros(0, dtype=np.bool_)
+        if t.size == 0:
+            return BridgedImu(t, rows, empty, empty)
+        prev = np.concatenate(([last[0]], t[:-1])) if last is not None else t[:-1]
+        steps = t[-prev.size:] - prev if prev.size else np.zeros(0, dtype=np.int64)
+        first = t.size - steps.size  # 1 when no sample came before: the first has no step
+        if self.dt_ns is None and steps.size:
+            self.dt_ns = int(steps[0])
+            steps = steps[1:]
+            first += 1
+        self._last = (int(t[-1]), rows[-1])
+        dt = self.dt_ns
+        gaps = (np.flatnonzero(steps > GAP_FACTOR * dt) if dt is not None and steps.size
+                else np.zeros(0, dtype=np.int64))
+        if gaps.size == 0:
+            no = np.zeros(t.size, dtype=np.bool_)
+            return BridgedImu(t, rows, no, no.copy())
+        return self._bridge(t, rows, gaps + first, last)
+
+    def _bridge(self, t: IntArray, rows: FloatArray, gaps: IntArray,
+                last: tuple[int, FloatArray | tuple[float, ...]] | None) -> BridgedImu:
+        """The samples with the lost ones before each sample ``gaps`` indexes filled in."""
+        dt = self.dt_ns or 1
+        long_kept = np.zeros(t.size, dtype=np.bool_)  # a sample that closes a long gap
+        fills: list[tuple[int, IntArray, FloatArray, bool]] = []
+        for k in gaps.tolist():
+            if k == 0:  # the first sample closes a gap after the last one of a batch before
+                assert last is not None  # k = 0 has a step only after an earlier batch
+                before = (last[0], np.asarray(last[1], dtype=np.float64))
+            else:
+                before = (int(t[k - 1]), rows[k - 1])
+            step = int(t[k]) - before[0]
+            lost = lost_samples(step, dt)
+            long = step - dt > self.max_bridge_ns
+            self.gaps += 1
+            self.bridged += lost
+            self.long_gaps += int(long)
+            long_kept[k] = long
+            w = [i / (lost + 1) for i in range(1, lost + 1)]
+            fills.append((k, np.asarray([before[0] + round(step * wi) for wi in w],
+                                        dtype=np.int64),
+                          np.asarray([_bridged_row(before[1], rows[k], wi, step * 1e-9)
+                                      for wi in w]).reshape(lost, rows.shape[1]), long))
+        out_t: list[IntArray] = []
         out_s: list[FloatArray] = []
-        out_b: list[bool] = []
-        out_l: list[bool] = []
-        for ns, row in zip(np.asarray(stamp_ns).tolist(), rows, strict=True):
-            last = self._last
-            long = False
-            if last is not None:
-                step = ns - last[0]
-                if step <= 0:
-                    self.backwards += 1
-                    continue
-                if self.dt_ns is None:
-                    self.dt_ns = step
-                elif lost := lost_samples(step, self.dt_ns):
-                    long = step - self.dt_ns > self.max_bridge_ns
-                    self.gaps += 1
-                    self.bridged += lost
-                    self.long_gaps += int(long)
-                    for i in range(1, lost + 1):
-                        w = i / (lost + 1)
-                        out_t.append(last[0] + round(step * w))
-                        out_s.append(_bridged_row(np.asarray(last[1], dtype=np.float64),
-                                                  row, w, step * 1e-9))
-                        out_b.append(True)
-                        out_l.append(long)
-            out_t.append(ns)
-            out_s.append(row)
-            out_b.append(False)
-            out_l.append(long)
-            self._last = (ns, row)
-        return BridgedImu(
-            stamp_ns=np.asarray(out_t, dtype=np.int64),
-            samples=np.asarray(out_s, dtype=np.float64).reshape(len(out_t), width),
-            bridged=np.asarray(out_b, dtype=np.bool_),
-            long_gap=np.asarray(out_l, dtype=np.bool_),
-        )
+        out_b: list[NDArray[np.bool_]] = []
+        out_l: list[NDArray[np.bool_]] = []
+        done = 0
+        for k, ft, fs, long in fills:
+            out_t += [t[done:k], ft]
+            out_s += [rows[done:k], fs]
+            out_b += [np.zeros(k - done, dtype=np.bool_), np.ones(ft.size, dtype=np.bool_)]
+            out_l += [long_kept[done:k], np.full(ft.size, long)]
+            done = k
+        out_t.append(t[done:])
+        out_s.append(rows[done:])
+        out_b.append(np.zeros(t.size - done, dtype=np.bool_))
+        out_l.append(long_kept[done:])
+        return BridgedImu(stamp_ns=np.concatenate(out_t), samples=np.concatenate(out_s),
+                          bridged=np.concatenate(out_b), long_gap=np.concatenate(out_l))
+
+
+class _Readings:
+    """A stream's readings not yet placed: added one by one or as arrays, taken as arrays."""
+
+    def __init__(self) -> None:
+        self._parts: list[tuple[IntArray, FloatArray]] = []
+        self._t: list[int] = []
+        self._v: list[float] = []
+
+    def __bool__(self) -> bool:
+        return bool(self._t) or any(p[0].size for p in self._parts)
+
+    def add(self, stamp_ns: int, value: float) -> None:
+        """One reading (a message)."""
+        self._t.append(stamp_ns)
+        self._v.append(value)
+
+    def extend(self, stamp_ns: IntArray, value: FloatArray) -> None:
+        """Readings after the ones held."""
+        self._hold()
+        self._parts.append((stamp_ns, value))
+
+    def _hold(self) -> None:
+        if self._t:
+            self._parts.append((np.asarray(self._t, dtype=np.int64),
+                                np.asarray(self._v, dtype=np.float64)))
+            self._t, self._v = [], []
+
+    def arrays(self) -> tuple[IntArray, FloatArray]:
+        """Every reading held, in order: stamps and values."""
+        self._hold()
+        if len(self._parts) != 1:
+            self._parts = [(np.concatenate([p[0] for p in self._parts] or [np.zeros(0, np.int64)]),
+                            np.concatenate([p[1] for p in self._parts] or [np.zeros(0)]))]
+        return self._parts[0]
+
+    def drop(self, n: int) -> None:
+        """Forget the first ``n`` readings (placed)."""
+        t, v = self.arrays()
+        self._parts = [(t[n:], v[n:])] if n < t.size else []
+
+
+def advancing(stamp_ns: IntArray, floor: int | None) -> NDArray[np.bool_]:
+    """Which stamps advance past ``floor`` and every stamp before them (the rest: dropped)."""
+    t = np.asarray(stamp_ns, dtype=np.int64)
+    if t.size == 0:
+        return np.zeros(0, dtype=np.bool_)
+    low = np.iinfo(np.int64).min if floor is None else floor
+    before = np.maximum.accumulate(np.concatenate(([low], t[:-1])))
+    return np.asarray(t > before)
 
 
 class IntervalAverage:
@@ -386,14 +469,14 @@ class GsAligner:
         self._hf = np.zeros(0, dtype=np.int64)
         self._first_imu: tuple[int, float, int] | None = None
         # Encoder readings not yet placed (their stamp is past the SINS history).
-        self._enc_raw: list[tuple[int, float]] = []
+        self._enc_raw = _Readings()
         self._enc_prev: tuple[float, float, float] | None = None  # raw, turns, γ_B
         self._et = np.zeros(0, dtype=np.int64)  # placed: corrected stamp, ns
         self._eth = np.zeros(0)  # continuous reading
         self._ed = np.zeros(0)  # reading + SINS roll
         # Platform gyro: corrected stamp, rate, Φ at the stamp, covered part of the step,
         # saturated; the gyro's sample interval once known.
-        self._gyro_raw: list[tuple[int, float]] = []
+        self._gyro_raw = _Readings()
         self._gt = np.zeros(0, dtype=np.int64)
         self._gr = np.zeros(0)
         self._gphi = np.zeros(0)
@@ -444,7 +527,13 @@ class GsAligner:
         if not math.isfinite(angle):
             self.counters.nonfinite += 1  # a lost reading: bridged
             return
-        self._enc_raw.append((int(stamp_ns) - self.offset_ns, float(angle)))
+        self._enc_raw.add(int(stamp_ns) - self.offset_ns, float(angle))
+
+    def add_encoders(self, stamp_ns: IntArray, angle: FloatArray) -> None:
+        """Encoder readings in the order received: :meth:`add_encoder` on each, at once."""
+        if len(stamp_ns):
+            self._imu_run_ns = 0
+        self._extend(self._enc_raw, stamp_ns, angle)
 
     def add_gyro(self, stamp_ns: int, rate: float) -> None:
         """One platform gyro reading (stamp as received, rate in rad/s)."""
@@ -452,7 +541,20 @@ class GsAligner:
         if not math.isfinite(rate):
             self.counters.nonfinite += 1
             return
-        self._gyro_raw.append((int(stamp_ns) - self.offset_ns, float(rate)))
+        self._gyro_raw.add(int(stamp_ns) - self.offset_ns, float(rate))
+
+    def add_gyros(self, stamp_ns: IntArray, rate: FloatArray) -> None:
+        """Platform gyro readings in the order received: :meth:`add_gyro` on each, at once."""
+        if len(stamp_ns):
+            self._imu_run_ns = 0
+        self._extend(self._gyro_raw, stamp_ns, rate)
+
+    def _extend(self, pending: _Readings, stamp_ns: IntArray, value: FloatArray) -> None:
+        """Readings added to ``pending`` (offset taken off; non-finite ones counted)."""
+        v = np.asarray(value, dtype=np.float64)
+        ok = np.isfinite(v)
+        self.counters.nonfinite += int(ok.size - np.count_nonzero(ok))
+        pending.extend(np.asarray(stamp_ns, dtype=np.int64)[ok] - self.offset_ns, v[ok])
 
     # -- the SINS roll between its samples ---------------------------------------------
 
@@ -465,12 +567,14 @@ class GsAligner:
     def _place_encoder(self, final: bool) -> None:
         if not self._enc_raw or self._ht.size == 0:
             return
-        last = int(self._ht[-1])
-        n = len(self._enc_raw) if final else next(
-            (i for i, e in enumerate(self._enc_raw) if e[0] > last), len(self._enc_raw))
-        ready, self._enc_raw = self._enc_raw[:n], self._enc_raw[n:]
-        t, raw = _advancing(ready, int(self._et[-1]) if self._et.size else None)
-        self.counters.encoder_backwards += len(ready) - t.size
+        stamps, values = self._enc_raw.arrays()
+        # the readings up to the first past the SINS history (the rest wait for it)
+        past = np.flatnonzero(stamps > int(self._ht[-1]))
+        n = int(past[0]) if past.size and not final else stamps.size
+        self._enc_raw.drop(n)
+        keep = advancing(stamps[:n], int(self._et[-1]) if self._et.size else None)
+        t, raw = stamps[:n][keep], values[:n][keep]
+        self.counters.encoder_backwards += n - t.size
         if t.size == 0:
             return
         gamma = self._sins_roll(t)
@@ -488,9 +592,11 @@ class GsAligner:
 
     def _place_gyro(self, final: bool) -> None:
         if self._gyro_raw:
-            ready, self._gyro_raw = self._gyro_raw, []
-            t, r = _advancing(ready, int(self._gt[-1]) if self._gt.size else None)
-            self.counters.gyro_backwards += len(ready) - t.size
+            stamps, values = self._gyro_raw.arrays()
+            self._gyro_raw.drop(stamps.size)
+            keep = advancing(stamps, int(self._gt[-1]) if self._gt.size else None)
+            t, r = stamps[keep], values[keep]
+            self.counters.gyro_backwards += stamps.size - t.size
             self._gt = np.concatenate((self._gt, t))
             self._gr = np.concatenate((self._gr, r))
             self._gsat = np.concatenate((self._gsat, np.abs(r) >= self.gyro_range))
@@ -698,14 +804,3 @@ class GsAligner:
         if cut > 4096:
             self._gt, self._gr, self._gphi = self._gt[cut:], self._gr[cut:], self._gphi[cut:]
             self._gcover, self._gsat = self._gcover[cut:], self._gsat[cut:]
-
-def _advancing(samples: list[tuple[int, float]], floor: int | None) -> tuple[IntArray, FloatArray]:
-    """The samples whose stamps advance (past ``floor`` and each other), as arrays."""
-    t: list[int] = []
-    v: list[float] = []
-    for ns, value in samples:
-        if floor is None or ns > floor:
-            t.append(ns)
-            v.append(value)
-            floor = ns
-    return np.asarray(t, dtype=np.int64), np.asarray(v, dtype=np.float64)

@@ -294,8 +294,17 @@ class KalmanRollEstimator:
         if s[iv.S_STARTED] == 0.0:
             return start + 1  # t0 is the first good sample: the boundaries follow from it
         boundary = iv.boundary(s, self.dt, self.config.period_s)
-        past = np.flatnonzero(ts[start:] >= boundary)
-        return start + int(past[0]) + 1 if past.size else ts.shape[0]
+        # searched in growing windows from `start`, not over every later sample each time
+        # (which made a flight quadratic in its length); the stamps need not be sorted
+        n = int(ts.shape[0])
+        width = max(64, 2 * round(self.config.period_s / self.dt))
+        while start < n:
+            past = np.flatnonzero(ts[start:start + width] >= boundary)
+            if past.size:
+                return start + int(past[0]) + 1
+            start += width
+            width *= 2
+        return n
 
     def _run(
         self,
@@ -401,14 +410,16 @@ class KalmanRollEstimator:
         ``nis`` is the interval's mean NIS as first filtered (before its own inflation).
         """
         cfg = self.config
-        t_start, t_end, sins, gs, _ = (float(v) for v in f)
-        index, samples, reasons, skipped, n_rate, _ = (int(v) for v in i)
+        # plain floats and ints once (tolist): the scalar arithmetic below is then Python's
+        t_start, t_end, sins, gs, _ = f.tolist()
+        index, samples, reasons, skipped, n_rate, _ = i.tolist()
+        xs, ps = x.tolist(), p.tolist()
         # The lane's offset from the raw SINS at t_end: the K and bias of this interval
         # were the ones in force (published at its start).
         offset = self._offset + (self._k - 1.0) * sins - self._bias * n_rate * self.dt
-        sf, bias = float(x[X_SF]), float(x[X_BIAS])
-        var_sf, var_b = float(p[X_SF, X_SF]), float(p[X_BIAS, X_BIAS])
-        cov = float(p[X_SF, X_BIAS])
+        sf, bias = xs[X_SF], xs[X_BIAS]
+        var_sf, var_b = ps[X_SF][X_SF], ps[X_BIAS][X_BIAS]
+        cov = ps[X_SF][X_BIAS]
         corr = cov / math.sqrt(var_sf * var_b) if var_sf > 0.0 and var_b > 0.0 else 0.0
         mean_rate = sins / (n_rate * self.dt * (1.0 + sf)) if n_rate else math.nan
         if mean_rate != 0.0 and math.isfinite(mean_rate):
@@ -417,8 +428,8 @@ class KalmanRollEstimator:
         else:
             eff, eff_var = math.nan, math.inf
         eff_sigma = math.sqrt(max(eff_var, 0.0))
-        roll_sigma = math.sqrt(max(float(p[X_ROLL, X_ROLL]), 0.0))
-        finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(p)))
+        roll_sigma = math.sqrt(max(ps[X_ROLL][X_ROLL], 0.0))
+        finite = bool(np.isfinite(x).all() and np.isfinite(p).all())
         if not finite:
             reasons |= NONFINITE
         elif not math.isfinite(mean_rate) or mean_rate == 0.0:
@@ -428,7 +439,7 @@ class KalmanRollEstimator:
         ):
             reasons |= _UNCERTAIN
         accepted = reasons == 0
-        lane_roll_error = offset + float(x[X_ROLL])
+        lane_roll_error = offset + xs[X_ROLL]
         roll_correction = 0.0
         if accepted:
             self._k = 1.0 / (1.0 + sf)
@@ -446,13 +457,13 @@ class KalmanRollEstimator:
         self._intervals += 1
         reason = next((name for bit, name in FILTER_REASONS if reasons & bit), '')
         nh = cfg.encoder_harmonics
-        amps = tuple(float(math.hypot(x[X_ENC + 2 * h], x[X_ENC + 2 * h + 1])) for h in range(nh))
-        sig_t = math.sqrt(max(float(p[X_TIME, X_TIME]), 0.0))
-        sig_r = math.sqrt(max(float(p[X_DRIFT, X_DRIFT]), 0.0))
-        var_r = float(p[X_DRIFT, X_DRIFT])
+        amps = tuple(math.hypot(xs[X_ENC + 2 * h], xs[X_ENC + 2 * h + 1]) for h in range(nh))
+        sig_t = math.sqrt(max(ps[X_TIME][X_TIME], 0.0))
+        sig_r = math.sqrt(max(ps[X_DRIFT][X_DRIFT], 0.0))
+        var_r = ps[X_DRIFT][X_DRIFT]
         # against the effective SF error: at constant spin the drift, the SF error and the
         # bias over the rate are one regressor (ω·t), so only their sum is seen
-        cov_r = (float(p[X_SF, X_DRIFT]) + float(p[X_BIAS, X_DRIFT]) / mean_rate
+        cov_r = (ps[X_SF][X_DRIFT] + ps[X_BIAS][X_DRIFT] / mean_rate
                  if math.isfinite(mean_rate) and mean_rate != 0.0 else math.nan)
         corr_r = (cov_r / math.sqrt(eff_var * var_r)
                   if var_r > 0.0 and 0.0 < eff_var < math.inf and math.isfinite(cov_r) else 0.0)
@@ -480,23 +491,23 @@ class KalmanRollEstimator:
             effective_sf_sigma=eff_sigma,
             sf_bias_correlation=corr,
             separable=abs(corr) < SEPARABLE_CORRELATION,
-            roll_error=float(x[X_ROLL]),
+            roll_error=xs[X_ROLL],
             roll_sigma=roll_sigma,
             lane_roll_error=lane_roll_error,
             encoder_amplitude=amps,
             skipped=skipped,
             nis=nis,
             nis_inflation=self._nis_inflation,
-            time_offset=float(x[X_TIME]),
+            time_offset=xs[X_TIME],
             time_offset_sigma=sig_t,
             time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,
-            clock_drift=float(x[X_DRIFT]),
+            clock_drift=xs[X_DRIFT],
             clock_drift_sigma=sig_r,
             drift_sf_correlation=corr_r,
             drift_observed=(prior_r > 0.0 and sig_r < OBSERVED_SHRINK * prior_r
                             and abs(corr_r) < SEPARABLE_CORRELATION),
-            state=tuple(float(v) for v in x),
-            covariance=tuple(tuple(float(v) for v in row) for row in p),
+            state=tuple(xs),
+            covariance=tuple(map(tuple, ps)),
         )
 
 

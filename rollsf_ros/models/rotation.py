@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-_SMALL_ANGLE = 1e-4
+SMALL_ANGLE = 1e-4
 """Below this angle (rad) sin(x)/x-type factors use their series (error < 1e-18)."""
 
 
@@ -89,7 +89,7 @@ def quat_from_rotvec(phi: ArrayLike) -> FloatArray:
     phi = _f(phi)
     angle2 = np.einsum('...i,...i->...', phi, phi)
     angle = np.sqrt(angle2)
-    small = angle < _SMALL_ANGLE
+    small = angle < SMALL_ANGLE
     safe = np.where(small, 1.0, angle)
     k = np.where(small, 0.5 - angle2 / 48.0, np.sin(0.5 * safe) / safe)
     return np.concatenate((np.cos(0.5 * angle)[..., None], k[..., None] * phi), axis=-1)
@@ -107,7 +107,7 @@ def quat_to_rotvec(q: ArrayLike) -> FloatArray:
     s = np.sqrt(np.einsum('...i,...i->...', u, u))
     angle = 2.0 * np.arctan2(s, w)
     # angle/s = (2/w)·atan(x)/x with x = s/w; its series for small x avoids 0/0
-    small = s < _SMALL_ANGLE * w
+    small = s < SMALL_ANGLE * w
     w_safe = np.where(small, w, 1.0)
     x2 = (s / w_safe) ** 2
     k = np.where(small, 2.0 / w_safe * (1.0 - x2 / 3.0), angle / np.where(small, 1.0, s))

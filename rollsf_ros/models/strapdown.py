@@ -16,8 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from rollsf_ros.models.checks import check_range
 from rollsf_ros.models.gravity import GravityModel
 from rollsf_ros.models.rotation import (
-    quat_from_rotvec,
-    quat_multiply,
+    SMALL_ANGLE,
     quat_normalize,
     quat_rotate,
     quat_to_rpy,
@@ -269,13 +268,37 @@ class Strapdown:
         # nothing swept since the last aiding: today's body x
         axis = (s[_ROLL_AXIS_SUM : _ROLL_AXIS_SUM + 3] / s[_ROLL_SWEPT] if s[_ROLL_SWEPT]
                 else quat_rotate(q, [1.0, 0.0, 0.0]))
-        q = quat_normalize(quat_multiply(quat_from_rotvec(d * axis), q))
+        q = _aided_attitude(d * axis, q)
         s[_Q : _Q + 4] = q
-        wrapped = float(quat_to_rpy(q)[0])
+        w, x, y, z = q.tolist()
+        wrapped = float(np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
         change = d + (wrapped - s[_ROLL_WRAPPED] - d + math.pi) % _TAU - math.pi
         s[_ROLL_WRAPPED] = wrapped
         s[_ROLL_OFFSET] = old + change - s[_TURNS] * _TAU - wrapped
         s[_ROLL_AXIS_SUM : _ROLL_SWEPT + 1] = 0.0
+
+
+def _aided_attitude(phi: FloatArray, q: FloatArray) -> FloatArray:
+    """``normalize(exp(φ) ⊗ q)`` for one φ and q, on Python floats.
+
+    :func:`quat_from_rotvec`, :func:`quat_multiply` and :func:`quat_normalize`: the same
+    operations in the same order, bit for bit (≈10× faster than numpy on 0-d arrays); the
+    sums and transcendental functions still numpy's.
+    """
+    angle2 = float(np.einsum('...i,...i->...', phi, phi))
+    angle = math.sqrt(angle2)
+    k = 0.5 - angle2 / 48.0 if angle < SMALL_ANGLE else float(np.sin(0.5 * angle)) / angle
+    pw = float(np.cos(0.5 * angle))
+    px, py, pz = (k * v for v in phi.tolist())
+    qw, qx, qy, qz = q.tolist()
+    out = np.array((
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    ))
+    normalized: FloatArray = out / np.linalg.norm(out, axis=-1, keepdims=True)
+    return normalized
 
 
 def integrate(

@@ -281,3 +281,31 @@ def test_the_report_reads_the_gs_reference_as_the_estimator_aligns_it() -> None:
     theta = at(gs.enc_ns, gs.level, out.stamp_ns) - gs.sins_roll(out.stamp_ns)
     assert np.diff(phi)[ok] == pytest.approx(out.residual_rate[1:][ok] * 1e-3, abs=1e-12)
     assert theta[1:][ok] == pytest.approx(out.encoder_angle[1:][ok], abs=1e-9)
+
+
+def test_the_bridge_in_batches_of_any_size_gives_the_same_samples() -> None:
+    # holes of every length (one long), repeated and backward stamps, at 1 kHz
+    rng = np.random.default_rng(5)
+    stamps = np.arange(1, 3001, dtype=np.int64) * 1_000_000
+    keep = rng.random(stamps.size) > 0.05
+    keep[1500:1560] = False  # a 60 ms hole: longer than the 50 ms limit
+    t = stamps[keep]
+    t = np.insert(t, [10, 200, 201], [t[9], t[150], t[199] - 500_000])  # repeated, backwards
+    rows = np.column_stack([np.full(t.size, 62.8), rng.normal(size=(t.size, 5))])
+
+    def pushed(chunk: int) -> tuple[list[np.ndarray], tuple[int, ...]]:
+        bridge = ImuBridge(0.05)
+        out = [bridge.push(t[s:s + chunk], rows[s:s + chunk]) for s in range(0, t.size, chunk)]
+        fields = [np.concatenate([getattr(o, k) for o in out])
+                  for k in ('stamp_ns', 'samples', 'bridged', 'long_gap')]
+        return fields, (bridge.gaps, bridge.bridged, bridge.long_gaps, bridge.backwards)
+
+    whole, counts = pushed(t.size)
+    assert np.array_equal(whole[0], np.arange(1, 3001) * 1_000_000)  # every stamp, once
+    assert counts[1:] == (np.count_nonzero(~keep), 1, 3)  # bridged, long gaps, backwards
+    assert np.count_nonzero(whole[3]) == 61  # the long hole's 60 samples and the one after
+    for chunk in (1, 2, 7, 500):
+        fields, got = pushed(chunk)
+        assert got == counts
+        for a, b in zip(fields, whole, strict=True):
+            assert a.tobytes() == b.tobytes(), chunk
