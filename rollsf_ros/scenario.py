@@ -108,13 +108,18 @@ class Vehicle:
         measured: The IMU's measured increments (for ``imu_sample_kind`` 'instantaneous',
             its readings at the stamps times dt).
         imu: The IMU model (drawn errors for reports).
-        velocity_body: Truth velocity in the body frame (Odometry twist), (N+1, 3).
     """
 
     truth: Truth
     measured: ImuMeasurement
     imu: imu_model.ImuModel
-    velocity_body: NDArray[np.float64]
+
+    @property
+    def velocity_body(self) -> NDArray[np.float64]:
+        """Truth velocity in the body frame (the Odometry twist), (N+1, 3)."""
+        truth = self.truth
+        out: NDArray[np.float64] = quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n)
+        return out
 
     @property
     def published(self) -> NDArray[np.float64]:
@@ -207,8 +212,7 @@ class VehicleSimulation:
             measured = self.model.measure(rate, force)
         else:
             measured = self.model.measure(truth.delta_theta, truth.delta_v)
-        return Vehicle(truth=truth, measured=measured, imu=self.model,
-                       velocity_body=quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n))
+        return Vehicle(truth=truth, measured=measured, imu=self.model)
 
 
 def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
@@ -248,8 +252,7 @@ def join_vehicle(parts: list[Vehicle]) -> Vehicle:
     measured = type(m)(*(rows(lambda p, name=name: getattr(p.measured, name))
                          for name in ('delta_theta', 'delta_v', 'gyro_saturated',
                                       'accel_saturated')))
-    return Vehicle(truth=truth, measured=measured, imu=parts[0].imu,
-                   velocity_body=rows(lambda p: p.velocity_body))
+    return Vehicle(truth=truth, measured=measured, imu=parts[0].imu)
 
 
 TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
@@ -533,21 +536,28 @@ def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
     sd = Strapdown(initial, dt, gravity=gravity, coning=sins['coning'],
                    sculling=sins['sculling'])
     n1 = delta_theta.shape[0]
-    q, v, p, roll = np.empty((n1, 4)), np.empty((n1, 3)), np.empty((n1, 3)), np.empty(n1)
     first = sd.state
-    q[0], v[0], p[0], roll[0] = first.quat_nb, first.vel_n, first.pos_n, first.roll_unwrapped
+    t = first.t + np.arange(n1, dtype=np.float64) * dt
+    nav = Navigation(t=t, quat_nb=np.empty((n1, 4)), vel_n=np.empty((n1, 3)),
+                     pos_n=np.empty((n1, 3)), roll=np.empty(n1))
+    nav.quat_nb[0], nav.vel_n[0], nav.pos_n[0] = first.quat_nb, first.vel_n, first.pos_n
+    nav.roll[0] = first.roll_unwrapped
+    # contiguous once, and each stretch written in place (600 stretches a minute aided)
+    dth, dv = np.ascontiguousarray(delta_theta), np.ascontiguousarray(delta_v)
+    scale = np.ascontiguousarray(k, dtype=np.float64)
+    rate_bias = np.ascontiguousarray(bias, dtype=np.float64)
     start = 1
     for stop, angle in [*aids, (n1, 0.0)]:
         if stop > start:
-            nav = sd.step(delta_theta[start:stop], delta_v[start:stop],
-                          roll_scale=k[start:stop], roll_bias=bias[start:stop])
-            q[start:stop], v[start:stop], p[start:stop] = nav.quat_nb, nav.vel_n, nav.pos_n
-            roll[start:stop] = nav.roll
+            rows = Navigation(t=t[start:stop], quat_nb=nav.quat_nb[start:stop],
+                              vel_n=nav.vel_n[start:stop], pos_n=nav.pos_n[start:stop],
+                              roll=nav.roll[start:stop])
+            sd.step_into(dth[start:stop], dv[start:stop], scale[start:stop],
+                         rate_bias[start:stop], rows)
             start = stop
         if angle != 0.0:
             sd.aid_roll(angle)
-    t = first.t + np.arange(n1, dtype=np.float64) * dt
-    return Navigation(t=t, quat_nb=q, vel_n=v, pos_n=p, roll=roll)
+    return nav
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ SEPARABLE_CORRELATION = 0.95
 Why 0.95, with the correlations measured on the profiles: docs/models.md, "The Kalman
 filter"."""
 
+BATCH_INTERVALS = 64
+"""Intervals filtered in one kernel call at most (:meth:`KalmanRollEstimator._run_batch`)."""
 MAX_INFLATION = 100.0
 """Largest inflation decided at one interval's end."""
 
@@ -153,6 +155,23 @@ def _joined(parts: list[_Segment]) -> _Segment:
                     np.concatenate([p.residual for p in parts]),
                     np.concatenate([p.enc for p in parts]),
                     np.concatenate([p.bits for p in parts]))
+
+
+def _first_at_or_past(ts: NDArray[np.float64], start: int, boundary: float) -> int | None:
+    """The first index from ``start`` whose stamp is at or past ``boundary`` (None: none).
+
+    Searched in growing windows, not over every later sample (the stamps need not be
+    sorted: a backward one stays in the stream for the kernel to skip).
+    """
+    n = int(ts.shape[0])
+    width = 256
+    while start < n:
+        past = np.flatnonzero(ts[start:start + width] >= boundary)
+        if past.size:
+            return start + int(past[0])
+        start += width
+        width *= 2
+    return None
 
 
 def _mean_nis(row: _Row) -> float:
@@ -273,7 +292,15 @@ class KalmanRollEstimator:
         n = ts.shape[0]
         closed: list[IntervalEstimate] = []
         start = 0
+        split_until = 0  # one run per interval up to here (a batch did not hold)
         while start < n:
+            if start >= split_until:
+                batch = self._run_batch(_Segment(ts, rate, residual, enc, bits), start)
+                if isinstance(batch, tuple):
+                    closed += batch[0]
+                    start = batch[1]
+                    continue
+                split_until = batch
             # Run the kernel up to the sample that can close the open interval, so that an
             # inflation decided at its end acts on that whole interval (`_run`): the split
             # follows from the stream alone, so any chunking gives the same result.
@@ -284,6 +311,49 @@ class KalmanRollEstimator:
         self._received += n
         return closed
 
+    def _run_batch(self, seg: _Segment, start: int) -> tuple[list[IntervalEstimate], int] | int:
+        """Up to ``BATCH_INTERVALS`` intervals in one kernel call, where that is exact.
+
+        One :meth:`_run` per interval gives the same as one kernel call over them (the
+        kernel carries its state) when each closes at the sample predicted from the period
+        and none is inflated: the batch is kept only then (each of its intervals closed at
+        its predicted sample, the interval index advanced by one each, no NIS above the
+        gate); else the state is put back and the caller runs them one by one.
+
+        Returns:
+            The intervals closed and where the next run starts; or, when not kept, the
+            sample up to which to run one interval at a time.
+        """
+        s, ts = self._s, seg.ts
+        if s[iv.S_STARTED] == 0.0 or self._pending:
+            return start
+        period, dt = self.config.period_s, self.dt
+        cur0, t0 = float(s[iv.S_CUR]), float(s[iv.S_T0])
+        stops: list[int] = []
+        pos = start
+        while len(stops) < BATCH_INTERVALS:
+            # iv.boundary of the interval opened after each close
+            stop = _first_at_or_past(ts, pos, t0 + (cur0 + len(stops)) * period - 0.5 * dt)
+            if stop is None:
+                break
+            stops.append(stop + 1)
+            pos = stop + 1
+        if len(stops) < 2:
+            return start
+        end = stops[-1]
+        before = (s.copy(), self._x.copy(), self._p.copy())
+        rows = self._kernel(ts[start:end], seg.rate[start:end], seg.residual[start:end],
+                            seg.enc[start:end], seg.bits[start:end])
+        ends = [float(row[0][1]) for row in rows]  # t_end: the closing sample's stamp
+        if (len(rows) != len(stops) or float(s[iv.S_CUR]) != cur0 + len(stops)
+                or ends != [float(ts[stop - 1]) for stop in stops]
+                or any(self._inflation(_mean_nis(row)) != 1.0 for row in rows)):
+            self._s[:], self._x[:], self._p[:] = before
+            return end
+        closed: list[IntervalEstimate] = [self._close(*row, nis=_mean_nis(row)) for row in rows]
+        self._start = (s.copy(), self._x.copy(), self._p.copy())
+        return closed, end
+
     def _next_stop(self, ts: NDArray[np.float64], start: int) -> int:
         """End (exclusive) of the next kernel run.
 
@@ -293,18 +363,8 @@ class KalmanRollEstimator:
         s = self._s
         if s[iv.S_STARTED] == 0.0:
             return start + 1  # t0 is the first good sample: the boundaries follow from it
-        boundary = iv.boundary(s, self.dt, self.config.period_s)
-        # searched in growing windows from `start`, not over every later sample each time
-        # (which made a flight quadratic in its length); the stamps need not be sorted
-        n = int(ts.shape[0])
-        width = max(64, 2 * round(self.config.period_s / self.dt))
-        while start < n:
-            past = np.flatnonzero(ts[start:start + width] >= boundary)
-            if past.size:
-                return start + int(past[0]) + 1
-            start += width
-            width *= 2
-        return n
+        past = _first_at_or_past(ts, start, iv.boundary(s, self.dt, self.config.period_s))
+        return int(ts.shape[0]) if past is None else past + 1
 
     def _run(
         self,

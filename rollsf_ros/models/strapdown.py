@@ -213,6 +213,21 @@ class Strapdown:
         t = self._s[_T0] + (k0 + 1.0 + np.arange(n, dtype=np.float64)) * self.dt
         return Navigation(t=t, quat_nb=q, vel_n=v, pos_n=p, roll=roll)
 
+    def step_into(self, delta_theta: FloatArray, delta_v: FloatArray, roll_scale: FloatArray,
+                  roll_bias: FloatArray, out: Navigation) -> None:
+        """:meth:`step` written into the caller's arrays (rows of a whole record's solution).
+
+        Args:
+            delta_theta: gyro increments ``(n, 3)``, C-contiguous float64.
+            delta_v: accelerometer increments ``(n, 3)``, likewise.
+            roll_scale: factor on the x gyro increment, ``(n,)``.
+            roll_bias: x gyro bias, rad/s, ``(n,)``.
+            out: ``n`` rows to write (``t`` is left as it is): C-contiguous views, e.g.
+                ``nav.quat_nb[a:b]``.
+        """
+        self._run(delta_theta, delta_v, roll_scale, roll_bias, out.quat_nb, out.vel_n,
+                  out.pos_n, out.roll)
+
     def _run(
         self,
         dth: FloatArray,

@@ -535,3 +535,43 @@ def test_at_constant_spin_a_clock_drift_is_an_sf_error() -> None:
     assert abs(last.drift_sf_correlation) > SEPARABLE_CORRELATION
     z = normalised_error(f, last)
     assert np.all(np.abs(z) < 3.0)
+
+
+@pytest.mark.parametrize(('timing', 'sets'), [
+    # gimbal losses and a burst (gaps: intervals closed off their predicted sample)
+    (True, ['imu_simulator.duration_s=12.0', 'gimbal_simulator.burst_start_s=4.0']),
+    # an unmodelled stamp jitter: the NIS gate inflates R
+    (False, ['imu_simulator.duration_s=10.0', 'gimbal_simulator.stamp_jitter_s=5e-05']),
+])
+def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
+    timing: bool, sets: list[str], monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from pathlib import Path
+
+    from rollsf_ros import scenario
+    from rollsf_ros.estimation import filters
+    from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
+    from rollsf_ros.params import load_config
+
+    config = load_config(Path(__file__).parents[2] / 'config' / 'real_timing.yaml'
+                         if timing else None, sets)
+    vehicle = scenario.simulate_vehicle(config.nodes['imu_simulator'])
+    _, streams = scenario.sensor_streams(config, vehicle)
+    corrector = {**config.lane_params('kalman_aided', 'sf_corrector'),
+                 'imu_sample_kind': config.nodes['imu_simulator']['imu_sample_kind']}
+    aligner = scenario.align_streams(corrector, streams)
+    got = aligner.pop(final=True)
+    t = (got.stamp_ns - got.stamp_ns[0]) * 1e-9
+
+    def estimates() -> list[object]:
+        est = scenario.make_estimator(corrector, (aligner.dt_ns or 0) * 1e-9)
+        return est.update(t, got.roll_rate, got.residual_rate, got.encoder_angle,
+                          got.flags & GIMBAL_SAT > 0, None, gaps=got.flags & GAP > 0)
+
+    batched = estimates()
+    monkeypatch.setattr(filters, 'BATCH_INTERVALS', 1)  # one kernel call per interval
+    single = estimates()
+    assert len(batched) == len(single) > 50
+    assert [dataclasses.astuple(e) for e in batched] == [dataclasses.astuple(e) for e in single]
+    if not timing:
+        assert single[-1].nis_inflation > 1.0  # the inflation path was taken
