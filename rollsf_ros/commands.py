@@ -337,7 +337,7 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
         seeds: A fixed seed list (one flight per seed; `runs` and `seed` ignored), or None.
 
     Returns:
-        0, or 130 when interrupted (nothing written).
+        0, or 130 when interrupted (the flights finished kept in flights.jsonl).
 
     Raises:
         CommandError: An unusable `out_dir` or a configuration the flights cannot run.
@@ -355,24 +355,39 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
         if done == total:
             print(file=sys.stderr)
 
+    # the flights stream to disk as they come (the parent holds none), montecarlo.json
+    # is then written from there; the stream is kept only when the campaign stops early
+    rows = out / 'flights.jsonl'
     try:
         result = mc.run_montecarlo(config, runs=runs, seed=seed, sf_mode=sf_mode,
                                    workers=workers, scheduler=scheduler,
                                    progress=show if progress else None, config_sets=config_sets,
-                                   seeds=seeds)
+                                   seeds=seeds, store=rows)
     except mc.MonteCarloError as err:
-        if not any(out.iterdir()):
-            out.rmdir()
+        _keep_flights(out, rows)
         raise CommandError(str(err)) from err
     except KeyboardInterrupt:
-        if not any(out.iterdir()):
-            out.rmdir()
-        print(f'\n{PROG}: montecarlo interrupted; nothing written', file=sys.stderr)
+        kept = _keep_flights(out, rows)
+        print(f'\n{PROG}: montecarlo interrupted; {kept}', file=sys.stderr)
         return SIGNAL_EXIT['SIGINT']
     print(mc.format_summary(result))
     files = mc.write_outputs(result, out)
+    rows.unlink()
     print(f'wrote {files[0]} and {len(files) - 1} histograms in {out}')
     return 0
+
+
+def _keep_flights(out: Path, rows: Path) -> str:
+    """After a campaign that stopped early: its finished flights kept, or nothing left."""
+    for extra in (rows.with_name(rows.name + '.z'),):
+        extra.unlink(missing_ok=True)
+    done = sum(1 for _ in rows.open(encoding='utf-8')) if rows.exists() else 0
+    if not done:
+        rows.unlink(missing_ok=True)
+        if not any(out.iterdir()):
+            out.rmdir()
+        return 'nothing written'
+    return f'the {done} flights finished are in {rows} (one JSON row a line)'
 
 
 __all__ = ['EXIT_USER_ERROR', 'CommandError', 'check_out_dir', 'default_replay_dir',

@@ -12,6 +12,7 @@ in docs/results.md. Nothing here imports rclpy.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import itertools
 import json
@@ -20,7 +21,7 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -32,7 +33,6 @@ from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.scenario import mean_spin_rate, simulate_offline
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
     from pathlib import Path
 
     from numpy.typing import NDArray
@@ -504,7 +504,12 @@ def consistency(z: Sequence[Sequence[float]], inflation: Sequence[float]) -> dic
         ``COVERAGE_SIGMA``), max_abs_z, nonfinite (non-finite z: a diverged filter),
         flights_inflated (flights whose filter inflated its covariance), max_inflation.
     """
-    flat = np.array([v for row in z for v in row], dtype=np.float64)
+    return pooled_consistency(np.array([v for row in z for v in row], dtype=np.float64),
+                              inflation)
+
+
+def pooled_consistency(flat: NDArray[np.float64], inflation: Sequence[float]) -> dict[str, Any]:
+    """:func:`consistency` of the e/σ of every flight one after the other."""
     ok = flat[np.isfinite(flat)]
     return {
         'n': int(ok.size),
@@ -541,7 +546,7 @@ class MonteCarloResult:
     runs: int
     seed: int
     sf_mode: SfMode
-    flights: list[dict[str, Any]]
+    flights: Sequence[dict[str, Any]]
     summary: dict[str, Any]
     workers: int
     scheduler: str
@@ -551,14 +556,31 @@ class MonteCarloResult:
     created_utc: str = field(
         default_factory=lambda: time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())
     )
+    store: FlightStore | None = None
+    """Where the rows are when they were streamed to disk (``flights`` then reads them)."""
+
+    def values(self, lane: str, key: str) -> NDArray[np.float64]:
+        """One metric of one lane over the flights, in index order."""
+        if self.store is not None:
+            return self.store.values(lane, key)
+        return _values(self.flights, lane, key)
+
+    def draws_summary(self) -> dict[str, Any]:
+        """Statistics of the per-flight draws (roll-gyro SF and the errors drawn)."""
+        if self.store is not None:
+            return {key: statistics(self.store.draws[key]) for key in self.store.draws}
+        first = self.flights[0]['drawn'] if self.flights else {}
+        return {'roll_gyro_sf_error_ppm': statistics(
+                    [f['roll_gyro_sf_error_ppm'] for f in self.flights]),
+                **{key: statistics([f['drawn'][key] for f in self.flights]) for key in first}}
 
     @property
     def flights_per_second(self) -> float:
         """Throughput."""
         return self.runs / self.wall_s if self.wall_s > 0 else math.inf
 
-    def to_dict(self) -> dict[str, Any]:
-        """Everything, JSON-ready (non-finite numbers as null)."""
+    def to_dict(self, *, with_flights: bool = True) -> dict[str, Any]:
+        """Everything, JSON-ready (non-finite numbers as null); ``flights`` empty if asked."""
         imu = self.config.nodes['imu_simulator']
         doc = {
             'tool': 'rollsf montecarlo',
@@ -601,16 +623,8 @@ class MonteCarloResult:
                 for lane, stats in self.summary.items()
             },
             'summary': self.summary,
-            'draws_summary': {
-                'roll_gyro_sf_error_ppm': statistics(
-                    [f['roll_gyro_sf_error_ppm'] for f in self.flights]
-                ),
-                **{
-                    key: statistics([f['drawn'][key] for f in self.flights])
-                    for key in (self.flights[0]['drawn'] if self.flights else {})
-                },
-            },
-            'flights': self.flights,
+            'draws_summary': self.draws_summary(),
+            'flights': list(self.flights) if with_flights else [],
             'execution': {
                 'workers': self.workers,
                 'scheduler': self.scheduler,
@@ -624,6 +638,19 @@ class MonteCarloResult:
     def to_json(self) -> str:
         """:meth:`to_dict` as indented JSON (UTF-8 text)."""
         return json.dumps(self.to_dict(), indent=1, ensure_ascii=False, allow_nan=False)
+
+    def write_json(self, path: Path) -> None:
+        """:meth:`to_json` into a file, the flights streamed one by one (none held)."""
+        head = json.dumps(self.to_dict(with_flights=False), indent=1, ensure_ascii=False,
+                          allow_nan=False)
+        before, after = head.split('\n "flights": [],\n', 1)
+        with path.open('w', encoding='utf-8') as out:
+            out.write(before + '\n "flights": [')
+            for i, row in enumerate(self.flights):
+                text = json.dumps(_finite(row), indent=1, ensure_ascii=False, allow_nan=False)
+                out.write((',\n' if i else '\n') + '\n'.join('  ' + line
+                                                             for line in text.split('\n')))
+            out.write(('\n ' if len(self.flights) else '') + '],\n' + after + '\n')
 
 
 def _finite(value: Any) -> Any:
@@ -652,6 +679,7 @@ def run_montecarlo(
     progress: Progress | None = None,
     config_sets: Sequence[str] = (),
     seeds: Sequence[int] | None = None,
+    store: Path | None = None,
 ) -> MonteCarloResult:
     """Fly ``runs`` flights of ``config`` with the errors drawn per flight; summarise.
 
@@ -668,6 +696,8 @@ def run_montecarlo(
         config_sets: The overrides behind ``config``, recorded in the JSON.
         seeds: A fixed seed list (module docs): one flight per seed, ``runs`` and ``seed``
             ignored.
+        store: A file to stream the flight rows to as they come (:class:`FlightStore`),
+            none held here; None: the rows are held in ``flights``.
 
     Returns:
         The flights and their statistics.
@@ -684,50 +714,60 @@ def run_montecarlo(
         msg = f'workers must be an integer >= 1, got {workers!r}'
         raise MonteCarloError(msg)
     workers = min(workers, runs)
+    sink = FlightStore(store) if store is not None else None
+    rows: list[dict[str, Any]] = []
+    take: Callable[[dict[str, Any]], None] = rows.append if sink is None else sink.add
     start = time.perf_counter()
-    if scheduler is not None:
-        rows, workers = _run_dask(tasks, scheduler, workers, progress)
-        where = 'dask-local' if scheduler == LOCAL_CLUSTER else f'dask {scheduler}'
-    elif workers == 1:
-        rows, where = [], 'in-process'
-        for task in tasks:
-            rows.append(simulate_flight(task))
-            if progress is not None:
-                progress(len(rows), runs)
-    else:
-        rows, where = _run_pool(tasks, workers, progress), 'process-pool'
+    try:
+        if scheduler is not None:
+            workers = _run_dask(tasks, scheduler, workers, take, progress)
+            where = 'dask-local' if scheduler == LOCAL_CLUSTER else f'dask {scheduler}'
+        elif workers == 1:
+            where = 'in-process'
+            for done, task in enumerate(tasks, 1):
+                take(simulate_flight(task))
+                if progress is not None:
+                    progress(done, runs)
+        else:
+            _run_pool(tasks, workers, take, progress)
+            where = 'process-pool'
+    finally:
+        if sink is not None:
+            sink.close()
     wall = time.perf_counter() - start
     rows.sort(key=lambda r: int(r['index']))
+    flights: Sequence[dict[str, Any]] = rows if sink is None else sink.flights()
     return MonteCarloResult(
         config=config,
         runs=runs,
         seed=seed,
         sf_mode=sf_mode,
-        flights=rows,
-        summary=summarize(rows, list(rows[0]['lanes'])),  # the lanes the chain flew
+        flights=flights,
+        # the lanes the chain flew
+        summary=summarize(rows, list(rows[0]['lanes'])) if sink is None else sink.summary(),
         workers=workers,
         scheduler=where,
         wall_s=wall,
         config_sets=tuple(config_sets),
         seeds=tuple(seeds) if seeds is not None else None,
+        store=sink,
     )
 
 
-def _run_pool(
-    tasks: Sequence[FlightTask], workers: int, progress: Progress | None
-) -> list[dict[str, Any]]:
+def _run_pool(tasks: Sequence[FlightTask], workers: int, take: Callable[[dict[str, Any]], None],
+              progress: Progress | None) -> None:
     """The flights on a spawn-context process pool (safe with any parent threads).
 
     At most ``_WINDOW`` tasks per worker are queued at a time, so that memory stays flat
-    however many flights there are.
+    however many flights there are; each row goes to ``take`` as it comes.
     """
     pool = ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context('spawn'),
         initializer=_ignore_sigint,
     )
-    rows: list[dict[str, Any]] = []
     queue = iter(tasks)
+    done_count = 0
     try:
         pending = {
             pool.submit(simulate_flight, t) for t in itertools.islice(queue, _WINDOW * workers)
@@ -735,15 +775,15 @@ def _run_pool(
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                rows.append(future.result())  # a flight's error propagates from here
+                take(future.result())  # a flight's error propagates from here
+                done_count += 1
                 task = next(queue, None)
                 if task is not None:
                     pending.add(pool.submit(simulate_flight, task))
             if progress is not None:
-                progress(len(rows), len(tasks))
+                progress(done_count, len(tasks))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-    return rows
 
 
 def _ignore_sigint() -> None:
@@ -751,10 +791,13 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_dask(
-    tasks: Sequence[FlightTask], scheduler: str, workers: int, progress: Progress | None
-) -> tuple[list[dict[str, Any]], int]:
-    """The same task function on Dask distributed (``client.map``); rows and worker count."""
+def _run_dask(tasks: Sequence[FlightTask], scheduler: str, workers: int,
+              take: Callable[[dict[str, Any]], None], progress: Progress | None) -> int:
+    """The same task function on Dask distributed; the worker count.
+
+    ``_WINDOW`` tasks per worker are submitted at a time and each result is released as it
+    is taken, so that neither this process nor the scheduler holds the campaign.
+    """
     try:
         from distributed import Client, LocalCluster
         from distributed import as_completed as dask_completed
@@ -782,20 +825,141 @@ def _run_dask(
     except OSError as err:
         msg = f'cannot reach the Dask scheduler {scheduler!r}: {err}'
         raise MonteCarloError(msg) from err
-    rows: list[dict[str, Any]] = []
     try:
         count = len(client.scheduler_info().get('workers', {})) or workers
+        queue = iter(tasks)
         # pure=False: every flight runs (no key deduplication, no tokenising configs).
-        futures = client.map(simulate_flight, list(tasks), pure=False)
-        for future in dask_completed(futures):
-            rows.append(future.result())
+        running = dask_completed([client.submit(simulate_flight, t, pure=False)
+                                  for t in itertools.islice(queue, _WINDOW * count)])
+        for done, future in enumerate(running, 1):
+            take(future.result())  # a flight's error propagates from here
+            future.release()
+            task = next(queue, None)
+            if task is not None:
+                running.add(client.submit(simulate_flight, task, pure=False))
             if progress is not None:
-                progress(len(rows), len(tasks))
+                progress(done, len(tasks))
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    return rows, count
+    return count
+
+
+class FlightStore:
+    """A campaign's flight rows on disk as they come, and the figures its statistics need.
+
+    Rows arrive in any order; they are written as JSON lines in index order (the few that
+    come early wait, at most the scheduler's window), and from each one only the numbers
+    the summary is made of are kept: 8 bytes per flight, lane and metric (and the roll
+    consistency's e/σ in a binary file beside). The summary is :func:`summarize`'s, bit
+    for bit (the same values in the same order through the same functions).
+
+    Args:
+        path: The JSON-lines file to write (created; a ``.z`` file beside it is removed
+            on :meth:`close`).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._out = path.open('w', encoding='utf-8')
+        self._z_path = path.with_name(path.name + '.z')
+        self._z_out = self._z_path.open('wb')
+        self._waiting: dict[int, dict[str, Any]] = {}
+        self.count = 0
+        self.lanes: list[str] = []
+        self._metrics: dict[tuple[str, str], array.array[float]] = {}
+        self.draws: dict[str, array.array[float]] = {}
+        # per lane: e/σ offsets in the .z file (start, count) per flight, NIS inflations
+        self._z: dict[str, list[tuple[int, int]] | None] = {}
+        self._inflation: dict[str, array.array[float]] = {}
+        self._z_written = 0
+
+    def add(self, row: dict[str, Any]) -> None:
+        """Take one flight's row (:func:`simulate_flight`), in any order."""
+        self._waiting[int(row['index'])] = row
+        while self.count in self._waiting:
+            self._write(self._waiting.pop(self.count))
+
+    def _write(self, row: dict[str, Any]) -> None:
+        self._out.write(json.dumps(_finite(row), ensure_ascii=False, allow_nan=False) + '\n')
+        if not self.count:
+            self.lanes = list(row['lanes'])
+            self._z = {lane: [] for lane in self.lanes}
+        self.count += 1
+        for lane in self.lanes:
+            figures = row['lanes'][lane]
+            for m in METRICS:
+                self._metrics.setdefault((lane, m.key), array.array('d')).append(figures[m.key])
+            spans = self._z[lane]
+            if spans is not None and 'roll_z' in figures:
+                z = np.asarray(figures['roll_z'], dtype=np.float64)
+                self._z_out.write(z.tobytes())
+                spans.append((self._z_written, z.size))
+                self._z_written += z.size
+                self._inflation.setdefault(lane, array.array('d')).append(
+                    figures['nis_inflation'])
+            else:
+                self._z[lane] = None  # a flight without: no consistency for the lane
+        draws = {'roll_gyro_sf_error_ppm': row['roll_gyro_sf_error_ppm'], **row['drawn']}
+        for key, value in draws.items():
+            self.draws.setdefault(key, array.array('d')).append(value)
+
+    def close(self) -> None:
+        """Flush the files.
+
+        The rows still waiting for an earlier one (a flight failed) are not written: the
+        file holds flights 0 … count − 1.
+        """
+        self._out.close()
+        self._z_out.close()
+
+    def values(self, lane: str, key: str) -> NDArray[np.float64]:
+        """One metric of one lane over the flights, in index order."""
+        return np.asarray(self._metrics[(lane, key)], dtype=np.float64)
+
+    def summary(self) -> dict[str, Any]:
+        """:func:`summarize` of the rows written."""
+        out: dict[str, Any] = {}
+        z_all = np.fromfile(self._z_path, dtype=np.float64) if self._z_written else np.zeros(0)
+        for lane in self.lanes:
+            out[lane] = {m.key: statistics(self._metrics[(lane, m.key)]) for m in METRICS}
+            spans = self._z[lane]
+            if spans is not None and self.count:
+                flat = (np.concatenate([z_all[a:a + n] for a, n in spans]) if spans
+                        else np.zeros(0))
+                out[lane]['consistency'] = pooled_consistency(flat, list(self._inflation[lane]))
+        self._z_path.unlink(missing_ok=True)
+        return out
+
+    def flights(self) -> StoredFlights:
+        """The rows, read back from the file when iterated."""
+        return StoredFlights(self.path, self.count)
+
+
+class StoredFlights(Sequence[dict[str, Any]]):
+    """Flight rows in a JSON-lines file, read one at a time when iterated (none held).
+
+    Non-finite figures read back as None (JSON's null), as in ``montecarlo.json``.
+    """
+
+    def __init__(self, path: Path, count: int) -> None:
+        self.path = path
+        self._count = count
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        with self.path.open(encoding='utf-8') as rows:
+            for _, line in zip(range(self._count), rows, strict=False):
+                yield json.loads(line)
+
+    def __getitem__(self, index: Any) -> Any:
+        if isinstance(index, slice):
+            return list(itertools.islice(iter(self), *index.indices(self._count)))
+        i = range(self._count)[index]
+        return next(itertools.islice(iter(self), i, None))
 
 
 # ---------------------------------------------------------------------------------------
@@ -914,7 +1078,7 @@ def write_outputs(result: MonteCarloResult, out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     path = out_dir / 'montecarlo.json'
-    path.write_text(result.to_json() + '\n', encoding='utf-8')
+    result.write_json(path)
     written = [path]
     lanes = list(result.summary)
     bins = int(np.clip(np.sqrt(result.runs) * 2, 10, 60))
@@ -924,7 +1088,7 @@ def write_outputs(result: MonteCarloResult, out_dir: Path) -> list[Path]:
             len(lanes), 1, figsize=(8, 1.2 + 2.2 * len(lanes)), dpi=100, squeeze=False
         )
         for ax, lane in zip(axes[:, 0], lanes, strict=True):
-            values = _values(result.flights, lane, m.key)
+            values = result.values(lane, m.key)
             s = result.summary[lane][m.key]
             finite = values[np.isfinite(values)]
             # one bin for a figure equal in every flight but for rounding (the raw lane's

@@ -332,3 +332,38 @@ def test_roll_consistency_credits_what_a_step_limit_held_back() -> None:
     held, held_raw = flight(0.002)
     assert np.allclose(held, free, atol=0.05)
     assert np.max(np.abs(np.array(held_raw) - np.array(free_raw))) > 1.0
+
+
+def test_flights_streamed_to_disk_give_the_same_document(
+    tmp_path: Path, short_config: RunConfig,
+) -> None:
+    # 3 lanes, one of them aided (roll consistency): the rows go to a file as they come
+    held = mc.run_montecarlo(short_config, runs=5, seed=3, workers=1)
+    stored = mc.run_montecarlo(short_config, runs=5, seed=3, workers=2,
+                               store=tmp_path / 'flights.jsonl')
+    assert isinstance(stored.flights, mc.StoredFlights)
+    assert len(stored.flights) == 5
+    assert not (tmp_path / 'flights.jsonl.z').exists()
+    a, b = _doc(held), _doc(stored)
+    for key in ('summary', 'headline', 'draws_summary', 'flights'):
+        assert a[key] == b[key], key
+    assert 'consistency' in b['summary']['kalman_aided']
+    # written streamed, the file is the document's text, byte for byte
+    for result in (held, stored):
+        path = tmp_path / 'montecarlo.json'
+        result.write_json(path)
+        assert path.read_text(encoding='utf-8') == result.to_json() + '\n'
+    assert [f['index'] for f in stored.flights[1:3]] == [1, 2]
+
+
+def test_the_store_writes_rows_in_index_order_whatever_order_they_come_in(
+    tmp_path: Path, short_config: RunConfig,
+) -> None:
+    rows = [mc.simulate_flight(t) for t in mc.flight_tasks(short_config, 4, 11)]
+    store = mc.FlightStore(tmp_path / 'f.jsonl')
+    for i in (2, 0, 3, 1):
+        store.add(rows[i])
+        assert store.count == {2: 0, 0: 1, 3: 1, 1: 4}[i]  # written once contiguous
+    store.close()
+    assert [f['index'] for f in store.flights()] == [0, 1, 2, 3]
+    assert store.summary() == mc.summarize(rows, list(rows[0]['lanes']))
