@@ -42,7 +42,7 @@ _WORKER = _HWM + '''
 import json, statistics, sys, time
 from rollsf_ros import montecarlo as mc
 from rollsf_ros.params import load_config
-config = load_config(None, [])
+config = load_config(None, sys.argv[2:])
 tasks = mc.flight_tasks(config, int(sys.argv[1]) + 1, 1)
 mc.simulate_flight(tasks[0])  # warm-up: numba cache load
 times = []
@@ -85,8 +85,11 @@ def main() -> int:
     parser.add_argument('--small', type=int, default=40)
     parser.add_argument('--large', type=int, default=400)
     parser.add_argument('--short-s', type=float, default=2.0, help='flight length, s')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="the timed flights' length, s (default: the configuration's)")
     args = parser.parse_args()
-    worker = _child(_WORKER, str(args.flights))
+    sets = [] if args.duration is None else [f'imu_simulator.duration_s={args.duration!r}']
+    worker = _child(_WORKER, str(args.flights), *sets)
     print(f'worker: one {worker["flight_s"]:g} s flight (3 lanes) in {worker["median_s"]:.3f} s '
           f'(median of {args.flights}); worker peak RSS {worker["rss_mb"]:.0f} MB')
     small = _child(_PARENT, str(args.small), str(args.short_s))
@@ -98,7 +101,7 @@ def main() -> int:
           f'montecarlo.json {large["json_mb"] / args.large * 1e3:.1f} kB a flight')
     n = 10_000
     core_h = n * worker['median_s'] / 3600.0
-    print(f'a {n}-flight campaign of these 60 s flights: {core_h:.1f} core-hours '
+    print(f'a {n}-flight campaign of these {worker["flight_s"]:g} s flights: {core_h:.1f} core-hours '
           f'({core_h / 2:.1f} h on this 2-core machine, {core_h / 64 * 60:.0f} min on 64 '
           f'workers), {worker["rss_mb"]:.0f} MB per worker, the parent '
           f'{large["rss_mb"] + growth * (n - args.large) / 1000.0:.0f} MB')

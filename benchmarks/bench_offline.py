@@ -89,7 +89,10 @@ def main() -> int:
     parser.add_argument('--against', default='74dc09f', help='revision to compare with')
     parser.add_argument('--rounds', type=int, default=5)
     parser.add_argument('--flights', type=int, default=3, help='flights per child')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='flight length, s (default: the configuration\'s 60 s)')
     args = parser.parse_args()
+    sets = () if args.duration is None else (f'imu_simulator.duration_s={args.duration!r}',)
     with tempfile.TemporaryDirectory(prefix='bench_offline_') as tmp:
         try:
             other = _checkout(args.against, Path(tmp))
@@ -102,7 +105,7 @@ def main() -> int:
         duration = 0.0
         for _ in range(args.rounds):
             for name, tree in trees.items():
-                got = offline_flight_seconds(tree, args.flights)
+                got = offline_flight_seconds(tree, args.flights, sets)
                 times[name] += got['times']  # type: ignore[arg-type]
                 digests[name] = str(got['digest'])
                 duration = float(got['duration_s'])  # type: ignore[arg-type]

@@ -86,3 +86,19 @@ def test_bench_bag_damage_detects_every_flip_and_recovers_every_intact_chunk() -
     assert re.search(r'^  CRCs 0\s+: detected\s+[0-6] of 6, ', out, re.M)
     assert len(re.findall(r'^  cut at byte .* messages recovered .* PASS$', out, re.M)) == 2
     assert 'no silent flip, every recovery complete: PASS' in out
+
+
+def test_bench_offline_prints_both_trees_and_their_ratio() -> None:
+    out = run('bench_offline.py', '--rounds', '1', '--flights', '1', '--duration', '0.5',
+              timeout=300)
+    for tree in ('74dc09f', 'this tree'):
+        assert re.search(rf'{tree}: median {NUMBER} s, best {NUMBER} s a flight', out), tree
+    assert re.search(rf'ratio of the medians: {NUMBER}× \((PASS|FAIL).*lanes identical', out)
+
+
+def test_bench_campaign_prints_the_worker_the_parent_and_the_sizing() -> None:
+    out = run('bench_campaign.py', '--flights', '1', '--duration', '0.5', '--small', '2',
+              '--large', '4', '--short-s', '0.5', timeout=300)
+    assert re.search(rf'worker: one 0.5 s flight .* in {NUMBER} s .* peak RSS {NUMBER} MB', out)
+    assert re.search(rf'peak RSS {NUMBER} MB at 2 flights, {NUMBER} MB at 4', out)
+    assert re.search(rf'a 10000-flight campaign .*: {NUMBER} core-hours', out)
