@@ -227,6 +227,7 @@ def test_flown_in_windows_it_publishes_the_whole_flights_samples(
     assert bench.spin_until(lambda: sim.done.done())
     assert bench.spin_until(lambda: len(imu) == sim.published['/imu/data']
                             and len(truth) == sim.published['/truth/imu'])
+    assert len(sim._truth_fields) == len(sim._roll) == N + 1 - 7 * (N // 7)  # the last window
     monkeypatch.undo()
     vehicle = simulate_vehicle(params)
     grid = np.round(vehicle.truth.t * 1e9).astype(np.int64)
