@@ -237,29 +237,6 @@ def _cannot_measure(imu: dict[str, Any], err: ValueError) -> ValueError:
     return ValueError(msg)
 
 
-def join_vehicle(parts: list[Vehicle]) -> Vehicle:
-    """Consecutive windows of one flight as one."""
-    if len(parts) == 1:
-        return parts[0]
-    first = parts[0].truth
-
-    def rows(get: Any) -> Any:
-        return np.concatenate([get(p) for p in parts])
-
-    truth = replace(first, **{name: rows(lambda p, name=name: getattr(p.truth, name))
-                              for name in TRUTH_ROWS})
-    m = parts[0].measured
-    measured = type(m)(*(rows(lambda p, name=name: getattr(p.measured, name))
-                         for name in ('delta_theta', 'delta_v', 'gyro_saturated',
-                                      'accel_saturated')))
-    return Vehicle(truth=truth, measured=measured, imu=parts[0].imu)
-
-
-TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
-              'delta_theta', 'delta_v', 'lateral_accel')
-"""The per-row fields of a :class:`Truth`."""
-
-
 def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
     """The integrators' initial state (the truth at t0: a perfect transfer alignment).
 

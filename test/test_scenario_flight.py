@@ -4,22 +4,34 @@ flight says what the whole record's check says."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 import pytest
 
+from rollsf_ros.models.imu import ImuMeasurement
 from rollsf_ros.params import load_config
 from rollsf_ros.scenario import (
-    TRUTH_ROWS,
+    Vehicle,
     VehicleSimulation,
     imu_clock,
     imu_schedule,
-    join_vehicle,
     simulate_vehicle,
 )
 
+TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
+              'delta_theta', 'delta_v', 'lateral_accel')
 MEASURED = ('delta_theta', 'delta_v', 'gyro_saturated', 'accel_saturated')
+
+
+def join_vehicle(parts: list[Vehicle]) -> Vehicle:
+    """Consecutive windows of one flight as one."""
+    truth = dataclasses.replace(parts[0].truth, **{
+        name: np.concatenate([getattr(p.truth, name) for p in parts]) for name in TRUTH_ROWS})
+    measured = ImuMeasurement(*(np.concatenate([getattr(p.measured, name) for p in parts])
+                                for name in MEASURED))
+    return Vehicle(truth=truth, measured=measured, imu=parts[0].imu)
 
 
 def imu_params(*sets: str) -> dict[str, Any]:
