@@ -28,7 +28,7 @@ from rollsf_ros.models.gimbal import (
 )
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
+from rollsf_ros.models.profiles import FlightProfile, Truth, TruthStream, make_truth
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
@@ -108,13 +108,18 @@ class Vehicle:
         measured: The IMU's measured increments (for ``imu_sample_kind`` 'instantaneous',
             its readings at the stamps times dt).
         imu: The IMU model (drawn errors for reports).
-        velocity_body: Truth velocity in the body frame (Odometry twist), (N+1, 3).
     """
 
     truth: Truth
     measured: ImuMeasurement
     imu: imu_model.ImuModel
-    velocity_body: NDArray[np.float64]
+
+    @property
+    def velocity_body(self) -> NDArray[np.float64]:
+        """Truth velocity in the body frame (the Odometry twist), (N+1, 3)."""
+        truth = self.truth
+        out: NDArray[np.float64] = quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n)
+        return out
 
     @property
     def published(self) -> NDArray[np.float64]:
@@ -124,31 +129,112 @@ class Vehicle:
         return out
 
 
+CHUNK_S = 1.0
+"""Flight seconds generated at a time (the simulators and the offline chain alike): the
+truth, the IMU's noise and the losses are drawn window by window, each process carrying its
+state across, so any windows give the numbers of one window over the flight, bit for bit."""
+
+
+class VehicleSimulation:
+    """The flight and its IMU, generated as they are flown: the next rows on each call.
+
+    Args:
+        imu: imu_simulator's parameters.
+
+    Raises:
+        ValueError: A parameter the models reject (named in the message).
+    """
+
+    def __init__(self, imu: dict[str, Any]) -> None:
+        self.params = imu
+        self.truth = TruthStream(flight_profile(imu))
+        self.config = imu_config(imu)
+        self.dt = self.truth.dt
+        self.model = imu_model.ImuModel(self.config, np.random.default_rng(imu['seed']),
+                                        self.dt)
+        self.rows_total = self.truth.rows_total
+        self.chunk_rows = max(1, round(CHUNK_S / self.dt))
+        self.next_row = 0
+
+    @property
+    def finished(self) -> bool:
+        """Whether every row has been generated."""
+        return self.next_row >= self.rows_total
+
+    def check_range(self) -> None:
+        """The IMU's ranges checked against the whole flight, before it is flown.
+
+        One pass over the true increments, window by window: what
+        :meth:`ImuConfig.check_truth` says of the whole record.
+
+        Raises:
+            ValueError: The IMU cannot measure this flight (the message says what to set).
+        """
+        most = np.zeros(6)
+        for start in range(0, self.rows_total, self.chunk_rows):
+            inc = self.truth.increments(start, min(start + self.chunk_rows, self.rows_total))
+            np.maximum(most, np.max(np.abs(inc), axis=0), out=most)
+        try:
+            self.config.check_measurement_range(max_rate=most[:3] / self.dt,
+                                                max_specific_force=most[3:] / self.dt)
+        except ValueError as err:
+            raise _cannot_measure(self.params, err) from err
+
+    def check_truth(self, truth: Truth) -> None:
+        """The IMU's ranges checked against a truth record of this flight.
+
+        Raises:
+            ValueError: The IMU cannot measure it (the message says what to set).
+        """
+        try:
+            self.config.check_truth(truth.delta_theta, truth.delta_v, truth.dt)
+        except ValueError as err:
+            raise _cannot_measure(self.params, err) from err
+
+    def advance(self, count: int | None = None) -> Vehicle:
+        """The next ``count`` rows (default ``chunk_rows``; fewer at the end of the flight).
+
+        Raises:
+            ValueError: Every row has been generated.
+        """
+        if self.finished:
+            msg = 'the flight is over: every row has been generated'
+            raise ValueError(msg)
+        start = self.next_row
+        stop = min(start + (self.chunk_rows if count is None else count), self.rows_total)
+        self.next_row = stop
+        truth = self.truth.rows(start, stop)
+        if self.params['imu_sample_kind'] == 'instantaneous':
+            # the error model on the rate and specific force at each stamp (times dt)
+            rate, force = truth.omega_b * truth.dt, truth.specific_force_b * truth.dt
+            if start == 0:
+                rate[0] = force[0] = 0.0
+            measured = self.model.measure(rate, force)
+        else:
+            measured = self.model.measure(truth.delta_theta, truth.delta_v)
+        return Vehicle(truth=truth, measured=measured, imu=self.model)
+
+
 def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
     """Truth and IMU measurement of a whole flight, from imu_simulator's parameters.
+
+    :class:`VehicleSimulation` in one window over the flight (the node flies it in
+    windows of ``CHUNK_S``: the same numbers, bit for bit, test/test_scenario_flight.py).
 
     Raises:
         ValueError: A parameter the models reject (named in the message), or an IMU range
             that cannot hold the flight.
     """
-    truth = make_truth(flight_profile(imu))
-    config = imu_config(imu)
-    try:
-        config.check_truth(truth.delta_theta, truth.delta_v, truth.dt)
-    except ValueError as err:
-        msg = (f'the {imu["imu_model"]} IMU cannot measure this flight (spin_rate_dps '
-               f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
-        raise ValueError(msg) from err
-    model = imu_model.ImuModel(config, np.random.default_rng(imu['seed']), truth.dt)
-    if imu['imu_sample_kind'] == 'instantaneous':
-        # the error model on the rate and specific force at each stamp (times dt)
-        zero = np.zeros((1, 3))
-        measured = model.measure(np.vstack((zero, truth.omega_b[1:] * truth.dt)),
-                                 np.vstack((zero, truth.specific_force_b[1:] * truth.dt)))
-    else:
-        measured = model.measure(truth.delta_theta, truth.delta_v)
-    return Vehicle(truth=truth, measured=measured, imu=model,
-                   velocity_body=quat_rotate(quat_conjugate(truth.quat_nb), truth.vel_n))
+    sim = VehicleSimulation(imu)
+    vehicle = sim.advance(sim.rows_total)
+    sim.check_truth(vehicle.truth)
+    return vehicle
+
+
+def _cannot_measure(imu: dict[str, Any], err: ValueError) -> ValueError:
+    msg = (f'the {imu["imu_model"]} IMU cannot measure this flight (spin_rate_dps '
+           f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
+    return ValueError(msg)
 
 
 def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
@@ -203,9 +289,14 @@ def imu_timing(imu: dict[str, Any]) -> StreamTiming:
                         burst_duration_s=imu['burst_duration_s'])
 
 
+def imu_clock(imu: dict[str, Any]) -> StreamClock:
+    """The losses of /imu/data, drawn as the grid advances (any batches: the same)."""
+    return StreamClock(imu_timing(imu), imu['seed'], 0)
+
+
 def imu_schedule(imu: dict[str, Any], grid_ns: NDArray[np.int64]) -> Schedule:
     """Which IMU samples of the grid reach the graph."""
-    return StreamClock(imu_timing(imu), imu['seed'], 0).take(grid_ns)
+    return imu_clock(imu).take(grid_ns)
 
 
 def gimbal_timing(gimbal: dict[str, Any], rate_hz: float) -> StreamTiming:
@@ -399,9 +490,10 @@ def lane_schedules(t: NDArray[np.float64], estimates: list[IntervalEstimate]
     ends = np.array([e.t_end for e in estimates], dtype=np.float64)
     biases = np.concatenate(([0.0], [e.bias for e in estimates]))
     bias = biases[np.searchsorted(ends, t, side='left')]
-    aids = [(int(np.searchsorted(t, e.t_end, side='right')), e.roll_correction)
-            for e in estimates if e.roll_correction != 0.0]
-    return k, bias, [(i, r) for i, r in aids if i < len(t)]
+    aided = [e for e in estimates if e.roll_correction != 0.0]
+    after = np.searchsorted(t, [e.t_end for e in aided], side='right').tolist()
+    return k, bias, [(i, e.roll_correction) for i, e in zip(after, aided, strict=True)
+                     if i < len(t)]
 
 
 def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
@@ -421,21 +513,28 @@ def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
     sd = Strapdown(initial, dt, gravity=gravity, coning=sins['coning'],
                    sculling=sins['sculling'])
     n1 = delta_theta.shape[0]
-    q, v, p, roll = np.empty((n1, 4)), np.empty((n1, 3)), np.empty((n1, 3)), np.empty(n1)
     first = sd.state
-    q[0], v[0], p[0], roll[0] = first.quat_nb, first.vel_n, first.pos_n, first.roll_unwrapped
+    t = first.t + np.arange(n1, dtype=np.float64) * dt
+    nav = Navigation(t=t, quat_nb=np.empty((n1, 4)), vel_n=np.empty((n1, 3)),
+                     pos_n=np.empty((n1, 3)), roll=np.empty(n1))
+    nav.quat_nb[0], nav.vel_n[0], nav.pos_n[0] = first.quat_nb, first.vel_n, first.pos_n
+    nav.roll[0] = first.roll_unwrapped
+    # contiguous once, and each stretch written in place (600 stretches a minute aided)
+    dth, dv = np.ascontiguousarray(delta_theta), np.ascontiguousarray(delta_v)
+    scale = np.ascontiguousarray(k, dtype=np.float64)
+    rate_bias = np.ascontiguousarray(bias, dtype=np.float64)
     start = 1
     for stop, angle in [*aids, (n1, 0.0)]:
         if stop > start:
-            nav = sd.step(delta_theta[start:stop], delta_v[start:stop],
-                          roll_scale=k[start:stop], roll_bias=bias[start:stop])
-            q[start:stop], v[start:stop], p[start:stop] = nav.quat_nb, nav.vel_n, nav.pos_n
-            roll[start:stop] = nav.roll
+            rows = Navigation(t=t[start:stop], quat_nb=nav.quat_nb[start:stop],
+                              vel_n=nav.vel_n[start:stop], pos_n=nav.pos_n[start:stop],
+                              roll=nav.roll[start:stop])
+            sd.step_into(dth[start:stop], dv[start:stop], scale[start:stop],
+                         rate_bias[start:stop], rows)
             start = stop
         if angle != 0.0:
             sd.aid_roll(angle)
-    t = first.t + np.arange(n1, dtype=np.float64) * dt
-    return Navigation(t=t, quat_nb=q, vel_n=v, pos_n=p, roll=roll)
+    return nav
 
 
 @dataclass(frozen=True)
@@ -523,10 +622,8 @@ def align_streams(corrector: dict[str, Any], streams: SensorStreams) -> GsAligne
     """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's)."""
     aligner = make_aligner(corrector)
     aligner.add_imu(streams.imu_ns, streams.imu[:, 0])
-    for ns, value in zip(streams.encoder_ns.tolist(), streams.encoder.tolist(), strict=True):
-        aligner.add_encoder(ns, value)
-    for ns, value in zip(streams.gyro_ns.tolist(), streams.gyro.tolist(), strict=True):
-        aligner.add_gyro(ns, value)
+    aligner.add_encoders(streams.encoder_ns, streams.encoder)
+    aligner.add_gyros(streams.gyro_ns, streams.gyro)
     return aligner
 
 

@@ -106,3 +106,17 @@ def test_bench_scale_prints_every_job_its_growth_and_the_monte_carlo_cost() -> N
                           re.M)) == 3
     assert re.search(r'^montecarlo: .* per 1 s flight \(2 − 1 flights\); a worker holds ≤ '
                      r'[0-9]+ MB', out, re.M)
+def test_bench_offline_prints_both_trees_and_their_ratio() -> None:
+    out = run('bench_offline.py', '--rounds', '1', '--flights', '1', '--duration', '0.5',
+              timeout=300)
+    for tree in ('74dc09f', 'this tree'):
+        assert re.search(rf'{tree}: median {NUMBER} s, best {NUMBER} s a flight', out), tree
+    assert re.search(rf'ratio of the medians: {NUMBER}× \((PASS|FAIL).*lanes identical', out)
+
+
+def test_bench_campaign_prints_the_worker_the_parent_and_the_sizing() -> None:
+    out = run('bench_campaign.py', '--flights', '1', '--duration', '0.5', '--small', '2',
+              '--large', '4', '--short-s', '0.5', timeout=300)
+    assert re.search(rf'worker: one 0.5 s flight .* in {NUMBER} s .* peak RSS {NUMBER} MB', out)
+    assert re.search(rf'peak RSS {NUMBER} MB at 2 flights, {NUMBER} MB at 4', out)
+    assert re.search(rf'a 10000-flight campaign .*: {NUMBER} core-hours', out)
