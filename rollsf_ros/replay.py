@@ -39,14 +39,16 @@ INITIAL_STATE_TOPICS = ('/truth/odom', '/truth/roll')
 
 
 def inspect_flight(bag: Path, *, allow_partial: bool = False,
-                   remap: dict[str, str] | None = None) -> Flight:
+                   remap: dict[str, str] | None = None, gimbal: bool = True) -> Flight:
     """Check that a bag can be replayed and find its start and initial state.
 
     Args:
-        bag: The bag folder (or .mcap file).
+        bag: The bag (a rosbag2 folder, or a .mcap, .db3 or ROS 1 .bag file).
         allow_partial: Use the readable part of a damaged bag.
         remap: Recorded topic -> contract topic, for a bag with topic names of its own
             (``ros2 bag play --remap``).
+        gimbal: Some lane corrects its SF and needs the gimbal's streams; without, only
+            `/imu/data` is needed (a raw lane alone).
 
     Returns:
         The flight.
@@ -64,29 +66,30 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
             raise
         types, partial, damage = _types(bag, allow_partial=True, remap=remap), True, str(err)
     check_types(types, bag)
-    missing = [t for t in ESTIMATOR_INPUTS if t not in types]
+    inputs = [t for t in ESTIMATOR_INPUTS if gimbal or t == '/imu/data']
+    missing = [t for t in inputs if t not in types]
     if missing:
         msg = (
             f'{bag}: the estimator needs {", ".join(missing)}, which the bag does not have '
             f'(it has: {", ".join(sorted(types)) or "no topics"})'
+            + ('' if '/imu/data' in missing else '; `--lanes raw` replays the IMU alone')
         )
         raise BagError(msg)
-    wanted = [*ESTIMATOR_INPUTS, *(t for t in INITIAL_STATE_TOPICS if t in types)]
+    wanted = [*inputs, *(t for t in INITIAL_STATE_TOPICS if t in types)]
     data = read_bag(bag, wanted, allow_partial=partial, remap=remap)
     check_stamps(data, bag)
-    joint = data['/gimbal/joint_states']
-    if not len(joint) or not len(data['/imu/data']):
-        empty = '/gimbal/joint_states' if not len(joint) else '/imu/data'
+    if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)
-    t0_ns = flight_start_ns(data['/imu/data']['stamp_ns'], joint['stamp_ns'])
+    encoder_ns = data['/gimbal/joint_states']['stamp_ns'] if gimbal else None
+    t0_ns = flight_start_ns(data['/imu/data']['stamp_ns'], encoder_ns)
     state: dict[str, Any] = {'initial_time': t0_ns * 1e-9, 'initial_time_ns': t0_ns}
     odom = data.get('/truth/odom')
     if odom is not None and len(odom):
         state.update(_truth_state(odom, data.get('/truth/roll')))
     topics = {t: ty for t, ty in types.items() if t in SENSOR_TOPICS}
-    counts = {t: len(data[t]) for t in ESTIMATOR_INPUTS}
-    t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in ESTIMATOR_INPUTS if len(data[t]))
+    counts = {t: len(data[t]) for t in inputs}
+    t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in inputs if len(data[t]))
     return Flight(
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial,
         counts=counts, t_end_ns=t_end_ns, damage=damage, remap=dict(remap or {}),
@@ -100,8 +103,8 @@ def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
     on their own board, may be late or early and do not set it. A bag with a single IMU
     sample falls back on the first encoder stamp.
     """
-    if len(imu_ns) >= 2:
-        return int(imu_ns[0]) - int(imu_ns[1] - imu_ns[0])
+    if len(imu_ns) >= 2 or encoder_ns is None:
+        return int(imu_ns[0]) - (int(imu_ns[1] - imu_ns[0]) if len(imu_ns) >= 2 else 0)
     return int(encoder_ns[0])
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import random
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
@@ -36,3 +37,23 @@ def ros_context() -> Iterator[Context]:
         yield context
     finally:
         context.try_shutdown()
+
+
+def _real_bags_dir() -> Path | None:
+    """``../shared/realbags`` beside the clone (a git worktree: beside its main clone)."""
+    root = Path(__file__).resolve().parents[1]
+    candidates = [root.parent / 'shared' / 'realbags']
+    git = root / '.git'
+    if git.is_file():  # a worktree: "gitdir: <clone>/.git/worktrees/<name>"
+        gitdir = Path(git.read_text(encoding='utf-8').split(':', 1)[1].strip())
+        candidates.append(gitdir.parents[2].parent / 'shared' / 'realbags')
+    return next((c for c in candidates if (c / 'test1.bag').is_file()), None)
+
+
+@pytest.fixture(scope='session')
+def real_bags() -> Path:
+    """The folder of the real ROS 1 bags (``../shared/realbags``); skip where absent."""
+    found = _real_bags_dir()
+    if found is None:
+        pytest.skip('../shared/realbags (the real ROS 1 bags) is not beside the clone')
+    return found

@@ -15,6 +15,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 
 from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
+from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, is_foreign, read_foreign
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.storage import read_storage
 from rollsf_ros.bag.typestore import jazzy_typestore
@@ -141,9 +142,10 @@ def _locate(path: Path) -> tuple[Path, int | None]:
         raise BagError(msg)
     if path.is_dir():
         return _check_folder(path)
-    if path.suffix == '.mcap':
+    if path.suffix in ('.mcap', *FOREIGN_SUFFIXES):
         return path, None
-    msg = f'{path}: not a bag (expected a folder with metadata.yaml, or a .mcap file)'
+    msg = (f'{path}: not a bag (expected a rosbag2 folder with metadata.yaml, or a .mcap, '
+           '.db3 or ROS 1 .bag file)')
     raise BagError(msg)
 
 
@@ -211,7 +213,11 @@ def _read(
         mcap_path, expected, unclosed = err.storage, None, err
     names = None if topics is None else {recorded.get(t, t) for t in topics}
     try:
-        storage = read_storage(mcap_path, names)
+        if is_foreign(mcap_path):  # sqlite3 and ROS 1 bags: through rosbags
+            storage = read_foreign(path, names)
+            expected = storage.expected
+        else:
+            storage = read_storage(mcap_path, names)
     except OSError as err:
         msg = f'{mcap_path}: cannot read the storage file: {err.strerror or one_line(err)}'
         raise BagError(msg) from err
