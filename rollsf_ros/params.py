@@ -169,6 +169,14 @@ P = ParamSpec
 _SEED = P('seed', 1, 'seed of the random errors drawn for this run', '', 0, 2**31 - 1)
 _OUTPUT_RATE = P('output_rate_hz', 100.0, 'rate of the odometry, roll and /clock outputs', 'Hz',
                  1.0, 1000.0)
+_IMU_TIME_BASE = (
+    P('imu_time_base', 'fitted', 'the IMU sample interval each /imu/data sample is integrated '
+      'over: fitted (a robust line through stamp against sample count over the last '
+      'imu_time_base_window_s; host stamps with jitter) or stamps (each sample\'s own stamp '
+      'step; hardware stamps at the sample instant)', choices=('fitted', 'stamps')),
+    P('imu_time_base_window_s', 60.0, 'span of IMU stamps the sample period is fitted over '
+      '(a sliding window, refitted every 256 samples)', 's', 0.1, 1e6),
+)
 
 IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('profile', 'level_cruise', 'flight profile', choices=(
@@ -280,6 +288,7 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
     P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
       'specific force over its sample interval, or their instantaneous (filtered) values at '
       'its stamp', choices=('average', 'instantaneous')),
+    *_IMU_TIME_BASE,
     P('gimbal_time_offset_s', 0.0, 'calibrated offset of the gimbal stamps after the IMU\'s '
       '(taken off them; the Kalman lanes\' time-offset prior)', 's', -0.1, 0.1),
     P('gimbal_time_offset_sigma_s', 1e-4, '1σ of that calibration (Kalman lanes: prior of the '
@@ -346,6 +355,7 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
     P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
       'specific force over its sample interval, or their instantaneous (filtered) values at '
       'its stamp', choices=('average', 'instantaneous')),
+    *_IMU_TIME_BASE,
     P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
     P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '

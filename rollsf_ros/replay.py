@@ -28,8 +28,8 @@ from rollsf_ros.topics import (
     ESTIMATOR_INPUTS,
     SENSOR_TOPICS,
     Flight,
-    check_stamps,
     check_types,
+    usable_stamps,
 )
 
 if TYPE_CHECKING:
@@ -55,8 +55,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
 
     Raises:
         BagError: Unreadable bag (:class:`BagDamagedError` when damaged and not
-            ``allow_partial``), a needed topic missing or of another type, stamps that
-            go backwards, or no gimbal reading.
+            ``allow_partial``), a needed topic missing or of another type, a needed
+            stream without two increasing stamps, or no gimbal reading.
     """
     partial, damage = False, ''
     try:
@@ -77,7 +77,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
         raise BagError(msg)
     wanted = [*inputs, *(t for t in INITIAL_STATE_TOPICS if t in types)]
     data = read_bag(bag, wanted, allow_partial=partial, remap=remap)
-    check_stamps(data, bag)
+    data, _ = usable_stamps(data, bag)  # what the lanes will drop: not the flight's start
     if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)

@@ -203,32 +203,58 @@ def check_types(types: dict[str, str], bag: Path | str) -> None:
         raise BagError(msg)
 
 
-def check_stamps(data: dict[str, TopicData], bag: Path | str) -> None:
-    """The header stamps of every stamped sensor stream must increase strictly.
+def usable_stamps(
+    data: dict[str, TopicData], bag: Path | str
+) -> tuple[dict[str, TopicData], dict[str, dict[str, int]]]:
+    """Every stamped sensor stream without its repeated and backward stamps.
 
-    The estimator pairs streams and applies K by stamp; a stream whose stamps go backwards
-    (or repeat) was recorded wrongly or re-stamped, and results from it would mean nothing.
+    A message whose header stamp does not pass every earlier one is dropped (a repeat of
+    the message before it, same stamp and same data, is merged into it); the rest of the
+    stream is used, in stamp order, as the lanes use it.
+
+    Returns:
+        The data with those messages left out, and per stream that had any: ``repeated``
+        (same stamp as the last kept one), ``merged`` (of those, identical to it) and
+        ``backwards`` (stamped before it).
 
     Raises:
-        BagError: The first topic whose stamps go backwards, where, and by how much.
+        BagError: A stream that cannot be used at all: messages, but fewer than two with
+            increasing stamps.
     """
+    from rollsf_ros.estimation.timebase import increasing
+
+    out = dict(data)
+    dropped: dict[str, dict[str, int]] = {}
     for topic in SENSOR_TOPICS:
         td = data.get(topic)
         if td is None or 'stamp_ns' not in td.arrays or len(td) < 2:
             continue
         ns = td['stamp_ns']
-        bad = np.flatnonzero(np.diff(ns) <= 0)
-        if bad.size:
-            i = int(bad[0]) + 1
+        keep = increasing(ns)
+        if keep.all():
+            continue
+        if np.count_nonzero(keep) < 2:
             from rollsf_ros.bag import BagError
 
-            what = 'repeats' if ns[i] == ns[i - 1] else 'goes backwards'
-            msg = (
-                f'{bag}: header stamps of {topic} are not increasing: message {i + 1} of '
-                f'{len(td)} {what} (stamp {ns[i] * 1e-9:.9f} s after {ns[i - 1] * 1e-9:.9f} s;'
-                f' {bad.size} such steps)'
-            )
+            msg = (f'{bag}: {topic} cannot be used: its {len(td)} messages have fewer than two '
+                   f'increasing header stamps (all at {ns[0] * 1e-9:.9f} s or earlier): '
+                   'the driver does not stamp them')
             raise BagError(msg)
+        before = np.concatenate(([ns[0]], np.maximum.accumulate(ns)[:-1]))
+        repeat = ~keep & (ns == before)
+        kept = np.maximum.accumulate(np.where(keep, np.arange(len(ns)), 0))
+        same = repeat.copy()
+        for key, values in td.arrays.items():
+            if key == 'stamp' or key.endswith('_ns'):
+                continue
+            rows = values.reshape(len(ns), -1)
+            same &= np.all((rows == rows[kept]) | (np.isnan(rows) & np.isnan(rows[kept])),
+                           axis=1)
+        out[topic] = type(td)(topic, td.msgtype, td.log_time_ns[keep],
+                              {k: v[keep] for k, v in td.arrays.items()}, td.messages)
+        dropped[topic] = {'repeated': int(repeat.sum()), 'merged': int(same.sum()),
+                          'backwards': int(np.count_nonzero(~keep & ~repeat))}
+    return out, dropped
 
 
 @dataclass(frozen=True)

@@ -214,26 +214,58 @@ def test_bag_with_a_needed_topic_of_another_type(
         one_error(code, lines, f'{bag}: {want}')
 
 
-def test_bag_whose_stamps_go_backwards(capfd: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    def back(topic: str, i: int, data: bytes) -> bytes:
-        if topic != '/imu/data' or i != 3000:
-            return data
-        sec, nanosec = struct.unpack_from('<iI', data, 4)  # header stamp, after the CDR header
-        ns = sec * 1_000_000_000 + nanosec - 3_000_000  # 3 ms back: two samples before
-        out = bytearray(data)
-        struct.pack_into('<iI', out, 4, *divmod(ns, 1_000_000_000))
-        return bytes(out)
+def _restamp(data: bytes, ns: int) -> bytes:
+    out = bytearray(data)
+    struct.pack_into('<iI', out, 4, *divmod(ns, 1_000_000_000))  # after the CDR header
+    return bytes(out)
 
-    bag = derive(tmp_path / 'bag', edit=back)
+
+def test_bag_whose_stamps_repeat_and_go_backwards(
+    capfd: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """The samples are dropped (an identical repeat merged), counted and said; exit 0."""
+    kept: dict[int, bytes] = {}
+
+    def edit(topic: str, i: int, data: bytes) -> bytes:
+        if topic != '/imu/data':
+            return data
+        kept[i] = data
+        if i == 3000:  # 3 ms back: two samples before
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            return _restamp(data, sec * 1_000_000_000 + nanosec - 3_000_000)
+        if i == 4000:  # the driver sent the last message again
+            return kept[3999]
+        return data
+
+    bag = derive(tmp_path / 'bag', edit=edit)
+    code, lines, out = rollsf(capfd, 'report', str(bag), '--out', str(tmp_path / 'report'))
+    assert code == 0, lines
+    assert ('stamps out of order on /imu/data: 1 repeated (1 of them identical repeats, '
+            'merged), 1 backwards: those samples dropped, the rest used') in ' '.join(
+                out.split())
+    report = json.loads((tmp_path / 'report' / 'report.json').read_text(encoding='utf-8'))
+    imu = report['streams']['/imu/data']
+    assert imu['stamps_dropped'] == {'repeated': 1, 'merged': 1, 'backwards': 1}
+    assert imu['count'] == 7000 - 2
+    code, lines, _ = rollsf(capfd, 'replay', str(bag), '--out', str(tmp_path / 'replay'),
+                            '--no-progress')
+    assert code == 0, lines
+    said = [s for d in read_bag(tmp_path / 'replay', ['/diagnostics'])['/diagnostics'].messages
+            for s in d['status'] if s['name'] == '/raw/sins_integrator']
+    reasons = [s['message'].split(' at ')[0] for s in said]
+    assert reasons.count('stamp_backwards') == 1
+    assert reasons.count('stamp_repeat_merged') == 1
+
+
+def test_a_stream_that_cannot_be_used(capfd: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """Every /imu/data message at one stamp (a driver that does not stamp): one line, exit 2."""
+    bag = derive(tmp_path / 'bag',
+                 edit=lambda topic, _i, data: _restamp(data, 0) if topic == '/imu/data' else data)
     for command in ('replay', 'report'):
         code, lines, _ = rollsf(capfd, command, str(bag), '--out', str(tmp_path / command))
-        one_error(
-            code,
-            lines,
-            f'{bag}: header stamps of /imu/data are not increasing: '
-            'message 3001 of 7000 goes backwards (stamp 2.998000000 s after '
-            '3.000000000 s',
-        )
+        one_error(code, lines, f'{bag}: /imu/data cannot be used: its 7000 messages have fewer '
+                  'than two increasing header stamps')
+        assert not (tmp_path / command).exists()
 
 
 def test_a_real_process_prints_one_line_and_no_traceback(tmp_path: Path) -> None:

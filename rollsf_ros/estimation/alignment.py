@@ -377,6 +377,9 @@ class GsAligner:
         self._average = IntervalAverage() if sample_kind == 'instantaneous' else None
         self.bridge = ImuBridge(max_gap_s)
         self.dt_ns: int | None = None
+        # the IMU period each sample is integrated over (None: its own stamp step); set by
+        # the caller from its time base (estimation.timebase) before each add_imu
+        self.period_ns: float | None = None
         # SINS history: stamps (ns), raw roll angle Γ at each, rate over the interval
         # ending there; the first row is t0 (one interval before the first sample).
         self._ht = np.zeros(0, dtype=np.int64)
@@ -406,6 +409,8 @@ class GsAligner:
 
     def add_imu(self, stamp_ns: IntArray, roll_rate: FloatArray) -> None:
         """Raw SINS roll-gyro samples in stamp order (holes are bridged here)."""
+        if self.period_ns is not None:
+            self.bridge.dt_ns = round(self.period_ns)
         bridged = self.bridge.push(np.asarray(stamp_ns, dtype=np.int64),
                                    np.asarray(roll_rate, dtype=np.float64).reshape(-1, 1))
         # received IMU time since the gimbal last sent anything (bridged time not counted:
@@ -425,18 +430,26 @@ class GsAligner:
                 if t.size == 0:
                     return
             t1, r1, f1 = self._first_imu
-            self.dt_ns = int(t[0]) - t1
-            t = np.concatenate(([t1 - self.dt_ns, t1], t))
+            dt_ns = int(t[0]) - t1 if self.period_ns is None else round(self.period_ns)
+            self.dt_ns = dt_ns
+            t = np.concatenate((np.array([t1 - dt_ns, t1], dtype=np.int64), t))
             r = np.concatenate(([r1, r1], r))
             f = np.concatenate(([0, f1], f))
-            g = np.concatenate(([0.0], np.cumsum(r[1:] * (np.diff(t) * 1e-9))))
+            g = np.concatenate(([0.0], np.cumsum(r[1:] * self._steps_s(t[:1], t[1:]))))
         else:
-            steps = np.diff(np.concatenate(([self._ht[-1]], t))) * 1e-9
+            steps = self._steps_s(self._ht[-1:], t)
             g = np.cumsum(np.concatenate(([self._hg[-1]], r * steps)))[1:]
         self._ht = np.concatenate((self._ht, t))
         self._hg = np.concatenate((self._hg, g))
         self._hr = np.concatenate((self._hr, r))
         self._hf = np.concatenate((self._hf, f))
+
+    def _steps_s(self, before: IntArray, t: IntArray) -> FloatArray:
+        """The interval each sample stamped t is integrated over, s (fitted or own step)."""
+        if self.period_ns is None:
+            steps: FloatArray = np.diff(np.concatenate((before, t))).astype(np.float64) * 1e-9
+            return steps
+        return np.full(t.size, self.period_ns * 1e-9)
 
     def add_encoder(self, stamp_ns: int, angle: float) -> None:
         """One encoder reading (stamp as received, angle in rad, wrapped or not)."""

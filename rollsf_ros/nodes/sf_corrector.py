@@ -37,6 +37,7 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
+from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -71,6 +72,9 @@ class SfCorrector(GraphNode):
         self.estimates: list[IntervalEstimate] = []
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
+        self.timebase = (ImuTimeBase(self.params['imu_time_base_window_s'])
+                         if self.params['imu_time_base'] == 'fitted' else None)
+        self._last_imu_ns = -(2**62)
         self._imu: list[tuple[int, float]] = []
         self._first_ns: int | None = None
         self._silent_said = False
@@ -108,6 +112,9 @@ class SfCorrector(GraphNode):
             return
         self._imu.append((ns, rate))
         self.watch.last_stamp_ns['/imu/data'] = ns
+        if self.timebase is not None and ns > self._last_imu_ns:
+            self._last_imu_ns = ns  # the aligner's bridge drops and counts the others
+            self.timebase.push(ns)
         if len(self._imu) >= BATCH:
             self._advance()
 
@@ -125,6 +132,10 @@ class SfCorrector(GraphNode):
 
     def _advance(self, *, final: bool = False) -> None:
         """Bring what is buffered onto the IMU's stamps; hand it to the estimator."""
+        if self.timebase is not None:
+            if not self.timebase.ready and not (final and self.timebase.refit_now()):
+                return  # the IMU samples wait for the first fit of the period
+            self.aligner.period_ns = self.timebase.period_ns
         if self._imu:
             t, rate = zip(*self._imu, strict=True)
             self._imu.clear()

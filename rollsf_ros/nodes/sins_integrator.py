@@ -27,6 +27,7 @@ the wrong samples.
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +42,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.estimation.intervals import GAP_FACTOR
+from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.models.rotation import quat_rotate_inverse
 from rollsf_ros.nodes.base import (
     GraphNode,
@@ -89,8 +91,11 @@ class SinsIntegrator(GraphNode):
         self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
         self._aids_applied = 0
         self.strapdown: Strapdown | None = None
-        self.dt_ns: int | None = None
-        self._last_ns = self.t0_ns
+        self.timebase = ImuTimeBase(p['imu_time_base_window_s'])
+        self._waiting: list[tuple[int, tuple[float, ...]]] = []
+        self._last_ns = self._taken_ns = self.t0_ns
+        self._last_sample: tuple[float, ...] = ()
+        self._dts: list[float] = []
         self.wait_ns = round(p['correction_wait_s'] * 1e9)
         self.bridge = ImuBridge(math.inf)
         self._stamps_seen = False
@@ -100,7 +105,7 @@ class SinsIntegrator(GraphNode):
         self._next_out_ns = self.t0_ns + self.out_period_ns
         self._next_trigger_ns = self._next_out_ns
         self._stamps: list[int] = []
-        self._rates: list[tuple[float, float, float, float, float, float]] = []
+        self._rates: list[tuple[float, ...]] = []
         topics = ['/imu/data']
         # Raw: the stamp, ω and f read from the bytes, no Python message built.
         self._read_imu = FieldReader('sensor_msgs/msg/Imu',
@@ -169,27 +174,63 @@ class SinsIntegrator(GraphNode):
         ns, sample = values[0], values[1:]  # sample: ω x, y, z, f x, y, z
         self.watch.last_stamp_ns['/imu/data'] = ns
         if ns <= self._last_ns:
-            self._reject('stamp_backwards', ns)
+            self._out_of_order(ns, sample)
             return
         if not all(map(math.isfinite, sample)):
             self._reject('nonfinite', ns)  # bridged over like a lost sample
-            if self.dt_ns is None:
-                self._last_ns = ns  # the sample interval comes from the next two samples
             return
-        if self.dt_ns is None:
-            self.dt_ns = ns - self._last_ns  # t0, or a first sample that was skipped
-            self.bridge.dt_ns = self.dt_ns
+        self._last_ns, self._last_sample = ns, sample
+        self.timebase.push(ns)
+        if not self.timebase.ready:
+            self._waiting.append((ns, sample))  # until the first fit of the period
+            return
+        if self._waiting:
+            self._take_waiting()
+        self._take(ns, sample)
+        if ns >= self._next_trigger_ns:
+            self._next_trigger_ns += self.out_period_ns * (
+                (ns - self._next_trigger_ns) // self.out_period_ns + 1)
+            self._integrate_ready()
+
+    def _out_of_order(self, ns: int, sample: tuple[float, ...]) -> None:
+        """A stamp that does not advance: merged into the last sample or dropped, and said.
+
+        A repeat of the last sample (same stamp, same data) is merged into it; another
+        sample at the same stamp, or one stamped earlier, is dropped. Each is counted; the
+        rest of the flight is used.
+        """
+        if ns == self._last_ns and sample == self._last_sample:
+            self._reject('stamp_repeat_merged', ns)
+        elif ns == self._last_ns:
+            self._reject('stamp_repeated', ns)
+        else:
+            self._reject('stamp_backwards', ns)
+
+    def _take_waiting(self) -> None:
+        """The samples that came before the first fit of the period, now that it is known."""
+        waiting, self._waiting = self._waiting, []
+        for ns, sample in waiting:
+            self._take(ns, sample)
+
+    def _take(self, ns: int, sample: tuple[float, ...]) -> None:
+        """One accepted sample onto the integration buffer (lost samples before it bridged)."""
+        period_ns = self.timebase.period_ns
+        if self.strapdown is None:
             try:
-                self.strapdown = make_strapdown(self.params, self.dt_ns * 1e-9)
+                self.strapdown = make_strapdown(self.params, period_ns * 1e-9)
             except ValueError as err:
                 raise ParameterError(f'sins_integrator: {err}') from err
-        step = ns - self._last_ns
-        self._last_ns = ns
-        if self._average is None and step <= GAP_FACTOR * self.dt_ns and self._stamps_seen:
+        # holes are counted only on a regular stream (each sample of another is one period)
+        self.bridge.dt_ns = round(period_ns) if self.timebase.regular else 2**62
+        step = ns - self._taken_ns
+        self._taken_ns = ns
+        own_steps = self.params['imu_time_base'] == 'stamps'
+        if self._average is None and step <= GAP_FACTOR * self.bridge.dt_ns and self._stamps_seen:
             # the common case, a sample on the grid: no arrays (≈10 µs a sample saved)
             self.bridge.follow(ns, sample)
             self._stamps.append(ns)
             self._rates.append(sample)
+            self._dts.append(step * 1e-9 if own_steps else period_ns * 1e-9)
         else:
             before = self.bridge.bridged
             out = self.bridge.push(np.array([ns], dtype=np.int64), np.array([sample]))
@@ -198,13 +239,15 @@ class SinsIntegrator(GraphNode):
                 self._reject('gap', ns, accept=True,
                              detail=f'{self.bridge.bridged - before} samples bridged')
             rows = out.samples if self._average is None else self._average.push(out.samples)
-            self._stamps.extend(out.stamp_ns.tolist())
+            stamps = out.stamp_ns.tolist()
+            if own_steps:
+                edges = [ns - step, *stamps]
+                self._dts.extend((b - a) * 1e-9 for a, b in itertools.pairwise(edges))
+            else:
+                self._dts.extend([period_ns * 1e-9] * len(stamps))
+            self._stamps.extend(stamps)
             self._rates.extend(map(tuple, rows.tolist()))
         self._stamps_seen = True
-        if ns >= self._next_trigger_ns:
-            self._next_trigger_ns += self.out_period_ns * (
-                (ns - self._next_trigger_ns) // self.out_period_ns + 1)
-            self._integrate_ready()
 
     def _reject(self, reason: str, ns: int, *, accept: bool = False, detail: str = '') -> None:
         """Count a bad sample and say so on /diagnostics (a gap is bridged, and said)."""
@@ -291,9 +334,12 @@ class SinsIntegrator(GraphNode):
         stamps, self._stamps = self._stamps[:n], self._stamps[n:]
         rates = np.asarray(self._rates[:n])
         del self._rates[:n]
+        dts = np.asarray(self._dts[:n])[:, None]
+        del self._dts[:n]
+        # the kernel's own dt (gravity, position) is the current period
+        self.strapdown.dt = self.timebase.period_ns * 1e-9
         scales = np.array([k for k, _, _ in plan])
         biases = np.array([b for _, b, _ in plan])
-        dt = self.dt_ns * 1e-9  # type: ignore[operator]
         start = 0
         while start < n:
             # a run of samples with the same roll corrections due before them
@@ -304,7 +350,8 @@ class SinsIntegrator(GraphNode):
             while self._aids_applied < due:
                 self.strapdown.aid_roll(self.roll_corrections[self._aids_applied])
                 self._aids_applied += 1
-            nav = self.strapdown.step(rates[start:stop, :3] * dt, rates[start:stop, 3:] * dt,
+            nav = self.strapdown.step(rates[start:stop, :3] * dts[start:stop],
+                                      rates[start:stop, 3:] * dts[start:stop],
                                       roll_scale=scales[start:stop],
                                       roll_bias=biases[start:stop])
             vel_b = quat_rotate_inverse(nav.quat_nb, nav.vel_n)  # Odometry twist: body frame
@@ -329,6 +376,8 @@ class SinsIntegrator(GraphNode):
     def finish(self) -> None:
         """Integrate what is still buffered at the end of the flight."""
         self.watch.finished = True  # the inputs end here: silence is no longer news
+        if self._waiting and self.timebase.refit_now():  # a flight shorter than a fit
+            self._take_waiting()
         self._integrate_ready(final=True)
 
 

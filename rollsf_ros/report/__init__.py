@@ -32,7 +32,7 @@ from rollsf_ros.report.metrics import lanes_window
 from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, REPORT_TIMES_S, LaneReport, Report
 from rollsf_ros.report.plots import write_outputs
 from rollsf_ros.report.table import format_table
-from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types, expected_type
+from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, expected_type, usable_stamps
 
 __all__ = [
     'BUDGET_BASIS',
@@ -43,11 +43,11 @@ __all__ = [
     'LaneReport',
     'Report',
     'build_report',
-    'check_stamps',
     'check_types',
     'expected_type',
     'format_table',
     'lane_budget',
     'lanes_window',
+    'usable_stamps',
     'write_outputs',
 ]

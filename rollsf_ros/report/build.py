@@ -13,6 +13,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
+from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
@@ -31,9 +32,15 @@ from rollsf_ros.report.metrics import (
     _window_mean,
     lanes_window,
 )
-from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, MAX_GAP_S, LaneReport, Report
+from rollsf_ros.report.model import (
+    GIMBAL_GYRO_RANGE_DPS,
+    MAX_GAP_S,
+    SPIN_ENVELOPE_DPS,
+    LaneReport,
+    Report,
+)
 from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
-from rollsf_ros.topics import ESTIMATOR_INPUTS, check_stamps, check_types
+from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, usable_stamps
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -62,12 +69,12 @@ def build_report(
         The report.
 
     Raises:
-        BagError: The bag cannot be read, has a graph topic with another type, sensor
-            stamps that go backwards, or nothing to report on.
+        BagError: The bag cannot be read, has a graph topic with another type, a sensor
+            stream without two increasing stamps, or nothing to report on.
     """
     data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
-    check_stamps(data, bag)
+    data, unordered = usable_stamps(data, bag)
     lanes = _lanes(data)
     if not lanes and not any(t in data for t in ESTIMATOR_INPUTS):
         msg = (
@@ -88,6 +95,8 @@ def build_report(
     flight = flight_window(data)
     duration = flight[1] * 1e-9 - t0 if flight is not None else math.nan
     streams = stream_timing(data, t0, flight)
+    for topic, dropped in unordered.items():
+        streams[topic]['stamps_dropped'] = dropped
     true_sf, sf_span = _true_sf_error(data)
     spin = _mean_spin(data, duration)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
@@ -147,6 +156,12 @@ def build_report(
         data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
     )
     _judge_sins_minus_gs(difference, reports, streams, duration)
+    cannot_judge = sf_judgement(data, spin, duration)
+    if cannot_judge:  # no SF figure the data cannot support
+        for lane in reports.values():
+            lane.residual_sf_error_ppm = math.nan
+        if 'imu' in difference:
+            difference['imu']['apparent_sf_error_ppm'] = math.nan
     for lane in reports.values():
         if _lane_kind(lane, data) == 'kalman_aided':
             lane.bridges = bridged_spans(
@@ -176,10 +191,42 @@ def build_report(
         true_sf_span_s=[sf_span[0] - t0, sf_span[1] - t0] if sf_span else None,
         streams=streams,
         left_out=left_out,
+        cannot_judge=cannot_judge,
         roll_error_series=series,
         sins_minus_gs_series=difference_series,
         residual_rate_series=_residual_rate_series(data, t0),
     )
+
+
+def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:
+    """What the flight cannot support of the SF figures, one statement each (empty: all).
+
+    Without a gimbal reading there is no GS reference: no K, Δ1 or SINS − GS to judge. A
+    mean spin outside the method's envelope (``SPIN_ENVELOPE_DPS``), or a flight that
+    sweeps fewer turns than one estimate needs (``DEFAULT_MIN_SWEPT_ANGLE``), gives no SF
+    figure either.
+    """
+    said: list[str] = []
+    if not any(len(data.get(t) or ()) for t in ('/gimbal/joint_states', '/gimbal/imu')):
+        said.append('no gimbal reference (no /gimbal/joint_states or /gimbal/imu message): '
+                    'no K, Δ1 or SINS − GS to judge; shown: the streams and the lanes\' '
+                    'attitude')
+    rate = abs(spin) / DEG
+    turns = abs(spin) * duration / (2.0 * math.pi)
+    low, high = SPIN_ENVELOPE_DPS
+    if not math.isfinite(rate) or abs(spin) * duration < DEFAULT_MIN_SWEPT_ANGLE:
+        said.append(f'too slow for any SF estimate: the flight sweeps {_turns(turns)} turns '
+                    f'of roll, one estimate needs {DEFAULT_MIN_SWEPT_ANGLE / 2 / math.pi:g}: '
+                    'no SF figure')
+    elif not low <= rate <= high:
+        said.append(f'mean spin {rate:.0f} °/s is outside the method\'s envelope '
+                    f'({low:g}–{high:g} °/s, docs/results.md): no SF figure')
+    return said
+
+
+def _turns(turns: float) -> str:
+    """A turn count, never '-0' or 'nan'."""
+    return f'{turns:.1f}' if math.isfinite(turns) else 'no'
 
 
 def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None

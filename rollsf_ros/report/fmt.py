@@ -10,6 +10,16 @@ def _num(value: Any) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
 
 
+def _signless_zero(text: str) -> str:
+    """'-0', '-0.000': a value that rounds to zero is written without a sign."""
+    return text[1:] if text.startswith('-') and not text.strip('-0.') else text
+
+
+def _fixed(value: float, digits: int) -> str:
+    """A fixed-point number, never '-0'; '—' when not finite."""
+    return _signless_zero(f'{value:.{digits}f}') if math.isfinite(value) else '—'
+
+
 def _fmt(value: float | None) -> str:
     if value is None or not math.isfinite(value):
         return '—'
@@ -18,4 +28,4 @@ def _fmt(value: float | None) -> str:
         return f'{value:.4g}'
     if mag >= 1:
         return f'{value:.3f}'
-    return f'{value:.3g}'
+    return _signless_zero(f'{value:.3g}')

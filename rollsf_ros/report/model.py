@@ -17,6 +17,8 @@ GIMBAL_GYRO_RANGE_DPS = float(
     next(s.default for s in SF_CORRECTOR if s.name == 'gimbal_gyro_range_dps')  # type: ignore[arg-type]
 )
 """Platform MEMS range (GYPRO4300, ±300 °/s): |rate| at or above it counts as saturated."""
+SPIN_ENVELOPE_DPS = (1800.0, 5400.0)
+"""The spin rates the method is built and measured for (5–15 Hz, docs/results.md), °/s."""
 
 MAX_GAP_S = float(
     next(s.default for s in SF_CORRECTOR if s.name == 'max_gap_s')  # type: ignore[arg-type]
@@ -139,6 +141,9 @@ class Report:
             `/imu/data`'s grid, gaps, and ``incomplete`` where it stops short of the
             flight (see :func:`rollsf_ros.report.streams.stream_timing`).
         left_out: Lanes left out of the report because they produced nothing: lane → why.
+        cannot_judge: What the data cannot support, one statement each (no gimbal
+            reference, a spin outside the method's envelope or too slow): the figures it
+            would need are left out (:func:`rollsf_ros.report.build.sf_judgement`).
     """
 
     bag: str
@@ -160,6 +165,7 @@ class Report:
     true_sf_span_s: list[float] | None = None
     streams: dict[str, dict[str, Any]] = field(default_factory=dict)
     left_out: dict[str, str] = field(default_factory=dict)
+    cannot_judge: list[str] = field(default_factory=list)
     roll_error_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
     """Per lane (flight time s, roll error °), for the plots; not in report.json."""
     sins_minus_gs_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)

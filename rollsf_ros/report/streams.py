@@ -2,11 +2,16 @@
 
 The flight is what `/imu/data` covers (its first sample averages the period before its
 stamp) joined with `/clock`'s span; without either, every stamped stream's. Each stamped
-stream (`header.stamp`: Imu, JointState, Odometry) gets its count, span, median rate,
-stamp-step jitter, the offset of its stamps on `/imu/data`'s grid, and its losses (steps
-above ``GAP_FACTOR`` median steps, the samples missing in them). A stream that starts or
-ends more than ``EARLY_PERIODS`` of its own periods inside the flight is incomplete: the
-report says so, and leaves out the figures that would be judged at its last sample.
+stream (`header.stamp`: Imu, JointState, Odometry) is reported as it is: its count, span,
+mean rate (steps over span), the distribution of its stamp steps (median, p1, p99, max),
+its sample period fitted to the stamps (:func:`~rollsf_ros.estimation.timebase.fit_period`,
+the one the lanes integrate over), the stamp-step jitter, the offset of its stamps on
+`/imu/data`'s grid, and its losses counted against the fitted period (the samples missing
+in steps of two periods or more) only where the stream is regular
+(:data:`~rollsf_ros.estimation.timebase.IRREGULAR_RESIDUAL`); an irregular stream gets no
+loss count. A stream that starts or ends more than ``EARLY_PERIODS`` of its own periods
+inside the flight is incomplete: the report says so, and leaves out the figures that would
+be judged at its last sample.
 """
 
 from __future__ import annotations
@@ -16,8 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.estimation.alignment import lost_samples
-from rollsf_ros.estimation.intervals import GAP_FACTOR
+from rollsf_ros.estimation.timebase import fit_period, increasing
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
 
@@ -37,7 +41,7 @@ def flight_window(data: dict[str, TopicData]) -> tuple[int, int] | None:
     imu = data.get('/imu/data')
     if imu is not None and len(imu) >= 2:
         ns = imu['stamp_ns']
-        ends.append((int(ns[0] - np.median(np.diff(ns))), int(ns[-1])))
+        ends.append((int(ns[0] - round(fit_period(ns).period_ns)), int(ns[-1])))
     clock = data.get('/clock')
     if clock is not None and len(clock) and 'clock_ns' in clock.arrays:
         ends.append((int(clock['clock_ns'][0]), int(clock['clock_ns'][-1])))
@@ -125,21 +129,28 @@ def stream_timing(
                 entry['incomplete'] = {'reason': 'no message recorded', 'span': None}
             continue
         entry['span_s'] = [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0]
+        ns = ns[increasing(ns)]  # another topic than the sensors' may repeat its stamps
         if len(ns) < 2:
             continue
+        fit = fit_period(ns)
+        period = fit.period_ns
         steps = np.diff(ns)
-        period = float(np.median(steps))
-        gap = steps > GAP_FACTOR * period
+        gap = np.diff(fit.count) > 1
         where = np.flatnonzero(gap)
-        missing = [lost_samples(int(step), round(period)) for step in steps[where]]
-        entry['rate_hz'] = 1e9 / period if period > 0 else math.nan
+        missing = (np.diff(fit.count)[where] - 1).tolist()
+        entry['rate_hz'] = 1e9 / period
+        entry['mean_rate_hz'] = (len(ns) - 1) * 1e9 / float(ns[-1] - ns[0])
         entry['period_s'] = period * 1e-9
+        entry['steps_s'] = {name: float(v) * 1e-9 for name, v in zip(
+            ('p1', 'median', 'p99', 'max'), np.percentile(steps, [1, 50, 99, 100]),
+            strict=True)}
+        entry['regular'] = fit.regular
         entry['jitter_s'] = float(np.std(steps[~gap])) * 1e-9 if (~gap).any() else math.nan
         if grid is not None:
             entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid, period)
         entry['gaps'] = {
-            'count': int(where.size),
-            'missing_samples': sum(missing),
+            'count': int(where.size) if fit.regular else None,
+            'missing_samples': sum(missing) if fit.regular else None,
             'sample_period_s': period * 1e-9,
             'first': [
                 {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}

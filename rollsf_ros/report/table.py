@@ -14,8 +14,9 @@ import math
 import textwrap
 from typing import TYPE_CHECKING, Any
 
+from rollsf_ros.estimation.timebase import IRREGULAR_RESIDUAL
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.report.fmt import _fmt, _num
+from rollsf_ros.report.fmt import _fixed, _fmt, _num
 from rollsf_ros.report.metrics import rate_window_s
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_S
 
@@ -42,9 +43,11 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
         report: The report.
         draw: The seeds of the simulated flight, named in the footer (None: not known).
     """
-    head = f'bag {report.bag}: {report.duration_s:.1f} s, spin {report.mean_spin_rate_dps:.0f} °/s'
+    spin = _fixed(report.mean_spin_rate_dps, 0)
+    head = f'bag {report.bag}: {report.duration_s:.1f} s, spin {spin} °/s'
     if report.truth:
-        head += f', true roll-gyro SF error {report.true_sf_error_ppm:.1f} ppm'
+        if math.isfinite(report.true_sf_error_ppm):
+            head += f', true roll-gyro SF error {report.true_sf_error_ppm:.1f} ppm'
         span = report.true_sf_span_s
         if span and report.flight_s and report.flight_s[1] - span[1] > 1e-6:
             head += f' (over {span[0]:.3f}–{span[1]:.3f} s)'
@@ -53,6 +56,8 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     if report.partial:
         head += ' [PARTIAL: only the readable part of a damaged bag]'
     lines = _wrap(head)
+    for statement in report.cannot_judge:
+        lines += _wrap(f'cannot judge: {statement}')
     if report.truth and report.lanes:
         lines += _grid(_error_rows(report))
         if any(lane.incomplete for lane in report.lanes.values()):
@@ -315,9 +320,12 @@ def _sensor_lines(report: Report) -> list[str]:
         )
         left_out = imu.get('excluded_samples', 0)
         bridged = imu.get('bridged_samples', 0)
+        apparent = imu['apparent_sf_error_ppm']
         lines += _wrap(
-            f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° '
-            f'(apparent SF error {_fmt(imu["apparent_sf_error_ppm"])} ppm'
+            f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° ('
+            + (f'apparent SF error {_fmt(apparent)} ppm' if math.isfinite(_num(apparent))
+               else 'no SF figure: see "cannot judge"' if report.cannot_judge
+               else 'apparent SF error — ppm')
             + (f'; {bridged} lost IMU samples bridged as the lanes bridge them' if bridged else '')
             + (
                 f'; {left_out} IMU intervals left out: GS reference not known there (platform '
@@ -336,8 +344,10 @@ def _sensor_lines(report: Report) -> list[str]:
     )
     lines.append(f'stamp gaps: {gaps or "none"}')
     if report.streams:
-        lines.append("streams (flight time; offset: of the stamps on /imu/data's grid):")
+        lines += _wrap("streams (flight time; rate: steps over span; steps: p1/median/p99/max; "
+                       "offset: of the stamps on /imu/data's grid):")
         lines += ['  ' + line for line in _grid(_stream_rows(report))]
+        lines += _stamp_lines(report)
     sat = report.saturation
     if sat:
         lines += _wrap(
@@ -360,25 +370,48 @@ def _sensor_lines(report: Report) -> list[str]:
 
 
 def _stream_rows(report: Report) -> list[list[str]]:
-    rows = [['stream', 'count', 'span s', 'rate Hz', 'jitter µs', 'offset µs', 'gaps', 'lost']]
+    # the step distribution shows the jitter (its std is in report.json: jitter_s)
+    rows = [['stream', 'count', 'span s', 'rate Hz', 'steps ms', 'offset µs', 'gaps', 'lost']]
     for topic, s in report.streams.items():
         span = s.get('span_s')
         gaps = s.get('gaps') or {}
         cut = s.get('incomplete') or {}
-        lost = gaps.get('missing_samples', 0) + cut.get('missing_samples', 0)
+        steps = s.get('steps_s')
+        regular = s.get('regular', True)
+        lost = (gaps.get('missing_samples') or 0) + cut.get('missing_samples', 0)
         rows.append(
             [
                 topic,
                 str(s['count']),
                 f'{span[0]:.3f}–{span[1]:.3f}' if span else '—',
-                _fmt(s.get('rate_hz')),
-                _fmt(_us(s.get('jitter_s'))),
+                _fmt(s.get('mean_rate_hz', s.get('rate_hz'))),
+                '/'.join(f'{steps[k] * 1e3:.3g}' for k in ('p1', 'median', 'p99', 'max'))
+                if steps else '—',
                 _fmt(_us(s.get('offset_s'))),
-                str(gaps.get('count', 0)),
-                str(lost) + (' (end)' if cut.get('missing_samples') else ''),
+                str(gaps.get('count', 0)) if regular else 'irregular',
+                (str(lost) if regular else '—') + (' (end)' if cut.get('missing_samples') else ''),
             ]
         )
     return rows
+
+
+def _stamp_lines(report: Report) -> list[str]:
+    """What is said of each stream's stamps: irregular, repeated or backward."""
+    lines: list[str] = []
+    irregular = [t for t, s in report.streams.items() if not s.get('regular', True)]
+    if irregular:
+        lines += _wrap(
+            f'irregular: no loss count: {", ".join(irregular)} (steps are not whole periods '
+            f'plus jitter: p99 of their distance from a whole number of median steps > '
+            f'{IRREGULAR_RESIDUAL:g} of it); each sample counts one fitted period')
+    for topic, s in report.streams.items():
+        dropped = s.get('stamps_dropped')
+        if dropped:
+            lines += _wrap(
+                f'stamps out of order on {topic}: {dropped["repeated"]} repeated '
+                f'({dropped["merged"]} of them identical repeats, merged), '
+                f'{dropped["backwards"]} backwards: those samples dropped, the rest used')
+    return lines
 
 
 def _us(value: Any) -> float:

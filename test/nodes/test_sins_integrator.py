@@ -449,11 +449,11 @@ def test_bad_samples_are_counted_reported_and_bridged(bench: Bench) -> None:
 
 
 def test_a_bad_first_sample_does_not_set_the_sample_interval(bench: Bench) -> None:
-    # dt comes from the first good sample's stamp step, not from t0 to it (that would be 2 ms)
+    # dt comes from the fit of the good samples' stamps, not from t0 to the first (2 ms)
     raw = lane(bench, '/raw', use_correction=False)
     send(bench, [imu_msg(1, rate=(math.nan, 0.0, 0.0))] + [imu_msg(k) for k in range(2, 101)], raw)
     settle(bench, raw)
-    assert raw.node.dt_ns == DT_NS
+    assert raw.node.timebase.period_ns == DT_NS
     assert raw.node.rejected == {'nonfinite': 1}
     rows = list(range(2, 101))
     assert_lane_is(raw, rows, offline(rows))

@@ -1,0 +1,283 @@
+"""A stream's time base from its stamps: one robust straight-line fit, two uses.
+
+- The IMU's sample period (:func:`fit_period`, :class:`ImuTimeBase`): stamp against sample
+  count, the count taken from the stamps (a step of m periods is m − 1 lost samples), so a
+  lost sample is a hole and stamp jitter is noise about the line, never a period.
+- A board's clock against the host (the clock issue): the lower envelope of receive time −
+  stamp against receive time, the same :func:`fit_line` with a low ``quantile``.
+
+:func:`fit_line` is iteratively reweighted least squares: Tukey's biweight about the line
+(outliers get weight 0) for a centre line, or the asymmetric absolute loss of quantile
+regression (Koenker & Bassett 1978) for an envelope; both start from the least-squares line
+and rescale with the median absolute residual. Theory and measured figures: docs/timing.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    'IRREGULAR_RESIDUAL',
+    'MIN_FIT_SAMPLES',
+    'ImuTimeBase',
+    'LineFit',
+    'PeriodFit',
+    'fit_line',
+    'fit_period',
+    'increasing',
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+TUKEY_C = 4.685
+"""Tukey biweight tuning constant (95 % efficiency on Gaussian noise), in robust σ."""
+MAD_TO_SIGMA = 1.4826
+"""Median absolute deviation → σ of Gaussian noise."""
+IRLS_ITERATIONS = 12
+"""Reweightings of the centre line (Tukey's converges in a few)."""
+QUANTILE_ITERATIONS = 100
+"""Reweightings of an envelope (the absolute loss converges slowly: ≈50 for q = 0.01)."""
+IRREGULAR_RESIDUAL = 0.3
+"""A stream is regular when the 99th percentile of its steps' distance from the nearest
+whole number (≥ 1) of median steps is at most this fraction of the median step: jitter
+small enough that every hole can be counted from its step."""
+MIN_FIT_SAMPLES = 32
+"""Stamps an online time base waits for before its first fit."""
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """``y ≈ intercept + slope·(x − x0)``.
+
+    Attributes:
+        slope: Slope.
+        intercept: Value at x0.
+        x0: Reference abscissa (the first x).
+        sigma: Robust scale of the residuals (1.4826 × their median absolute value).
+        slope_sigma: 1σ of the slope from that scale and the spread of x.
+        used: Points with non-zero weight in the last iteration.
+    """
+
+    slope: float
+    intercept: float
+    x0: float
+    sigma: float
+    slope_sigma: float
+    used: int
+
+
+def _weighted_line(x: FloatArray, y: FloatArray, w: FloatArray) -> tuple[float, float]:
+    """Weighted least-squares (intercept at x = 0, slope), x and y already centred."""
+    sw = float(w.sum())
+    xm = float(w @ x) / sw
+    ym = float(w @ y) / sw
+    dx = x - xm
+    sxx = float(w @ (dx * dx))
+    slope = float(w @ (dx * (y - ym))) / sxx if sxx > 0.0 else 0.0
+    return ym - slope * xm, slope
+
+
+def fit_line(x: ArrayLike, y: ArrayLike, *, quantile: float | None = None,
+             robust: bool = True) -> LineFit:
+    """A robust straight line through (x, y).
+
+    Args:
+        x: Abscissae (at least two distinct).
+        y: Ordinates.
+        quantile: None for the centre line (Tukey biweight: outliers rejected); q in
+            (0, 1) for the line below which a fraction q of the points lie (q → 0: the
+            lower envelope).
+        robust: False: plain least squares (no reweighting).
+
+    Returns:
+        The fit.
+
+    Raises:
+        ValueError: Fewer than two points, or x without spread.
+    """
+    xa = np.asarray(x, dtype=np.float64)
+    ya = np.asarray(y, dtype=np.float64)
+    if xa.shape != ya.shape or xa.size < 2 or float(np.ptp(xa)) == 0.0:
+        msg = f'a line needs at least two points with distinct x, got {xa.size}'
+        raise ValueError(msg)
+    x0 = float(xa[0])
+    xc = xa - x0
+    w = np.ones_like(xc)
+    a, b = _weighted_line(xc, ya, w)
+    iterations = IRLS_ITERATIONS if quantile is None else QUANTILE_ITERATIONS
+    for _ in range(iterations if robust else 0):
+        r = ya - (a + b * xc)
+        scale = MAD_TO_SIGMA * float(np.median(np.abs(r)))
+        if scale <= 1e-12 * max(1.0, float(np.max(np.abs(ya)))):
+            break  # the points lie on the line (to rounding): least squares is the answer
+        if quantile is None:
+            u = r / (TUKEY_C * scale)
+            w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        else:
+            floor = 1e-6 * scale
+            w = np.where(r >= 0.0, quantile, 1.0 - quantile) / np.maximum(np.abs(r), floor)
+        if np.count_nonzero(w) < 2:
+            break
+        a_new, b_new = _weighted_line(xc, ya, w)
+        done = abs(b_new - b) <= 1e-12 * max(abs(b), 1e-300)
+        a, b = a_new, b_new
+        if done:
+            break
+    r = ya - (a + b * xc)
+    sigma = MAD_TO_SIGMA * float(np.median(np.abs(r)))
+    used = int(np.count_nonzero(w))
+    spread = float(np.sqrt(np.sum((xc - xc.mean()) ** 2)))
+    return LineFit(b, a, x0, sigma, sigma / spread if spread > 0.0 else math.inf, used)
+
+
+@dataclass(frozen=True)
+class PeriodFit:
+    """A stream's sample period from its stamps.
+
+    Attributes:
+        period_ns: The fitted period, ns (exactly the grid's step, a whole number, when
+            every stamp lies on such a grid).
+        regular: The steps are whole periods plus noise (:data:`IRREGULAR_RESIDUAL`):
+            holes are counted; otherwise every sample counts one period.
+        count: Sample number of each stamp from the first (holes included when regular).
+        sigma_ns: Robust scale of the stamps about the line (their jitter), ns.
+        period_sigma_ns: 1σ of the period, ns.
+    """
+
+    period_ns: float
+    regular: bool
+    count: IntArray
+    sigma_ns: float
+    period_sigma_ns: float
+
+    @property
+    def lost(self) -> int:
+        """Samples missing between the first and the last stamp (0 when irregular)."""
+        return int(self.count[-1]) + 1 - self.count.size if self.count.size else 0
+
+    @property
+    def holes(self) -> int:
+        """Steps that miss at least one sample."""
+        return int(np.count_nonzero(np.diff(self.count) > 1))
+
+
+def increasing(stamp_ns: ArrayLike) -> NDArray[np.bool_]:
+    """Which stamps advance past every earlier one (repeats and backward steps: False)."""
+    t = np.asarray(stamp_ns, dtype=np.int64)
+    keep = np.ones(t.size, dtype=np.bool_)
+    if t.size > 1:
+        keep[1:] = t[1:] > np.maximum.accumulate(t)[:-1]
+    return keep
+
+
+def _multiples(steps: IntArray, period: float) -> IntArray:
+    """Whole periods in each step, at least one."""
+    return np.maximum(np.rint(steps / period), 1.0).astype(np.int64)
+
+
+def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
+    """The sample period of a stream: a line through stamp against sample count.
+
+    The count comes from the steps in whole median steps (refined once with the fitted
+    period). A stream whose steps are not whole periods plus noise is irregular: each
+    sample counts one, and the line is the least-squares one (there is no outlier where
+    nothing is regular: its slope is the flight's mean period, time is kept).
+
+    Args:
+        stamp_ns: Strictly increasing stamps, ns (at least two).
+
+    Returns:
+        The fit.
+
+    Raises:
+        ValueError: Fewer than two stamps, or stamps that do not increase.
+    """
+    t = np.asarray(stamp_ns, dtype=np.int64)
+    steps = np.diff(t)
+    if t.size < 2 or np.any(steps <= 0):
+        msg = f'a period needs at least two strictly increasing stamps, got {t.size}'
+        raise ValueError(msg)
+    median = float(np.median(steps))
+    m = _multiples(steps, median)
+    regular = bool(np.percentile(np.abs(steps / median - m), 99) <= IRREGULAR_RESIDUAL)
+    if not regular:
+        m = np.ones_like(steps)
+    y = (t - t[0]).astype(np.float64)
+    count = np.concatenate(([0], np.cumsum(m)))
+    fit = fit_line(count, y, robust=regular)
+    if regular:
+        m2 = _multiples(steps, fit.slope)
+        if not np.array_equal(m2, m):
+            count = np.concatenate(([0], np.cumsum(m2)))
+            fit = fit_line(count, y)
+    period = fit.slope
+    grid = round(period)
+    if grid > 0 and np.array_equal(t - t[0], grid * count):
+        period = float(grid)  # stamps on an exact grid of whole ns: its step, to the bit
+    return PeriodFit(period, regular, count, fit.sigma, fit.slope_sigma)
+
+
+class ImuTimeBase:
+    """The IMU's sample period kept current over a sliding window of its stamps.
+
+    Stamps are pushed in order (repeats and backward steps are the caller's to drop). The
+    first fit is made once :data:`MIN_FIT_SAMPLES` stamps have come; then the period is
+    refitted every ``refit`` stamps over the stamps of the last ``window_s`` (a sliding
+    window: the robust fit can reject outliers anywhere in it, and its memory is a hard
+    horizon matched to a crystal's stability, tens of s). A period depends only on the
+    stamps before it, so a replay gives the same periods whatever the message batching.
+
+    Args:
+        window_s: Span of stamps the period is fitted over, s.
+        refit: Stamps between refits.
+    """
+
+    def __init__(self, window_s: float, refit: int = 256) -> None:
+        self.window_ns = round(window_s * 1e9)
+        self.refit = int(refit)
+        self._stamps: deque[int] = deque()
+        self._since = 0
+        self.fit: PeriodFit | None = None
+        self.fits = 0
+
+    @property
+    def ready(self) -> bool:
+        """A period is known."""
+        return self.fit is not None
+
+    @property
+    def period_ns(self) -> float:
+        """The current period, ns (NaN before the first fit)."""
+        return math.nan if self.fit is None else self.fit.period_ns
+
+    @property
+    def regular(self) -> bool:
+        """Whether the current fit counts holes."""
+        return self.fit is not None and self.fit.regular
+
+    def push(self, stamp_ns: int) -> bool:
+        """Take the next stamp (greater than the last); True when the period was refitted."""
+        stamps = self._stamps
+        stamps.append(int(stamp_ns))
+        while stamps[-1] - stamps[0] > self.window_ns and len(stamps) > MIN_FIT_SAMPLES:
+            stamps.popleft()
+        self._since += 1
+        due = self.fit is None and len(stamps) >= MIN_FIT_SAMPLES
+        if not due and (self.fit is None or self._since < self.refit):
+            return False
+        return self.refit_now()
+
+    def refit_now(self) -> bool:
+        """Fit the period over the window now (e.g. at the end of a short record)."""
+        if len(self._stamps) < 2:
+            return False
+        self.fit = fit_period(np.fromiter(self._stamps, dtype=np.int64))
+        self._since = 0
+        self.fits += 1
+        return True
