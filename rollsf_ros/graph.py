@@ -22,6 +22,7 @@ if TYPE_CHECKING:
 
 PACKAGE = 'rollsf_ros'
 INITIAL_STATE = ('initial_attitude', 'initial_velocity', 'initial_position', 'initial_roll',
+                 'imu_period_s',
                  'initial_time', 'initial_time_ns')
 """The integrators' initial navigation state parameters."""
 

@@ -177,6 +177,10 @@ _IMU_TIME_BASE = (
     P('imu_time_base_window_s', 60.0, 'span of IMU stamps the sample period is fitted over '
       '(a sliding window, refitted every 256 samples)', 's', 0.1, 1e6),
 )
+_IMU_PERIOD = P('imu_period_s', 0.0, 'fitted time base of an irregular /imu/data (steps not '
+                'whole periods): the period every sample counts, known in advance (rollsf '
+                'replay: the whole bag\'s fit); 0: fitted from the stamps as they come',
+                's', 0.0, 10.0)
 
 IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('profile', 'level_cruise', 'flight profile', choices=(
@@ -356,6 +360,7 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'specific force over its sample interval, or their instantaneous (filtered) values at '
       'its stamp', choices=('average', 'instantaneous')),
     *_IMU_TIME_BASE,
+    _IMU_PERIOD,
     P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
     P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag, read_raw
+from rollsf_ros.estimation.timebase import fit_period
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.topics import (
     ESTIMATOR_INPUTS,
@@ -82,8 +83,11 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)
     encoder_ns = data['/gimbal/joint_states']['stamp_ns'] if gimbal else None
-    t0_ns = flight_start_ns(data['/imu/data']['stamp_ns'], encoder_ns)
+    imu_ns = data['/imu/data']['stamp_ns']
+    t0_ns = flight_start_ns(imu_ns, encoder_ns)
     state: dict[str, Any] = {'initial_time': t0_ns * 1e-9, 'initial_time_ns': t0_ns}
+    if len(imu_ns) >= 2 and not (fit := fit_period(imu_ns)).regular:
+        state['imu_period_s'] = fit.period_ns * 1e-9  # no period to follow: the bag's mean
     odom = data.get('/truth/odom')
     if odom is not None and len(odom):
         state.update(_truth_state(odom, data.get('/truth/roll')))
@@ -97,15 +101,15 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
 
 
 def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
-    """t0: one IMU sample interval before the first IMU sample (the SINS is the time base).
+    """t0: one IMU sample period before the first IMU sample (the SINS is the time base).
 
     The IMU's first sample measures the interval that starts at t0; the gimbal's stamps,
     on their own board, may be late or early and do not set it. A bag with a single IMU
     sample falls back on the first encoder stamp.
     """
-    if len(imu_ns) >= 2 or encoder_ns is None:
-        return int(imu_ns[0]) - (int(imu_ns[1] - imu_ns[0]) if len(imu_ns) >= 2 else 0)
-    return int(encoder_ns[0])
+    if len(imu_ns) >= 2:
+        return int(imu_ns[0]) - round(fit_period(imu_ns).period_ns)
+    return int(imu_ns[0] if encoder_ns is None else encoder_ns[0])
 
 
 def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> dict[str, str]:

@@ -7,11 +7,17 @@ conversion is made here with rosbags' own converter.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pytest
 from rosbags.convert import convert
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+from rosbags.typesys import Stores, get_typestore
 
+from rollsf_ros.bag import read_bag
 from rollsf_ros.cli import main
 
 if TYPE_CHECKING:
@@ -19,6 +25,7 @@ if TYPE_CHECKING:
 
 REMAP = {'test1.bag': [], 'test3.bag': ['--remap', '/ardrone/imu:=/imu/data']}
 IMU_COUNT = {'test1.bag': 11865, 'test3.bag': 25217}
+IMU_TOPIC = {'test1.bag': '/imu/data', 'test3.bag': '/ardrone/imu'}
 
 
 @pytest.mark.parametrize('name', sorted(REMAP))
@@ -34,6 +41,57 @@ def test_report_and_raw_replay(name: str, real_bags: Path, tmp_path: Path) -> No
     replayed = json.loads((out / 'report.json').read_text(encoding='utf-8'))
     assert replayed['streams']['/imu/data']['count'] == IMU_COUNT[name]
     assert replayed['streams']['/raw/sins/odom']['count'] > 0
+    # the raw lane's attitude at every odometry message against the reference below
+    stamps, reference = _reference_attitude(bag, IMU_TOPIC[name])
+    odom = read_bag(out, ['/raw/sins/odom'])['/raw/sins/odom']
+    at = np.searchsorted(stamps, odom['stamp_ns'])
+    assert np.array_equal(stamps[at], odom['stamp_ns'])
+    lane = np.asarray(odom['orientation'])
+    first_lane, first_ref = _conj(lane[0]), _conj(reference[at[0]])
+    errors = [_angle_deg(_qmul(first_lane, q), _qmul(first_ref, reference[i]))
+              for q, i in zip(lane, at, strict=True)]
+    turned = _angle_deg(_qmul(first_ref, reference[at[-1]]), np.array([1.0, 0.0, 0.0, 0.0]))
+    print(f'{name}: body rotation first→last odometry {turned:.3f}°, lane − reference '
+          f'{errors[-1]:.4f}° (max {max(errors):.4f}° over {len(errors)} messages)')
+    assert turned > 5.0
+    assert max(errors) < 0.15
+
+
+def _reference_attitude(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """The IMU's attitude after each sample, integrated here over the fitted period.
+
+    rosbags reads the ROS 1 bag; the period is ``np.polyfit`` of stamp against sample
+    count over the whole flight, the count from the steps in median steps where the stream
+    is regular (every step within 0.3 median steps of a whole number at p99), else one a
+    sample; each sample's rate is integrated over that period, holes bridged by holding.
+    """
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        rows = []
+        for conn, _, raw in reader.messages(conns):
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            w = msg.angular_velocity
+            rows.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                         w.x, w.y, w.z))
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    rates = np.array([r[1:] for r in rows])
+    steps = np.diff(stamps)
+    median = np.median(steps)
+    whole = np.maximum(np.rint(steps / median), 1)
+    regular = np.percentile(np.abs(steps / median - whole), 99) <= 0.3
+    count = np.r_[0, np.cumsum(whole if regular else np.ones_like(whole))]
+    period = np.polyfit(count, (stamps - stamps[0]).astype(np.float64), 1)[0] * 1e-9
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    out = np.empty((len(stamps), 4))
+    held = np.r_[1, np.diff(count)]  # a sample after a hole: the lost ones held at its rate
+    for i in range(len(stamps)):
+        q = _qmul(q, _qexp(rates[i] * period * held[i]))
+        out[i] = q
+    return stamps, out
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def test_sqlite3_replay(real_bags: Path, tmp_path: Path) -> None:
@@ -56,3 +114,122 @@ def test_replay_with_a_corrected_lane_needs_the_gimbal(real_bags: Path, tmp_path
     assert '/gimbal/joint_states' in err[0]
     assert '--lanes raw' in err[0]
     assert not (tmp_path / 'r').exists()
+
+
+# -- a simulated flight with a real driver's habits, against the truth ---------------------
+
+DRIVER_PERIOD_S = 0.01 * (1 + 50e-6)  # a 100 Hz IMU whose crystal is 50 ppm slow
+DRIVER_SAMPLES = 6000
+EPOCH_NS = 1_432_235_498_000_000_000
+
+
+def _rates(t: np.ndarray) -> np.ndarray:
+    """Antiderivative of the body rates ω(t), rad: a ground robot like the Xsens bag's,
+    turning and rocking (up to 0.1 rad/s on each axis; it turns 100° in the minute).
+
+    In `stamps` mode the attitude at a message is off by ω × that stamp's jitter (telescoped:
+    the jitter of the steps between cancels), and by ω × the first stamp's 1 ms: at up to
+    0.33 rad/s of this motion three times faster it reaches 0.0525° (docs/realbags.md).
+    """
+    return np.stack([-0.1 / 0.5 * np.cos(0.5 * t), -0.08 / 0.3 * np.cos(0.3 * t + 1.0),
+                     0.03 * t + 0.1 / 0.2 * np.sin(0.2 * t)], axis=1)
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = a.tolist()
+    w2, x2, y2, z2 = b.tolist()
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _qexp(v: np.ndarray) -> np.ndarray:
+    a = float(np.linalg.norm(v))
+    if a == 0.0:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.concatenate(([np.cos(a / 2)], np.sin(a / 2) * v / a))
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(a, b)))))))
+
+
+def _write_driver_bag(path: Path, seed: int) -> tuple[dict[int, np.ndarray], dict[str, int]]:
+    """A sqlite3 bag of /imu/data with host stamps: 589 µs jitter, a first step 10 % short,
+    1 % of the samples lost and a burst of 8, identical repeats and stale backward ones.
+
+    Returns:
+        The truth-driven attitude after each sample, by its stamp; what was done to it.
+    """
+    rng = np.random.default_rng(seed)
+    k = np.arange(DRIVER_SAMPLES)
+    t_end = (k + 1) * DRIVER_PERIOD_S  # sample k averages ω over (t_end − T, t_end]
+    rate = (_rates(t_end) - _rates(t_end - DRIVER_PERIOD_S)) / DRIVER_PERIOD_S
+    stamps = (EPOCH_NS + np.rint((t_end + 0.002 + rng.normal(0.0, 589e-6, k.size)) * 1e9)
+              ).astype(np.int64)
+    stamps[0] = stamps[1] - round(0.9 * DRIVER_PERIOD_S * 1e9)  # the first step 10 % short
+    truth: dict[int, np.ndarray] = {}
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for i in k:  # the truth-driven integration: each sample over its true interval
+        q = _qmul(q, _qexp(rate[i] * DRIVER_PERIOD_S))
+        truth[int(stamps[i])] = q
+    lost = rng.random(k.size) < 0.01
+    lost[3000:3008] = True
+    lost[:2] = lost[-1] = False
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Imu, Header = store.types['sensor_msgs/msg/Imu'], store.types['std_msgs/msg/Header']
+    Time, Vector3 = store.types['builtin_interfaces/msg/Time'], store.types[
+        'geometry_msgs/msg/Vector3']
+    Quaternion = store.types['geometry_msgs/msg/Quaternion']
+    cov = np.zeros(9)
+
+    def cdr(i: int) -> bytes:
+        sec, nsec = divmod(int(stamps[i]), 10**9)
+        msg = Imu(header=Header(stamp=Time(sec=sec, nanosec=nsec), frame_id='imu'),
+                  orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+                  orientation_covariance=np.r_[-1.0, np.zeros(8)],
+                  angular_velocity=Vector3(x=rate[i, 0], y=rate[i, 1], z=rate[i, 2]),
+                  angular_velocity_covariance=cov,
+                  linear_acceleration=Vector3(x=0.0, y=0.0, z=9.81),
+                  linear_acceleration_covariance=cov)
+        return bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/Imu'))
+
+    done = {'lost': int(lost.sum()), 'repeated': 0, 'backwards': 0}
+    with Writer2(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conn = writer.add_connection('/imu/data', 'sensor_msgs/msg/Imu', typestore=store)
+        for i in k[~lost].tolist():
+            data = cdr(i)
+            writer.write(conn, int(stamps[i]) + 300_000, data)
+            if i % 397 == 5:  # the driver sends the same message again
+                writer.write(conn, int(stamps[i]) + 400_000, data)
+                done['repeated'] += 1
+            elif i % 811 == 7 and not lost[i - 3]:  # a stale message, three samples old
+                writer.write(conn, int(stamps[i]) + 500_000, cdr(i - 3))
+                done['backwards'] += 1
+    return truth, done
+
+
+@pytest.mark.parametrize('mode', ['fitted', 'stamps'])
+def test_driver_habits_against_the_truth(mode: str, tmp_path: Path) -> None:
+    """The raw lane within 0.05° of the truth-driven integration at every odometry message."""
+    bag = tmp_path / 'driver'
+    truth, done = _write_driver_bag(bag, seed=1)
+    assert main(['report', str(bag), '--out', str(tmp_path / 'report')]) == 0
+    report = json.loads((tmp_path / 'report' / 'report.json').read_text(encoding='utf-8'))
+    imu = report['streams']['/imu/data']
+    assert imu['regular']
+    assert imu['gaps']['missing_samples'] == done['lost']
+    assert imu['stamps_dropped'] == {'repeated': done['repeated'], 'merged': done['repeated'],
+                                     'backwards': done['backwards']}
+    assert imu['period_s'] == pytest.approx(DRIVER_PERIOD_S, rel=2e-6)
+    out = tmp_path / 'replay'
+    assert main(['replay', str(bag), '--lanes', 'raw', '--out', str(out), '--no-progress',
+                 '--set', f'sins_integrator.imu_time_base={mode}']) == 0
+    odom = read_bag(out, ['/raw/sins/odom'])['/raw/sins/odom']
+    assert len(odom) > 5000
+    # at every message stamped by a sample (not by one bridged over a hole)
+    errors = [_angle_deg(np.asarray(q), truth[int(ns)])
+              for ns, q in zip(odom['stamp_ns'], odom['orientation'], strict=True)
+              if int(ns) in truth]
+    assert len(errors) > len(odom) - done['lost']
+    print(f'{mode}: max |attitude − truth| {max(errors):.4f}° over {len(errors)} messages')
+    assert max(errors) < 0.05, (mode, max(errors))

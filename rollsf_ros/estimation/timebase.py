@@ -47,7 +47,7 @@ IRREGULAR_RESIDUAL = 0.3
 """A stream is regular when the 99th percentile of its steps' distance from the nearest
 whole number (≥ 1) of median steps is at most this fraction of the median step: jitter
 small enough that every hole can be counted from its step."""
-MIN_FIT_SAMPLES = 32
+MIN_FIT_SAMPLES = 256
 """Stamps an online time base waits for before its first fit."""
 
 
@@ -233,18 +233,28 @@ class ImuTimeBase:
     horizon matched to a crystal's stability, tens of s). A period depends only on the
     stamps before it, so a replay gives the same periods whatever the message batching.
 
+    An irregular stream has no period to follow: each sample counts the mean period, which
+    only the whole record knows. Given as ``irregular_period_ns`` (a replay's whole-bag
+    fit), it is the period from the first sample on, and no hole is counted.
+
     Args:
         window_s: Span of stamps the period is fitted over, s.
         refit: Stamps between refits.
+        irregular_period_ns: The known period of an irregular stream, ns (None: fitted).
     """
 
-    def __init__(self, window_s: float, refit: int = 256) -> None:
+    def __init__(self, window_s: float, refit: int = 256,
+                 irregular_period_ns: float | None = None) -> None:
         self.window_ns = round(window_s * 1e9)
         self.refit = int(refit)
         self._stamps: deque[int] = deque()
         self._since = 0
         self.fit: PeriodFit | None = None
         self.fits = 0
+        if irregular_period_ns:
+            self.fit = PeriodFit(float(irregular_period_ns), False, np.zeros(0, np.int64),
+                                 math.nan, math.nan)
+            self.refit = 2**62  # never refitted
 
     @property
     def ready(self) -> bool:

@@ -91,7 +91,8 @@ class SinsIntegrator(GraphNode):
         self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
         self._aids_applied = 0
         self.strapdown: Strapdown | None = None
-        self.timebase = ImuTimeBase(p['imu_time_base_window_s'])
+        self.timebase = ImuTimeBase(p['imu_time_base_window_s'],
+                                    irregular_period_ns=p['imu_period_s'] * 1e9 or None)
         self._waiting: list[tuple[int, tuple[float, ...]]] = []
         self._last_ns = self._taken_ns = self.t0_ns
         self._last_sample: tuple[float, ...] = ()

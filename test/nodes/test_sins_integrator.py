@@ -420,6 +420,8 @@ def test_bad_samples_are_counted_reported_and_bridged(bench: Bench) -> None:
         [d.status[0].message for d in diagnostics],
     )
     assert raw.node.rejected == {'nonfinite': 1, 'stamp_backwards': 1, 'gap': 2}
+    # in stamp order: a gap is said once the period is known (its first fit, 256 samples)
+    diagnostics.sort(key=lambda d: stamp_ns(d.header.stamp))
     st = [d.status[0] for d in diagnostics]
     assert {s.level for s in st} == {DiagnosticStatus.WARN}
     assert {s.name for s in st} == {'/raw/sins_integrator'}
@@ -451,11 +453,12 @@ def test_bad_samples_are_counted_reported_and_bridged(bench: Bench) -> None:
 def test_a_bad_first_sample_does_not_set_the_sample_interval(bench: Bench) -> None:
     # dt comes from the fit of the good samples' stamps, not from t0 to the first (2 ms)
     raw = lane(bench, '/raw', use_correction=False)
-    send(bench, [imu_msg(1, rate=(math.nan, 0.0, 0.0))] + [imu_msg(k) for k in range(2, 101)], raw)
+    # (300 samples: the period is first fitted over MIN_FIT_SAMPLES, 256)
+    send(bench, [imu_msg(1, rate=(math.nan, 0.0, 0.0))] + [imu_msg(k) for k in range(2, 301)], raw)
     settle(bench, raw)
     assert raw.node.timebase.period_ns == DT_NS
     assert raw.node.rejected == {'nonfinite': 1}
-    rows = list(range(2, 101))
+    rows = list(range(2, 301))
     assert_lane_is(raw, rows, offline(rows))
 
 
