@@ -99,6 +99,7 @@ def _spin_record_report(
     discoverable: bool = False,
     warnings: Sequence[str] = (),
     draw: str | None = None,
+    mounting: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> int:
     """The one path of `run` and `replay`: spin the graph, then report on the bag it wrote.
 
@@ -112,6 +113,7 @@ def _spin_record_report(
             parameters must leave one error line alone).
         draw: The seeds the flight drew its sensor errors from, for the report's footer
             (None: not known).
+        mounting: The graph's ``imu_mounting_rpy_deg``, for the report's `/imu/data`.
 
     Returns:
         0; 3 when a lane produced nothing (left out of the report) or a node raised (named
@@ -139,7 +141,7 @@ def _spin_record_report(
     error = None
     fix = 'free space or choose another --out'
     try:
-        report = build_report(out, published=run.published)
+        report = build_report(out, published=run.published, imu_mounting_rpy_deg=mounting)
     except BagError as err:
         # Only a recorder that stopped early leaves a bag without a report: one it could
         # not finish (damaged), or one with nothing in it (a disk full from the start).
@@ -241,7 +243,8 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
                 f'{wall:.2f} s wall, real-time factor {rtf:.2f})')
 
     return _spin_record_report(replay_nodes(config, bag, out, flight), out, done=done,
-                               progress=progress, warnings=warnings)
+                               progress=progress, warnings=warnings,
+                               mounting=config.nodes['sins_integrator']['imu_mounting_rpy_deg'])
 
 
 def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = False,

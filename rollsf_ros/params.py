@@ -177,6 +177,10 @@ _IMU_TIME_BASE = (
     P('imu_time_base_window_s', 60.0, 'span of IMU stamps the sample period is fitted over '
       '(a sliding window, refitted every 256 samples)', 's', 0.1, 1e6),
 )
+IMU_MOUNTING = P('imu_mounting_rpy_deg', [0.0, 0.0, 0.0], 'rotation body ← IMU as ROS roll, '
+                 'pitch, yaw (v_body = Rz(yaw)·Ry(pitch)·Rx(roll)·v_imu), applied to /imu/data '
+                 'wherever it is read: graph-wide, in the parameters file\'s /** section', '°',
+                 size=3)
 _IMU_PERIOD = P('imu_period_s', 0.0, 'fitted time base of an irregular /imu/data (steps not '
                 'whole periods): the period every sample counts, known in advance (rollsf '
                 'replay: the whole bag\'s fit); 0: fitted from the stamps as they come',
@@ -293,6 +297,7 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'specific force over its sample interval, or their instantaneous (filtered) values at '
       'its stamp', choices=('average', 'instantaneous')),
     *_IMU_TIME_BASE,
+    IMU_MOUNTING,
     P('gimbal_time_offset_s', 0.0, 'calibrated offset of the gimbal stamps after the IMU\'s '
       '(taken off them; the Kalman lanes\' time-offset prior)', 's', -0.1, 0.1),
     P('gimbal_time_offset_sigma_s', 1e-4, '1σ of that calibration (Kalman lanes: prior of the '
@@ -361,6 +366,7 @@ SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
       'its stamp', choices=('average', 'instantaneous')),
     *_IMU_TIME_BASE,
     _IMU_PERIOD,
+    IMU_MOUNTING,
     P('correction_wait_s', 1.0, 'IMU stamps past an interval\'s end after which its K is '
       'overdue: the lane goes on with its last K and says so', 's', 0.0, 3600.0),
     P('input_wall_timeout_s', 5.0, 'wall seconds without /imu/data while its writer is still '
@@ -460,6 +466,23 @@ METHODS = next(s.choices for s in SF_CORRECTOR if s.name == 'method')
 """The sf_corrector methods: the names a lane may have without setting its method."""
 RAW = 'raw'
 """The lane name that means no correction when nothing else is set."""
+
+
+GRAPH_SECTIONS = ('/**', '**')
+"""Parameters-file keys of the section every node reads (ROS 2's `/**:`)."""
+GRAPH_WIDE = ('imu_mounting_rpy_deg',)
+"""The parameters a `/**` section may set: one value for every node that declares them."""
+
+
+def _graph_wide(name: str, value: Any, out: dict[tuple[str | None, str], dict[str, Any]]
+                ) -> None:
+    """A `/**` parameter, checked and given to every lane node (`/**/` of each)."""
+    if name not in GRAPH_WIDE:
+        msg = (f'/**: {name!r} is not a graph-wide parameter (the /** section sets '
+               f'{", ".join(GRAPH_WIDE)}): set it in its node\'s section')
+        raise ParameterError(msg)
+    for node in LANE_NODES:
+        out.setdefault((None, node), {})[name] = _spec(node, name).check('/**', value)
 
 
 def _node_key(key: str) -> tuple[str | None, str]:
@@ -579,10 +602,14 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
     for key, section in doc.items():
         params = section.get('ros__parameters') if isinstance(section, dict) else None
         try:
-            lane, node = _node_key(str(key))
             if not isinstance(params, dict):
                 msg = f'section {key!r} has no ros__parameters mapping'
                 raise ParameterError(msg)
+            if str(key).strip() in GRAPH_SECTIONS:
+                for name, value in params.items():
+                    _graph_wide(str(name), value, given)
+                continue
+            lane, node = _node_key(str(key))
             for name, value in params.items():
                 spec = _spec(node, str(name))
                 given.setdefault((lane, node), {})[spec.name] = spec.check(node, value)
@@ -596,7 +623,10 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         if not sep or not dot:
             msg = f'--set {item!r}: expected NODE.PARAM=VALUE, e.g. imu_simulator.duration_s=12.0'
             raise ParameterError(msg)
-        lane, node = _node_key(key)
+        graph = key.strip() in GRAPH_SECTIONS
+        if graph and name not in GRAPH_WIDE:
+            _graph_wide(name, None, from_sets)  # the error: not a graph-wide parameter
+        lane, node = (None, LANE_NODES[-1]) if graph else _node_key(key)
         spec = _spec(node, name)
         try:
             value = yaml.safe_load(text)
@@ -610,6 +640,9 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
                 value = float(value)  # YAML 1.1 reads 1e-3 (no dot) and nan as strings
         elif _is_float_list(spec.default) and isinstance(value, list):
             value = [float(v) if _is_int(v) else v for v in value]  # [1, 0] means [1.0, 0.0]
+        if graph:
+            _graph_wide(name, value, from_sets)
+            continue
         where = node if lane is None else f'/{lane}/{node}'
         from_sets.setdefault((lane, node), {})[name] = spec.check(where, value)
     for (lane, node), params in [*given.items(), *from_sets.items()]:

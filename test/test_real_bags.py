@@ -7,7 +7,8 @@ conversion is made here with rosbags' own converter.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING, Any
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,11 +18,10 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
-from rollsf_ros.bag import read_bag
+from rollsf_ros import qos
+from rollsf_ros.bag import BagWriter, read_bag, read_raw
 from rollsf_ros.cli import main
-
-if TYPE_CHECKING:
-    from pathlib import Path
+from rollsf_ros.models.rotation import mounting_dcm
 
 REMAP = {'test1.bag': [], 'test3.bag': ['--remap', '/ardrone/imu:=/imu/data']}
 IMU_COUNT = {'test1.bag': 11865, 'test3.bag': 25217}
@@ -128,8 +128,8 @@ def _rates(t: np.ndarray) -> np.ndarray:
     turning and rocking (up to 0.1 rad/s on each axis; it turns 100° in the minute).
 
     In `stamps` mode the attitude at a message is off by ω × that stamp's jitter (telescoped:
-    the jitter of the steps between cancels), and by ω × the first stamp's 1 ms: at up to
-    0.33 rad/s of this motion three times faster it reaches 0.0525° (docs/realbags.md).
+    the jitter of the steps between cancels), and by ω × the first stamp's 1 ms: this
+    motion twice as fast (|ω| ≤ 0.32 rad/s) reaches 0.0525° (docs/realbags.md).
     """
     return np.stack([-0.1 / 0.5 * np.cos(0.5 * t), -0.08 / 0.3 * np.cos(0.3 * t + 1.0),
                      0.03 * t + 0.1 / 0.2 * np.sin(0.2 * t)], axis=1)
@@ -233,3 +233,39 @@ def test_driver_habits_against_the_truth(mode: str, tmp_path: Path) -> None:
     assert len(errors) > len(odom) - done['lost']
     print(f'{mode}: max |attitude − truth| {max(errors):.4f}° over {len(errors)} messages')
     assert max(errors) < 0.05, (mode, max(errors))
+
+
+def test_an_imu_mounted_with_z_along_the_spin_axis(tmp_path: Path) -> None:
+    """The same flight recorded by an IMU whose z is the body's x replays to the same K."""
+    source = Path(__file__).resolve().parents[1] / 'bags' / 'gimbal_friction'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    c = mounting_dcm([0.0, 90.0, 0.0])  # body ← IMU: IMU z along body x
+    assert c is not None
+    raw = read_raw(source)
+    turned = tmp_path / 'z_up'
+    with BagWriter(turned) as bag:
+        for topic, msgtype in raw.types.items():
+            bag.add_topic(topic, msgtype, qos.SENSOR_STREAM)
+        for topic, log_ns, data in raw.messages:
+            if topic == '/imu/data':
+                msg: Any = store.deserialize_cdr(data, 'sensor_msgs/msg/Imu')
+                for field in ('angular_velocity', 'linear_acceleration'):
+                    v = getattr(msg, field)
+                    v.x, v.y, v.z = (c.T @ np.array([v.x, v.y, v.z])).tolist()
+                data = bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/Imu'))
+            bag.write(topic, log_ns, data)
+    common = ['--lanes', 'raw', 'paper', '--set', 'sf_corrector.period_s=2.0', '--no-progress']
+    assert main(['replay', str(source), '--out', str(tmp_path / 'x'), *common]) == 0
+    assert main(['replay', str(turned), '--out', str(tmp_path / 'z'), *common,
+                 '--set', '/**.imu_mounting_rpy_deg=[0.0, 90.0, 0.0]']) == 0
+    topics = ['/paper/sf/correction', '/raw/sins/roll', '/paper/sins/roll']
+    x, z = read_bag(tmp_path / 'x', topics), read_bag(tmp_path / 'z', topics)
+    assert len(x['/paper/sf/correction']) == 3
+    k_x, k_z = x['/paper/sf/correction']['data'], z['/paper/sf/correction']['data']
+    assert np.abs(k_x - k_z).max() < 1e-9
+    for topic in topics[1:]:
+        assert np.abs(x[topic]['data'] - z[topic]['data']).max() < 1e-6
+    report = json.loads((tmp_path / 'z' / 'report.json').read_text(encoding='utf-8'))
+    assert report['mean_spin_rate_dps'] == pytest.approx(
+        json.loads((tmp_path / 'x' / 'report.json').read_text(encoding='utf-8'))[
+            'mean_spin_rate_dps'], rel=1e-9)

@@ -222,3 +222,15 @@ def unwrap_about(angle: ArrayLike, reference: ArrayLike) -> FloatArray:
     """
     ref = _f(reference)
     return ref + wrap_angle(_f(angle) - ref)
+
+
+def mounting_dcm(rpy_deg: ArrayLike) -> FloatArray | None:
+    """``C`` of a sensor mounting body ← sensor from ROS RPY in degrees (None: identity).
+
+    ``v_body = C · v_sensor``; a zero mounting is None, so that a caller can skip the
+    product and keep its numbers to the bit.
+    """
+    angles = np.radians(_f(rpy_deg))
+    if not np.any(angles):
+        return None
+    return quat_to_dcm(quat_from_rpy(*angles))

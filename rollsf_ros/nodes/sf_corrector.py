@@ -38,6 +38,7 @@ from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.estimation.timebase import ImuTimeBase
+from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -79,7 +80,11 @@ class SfCorrector(GraphNode):
         self._first_ns: int | None = None
         self._silent_said = False
         # Raw subscriptions: a stamp and one float read from the bytes of each message.
-        self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x'))
+        # the roll rate, body x: of the IMU's x, or of all three axes through the mounting
+        mounting = mounting_dcm(self.params['imu_mounting_rpy_deg'])
+        self._roll_axis = None if mounting is None else mounting[0]
+        self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x')
+                                     if mounting is None else ('stamp', 'angular_velocity'))
         self._read_gimbal_imu = FieldReader('sensor_msgs/msg/Imu',
                                             ('stamp', 'angular_velocity.x'))
         self._read_joint = FieldReader('sensor_msgs/msg/JointState', ('stamp', 'position'))
@@ -106,7 +111,8 @@ class SfCorrector(GraphNode):
 
     def _on_imu(self, data: bytes) -> None:
         self.received['/imu/data'] += 1
-        ns, rate = self._read_imu(data)
+        ns, *omega = self._read_imu(data)
+        rate = omega[0] if self._roll_axis is None else float(self._roll_axis @ omega)
         if not math.isfinite(rate):
             self.rejected['nonfinite'] += 1  # bridged over like a lost sample
             return

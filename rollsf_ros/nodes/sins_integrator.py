@@ -43,7 +43,7 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.estimation.intervals import GAP_FACTOR
 from rollsf_ros.estimation.timebase import ImuTimeBase
-from rollsf_ros.models.rotation import quat_rotate_inverse
+from rollsf_ros.models.rotation import mounting_dcm, quat_rotate_inverse
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -91,6 +91,7 @@ class SinsIntegrator(GraphNode):
         self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
         self._aids_applied = 0
         self.strapdown: Strapdown | None = None
+        self._mounting = mounting_dcm(p['imu_mounting_rpy_deg'])
         self.timebase = ImuTimeBase(p['imu_time_base_window_s'],
                                     irregular_period_ns=p['imu_period_s'] * 1e9 or None)
         self._waiting: list[tuple[int, tuple[float, ...]]] = []
@@ -173,6 +174,8 @@ class SinsIntegrator(GraphNode):
         self.received['/imu/data'] += 1
         values = self._read_imu(data)
         ns, sample = values[0], values[1:]  # sample: ω x, y, z, f x, y, z
+        if self._mounting is not None:  # IMU axes → body axes
+            sample = tuple((self._mounting @ np.reshape(sample, (2, 3)).T).T.reshape(6).tolist())
         self.watch.last_stamp_ns['/imu/data'] = ns
         if ns <= self._last_ns:
             self._out_of_order(ns, sample)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
+from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
 from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
@@ -43,6 +44,7 @@ from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timin
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, usable_stamps
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
     from pathlib import Path
 
     from rollsf_ros.bag import TopicData
@@ -55,6 +57,7 @@ def build_report(
     allow_partial: bool = False,
     gimbal_gyro_range_dps: float = GIMBAL_GYRO_RANGE_DPS,
     remap: dict[str, str] | None = None,
+    imu_mounting_rpy_deg: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> Report:
     """Compute the report of a bag.
 
@@ -64,6 +67,8 @@ def build_report(
         allow_partial: Report on the readable part of a damaged bag instead of raising.
         gimbal_gyro_range_dps: Platform MEMS range for the saturation count, °/s.
         remap: Recorded topic -> contract topic (a bag with topic names of its own).
+        imu_mounting_rpy_deg: The IMU's mounting body ← IMU (the graph's
+            ``imu_mounting_rpy_deg``): `/imu/data` is read in body axes through it.
 
     Returns:
         The report.
@@ -75,6 +80,7 @@ def build_report(
     data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
     data, unordered = usable_stamps(data, bag)
+    _mount_imu(data, imu_mounting_rpy_deg)
     lanes = _lanes(data)
     if not lanes and not any(t in data for t in ESTIMATOR_INPUTS):
         msg = (
@@ -196,6 +202,16 @@ def build_report(
         sins_minus_gs_series=difference_series,
         residual_rate_series=_residual_rate_series(data, t0),
     )
+
+
+def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
+    """`/imu/data`'s rates and specific forces in body axes (a zero mounting: as recorded)."""
+    dcm = mounting_dcm(rpy_deg)
+    imu = data.get('/imu/data')
+    if dcm is None or imu is None:
+        return
+    for key in ('angular_velocity', 'linear_acceleration'):
+        imu.arrays[key] = imu.arrays[key] @ dcm.T
 
 
 def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:
