@@ -230,7 +230,8 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
     if out.exists():  # before the bag is read: the cheap refusal first
         check_out_dir(out)
     flight = inspect_flight(bag, allow_partial=allow_partial, remap=remap,
-                            gimbal=bool(config.corrected))
+                            gimbal=bool(config.corrected),
+                            joint_name=config.nodes['sf_corrector']['gimbal_joint_name'])
     check_out_dir(out)
     warnings = [f'{bag}: damaged; replaying the readable part '
                 f'({sum(flight.counts.values())} sensor messages): {flight.damage}'

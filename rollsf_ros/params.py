@@ -298,6 +298,8 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'its stamp', choices=('average', 'instantaneous')),
     *_IMU_TIME_BASE,
     IMU_MOUNTING,
+    P('gimbal_joint_name', '', 'the gimbal\'s joint in /gimbal/joint_states, picked by name '
+      '(empty: the first joint of each message)'),
     P('gimbal_time_offset_s', 0.0, 'calibrated offset of the gimbal stamps after the IMU\'s '
       '(taken off them; the Kalman lanes\' time-offset prior)', 's', -0.1, 0.1),
     P('gimbal_time_offset_sigma_s', 1e-4, '1σ of that calibration (Kalman lanes: prior of the '

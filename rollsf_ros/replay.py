@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.bag import BagDamagedError, BagError, read_bag, read_raw
+from rollsf_ros.bag import BagDamagedError, BagError, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.estimation.timebase import fit_period
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.topics import (
@@ -40,7 +40,8 @@ INITIAL_STATE_TOPICS = ('/truth/odom', '/truth/roll')
 
 
 def inspect_flight(bag: Path, *, allow_partial: bool = False,
-                   remap: dict[str, str] | None = None, gimbal: bool = True) -> Flight:
+                   remap: dict[str, str] | None = None, gimbal: bool = True,
+                   joint_name: str = '') -> Flight:
     """Check that a bag can be replayed and find its start and initial state.
 
     Args:
@@ -50,6 +51,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
             (``ros2 bag play --remap``).
         gimbal: Some lane corrects its SF and needs the gimbal's streams; without, only
             `/imu/data` is needed (a raw lane alone).
+        joint_name: The gimbal's joint in `/gimbal/joint_states` (`gimbal_joint_name`;
+            empty: the first), which the bag's first message must have.
 
     Returns:
         The flight.
@@ -82,6 +85,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)
+    if gimbal and joint_name:
+        check_joint(bag, joint_name, remap)
     encoder_ns = data['/gimbal/joint_states']['stamp_ns'] if gimbal else None
     imu_ns = data['/imu/data']['stamp_ns']
     t0_ns = flight_start_ns(imu_ns, encoder_ns)
@@ -98,6 +103,24 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial,
         counts=counts, t_end_ns=t_end_ns, damage=damage, remap=dict(remap or {}),
     )
+
+
+def check_joint(bag: Path, name: str, remap: dict[str, str] | None) -> None:
+    """The gimbal's joint must be in the first `/gimbal/joint_states` message.
+
+    Raises:
+        BagError: It is not, naming the joints there are and the parameter.
+    """
+    raw = read_raw(bag, ['/gimbal/joint_states'], remap=remap, allow_partial=True)
+    data = next((m[2] for m in raw.messages if m[0] == '/gimbal/joint_states'), None)
+    msg: Any = (None if data is None else
+                jazzy_typestore().deserialize_cdr(data, 'sensor_msgs/msg/JointState'))
+    first = [] if msg is None else list(msg.name)
+    if name not in first:
+        msg = (f'{bag}: /gimbal/joint_states has no joint {name!r} (its first message has: '
+               f'{", ".join(first) or "no joint"}): set sf_corrector.gimbal_joint_name to '
+               'one of them')
+        raise BagError(msg)
 
 
 def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
@@ -136,4 +159,4 @@ def _truth_state(odom: Any, roll: Any) -> dict[str, Any]:
     }
 
 
-__all__ = ['INITIAL_STATE_TOPICS', 'inspect_flight']
+__all__ = ['INITIAL_STATE_TOPICS', 'check_joint', 'inspect_flight']

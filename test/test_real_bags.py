@@ -269,3 +269,25 @@ def test_an_imu_mounted_with_z_along_the_spin_axis(tmp_path: Path) -> None:
     assert report['mean_spin_rate_dps'] == pytest.approx(
         json.loads((tmp_path / 'x' / 'report.json').read_text(encoding='utf-8'))[
             'mean_spin_rate_dps'], rel=1e-9)
+
+
+def test_the_gimbal_joint_by_name(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """Picked by name, the same K as the first joint; a name the bag lacks: one line, exit 2."""
+    source = Path(__file__).resolve().parents[1] / 'bags' / 'gimbal_friction'
+    common = ['--lanes', 'raw', 'paper', '--set', 'sf_corrector.period_s=2.0', '--no-progress']
+    assert main(['replay', str(source), '--out', str(tmp_path / 'first'), *common]) == 0
+    assert main(['replay', str(source), '--out', str(tmp_path / 'named'), *common,
+                 '--set', 'sf_corrector.gimbal_joint_name=platform_roll']) == 0
+    k = [read_bag(tmp_path / run, ['/paper/sf/correction'])['/paper/sf/correction']['data']
+         for run in ('first', 'named')]
+    assert len(k[0]) == 3
+    assert np.array_equal(k[0], k[1])
+    capfd.readouterr()
+    code = main(['replay', str(source), '--out', str(tmp_path / 'wrong'), *common,
+                 '--set', 'sf_corrector.gimbal_joint_name=roll_joint'])
+    err = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    assert code == 2
+    assert err == [f"rollsf: error: {source}: /gimbal/joint_states has no joint 'roll_joint' "
+                   "(its first message has: platform_roll): set sf_corrector.gimbal_joint_name "
+                   'to one of them']
+    assert not (tmp_path / 'wrong').exists()

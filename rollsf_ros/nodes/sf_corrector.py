@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
@@ -124,9 +124,22 @@ class SfCorrector(GraphNode):
         if len(self._imu) >= BATCH:
             self._advance()
 
+    def _joint_angle(self, data: bytes) -> tuple[int, float]:
+        """Stamp and position of the gimbal's joint (by name, or the first)."""
+        name = self.params['gimbal_joint_name']
+        if not name:
+            ns, angle = self._read_joint(data)  # an empty position reads NaN
+            return ns, angle
+        msg = deserialize_message(data, JointState)
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if name not in msg.name or msg.name.index(name) >= len(msg.position):
+            self.rejected['joint_missing'] += 1  # a lost reading: bridged
+            return ns, math.nan
+        return ns, float(msg.position[msg.name.index(name)])
+
     def _on_joint(self, data: bytes) -> None:
         self.received['/gimbal/joint_states'] += 1
-        ns, angle = self._read_joint(data)  # an empty position reads NaN
+        ns, angle = self._joint_angle(data)
         self.watch.last_stamp_ns['/gimbal/joint_states'] = ns
         self.aligner.add_encoder(ns, angle)
 
