@@ -267,6 +267,9 @@ def test_flight_stamped_with_wall_clock_time_replays_to_the_same_k(
     assert got == pytest.approx(list(live_k), abs=K_TOLERANCE)
     ends = [iv['t_end_s'] for iv in report['lanes']['paper']['intervals']]
     assert ends == pytest.approx([5.0 * (i + 1) for i in range(len(ends))])
+    # flight time, not a wall-clock stamp less t0 (once −1.765e9 s)
+    starts = [iv['t_start_s'] for iv in report['lanes']['paper']['intervals']]
+    assert starts == pytest.approx([5.0 * i for i in range(len(starts))])
 
 
 # ----------------------------------------------------------------------- shipped flights

@@ -72,8 +72,10 @@ def _intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
         lane.final_bias_dph = float(b_topic['data'][-1]) / DEG_PER_HOUR
     for iv in lane.intervals:
         verdict = verdicts.get(iv['index'], {})
+        # corrector time, as t_end (its t0 is the flight's, to a sample): never a stamp
+        # minus t0, which a bag stamped in wall-clock time turned into −1.4e9 s
         iv['t_start_s'] = (
-            float(verdict['t_start']) - t0 if isinstance(verdict.get('t_start'), float) else None
+            float(verdict['t_start']) if isinstance(verdict.get('t_start'), float) else None
         )
         if 'accepted' in verdict:
             iv['accepted'] = bool(verdict['accepted'])
