@@ -22,14 +22,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.bag import BagDamagedError, BagError, read_bag, read_raw
+from rollsf_ros.bag import BagDamagedError, BagError, jazzy_typestore, read_bag, read_raw
+from rollsf_ros.estimation.timebase import fit_period
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.topics import (
     ESTIMATOR_INPUTS,
     SENSOR_TOPICS,
     Flight,
-    check_stamps,
     check_types,
+    usable_stamps,
 )
 
 if TYPE_CHECKING:
@@ -39,22 +40,27 @@ INITIAL_STATE_TOPICS = ('/truth/odom', '/truth/roll')
 
 
 def inspect_flight(bag: Path, *, allow_partial: bool = False,
-                   remap: dict[str, str] | None = None) -> Flight:
+                   remap: dict[str, str] | None = None, gimbal: bool = True,
+                   joint_name: str = '') -> Flight:
     """Check that a bag can be replayed and find its start and initial state.
 
     Args:
-        bag: The bag folder (or .mcap file).
+        bag: The bag (a rosbag2 folder, or a .mcap, .db3 or ROS 1 .bag file).
         allow_partial: Use the readable part of a damaged bag.
         remap: Recorded topic -> contract topic, for a bag with topic names of its own
             (``ros2 bag play --remap``).
+        gimbal: Some lane corrects its SF and needs the gimbal's streams; without, only
+            `/imu/data` is needed (a raw lane alone).
+        joint_name: The gimbal's joint in `/gimbal/joint_states` (`gimbal_joint_name`;
+            empty: the first), which the bag's first message must have.
 
     Returns:
         The flight.
 
     Raises:
         BagError: Unreadable bag (:class:`BagDamagedError` when damaged and not
-            ``allow_partial``), a needed topic missing or of another type, stamps that
-            go backwards, or no gimbal reading.
+            ``allow_partial``), a needed topic missing or of another type, a needed
+            stream without two increasing stamps, or no gimbal reading.
     """
     partial, damage = False, ''
     try:
@@ -64,31 +70,37 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
             raise
         types, partial, damage = _types(bag, allow_partial=True, remap=remap), True, str(err)
     check_types(types, bag)
-    missing = [t for t in ESTIMATOR_INPUTS if t not in types]
+    inputs = [t for t in ESTIMATOR_INPUTS if gimbal or t == '/imu/data']
+    missing = [t for t in inputs if t not in types]
     if missing:
         msg = (
             f'{bag}: the estimator needs {", ".join(missing)}, which the bag does not have '
             f'(it has: {", ".join(sorted(types)) or "no topics"})'
+            + ('' if '/imu/data' in missing else '; `--lanes raw` replays the IMU alone')
         )
         raise BagError(msg)
     # every topic the player plays: what it will skip (allow_partial) is said before
-    wanted = list(dict.fromkeys(t for t in [*ESTIMATOR_INPUTS, *INITIAL_STATE_TOPICS,
-                                            *SENSOR_TOPICS] if t in types))
+    wanted = list(dict.fromkeys(t for t in [*inputs, *INITIAL_STATE_TOPICS, *SENSOR_TOPICS]
+                                if t in types))
     data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap)
-    check_stamps(data, bag)
-    joint = data['/gimbal/joint_states']
-    if not len(joint) or not len(data['/imu/data']):
-        empty = '/gimbal/joint_states' if not len(joint) else '/imu/data'
+    data, _ = usable_stamps(data, bag)  # what the lanes will drop: not the flight's start
+    if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
         raise BagError(msg)
-    t0_ns = flight_start_ns(data['/imu/data']['stamp_ns'], joint['stamp_ns'])
+    if gimbal and joint_name:
+        check_joint(bag, joint_name, remap)
+    encoder_ns = data['/gimbal/joint_states']['stamp_ns'] if gimbal else None
+    imu_ns = data['/imu/data']['stamp_ns']
+    t0_ns = flight_start_ns(imu_ns, encoder_ns)
     state: dict[str, Any] = {'initial_time': t0_ns * 1e-9, 'initial_time_ns': t0_ns}
+    if len(imu_ns) >= 2 and not (fit := fit_period(imu_ns)).regular:
+        state['imu_period_s'] = fit.period_ns * 1e-9  # no period to follow: the bag's mean
     odom = data.get('/truth/odom')
     if odom is not None and len(odom):
         state.update(_truth_state(odom, data.get('/truth/roll')))
     topics = {t: ty for t, ty in types.items() if t in SENSOR_TOPICS}
-    counts = {t: len(data[t]) for t in ESTIMATOR_INPUTS}
-    t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in ESTIMATOR_INPUTS if len(data[t]))
+    counts = {t: len(data[t]) for t in inputs}
+    t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in inputs if len(data[t]))
     return Flight(
         bag=bag, topics=topics, t0_ns=t0_ns, initial_state=state, partial=partial,
         counts=counts, t_end_ns=t_end_ns, damage=damage, remap=dict(remap or {}),
@@ -97,16 +109,34 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     )
 
 
+def check_joint(bag: Path, name: str, remap: dict[str, str] | None) -> None:
+    """The gimbal's joint must be in the first `/gimbal/joint_states` message.
+
+    Raises:
+        BagError: It is not, naming the joints there are and the parameter.
+    """
+    raw = read_raw(bag, ['/gimbal/joint_states'], remap=remap, allow_partial=True)
+    data = next((m[2] for m in raw.messages if m[0] == '/gimbal/joint_states'), None)
+    msg: Any = (None if data is None else
+                jazzy_typestore().deserialize_cdr(data, 'sensor_msgs/msg/JointState'))
+    first = [] if msg is None else list(msg.name)
+    if name not in first:
+        msg = (f'{bag}: /gimbal/joint_states has no joint {name!r} (its first message has: '
+               f'{", ".join(first) or "no joint"}): set sf_corrector.gimbal_joint_name to '
+               'one of them')
+        raise BagError(msg)
+
+
 def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
-    """t0: one IMU sample interval before the first IMU sample (the SINS is the time base).
+    """t0: one IMU sample period before the first IMU sample (the SINS is the time base).
 
     The IMU's first sample measures the interval that starts at t0; the gimbal's stamps,
     on their own board, may be late or early and do not set it. A bag with a single IMU
     sample falls back on the first encoder stamp.
     """
     if len(imu_ns) >= 2:
-        return int(imu_ns[0]) - int(imu_ns[1] - imu_ns[0])
-    return int(encoder_ns[0])
+        return int(imu_ns[0]) - round(fit_period(imu_ns).period_ns)
+    return int(imu_ns[0] if encoder_ns is None else encoder_ns[0])
 
 
 def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> dict[str, str]:
@@ -133,4 +163,4 @@ def _truth_state(odom: Any, roll: Any) -> dict[str, Any]:
     }
 
 
-__all__ = ['INITIAL_STATE_TOPICS', 'inspect_flight']
+__all__ = ['INITIAL_STATE_TOPICS', 'check_joint', 'inspect_flight']

@@ -11,6 +11,7 @@ import yaml
 
 from rollsf_ros.bag.columns import ColumnReader, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
+from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, is_foreign, read_foreign
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
 from rollsf_ros.bag.storage import Storage, read_chunks
@@ -97,9 +98,10 @@ def _locate(path: Path) -> tuple[Path, int | None]:
         raise BagError(msg)
     if path.is_dir():
         return _check_folder(path)
-    if path.suffix == '.mcap':
+    if path.suffix in ('.mcap', *FOREIGN_SUFFIXES):
         return path, None
-    msg = f'{path}: not a bag (expected a folder with metadata.yaml, or a .mcap file)'
+    msg = (f'{path}: not a bag (expected a rosbag2 folder with metadata.yaml, or a .mcap, '
+           '.db3 or ROS 1 .bag file)')
     raise BagError(msg)
 
 
@@ -202,10 +204,19 @@ def _read(
     storage = Storage()
     screen = TimeScreen(path, allow_partial=allow_partial)
     try:
-        for messages in read_chunks(opened.mcap, storage, opened.names):
+        if is_foreign(opened.mcap):  # sqlite3 and ROS 1 bags: through rosbags, whole
+            storage = read_foreign(path, opened.names)
+            opened = dataclasses.replace(opened, expected=storage.expected)
+            messages, storage.messages = storage.messages, []
             named = {c: (opened.rename.get(ch.topic, ch.topic), ch.schema_name)
                      for c, ch in storage.channels.items()}
             sink(storage, screen(messages, named))
+            del messages
+        else:
+            for messages in read_chunks(opened.mcap, storage, opened.names):
+                named = {c: (opened.rename.get(ch.topic, ch.topic), ch.schema_name)
+                         for c, ch in storage.channels.items()}
+                sink(storage, screen(messages, named))
     except OSError as err:
         msg = f'{opened.mcap}: cannot read the storage file: {err.strerror or one_line(err)}'
         raise BagError(msg) from err

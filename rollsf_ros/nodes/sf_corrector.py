@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
@@ -37,6 +37,8 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
+from rollsf_ros.estimation.timebase import ImuTimeBase
+from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -71,11 +73,18 @@ class SfCorrector(GraphNode):
         self.estimates: list[IntervalEstimate] = []
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
+        self.timebase = (ImuTimeBase(self.params['imu_time_base_window_s'])
+                         if self.params['imu_time_base'] == 'fitted' else None)
+        self._last_imu_ns = -(2**62)
         self._imu: list[tuple[int, float]] = []
         self._first_ns: int | None = None
         self._silent_said = False
         # Raw subscriptions: a stamp and one float read from the bytes of each message.
-        self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x'))
+        # the roll rate, body x: of the IMU's x, or of all three axes through the mounting
+        mounting = mounting_dcm(self.params['imu_mounting_rpy_deg'])
+        self._roll_axis = None if mounting is None else mounting[0]
+        self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x')
+                                     if mounting is None else ('stamp', 'angular_velocity'))
         self._read_gimbal_imu = FieldReader('sensor_msgs/msg/Imu',
                                             ('stamp', 'angular_velocity.x'))
         self._read_joint = FieldReader('sensor_msgs/msg/JointState', ('stamp', 'position'))
@@ -102,18 +111,35 @@ class SfCorrector(GraphNode):
 
     def _on_imu(self, data: bytes) -> None:
         self.received['/imu/data'] += 1
-        ns, rate = self._read_imu(data)
+        ns, *omega = self._read_imu(data)
+        rate = omega[0] if self._roll_axis is None else float(self._roll_axis @ omega)
         if not math.isfinite(rate):
             self.rejected['nonfinite'] += 1  # bridged over like a lost sample
             return
         self._imu.append((ns, rate))
         self.watch.last_stamp_ns['/imu/data'] = ns
+        if self.timebase is not None and ns > self._last_imu_ns:
+            self._last_imu_ns = ns  # the aligner's bridge drops and counts the others
+            self.timebase.push(ns)
         if len(self._imu) >= BATCH:
             self._advance()
 
+    def _joint_angle(self, data: bytes) -> tuple[int, float]:
+        """Stamp and position of the gimbal's joint (by name, or the first)."""
+        name = self.params['gimbal_joint_name']
+        if not name:
+            ns, angle = self._read_joint(data)  # an empty position reads NaN
+            return ns, angle
+        msg = deserialize_message(data, JointState)
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if name not in msg.name or msg.name.index(name) >= len(msg.position):
+            self.rejected['joint_missing'] += 1  # a lost reading: bridged
+            return ns, math.nan
+        return ns, float(msg.position[msg.name.index(name)])
+
     def _on_joint(self, data: bytes) -> None:
         self.received['/gimbal/joint_states'] += 1
-        ns, angle = self._read_joint(data)  # an empty position reads NaN
+        ns, angle = self._joint_angle(data)
         self.watch.last_stamp_ns['/gimbal/joint_states'] = ns
         self.aligner.add_encoder(ns, angle)
 
@@ -125,6 +151,10 @@ class SfCorrector(GraphNode):
 
     def _advance(self, *, final: bool = False) -> None:
         """Bring what is buffered onto the IMU's stamps; hand it to the estimator."""
+        if self.timebase is not None:
+            if not self.timebase.ready and not (final and self.timebase.refit_now()):
+                return  # the IMU samples wait for the first fit of the period
+            self.aligner.period_ns = self.timebase.period_ns
         if self._imu:
             t, rate = zip(*self._imu, strict=True)
             self._imu.clear()

@@ -20,6 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 DURATION = '8'
 RUN = ['run', '--duration', DURATION, '--no-progress', '--set', 'sf_corrector.period_s=1.0',
        '--set', 'sf_corrector.aiding_period_s=0.5']
+# the first run of the two-run test must still fly when the second has started and looked
+# (imports, then the guard's 1.5 s): at this machine's RTF an 8 s flight can be over first
+LONG_RUN = ['run', '--duration', '40', *RUN[3:]]
 ENV = {**os.environ, 'PYTHONPATH': str(ROOT), 'PYTHONUNBUFFERED': '1'}
 
 
@@ -57,7 +60,7 @@ def _figures(out: Path) -> dict[str, Any]:
 
 def test_a_second_run_on_the_domain_is_refused_and_the_first_is_as_alone(
         tmp_path: Path) -> None:
-    first = _rollsf(*RUN, '--discoverable', '--out', str(tmp_path / 'first'))
+    first = _rollsf(*LONG_RUN, '--discoverable', '--out', str(tmp_path / 'first'))
     _wait_for(tmp_path / 'first', first)  # its guard passed: its recorder made the bag
     second = _rollsf(*RUN, '--discoverable', '--out', str(tmp_path / 'second'))
     code, lines = _finish(second)
@@ -71,7 +74,7 @@ def test_a_second_run_on_the_domain_is_refused_and_the_first_is_as_alone(
     assert not (tmp_path / 'second').exists()
     code, lines = _finish(first)
     assert code == 0, lines
-    alone = _rollsf(*RUN, '--out', str(tmp_path / 'alone'))
+    alone = _rollsf(*LONG_RUN, '--out', str(tmp_path / 'alone'))
     assert _finish(alone)[0] == 0
     assert _figures(tmp_path / 'first') == _figures(tmp_path / 'alone')
 
