@@ -11,7 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rollsf_ros.scenario import check_flight, initial_state_parameters
+from rollsf_ros.scenario import (
+    aligned_initial_state,
+    check_flight,
+    corrector_prelaunch_parameters,
+    gimbal_parameters,
+)
 from rollsf_ros.topics import COMMON_TOPICS, lane_topics, run_topics
 
 if TYPE_CHECKING:
@@ -21,6 +26,9 @@ if TYPE_CHECKING:
     from rollsf_ros.topics import Flight
 
 PACKAGE = 'rollsf_ros'
+PRELAUNCH_PRIORS = ('initial_roll_sigma_deg', 'gimbal_bias_calibration_dph')
+"""sf_corrector parameters a replay takes from the bag's pre-launch statuses
+(:func:`rollsf_ros.replay.inspect_flight` finds them)."""
 INITIAL_STATE = ('initial_attitude', 'initial_velocity', 'initial_position', 'initial_roll',
                  'initial_time', 'initial_time_ns')
 """The integrators' initial navigation state parameters."""
@@ -49,7 +57,8 @@ class NodeSpec:
 
 
 def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
-                    stream: dict[str, Any] | None = None) -> list[NodeSpec]:
+                    stream: dict[str, Any] | None = None,
+                    priors: dict[str, Any] | None = None) -> list[NodeSpec]:
     """The lanes: a sins_integrator per lane, and a sf_corrector for every corrected lane.
 
     Each lane's nodes run in its namespace with the lane's own parameters
@@ -62,6 +71,8 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
             `initial_time`), the same for every lane.
         stream: What the source says of /imu/data (`imu_sample_kind` of a live run's
             simulator), set on every lane's nodes.
+        priors: What a live run's pre-launch tells every corrector
+            (:func:`rollsf_ros.scenario.corrector_prelaunch_parameters`).
 
     Returns:
         The lane nodes, in the order they should be created.
@@ -72,8 +83,8 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
         integrator = {**config.lane_params(lane, 'sins_integrator'), **initial_state, **stream,
                       'use_sim_time': True}
         if config.method(lane) is not None:
-            corrector = {**config.lane_params(lane, 'sf_corrector'), **stream,
-                         'use_sim_time': True}
+            corrector = {**config.lane_params(lane, 'sf_corrector'), **(priors or {}),
+                         **stream, 'use_sim_time': True}
             nodes.append(NodeSpec('sf_corrector', 'sf_corrector', f'/{lane}', corrector))
         nodes.append(NodeSpec('sins_integrator', 'sins_integrator', f'/{lane}', integrator))
     return nodes
@@ -96,14 +107,15 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
     """
     check_flight(config)
     imu = config.nodes['imu_simulator']
-    gimbal = {**config.nodes['gimbal_simulator'], 'use_sim_time': True}
+    gimbal = {**gimbal_parameters(config), 'use_sim_time': True}
     # As separate processes the simulator starts once every reader of /imu/data is there.
     nodes = [
         NodeSpec('imu_simulator', 'imu_simulator', '/',
                  {**imu, 'wait_for_readers': _readers(config)}),
         NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal),
-        *estimator_nodes(config, initial_state_parameters(imu),
-                         {'imu_sample_kind': imu['imu_sample_kind']}),
+        *estimator_nodes(config, aligned_initial_state(imu),
+                         {'imu_sample_kind': imu['imu_sample_kind']},
+                         corrector_prelaunch_parameters(imu, config.nodes['gimbal_simulator'])),
         recorder_node(config, out_dir, run_topics(config.methods)),
     ]
     return nodes
@@ -166,4 +178,6 @@ def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
     topics = {**COMMON_TOPICS, **flight.topics}
     for lane, method in config.methods.items():
         topics.update(lane_topics(lane, method))
-    return [player, *estimator_nodes(config, state), recorder_node(config, out_dir, topics)]
+    priors = {k: v for k, v in flight.initial_state.items() if k in PRELAUNCH_PRIORS}
+    return [player, *estimator_nodes(config, state, priors=priors),
+            recorder_node(config, out_dir, topics)]

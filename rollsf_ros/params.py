@@ -198,6 +198,18 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('gravity_model', 'wgs84', 'gravity model of truth and strapdown',
       choices=('wgs84', 'constant')),
     P('latitude_deg', 50.45, 'reference latitude of the local ENU frame', '°', -90.0, 90.0),
+    P('alignment', 'leveling', 'the SINS\'s initial attitude: perfect (the truth at t0, no '
+      'pre-launch), leveling (roll and pitch from the accelerometers at rest, heading from the '
+      'launcher\'s azimuth; the platform gyro\'s bias calibrated at rest against the Earth '
+      'rate), or two_position (leveling in two positions 180° apart in roll, which cancels the '
+      'lateral accelerometer biases)', choices=('perfect', 'leveling', 'two_position')),
+    P('prelaunch_s', 120.0, 'time at rest on the launcher before t0 (latitude_deg, azimuth '
+      'heading_deg, elevation the flight\'s at t0): leveling and the platform gyro\'s bias '
+      'calibration (not with alignment perfect)', 's', 1.0, 86400.0),
+    P('launcher_azimuth_sigma_deg', 0.05, '1σ of the launcher\'s surveyed azimuth: the '
+      'SINS\'s heading error at t0 (drawn per seed)', '°', 0.0, 10.0),
+    P('two_position_index_deg', 0.01, '1σ of the 180° roll turn of a two-position leveling '
+      '(the launcher\'s index; half of it is left in roll)', '°', 0.0, 10.0),
     P('imu_model', 'siimu02', 'IMU error model preset', choices=('siimu02', 'perfect')),
     P('roll_gyro_sf_error_ppm', 600.0, 'roll (x) gyro scale-factor error', 'ppm', -1e5, 1e5),
     P('gyro_noise_scale', 1.0, 'simulated gyros\' turn-on bias, bias instability and ARW '
@@ -242,6 +254,18 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
       'board fits the gyro against the encoder; from launch on it reports the reading divided '
       'by 1 + ŝ_g (0: off; else at least 7.5 s; 60 s leaves ≈1.2 ppm 1σ: set '
       'sf_corrector.gimbal_sf_error_ppm to 1.5)', 's', 0.0, 3600.0),
+    P('prelaunch_s', 0.0, 'time at rest before launch over which the board calibrates its '
+      'gyro\'s bias against the Earth rate (a Kalman filter: the bias at launch, not a window '
+      'mean); from launch on it reports the reading less b̂ (0: off; rollsf: '
+      'imu_simulator.prelaunch_s unless the alignment is perfect)', 's', 0.0, 86400.0),
+    P('launcher_earth_rate_dph', 0.0, 'the Earth rate along the spin axis on the launcher '
+      '(rollsf: from imu_simulator.latitude_deg, heading_deg and the launch elevation)', '°/h',
+      -15.05, 15.05),
+    P('launch_bias_shift_dph', 3.0, '1σ of the platform gyro bias\'s shift at launch (drawn; '
+      'what the calibration at rest cannot see)', '°/h', 0.0, 1000.0),
+    P('bias_calibration_sigma_dph', 3.0, 'stated 1σ of the bias calibration at rest (the Kalman '
+      'lanes\' prior with the launch shift); the pre-launch must be long enough to reach it',
+      '°/h', 0.01, 1000.0),
     _SEED,
     _OUTPUT_RATE,
     P('encoder_rate_hz', 0.0, 'encoder sample rate (0: on the IMU samples, same stamps)', 'Hz',
@@ -314,6 +338,16 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'ppm', 0.0, 100000.0),
     P('encoder_error_arcmin', 20.0, 'encoder error amplitude the Kalman filter assumes (prior '
       '1σ of each harmonic)', 'arcmin', 0.0, 600.0),
+    P('initial_roll_sigma_deg', 0.0, 'roll 1σ of the SINS\'s alignment at t0 the Kalman filter '
+      'carries: common to the SINS and the platform (set from the leveled roll), seen by no '
+      'measurement (rollsf: from imu_simulator.alignment; 0: a perfect start)', '°', 0.0, 90.0),
+    P('gimbal_bias_calibration_dph', 0.0, 'stated 1σ of the platform gyro bias calibration at '
+      'rest the Kalman filter assumes: its bias prior is then this and launch_bias_shift_dph '
+      'instead of gimbal_bias_dph (0: not calibrated; rollsf: '
+      'gimbal_simulator.bias_calibration_sigma_dph unless the alignment is perfect)', '°/h',
+      0.0, 1000.0),
+    P('launch_bias_shift_dph', 3.0, '1σ of the platform gyro bias\'s shift at launch the Kalman '
+      'filter assumes (with a calibration at rest)', '°/h', 0.0, 1000.0),
     P('nis_gate', 1.5, 'Kalman lanes: mean NIS of an interval above which the filter is '
       'inconsistent: the measurement noise is inflated by that NIS (×100 at most per '
       'interval) from the interval\'s start, which is filtered again, and from then on; said '

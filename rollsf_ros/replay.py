@@ -11,7 +11,10 @@ reproduces every K of the live run and the lanes' roll to rounding.
 
 The integrators start from the bag's first `/truth/odom` (a simulated flight: the perfect
 transfer alignment of the live run) or else from the configuration
-(`sins_integrator.initial_*`); their initial time t0 is one IMU sample interval before the
+(`sins_integrator.initial_*`); a flight aligned on its launcher (imu_simulator's alignment
+status on `/diagnostics`) starts them from its aligned state instead, and the correctors
+take the pre-launch's priors (the alignment's roll 1σ, the platform gyro's bias
+calibration) from the same statuses; their initial time t0 is one IMU sample interval before the
 first IMU sample (the SINS's stamps are the time base; the gimbal's may be late or early).
 """
 
@@ -24,6 +27,7 @@ import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag, read_raw
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
+from rollsf_ros.scenario import aligned_state_of
 from rollsf_ros.topics import (
     ESTIMATOR_INPUTS,
     SENSOR_TOPICS,
@@ -71,7 +75,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
             f'(it has: {", ".join(sorted(types)) or "no topics"})'
         )
         raise BagError(msg)
-    wanted = [*ESTIMATOR_INPUTS, *(t for t in INITIAL_STATE_TOPICS if t in types)]
+    wanted = [*ESTIMATOR_INPUTS, *(t for t in (*INITIAL_STATE_TOPICS, '/diagnostics')
+                                   if t in types)]
     data = read_bag(bag, wanted, allow_partial=partial, remap=remap)
     check_stamps(data, bag)
     joint = data['/gimbal/joint_states']
@@ -84,6 +89,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     odom = data.get('/truth/odom')
     if odom is not None and len(odom):
         state.update(_truth_state(odom, data.get('/truth/roll')))
+    state.update(_prelaunch_state(data.get('/diagnostics'), bag))
     topics = {t: ty for t, ty in types.items() if t in SENSOR_TOPICS}
     counts = {t: len(data[t]) for t in ESTIMATOR_INPUTS}
     t_end_ns = max(int(data[t]['stamp_ns'][-1]) for t in ESTIMATOR_INPUTS if len(data[t]))
@@ -108,6 +114,26 @@ def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
 def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> dict[str, str]:
     """Topic -> type of every topic of a bag (a complete bag: no message is read)."""
     return read_raw(bag, [], allow_partial=allow_partial, remap=remap).available
+
+
+def _prelaunch_state(diag: Any, bag: Path) -> dict[str, Any]:
+    """The aligned initial state and the pre-launch priors the simulators said, if any."""
+    out: dict[str, Any] = {}
+    for msg in diag.messages if diag is not None else ():
+        for status in msg.get('status', []):
+            values = {str(kv.get('key')): str(kv.get('value', ''))
+                      for kv in status.get('values', [])}
+            try:
+                if status.get('name') == '/imu_simulator' and 'alignment' in values:
+                    out.update(aligned_state_of(values))
+                elif status.get('name') == '/gimbal_simulator' and (
+                        'bias_calibration_stated_dph' in values):
+                    out['gimbal_bias_calibration_dph'] = float(
+                        values['bias_calibration_stated_dph'])
+            except (KeyError, ValueError) as err:
+                msg_ = f'{bag}: a pre-launch status on /diagnostics is malformed ({err})'
+                raise BagError(msg_) from err
+    return out
 
 
 def _truth_state(odom: Any, roll: Any) -> dict[str, Any]:

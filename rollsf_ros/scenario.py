@@ -19,6 +19,7 @@ from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.models import imu as imu_model
+from rollsf_ros.models.bias_calibration import BiasCalibration, calibration_sigma
 from rollsf_ros.models.gimbal import (
     EncoderConfig,
     Gimbal,
@@ -28,11 +29,26 @@ from rollsf_ros.models.gimbal import (
 )
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.gravity import GravityModel
+from rollsf_ros.models.launcher import Launcher
+from rollsf_ros.models.leveling import (
+    level,
+    leveling_sigma,
+    measured_at_rest,
+    specific_force_at_rest,
+    turned_about_x,
+    two_position_level,
+)
 from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
-from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
+from rollsf_ros.models.rotation import (
+    quat_conjugate,
+    quat_from_rpy,
+    quat_multiply,
+    quat_rotate,
+    quat_to_rpy,
+)
 from rollsf_ros.models.strapdown import Navigation, NavState, Strapdown, integrate
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
-from rollsf_ros.models.units import DEG
+from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0
 from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS, ParameterError, correction_period
 
 if TYPE_CHECKING:
@@ -175,6 +191,190 @@ def initial_state_parameters(imu: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+ALIGNMENT_STREAM = 0x616C69676E
+"""Entropy word of the alignment's own draws (the launcher's azimuth, the two-position
+index), spawned beside the IMU seed so that no draw of the unit moves."""
+
+
+def launcher(imu: dict[str, Any]) -> Launcher:
+    """The launcher of imu_simulator's parameters: the flight's attitude at t0, at rest.
+
+    Its azimuth and elevation are the flight's heading and pitch at t0 (the vehicle leaves
+    the rail along its axis), at `latitude_deg`.
+    """
+    q = initial_state_parameters(imu)['initial_attitude']
+    _, pitch, yaw = quat_to_rpy(np.asarray(q, dtype=np.float64))
+    azimuth = (90.0 - float(yaw) / DEG + 180.0) % 360.0 - 180.0
+    return Launcher(latitude_deg=imu['latitude_deg'], azimuth_deg=azimuth,
+                    elevation_deg=-float(pitch) / DEG + 0.0,
+                    azimuth_sigma_deg=imu['launcher_azimuth_sigma_deg'])
+
+
+def aligned_initial_state(imu: dict[str, Any]) -> dict[str, Any]:
+    """The integrators' initial state from imu_simulator's `alignment`.
+
+    `perfect`: the truth at t0 (:func:`initial_state_parameters`). Otherwise roll and
+    pitch leveled from the unit's own accelerometer errors (the IMU model's draws for the
+    seed: the flight's), the heading from the launcher's azimuth with its 1σ drawn per seed;
+    the launch is not flown, so the attitude error at t0 is the alignment's and the
+    velocity at t0 lies along the aligned x axis (a boost along the body axis): the heading
+    and pitch errors tilt it (docs/models.md, "The pre-launch phase").
+    """
+    state = initial_state_parameters(imu)
+    if imu['alignment'] == 'perfect':
+        return state
+    q_true = np.asarray(state['initial_attitude'], dtype=np.float64)
+    roll_true, _, yaw_true = (float(v) for v in quat_to_rpy(q_true))
+    drawn = imu_model.ImuModel(imu_config(imu), np.random.default_rng(imu['seed']),
+                               1.0 / imu['rate_hz']).accel_drawn
+    z_azimuth, z_index = np.random.default_rng([imu['seed'], ALIGNMENT_STREAM]).standard_normal(2)
+    second = measured_at_rest(specific_force_at_rest(q_true, G0), drawn)
+    if imu['alignment'] == 'two_position':
+        turn = math.pi + float(z_index) * imu['two_position_index_deg'] * DEG
+        first = measured_at_rest(specific_force_at_rest(turned_about_x(q_true, -turn), G0),
+                                 drawn)
+        roll, pitch = two_position_level(first, second)
+    else:
+        roll, pitch = level(second)
+    # heading clockwise from North, yaw counter-clockwise from East
+    yaw = yaw_true - float(z_azimuth) * imu['launcher_azimuth_sigma_deg'] * DEG
+    q = quat_from_rpy(roll, pitch, yaw)
+    error = quat_multiply(q, quat_conjugate(q_true))
+    velocity = quat_rotate(error, np.asarray(state['initial_velocity'], dtype=np.float64))
+    roll_error = math.remainder(roll - roll_true, 2.0 * math.pi)
+    return {**state, 'initial_attitude': [float(v) for v in q],
+            'initial_velocity': [float(v) for v in velocity],
+            'initial_roll': state['initial_roll'] + roll_error}
+
+
+ALIGNED_STATE_KEYS = ('initial_attitude_w', 'initial_attitude_x', 'initial_attitude_y',
+                      'initial_attitude_z', 'initial_velocity_e', 'initial_velocity_n',
+                      'initial_velocity_u', 'initial_roll')
+"""The /diagnostics keys of the aligned initial state (imu_simulator's alignment status)."""
+
+
+def alignment_values(imu: dict[str, Any]) -> dict[str, Any]:
+    """What imu_simulator says of its alignment on /diagnostics (nothing for `perfect`).
+
+    The aligned initial state (:data:`ALIGNED_STATE_KEYS`), its stated roll 1σ and the
+    errors drawn (roll, pitch, heading against the truth at t0, °).
+    """
+    if imu['alignment'] == 'perfect':
+        return {}
+    truth = initial_state_parameters(imu)
+    state = aligned_initial_state(imu)
+    true_rpy = quat_to_rpy(np.asarray(truth['initial_attitude'], dtype=np.float64))
+    rpy = quat_to_rpy(np.asarray(state['initial_attitude'], dtype=np.float64))
+    errors = [math.remainder(float(a) - float(b), 2.0 * math.pi) / DEG
+              for a, b in zip(rpy, true_rpy, strict=True)]
+    flat = [*state['initial_attitude'], *state['initial_velocity'], state['initial_roll']]
+    return {'alignment': imu['alignment'],
+            'initial_roll_sigma_deg': alignment_roll_sigma(imu) / DEG,
+            **dict(zip(ALIGNED_STATE_KEYS, flat, strict=True)),
+            'roll_error_deg': errors[0], 'pitch_error_deg': errors[1],
+            'heading_error_deg': -errors[2]}
+
+
+def aligned_state_of(values: dict[str, Any]) -> dict[str, Any]:
+    """The integrators' initial state and the correctors' roll prior from those values.
+
+    Raises:
+        ValueError: A value missing or not a number.
+    """
+    flat = [float(values[k]) for k in ALIGNED_STATE_KEYS]
+    return {'initial_attitude': flat[:4], 'initial_velocity': flat[4:7],
+            'initial_roll': flat[7],
+            'initial_roll_sigma_deg': float(values['initial_roll_sigma_deg'])}
+
+
+def alignment_roll_sigma(imu: dict[str, Any]) -> float:
+    """The stated roll 1σ of imu_simulator's `alignment` at t0, rad (0 for `perfect`).
+
+    Leveling: the accelerometers' bias 1σ (turn-on and in-run) over g·cos E. Two-position:
+    what the turn leaves, half the index's 1σ and the y–z cross-coupling's 1σ.
+    """
+    if imu['alignment'] == 'perfect':
+        return 0.0
+    accel = imu_config(imu).accel
+    if imu['alignment'] == 'two_position':
+        return math.hypot(0.5 * imu['two_position_index_deg'] * DEG, accel.misalignment_sigma)
+    bias = math.hypot(accel.turn_on_bias_sigma[1], accel.bias_instability_sigma[1])
+    return leveling_sigma(bias, G0, launcher(imu).elevation_deg)[0]
+
+
+def gimbal_prelaunch_parameters(imu: dict[str, Any]) -> dict[str, Any]:
+    """gimbal_simulator's pre-launch parameters of imu_simulator's (none for `perfect`)."""
+    if imu['alignment'] == 'perfect':
+        return {}
+    return {'prelaunch_s': imu['prelaunch_s'],
+            'launcher_earth_rate_dph': launcher(imu).earth_rate / DEG_PER_HOUR}
+
+
+def corrector_prelaunch_parameters(imu: dict[str, Any], gimbal: dict[str, Any]
+                                   ) -> dict[str, Any]:
+    """What the Kalman lanes are told of the pre-launch (none for `perfect`)."""
+    if imu['alignment'] == 'perfect':
+        return {}
+    return {'initial_roll_sigma_deg': alignment_roll_sigma(imu) / DEG,
+            'gimbal_bias_calibration_dph': gimbal['bias_calibration_sigma_dph']}
+
+
+def bias_calibration_values(gimbal: dict[str, Any], calibration: BiasCalibration
+                            ) -> dict[str, Any]:
+    """What gimbal_simulator says of its bias calibration at rest on /diagnostics."""
+    return {'prelaunch_s': calibration.duration_s,
+            'launcher_earth_rate_dph': gimbal['launcher_earth_rate_dph'],
+            'bias_calibration_dph': calibration.bias / DEG_PER_HOUR,
+            'bias_calibration_sigma_dph': calibration.sigma / DEG_PER_HOUR,
+            'bias_calibration_stated_dph': gimbal['bias_calibration_sigma_dph']}
+
+
+def gimbal_parameters(config: RunConfig) -> dict[str, Any]:
+    """gimbal_simulator's parameters of a live run, its pre-launch included."""
+    return {**config.nodes['gimbal_simulator'],
+            **gimbal_prelaunch_parameters(config.nodes['imu_simulator'])}
+
+
+def corrector_parameters(config: RunConfig, lane: str) -> dict[str, Any]:
+    """A lane's sf_corrector parameters in a live run, the pre-launch's priors included."""
+    return {**config.lane_params(lane, 'sf_corrector'),
+            **corrector_prelaunch_parameters(config.nodes['imu_simulator'],
+                                             config.nodes['gimbal_simulator'])}
+
+
+def check_prelaunch(config: RunConfig) -> None:
+    """The pre-launch must be long enough for the bias calibration's stated 1σ.
+
+    Raises:
+        ParameterError: One line naming the parameters and the fix.
+    """
+    imu, gim = config.nodes['imu_simulator'], config.nodes['gimbal_simulator']
+    if imu['alignment'] == 'perfect':
+        return
+    rest = gimbal_config(gim).mems.rest_gyro.at_rest(gim['launch_bias_shift_dph'] * DEG_PER_HOUR)
+    stated = gim['bias_calibration_sigma_dph'] * DEG_PER_HOUR
+    seconds = imu['prelaunch_s']
+    got = calibration_sigma(rest, seconds)
+    if got <= stated:
+        return
+    longest = 86400.0
+    if calibration_sigma(rest, longest) > stated:
+        msg = (f'gimbal_simulator.bias_calibration_sigma_dph = {stated / DEG_PER_HOUR:g} °/h is '
+               'below what any pre-launch gives this platform gyro '
+               f'({calibration_sigma(rest, longest) / DEG_PER_HOUR:.2f} °/h after a day: its '
+               'in-run bias and noise); raise it')
+        raise ParameterError(msg)
+    lo, hi = seconds, longest
+    while hi - lo > 0.5:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if calibration_sigma(rest, mid) <= stated else (mid, hi)
+    msg = (f'imu_simulator.prelaunch_s = {seconds:g} s is too short for the platform gyro\'s bias '
+           f'calibration at rest to reach its stated 1σ (gimbal_simulator.'
+           f'bias_calibration_sigma_dph = {stated / DEG_PER_HOUR:g} °/h; {seconds:g} s gives '
+           f'{got / DEG_PER_HOUR:.2f} °/h): set prelaunch_s to {math.ceil(hi)} or more')
+    raise ParameterError(msg)
+
+
 def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
     """The gimbal of gimbal_simulator's parameters.
 
@@ -188,6 +388,9 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
         rate_modulation_dps=gimbal['rate_modulation_dps'],
         rate_modulation_period_s=gimbal['rate_modulation_period_s'],
         ground_calibration_s=gimbal['ground_calibration_s'],
+        prelaunch_s=gimbal['prelaunch_s'],
+        launcher_earth_rate=gimbal['launcher_earth_rate_dph'] * DEG_PER_HOUR,
+        launch_bias_shift_dph=gimbal['launch_bias_shift_dph'],
         mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
                             bias_instability_dph=scale * d.bias_instability_dph,
                             scale_factor_error_ppm=gimbal['gyro_sf_error_ppm'],
@@ -272,6 +475,7 @@ def check_flight(config: RunConfig) -> None:
             f'set imu_simulator.rate_hz to {lowest} or more'
         )
         raise ParameterError(msg)
+    check_prelaunch(config)
 
 
 def period_warning(config: RunConfig, duration_s: float) -> str | None:
@@ -325,6 +529,9 @@ FILTER_SENSOR_FIGURES = (
     'gimbal_angle_random_walk_deg_rt_h',
     'gimbal_bias_margin',
     'gimbal_sf_error_ppm',
+    'gimbal_bias_calibration_dph',
+    'launch_bias_shift_dph',
+    'initial_roll_sigma_deg',
     'encoder_error_arcmin',
     'nis_gate',
 )
@@ -500,7 +707,7 @@ class OfflineRun:
 def sensor_streams(config: RunConfig, vehicle: Vehicle) -> tuple[GimbalOutput, SensorStreams]:
     """The gimbal over the flight and every sensor stream as the simulator nodes send it."""
     imu = config.nodes['imu_simulator']
-    gim = config.nodes['gimbal_simulator']
+    gim = gimbal_parameters(config)
     truth = vehicle.truth
     grid = np.round(truth.t * 1e9).astype(np.int64)
     lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
@@ -543,7 +750,7 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     vehicle = simulate_vehicle(imu)
     truth = vehicle.truth
     gimbal, streams = sensor_streams(config, vehicle)
-    initial = initial_state_parameters(imu)
+    initial = aligned_initial_state(imu)
     # The node's inputs depend on a few of a lane's parameters only: computed once for
     # each setting of those (every lane of the default configuration shares them).
     lane_inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
@@ -559,7 +766,7 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
         t_lane, increments = lane_inputs[kind]
         estimates: list[IntervalEstimate] = []
         if config.method(name) is not None:
-            corrector = {**config.lane_params(name, 'sf_corrector'), **stream}
+            corrector = {**corrector_parameters(config, name), **stream}
             # The node's estimator on the whole record (the node feeds it in batches: the
             # same estimates), on the streams aligned onto the IMU's stamps as in the node.
             key = tuple(corrector[k] for k in ALIGNER_PARAMETERS)

@@ -75,6 +75,14 @@ class RollFilterConfig:
             in-run): the one term no innovation checks (SINS − GS measures ε − g; the GS
             drift follows its prior), so the roll's 1σ rests on it; 2 keeps that 1σ
             honest for a platform gyro up to 2× its datasheet (docs/results.md).
+        gimbal_bias_calibration_dph: 1σ of the platform gyro bias calibration at rest, °/h
+            (0: not calibrated): the bias prior is then it and ``launch_bias_shift_dph``
+            in place of ``gimbal_bias_dph`` and ``gimbal_bias_instability_dph`` (the
+            calibration estimated the in-run state at launch), both × the margin.
+        launch_bias_shift_dph: 1σ of the platform gyro bias's shift at launch, °/h.
+        initial_roll_sigma_deg: Roll 1σ of the alignment at t0, °: an error common to the
+            SINS roll and the GS roll (the platform's initial roll is set from the same
+            leveling), so P0 carries it on ε and g with correlation 1; ε − g never sees it.
         gimbal_sf_error_ppm: Platform gyro SF error 1σ, ppm.
         gimbal_angle_random_walk_deg_rt_h: Platform gyro ARW, °/√h.
         gimbal_gyro_range_dps: Platform gyro range, °/s: at or above it a sample is
@@ -110,6 +118,9 @@ class RollFilterConfig:
     gimbal_bias_instability_dph: float = 7.0
     gimbal_bias_correlation_time_s: float = 100.0
     gimbal_bias_margin: float = 2.0
+    gimbal_bias_calibration_dph: float = 0.0
+    launch_bias_shift_dph: float = 3.0
+    initial_roll_sigma_deg: float = 0.0
     gimbal_sf_error_ppm: float = 280.0
     gimbal_angle_random_walk_deg_rt_h: float = 0.15
     gimbal_gyro_range_dps: float = 300.0
@@ -145,6 +156,9 @@ class RollFilterConfig:
             'gimbal_bias_instability_dph',
             'gimbal_sf_error_ppm',
             'gimbal_angle_random_walk_deg_rt_h',
+            'gimbal_bias_calibration_dph',
+            'launch_bias_shift_dph',
+            'initial_roll_sigma_deg',
             'time_offset_sigma_s',
             'clock_drift_sigma_ppm',
             'stamp_jitter_s',
@@ -185,9 +199,11 @@ class RollFilterConfig:
         return gm_sigma_from_bias_instability(self.bias_instability_dph) * DEG_PER_HOUR
 
     def initial_covariance(self) -> NDArray[np.float64]:
-        """P0: ε, g known (zero at t0 by definition), the rest from the priors."""
+        """P0: ε, g share the alignment's roll error (0 at a perfect start); the rest priors."""
         n = self.size
         p = np.zeros((n, n))
+        roll = (self.initial_roll_sigma_deg * DEG) ** 2
+        p[X_ROLL, X_ROLL] = p[X_GS, X_GS] = p[X_ROLL, X_GS] = p[X_GS, X_ROLL] = roll
         # o = α0 − α_enc,0: the first reading's own error, within the harmonics and a count
         amp = self.encoder_error_arcmin * ARCMIN
         p[X_OFFSET, X_OFFSET] = (
@@ -197,6 +213,8 @@ class RollFilterConfig:
         p[X_BIAS, X_BIAS] = (self.bias_dph * DEG_PER_HOUR) ** 2 + self.bias_gm_sigma**2
         p[X_GS_BIAS, X_GS_BIAS] = (self.gimbal_bias_margin * DEG_PER_HOUR) ** 2 * (
             self.gimbal_bias_dph**2 + self.gimbal_bias_instability_dph**2
+            if self.gimbal_bias_calibration_dph == 0.0
+            else self.gimbal_bias_calibration_dph**2 + self.launch_bias_shift_dph**2
         )
         p[X_GS_SF, X_GS_SF] = (self.gimbal_sf_error_ppm * PPM) ** 2
         p[X_TIME, X_TIME] = self.time_offset_sigma_s**2

@@ -13,6 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from rollsf_ros.models.bias_calibration import BiasCalibration, RestGyro, calibrate_at_rest
 from rollsf_ros.models.checks import check_integer, check_range
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
@@ -80,6 +81,14 @@ class MemsGyroConfig:
     def noise_density(self) -> float:
         """White rate noise density, rad/s/√Hz (= ARW in rad/√s)."""
         return self.angle_random_walk_deg_rt_h * DEG / 60.0
+
+    @property
+    def rest_gyro(self) -> RestGyro:
+        """Its bias figures in SI, as the calibration at rest takes them."""
+        return RestGyro(repeatability=self.bias_repeatability_dph * DEG_PER_HOUR,
+                        instability=self.bias_instability_dph * DEG_PER_HOUR,
+                        correlation_time_s=self.bias_correlation_time_s,
+                        noise_density=self.noise_density)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -179,6 +188,11 @@ class GimbalConfig:
             reading divided by 1 + ŝ_g (docs/aiding.md).
         ground_swing_dps: Amplitude of that calibration's square-wave setpoint, °/s.
         ground_swing_period_s: Its period, s.
+        prelaunch_s: Time at rest on the launcher before t0 over which the board calibrates
+            its MEMS bias against the Earth rate, s (0: none; from launch on it reports the
+            reading less b̂, :mod:`rollsf_ros.models.bias_calibration`).
+        launcher_earth_rate: The Earth rate along the spin axis on the launcher, rad/s.
+        launch_bias_shift_dph: 1σ of the MEMS bias's shift at launch, °/h (drawn).
         mems: The platform MEMS gyro.
         encoder: The encoder.
     """
@@ -198,6 +212,9 @@ class GimbalConfig:
     ground_calibration_s: float = 0.0
     ground_swing_dps: float = 295.0
     ground_swing_period_s: float = 2.5
+    prelaunch_s: float = 0.0
+    launcher_earth_rate: float = 0.0
+    launch_bias_shift_dph: float = 3.0
     mems: MemsGyroConfig = field(default_factory=MemsGyroConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
 
@@ -232,6 +249,9 @@ class GimbalConfig:
         check_range('ground_calibration_s', self.ground_calibration_s, 0.0)
         check_range('ground_swing_dps', self.ground_swing_dps, 0.0, lo_open=True)
         check_range('ground_swing_period_s', self.ground_swing_period_s, 0.0, lo_open=True)
+        check_range('prelaunch_s', self.prelaunch_s, 0.0)
+        check_range('launcher_earth_rate', self.launcher_earth_rate, -1e-4, 1e-4)
+        check_range('launch_bias_shift_dph', self.launch_bias_shift_dph, 0.0)
         for name in ('rate_modulation_dps', 'ground_swing_dps'):
             if getattr(self, name) >= self.mems.range_dps:
                 msg = (
@@ -755,6 +775,14 @@ class Gimbal:
                                              self._phases, ground)
             self._calibration = estimate_sf_error(
                 reading, encoder, self._dt, round(config.ground_swing_period_s / self._dt))
+        self._bias_calibration: BiasCalibration | None = None
+        if config.prelaunch_s > 0.0:
+            # drawn after everything else: the flight's draws stay those of no calibration
+            self._bias_calibration = calibrate_at_rest(
+                mems.rest_gyro, config.prelaunch_s, earth_rate=config.launcher_earth_rate,
+                launch_shift_sigma=config.launch_bias_shift_dph * DEG_PER_HOUR,
+                flight_bias=self._bias0, gm_at_launch=gm0, scale_factor_error=self._sf,
+                rng=np.random.default_rng(int(rng.integers(0, 2**63 - 1))))
 
     @property
     def config(self) -> GimbalConfig:
@@ -784,6 +812,11 @@ class Gimbal:
     def ground_calibration(self) -> GroundCalibration | None:
         """The board's pre-launch estimate of the MEMS SF error (None: not calibrated)."""
         return self._calibration
+
+    @property
+    def bias_calibration(self) -> BiasCalibration | None:
+        """The board's bias calibration at rest before launch (None: not calibrated)."""
+        return self._bias_calibration
 
     @property
     def encoder_error_phases(self) -> FloatArray:
@@ -843,6 +876,10 @@ class Gimbal:
         _gimbal_kernel(
             self._state, self._params, rate, acc, normals, sub, true, meas, sat, alpha, torque
         )
+        if self._bias_calibration is not None:
+            limit = self._config.mems.range
+            unbiased = np.clip(meas - self._bias_calibration.bias, -limit, limit)
+            meas = np.where(np.abs(meas) >= limit, meas, unbiased)
         if self._calibration is not None:
             # a full-scale reading stays full scale: the corrector's saturation test reads it
             limit = self._config.mems.range

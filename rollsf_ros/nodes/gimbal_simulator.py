@@ -26,7 +26,7 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.models.units import PPM
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
-from rollsf_ros.scenario import make_gimbal, make_gimbal_sensors
+from rollsf_ros.scenario import bias_calibration_values, make_gimbal, make_gimbal_sensors
 from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
@@ -107,6 +107,7 @@ class GimbalSimulator(GraphNode):
                 raise ParameterError(f'gimbal_simulator: {err}') from err
             self.sensors = make_gimbal_sensors(self.params, self.gimbal, self._t0_ns)
             self._say_ground_calibration()
+            self._say_bias_calibration()
         self._last_ns = ns
         self._pending.append((ns, roll_rate, lateral))
         # One model call per BATCH samples (≈2 µs a sample instead of ≈20 µs for one).
@@ -145,6 +146,26 @@ class GimbalSimulator(GraphNode):
         self.get_logger().info(msg)
         values = {'ground_calibration_s': seconds, 'ground_sf_error': cal.sf_error,
                   'ground_sf_sigma': cal.sigma, 'ground_periods': cal.periods}
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
+            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
+        diag = DiagnosticArray(status=[status])
+        set_stamp(diag.header.stamp, self._t0_ns or 0)
+        self._pub_diag.publish(diag)
+        self.published['/diagnostics'] += 1
+
+    def _say_bias_calibration(self) -> None:
+        """The board's bias calibration at rest before launch, once on /diagnostics."""
+        cal = self.gimbal.bias_calibration if self.gimbal is not None else None
+        if cal is None:
+            return
+        values = bias_calibration_values(self.params, cal)
+        msg = (f'platform gyro bias calibrated at rest before launch against the Earth rate '
+               f'({values["launcher_earth_rate_dph"]:.3f} °/h along the axis, {cal.duration_s:g} '
+               f's): b̂ {values["bias_calibration_dph"]:+.3f} ± '
+               f'{values["bias_calibration_sigma_dph"]:.3f} °/h (1σ; stated '
+               f'{values["bias_calibration_stated_dph"]:g} °/h); readings less b̂ from launch on')
+        self.get_logger().info(msg)
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
             values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])

@@ -4,7 +4,9 @@ Publishes `/imu/data` (measured, sensor_msgs/Imu, every sample: the average rate
 specific force over the sample interval, stamped at its end), `/truth/imu` (true rate,
 specific force and orientation at the sample time, every sample from t0), and at the output
 rate `/truth/odom` (nav_msgs/Odometry, ENU pose, body-frame twist), `/truth/roll` (Float64,
-unwrapped true roll, rad) and `/clock`.
+unwrapped true roll, rad) and `/clock`. With an alignment other than `perfect` it says the
+SINS's initial state from the pre-launch once on `/diagnostics` at t0 (what a replay starts
+the lanes from).
 
 The flight is computed once at start (one call into the models); the timer then only
 writes each sample's fields into serialized messages. Stand-alone it paces itself at
@@ -25,6 +27,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -36,9 +39,10 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import MessageTemplate
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import imu_schedule, simulate_vehicle
+from rollsf_ros.scenario import alignment_values, imu_schedule, simulate_vehicle
+from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -86,6 +90,9 @@ class ImuSimulator(GraphNode):
         self._pub_odom = self.create_publisher(Odometry, '/truth/odom', qos.SENSOR_STREAM)
         self._pub_roll = self.create_publisher(Float64, '/truth/roll', qos.SENSOR_STREAM)
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_SOURCE)
+        self._alignment = alignment_values(self.params)
+        self._pub_diag = (self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
+                          if self._alignment else None)
         # Published as bytes: each sample's fields written into a serialized message
         # (rclpy's conversion of a Python message costs more than the transport).
         imu, truth_imu, odom = Imu(), Imu(), Odometry()
@@ -202,6 +209,25 @@ class ImuSimulator(GraphNode):
             self.published['/imu/data'] += 1
         if k % self.decimation == 0:
             self._publish_output(k, ns)
+        if k == 0 and self._pub_diag is not None:
+            self._say_alignment(self._pub_diag, ns)
+
+    def _say_alignment(self, pub: Any, ns: int) -> None:
+        """The SINS's initial state from the pre-launch, once on /diagnostics at t0."""
+        values = self._alignment
+        msg = (f'SINS aligned on the launcher ({values["alignment"]}, '
+               f'{self.params["prelaunch_s"]:g} s): roll 1σ '
+               f'{values["initial_roll_sigma_deg"]:.4f}°, '
+               f'errors roll {values["roll_error_deg"]:+.4f}° pitch '
+               f'{values["pitch_error_deg"]:+.4f}° heading {values["heading_error_deg"]:+.4f}°')
+        self.get_logger().info(msg)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
+            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
+        diag = DiagnosticArray(status=[status])
+        set_stamp(diag.header.stamp, ns)
+        pub.publish(diag)
+        self.published['/diagnostics'] += 1
 
     def _publish_output(self, k: int, ns: int) -> None:
         self._pub_odom.publish(self._msg_odom(ns, *self._odom_fields[k]))
