@@ -9,6 +9,7 @@ One ``_add_<command>`` per subcommand (``run``, ``replay``, ``report``, ``params
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -25,6 +26,7 @@ from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
+    from rollsf_ros.models.aided_budget import AidedBudget
     from rollsf_ros.params import RunConfig
 
 class UsageError(UserError):
@@ -495,11 +497,45 @@ def _budget(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from err
     result = bd.paper_budget(inputs)
+    aided = aided_budgets(tuple(args.times_s))
     if args.json:
-        print(json.dumps(result.to_dict(), indent=2, ensure_ascii=False))
+        doc = {**result.to_dict(),
+               'aided': {k: dataclasses.asdict(v) for k, v in aided.items()}}
+        print(json.dumps(doc, indent=2, ensure_ascii=False))
     else:
         print(format_budget(result))
+        print('\n'.join(['', *format_aided_budget(aided)]))
     return 0
+
+
+def aided_budgets(times: tuple[float, ...]) -> dict[str, AidedBudget]:
+    """The aided lane's floor of the embedded default flight, per imu_simulator.alignment."""
+    from rollsf_ros.params import load_config
+    from rollsf_ros.scenario import prelaunch_budget
+
+    out = {}
+    for alignment in ('leveling', 'two_position', 'perfect'):
+        config = load_config(sets=[f'imu_simulator.alignment={alignment}'])
+        out[alignment] = prelaunch_budget(config.nodes['imu_simulator'],
+                                          config.nodes['gimbal_simulator'], times)
+    return out
+
+
+def format_aided_budget(budgets: dict[str, AidedBudget]) -> list[str]:
+    """The aided lane's floor from the launcher on, 1σ per term and time."""
+    first = next(iter(budgets.values()))
+    head = ['alignment', 'term', 'unit', *(f't = {t:g} s' for t in first.times_s)]
+    body = [[name if i == 0 else '', r.label, r.unit, *(_fmt(v, 3) for v in r.sigma)]
+            for name, b in budgets.items() for i, r in enumerate(b.rows)]
+    lines = ["The aided lane's floor from the launcher on (1σ; the embedded default flight,",
+             '  level cruise at 250 m/s; docs/models.md, "The pre-launch phase")',
+             *_grid([head], body, left=2)]
+    return lines + _notes([
+        'A lane aided from the GS keeps what the GS cannot see: the alignment\'s roll at t0 '
+        '(common to the SINS and the platform) and the platform gyro\'s drift since t0, '
+        'its bias at launch from the calibration at rest (stated 1σ 3 °/h and a 3 °/h launch '
+        'shift; uncalibrated with perfect: 10 and 7 °/h). Cross-track: the roll error tilts '
+        'the lift (1 g), the heading error turns the velocity at t0.'])
 
 
 # ---------------------------------------------------------------------------------------

@@ -215,6 +215,9 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('gyro_noise_scale', 1.0, 'simulated gyros\' turn-on bias, bias instability and ARW '
       'relative to the datasheet (the sf_corrector filter assumes its own figures)', '',
       0.0, 100.0),
+    P('gyro_g_sensitivity_dph_per_g', 1.0, '1σ of each SINS gyro\'s g-sensitivity to the '
+      'axial specific force, drawn per axis (siimu02; no datasheet figure: the stated '
+      'assumption)', '°/h/g', 0.0, 1000.0),
     _SEED,
     P('imu_sample_kind', 'average', 'what a /imu/data sample carries: the average rate and '
       'specific force over its sample interval, or their instantaneous (filtered) values at '
@@ -244,6 +247,9 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
       '(a gyro calibrated before flight: what the calibration leaves)', 'ppm', 0.0, 100000.0),
     P('friction_scale', 1.0, 'bearing friction relative to nominal (larger: platform lags)', '',
       0.0, 10000.0),
+    P('g_sensitivity_dph_per_g', 1.0, '1σ of the platform gyro\'s g-sensitivity to the change '
+      'of lateral load since t0, drawn per unit (no datasheet figure: the stated assumption)',
+      '°/h/g', 0.0, 1000.0),
     P('rate_modulation_dps', 0.0, 'amplitude of a square-wave platform rate setpoint ±a (0: '
       'off, the loop nulls the platform rate); where the motor cannot hold the platform it '
       'still swings between its dragged rate and +a, which lets the filter calibrate the '

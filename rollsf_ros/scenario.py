@@ -19,7 +19,9 @@ from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.models import imu as imu_model
+from rollsf_ros.models.aided_budget import AidedBudget, aided_budget
 from rollsf_ros.models.bias_calibration import BiasCalibration, calibration_sigma
+from rollsf_ros.models.g_sensitivity import rate_per_specific_force
 from rollsf_ros.models.gimbal import (
     EncoderConfig,
     Gimbal,
@@ -99,6 +101,8 @@ def imu_config(imu: dict[str, Any]) -> imu_model.ImuConfig:
     if imu['imu_model'] == 'siimu02':
         config = imu_model.siimu02(imu['rate_hz'],
                                    roll_gyro_sf_error_ppm=imu['roll_gyro_sf_error_ppm'])
+        config = replace(config, gyro_g_sensitivity=rate_per_specific_force(
+            imu['gyro_g_sensitivity_dph_per_g']))
         scale = float(imu.get('gyro_noise_scale', 1.0))
         if scale == 1.0:
             return config
@@ -342,6 +346,32 @@ def corrector_parameters(config: RunConfig, lane: str) -> dict[str, Any]:
                                              config.nodes['gimbal_simulator'])}
 
 
+def prelaunch_budget(imu: dict[str, Any], gimbal: dict[str, Any],
+                     times: tuple[float, ...]) -> AidedBudget:
+    """The aided lane's floor of these parameters (:func:`models.aided_budget.aided_budget`).
+
+    The stated figures: the alignment's roll 1σ, the accelerometer bias over g in pitch, the
+    launcher's azimuth 1σ; the platform gyro's bias at launch from its calibration's stated
+    1σ and the launch shift (uncalibrated with `perfect`: its turn-on and in-run 1σ).
+    """
+    mems = gimbal_config(gimbal).mems
+    perfect = imu['alignment'] == 'perfect'
+    accel = imu_config(imu).accel
+    bias = math.hypot(accel.turn_on_bias_sigma[0], accel.bias_instability_sigma[0])
+    if perfect:
+        initial = math.hypot(mems.bias_repeatability_dph, mems.bias_instability_dph)
+    else:
+        initial = math.hypot(gimbal['bias_calibration_sigma_dph'],
+                             gimbal['launch_bias_shift_dph'])
+    return aided_budget(
+        times, roll_alignment=alignment_roll_sigma(imu),
+        heading_alignment=0.0 if perfect else imu['launcher_azimuth_sigma_deg'] * DEG,
+        pitch_alignment=0.0 if perfect else leveling_sigma(bias, G0, 0.0)[1],
+        initial_bias=initial * DEG_PER_HOUR,
+        instability=mems.bias_instability_dph * DEG_PER_HOUR,
+        tau=mems.bias_correlation_time_s, speed=imu['speed_mps'])
+
+
 def check_prelaunch(config: RunConfig) -> None:
     """The pre-launch must be long enough for the bias calibration's stated 1σ.
 
@@ -394,7 +424,8 @@ def gimbal_config(gimbal: dict[str, Any]) -> GimbalConfig:
         mems=MemsGyroConfig(bias_repeatability_dph=scale * d.bias_repeatability_dph,
                             bias_instability_dph=scale * d.bias_instability_dph,
                             scale_factor_error_ppm=gimbal['gyro_sf_error_ppm'],
-                            angle_random_walk_deg_rt_h=scale * d.angle_random_walk_deg_rt_h),
+                            angle_random_walk_deg_rt_h=scale * d.angle_random_walk_deg_rt_h,
+                            g_sensitivity_dph_per_g=gimbal['g_sensitivity_dph_per_g']),
         encoder=EncoderConfig(encoder_cpr=gimbal['encoder_cpr'],
                               encoder_error_arcmin=gimbal['encoder_error_arcmin']),
     )

@@ -26,7 +26,11 @@ from rollsf_ros.params import load_config
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
-from rollsf_ros.scenario import initial_state_parameters
+from rollsf_ros.scenario import (
+    aligned_initial_state,
+    corrector_prelaunch_parameters,
+    initial_state_parameters,
+)
 from rollsf_ros.topics import ESTIMATOR_INPUTS, run_topics
 
 if TYPE_CHECKING:
@@ -180,11 +184,17 @@ def test_replay_bag_has_the_layout_of_a_live_run(
     assert run.real_time_factor > 0
 
 
-def test_initial_state_is_the_live_runs_truth(live: tuple[GraphRun, Path]) -> None:
+def test_initial_state_is_the_live_runs_aligned_state(live: tuple[GraphRun, Path]) -> None:
+    """The lanes start where the live run's did: its alignment on the launcher (said on
+    /diagnostics), not the truth, and the correctors get its priors."""
     _, bag = live
     flight = inspect_flight(bag)
     config = load_config(sets=[f'imu_simulator.duration_s={DURATION_S}'])
-    want = initial_state_parameters(config.nodes['imu_simulator'])
+    imu = config.nodes['imu_simulator']
+    want = aligned_initial_state(imu)
+    assert want['initial_attitude'] != initial_state_parameters(imu)['initial_attitude']
+    priors = corrector_prelaunch_parameters(imu, config.nodes['gimbal_simulator'])
+    assert {k: flight.initial_state[k] for k in priors} == priors
     got = flight.initial_state
     assert flight.has_truth
     assert got['initial_time'] == want['initial_time'] == flight.t0_ns * 1e-9

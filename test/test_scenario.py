@@ -58,6 +58,10 @@ def sensors(scale: float) -> tuple[str, ...]:
 
 
 NO_MARGIN = ('sf_corrector.gimbal_bias_margin=1.0',)  # the GS bias at its datasheet figures
+PERFECT = ('imu_simulator.alignment=perfect',)
+"""A perfect start: the GS floor alone (uncalibrated platform gyro), where the margin's tests
+were measured; the alignment adds a roll error the gyro scales do not touch."""
+TWO_POSITION = ('imu_simulator.alignment=two_position',)
 
 
 @functools.cache
@@ -165,7 +169,7 @@ def assert_honest(result: mc.MonteCarloResult) -> None:
 
 
 def test_with_datasheet_sensors_the_filter_is_honest_and_conservative_by_its_gs_margin() -> None:
-    result = statistics(())
+    result = statistics(PERFECT)
     assert_honest(result)
     c = result.summary['kalman_aided']['consistency']
     # the GS floor's 1σ is 2× the drawn one's: NEES ≈ 1/2² (measured 0.28)
@@ -173,13 +177,13 @@ def test_with_datasheet_sensors_the_filter_is_honest_and_conservative_by_its_gs_
     assert c['flights_inflated'] == 0  # consistent: NIS never above its gate
     assert_no_divergence(result)
     # Without the margin the model itself is consistent: the margin is all the conservatism.
-    bare = statistics(NO_MARGIN).summary['kalman_aided']['consistency']
+    bare = statistics((*PERFECT, *NO_MARGIN)).summary['kalman_aided']['consistency']
     assert 0.37 <= bare['nees'] <= 1.63
     assert bare['coverage_pct'] >= 85.0
 
 
 def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() -> None:
-    result = statistics(sensors(0.5))
+    result = statistics((*PERFECT, *sensors(0.5)))
     c = result.summary['kalman_aided']['consistency']
     # the GS drift (the roll's floor) is a quarter of the assumed: NEES ≈ 0.25² (measured 0.066)
     assert c['nees'] <= 0.5
@@ -189,7 +193,7 @@ def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() 
 
 
 def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_honest() -> None:
-    result = statistics(sensors(2.0))
+    result = statistics((*PERFECT, *sensors(2.0)))
     assert_no_divergence(result)
     c = result.summary['kalman_aided']['consistency']
     # The roll error's floor is the GS drift, which only the truth sees: SINS − GS measures
@@ -199,7 +203,7 @@ def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_hon
     assert c['flights_inflated'] == 0
     assert_honest(result)
     # Without the margin the filter's roll 1σ is 2× too small: NEES ≈ 2² (measured 4.18).
-    bare = statistics((*sensors(2.0), *NO_MARGIN))
+    bare = statistics((*PERFECT, *sensors(2.0), *NO_MARGIN))
     b = bare.summary['kalman_aided']['consistency']
     assert b['flights_inflated'] == 0
     assert 2.5 <= b['nees'] <= 6.5
@@ -214,10 +218,10 @@ def test_imu_gyro_twice_as_bad_keeps_the_roll_consistent() -> None:
     # the roll gyro's own bias wander and ARW are observable (through ε − g): the filter
     # tracks them, and the roll's 1σ, dominated by the GS floor, stays what it is with
     # datasheet sensors
-    result = statistics(('imu_simulator.gyro_noise_scale=2.0',))
+    result = statistics((*PERFECT, 'imu_simulator.gyro_noise_scale=2.0'))
     assert_honest(result)
     nees = result.summary['kalman_aided']['consistency']['nees']
-    datasheet = statistics(()).summary['kalman_aided']['consistency']['nees']
+    datasheet = statistics(PERFECT).summary['kalman_aided']['consistency']['nees']
     assert abs(nees - datasheet) <= 0.2 * datasheet
     assert_no_divergence(result)
 
@@ -235,7 +239,7 @@ def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates(
     # at most per interval; the rest in the next), R stays inflated, and the roll's 1σ
     # stays honest. The first 0.1 s does not pin the SF error with that noise (1σ ≈
     # 180 ppm > max_sf_sigma_ppm): each flight's first interval is 'uncertain', K held.
-    result = statistics((*JITTER, *margin))
+    result = statistics((*PERFECT, *JITTER, *margin))
     c = result.summary['kalman_aided']['consistency']
     assert c['flights_inflated'] == len(SEEDS)
     assert c['max_inflation'] > 100.0
@@ -243,4 +247,38 @@ def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates(
     if margin:  # the model's own 1σ (measured NEES 1.10; 0.33 with the GS margin)
         assert c['nees'] >= 0.37
     assert_no_divergence(result, uncertain_first=1)
+    assert_targets(result)
+
+
+# ---------------------------------------------------------------------------------------
+# From the launcher on (issue 18): the default alignment (leveling, the platform gyro's bias
+# calibrated at rest) and the two-position one; figures over seeds 1..100 in docs/results.md.
+
+
+def p95(values: np.ndarray) -> float:
+    return float(np.percentile(np.abs(values), 95))
+
+
+def test_from_the_launcher_the_aided_roll_at_60_s_meets_its_targets() -> None:
+    """Median ≤ 0.15°, p95 ≤ 0.35° with leveling's 0.115° and the calibrated GS floor."""
+    roll = np.abs(lane_values(statistics(()), 'kalman_aided', 'roll_error_deg'))
+    assert float(np.median(roll)) <= 0.15, roll
+    assert p95(roll) <= 0.35, roll
+    # the alignment is on: a perfect start's roll is another set of values
+    perfect = np.abs(lane_values(statistics(PERFECT), 'kalman_aided', 'roll_error_deg'))
+    assert not np.allclose(roll, perfect)
+
+
+def test_with_a_two_position_alignment_roll_and_cross_track_meet_their_targets() -> None:
+    result = statistics(TWO_POSITION)
+    assert p95(lane_values(result, 'kalman_aided', 'roll_error_deg')) <= 0.25
+    assert p95(lane_values(result, 'kalman_aided', 'lateral_error_m')) <= 45.0
+
+
+@pytest.mark.parametrize('sets', [(), TWO_POSITION], ids=['leveling', 'two_position'])
+def test_with_alignment_errors_the_filter_stays_honest(sets: tuple[str, ...]) -> None:
+    """The filter carries the alignment's roll 1σ (P0 on ε and g, seen by no measurement)."""
+    result = statistics(sets)
+    assert_honest(result)
+    assert_no_divergence(result)
     assert_targets(result)

@@ -93,41 +93,42 @@ def calibrate_bias(reading: NDArray[np.float64], earth_rate: float, gyro: RestGy
         gyro: The assumed figures.
         duration_s: The rest, s (n blocks).
     """
-    x, p = _filter(tuple(float(v) for v in reading - earth_rate), gyro)
-    return BiasCalibration(bias=x, sigma=math.sqrt(p), duration_s=duration_s)
+    gains, phi, variance = _gains(gyro, int(reading.shape[0]))
+    c = g = 0.0
+    for (kc, kg), y in zip(gains, (reading - earth_rate).tolist(), strict=True):
+        g *= phi
+        innovation = y - c - g
+        c += kc * innovation
+        g += kg * innovation
+    return BiasCalibration(bias=c + g, sigma=math.sqrt(variance), duration_s=duration_s)
 
 
 def calibration_sigma(gyro: RestGyro, duration_s: float) -> float:
     """The calibration's stated 1σ after ``duration_s`` at rest, rad/s (no data needed)."""
-    return math.sqrt(_sigma_squared(gyro, _blocks(duration_s)))
+    return math.sqrt(_gains(gyro, _blocks(duration_s))[2])
 
 
 @lru_cache(maxsize=64)
-def _sigma_squared(gyro: RestGyro, n: int) -> float:
-    return _filter((0.0,) * n, gyro)[1]
+def _gains(gyro: RestGyro, n: int) -> tuple[tuple[tuple[float, float], ...], float, float]:
+    """The filter's gains per block, the GM transition and the variance of c + g at the end.
 
-
-def _filter(y: tuple[float, ...], gyro: RestGyro) -> tuple[float, float]:
-    """(c + g at the last block, its variance)."""
+    The covariance does not depend on the data, so the gains are the same for every unit.
+    """
     phi = math.exp(-BLOCK_S / gyro.correlation_time_s)
     q = gyro.instability**2 * (1.0 - phi * phi)
     r = gyro.noise_density**2 / BLOCK_S
-    x = np.zeros(2)
-    p = np.diag([gyro.repeatability**2, gyro.instability**2])
-    f = np.diag([1.0, phi])
-    h = np.ones(2)
-    for k, yk in enumerate(y):
-        if k:
-            x = f @ x
-            p = f @ p @ f.T
-            p[1, 1] += q
-        s = float(h @ p @ h) + r
-        if s <= 0.0:
-            continue
-        gain = p @ h / s
-        x = x + gain * (yk - float(h @ x))
-        p = p - np.outer(gain, h @ p)
-    return float(h @ x), float(h @ p @ h)
+    pcc, pcg, pgg = gyro.repeatability**2, 0.0, gyro.instability**2 / (phi * phi)
+    gains: list[tuple[float, float]] = []
+    for _ in range(n):
+        # predict (the first block's prediction undoes the 1/φ² above), then update
+        pcg *= phi
+        pgg = phi * phi * pgg + q if gains else phi * phi * pgg
+        s = pcc + 2.0 * pcg + pgg + r
+        hc, hg = pcc + pcg, pcg + pgg
+        kc, kg = (hc / s, hg / s) if s > 0.0 else (0.0, 0.0)
+        pcc, pcg, pgg = pcc - kc * hc, pcg - kc * hg, pgg - kg * hg
+        gains.append((kc, kg))
+    return tuple(gains), phi, pcc + 2.0 * pcg + pgg
 
 
 def rest_readings(gyro: RestGyro, duration_s: float, *, constant: float, gm_at_launch: float,

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from rollsf_ros.models.bias_calibration import BiasCalibration, RestGyro, calibrate_at_rest
 from rollsf_ros.models.checks import check_integer, check_range
+from rollsf_ros.models.g_sensitivity import rate_per_specific_force
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
 __all__ = [
@@ -47,6 +48,8 @@ class MemsGyroConfig:
         bias_correlation_time_s: Correlation time of that process, s (assumed).
         scale_factor_error_ppm: Scale-factor error, 1σ, ppm (drawn once per run).
         angle_random_walk_deg_rt_h: White rate noise (angle random walk), °/√h (assumed).
+        g_sensitivity_dph_per_g: 1σ of its bias's sensitivity to the lateral load, °/h per
+            g, drawn per unit (0: none; :mod:`rollsf_ros.models.g_sensitivity`).
     """
 
     range_dps: float = 300.0
@@ -55,6 +58,7 @@ class MemsGyroConfig:
     bias_correlation_time_s: float = 100.0
     scale_factor_error_ppm: float = 280.0
     angle_random_walk_deg_rt_h: float = 0.15
+    g_sensitivity_dph_per_g: float = 0.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -71,6 +75,7 @@ class MemsGyroConfig:
         check_range('bias_correlation_time_s', self.bias_correlation_time_s, 0.0, lo_open=True)
         check_range('scale_factor_error_ppm', self.scale_factor_error_ppm, 0.0, 1e5)
         check_range('angle_random_walk_deg_rt_h', self.angle_random_walk_deg_rt_h, 0.0)
+        check_range('g_sensitivity_dph_per_g', self.g_sensitivity_dph_per_g, 0.0)
 
     @property
     def range(self) -> float:
@@ -331,7 +336,7 @@ class GimbalOutput:
 _W, _ALPHA, _INTEG, _RATE_PREV, _ACC_PREV, _BIAS_GM, _MEAS_PREV, _SUBSTEP = range(8)
 _N_STATE = 8
 (_J, _CV, _TC, _KG, _EPS, _SCALE, _KP, _KI, _TMAX, _SF, _B0, _SIG, _PHI, _DRIVE, _RANGE, _DT,
- _MOD, _MOD_SUBSTEPS) = range(18)
+ _MOD, _MOD_SUBSTEPS, _GSENS, _LOAD0) = range(20)
 _N_PARAM = 18
 
 
@@ -383,7 +388,7 @@ def _gimbal_kernel(
         r1 = roll_rate[k]
         a1 = abs(lateral_accel[k])
         gm = p[_PHI] * gm + p[_DRIVE] * normals[k, substeps]
-        bias = p[_B0] + gm
+        bias = p[_B0] + gm + p[_GSENS] * (a1 - p[_LOAD0])
         sum_true = 0.0
         sum_meas = 0.0
         n_hi = 0
@@ -470,6 +475,8 @@ def _kernel_params(config: GimbalConfig, dt: float, sf: float, bias0: float,
             dt,
             modulation_dps * DEG,
             float(round(modulation_period_s / h)),
+            0.0,  # g-sensitivity: the unit's own, set once drawn (Gimbal)
+            0.0,
         ],
         dtype=np.float64,
     )
@@ -783,6 +790,12 @@ class Gimbal:
                 launch_shift_sigma=config.launch_bias_shift_dph * DEG_PER_HOUR,
                 flight_bias=self._bias0, gm_at_launch=gm0, scale_factor_error=self._sf,
                 rng=np.random.default_rng(int(rng.integers(0, 2**63 - 1))))
+        # drawn last, always; on the change of lateral load since t0 (the bias figures are
+        # the launch load's)
+        self._g_sensitivity = float(rng.standard_normal()) * rate_per_specific_force(
+            mems.g_sensitivity_dph_per_g)
+        self._params[_GSENS] = self._g_sensitivity
+        self._params[_LOAD0] = abs(float(initial_lateral_accel))
 
     @property
     def config(self) -> GimbalConfig:

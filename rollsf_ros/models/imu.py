@@ -20,6 +20,7 @@ from rollsf_ros.models.allan import (
     gm_sigma_from_bias_instability,
 )
 from rollsf_ros.models.checks import check_range
+from rollsf_ros.models.g_sensitivity import g_sensitive_rate
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0, PPM
 
 SQRT_HOUR = 60.0
@@ -409,11 +410,14 @@ class ImuConfig:
         gyro: Gyro-triad errors (``kind='gyro'``).
         accel: Accelerometer-triad errors (``kind='accel'``).
         rate_hz: Sample rate, Hz (> 0).
+        gyro_g_sensitivity: 1σ of each gyro's g-sensitivity to the axial specific force,
+            (rad/s)/(m/s²), drawn per axis (0: none; :mod:`rollsf_ros.models.g_sensitivity`).
     """
 
     gyro: SensorErrors
     accel: SensorErrors
     rate_hz: float
+    gyro_g_sensitivity: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate the sensors' kinds and the rate.
@@ -429,6 +433,7 @@ class ImuConfig:
             raise ValueError(msg)
         r = check_range('rate_hz', self.rate_hz, 0.0, lo_open=True, unit='Hz')
         object.__setattr__(self, 'rate_hz', r)
+        check_range('gyro_g_sensitivity', self.gyro_g_sensitivity, 0.0)
 
     @property
     def dt(self) -> float:
@@ -775,6 +780,8 @@ class ImuModel:
         self._gyro = _Triad(config.gyro, rng, streams[:9], self.dt)
         self._accel = _Triad(config.accel, rng, streams[9:], self.dt)
         self._samples = 0
+        # drawn last, always: no other draw moves with the figure
+        self.gyro_g_sensitivity = config.gyro_g_sensitivity * rng.standard_normal(3)
 
     @property
     def gyro_drawn(self) -> DrawnErrors:
@@ -826,6 +833,9 @@ class ImuModel:
         out_v = np.zeros((n, 3))
         sat_g = np.zeros((n, 3), dtype=np.bool_)
         sat_a = np.zeros((n, 3), dtype=np.bool_)
+        if n > start and np.any(self.gyro_g_sensitivity != 0.0):
+            # the axial load only: the lateral one turns with the spin and averages out
+            dth = dth + g_sensitive_rate(self.gyro_g_sensitivity, dv[:, 0])
         if n > start:
             self._gyro.process(dth[start:], out_th[start:], sat_g[start:])
             self._accel.process(dv[start:], out_v[start:], sat_a[start:])
