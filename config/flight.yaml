@@ -2,6 +2,11 @@
 # Level cruise spinning at 3600 °/s (10 Hz), SIIMU02 IMU with a 600 ppm roll-gyro
 # scale-factor error, GYPRO4300 platform gyro, 2500 CPR encoder with a ±20′ periodic error,
 # correction period Δt = 5 s, 60 s flight, 1 kHz IMU, 100 Hz outputs.
+# From the launcher on: 120 s at rest at 50.45° N (imu_simulator.alignment: leveling), the
+# SINS leveled on its own accelerometers (0.115° roll 1σ), its heading from the launcher's
+# azimuth (0.05° 1σ), the platform gyro's bias calibrated at rest against the Earth rate
+# (3 °/h stated 1σ, and a 3 °/h shift at launch); `alignment: perfect` is the truth at t0
+# (the flights before the pre-launch, bit for bit). docs/models.md, "The pre-launch phase".
 # A ROS 2 parameters file: `ros2 run rollsf_ros <node> --ros-args --params-file` reads it as
 # it is; `/**/` matches the per-lane nodes in every namespace. Doubles are written with a
 # decimal point (ROS rejects an integer for a double parameter).

@@ -7,7 +7,9 @@
 # bearing friction is 2.0× nominal and grows 1 %/g: the residual rate peaks at ≈390 °/s.
 # On the launcher the gimbal board calibrates its platform gyro's SF for 60 s (body at rest,
 # platform swung ±295 °/s against the encoder): ≈1.2 ppm 1σ left, 1.5 ppm assumed by the
-# filter (docs/aiding.md, "Ground calibration").
+# filter (docs/aiding.md, "Ground calibration"). Its launcher is elevated 50°: leveling leaves
+# b/(g·cos 50°) = 0.18° of roll (1σ); both gyros' g-sensitivity (1 °/h per g, assumed) acts in
+# the weave (docs/models.md, "The pre-launch phase", "g-sensitivity").
 #   .venv/bin/rollsf run --config config/high_g.yaml
 # Doubles are written with a decimal point (ROS rejects an integer for a double parameter).
 imu_simulator:

@@ -369,7 +369,23 @@ def prelaunch_budget(imu: dict[str, Any], gimbal: dict[str, Any],
         pitch_alignment=0.0 if perfect else leveling_sigma(bias, G0, 0.0)[1],
         initial_bias=initial * DEG_PER_HOUR,
         instability=mems.bias_instability_dph * DEG_PER_HOUR,
-        tau=mems.bias_correlation_time_s, speed=imu['speed_mps'])
+        tau=mems.bias_correlation_time_s, speed=imu['speed_mps'],
+        g_sensitivity=rate_per_specific_force(mems.g_sensitivity_dph_per_g),
+        load_change=load_change_integral(imu, times))
+
+
+def load_change_integral(imu: dict[str, Any], times: tuple[float, ...]) -> tuple[float, ...]:
+    """∫|Δa| dt of the lateral load's change since t0 at each time (its truth), m/s.
+
+    Beyond the flight it grows at the last sample's rate.
+    """
+    truth = make_truth(flight_profile(imu))
+    lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
+    change = np.abs(lateral - lateral[0])
+    t = truth.t - truth.t[0]
+    cumulative = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(t) * (change[1:] + change[:-1]))))
+    return tuple(float(np.interp(x, t, cumulative)) + max(x - float(t[-1]), 0.0)
+                 * float(change[-1]) for x in times)
 
 
 def check_prelaunch(config: RunConfig) -> None:

@@ -26,13 +26,26 @@ that it is honest up to 2× and conservative below (NEES ≈ 1/4 at the datashee
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rollsf_ros import montecarlo as mc
-from rollsf_ros.params import load_config
+from rollsf_ros.models.imu import ImuModel
+from rollsf_ros.models.units import DEG, G0
+from rollsf_ros.params import ParameterError, load_config
+from rollsf_ros.scenario import (
+    aligned_initial_state,
+    alignment_values,
+    check_flight,
+    gimbal_prelaunch_parameters,
+    imu_config,
+    initial_state_parameters,
+    prelaunch_budget,
+)
 
+ROOT = Path(__file__).resolve().parents[1]
 SEEDS = tuple(range(1, 21))
 LANES = 'rollsf.lanes=[raw, kalman_aided]'
 
@@ -282,3 +295,71 @@ def test_with_alignment_errors_the_filter_stays_honest(sets: tuple[str, ...]) ->
     assert_honest(result)
     assert_no_divergence(result)
     assert_targets(result)
+
+
+def test_the_cross_track_at_60_s_is_on_its_budget() -> None:
+    """rms over seeds 1..20 within ±30 % of the budget's 1σ (its p95 over 1..100: docs)."""
+    config = load_config(sets=[LANES])
+    budget = prelaunch_budget(config.nodes['imu_simulator'], config.nodes['gimbal_simulator'],
+                              (60.0,))
+    sigma = budget.row('cross_track').sigma[0]
+    lateral = lane_values(statistics(()), 'kalman_aided', 'lateral_error_m')
+    rms = float(np.sqrt(np.mean(lateral**2)))
+    assert 0.7 * sigma <= rms <= 1.3 * sigma, (rms, sigma)
+
+
+def test_a_perfect_start_is_the_truth_and_tells_the_lanes_nothing() -> None:
+    imu = load_config(sets=PERFECT).nodes['imu_simulator']
+    assert aligned_initial_state(imu) == initial_state_parameters(imu)
+    assert gimbal_prelaunch_parameters(imu) == {}
+    assert alignment_values(imu) == {}
+
+
+def test_leveling_takes_the_units_own_accelerometer_biases() -> None:
+    """Roll ≈ b_y/g + M_yz of the IMU's draw for the seed (no draw of its own), 5 seeds."""
+    imu = dict(load_config().nodes['imu_simulator'])
+    for seed in range(1, 6):
+        imu['seed'] = seed
+        drawn = ImuModel(imu_config(imu), np.random.default_rng(seed)).accel_drawn
+        b_y = drawn.turn_on_bias[1] + drawn.initial_gm_bias[1]
+        coupled = drawn.misalignment[1, 2]  # the true z (1 g) read on y
+        roll = alignment_values(imu)['roll_error_deg'] * DEG
+        assert roll == pytest.approx(b_y / G0 + coupled, rel=0.002), seed
+
+
+def test_the_launchers_azimuth_error_has_its_stated_sigma() -> None:
+    imu = dict(load_config().nodes['imu_simulator'])
+    heading = []
+    for seed in range(200):
+        imu['seed'] = seed
+        heading.append(alignment_values(imu)['heading_error_deg'])
+    assert float(np.std(heading)) == pytest.approx(imu['launcher_azimuth_sigma_deg'], rel=0.15)
+
+
+@pytest.mark.parametrize(('sets', 'match'), [
+    (('imu_simulator.prelaunch_s=5.0',), 'too short'),
+    (('gimbal_simulator.bias_calibration_sigma_dph=2.0',), 'below what any pre-launch'),
+])
+def test_a_pre_launch_too_short_for_the_calibrations_sigma_is_one_line(
+        sets: tuple[str, ...], match: str) -> None:
+    with pytest.raises(ParameterError, match=match) as err:
+        check_flight(load_config(sets=sets))
+    assert '\n' not in str(err.value)
+    check_flight(load_config(sets=('imu_simulator.prelaunch_s=20.0',)))
+
+
+HIGH_G = ROOT / 'config' / 'high_g.yaml'
+
+
+def test_high_g_with_friction_2_3_and_g_sensitivity_keeps_the_roll_within_1_deg() -> None:
+    """config/high_g.yaml from its launcher (leveling at 50° elevation), friction ×2.3, the
+    gyros' g-sensitivity on: p95 of the largest roll error after the first correction ≤ 1°,
+    and the filter honest."""
+    config = load_config(HIGH_G, sets=['gimbal_simulator.friction_scale=2.3', LANES])
+    assert config.get('gimbal_simulator', 'g_sensitivity_dph_per_g') > 0.0
+    assert config.get('imu_simulator', 'gyro_g_sensitivity_dph_per_g') > 0.0
+    result = mc.run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed',
+                               workers=2)
+    roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert p95(roll) <= 1.0, roll
+    assert_honest(result)

@@ -95,7 +95,9 @@ def gs_drift_sigma(t: float, *, initial_bias: float, instability: float, tau: fl
 
 def aided_budget(times: tuple[float, ...], *, roll_alignment: float, heading_alignment: float,
                  pitch_alignment: float, initial_bias: float, instability: float, tau: float,
-                 speed: float, gravity: float = G0) -> AidedBudget:
+                 speed: float, g_sensitivity: float = 0.0,
+                 load_change: tuple[float, ...] | None = None,
+                 gravity: float = G0) -> AidedBudget:
     """The aided lane's roll, cross-track and vertical floor at each time (level cruise).
 
     Level cruise, lift = weight: a roll error φ tilts the lift (g) sideways, g·φ; the velocity
@@ -104,7 +106,9 @@ def aided_budget(times: tuple[float, ...], *, roll_alignment: float, heading_ali
 
     - alignment roll φ0: ½·g·φ0·t² across;
     - GS drift φ_g(t) = ∫e_b: :func:`gs_drift_sigma`; across g·∬φ_g;
-    - heading ψ0: ψ0·V·t across; pitch θ0: θ0·V·t in height.
+    - heading ψ0: ψ0·V·t across; pitch θ0: θ0·V·t in height;
+    - the platform gyro's g-sensitivity k on the change of lateral load Δa since t0:
+      k·∫|Δa| dt in roll (0 in level cruise: the load stays 1 g).
 
     Args:
         times: Times from t0, s.
@@ -115,6 +119,9 @@ def aided_budget(times: tuple[float, ...], *, roll_alignment: float, heading_ali
         instability: Its in-run Gauss–Markov σ, rad/s.
         tau: Its correlation time, s.
         speed: V, m/s.
+        g_sensitivity: The platform gyro's g-sensitivity 1σ, (rad/s)/(m/s²).
+        load_change: ∫|Δa| dt of its lateral load's change since t0 at each time, m/s
+            (None: none).
         gravity: g, m/s².
     """
     t = np.asarray(times, dtype=np.float64)
@@ -123,6 +130,7 @@ def aided_budget(times: tuple[float, ...], *, roll_alignment: float, heading_ali
                               tau=tau) for x in t)
     gs_cross = tuple(gravity * _functional_sigma(float(x), 2, initial_bias, instability, tau)
                      for x in t)
+    g_sens = tuple(abs(g_sensitivity) * np.asarray(load_change or np.zeros(t.shape)))
     align = tuple(0.5 * gravity * roll_alignment * t**2)
     heading = tuple(heading_alignment * speed * t)
     rows = [
@@ -130,8 +138,11 @@ def aided_budget(times: tuple[float, ...], *, roll_alignment: float, heading_ali
                        tuple(roll_alignment * deg for _ in t)),
         AidedBudgetRow('gs_drift_roll', 'GS drift ∫δb_g dt', '°',
                        tuple(g * deg for g in gs)),
+        AidedBudgetRow('g_sensitivity_roll', 'GS g-sensitivity k·∫|Δa_lat| dt', '°',
+                       tuple(k * deg for k in g_sens)),
         AidedBudgetRow('roll', 'roll, root-sum-square', '°',
-                       tuple(math.hypot(roll_alignment, g) * deg for g in gs)),
+                       tuple(math.sqrt(roll_alignment**2 + g * g + k * k) * deg
+                             for g, k in zip(gs, g_sens, strict=True))),
         AidedBudgetRow('alignment_cross_track', 'alignment roll ½·g·φ0·t²', 'm', align),
         AidedBudgetRow('heading_cross_track', 'heading ψ0·V·t', 'm', heading),
         AidedBudgetRow('gs_cross_track', 'GS drift g·∬φ_g', 'm', gs_cross),

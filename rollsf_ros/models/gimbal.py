@@ -827,6 +827,11 @@ class Gimbal:
         return self._calibration
 
     @property
+    def g_sensitivity(self) -> float:
+        """The MEMS g-sensitivity drawn for this run, (rad/s)/(m/s²) of lateral load."""
+        return self._g_sensitivity
+
+    @property
     def bias_calibration(self) -> BiasCalibration | None:
         """The board's bias calibration at rest before launch (None: not calibrated)."""
         return self._bias_calibration
