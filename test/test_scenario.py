@@ -160,7 +160,9 @@ RESONANT = {
      if c in RESONANT else c for c in CASES],
 )
 def test_no_interval_end_beyond_4_sigma_over_20_seeds(case: str) -> None:
-    c = statistics(CASES[case]).summary['kalman_aided']['consistency']
+    # at a perfect start: the alignment's roll 1σ, common to every interval end, would widen
+    # each σ and hide a miss of the filter's own (900 °/s: 4.3σ, under 4 with leveling)
+    c = statistics((*PERFECT, *CASES[case])).summary['kalman_aided']['consistency']
     assert c['max_abs_z'] <= MAX_Z, c
 
 
@@ -170,7 +172,7 @@ def test_off_the_count_resonance_at_910_deg_s_no_interval_end_beyond_4_sigma() -
     # (its e(α) dithers the count: max 2.34σ)
     dithered = ('imu_simulator.spin_rate_dps=900.0', 'gimbal_simulator.encoder_error_arcmin=40.0')
     for sets in (('imu_simulator.spin_rate_dps=910.0',), dithered):
-        c = statistics(sets).summary['kalman_aided']['consistency']
+        c = statistics((*PERFECT, *sets)).summary['kalman_aided']['consistency']
         assert c['max_abs_z'] <= MAX_Z, (sets, c)
 
 

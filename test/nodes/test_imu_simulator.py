@@ -80,7 +80,8 @@ def test_counts_and_completion(flight: tuple[ImuSimulator, dict[str, list[Any]]]
         '/clock': outputs,
     }
     assert {t: len(m) for t, m in got.items()} == expected
-    assert dict(sim.published) == expected
+    # and once, at t0, the alignment on the launcher (the default's leveling)
+    assert dict(sim.published) == {**expected, '/diagnostics': 1}
     assert sim.finished
     assert sim.done.result() is True
     assert sim.sim_time == pytest.approx(DURATION_S, abs=1e-12)
