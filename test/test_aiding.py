@@ -74,7 +74,9 @@ def lane_figures(run: OfflineRun) -> dict[str, Any]:
 
 @pytest.fixture(scope='module')
 def default_flights() -> list[dict[str, Any]]:
-    return [lane_figures(flight(seed, [])) for seed in SEEDS]
+    # a perfect start: the GS floor alone (the figures below); from the launcher on the
+    # alignment adds its own terms (test/test_scenario.py, docs/results.md)
+    return [lane_figures(flight(seed, ['imu_simulator.alignment=perfect'])) for seed in SEEDS]
 
 
 def test_the_default_scenarios_position_error_at_60_s(

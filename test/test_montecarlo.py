@@ -142,6 +142,7 @@ def test_metrics_closed_form_perfect_imu() -> None:
         [
             *SHORT,
             'imu_simulator.imu_model=perfect',
+            'imu_simulator.alignment=perfect',  # the closed form starts from the truth
             'imu_simulator.gravity_model=constant',
             'sins_integrator.gravity_model=constant',
             'rollsf.lanes=[raw]',
