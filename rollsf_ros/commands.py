@@ -277,7 +277,7 @@ def write_params(config: RunConfig, out: Path | None) -> int:
     """`rollsf params`: the parameters file of every node of a run's graph.
 
     The file a separate-process start needs: each node under its full name, the lanes'
-    integrators with the initial state of the flight (the truth at t0), so that
+    integrators with the initial state of the flight (its alignment at t0), so that
     `ros2 run rollsf_ros <node> --ros-args -r __ns:=/<lane> --params-file FILE` starts each
     node as `rollsf run` would. The recorder's `output_dir` is left out: a recorder started
     from the file names a new `bags/<UTC time>` folder each time (or `-p output_dir:=DIR`).
