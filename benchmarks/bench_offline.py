@@ -7,6 +7,8 @@ so that load on the machine falls on both alike; each child warms up once (numba
 load, first-call caches) and then flies ``--flights`` flights. Prints each tree's median
 and best per-flight time, the real-time factor per core, and the ratio of the medians;
 checks that both trees give the same lanes (a digest of every lane's K, bias and roll).
+This tree flies with a perfect start (``imu_simulator.alignment=perfect``), the flight of a
+tree older than the pre-launch phase.
 
 A measurement, not a test: it prints PASS/FAIL against the target (≥ 2× the other tree)
 and exits 0 either way (2 when a tree cannot be set up or the digests differ).
@@ -54,6 +56,10 @@ for name, lane in run.lanes.items():
 print(json.dumps({"times": times, "digest": digest.hexdigest(),
                   "duration_s": float(run.vehicle.truth.t[-1])}))
 '''
+
+
+PERFECT_START = ('imu_simulator.alignment=perfect',)
+"""This tree's flight as the other tree flies it (one older than the pre-launch phase)."""
 
 
 def offline_flight_seconds(tree: Path, flights: int, sets: tuple[str, ...] = ()
@@ -105,13 +111,15 @@ def main() -> int:
         duration = 0.0
         for _ in range(args.rounds):
             for name, tree in trees.items():
-                got = offline_flight_seconds(tree, args.flights, sets)
+                # the same flights: a perfect start here, as every tree before issue 18
+                extra = PERFECT_START if name == 'this tree' else ()
+                got = offline_flight_seconds(tree, args.flights, (*sets, *extra))
                 times[name] += got['times']  # type: ignore[arg-type]
                 digests[name] = str(got['digest'])
                 duration = float(got['duration_s'])  # type: ignore[arg-type]
     print(f'simulate_offline, default configuration ({duration:g} s flight, lanes raw, paper, '
-          f'kalman_aided), {args.rounds} rounds × {args.flights} flights per tree, '
-          'alternating, one thread:')
+          f'kalman_aided; a perfect start), {args.rounds} rounds × {args.flights} flights per '
+          'tree, alternating, one thread:')
     medians = {}
     for name, t in times.items():
         medians[name] = statistics.median(t)

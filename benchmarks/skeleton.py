@@ -68,6 +68,9 @@ class SourceSkeleton(GraphNode):
         self._odom.child_frame_id = 'base_link'
         self._roll = Float64()
         self._clock_msg = ClockMsg()
+        # the pre-launch's alignment status, once at t0 (none for a perfect start)
+        self._pub_diag = (None if _param(self, 'alignment', 'leveling') == 'perfect' else
+                          self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT))
         self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _tick(self) -> None:
@@ -93,6 +96,9 @@ class SourceSkeleton(GraphNode):
                 self.published['/truth/odom'] += 1
                 self.published['/truth/roll'] += 1
                 self.published['/clock'] += 1
+            if k == 0 and self._pub_diag is not None:
+                self._pub_diag.publish(DiagnosticArray(header=self._truth.header))
+                self.published['/diagnostics'] += 1
             self.next_index += 1
             if self.next_index == self.count:
                 self.finished = True
@@ -123,9 +129,17 @@ class GimbalSkeleton(GraphNode):
         self._imu = Imu()
         self._imu.header.frame_id = 'gimbal_platform'
         self._float = Float64()
+        # the board's calibrations before launch, one status each at t0 (as the gimbal's)
+        self._statuses = sum(float(_param(self, name, 0.0)) > 0.0
+                             for name in ('ground_calibration_s', 'prelaunch_s'))
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
 
     def _on_truth(self, msg: Imu) -> None:
         self.received['/truth/imu'] += 1
+        for _ in range(self._statuses):
+            self._pub_diag.publish(DiagnosticArray(header=msg.header))
+            self.published['/diagnostics'] += 1
+        self._statuses = 0
         self._joint.header.stamp = msg.header.stamp
         self._pub_joint.publish(self._joint)
         self._imu.header.stamp = msg.header.stamp

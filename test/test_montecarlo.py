@@ -142,6 +142,7 @@ def test_metrics_closed_form_perfect_imu() -> None:
         [
             *SHORT,
             'imu_simulator.imu_model=perfect',
+            'imu_simulator.alignment=perfect',  # the closed form starts from the truth
             'imu_simulator.gravity_model=constant',
             'sins_integrator.gravity_model=constant',
             'rollsf.lanes=[raw]',
@@ -315,7 +316,9 @@ def test_roll_consistency_credits_what_a_step_limit_held_back() -> None:
     # each correction the lane takes now: the pooled z, which takes out the part held back
     # (the filter knows it), is the same; the lane's raw error over σ is not.
     def flight(step_deg: float) -> tuple[list[float], list[float]]:
+        # a perfect start: the alignment's roll 1σ (0.115°) would swamp the held-back part
         config = load_config(sets=['imu_simulator.duration_s=3.0', 'rollsf.lanes=[kalman_aided]',
+                                   'imu_simulator.alignment=perfect',
                                    f'sf_corrector.max_roll_step_deg={step_deg}'])
         run = simulate_offline(config)
         lane = run.lanes['kalman_aided']

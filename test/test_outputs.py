@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import math
 import os
 import subprocess
 import sys
@@ -204,9 +205,17 @@ def test_params_writes_the_graph_parameters_file(tmp_path: Path,
         assert doc[spec.fqn]['ros__parameters'] == want, spec.fqn
     lane = doc['/paper/sins_integrator']['ros__parameters']
     # the lane starts as the flight does, flying north at 300 m/s (ENU: body x along y),
-    # not at rest with its nose east (the integrator's own defaults)
-    assert lane['initial_velocity'] == pytest.approx([0.0, 300.0, 0.0], abs=1e-6)
+    # not at rest with its nose east (the integrator's own defaults); by default along the
+    # leveled axis, whose heading and pitch errors are a fraction of a degree
+    velocity = np.asarray(lane['initial_velocity'])
+    assert np.linalg.norm(velocity) == pytest.approx(300.0, abs=1e-6)
+    assert 0.0 < math.degrees(math.acos(velocity[1] / 300.0)) < 0.5
     assert lane['initial_attitude'] != pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-3)
+    perfect = tmp_path / 'perfect.yaml'
+    assert main(['params', '--set', 'imu_simulator.speed_mps=300.0', '--set',
+                 'imu_simulator.alignment=perfect', '--out', str(perfect)]) == 0
+    lane = yaml.safe_load(perfect.read_text())['/paper/sins_integrator']['ros__parameters']
+    assert lane['initial_velocity'] == pytest.approx([0.0, 300.0, 0.0], abs=1e-6)
     assert 'output_dir' not in doc['/recorder']['ros__parameters']
     assert main(['params', '--out', str(out)]) == 2
     _one_line(capsys, 'already exists')

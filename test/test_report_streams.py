@@ -274,7 +274,9 @@ def impaired(dst: Path, what: frozenset[str]) -> Path:
                 stamp = when
                 if not imu:
                     jitter = round(rng.normal(0.0, JITTER_NS)) if 'jitter' in what else 0
-                    stamp += late_ns + jitter
+                    # a board's clock reads no time before its epoch (the flight's t0 = 0):
+                    # a ROS stamp before 1970 is refused as a broken clock (bag/screen)
+                    stamp = max(stamp + late_ns + jitter, 0)
                 if topic == '/gimbal/joint_states':
                     m.position = np.array([math.remainder(float(m.position[0]), 2 * math.pi)])
                 m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)

@@ -26,13 +26,26 @@ that it is honest up to 2× and conservative below (NEES ≈ 1/4 at the datashee
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rollsf_ros import montecarlo as mc
-from rollsf_ros.params import load_config
+from rollsf_ros.models.imu import ImuModel
+from rollsf_ros.models.units import DEG, G0
+from rollsf_ros.params import ParameterError, load_config
+from rollsf_ros.scenario import (
+    aligned_initial_state,
+    alignment_values,
+    check_flight,
+    gimbal_prelaunch_parameters,
+    imu_config,
+    initial_state_parameters,
+    prelaunch_budget,
+)
 
+ROOT = Path(__file__).resolve().parents[1]
 SEEDS = tuple(range(1, 21))
 LANES = 'rollsf.lanes=[raw, kalman_aided]'
 
@@ -58,6 +71,10 @@ def sensors(scale: float) -> tuple[str, ...]:
 
 
 NO_MARGIN = ('sf_corrector.gimbal_bias_margin=1.0',)  # the GS bias at its datasheet figures
+PERFECT = ('imu_simulator.alignment=perfect',)
+"""A perfect start: the GS floor alone (uncalibrated platform gyro), where the margin's tests
+were measured; the alignment adds a roll error the gyro scales do not touch."""
+TWO_POSITION = ('imu_simulator.alignment=two_position',)
 
 
 @functools.cache
@@ -143,7 +160,9 @@ RESONANT = {
      if c in RESONANT else c for c in CASES],
 )
 def test_no_interval_end_beyond_4_sigma_over_20_seeds(case: str) -> None:
-    c = statistics(CASES[case]).summary['kalman_aided']['consistency']
+    # at a perfect start: the alignment's roll 1σ, common to every interval end, would widen
+    # each σ and hide a miss of the filter's own (900 °/s: 4.3σ, under 4 with leveling)
+    c = statistics((*PERFECT, *CASES[case])).summary['kalman_aided']['consistency']
     assert c['max_abs_z'] <= MAX_Z, c
 
 
@@ -153,7 +172,7 @@ def test_off_the_count_resonance_at_910_deg_s_no_interval_end_beyond_4_sigma() -
     # (its e(α) dithers the count: max 2.34σ)
     dithered = ('imu_simulator.spin_rate_dps=900.0', 'gimbal_simulator.encoder_error_arcmin=40.0')
     for sets in (('imu_simulator.spin_rate_dps=910.0',), dithered):
-        c = statistics(sets).summary['kalman_aided']['consistency']
+        c = statistics((*PERFECT, *sets)).summary['kalman_aided']['consistency']
         assert c['max_abs_z'] <= MAX_Z, (sets, c)
 
 
@@ -165,7 +184,7 @@ def assert_honest(result: mc.MonteCarloResult) -> None:
 
 
 def test_with_datasheet_sensors_the_filter_is_honest_and_conservative_by_its_gs_margin() -> None:
-    result = statistics(())
+    result = statistics(PERFECT)
     assert_honest(result)
     c = result.summary['kalman_aided']['consistency']
     # the GS floor's 1σ is 2× the drawn one's: NEES ≈ 1/2² (measured 0.28)
@@ -173,13 +192,13 @@ def test_with_datasheet_sensors_the_filter_is_honest_and_conservative_by_its_gs_
     assert c['flights_inflated'] == 0  # consistent: NIS never above its gate
     assert_no_divergence(result)
     # Without the margin the model itself is consistent: the margin is all the conservatism.
-    bare = statistics(NO_MARGIN).summary['kalman_aided']['consistency']
+    bare = statistics((*PERFECT, *NO_MARGIN)).summary['kalman_aided']['consistency']
     assert 0.37 <= bare['nees'] <= 1.63
     assert bare['coverage_pct'] >= 85.0
 
 
 def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() -> None:
-    result = statistics(sensors(0.5))
+    result = statistics((*PERFECT, *sensors(0.5)))
     c = result.summary['kalman_aided']['consistency']
     # the GS drift (the roll's floor) is a quarter of the assumed: NEES ≈ 0.25² (measured 0.066)
     assert c['nees'] <= 0.5
@@ -189,7 +208,7 @@ def test_sensors_half_as_bad_the_filter_is_conservative_and_meets_the_targets() 
 
 
 def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_honest() -> None:
-    result = statistics(sensors(2.0))
+    result = statistics((*PERFECT, *sensors(2.0)))
     assert_no_divergence(result)
     c = result.summary['kalman_aided']['consistency']
     # The roll error's floor is the GS drift, which only the truth sees: SINS − GS measures
@@ -199,7 +218,7 @@ def test_sensors_twice_as_bad_no_divergence_and_the_gs_margin_keeps_the_roll_hon
     assert c['flights_inflated'] == 0
     assert_honest(result)
     # Without the margin the filter's roll 1σ is 2× too small: NEES ≈ 2² (measured 4.18).
-    bare = statistics((*sensors(2.0), *NO_MARGIN))
+    bare = statistics((*PERFECT, *sensors(2.0), *NO_MARGIN))
     b = bare.summary['kalman_aided']['consistency']
     assert b['flights_inflated'] == 0
     assert 2.5 <= b['nees'] <= 6.5
@@ -214,10 +233,10 @@ def test_imu_gyro_twice_as_bad_keeps_the_roll_consistent() -> None:
     # the roll gyro's own bias wander and ARW are observable (through ε − g): the filter
     # tracks them, and the roll's 1σ, dominated by the GS floor, stays what it is with
     # datasheet sensors
-    result = statistics(('imu_simulator.gyro_noise_scale=2.0',))
+    result = statistics((*PERFECT, 'imu_simulator.gyro_noise_scale=2.0'))
     assert_honest(result)
     nees = result.summary['kalman_aided']['consistency']['nees']
-    datasheet = statistics(()).summary['kalman_aided']['consistency']['nees']
+    datasheet = statistics(PERFECT).summary['kalman_aided']['consistency']['nees']
     assert abs(nees - datasheet) <= 0.2 * datasheet
     assert_no_divergence(result)
 
@@ -235,7 +254,7 @@ def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates(
     # at most per interval; the rest in the next), R stays inflated, and the roll's 1σ
     # stays honest. The first 0.1 s does not pin the SF error with that noise (1σ ≈
     # 180 ppm > max_sf_sigma_ppm): each flight's first interval is 'uncertain', K held.
-    result = statistics((*JITTER, *margin))
+    result = statistics((*PERFECT, *JITTER, *margin))
     c = result.summary['kalman_aided']['consistency']
     assert c['flights_inflated'] == len(SEEDS)
     assert c['max_inflation'] > 100.0
@@ -244,3 +263,105 @@ def test_an_unmodelled_stamp_jitter_is_seen_by_the_nis_and_the_filter_inflates(
         assert c['nees'] >= 0.37
     assert_no_divergence(result, uncertain_first=1)
     assert_targets(result)
+
+
+# ---------------------------------------------------------------------------------------
+# From the launcher on (issue 18): the default alignment (leveling, the platform gyro's bias
+# calibrated at rest) and the two-position one; figures over seeds 1..100 in docs/results.md.
+
+
+def p95(values: np.ndarray) -> float:
+    return float(np.percentile(np.abs(values), 95))
+
+
+def test_from_the_launcher_the_aided_roll_at_60_s_meets_its_targets() -> None:
+    """Median ≤ 0.15°, p95 ≤ 0.35° with leveling's 0.115° and the calibrated GS floor."""
+    roll = np.abs(lane_values(statistics(()), 'kalman_aided', 'roll_error_deg'))
+    assert float(np.median(roll)) <= 0.15, roll
+    assert p95(roll) <= 0.35, roll
+    # the alignment is on: a perfect start's roll is another set of values
+    perfect = np.abs(lane_values(statistics(PERFECT), 'kalman_aided', 'roll_error_deg'))
+    assert not np.allclose(roll, perfect)
+
+
+def test_with_a_two_position_alignment_roll_and_cross_track_meet_their_targets() -> None:
+    result = statistics(TWO_POSITION)
+    assert p95(lane_values(result, 'kalman_aided', 'roll_error_deg')) <= 0.25
+    assert p95(lane_values(result, 'kalman_aided', 'lateral_error_m')) <= 45.0
+
+
+@pytest.mark.parametrize('sets', [(), TWO_POSITION], ids=['leveling', 'two_position'])
+def test_with_alignment_errors_the_filter_stays_honest(sets: tuple[str, ...]) -> None:
+    """The filter carries the alignment's roll 1σ (P0 on ε and g, seen by no measurement)."""
+    result = statistics(sets)
+    assert_honest(result)
+    assert_no_divergence(result)
+    assert_targets(result)
+
+
+def test_the_cross_track_at_60_s_is_on_its_budget() -> None:
+    """rms over seeds 1..20 within ±30 % of the budget's 1σ (its p95 over 1..100: docs)."""
+    config = load_config(sets=[LANES])
+    budget = prelaunch_budget(config.nodes['imu_simulator'], config.nodes['gimbal_simulator'],
+                              (60.0,))
+    sigma = budget.row('cross_track').sigma[0]
+    lateral = lane_values(statistics(()), 'kalman_aided', 'lateral_error_m')
+    rms = float(np.sqrt(np.mean(lateral**2)))
+    assert 0.7 * sigma <= rms <= 1.3 * sigma, (rms, sigma)
+
+
+def test_a_perfect_start_is_the_truth_and_tells_the_lanes_nothing() -> None:
+    imu = load_config(sets=PERFECT).nodes['imu_simulator']
+    assert aligned_initial_state(imu) == initial_state_parameters(imu)
+    assert gimbal_prelaunch_parameters(imu) == {}
+    assert alignment_values(imu) == {}
+
+
+def test_leveling_takes_the_units_own_accelerometer_biases() -> None:
+    """Roll ≈ b_y/g + M_yz of the IMU's draw for the seed (no draw of its own), 5 seeds."""
+    imu = dict(load_config().nodes['imu_simulator'])
+    for seed in range(1, 6):
+        imu['seed'] = seed
+        drawn = ImuModel(imu_config(imu), np.random.default_rng(seed)).accel_drawn
+        b_y = drawn.turn_on_bias[1] + drawn.initial_gm_bias[1]
+        coupled = drawn.misalignment[1, 2]  # the true z (1 g) read on y
+        roll = alignment_values(imu)['roll_error_deg'] * DEG
+        assert roll == pytest.approx(b_y / G0 + coupled, rel=0.002), seed
+
+
+def test_the_launchers_azimuth_error_has_its_stated_sigma() -> None:
+    imu = dict(load_config().nodes['imu_simulator'])
+    heading = []
+    for seed in range(200):
+        imu['seed'] = seed
+        heading.append(alignment_values(imu)['heading_error_deg'])
+    assert float(np.std(heading)) == pytest.approx(imu['launcher_azimuth_sigma_deg'], rel=0.15)
+
+
+@pytest.mark.parametrize(('sets', 'match'), [
+    (('imu_simulator.prelaunch_s=5.0',), 'too short'),
+    (('gimbal_simulator.bias_calibration_sigma_dph=2.0',), 'below what any pre-launch'),
+])
+def test_a_pre_launch_too_short_for_the_calibrations_sigma_is_one_line(
+        sets: tuple[str, ...], match: str) -> None:
+    with pytest.raises(ParameterError, match=match) as err:
+        check_flight(load_config(sets=sets))
+    assert '\n' not in str(err.value)
+    check_flight(load_config(sets=('imu_simulator.prelaunch_s=20.0',)))
+
+
+HIGH_G = ROOT / 'config' / 'high_g.yaml'
+
+
+def test_high_g_with_friction_2_3_and_g_sensitivity_keeps_the_roll_within_1_deg() -> None:
+    """config/high_g.yaml from its launcher (leveling at 50° elevation), friction ×2.3, the
+    gyros' g-sensitivity on: p95 of the largest roll error after the first correction ≤ 1°,
+    and the filter honest."""
+    config = load_config(HIGH_G, sets=['gimbal_simulator.friction_scale=2.3', LANES])
+    assert config.get('gimbal_simulator', 'g_sensitivity_dph_per_g') > 0.0
+    assert config.get('imu_simulator', 'gyro_g_sensitivity_dph_per_g') > 0.0
+    result = mc.run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed',
+                               workers=2)
+    roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert p95(roll) <= 1.0, roll
+    assert_honest(result)
