@@ -23,7 +23,8 @@ The host clock set back during the recording (receive times that step back, in s
 by more than :data:`STEP_BACK_S` and stay back) splits the pairs into segments, each
 estimated on its own; the rate is their inverse-variance mean, the offset the first
 measured segment's. Too few pairs (:data:`MIN_PAIRS`, :data:`MIN_SPAN_S`) give no estimate
-and a reason; so does a bag whose log times are its stamps (:data:`SAME_CLOCK`).
+and a reason; so does a bag whose log times are its stamps (:data:`SAME_CLOCK`) or are
+shared by most messages (:data:`MAX_SHARED`: logged in batches).
 """
 
 from __future__ import annotations
@@ -38,11 +39,13 @@ from numpy.typing import ArrayLike, NDArray
 from rollsf_ros.estimation.timebase import TUKEY_C, fit_line
 
 __all__ = [
+    'BATCHED',
     'MAX_BINS',
     'MIN_PAIRS',
     'MIN_SPAN_S',
     'SAME_CLOCK',
     'STEP_BACK_S',
+    'VARIES_SIGMAS',
     'ClockFit',
     'StreamClock',
     'measure_clock',
@@ -74,8 +77,19 @@ STEP_WINDOW = 25
 """Pairs either side of a backward step whose median d must confirm it."""
 REFINES = 3
 """Fits through the spans' minima (the first about d itself, then about the fitted line)."""
+VARIES_SIGMAS = 4.0
+"""The halves' rates differ by more than this many σ (of the difference): the clock's rate
+is not constant over the record, and its rate is the record's mean."""
 SAME_CLOCK = 'log time equals header stamp: no independent receive clock'
 """The reason given when every message's receive time is its stamp."""
+BATCHED = ('most messages share their log time with another (logged in batches, as at a '
+           'simulated clock\'s ticks): no receive time per message')
+"""The reason given when more than :data:`MAX_SHARED` of the messages share a log time."""
+MAX_SHARED = 0.5
+"""A stream more than this fraction of whose messages share their receive time with
+another was logged in batches (e.g. at a simulated clock's ticks, which a simulated
+recorder's log time is): its receive times are no message's arrival, and the envelope
+would be the batches' staircase."""
 
 
 @dataclass(frozen=True)
@@ -119,12 +133,25 @@ class StreamClock:
         steps_back_s: Size of each backward step of the receive times that split the
             segments, s (positive).
         reason: Why there is no estimate, or why a segment has none ('' when all have one).
+        halves: The first measured segment's two halves (in stamp order) fitted on their
+            own, when each has enough pairs: a rate that is not constant (a crystal
+            warming) differs between them by more than their σ say.
     """
 
     fit: ClockFit | None
     segments: tuple[ClockFit | None, ...] = ()
     steps_back_s: tuple[float, ...] = ()
     reason: str = ''
+    halves: tuple[ClockFit, ClockFit] | None = None
+
+    @property
+    def rate_varies(self) -> bool:
+        """The halves' rates differ by more than :data:`VARIES_SIGMAS` of their σ."""
+        if self.halves is None:
+            return False
+        a, b = self.halves
+        sigma = math.hypot(a.rate_sigma_ppm, b.rate_sigma_ppm)
+        return abs(b.rate_ppm - a.rate_ppm) > VARIES_SIGMAS * sigma
 
 
 def _too_few(pairs: int, span_ns: int) -> str:
@@ -186,9 +213,10 @@ def _segment(stamp: IntArray, receive: IntArray, at_ns: int) -> ClockFit:
 def _slope_sigma(x: FloatArray, r: FloatArray, scale: float) -> float:
     """1σ of a Tukey-biweight line's slope from its residuals (Huber's sandwich).
 
-    var = m/(m − 2) · Σ ψ(r)²·dx² / (Σ ψ'(r)·dx²)², ψ(r) = r·(1 − u²)² for
-    u = r/scale inside (−1, 1), else 0; m the points inside. It takes the residuals as
-    they come (the spans' minima are one-sided, their spread unknown beforehand).
+    var = Σ (ψ(r)/(1 − h))²·dx² / (Σ ψ'(r)·dx²)², ψ(r) = r·(1 − u²)² for u = r/scale
+    inside (−1, 1), else 0, h = 1/m + dx²/Σdx² the leverage among the m points inside
+    (HC3's small-sample correction). It takes the residuals as they come (the spans' minima
+    are one-sided, their spread unknown beforehand).
 
     Args:
         x: Abscissae of the points.
@@ -209,7 +237,21 @@ def _slope_sigma(x: FloatArray, r: FloatArray, scale: float) -> float:
     den = float(np.sum(dpsi * dx * dx))
     if den <= 0.0 or m < 3:
         return math.inf
-    return math.sqrt(m / (m - 2) * float(np.sum(psi * psi * dx * dx))) / den
+    sxx = float(np.sum(np.where(inside, dx * dx, 0.0)))
+    h = np.where(inside, 1.0 / m + dx * dx / sxx, 0.0)
+    psi = psi / (1.0 - h)
+    return math.sqrt(float(np.sum(psi * psi * dx * dx))) / den
+
+
+def _halves(stamp: IntArray, receive: IntArray) -> tuple[ClockFit, ClockFit] | None:
+    """A segment's two halves by stamp, each fitted (None when one is too short)."""
+    middle = int(np.searchsorted(stamp, stamp[0] + (stamp[-1] - stamp[0]) // 2))
+    parts = ((stamp[:middle], receive[:middle]), (stamp[middle:], receive[middle:]))
+    if any(_too_few(int(s.size), int(r.max() - r.min()) if s.size else 0) or s[-1] == s[0]
+           for s, r in parts):
+        return None
+    first, second = (_segment(s, r, int(r[0])) for s, r in parts)
+    return first, second
 
 
 def _steps_back(stamp: IntArray, receive: IntArray) -> list[tuple[int, float]]:
@@ -251,6 +293,9 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
         raise ValueError(msg)
     if stamp.size and np.array_equal(stamp, receive):
         return StreamClock(None, reason=SAME_CLOCK)
+    shared = int(np.count_nonzero(np.diff(np.sort(receive)) == 0))
+    if shared > MAX_SHARED * receive.size:
+        return StreamClock(None, reason=BATCHED)
     order = np.argsort(stamp, kind='stable')
     stamp, receive = stamp[order], receive[order]
     if stamp.size < 2:
@@ -258,6 +303,7 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
     steps = _steps_back(stamp, receive)
     bounds = [0, *(i for i, _ in steps), stamp.size]
     segments: list[ClockFit | None] = []
+    halves: tuple[ClockFit, ClockFit] | None = None
     reasons: list[tuple[int, str]] = []
     for k, (a, b) in enumerate(itertools.pairwise(bounds)):
         s, r = stamp[a:b], receive[a:b]
@@ -268,11 +314,13 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
             continue
         at = int(r[0]) if k or at_ns is None else int(at_ns)
         segments.append(_segment(s, r, at))
+        if halves is None:
+            halves = _halves(s, r)
     fits = [f for f in segments if f is not None]
     said = [f'segment {k + 1}: {why}' if len(segments) > 1 else why for k, why in reasons]
     reason = '; '.join(said)
     if not fits:
-        return StreamClock(None, tuple(segments), tuple(s for _, s in steps), reason)
+        return StreamClock(None, tuple(segments), tuple(s for _, s in steps), reason, halves)
     if len(fits) == 1:
         fit = fits[0]
     else:
@@ -288,4 +336,4 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
         fit = ClockFit(rate, sigma, first.offset_s, first.at_ns, first.start_ns,
                        max(f.end_ns for f in fits), sum(f.pairs for f in fits),
                        sum(f.spans for f in fits), sum(f.rejected for f in fits))
-    return StreamClock(fit, tuple(segments), tuple(s for _, s in steps), reason)
+    return StreamClock(fit, tuple(segments), tuple(s for _, s in steps), reason, halves)

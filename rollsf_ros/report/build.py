@@ -40,7 +40,12 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
-from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
+from rollsf_ros.report.streams import (
+    EARLY_PERIODS,
+    flight_window,
+    stream_clocks,
+    stream_timing,
+)
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, usable_stamps
 
 if TYPE_CHECKING:
@@ -79,6 +84,7 @@ def build_report(
     """
     data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
+    clocks = stream_clocks(data)  # on every message as recorded, before any is dropped
     data, unordered = usable_stamps(data, bag)
     _mount_imu(data, imu_mounting_rpy_deg)
     lanes = _lanes(data)
@@ -103,6 +109,8 @@ def build_report(
     streams = stream_timing(data, t0, flight)
     for topic, dropped in unordered.items():
         streams[topic]['stamps_dropped'] = dropped
+    for topic, clock in clocks.items():
+        streams[topic].update(clock)
     true_sf, sf_span = _true_sf_error(data)
     spin = _mean_spin(data, duration)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None

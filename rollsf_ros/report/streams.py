@@ -12,6 +12,9 @@ in steps of two periods or more) only where the stream is regular
 loss count. A stream that starts or ends more than ``EARLY_PERIODS`` of its own periods
 inside the flight is incomplete: the report says so, and leaves out the figures that would
 be judged at its last sample.
+
+Each stamped stream's clock is measured against the bag's log time, the recorder's receive
+clock (:func:`stream_clocks`, :func:`~rollsf_ros.estimation.clock.measure_clock`).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.estimation.clock import measure_clock
 from rollsf_ros.estimation.timebase import fit_period, increasing
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
@@ -30,6 +34,8 @@ if TYPE_CHECKING:
 
     from rollsf_ros.bag import TopicData
 
+GIMBAL_STREAMS = ('/gimbal/joint_states', '/gimbal/imu')
+"""The gimbal board's stamped streams, whose clock is also given against the IMU's."""
 EARLY_PERIODS = 2.0
 """A stream ending (starting) more than this many of its own periods before the flight's
 end (after its start, beyond its first period) is incomplete."""
@@ -188,3 +194,69 @@ def _coverage(
         'span': [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0],
         'missing_samples': missing,
     }
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def stream_clocks(data: dict[str, TopicData]) -> dict[str, dict[str, Any]]:
+    """Each stamped stream's clock against the bag's log time (the host's receive clock).
+
+    Measured on every message as recorded (repeated and backward stamps too: the pairs are
+    taken in stamp order, so a host clock set back during the recording is seen as such).
+    The offsets are given at the bag's first log time (of the stamped streams), so the
+    streams' offsets compare. The gimbal's streams also get their rate against the IMU's,
+    the difference of the two rates (σ of the two in quadrature).
+
+    Args:
+        data: The bag's topics.
+
+    Returns:
+        Per stamped topic: ``clock_rate_ppm`` (the stamps' clock fast against the log
+        time, ppm), ``clock_rate_sigma_ppm`` (1σ), ``clock_offset_s`` (receive − stamp on
+        the lower envelope: the least latency less the board's offset), each None when not
+        measurable; ``clock_note`` (why not, or why a segment is not) and
+        ``clock_steps_back_s`` (the log time stepped back by so much) where there is one;
+        ``clock_rate_halves_ppm`` and ``clock_rate_halves_sigma_ppm`` (the first and
+        second half of the record fitted on their own) and ``clock_rate_varies`` (they
+        differ by more than ``VARIES_SIGMAS`` σ) where both halves are long enough;
+        for :data:`GIMBAL_STREAMS`, ``clock_rate_vs_imu_ppm`` and
+        ``clock_rate_vs_imu_sigma_ppm`` (None unless both are measured).
+    """
+    topics = stamped_topics(data)
+    firsts = [int(data[t].log_time_ns.min()) for t in topics if len(data[t])]
+    at = min(firsts) if firsts else None
+    out: dict[str, dict[str, Any]] = {}
+    for topic in topics:
+        td = data[topic]
+        clock = measure_clock(td['stamp_ns'], td.log_time_ns, at_ns=at)
+        fit = clock.fit
+        entry: dict[str, Any] = {
+            'clock_rate_ppm': None if fit is None else fit.rate_ppm,
+            'clock_rate_sigma_ppm': None if fit is None else _finite(fit.rate_sigma_ppm),
+            'clock_offset_s': None if fit is None else fit.offset_s,
+        }
+        if clock.reason:
+            entry['clock_note'] = clock.reason
+        if clock.steps_back_s:
+            entry['clock_steps_back_s'] = list(clock.steps_back_s)
+        if clock.halves is not None:
+            entry['clock_rate_halves_ppm'] = [h.rate_ppm for h in clock.halves]
+            entry['clock_rate_halves_sigma_ppm'] = [_finite(h.rate_sigma_ppm)
+                                                    for h in clock.halves]
+            entry['clock_rate_varies'] = clock.rate_varies
+        out[topic] = entry
+    imu = out.get('/imu/data', {})
+    for topic in GIMBAL_STREAMS:
+        if topic not in out:
+            continue
+        entry = out[topic]
+        both = [imu.get(k) is not None and entry[k] is not None
+                for k in ('clock_rate_ppm', 'clock_rate_sigma_ppm')]
+        entry['clock_rate_vs_imu_ppm'] = (
+            entry['clock_rate_ppm'] - imu['clock_rate_ppm'] if all(both) else None)
+        entry['clock_rate_vs_imu_sigma_ppm'] = (
+            math.hypot(entry['clock_rate_sigma_ppm'], imu['clock_rate_sigma_ppm'])
+            if all(both) else None)
+    return out

@@ -348,6 +348,7 @@ def _sensor_lines(report: Report) -> list[str]:
                        "offset: of the stamps on /imu/data's grid):")
         lines += ['  ' + line for line in _grid(_stream_rows(report))]
         lines += _stamp_lines(report)
+        lines += _clock_lines(report)
     sat = report.saturation
     if sat:
         lines += _wrap(
@@ -411,6 +412,50 @@ def _stamp_lines(report: Report) -> list[str]:
                 f'stamps out of order on {topic}: {dropped["repeated"]} repeated '
                 f'({dropped["merged"]} of them identical repeats, merged), '
                 f'{dropped["backwards"]} backwards: those samples dropped, the rest used')
+    return lines
+
+
+def _clock_lines(report: Report) -> list[str]:
+    """Each stream's clock against the log time, or (once per reason) why not."""
+    measured = {t: s for t, s in report.streams.items() if s.get('clock_rate_ppm') is not None}
+    lines: list[str] = []
+    if measured:
+        lines += _wrap('clocks against the log time (the recorder\'s receive clock; rate ± 1σ, '
+                       'offset = receive − stamp on the lower envelope at the first log time):')
+        rows = [['stream', 'rate ppm', 'offset ms']]
+        for topic, s in measured.items():
+            sigma = s.get('clock_rate_sigma_ppm')
+            rows.append([topic,
+                         f'{_fixed(s["clock_rate_ppm"], 3)} ± '
+                         + (_fixed(sigma, 3) if sigma is not None else '—'),
+                         _fixed(s['clock_offset_s'] * 1e3, 4)])
+        lines += ['  ' + line for line in _grid(rows)]
+    for topic, s in report.streams.items():
+        vs = s.get('clock_rate_vs_imu_ppm')
+        if vs is not None:
+            lines.append(f'gimbal clock against the IMU\'s ({topic}): {_fixed(vs, 3)} ± '
+                         f'{_fixed(s["clock_rate_vs_imu_sigma_ppm"], 3)} ppm')
+        if s.get('clock_rate_varies'):
+            (a, b), (sa, sb) = s['clock_rate_halves_ppm'], s['clock_rate_halves_sigma_ppm']
+            lines += _wrap(f'clock rate of {topic} not constant: {_fixed(a, 3)} ± {_fixed(sa, 3)} '
+                           f'ppm over the first half, {_fixed(b, 3)} ± {_fixed(sb, 3)} over the '
+                           'second (a crystal warming?): the rate above is the mean')
+        steps = s.get('clock_steps_back_s')
+        if steps:
+            lines += _wrap(f'log time steps back on {topic} (the host clock set during the '
+                           f'recording): by {", ".join(f"{v:.3f}" for v in steps)} s; the clock '
+                           'is estimated on each side')
+    unmeasured: dict[str, list[str]] = {}
+    for topic, s in report.streams.items():
+        note = s.get('clock_note')
+        if note:
+            unmeasured.setdefault(note, []).append(topic)
+    for note, topics in unmeasured.items():
+        every = len(topics) == len(report.streams) and len(topics) > 1
+        where = 'any stream' if every else ', '.join(topics)
+        lines += _wrap(f'clock rate not measurable on {where}: {note}'
+                       if all(report.streams[t].get('clock_rate_ppm') is None for t in topics)
+                       else f'clock of {where}: {note}')
     return lines
 
 

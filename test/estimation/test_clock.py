@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.estimation.clock import (
+    BATCHED,
     MIN_PAIRS,
     SAME_CLOCK,
     STEP_BACK_S,
@@ -25,7 +26,7 @@ def _stream(seed: int, *, duration_s: float | None = None, rate_hz: float | None
     The board's clock runs r ∈ ±50 ppm against the host's, its stamps jitter (Gaussian, σ
     none, up to 50 µs, or up to 600 µs as a host-stamping driver's); each message arrives
     after a fixed 0.1–3 ms plus an exponential part (mean 50 µs–1 ms), 0–3 stalls of 5–50
-    ms hold every message sent in them, delivered in order (FIFO). Unset arguments are
+    ms hold every message sent in them, delivered in order (FIFO, 5 µs apart). Unset arguments are
     drawn from the seed.
     """
     rng = np.random.default_rng(seed)
@@ -43,17 +44,21 @@ def _stream(seed: int, *, duration_s: float | None = None, rate_hz: float | None
         start, held = rng.uniform(t[0], t[-1]), rng.uniform(5e-3, 50e-3)
         inside = (t >= start) & (t < start + held)
         receive[inside] = np.maximum(receive[inside], start + held + fixed)
-    receive = np.maximum.accumulate(receive)  # delivered in order
+    # delivered in order, one message every 5 µs at most (the link's time per message)
+    step = 5e-6 * np.arange(n)
+    receive = np.maximum.accumulate(receive - step) + step
     return (np.rint(stamp * 1e9).astype(np.int64),
             np.rint((receive + EPOCH_S) * 1e9).astype(np.int64), r * 1e6, fixed)
 
 
 def test_rate_sigma_is_honest_over_many_streams() -> None:
-    z, errors = [], []
+    z, errors, varies = [], [], 0
     for seed in range(1, 401):
         stamp, receive, rate, _ = _stream(seed)
-        fit = measure_clock(stamp, receive).fit
+        clock = measure_clock(stamp, receive)
+        fit = clock.fit
         assert fit is not None
+        varies += clock.rate_varies
         assert fit.rate_sigma_ppm > 0.0
         errors.append(fit.rate_ppm - rate)
         z.append((fit.rate_ppm - rate) / fit.rate_sigma_ppm)
@@ -63,6 +68,26 @@ def test_rate_sigma_is_honest_over_many_streams() -> None:
     assert np.mean(za <= 3.0) >= 0.99
     assert 0.8 < float(np.std(z)) < 1.2
     assert abs(float(np.mean(z))) < 0.2
+    assert varies <= 1  # a constant rate: its halves agree (4σ) but for a rare draw
+
+
+def test_a_rate_that_changes_over_the_record_is_said() -> None:
+    """A crystal warming up: 60 ppm at the start, 15 ppm at the end of 400 s, at 30 Hz."""
+    rng = np.random.default_rng(11)
+    t = np.arange(12000) / 30.0
+    rate = 60e-6 - 45e-6 * t / t[-1]
+    stamp = EPOCH_S + t + np.cumsum(rate) / 30.0
+    receive = EPOCH_S + t + 20e-3 + rng.exponential(1e-3, t.size)
+    clock = measure_clock(np.rint(stamp * 1e9).astype(np.int64),
+                          np.rint(receive * 1e9).astype(np.int64))
+    assert clock.fit is not None
+    assert clock.halves is not None
+    assert clock.rate_varies
+    first, second = clock.halves
+    # each half's mean rate: 48.75 and 26.25 ppm
+    assert first.rate_ppm == pytest.approx(48.75, abs=1.0)
+    assert second.rate_ppm == pytest.approx(26.25, abs=1.0)
+    assert clock.fit.rate_ppm == pytest.approx(37.5, abs=2.0)
 
 
 def test_sixty_seconds_at_500_hz_within_one_ppm_at_p95() -> None:
@@ -104,6 +129,18 @@ def test_log_time_equal_to_the_stamps_is_no_receive_clock() -> None:
     clock = measure_clock(stamp, stamp)
     assert clock.fit is None
     assert clock.reason == SAME_CLOCK
+
+
+def test_receive_times_logged_in_batches_are_no_receive_clock() -> None:
+    """A simulated recorder logs at the sim clock's 100 ms ticks: 100 messages a log time."""
+    stamp = np.arange(1, 10001, dtype=np.int64) * 1_000_000
+    ticks = (stamp - 1) // 100_000_000 * 100_000_000  # the tick before each stamp
+    clock = measure_clock(stamp, ticks)
+    assert clock.fit is None
+    assert clock.reason == BATCHED
+    # a receive clock resolved to 1 µs at 1 kHz shares none
+    fine = measure_clock(stamp, stamp + 250_000 + (np.arange(stamp.size) * 7919) % 1000)
+    assert fine.fit is not None
 
 
 def test_too_few_pairs_or_too_short_a_span_gives_no_rate() -> None:
