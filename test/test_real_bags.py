@@ -21,6 +21,7 @@ from rosbags.typesys import Stores, get_typestore
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, read_bag, read_raw
 from rollsf_ros.cli import main
+from rollsf_ros.estimation.clock import measure_clock
 from rollsf_ros.models.rotation import mounting_dcm
 
 REMAP = {'test1.bag': [], 'test3.bag': ['--remap', '/ardrone/imu:=/imu/data']}
@@ -92,6 +93,51 @@ def _reference_attitude(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+HOST_STAMPED = {'test1.bag': ['/husky_velocity_controller/odom'],
+                'test3.bag': ['/imu/data', '/ardrone/odometry/raw']}
+"""Streams their drivers stamp on the host (ros::Time::now at receipt): rate 0 against it."""
+
+
+@pytest.mark.parametrize('name', sorted(REMAP))
+def test_clocks_against_the_log_time(name: str, real_bags: Path, tmp_path: Path) -> None:
+    """Each stream's clock against rosbag record's receive time (issue 17, the bag alone)."""
+    bag = real_bags / name
+    assert main(['report', str(bag), *REMAP[name], '--out', str(tmp_path)]) == 0
+    streams = json.loads((tmp_path / 'report.json').read_text(encoding='utf-8'))['streams']
+    for topic in HOST_STAMPED[name]:
+        s = streams[topic]
+        print(f'{name} {topic}: {s["clock_rate_ppm"]:.3f} ± {s["clock_rate_sigma_ppm"]:.3f} '
+              f'ppm, offset {s["clock_offset_s"] * 1e3:.4f} ms')
+        assert abs(s['clock_rate_ppm']) <= 3.0 * s['clock_rate_sigma_ppm']
+        assert 0.0 <= s['clock_offset_s'] < 5e-3  # the driver's least latency to the recorder
+    # the IMU's figures are the estimator's on the pairs rosbags itself reads
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == IMU_TOPIC[name]]
+        pairs = []
+        for conn, log_ns, raw in reader.messages(conns):
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            pairs.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, log_ns))
+    stamp, log = np.array(pairs, dtype=np.int64).T
+    clock = measure_clock(stamp, log)
+    imu = streams['/imu/data']
+    assert clock.fit is not None
+    assert imu['clock_rate_ppm'] == clock.fit.rate_ppm
+    assert imu['clock_rate_sigma_ppm'] == clock.fit.rate_sigma_ppm
+    assert imu['clock_rate_varies'] == clock.rate_varies
+    print(f'{name} /imu/data: {imu["clock_rate_ppm"]:.3f} ± {imu["clock_rate_sigma_ppm"]:.3f} '
+          f'ppm (halves {imu["clock_rate_halves_ppm"]}), offset '
+          f'{imu["clock_offset_s"] * 1e3:.4f} ms')
+    if name == 'test1.bag':
+        # stamps without jitter (98 % of the steps 33.3203125 ms to the ns): the IMU's count
+        # times a period, not host stamps; against the host it runs fast and slows over the
+        # flight (a crystal warming)
+        steps = np.diff(stamp)
+        assert np.mean(np.abs(steps - np.median(steps)) <= 1) > 0.98
+        assert imu['clock_rate_ppm'] > 5.0 * imu['clock_rate_sigma_ppm']
+        assert imu['clock_rate_varies']
+        assert imu['clock_offset_s'] > 0.0
 
 
 def test_sqlite3_replay(real_bags: Path, tmp_path: Path) -> None:

@@ -198,7 +198,7 @@ def _segment(stamp: IntArray, receive: IntArray, at_ns: int) -> ClockFit:
     sigma = _slope_sigma(xl, r, TUKEY_C * fit.sigma)
     offset_ns = d0 + fit.intercept + fit.slope * (float(at_ns - receive[0]) - fit.x0)
     return ClockFit(
-        rate_ppm=-fit.slope * 1e6,
+        rate_ppm=0.0 - fit.slope * 1e6,  # never -0
         rate_sigma_ppm=sigma * 1e6,
         offset_s=offset_ns * 1e-9,
         at_ns=int(at_ns),
