@@ -130,7 +130,7 @@ def test_clocks_against_the_log_time(name: str, real_bags: Path, tmp_path: Path)
           f'ppm (halves {imu["clock_rate_halves_ppm"]}), offset '
           f'{imu["clock_offset_s"] * 1e3:.4f} ms')
     if name == 'test1.bag':
-        # stamps without jitter (98 % of the steps 33.3203125 ms to the ns): the IMU's count
+        # stamps without jitter (99 % of the steps 33.3203125 ms to the ns): the IMU's count
         # times a period, not host stamps; against the host it runs fast and slows over the
         # flight (a crystal warming)
         steps = np.diff(stamp)
