@@ -110,7 +110,8 @@ def build_report(
     for topic, dropped in unordered.items():
         streams[topic]['stamps_dropped'] = dropped
     for topic, clock in clocks.items():
-        streams[topic].update(clock)
+        if topic in streams:
+            streams[topic].update(clock)
     true_sf, sf_span = _true_sf_error(data)
     spin = _mean_spin(data, duration)
     roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
