@@ -41,7 +41,12 @@ from rollsf_ros.report.model import (
     Report,
 )
 from rollsf_ros.report.samples import skipped_messages
-from rollsf_ros.report.streams import EARLY_PERIODS, flight_window, stream_timing
+from rollsf_ros.report.streams import (
+    EARLY_PERIODS,
+    flight_window,
+    stream_clocks,
+    stream_timing,
+)
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, usable_stamps
 
 if TYPE_CHECKING:
@@ -82,6 +87,7 @@ def build_report(
     recorded = {t: len(td) for t, td in data.items()}
     data, skipped = skipped_messages(data)
     check_types({t: td.msgtype for t, td in data.items()}, bag)
+    clocks = stream_clocks(data)  # on every message as recorded, before any is dropped
     data, unordered = usable_stamps(data, bag)
     _mount_imu(data, imu_mounting_rpy_deg)
     lanes = _lanes(data)
@@ -106,6 +112,9 @@ def build_report(
     streams = stream_timing(data, t0, flight)
     for topic, dropped in unordered.items():
         streams[topic]['stamps_dropped'] = dropped
+    for topic, clock in clocks.items():
+        if topic in streams:
+            streams[topic].update(clock)
     windows = FlightWindows.of(data)
     true_sf, sf_span = _true_sf_error(windows.rate_error)
     spin = _mean_spin(data, duration)
