@@ -33,7 +33,6 @@ from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
-from rollsf_ros.runner import ForeignGraphError, progress_bar, spin_graph
 from rollsf_ros.scenario import check_flight, period_warning
 
 if TYPE_CHECKING:
@@ -192,6 +191,9 @@ def _spin_record_report(
     Raises:
         CommandError: A node rejected its parameters, or the bag could not be created.
     """
+    # rclpy only here: `rollsf report`, `params` and `montecarlo` run without a ROS graph
+    from rollsf_ros.runner import ForeignGraphError, progress_bar, spin_graph
+
     try:
         run = spin_graph(specs, progress=progress_bar() if progress else None,
                          discoverable=discoverable)

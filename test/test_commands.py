@@ -56,6 +56,12 @@ def test_a_bag_path_the_os_refuses_is_one_line(tmp_path: Path, command: str) -> 
                    'readable BAG'
 
 
+def _default_sigint() -> None:
+    """Ctrl-C's default in the child: a shell that started these tests in the background
+    has SIGINT ignored, and Python then installs no KeyboardInterrupt for it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _report_until(out: Path, marker: str) -> subprocess.Popen[str]:
     """Start `rollsf report` of the shipped flight into `out`; return once stdout shows
     `marker` ('' : at once)."""
@@ -63,7 +69,7 @@ def _report_until(out: Path, marker: str) -> subprocess.Popen[str]:
     proc = subprocess.Popen(
         [sys.executable, '-m', 'rollsf_ros.cli', 'report', str(out.parent / 'bag'), '--out',
          str(out)], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
+        text=True, preexec_fn=_default_sigint)
     if marker:
         assert proc.stdout is not None
         deadline = time.monotonic() + 120

@@ -32,8 +32,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 description sits under the runner, which spins its NodeSpecs."""
 
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',
-              'rollsf_ros.scenario', 'rollsf_ros.errors')
-"""Modules that import without rclpy: the parser, the graph description, the contract."""
+              'rollsf_ros.scenario', 'rollsf_ros.errors', 'rollsf_ros.commands')
+"""Modules that import without rclpy: the parser, the graph description, the contract, the
+commands (`rollsf report`, `params`, `montecarlo` need no ROS graph; run and replay import
+the runner when they spin one)."""
 
 
 def _modules() -> dict[str, Path]:

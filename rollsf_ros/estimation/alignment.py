@@ -378,8 +378,8 @@ class AlignedSamples:
         residual_rate: Platform inertial angle swept since the previous stamp over the IMU
             sample interval, rad/s (the platform gyro's rate as the IMU's sample sees it).
         encoder_angle: Encoder reading at the stamp, rad, continuous.
-        flags: Reason bits (``estimators.GAP``: no GS reference here;
-            ``estimators.GIMBAL_SAT``: a platform-gyro sample it overlaps was saturated).
+        flags: Reason bits (``intervals.GAP``: no GS reference here;
+            ``intervals.GIMBAL_SAT``: a platform-gyro sample it overlaps was saturated).
     """
 
     stamp_ns: IntArray

@@ -43,10 +43,6 @@ def state_names(harmonics: int) -> tuple[str, ...]:
     )
 
 
-STATE_NAMES = state_names(2)
-"""State names for the default two encoder harmonics."""
-
-
 @dataclass(frozen=True, kw_only=True)
 class RollFilterConfig:
     """The filter's sensor model and gates (defaults: the paper's hardware, METHOD.md).

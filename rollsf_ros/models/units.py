@@ -14,5 +14,3 @@ PPM = 1e-6
 """One part per million, as a fraction."""
 G0 = 9.80665
 """Standard gravity, m/s² (used for g-loads, not for the navigation gravity model)."""
-HZ_TO_DPS = 360.0
-"""A spin rate of 1 Hz in °/s."""

@@ -19,11 +19,13 @@ Roll angles are compared as the unwrapped Float64 rolls the nodes publish
 (`/truth/roll`, `/<lane>/sins/roll`, index-aligned with the odometry of the same node): a
 quaternion sampled at 10 Hz cannot be unwrapped at a 10 Hz spin.
 
-The package, along its seams: :mod:`.contract` (the bag contract), :mod:`.model` (the
-report's data model), :mod:`.metrics` (figures over the bag's arrays), :mod:`.diagnostics`
+The package, along its seams: :mod:`.model` (the report's data model), :mod:`.samples`
+(non-finite IMU samples left out), :mod:`.streams` (each stream's timing and clock),
+:mod:`.windows` (per-interval sums in one pass), :mod:`.pairing` (samples paired across
+streams), :mod:`.metrics` (figures over the bag's arrays), :mod:`.diagnostics`
 (`/diagnostics` read back), :mod:`.budget` (the error budget beside the measurement),
-:mod:`.table` (the text), :mod:`.plots` (report.json and the PNGs) and :mod:`.build`
-(:func:`build_report`, orchestration only).
+:mod:`.fmt` and :mod:`.table` (the text), :mod:`.plots` (report.json and the PNGs) and
+:mod:`.build` (:func:`build_report`, orchestration only).
 """
 
 from rollsf_ros.report.budget import BUDGET_BASIS, INTERVAL_BUDGET_FIELDS, lane_budget

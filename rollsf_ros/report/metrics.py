@@ -47,14 +47,6 @@ def _lanes(topics: dict[str, TopicData] | set[str]) -> list[str]:
     return sorted(names, key=lambda n: (n != 'raw', n))
 
 
-def _matched(
-    a: NDArray[np.int64], b: NDArray[np.int64]
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Indices of the stamps common to a and b."""
-    _, ia, ib = np.intersect1d(a, b, assume_unique=False, return_indices=True)
-    return ia, ib
-
-
 def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) -> dict[str, float]:
     out: dict[str, float] = {}
     if len(t) < 2:
