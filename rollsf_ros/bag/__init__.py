@@ -18,8 +18,10 @@ Modules:
 
 - :mod:`~rollsf_ros.bag.errors`: :class:`BagError`, :class:`BagDamagedError`.
 - :mod:`~rollsf_ros.bag.writer`: :class:`BagWriter`.
-- :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`read_bag`, :class:`RawBag`,
-  :class:`TopicData`.
+- :mod:`~rollsf_ros.bag.reader`: :func:`read_raw`, :func:`stream_raw`, :func:`read_bag`,
+  :class:`RawBag`, :class:`RawStream`, :class:`TopicData`.
+- :mod:`~rollsf_ros.bag.merge`: chunks merged into log-time order from a window (the
+  player's stream).
 - :mod:`~rollsf_ros.bag.storage`: the MCAP file read chunk by chunk, each one checked.
 - :mod:`~rollsf_ros.bag.columns`: each chunk decoded into per-topic columns as it is read
   (:class:`TopicData`).
@@ -32,7 +34,7 @@ Modules:
 from __future__ import annotations
 
 from rollsf_ros.bag.errors import BagDamagedError, BagError
-from rollsf_ros.bag.reader import RawBag, TopicData, read_bag, read_raw
+from rollsf_ros.bag.reader import RawBag, RawStream, TopicData, read_bag, read_raw, stream_raw
 from rollsf_ros.bag.typestore import jazzy_typestore
 from rollsf_ros.bag.writer import COMPRESSIONS, BagWriter
 
@@ -42,8 +44,10 @@ __all__ = [
     'BagError',
     'BagWriter',
     'RawBag',
+    'RawStream',
     'TopicData',
     'jazzy_typestore',
     'read_bag',
     'read_raw',
+    'stream_raw',
 ]

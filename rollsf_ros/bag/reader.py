@@ -1,4 +1,4 @@
-"""Reading a bag: its messages as recorded (:func:`read_raw`) or as arrays (:func:`read_bag`)."""
+"""Reading a bag: its messages as recorded (:func:`read_raw`; :func:`stream_raw`) or as arrays."""
 
 from __future__ import annotations
 
@@ -12,15 +12,16 @@ import yaml
 from rollsf_ros.bag.columns import ColumnReader, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, is_foreign, read_foreign
+from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
 from rollsf_ros.bag.storage import Storage, read_chunks
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterable, Mapping
+    from collections.abc import Callable, Iterable, Iterator, Mapping
 
-__all__ = ['RawBag', 'TopicData', 'read_bag', 'read_raw']
+__all__ = ['RawBag', 'RawStream', 'TopicData', 'read_bag', 'read_raw', 'stream_raw']
 
 METADATA_BYTES = 16 << 20
 """Largest metadata.yaml read (a bag of thousands of files and topics is a few MB)."""
@@ -181,6 +182,40 @@ def _open(
     return _Opened(mcap_path, expected, unclosed, rename, names)
 
 
+def _screened_chunks(
+    path: Path, opened: _Opened, storage: Storage, screen: TimeScreen
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Each chunk's messages as read (channel id, log time, bytes), less those ``screen`` drops.
+
+    ``storage`` is filled as the file is read (complete once the iterator is exhausted); a
+    foreign bag (sqlite3, ROS 1) is read whole through rosbags, as one chunk.
+
+    Raises:
+        BagError: The storage file cannot be read.
+    """
+    try:
+        if is_foreign(opened.mcap):  # sqlite3 and ROS 1 bags: through rosbags, whole
+            whole = read_foreign(path, opened.names)
+            for f in dataclasses.fields(Storage):
+                setattr(storage, f.name, getattr(whole, f.name))
+            messages, storage.messages = storage.messages, []
+            del whole
+            yield screen(messages, _named(storage, opened.rename))
+            del messages
+        else:
+            for messages in read_chunks(opened.mcap, storage, opened.names):
+                yield screen(messages, _named(storage, opened.rename))
+    except OSError as err:
+        msg = f'{opened.mcap}: cannot read the storage file: {err.strerror or one_line(err)}'
+        raise BagError(msg) from err
+
+
+def _named(storage: Storage, rename: Mapping[str, str]) -> dict[int, tuple[str, str]]:
+    """Channel id -> (topic read under, message type) of the channels known so far."""
+    return {c: (rename.get(ch.topic, ch.topic), ch.schema_name)
+            for c, ch in storage.channels.items()}
+
+
 def _read(
     path: Path,
     topics: Iterable[str] | Mapping[str, str] | None,
@@ -188,38 +223,34 @@ def _read(
     allow_partial: bool,
     remap: Mapping[str, str] | None = None,
     sink: Callable[[Storage, list[tuple[int, int, bytes]]], None],
-) -> tuple[RawBag, dict[str, tuple[str, bytes]]]:
-    """The one core of :func:`read_raw` and :func:`read_bag`: the file read chunk by chunk.
+    present_only: bool = False,
+) -> tuple[RawBag, dict[str, tuple[str, bytes]], _Opened]:
+    """The one core of the readers: the file read chunk by chunk.
 
     Each chunk's messages go to ``sink`` as they are read (the storage's channels known by
     then beside them), less those whose times cannot be used (:class:`.screen.TimeScreen`:
     refused once the whole file is read, or skipped and counted with ``allow_partial``);
     nothing is kept here.
 
+    Args:
+        path: The bag.
+        topics: Topics to read (all when None).
+        allow_partial: As :func:`read_raw`.
+        remap: As :func:`read_raw`.
+        sink: Takes each chunk's usable messages.
+        present_only: Read those of ``topics`` the bag has, the others not an error.
+
     Returns:
-        The bag (its ``messages`` empty), and the schema (encoding, text) of each selected
-        type.
+        The bag (its ``messages`` empty), the schema (encoding, text) of each selected
+        type, and the storage file located (to read it again).
     """
     opened = _open(path, topics, allow_partial=allow_partial, remap=remap)
     storage = Storage()
     screen = TimeScreen(path, allow_partial=allow_partial)
-    try:
-        if is_foreign(opened.mcap):  # sqlite3 and ROS 1 bags: through rosbags, whole
-            storage = read_foreign(path, opened.names)
-            opened = dataclasses.replace(opened, expected=storage.expected)
-            messages, storage.messages = storage.messages, []
-            named = {c: (opened.rename.get(ch.topic, ch.topic), ch.schema_name)
-                     for c, ch in storage.channels.items()}
-            sink(storage, screen(messages, named))
-            del messages
-        else:
-            for messages in read_chunks(opened.mcap, storage, opened.names):
-                named = {c: (opened.rename.get(ch.topic, ch.topic), ch.schema_name)
-                         for c, ch in storage.channels.items()}
-                sink(storage, screen(messages, named))
-    except OSError as err:
-        msg = f'{opened.mcap}: cannot read the storage file: {err.strerror or one_line(err)}'
-        raise BagError(msg) from err
+    for chunk in _screened_chunks(path, opened, storage, screen):
+        sink(storage, chunk)
+    if is_foreign(opened.mcap):
+        opened = dataclasses.replace(opened, expected=storage.expected)
     error = (
         None
         if storage.intact
@@ -229,6 +260,8 @@ def _read(
         raise error
     rename = opened.rename
     available = {rename.get(t, t): ty for t, ty in _available(storage, path).items()}
+    if present_only and topics is not None:
+        topics = [t for t in topics if t in available]
     selected = _select(available, path, topics)
     skipped = screen.finish()
     schemas = {
@@ -247,7 +280,7 @@ def _read(
         damage='' if damage is None else str(damage),
         skipped=skipped,
     )
-    return raw, schemas
+    return raw, schemas, opened
 
 
 def read_raw(
@@ -283,9 +316,101 @@ def read_raw(
         messages.extend((rename.get(channels[c].topic, channels[c].topic), t, data)
                         for c, t, data in chunk)
 
-    raw, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap, sink=keep)
+    raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
+                      sink=keep)
     messages.sort(key=lambda m: m[1])  # stable: file order within a log time
     return dataclasses.replace(raw, messages=messages)
+
+
+@dataclass(frozen=True)
+class RawStream:
+    """A bag checked whole and ready to be streamed in log-time order (:func:`stream_raw`).
+
+    Attributes:
+        bag: What :func:`read_raw` says of the bag (its ``messages`` empty): types of the
+            topics streamed, damage, skipped messages.
+        counts: Messages that will be streamed, per topic.
+        first_ns: Log time of the first of them (None: no message).
+        last_ns: Log time of the last of them (None: no message).
+    """
+
+    bag: RawBag
+    counts: dict[str, int]
+    first_ns: int | None
+    last_ns: int | None
+    _opened: _Opened
+    _spans: ChunkSpans
+
+    def messages(self) -> Iterator[tuple[str, int, bytes]]:
+        """``(topic, log_time_ns, cdr_bytes)``: :func:`read_raw`'s messages, in its order.
+
+        The file is read again chunk by chunk and merged (:func:`.merge.merge_chunks`): what
+        is held is the chunks that overlap in log time, not the bag.
+
+        Raises:
+            BagError: The file cannot be read, or changed since :func:`stream_raw` read it.
+        """
+        opened, path = self._opened, self.bag.path
+        # The first pass refused what had to be refused; this one drops the same messages.
+        screen = TimeScreen(path, allow_partial=True)
+        storage = Storage()
+
+        def named() -> Iterator[list[tuple[str, int, bytes]]]:
+            for chunk in _screened_chunks(path, opened, storage, screen):
+                topics = {c: opened.rename.get(ch.topic, ch.topic)
+                          for c, ch in storage.channels.items()}
+                yield [(topics[c], t, data) for c, t, data in chunk]
+
+        return merge_chunks(named(), self._spans, str(path))
+
+
+def stream_raw(
+    path: str | Path,
+    topics: Iterable[str] | None = None,
+    *,
+    allow_partial: bool = False,
+    remap: Mapping[str, str] | None = None,
+) -> RawStream:
+    """Check a bag as :func:`read_raw` reads it, keeping counts only, to stream it after.
+
+    The whole file is read once here, every chunk checked and every time screened, so a bag
+    :func:`read_raw` refuses is refused here, with the same error, before a message is
+    streamed; what is kept is each chunk's message count and earliest log time.
+    :meth:`RawStream.messages` then reads it again. A foreign bag (sqlite3, ROS 1) is read
+    whole through rosbags in each pass.
+
+    Args:
+        path: Bag folder or bare ``.mcap`` file.
+        topics: Topics to stream where the bag has them (all when None); a topic the bag
+            does not have is left out, not an error.
+        allow_partial: As :func:`read_raw`.
+        remap: As :func:`read_raw`.
+
+    Returns:
+        The stream.
+
+    Raises:
+        BagError: As :func:`read_raw`.
+    """
+    spans = ChunkSpans()
+    counts: dict[str, int] = {}
+    bounds: list[int] = []
+
+    def note(storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+        spans.add(chunk)
+        for c, _, _ in chunk:
+            topic = storage.channels[c].topic
+            counts[topic] = counts.get(topic, 0) + 1
+        if chunk:
+            lo, hi = min(m[1] for m in chunk), max(m[1] for m in chunk)
+            bounds[:] = [min(lo, bounds[0]), max(hi, bounds[1])] if bounds else [lo, hi]
+
+    raw, _, opened = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
+                           sink=note, present_only=True)
+    rename = opened.rename
+    named = {rename.get(t, t): n for t, n in counts.items()}
+    return RawStream(raw, named, bounds[0] if bounds else None,
+                     bounds[1] if bounds else None, opened, spans)
 
 
 def read_bag(
@@ -316,7 +441,8 @@ def read_bag(
             type.
     """
     columns = ColumnReader(dict(remap or {}))
-    raw, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap, sink=columns)
+    raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
+                      sink=columns)
     result = columns.finish(raw.path, raw.types)
     return {topic: dataclasses.replace(td, skipped=raw.skipped[topic]) if topic in raw.skipped
             else td for topic, td in result.items()}

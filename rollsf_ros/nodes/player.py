@@ -1,6 +1,8 @@
 """player: replays a recorded flight (rosbag2 layout, MCAP storage) into the graph.
 
-Reads the bag with rosbags and publishes the recorded sensor topics (`/imu/data`,
+Streams the bag (:func:`rollsf_ros.bag.stream_raw`: checked whole first, keeping counts, then
+read again a window of chunks at a time, so its memory does not grow with the flight) and
+publishes the recorded sensor topics (`/imu/data`,
 `/gimbal/joint_states`, `/gimbal/imu`, the gimbal's Float64 mirrors and the truth topics,
 where the bag has them) as the CDR bytes recorded, so every header stamp is the original
 one, in log-time order; and `/clock` (best effort, depth 1, as `ros2 bag play --clock`)
@@ -29,7 +31,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from rollsf_ros import qos
-from rollsf_ros.bag import BagError, read_raw
+from rollsf_ros.bag import BagError, stream_raw
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import ParameterError, ParamSpec
 from rollsf_ros.topics import SENSOR_TOPICS, parse_remaps
@@ -101,14 +103,18 @@ class Player(GraphNode):
         except ValueError as err:
             raise ParameterError(f'player.remap: {err}') from err
         try:
-            raw = read_raw(p['bag'], allow_partial=p['allow_partial'], remap=remap)
+            # Only the topics played are read; the whole file is checked and screened here,
+            # keeping counts, so a bag that is refused is refused before a message is sent.
+            stream = stream_raw(p['bag'], p['topics'], allow_partial=p['allow_partial'],
+                                remap=remap)
         except BagError as err:
             raise ParameterError(f'player: {err}') from err
+        raw = stream.bag
         wanted = [t for t in p['topics'] if t in raw.types]
         if not wanted:
             msg = (
                 f'player: {p["bag"]}: none of the topics {", ".join(p["topics"])} is in '
-                f'the bag (it has: {", ".join(sorted(raw.types)) or "no topics"})'
+                f'the bag (it has: {", ".join(sorted(raw.available)) or "no topics"})'
             )
             raise ParameterError(msg)
         wrong = [
@@ -122,18 +128,17 @@ class Player(GraphNode):
         self.partial = raw.partial
         self.damage = raw.damage
         self.topics = tuple(wanted)
-        index = {t: i for i, t in enumerate(self.topics)}
-        # Parallel plain lists: the publishing loop only indexes them.
-        kept = [m for m in raw.messages if m[0] in index]
-        self._topic = [index[m[0]] for m in kept]
-        self._log_ns = [m[1] for m in kept]
-        self._data = [m[2] for m in kept]
-        self.count = len(kept)
-        if not self.count:
+        self._index = {t: i for i, t in enumerate(self.topics)}
+        self.count = sum(stream.counts.values())
+        if not self.count or stream.first_ns is None or stream.last_ns is None:
             msg = f'player: {p["bag"]}: no messages on {", ".join(self.topics)}'
             raise ParameterError(msg)
-        self._first_ns = self._log_ns[0]
-        self.duration = (self._log_ns[-1] - self._first_ns) * 1e-9
+        self._first_ns = stream.first_ns
+        self._last_ns = stream.last_ns
+        self.duration = (self._last_ns - self._first_ns) * 1e-9
+        # The second pass: read as it is played, a window of chunks at a time.
+        self._messages = stream.messages()
+        self._next: tuple[str, int, bytes] | None = next(self._messages, None)
         self.sim_time = 0.0
         self.next_index = 0
         self.finished = False
@@ -161,7 +166,7 @@ class Player(GraphNode):
     def _budget(self) -> tuple[int, int]:
         """(messages per topic, last log time) that may be published now."""
         if self.credit is not None:
-            return min(MAX_PER_TICK, self.credit()), self._log_ns[-1]
+            return min(MAX_PER_TICK, self.credit()), self._last_ns
         now = time.monotonic()
         if self._wall_start is None:
             # Stand-alone: a reliable sample sent before a reader is matched is lost.
@@ -183,26 +188,32 @@ class Player(GraphNode):
         # At most `budget` messages on any one topic: no reader falls further behind its
         # topic than the credit window allows.
         sent = [0] * len(self.topics)
-        topic, log_ns, data, pubs = self._topic, self._log_ns, self._data, self._publishers
+        index, pubs, messages = self._index, self._publishers, self._messages
         published = self.published
         k = self.next_index
-        while k < self.count and log_ns[k] <= until_ns:
-            i = topic[k]
+        last_ns: int | None = None
+        nxt = self._next
+        while nxt is not None and nxt[1] <= until_ns:
+            topic, log_ns, data = nxt
+            i = index[topic]
             if sent[i] >= budget:
                 break
-            if log_ns[k] >= self._next_clock_ns:
-                self._publish_clock(log_ns[k])
-            pubs[i].publish(data[k])
-            published[self.topics[i]] += 1
+            if log_ns >= self._next_clock_ns:
+                self._publish_clock(log_ns)
+            pubs[i].publish(data)
+            published[topic] += 1
             sent[i] += 1
             k += 1
+            last_ns = log_ns
+            nxt = next(messages, None)
+        self._next = nxt
         self.next_index = k
-        if k:
-            self.sim_time = (log_ns[k - 1] - self._first_ns) * 1e-9
-        if k == self.count:
+        if last_ns is not None:
+            self.sim_time = (last_ns - self._first_ns) * 1e-9
+        if nxt is None:
             self.finished = True
             self.done.set_result(True)
-            self.get_logger().info(f'bag played: {self.count} messages, {self.duration:.3f} s')
+            self.get_logger().info(f'bag played: {k} messages, {self.duration:.3f} s')
             if self.credit is None:
                 self._end_standalone()
 
