@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import os
+import struct
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
+from hostile import SOURCE, derive_bag
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from rollsf_ros import qos
-from rollsf_ros.bag import BagWriter, jazzy_typestore
+from rollsf_ros.bag import BagWriter, jazzy_typestore, read_raw
 from rollsf_ros.nodes import player as player_module
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.player import Player
@@ -213,3 +215,26 @@ def test_wrong_type_is_refused(bench: Bench, tmp_path: Path) -> None:
         ParameterError, match='/imu/data is std_msgs/msg/Float64, expected sensor_msgs/msg/Imu'
     ):
         bench.add(Player, bag=str(path))
+
+
+def test_a_bad_time_refuses_the_player_only_on_a_topic_it_plays(
+    bench: Bench, tmp_path: Path
+) -> None:
+    def late_nanosec(topic: str, i: int, log_ns: int, data: bytes) -> tuple[int, bytes]:
+        if topic == '/gimbal/joint_states' and i == 6000:  # in a late chunk
+            data = data[:4] + struct.pack('<iI', 3, 10**9) + data[12:]
+        return log_ns, data
+
+    bag = derive_bag(tmp_path / 'bag', late_nanosec)
+    # Refused while the node is built: before its first message, though the fault is late.
+    with pytest.raises(ParameterError, match='/gimbal/joint_states message 6001 of 7001'):
+        bench.add(Player, bag=str(bag))
+    # A topic it does not play is not read, so not screened either.
+    player: Player = bench.add(Player, bag=str(bag), topics=['/imu/data'])
+    assert player.topics == ('/imu/data',)
+    assert player.count == 7000
+    # allow_partial: the message is left out, as read_raw leaves it out.
+    skipping: Player = bench.add(Player, bag=str(bag), allow_partial=True)
+    raw = read_raw(bag, list(skipping.topics), allow_partial=True)
+    assert skipping.count == len(raw.messages) == len(
+        read_raw(SOURCE, list(skipping.topics)).messages) - 1
