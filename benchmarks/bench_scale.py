@@ -3,7 +3,8 @@
 
 For each flight duration (default 60, 300 and 900 s) it runs, each in a subprocess of its
 own, ``rollsf run --duration D`` (the graph, its bag and its report), ``rollsf report`` of
-that bag and ``rollsf replay`` of it, and prints each one's wall time (measured here, from
+that bag and ``rollsf replay`` of it (and, with ``--jobs play``, the player node alone
+playing it stand-alone at rate 1000), and prints each one's wall time (measured here, from
 start to exit) and peak RSS (the child's own ``ru_maxrss`` from ``os.wait4``, its children
 included). Then, from the figures of this one run:
 
@@ -27,7 +28,7 @@ when a job failed (its figures would not be valid).
 Usage::
 
     python benchmarks/bench_scale.py [--durations 60,300,900] [--mc-flights 2,6]
-        [--mc-duration 60] [--keep DIR] [--jobs run,report,replay] [--bags DIR]
+        [--mc-duration 60] [--keep DIR] [--jobs run,report,replay,play] [--bags DIR]
         [--no-montecarlo]
 """
 
@@ -45,7 +46,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, '-m', 'rollsf_ros.cli']
-JOBS = ('run', 'report', 'replay')
+PLAYER = [sys.executable, '-m', 'rollsf_ros.nodes.player']
+JOBS = ('run', 'report', 'replay', 'play')
+DEFAULT_JOBS = ('run', 'report', 'replay')
 GROWTH_SLACK = 1.1
 """The growth target: 10 % over what a linear cost gives."""
 RSS_TARGET_S = 3600.0
@@ -62,16 +65,17 @@ class Measure:
     lines: list[tuple[float, str]]
 
 
-def measure(args: list[str]) -> Measure:
-    """Run ``rollsf <args>`` in a child process and measure it.
+def measure(args: list[str], command: list[str] = CLI) -> Measure:
+    """Run ``rollsf <args>`` (or ``command <args>``) in a child process and measure it.
 
     Raises:
         SystemExit: The child failed (its output is printed).
     """
-    env = {**os.environ, 'PYTHONPATH': str(ROOT)}
+    # A stand-alone node stays out of other processes' graphs (the runner's default too).
+    env = {**os.environ, 'PYTHONPATH': str(ROOT), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}
     start = time.perf_counter()
     proc = subprocess.Popen(
-        [*CLI, *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        [*command, *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         text=True,
     )
     assert proc.stdout is not None
@@ -130,9 +134,12 @@ def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
             'report': ['report', str(bag), '--out', str(scratch / f'report_{d:g}')],
             'replay': ['replay', str(bag), '--out', str(scratch / f'replay_{d:g}'),
                        '--no-progress'],
+            # the player alone, stand-alone, as fast as it goes: what replay's source holds
+            'play': ['--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=1000.0',
+                     '-p', 'start_delay_s:=0.0'],
         }
         for job in jobs:
-            m = out[job][d] = measure(commands[job])
+            m = out[job][d] = measure(commands[job], PLAYER if job == 'play' else CLI)
             print(f'{job:8}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}', flush=True)
     return out
 
@@ -204,8 +211,9 @@ def main() -> int:
                         help='Monte Carlo flight duration, s (default 60)')
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and reports in this (new) folder')
-    parser.add_argument('--jobs', default=','.join(JOBS),
-                        help='of run,report,replay (default all three)')
+    parser.add_argument('--jobs', default=','.join(DEFAULT_JOBS),
+                        help='of run,report,replay,play (play: the player node alone, '
+                        'stand-alone at rate 1000; default run,report,replay)')
     parser.add_argument('--bags', type=Path, default=None,
                         help='report and replay the bags run_<D> of this folder (an earlier '
                         '--keep) instead of flying them')
@@ -218,7 +226,7 @@ def main() -> int:
         parser.error('--mc-flights: two different campaign sizes, e.g. 2,6')
     jobs = tuple(j for j in JOBS if j in args.jobs.split(','))
     if not jobs or (args.bags is not None and 'run' in jobs):
-        parser.error('--jobs: some of run,report,replay (not run with --bags)')
+        parser.error('--jobs: some of run,report,replay,play (not run with --bags)')
     print(f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the start')
     with tempfile.TemporaryDirectory(prefix='bench_scale_') as tmp:
         scratch = args.keep or Path(tmp)
