@@ -159,3 +159,13 @@ def test_a_damaged_chunk_is_refused_or_left_out_as_read_raw_does(tmp_path: Path)
     got = list(stream.messages())
     assert got == raw.messages
     assert len(got) < len(read_raw(ROOT / 'bags' / 'paper_3600').messages)
+
+
+def test_a_remapped_topic_is_streamed_under_its_new_name() -> None:
+    bag = ROOT / 'bags' / 'gimbal_friction'
+    remap = {'/imu/data': '/vehicle/imu'}
+    raw = read_raw(bag, ['/vehicle/imu', '/gimbal/imu'], remap=remap)
+    stream = stream_raw(bag, ['/vehicle/imu', '/imu/data', '/gimbal/imu'], remap=remap)
+    assert list(stream.bag.types) == ['/vehicle/imu', '/gimbal/imu']  # the order asked
+    assert stream.counts['/vehicle/imu'] == sum(m[0] == '/vehicle/imu' for m in raw.messages)
+    assert list(stream.messages()) == raw.messages
