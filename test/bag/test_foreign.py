@@ -16,7 +16,7 @@ from rosbags.rosbag1 import Reader as Reader1
 from rosbags.rosbag2 import Reader as Reader2
 from rosbags.typesys import Stores, get_typestore
 
-from rollsf_ros.bag import BagError, read_bag, read_raw
+from rollsf_ros.bag import BagError, read_bag, read_raw, stream_raw
 from rollsf_ros.bag.foreign import is_foreign
 
 if TYPE_CHECKING:
@@ -73,6 +73,17 @@ def test_counts_equal_rosbags_in_every_format(name: str,
         if kind != 'bare .mcap':  # a bare MCAP has no metadata.yaml to count against
             assert raw.expected == sum(reference.values()), kind
         assert not raw.partial, kind
+
+
+@pytest.mark.parametrize('name', sorted(BAGS))
+def test_every_format_streams_as_read_raw_reads_it(name: str,
+                                                   formats: dict[str, dict[str, Path]]) -> None:
+    """The player's stream: a foreign bag read whole in each pass, the same messages."""
+    for kind, path in formats[name].items():
+        raw = read_raw(path, [BAGS[name]])
+        stream = stream_raw(path, [BAGS[name], '/not/there'])
+        assert stream.counts == {BAGS[name]: len(raw.messages)}, kind
+        assert list(stream.messages()) == raw.messages, kind
 
 
 @pytest.mark.parametrize('name', sorted(BAGS))
