@@ -3,13 +3,16 @@
 MCAP does not order the chunks of a file by time, nor the messages inside a chunk: chunks
 written by several writers, or a recorder's late message, overlap in log time. Sorting the
 whole bag orders it but holds every message; :func:`merge_chunks` is the k-way merge that
-orders it from a window. The chunks are taken in file order, each one's messages pushed on a
-heap keyed by (log time, chunk number, place in the chunk); the heap's least message is
-yielded once no chunk not yet taken can hold an earlier one, i.e. its log time is at most
-the earliest log time of every chunk after it (an equal time in a later chunk comes later in
-file order). The order is exactly a stable sort of the file-order messages by log time, and
-what is held is the chunks whose times reach past the start of the next one: for a
-recording, whose chunks follow the flight, one or two.
+orders it from a window. A first pass notes each chunk's message count and earliest log
+time (:class:`ChunkSpans`); the second takes the chunks by earliest log time
+(:meth:`ChunkSpans.order`, file order among equals, chunks without a message left out) and
+pushes each one's messages on a heap keyed by (log time, chunk number, place in the chunk).
+The heap's least message is yielded once no chunk not yet taken can hold an earlier one:
+its (log time, chunk number) is below the (earliest log time, number) of the next chunk to
+take, every chunk after which starts no earlier (an equal time in a chunk of a higher
+number comes later in file order). The order is exactly a stable sort of the file-order
+messages by log time, and what is held is the chunks whose times overlap, however the file
+orders them: for a recording, whose chunks follow the flight, one or two.
 """
 
 from __future__ import annotations
@@ -35,8 +38,8 @@ NO_MESSAGE = 2**64 - 1
 class ChunkSpans:
     """Each chunk's message count and earliest log time, in file order (8 bytes apiece).
 
-    What a first pass over a bag learns, for the merge of the second to know how far it
-    may go without reading ahead.
+    What a first pass over a bag learns, for the second to take the chunks in time order
+    and to know how far the merge may go before it takes the next.
     """
 
     def __init__(self) -> None:
@@ -48,24 +51,23 @@ class ChunkSpans:
         self.counts.append(len(chunk))
         self.starts.append(min((m[1] for m in chunk), default=NO_MESSAGE))
 
-    def limits(self) -> array[int]:
-        """Per chunk, the earliest log time of it and of every chunk after it.
-
-        One entry more than the chunks: :data:`NO_MESSAGE`, past the last.
-        """
-        out = array('Q', self.starts)
-        out.append(NO_MESSAGE)
-        for i in range(len(out) - 2, -1, -1):
-            out[i] = min(out[i], out[i + 1])
-        return out
+    def order(self) -> array[int]:
+        """The numbers of the chunks that have messages, by earliest log time, then number."""
+        starts = self.starts
+        numbers = sorted((n for n in range(len(starts)) if self.counts[n]),
+                         key=lambda n: (starts[n], n))
+        return array('Q', numbers)
 
 
-def merge_chunks(chunks: Iterable[Sequence[M]], spans: ChunkSpans, where: str) -> Iterator[M]:
+def merge_chunks(
+    chunks: Iterable[Sequence[M]], spans: ChunkSpans, order: Sequence[int], where: str
+) -> Iterator[M]:
     """The messages of ``chunks`` in log-time order (file order within a log time).
 
     Args:
-        chunks: Each chunk's messages, in file order: the same chunks ``spans`` noted.
-        spans: The first pass's notes of those chunks.
+        chunks: The messages of the chunks numbered ``order``, in that order.
+        spans: The first pass's notes of every chunk of the file.
+        order: :meth:`ChunkSpans.order`.
         where: The bag, for an error.
 
     Yields:
@@ -74,24 +76,28 @@ def merge_chunks(chunks: Iterable[Sequence[M]], spans: ChunkSpans, where: str) -
     Raises:
         BagError: ``chunks`` are not those ``spans`` noted (the file changed in between).
     """
-    limits = spans.limits()
     heap: list[tuple[int, int, int, M]] = []
     taken = 0
-    for number, chunk in enumerate(chunks):
-        if number >= len(spans.counts) or len(chunk) != spans.counts[number] or (
+    for chunk in chunks:
+        if taken >= len(order):
+            msg = f'{where}: the bag changed while it was read (more chunks than before)'
+            raise BagError(msg)
+        number = order[taken]
+        if len(chunk) != spans.counts[number] or (
             min((m[1] for m in chunk), default=NO_MESSAGE) != spans.starts[number]
         ):
             msg = f'{where}: the bag changed while it was read (chunk {number + 1} differs)'
             raise BagError(msg)
         for place, message in enumerate(chunk):
             heapq.heappush(heap, (message[1], number, place, message))
-        taken = number + 1
-        # Every chunk still to come starts at or after this: what is at most it is final.
-        limit = limits[taken]
-        while heap and heap[0][0] <= limit:
+        taken += 1
+        # Every chunk still to take holds nothing before the next one's (start, number).
+        after = order[taken] if taken < len(order) else None
+        limit = (NO_MESSAGE, 0) if after is None else (spans.starts[after], after)
+        while heap and heap[0][:2] < limit:
             yield heapq.heappop(heap)[3]
-    if taken != len(spans.counts):
-        msg = f'{where}: the bag changed while it was read ({taken} of {len(spans.counts)} chunks)'
+    if taken != len(order):
+        msg = f'{where}: the bag changed while it was read ({taken} of {len(order)} chunks)'
         raise BagError(msg)
     while heap:
         yield heapq.heappop(heap)[3]

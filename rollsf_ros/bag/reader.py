@@ -15,7 +15,7 @@ from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, is_foreign, read_foreign
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
-from rollsf_ros.bag.storage import Storage, read_chunks
+from rollsf_ros.bag.storage import Storage, read_chunks, read_records_at
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 
 if TYPE_CHECKING:
@@ -339,29 +339,48 @@ class RawStream:
     first_ns: int | None
     last_ns: int | None
     _opened: _Opened
+    _storage: Storage
     _spans: ChunkSpans
 
     def messages(self) -> Iterator[tuple[str, int, bytes]]:
         """``(topic, log_time_ns, cdr_bytes)``: :func:`read_raw`'s messages, in its order.
 
-        The file is read again chunk by chunk and merged (:func:`.merge.merge_chunks`): what
-        is held is the chunks that overlap in log time, not the bag.
+        The chunks that hold a message streamed are read again, by earliest log time, and
+        merged (:func:`.merge.merge_chunks`): what is held is the chunks that overlap in
+        log time, not the bag. A foreign bag is read whole again, as one chunk.
 
         Raises:
             BagError: The file cannot be read, or changed since :func:`stream_raw` read it.
         """
-        opened, path = self._opened, self.bag.path
+        opened, path, first = self._opened, self.bag.path, self._storage
+        order = self._spans.order()
+        rename = opened.rename
         # The first pass refused what had to be refused; this one drops the same messages.
         screen = TimeScreen(path, allow_partial=True)
-        storage = Storage()
 
-        def named() -> Iterator[list[tuple[str, int, bytes]]]:
-            for chunk in _screened_chunks(path, opened, storage, screen):
-                topics = {c: opened.rename.get(ch.topic, ch.topic)
-                          for c, ch in storage.channels.items()}
-                yield [(topics[c], t, data) for c, t, data in chunk]
+        def chunks() -> Iterator[list[tuple[str, int, bytes]]]:
+            if is_foreign(opened.mcap):
+                storage = Storage()
+                for chunk in _screened_chunks(path, opened, storage, screen):
+                    topics = {c: rename.get(ch.topic, ch.topic)
+                              for c, ch in storage.channels.items()}
+                    yield [(topics[c], t, data) for c, t, data in chunk]
+                return
+            topics = {c: rename.get(ch.topic, ch.topic) for c, ch in first.channels.items()}
+            named = {c: (topics[c], ch.schema_name) for c, ch in first.channels.items()}
+            offsets = [first.offsets[n] for n in order]
+            try:
+                for chunk in read_records_at(opened.mcap, first, offsets, opened.names):
+                    yield [(topics[c], t, data) for c, t, data in screen(chunk, named)]
+            except OSError as err:
+                msg = (f'{opened.mcap}: cannot read the storage file: '
+                       f'{err.strerror or one_line(err)}')
+                raise BagError(msg) from err
+            except ValueError as err:
+                msg = f'{path}: the bag changed while it was read ({one_line(err)})'
+                raise BagError(msg) from err
 
-        return merge_chunks(named(), self._spans, str(path))
+        return merge_chunks(chunks(), self._spans, order, str(path))
 
 
 def stream_raw(
@@ -375,9 +394,9 @@ def stream_raw(
 
     The whole file is read once here, every chunk checked and every time screened, so a bag
     :func:`read_raw` refuses is refused here, with the same error, before a message is
-    streamed; what is kept is each chunk's message count and earliest log time.
-    :meth:`RawStream.messages` then reads it again. A foreign bag (sqlite3, ROS 1) is read
-    whole through rosbags in each pass.
+    streamed; what is kept is each chunk's offset, message count and earliest log time
+    (24 bytes a chunk). :meth:`RawStream.messages` then reads it again. A foreign bag
+    (sqlite3, ROS 1) is read whole through rosbags in each pass.
 
     Args:
         path: Bag folder or bare ``.mcap`` file.
@@ -395,8 +414,11 @@ def stream_raw(
     spans = ChunkSpans()
     counts: dict[str, int] = {}
     bounds: list[int] = []
+    found = Storage()  # the storage read (one object through the pass)
 
     def note(storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+        nonlocal found
+        found = storage
         spans.add(chunk)
         for c, _, _ in chunk:
             topic = storage.channels[c].topic
@@ -410,7 +432,7 @@ def stream_raw(
     rename = opened.rename
     named = {rename.get(t, t): n for t, n in counts.items()}
     return RawStream(raw, named, bounds[0] if bounds else None,
-                     bounds[1] if bounds else None, opened, spans)
+                     bounds[1] if bounds else None, opened, found, spans)
 
 
 def read_bag(

@@ -18,6 +18,7 @@ import dataclasses
 import os
 import struct
 import zlib
+from array import array
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, BinaryIO
 
@@ -25,7 +26,7 @@ import lz4.frame
 import zstandard
 
 if TYPE_CHECKING:
-    from collections.abc import Collection, Container, Iterator
+    from collections.abc import Collection, Container, Iterable, Iterator
     from pathlib import Path
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     'chunk_records',
     'decompress',
     'read_chunks',
+    'read_records_at',
     'read_storage',
 ]
 
@@ -120,6 +122,9 @@ class Storage:
             (``chunks`` is then the file's count, not the count a forward scan reached).
         channel_counts: Channel id -> messages, from the summary's statistics (empty
             without them): what a reader may allocate for.
+        offsets: Byte offset of the record (a chunk, or a message outside chunks) each
+            list :func:`read_chunks` yielded came from, in yield order: where
+            :func:`read_records_at` finds it again.
     """
 
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -133,6 +138,7 @@ class Storage:
     expected: int | None = None
     indexed: bool = False
     channel_counts: dict[int, int] = field(default_factory=dict)
+    offsets: array[int] = field(default_factory=lambda: array('Q'))
 
     @property
     def intact(self) -> bool:
@@ -535,6 +541,7 @@ def _scan_forward(
             try:
                 messages, count = _read_chunk(file, index, builder, wanted)
                 storage.count += count
+                storage.offsets.append(pos)
                 yield messages
             except (_CorruptError, struct.error) as err:
                 last = ChunkDamage(storage.chunks, pos, start_ns, end_ns, 0, str(err))
@@ -550,6 +557,7 @@ def _scan_forward(
                         return
                     storage.count += 1
                     if wanted is None or channel_id in wanted:
+                        storage.offsets.append(pos)
                         yield [(channel_id, log_time, bytes(body[22:]))]
                 else:
                     builder.record(opcode, body)
@@ -587,6 +595,7 @@ def _read_indexed(
             )
             continue
         storage.count += count
+        storage.offsets.append(index.offset)
         yield messages
 
 
@@ -632,6 +641,66 @@ def read_chunks(
             else {i for i, c in storage.channels.items() if c.topic in topics}
         )
         yield from _read_indexed(file, storage, indexes, wanted_ids)
+
+
+class _Known(_Builder):
+    """The channels of a file read before, kept as they are.
+
+    Read out of file order, a chunk's channel record may name a schema met in a chunk not
+    read yet: the records met again change nothing.
+    """
+
+    def record(self, opcode: int, body: memoryview) -> None:
+        pass
+
+
+def read_records_at(
+    path: Path, storage: Storage, offsets: Iterable[int], topics: Collection[str] | None = None
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Read again, in the order given, records that :func:`read_chunks` read before.
+
+    Each chunk is checked again as :func:`read_chunks` checks it.
+
+    Args:
+        path: The ``.mcap`` file.
+        storage: What :func:`read_chunks` found in it (its channels are used, not changed).
+        offsets: Of :attr:`Storage.offsets`, in the order they are wanted.
+        topics: Topics whose messages to yield (all when None).
+
+    Yields:
+        ``(channel_id, log_time_ns, data)`` of the wanted messages of each record.
+
+    Raises:
+        OSError: The file cannot be read.
+        ValueError: A record is no longer what it was (the file changed).
+    """
+    wanted = (
+        None if topics is None else {i for i, c in storage.channels.items() if c.topic in topics}
+    )
+    builder = _Known(storage)
+    with path.open('rb') as handle:
+        file = _File(handle)
+        for offset in offsets:
+            head = file.read(offset, 9 + 16)
+            if len(head) < 9 + 16:
+                msg = f'no record at byte {offset}'
+                raise _CorruptError(msg)
+            opcode, length = _RECORD.unpack_from(head, 0)
+            if opcode == _CHUNK:
+                start_ns, end_ns = struct.unpack_from('<QQ', head, 9)
+                index = _Index(start_ns, end_ns, offset, None, None, None, None, None)
+                try:
+                    yield _read_chunk(file, index, builder, wanted)[0]
+                except struct.error as err:
+                    raise _CorruptError(str(err)) from err
+                continue
+            body = file.read(offset + 9, length)
+            if opcode != _MESSAGE or len(body) != length or length < _MESSAGE_HEAD.size:
+                msg = f'no chunk or message record at byte {offset}'
+                raise _CorruptError(msg)
+            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
+            keep = wanted is None or channel_id in wanted
+            yield [(channel_id, log_time, body[22:])] if keep else []
 
 
 def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:

@@ -14,6 +14,7 @@ from hostile import derive_bag
 from mcap.writer import CompressionType, Writer
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_raw, stream_raw
+from rollsf_ros.bag import reader as reader_module
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
 from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.bag.storage import Storage, chunk_records, read_chunks
@@ -84,39 +85,84 @@ def test_overlapping_chunks_are_merged_into_read_raws_order(tmp_path: Path) -> N
         m for m in raw.messages if m[0] == '/b']
 
 
-def _chunks(chunks: Sequence[list[Message]], taken: list[int]) -> Iterator[list[Message]]:
-    for chunk in chunks:
-        taken[0] += 1
-        yield chunk
+def _chunks(chunks: Sequence[list[Message]], order: Sequence[int],
+            taken: list[int]) -> Iterator[list[Message]]:
+    for number in order:
+        taken.append(number)
+        yield chunks[number]
 
 
-def test_merge_holds_only_the_chunks_that_overlap() -> None:
-    # 200 chunks of 50 messages in time order, each reaching 3 ms into the next one.
+@pytest.mark.parametrize('backwards', [False, True], ids=['file in time order', 'reversed'])
+def test_merge_holds_only_the_chunks_that_overlap(backwards: bool) -> None:
+    # 200 chunks of 50 messages, each reaching 3 ms into the next one in time; in the
+    # file either in time order or the other way round.
     chunks = [[('/a', c * 50_000 + i * 1000 + (3000 if i >= 47 else 0), b'%d' % i)
                for i in range(50)] for c in range(200)]
+    if backwards:
+        chunks.reverse()
     spans = ChunkSpans()
     for chunk in chunks:
         spans.add(chunk)
-    taken = [0]
+    order = spans.order()
+    assert list(order) == (list(range(199, -1, -1)) if backwards else list(range(200)))
+    taken: list[int] = []
     out: list[Message] = []
-    for message in merge_chunks(_chunks(chunks, taken), spans, 'bag'):
-        # a message of chunk c leaves before chunk c + 2 is read: the window is two chunks
-        chunk = next(c for c, ch in enumerate(chunks) if message in ch)
-        assert taken[0] <= chunk + 2
+    for message in merge_chunks(_chunks(chunks, order, taken), spans, order, 'bag'):
+        # a message leaves before two more chunks than its own are read: a window of two
+        chunk = next(n for n, ch in enumerate(chunks) if message in ch)
+        assert len(taken) <= taken.index(chunk) + 2
         out.append(message)
     assert out == sorted((m for ch in chunks for m in ch), key=lambda m: m[1])
 
 
 def test_merge_refuses_chunks_other_than_those_noted() -> None:
-    chunks = [[('/a', 5, b'x'), ('/a', 3, b'y')], [('/a', 4, b'z')]]
+    chunks = [[('/a', 5, b'x'), ('/a', 3, b'y')], [], [('/a', 4, b'z'), ('/a', 3, b'w')]]
     spans = ChunkSpans()
     for chunk in chunks:
         spans.add(chunk)
-    assert list(merge_chunks(chunks, spans, 'b')) == [chunks[0][1], chunks[1][0], chunks[0][0]]
-    with pytest.raises(BagError, match=r'b: the bag changed while it was read \(chunk 2'):
-        list(merge_chunks([chunks[0], [('/a', 2, b'z')]], spans, 'b'))
+    order = spans.order()
+    assert list(order) == [0, 2]  # by earliest time, then number; the empty chunk not read
+    merged = list(merge_chunks([chunks[0], chunks[2]], spans, order, 'b'))
+    assert merged == [chunks[0][1], chunks[2][1], chunks[2][0], chunks[0][0]]
+    with pytest.raises(BagError, match=r'b: the bag changed while it was read \(chunk 3'):
+        list(merge_chunks([chunks[0], [('/a', 2, b'z')]], spans, order, 'b'))
     with pytest.raises(BagError, match=r'\(1 of 2 chunks\)'):
-        list(merge_chunks(chunks[:1], spans, 'b'))
+        list(merge_chunks(chunks[:1], spans, order, 'b'))
+    with pytest.raises(BagError, match='more chunks than before'):
+        list(merge_chunks([chunks[0], chunks[2], chunks[2]], spans, order, 'b'))
+
+
+def test_chunks_written_back_in_time_are_read_by_time(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / 'backwards.mcap'
+    with path.open('wb') as handle:
+        writer = Writer(handle, chunk_size=300, compression=CompressionType.ZSTD)
+        writer.start(profile='ros2', library='test')
+        channel = writer.register_channel(
+            '/a', 'cdr', writer.register_schema(FLOAT64, 'ros2msg', b'float64 data'))
+        for block in range(30, 0, -1):  # the last block written is the earliest
+            for i in range(20):
+                log_ns = block * 10**9 + i * 10**6
+                writer.add_message(channel, log_ns, _float64(i), log_ns)
+        writer.finish()
+    read: list[int] = []
+    real = reader_module.read_records_at
+
+    def spy(path: Path, storage: Storage, offsets: list[int],
+            topics: set[str] | None) -> Iterator[list[tuple[int, int, bytes]]]:
+        read.extend(offsets)
+        return real(path, storage, offsets, topics)
+
+    monkeypatch.setattr(reader_module, 'read_records_at', spy)
+    assert list(stream_raw(path).messages()) == read_raw(path).messages
+    storage = Storage()
+    start = {}
+    for chunk in read_chunks(path, storage):
+        start[storage.offsets[-1]] = min(m[1] for m in chunk)
+    assert len(read) == len(start) > 10
+    assert [start[o] for o in read] == sorted(start.values())  # the chunks by time
+    assert read[0] > read[len(read) // 2] > read[-1]  # so the file roughly backwards
 
 
 def _bad_stamp(topic: str, i: int, log_ns: int, data: bytes) -> tuple[int, bytes]:
@@ -169,3 +215,26 @@ def test_a_remapped_topic_is_streamed_under_its_new_name() -> None:
     assert list(stream.bag.types) == ['/vehicle/imu', '/gimbal/imu']  # the order asked
     assert stream.counts['/vehicle/imu'] == sum(m[0] == '/vehicle/imu' for m in raw.messages)
     assert list(stream.messages()) == raw.messages
+
+
+def test_a_file_read_by_forward_scan_streams_as_read_raw_reads_it(tmp_path: Path) -> None:
+    # Messages outside chunks (an unchunked file) and chunks of a truncated file (no
+    # summary): found record by record, then found again at their offsets.
+    loose = tmp_path / 'loose.mcap'
+    with loose.open('wb') as handle:
+        writer = Writer(handle, use_chunking=False)
+        writer.start(profile='ros2', library='test')
+        channel = writer.register_channel(
+            '/a', 'cdr', writer.register_schema(FLOAT64, 'ros2msg', b'float64 data'))
+        for k in range(200):
+            log_ns = 10**9 + (k * 7919 % 200) * 10**6  # out of order
+            writer.add_message(channel, log_ns, _float64(k), log_ns)
+        writer.finish()
+    assert list(stream_raw(loose).messages()) == read_raw(loose).messages
+    cut = tmp_path / 'cut.mcap'
+    written = _overlapping(cut)
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size * 2 // 3])
+    raw = read_raw(cut, allow_partial=True)
+    assert raw.partial
+    assert 100 < len(raw.messages) < len(written)
+    assert list(stream_raw(cut, allow_partial=True).messages()) == raw.messages
