@@ -21,6 +21,8 @@ import heapq
 from array import array
 from typing import TYPE_CHECKING, TypeVar
 
+import numpy as np
+
 from rollsf_ros.bag.errors import BagError
 
 if TYPE_CHECKING:
@@ -53,10 +55,13 @@ class ChunkSpans:
 
     def order(self) -> array[int]:
         """The numbers of the chunks that have messages, by earliest log time, then number."""
-        starts = self.starts
-        numbers = sorted((n for n in range(len(starts)) if self.counts[n]),
-                         key=lambda n: (starts[n], n))
-        return array('Q', numbers)
+        # numpy, not a sorted list: a file of messages outside chunks has one "chunk" each.
+        starts = np.frombuffer(self.starts, dtype=np.uint64)
+        numbers = np.flatnonzero(np.frombuffer(self.counts, dtype=np.uint64))
+        numbers = numbers[np.argsort(starts[numbers], kind='stable')]
+        out = array('Q')
+        out.frombytes(numbers.astype(np.uint64).tobytes())
+        return out
 
 
 def merge_chunks(

@@ -368,7 +368,7 @@ class RawStream:
                 return
             topics = {c: rename.get(ch.topic, ch.topic) for c, ch in first.channels.items()}
             named = {c: (topics[c], ch.schema_name) for c, ch in first.channels.items()}
-            offsets = [first.offsets[n] for n in order]
+            offsets = (first.offsets[n] for n in order)
             try:
                 for chunk in read_records_at(opened.mcap, first, offsets, opened.names):
                     yield [(topics[c], t, data) for c, t, data in screen(chunk, named)]

@@ -10,6 +10,8 @@ damaged chunk by its record length, up to the end of the readable data.
 
 The file is read by offset, one record at a time (:func:`read_chunks` yields each chunk's
 messages as it is read): what is in memory is the chunk being read, never the whole file.
+:func:`read_records_at` reads chunks found before again, in any order (a player's second
+pass, by time).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from rollsf_ros.bag.storage import Storage, chunk_records, read_chunks
 from rollsf_ros.topics import SENSOR_TOPICS
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Sequence
+    from collections.abc import Iterable, Iterator, Sequence
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted(p for p in (ROOT / 'bags').iterdir() if p.is_dir())
@@ -149,10 +149,11 @@ def test_chunks_written_back_in_time_are_read_by_time(
     read: list[int] = []
     real = reader_module.read_records_at
 
-    def spy(path: Path, storage: Storage, offsets: list[int],
+    def spy(path: Path, storage: Storage, offsets: Iterable[int],
             topics: set[str] | None) -> Iterator[list[tuple[int, int, bytes]]]:
-        read.extend(offsets)
-        return real(path, storage, offsets, topics)
+        wanted = list(offsets)
+        read.extend(wanted)
+        return real(path, storage, wanted, topics)
 
     monkeypatch.setattr(reader_module, 'read_records_at', spy)
     assert list(stream_raw(path).messages()) == read_raw(path).messages
