@@ -14,9 +14,11 @@ with the bag and its report covering the flight up to the stop.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -36,7 +38,7 @@ from rollsf_ros.report.table import skipped_line
 from rollsf_ros.scenario import check_flight, period_warning
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Callable, Iterator, Sequence
 
     from rollsf_ros.graph import NodeSpec
     from rollsf_ros.params import RunConfig
@@ -138,24 +140,43 @@ def write_report(report: Report, out: Path) -> list[Path]:
 
     Everything is written into a staging folder inside `out`, then moved in by rename: the
     plots first, report.json last, an older report.json taken away before the first plot
-    replaces one of its own. Interrupted (Ctrl-C, SIGTERM, a full disk), `out` holds the old
-    report whole, or new plots and no report.json; never a new report.json without its plots.
+    replaces one of its own, with SIGINT and SIGTERM held back while the files move. So a
+    Ctrl-C or SIGTERM leaves the old report whole (it came while computing) or the new one
+    whole (it came as the files moved: it lands after); a full disk while moving, new
+    plots and no report.json; never a new report.json without its plots.
 
     Raises:
         OSError: A file cannot be written (the staging folder is removed).
     """
     out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f'.{REPORT_JSON}.partial-', dir=out))
+    stage: Path | None = None
     try:
+        with _signals_held():  # not between making the staging folder and owning it
+            stage = Path(tempfile.mkdtemp(prefix=f'.{REPORT_JSON}.partial-', dir=out))
         staged = write_outputs(report, stage)
-        (out / REPORT_JSON).unlink(missing_ok=True)
-        written = []
-        for path in sorted(staged, key=lambda p: p.name == REPORT_JSON):
-            path.replace(out / path.name)
-            written.append(out / path.name)
+        # Moved in and cleaned up with Ctrl-C held: a signal then lands after the report
+        # is whole, never between its files or with the staging folder left behind.
+        with _signals_held():
+            (out / REPORT_JSON).unlink(missing_ok=True)
+            written = []
+            for path in sorted(staged, key=lambda p: p.name == REPORT_JSON):
+                path.replace(out / path.name)
+                written.append(out / path.name)
+            shutil.rmtree(stage, ignore_errors=True)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
     return sorted(written, key=lambda p: p.name != REPORT_JSON)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (delivered on leaving) around a few file operations."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def _spin_record_report(

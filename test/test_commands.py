@@ -5,6 +5,7 @@ Each case is a real `rollsf` process (test/hostile.py); the interruptions are re
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -17,6 +18,8 @@ import pytest
 from hostile import ROOT, ROS_ADDRESS_SPACE, rollsf
 
 SOURCE = ROOT / 'bags' / 'gimbal_friction'  # a shipped flight, 7 s
+PLOTS = {'correction.png', 'residual_rate.png', 'roll_error.png', 'sins_minus_gs.png'}
+"""The plots of its report."""
 LONG_NAME = 'n' * 300  # NAME_MAX is 255
 REFUSED = {
     'long_path': 'File name too long',
@@ -98,8 +101,12 @@ def test_ctrl_c_during_a_report_is_130_and_leaves_no_report_json(tmp_path: Path,
     lines = [x for x in err.splitlines() if x.strip()]
     assert lines == ['rollsf: interrupted (SIGINT): what was not finished is not written']
     left = sorted(p.name for p in out.iterdir())
-    # The old report whole, or no report.json: never a new one that looks complete.
-    assert left == ['report.json'] or 'report.json' not in left, left
-    if 'report.json' in left:
-        assert (out / 'report.json').read_text() == '{"old": true}\n'
     assert not [n for n in left if n.startswith('.')], left  # no staging folder left
+    # The old report whole, no report.json, or (the signal held while the files moved in)
+    # the new report whole: never a new report.json without its plots.
+    if 'report.json' in left and (out / 'report.json').read_text() != '{"old": true}\n':
+        assert phase == 'writing', left
+        json.loads((out / 'report.json').read_text())
+        assert {n for n in left if n.endswith('.png')} == PLOTS, left
+    else:
+        assert left == ['report.json'] or 'report.json' not in left, left

@@ -34,7 +34,7 @@ from rollsf_ros.graph import flight_nodes, parameters_file
 from rollsf_ros.params import load_config
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Sequence
     from pathlib import Path
 
     from rclpy.context import Context
@@ -91,8 +91,13 @@ class Outcome:
 
 
 def _fly_and_kill(tmp_path: Path, context: Context, victim: str,
-                  how: signal.Signals = signal.SIGKILL) -> Outcome:
-    """Start the graph as separate processes, signal ``victim`` at KILL_AT_S, wind down."""
+                  how: signal.Signals = signal.SIGKILL,
+                  said: Sequence[tuple[str, int, str]] = ()) -> Outcome:
+    """Start the graph as separate processes, signal ``victim`` at KILL_AT_S, wind down.
+
+    ``said``: (node, level, text) of statuses to wait for (bounded) before winding down: a
+    node that is behind its queue on a loaded machine says them after the lanes have
+    finished."""
     config = load_config(sets=SETS)
     bag = tmp_path / 'bag'
     specs = flight_nodes(config, bag)
@@ -169,6 +174,7 @@ def _fly_and_kill(tmp_path: Path, context: Context, victim: str,
             alive = [lane for lane in LANES if procs[f'/{lane}/sins_integrator'].poll() is None]
             spin_until(lambda: all(seen.odom[lane] and seen.odom[lane][-1][1] >= LAST_NS
                                    for lane in alive), STEP_S)
+        spin_until(lambda: all(seen.first(kill_wall, *s) for s in said), STEP_S)
         time.sleep(0.5)  # and reach the recorder
     finally:
         executor.shutdown()
@@ -230,7 +236,9 @@ def _incomplete(text: str) -> set[str]:
 
 def test_killed_gimbal(tmp_path: Path, ros_context: Context) -> None:
     victim = '/gimbal_simulator'
-    out = _fly_and_kill(tmp_path, ros_context, victim)
+    out = _fly_and_kill(tmp_path, ros_context, victim,
+                        said=[('/paper/sf_corrector', 2, 'gimbal streams silent'),
+                              ('/paper/sf_corrector', 1, 'rejected: gap; K held')])
     error = out.seen.first(out.kill_wall, '/paper/sf_corrector', 2, 'gimbal streams silent')
     _figure(victim, 'corrector ERROR', error, out)
     # the corrector goes on publishing K, held: the lane is never left waiting for one

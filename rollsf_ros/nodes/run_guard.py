@@ -109,6 +109,12 @@ class RunGuard:
         deadline = time.monotonic() + DISCOVERY_S
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+        # a publisher's endpoint is known before its node's name (which tells an earlier
+        # run's guard from any other publisher): give the names their time
+        named_by = time.monotonic() + NAMING_S
+        while (any(_UNKNOWN in f for f in self._foreign())
+               and time.monotonic() < named_by):
+            executor.spin_once(timeout_sec=0.05)
         earlier = sorted(
             n for n, _ in self.node.get_node_names_and_namespaces()
             if n.startswith(GUARD_PREFIX) and n != self.name and _key(n) < self.start)

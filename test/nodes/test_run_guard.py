@@ -84,6 +84,27 @@ def _foreign_integrator() -> subprocess.Popen[str]:
     return _start('rollsf_ros.nodes.sins_integrator', '--ros-args', '-r', '__ns:=/paper')
 
 
+def _wait_published(topic: str, proc: subprocess.Popen[str], timeout: float = 120) -> None:
+    """Until the graph shows a publisher of `topic` (a process that is up and announced)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = Node('_wait_for_the_foreign_node', context=context,
+                    start_parameter_services=False, enable_rosout=False)
+        deadline = time.monotonic() + timeout
+        while not node.get_publishers_info_by_topic(topic):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, f'no publisher of {topic} after {timeout} s'
+            time.sleep(0.1)
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
 def _stop(proc: subprocess.Popen[str]) -> None:
     proc.terminate()
     proc.communicate(timeout=30)
@@ -92,7 +113,7 @@ def _stop(proc: subprocess.Popen[str]) -> None:
 def test_a_foreign_integrator_already_there_refuses_the_run(tmp_path: Path) -> None:
     foreign = _foreign_integrator()
     try:
-        time.sleep(3.0)  # it is up and announced
+        _wait_published('/paper/sins/odom', foreign)  # it is up and announced
         code, lines = _finish(_rollsf(*RUN, '--discoverable', '--out', str(tmp_path / 'x')))
     finally:
         _stop(foreign)
@@ -134,7 +155,7 @@ def test_a_run_that_is_not_discoverable_ignores_the_foreign_node(tmp_path: Path,
                                                                 discoverable: bool) -> None:
     foreign = _foreign_integrator()
     try:
-        time.sleep(3.0)
+        _wait_published('/paper/sins/odom', foreign)
         code, lines = _finish(_rollsf(*RUN, '--out', str(tmp_path / 'x')))
     finally:
         _stop(foreign)
