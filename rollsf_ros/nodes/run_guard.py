@@ -40,9 +40,11 @@ __all__ = ['DISCOVERY_S', 'GUARD_PREFIX', 'NAMING_S', 'ForeignGraphError', 'RunG
 
 GUARD_PREFIX = '_rollsf_run_'
 """Name prefix of a run's hidden guard node (hidden: `ros2 node list` leaves it out)."""
-DISCOVERY_S = 1.5
-"""Wall time given to discovery before the graph is judged (Fast DDS announces a new
-participant at once and then every 0.1 s at first: localhost peers are known within it)."""
+DISCOVERY_S = 4.0
+"""Wall time given to discovery before the graph is judged. A new participant is announced
+at once, but one already up is seen only at its next periodic announcement (Fast DDS: every
+3 s): measured here, a new node saw a running node's publisher after 0.07–2.93 s (14 tries);
+1.5 s missed a running foreign node about half the time."""
 _PREFIX_BYTES = 12
 """An endpoint GID is its RTPS GUID: a 12-byte participant prefix, then the entity id."""
 NAMING_S = 3.0

@@ -21,7 +21,7 @@ DURATION = '8'
 RUN = ['run', '--duration', DURATION, '--no-progress', '--set', 'sf_corrector.period_s=1.0',
        '--set', 'sf_corrector.aiding_period_s=0.5']
 # the first run of the two-run test must still fly when the second has started and looked
-# (imports, then the guard's 1.5 s): at this machine's RTF an 8 s flight can be over first
+# (imports, then the guard's DISCOVERY_S): at this machine's RTF an 8 s flight can be over first
 LONG_RUN = ['run', '--duration', '40', *RUN[3:]]
 ENV = {**os.environ, 'PYTHONPATH': str(ROOT), 'PYTHONUNBUFFERED': '1'}
 
