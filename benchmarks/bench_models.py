@@ -47,8 +47,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rollsf_ros import scenario  # noqa: E402
 from rollsf_ros.estimation.estimators import correction_schedule, paper_estimates  # noqa: E402
+from rollsf_ros.flight.lane import gravity_model, make_estimator, nav_state  # noqa: E402
+from rollsf_ros.flight.offline import lane_schedules, simulate_offline  # noqa: E402
+from rollsf_ros.flight.prelaunch import initial_state_parameters  # noqa: E402
+from rollsf_ros.flight.simulators import flight_profile, gimbal_config, imu_config  # noqa: E402
 from rollsf_ros.models.gimbal import simulate_gimbal  # noqa: E402
 from rollsf_ros.models.imu import simulate_imu  # noqa: E402
 from rollsf_ros.models.profiles import make_truth  # noqa: E402
@@ -101,15 +104,15 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
     gim = config.nodes['gimbal_simulator']
     corrector = config.lane_params('paper', 'sf_corrector')  # the paper's lane is timed
     sins = {**config.lane_params('paper', 'sins_integrator'),
-            **scenario.initial_state_parameters(imu)}
-    profile = scenario.flight_profile(imu)
+            **initial_state_parameters(imu)}
+    profile = flight_profile(imu)
     truth = make_truth(profile)
-    imu_cfg = scenario.imu_config(imu)
+    imu_cfg = imu_config(imu)
     measured = simulate_imu(
         truth.delta_theta, truth.delta_v, truth.dt, imu_cfg, np.random.default_rng(imu['seed'])
     )
     lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
-    gimbal_cfg = scenario.gimbal_config(gim)
+    gimbal_cfg = gimbal_config(gim)
     gimbal = simulate_gimbal(
         truth.omega_b[:, 0], lateral, truth.dt, gimbal_cfg, np.random.default_rng(gim['seed'])
     )
@@ -130,17 +133,17 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
         return correction_schedule(truth.t, estimates)
 
     def kalman_estimator() -> Any:
-        est = scenario.make_estimator({**corrector, 'method': 'kalman_aided'}, truth.dt)
-        return scenario.lane_schedules(
+        est = make_estimator({**corrector, 'method': 'kalman_aided'}, truth.dt)
+        return lane_schedules(
             truth.t, est.update(truth.t, rate_x, gimbal.residual_rate, gimbal.encoder_angle)
         )
 
     k = estimator()
-    gravity = scenario.gravity_model(sins)
+    gravity = gravity_model(sins)
 
     def strapdown() -> Any:
         return integrate(
-            scenario.nav_state(sins),
+            nav_state(sins),
             measured.delta_theta,
             measured.delta_v,
             truth.dt,
@@ -184,7 +187,7 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
         ('kalman estimator (+ schedules)', kalman_estimator),
         (
             f'simulate_offline ({", ".join(config.lanes)})',
-            lambda: scenario.simulate_offline(config),
+            lambda: simulate_offline(config),
         ),
     ]
     return out

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One offline flight, this tree against another revision, side by side in one run.
 
-Times ``scenario.simulate_offline`` on the default configuration (60 s, lanes raw, paper,
+Times ``flight.offline.simulate_offline`` on the default configuration (60 s, lanes raw, paper,
 kalman_aided) in child processes, one per tree and round, the trees alternating (A B A B …)
 so that load on the machine falls on both alike; each child warms up once (numba cache
 load, first-call caches) and then flies ``--flights`` flights. Prints each tree's median
@@ -40,14 +40,17 @@ TARGET = 2.0
 _CHILD = '''
 import hashlib, json, sys, time
 import numpy as np
-from rollsf_ros import scenario
+try:
+    from rollsf_ros.flight.offline import simulate_offline
+except ImportError:  # a tree older than rollsf_ros.flight
+    from rollsf_ros.scenario import simulate_offline
 from rollsf_ros.params import load_config
 config = load_config(None, sys.argv[2:])
-scenario.simulate_offline(config)  # warm-up: numba cache load, first-call caches
+simulate_offline(config)  # warm-up: numba cache load, first-call caches
 times = []
 for _ in range(int(sys.argv[1])):
     start = time.perf_counter()
-    run = scenario.simulate_offline(config)
+    run = simulate_offline(config)
     times.append(time.perf_counter() - start)
 digest = hashlib.sha256()
 for name, lane in run.lanes.items():

@@ -531,8 +531,8 @@ def _budget(args: argparse.Namespace) -> int:
 
 def aided_budgets(times: tuple[float, ...]) -> dict[str, AidedBudget]:
     """The aided lane's floor of the embedded default flight, per imu_simulator.alignment."""
+    from rollsf_ros.flight.prelaunch import prelaunch_budget
     from rollsf_ros.params import load_config
-    from rollsf_ros.scenario import prelaunch_budget
 
     out = {}
     for alignment in ('leveling', 'two_position', 'perfect'):

@@ -27,13 +27,13 @@ from typing import TYPE_CHECKING
 from rollsf_ros import montecarlo as mc
 from rollsf_ros.bag import BagDamagedError, BagError
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
+from rollsf_ros.flight.checks import check_flight, period_warning
 from rollsf_ros.graph import flight_nodes, parameters_file, replay_nodes
 from rollsf_ros.params import ParameterError
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
-from rollsf_ros.scenario import check_flight, period_warning
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rollsf_ros.scenario import (
+from rollsf_ros.flight.checks import check_flight
+from rollsf_ros.flight.prelaunch import (
     aligned_initial_state,
-    check_flight,
     corrector_prelaunch_parameters,
     gimbal_parameters,
 )
@@ -73,7 +73,7 @@ def estimator_nodes(config: RunConfig, initial_state: dict[str, Any],
         stream: What the source says of /imu/data (`imu_sample_kind` of a live run's
             simulator), set on every lane's nodes.
         priors: What a live run's pre-launch tells every corrector
-            (:func:`rollsf_ros.scenario.corrector_prelaunch_parameters`).
+            (:func:`rollsf_ros.flight.prelaunch.corrector_prelaunch_parameters`).
 
     Returns:
         The lane nodes, in the order they should be created.

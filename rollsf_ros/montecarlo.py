@@ -1,7 +1,7 @@
 """Monte Carlo over flights: the offline chain with the sensor errors drawn per flight.
 
 Each flight is one independent task: the run configuration with its own seeds, flown by
-:func:`rollsf_ros.scenario.simulate_offline` (every lane the configuration names) and
+:func:`rollsf_ros.flight.offline.simulate_offline` (every lane the configuration names) and
 reduced to a few numbers per lane. The tasks run in this process, on a process pool or on
 Dask distributed; the results depend on none of these, nor on the order flights finish in.
 A flight's seeds come from a master seed (``SeedSequence(s).spawn(runs)[i]``) or from a
@@ -28,19 +28,20 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from rollsf_ros.flight.offline import simulate_offline
+from rollsf_ros.flight.vehicle import mean_spin_rate
 from rollsf_ros.models import metrics
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.scenario import mean_spin_rate, simulate_offline
 
 if TYPE_CHECKING:
     from pathlib import Path
 
     from numpy.typing import NDArray
 
+    from rollsf_ros.flight.offline import Lane, OfflineRun
     from rollsf_ros.models.profiles import Truth
     from rollsf_ros.models.strapdown import Navigation
     from rollsf_ros.params import RunConfig
-    from rollsf_ros.scenario import Lane, OfflineRun
 
 SfMode = Literal['drawn', 'fixed']
 SF_MODES: tuple[SfMode, ...] = ('drawn', 'fixed')

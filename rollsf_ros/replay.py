@@ -27,8 +27,8 @@ import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.estimation.timebase import fit_period
+from rollsf_ros.flight.prelaunch import aligned_state_of
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
-from rollsf_ros.scenario import aligned_state_of
 from rollsf_ros.topics import (
     ESTIMATOR_INPUTS,
     SENSOR_TOPICS,

@@ -18,6 +18,7 @@ import pytest
 
 from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG
@@ -26,12 +27,11 @@ from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report, format_table
 from rollsf_ros.report.table import WIDTH
 from rollsf_ros.runner import spin_graph
-from rollsf_ros.scenario import simulate_offline
 from tools.aiding_figures import span_figures
 
 if TYPE_CHECKING:
+    from rollsf_ros.flight.offline import OfflineRun
     from rollsf_ros.report import Report
-    from rollsf_ros.scenario import OfflineRun
 
 SEEDS = range(1, 21)
 HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'
@@ -75,7 +75,7 @@ def lane_figures(run: OfflineRun) -> dict[str, Any]:
 @pytest.fixture(scope='module')
 def default_flights() -> list[dict[str, Any]]:
     # a perfect start: the GS floor alone (the figures below); from the launcher on the
-    # alignment adds its own terms (test/test_scenario.py, docs/results.md)
+    # alignment adds its own terms (test/test_flight_targets.py, docs/results.md)
     return [lane_figures(flight(seed, ['imu_simulator.alignment=perfect'])) for seed in SEEDS]
 
 

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import read_bag
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
-from rollsf_ros.scenario import simulate_offline
 
 if TYPE_CHECKING:
     from rollsf_ros.params import RunConfig

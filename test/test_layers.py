@@ -20,7 +20,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.models'),
     ('rollsf_ros.estimation',),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
-    ('rollsf_ros.bag', 'rollsf_ros.scenario'),
+    ('rollsf_ros.bag', 'rollsf_ros.flight'),
     ('rollsf_ros.topics',),
     ('rollsf_ros.nodes', 'rollsf_ros.graph'),
     ('rollsf_ros.replay', 'rollsf_ros.report', 'rollsf_ros.runner', 'rollsf_ros.montecarlo'),
@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 description sits under the runner, which spins its NodeSpecs."""
 
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',
-              'rollsf_ros.scenario', 'rollsf_ros.errors', 'rollsf_ros.commands')
+              'rollsf_ros.flight.offline', 'rollsf_ros.errors', 'rollsf_ros.commands')
 """Modules that import without rclpy: the parser, the graph description, the contract, the
 commands (`rollsf report`, `params`, `montecarlo` need no ROS graph; run and replay import
 the runner when they spin one)."""

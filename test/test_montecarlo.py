@@ -13,9 +13,9 @@ import pytest
 
 from rollsf_ros import montecarlo as mc
 from rollsf_ros.cli import main
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.units import DEG, G0, PPM
 from rollsf_ros.params import RunConfig, load_config
-from rollsf_ros.scenario import simulate_offline
 
 SHORT = ['imu_simulator.duration_s=2.0']
 """2 s flights: the whole chain, every lane, in a few ms each."""

@@ -22,10 +22,11 @@ import yaml
 
 from rollsf_ros.bag import BagWriter, read_bag
 from rollsf_ros.cli import main
+from rollsf_ros.flight.checks import check_flight, lowest_imu_rate_hz
+from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.gimbal import Gimbal
 from rollsf_ros.params import ParameterError, load_config
-from rollsf_ros.scenario import check_flight, gimbal_config, lowest_imu_rate_hz
 
 if TYPE_CHECKING:
     from collections.abc import Iterator

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from rollsf_ros.estimation.filter_config import X_GS_SF
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import simulate_offline
 
 SEEDS = range(1, 21)
 HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'

@@ -20,17 +20,17 @@ import pytest
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, read_bag, read_raw
 from rollsf_ros.commands import run_replay
+from rollsf_ros.flight.prelaunch import (
+    aligned_initial_state,
+    corrector_prelaunch_parameters,
+    initial_state_parameters,
+)
 from rollsf_ros.graph import flight_nodes, replay_nodes
 from rollsf_ros.models.units import ARCMIN, DEG, PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
-from rollsf_ros.scenario import (
-    aligned_initial_state,
-    corrector_prelaunch_parameters,
-    initial_state_parameters,
-)
 from rollsf_ros.topics import ESTIMATOR_INPUTS, run_topics
 
 if TYPE_CHECKING:

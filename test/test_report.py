@@ -284,7 +284,7 @@ def test_kalman_lanes_budget_is_the_gs_floor(every_report: Report) -> None:
     assert plain.budget['corrected']['rate_error_ppm'] == floor
     # Δ0GS·t = 0.034° at 10 s is a 1σ figure: one flight's roll against it is one draw
     # (other seeds exceed it); the aided lane's roll against its floor over 20 seeds is
-    # test/test_scenario.py's (NEES and coverage of the filter's own 1σ).
+    # test/test_flight_targets.py's (NEES and coverage of the filter's own 1σ).
     assert aided.budget['corrected']['roll_error_deg']['10'] == pytest.approx(
         12.2066 / 3600 * 10, rel=1e-4)
     # Plain: Δ1·ω·5 s kept (no reset); 0.5 % for the whole flight's Δ1 against the first 5 s.

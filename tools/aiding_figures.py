@@ -32,14 +32,14 @@ import numpy as np
 
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo import track_frame_errors
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import simulate_offline
 
 if TYPE_CHECKING:
-    from rollsf_ros.scenario import OfflineRun
+    from rollsf_ros.flight.offline import OfflineRun
 
 
 def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, float]:

@@ -1,7 +1,7 @@
 """The figures of docs/timing.md: real sensor timing against the synchronous flight.
 
 Every figure is a statistic over a fixed seed list (the IMU seed i, the gimbal seed i + 1,
-i = 1 … N), on the offline chain (`rollsf_ros.scenario.simulate_offline`), which the graph
+i = 1 … N), on the offline chain (`rollsf_ros.flight.offline.simulate_offline`), which the graph
 equals bit for bit (test/test_graph_estimators.py).
 
 Usage: python tools/timing_figures.py [--seeds N] [--duration S]
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rollsf_ros.flight.offline import OfflineRun, simulate_offline
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import OfflineRun, simulate_offline
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / 'config' / 'real_timing.yaml'

@@ -17,11 +17,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.params import NODES, load_config
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
-from rollsf_ros.scenario import simulate_offline
 
 METHODS = next(s.choices for s in NODES['sf_corrector'] if s.name == 'method')
 SETS = (

@@ -23,10 +23,11 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
+from rollsf_ros.flight.prelaunch import bias_calibration_values
+from rollsf_ros.flight.simulators import make_gimbal, make_gimbal_sensors
 from rollsf_ros.models.units import PPM
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
-from rollsf_ros.scenario import bias_calibration_values, make_gimbal, make_gimbal_sensors
 from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
@@ -85,7 +86,7 @@ class GimbalSimulator(GraphNode):
     def _on_truth(self, data: bytes) -> None:
         self.received['/truth/imu'] += 1
         ns, roll_rate, ay, az = self._read_truth(data)
-        # numpy's hypot, as the offline chain (scenario.sensor_streams): math.hypot rounds
+        # numpy's hypot, as the offline chain (flight.offline.sensor_streams): math.hypot rounds
         # differently in the last bit, which a g-dependent friction carries into the gyro
         lateral = float(np.hypot(ay, az))
         if self._t0_ns is None:

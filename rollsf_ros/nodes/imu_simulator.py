@@ -8,8 +8,8 @@ unwrapped true roll, rad) and `/clock`. With an alignment other than `perfect` i
 SINS's initial state from the pre-launch once on `/diagnostics` at t0 (what a replay starts
 the lanes from).
 
-The flight is generated as it is flown (`scenario.VehicleSimulation`), a window of
-`scenario.CHUNK_S` at a time when the previous one has been published, so memory does not
+The flight is generated as it is flown (`flight.vehicle.VehicleSimulation`), a window of
+`flight.vehicle.CHUNK_S` at a time when the previous one has been published, so memory does not
 grow with the flight; the timer writes each sample's fields into serialized messages. The
 IMU's ranges are checked against the whole flight at start (one pass over the true
 increments, window by window). Stand-alone it paces itself at
@@ -42,9 +42,11 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import MessageTemplate
+from rollsf_ros.flight.prelaunch import alignment_values
+from rollsf_ros.flight.simulators import imu_clock
+from rollsf_ros.flight.vehicle import VehicleSimulation
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import VehicleSimulation, alignment_values, imu_clock
 from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:

@@ -38,6 +38,7 @@ from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.estimation.timebase import ImuTimeBase
+from rollsf_ros.flight.lane import load_estimator_kernels, make_aligner, make_estimator
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.nodes.base import (
     GraphNode,
@@ -47,7 +48,6 @@ from rollsf_ros.nodes.base import (
     set_stamp,
 )
 from rollsf_ros.params import SF_CORRECTOR, ParameterError, correction_period
-from rollsf_ros.scenario import load_estimator_kernels, make_aligner, make_estimator
 from rollsf_ros.topics import (
     INTERVAL_DIAGNOSTICS,
     KALMAN_DIAGNOSTICS,

@@ -43,6 +43,7 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.alignment import ImuBridge, IntervalAverage
 from rollsf_ros.estimation.intervals import GAP_FACTOR
 from rollsf_ros.estimation.timebase import ImuTimeBase
+from rollsf_ros.flight.lane import make_strapdown
 from rollsf_ros.models.rotation import mounting_dcm, quat_rotate_inverse
 from rollsf_ros.nodes.base import (
     GraphNode,
@@ -52,7 +53,6 @@ from rollsf_ros.nodes.base import (
     set_stamp,
 )
 from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
-from rollsf_ros.scenario import make_strapdown
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

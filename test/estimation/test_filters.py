@@ -548,23 +548,25 @@ def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
 ) -> None:
     from pathlib import Path
 
-    from rollsf_ros import scenario
     from rollsf_ros.estimation import filters
     from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
+    from rollsf_ros.flight.lane import make_estimator
+    from rollsf_ros.flight.offline import align_streams, sensor_streams
+    from rollsf_ros.flight.vehicle import simulate_vehicle
     from rollsf_ros.params import load_config
 
     config = load_config(Path(__file__).parents[2] / 'config' / 'real_timing.yaml'
                          if timing else None, sets)
-    vehicle = scenario.simulate_vehicle(config.nodes['imu_simulator'])
-    _, streams = scenario.sensor_streams(config, vehicle)
+    vehicle = simulate_vehicle(config.nodes['imu_simulator'])
+    _, streams = sensor_streams(config, vehicle)
     corrector = {**config.lane_params('kalman_aided', 'sf_corrector'),
                  'imu_sample_kind': config.nodes['imu_simulator']['imu_sample_kind']}
-    aligner = scenario.align_streams(corrector, streams)
+    aligner = align_streams(corrector, streams)
     got = aligner.pop(final=True)
     t = (got.stamp_ns - got.stamp_ns[0]) * 1e-9
 
     def estimates() -> list[object]:
-        est = scenario.make_estimator(corrector, (aligner.dt_ns or 0) * 1e-9)
+        est = make_estimator(corrector, (aligner.dt_ns or 0) * 1e-9)
         return est.update(t, got.roll_rate, got.residual_rate, got.encoder_angle,
                           got.flags & GIMBAL_SAT > 0, None, gaps=got.flags & GAP > 0)
 

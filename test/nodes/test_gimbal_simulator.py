@@ -13,12 +13,12 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
+from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.models.gimbal import simulate_gimbal
 from rollsf_ros.models.units import ARCMIN, DEG
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.gimbal_simulator import GimbalSimulator
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
-from rollsf_ros.scenario import gimbal_config
 from rollsf_ros.topics import diagnostic_values
 
 if TYPE_CHECKING:

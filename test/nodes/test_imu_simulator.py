@@ -13,11 +13,12 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
+from rollsf_ros.flight.simulators import imu_schedule
+from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.imu_simulator import ImuSimulator
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.scenario import imu_schedule, simulate_vehicle
 
 if TYPE_CHECKING:
     from conftest import Bench
@@ -216,7 +217,7 @@ def test_flown_in_windows_it_publishes_the_whole_flights_samples(
     bench: Bench, monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     # windows of 7 samples (the flight is generated as it is flown; 1 s windows in a run)
-    monkeypatch.setattr('rollsf_ros.scenario.CHUNK_S', 0.007)
+    monkeypatch.setattr('rollsf_ros.flight.vehicle.CHUNK_S', 0.007)
     params = {s.name: s.default for s in IMU_SIMULATOR} | FLIGHT | {'drop_fraction': 0.2}
     sim: ImuSimulator = bench.add(ImuSimulator, **FLIGHT, drop_fraction=0.2)
     assert sim.flight.chunk_rows == 7

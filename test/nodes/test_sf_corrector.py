@@ -407,7 +407,8 @@ import sys
 from rollsf_ros.estimation.estimators import _interval_kernel
 from rollsf_ros.estimation.filter_kernel import filter_samples
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import load_estimator_kernels, simulate_offline
+from rollsf_ros.flight.lane import load_estimator_kernels
+from rollsf_ros.flight.offline import simulate_offline
 
 config = load_config(sets=['imu_simulator.duration_s=1.0',
                            'rollsf.lanes=[paper, kalman_aided]'])

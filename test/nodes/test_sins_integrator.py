@@ -17,20 +17,16 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.estimation.estimators import IntervalEstimate, correction_schedule
+from rollsf_ros.flight.lane import gravity_model, nav_state
+from rollsf_ros.flight.offline import integrate_lane, lane_schedules
+from rollsf_ros.flight.prelaunch import initial_state_parameters
+from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import integrate
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sins_integrator import SinsIntegrator
 from rollsf_ros.params import IMU_SIMULATOR, SINS_INTEGRATOR, ParameterError
-from rollsf_ros.scenario import (
-    gravity_model,
-    initial_state_parameters,
-    integrate_lane,
-    lane_schedules,
-    nav_state,
-    simulate_vehicle,
-)
 
 if TYPE_CHECKING:
     from conftest import Bench

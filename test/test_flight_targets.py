@@ -32,18 +32,18 @@ import numpy as np
 import pytest
 
 from rollsf_ros import montecarlo as mc
-from rollsf_ros.models.imu import ImuModel
-from rollsf_ros.models.units import DEG, G0
-from rollsf_ros.params import ParameterError, load_config
-from rollsf_ros.scenario import (
+from rollsf_ros.flight.checks import check_flight
+from rollsf_ros.flight.prelaunch import (
     aligned_initial_state,
     alignment_values,
-    check_flight,
     gimbal_prelaunch_parameters,
-    imu_config,
     initial_state_parameters,
     prelaunch_budget,
 )
+from rollsf_ros.flight.simulators import imu_config
+from rollsf_ros.models.imu import ImuModel
+from rollsf_ros.models.units import DEG, G0
+from rollsf_ros.params import ParameterError, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = tuple(range(1, 21))

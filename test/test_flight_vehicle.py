@@ -1,4 +1,4 @@
-"""The flight generated as it is flown (`scenario.VehicleSimulation`): any windows give the
+"""The flight generated as it is flown (`flight.vehicle.VehicleSimulation`): any windows give the
 whole flight's truth, IMU noise and losses bit for bit, and the range check before the
 flight says what the whole record's check says."""
 
@@ -10,15 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from rollsf_ros.flight.simulators import imu_clock, imu_schedule
+from rollsf_ros.flight.vehicle import Vehicle, VehicleSimulation, simulate_vehicle
 from rollsf_ros.models.imu import ImuMeasurement
 from rollsf_ros.params import load_config
-from rollsf_ros.scenario import (
-    Vehicle,
-    VehicleSimulation,
-    imu_clock,
-    imu_schedule,
-    simulate_vehicle,
-)
 
 TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
               'delta_theta', 'delta_v', 'lateral_accel')
