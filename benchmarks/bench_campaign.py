@@ -4,7 +4,7 @@
 Measures, each in a fresh process:
 
 - one flight of the default configuration (60 s, lanes raw, paper, kalman_aided) as a
-  worker flies it (``montecarlo.simulate_flight``): wall time per flight (median of
+  worker flies it (``montecarlo.runners.simulate_flight``): wall time per flight (median of
   ``--flights`` after one warm-up) and the worker's peak RSS (VmHWM);
 - the parent of a campaign whose rows stream to disk (``run_montecarlo(store=…)`` on a
   2-worker pool): its peak RSS for ``--small`` and ``--large`` flights of ``--short-s``
@@ -40,15 +40,16 @@ def hwm_mb():
 
 _WORKER = _HWM + '''
 import json, statistics, sys, time
-from rollsf_ros import montecarlo as mc
+from rollsf_ros.montecarlo.runners import simulate_flight
+from rollsf_ros.montecarlo.tasks import flight_tasks
 from rollsf_ros.params import load_config
 config = load_config(None, sys.argv[2:])
-tasks = mc.flight_tasks(config, int(sys.argv[1]) + 1, 1)
-mc.simulate_flight(tasks[0])  # warm-up: numba cache load
+tasks = flight_tasks(config, int(sys.argv[1]) + 1, 1)
+simulate_flight(tasks[0])  # warm-up: numba cache load
 times = []
 for task in tasks[1:]:
     start = time.perf_counter()
-    mc.simulate_flight(task)
+    simulate_flight(task)
     times.append(time.perf_counter() - start)
 print(json.dumps({"median_s": statistics.median(times), "rss_mb": hwm_mb(),
                   "flight_s": config.nodes["imu_simulator"]["duration_s"]}))
@@ -57,13 +58,13 @@ print(json.dumps({"median_s": statistics.median(times), "rss_mb": hwm_mb(),
 _PARENT = _HWM + '''
 import json, sys, tempfile, time
 from pathlib import Path
-from rollsf_ros import montecarlo as mc
+from rollsf_ros.montecarlo.runners import run_montecarlo
 from rollsf_ros.params import load_config
 config = load_config(None, [f"imu_simulator.duration_s={sys.argv[2]}"])
 with tempfile.TemporaryDirectory() as tmp:
     start = time.perf_counter()
-    result = mc.run_montecarlo(config, runs=int(sys.argv[1]), seed=1, workers=2,
-                               store=Path(tmp) / "flights.jsonl")
+    result = run_montecarlo(config, runs=int(sys.argv[1]), seed=1, workers=2,
+                            store=Path(tmp) / "flights.jsonl")
     result.write_json(Path(tmp) / "montecarlo.json")
     wall = time.perf_counter() - start
     size = (Path(tmp) / "montecarlo.json").stat().st_size

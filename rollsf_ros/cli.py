@@ -311,7 +311,7 @@ def _integer(low: int, high: int) -> Callable[[str], int]:
 
 
 def _add_montecarlo(sub: argparse._SubParsersAction[_Parser]) -> None:
-    from rollsf_ros.montecarlo import MAX_RUNS, SF_MODES
+    from rollsf_ros.montecarlo.tasks import MAX_RUNS, SF_MODES
 
     p = sub.add_parser(
         'montecarlo',
@@ -400,13 +400,13 @@ def _seed_list(text: str) -> list[int]:
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
-    from rollsf_ros import montecarlo as mc
     from rollsf_ros.commands import run_montecarlo
+    from rollsf_ros.montecarlo.runners import LOCAL_CLUSTER
 
     config = _config(args)
     return run_montecarlo(
         config, args.out, runs=args.runs, seed=args.seed, sf_mode=args.sf_mode,
-        workers=args.workers, scheduler=mc.LOCAL_CLUSTER if args.dask else args.scheduler,
+        workers=args.workers, scheduler=LOCAL_CLUSTER if args.dask else args.scheduler,
         progress=sys.stderr.isatty() and not args.no_progress, config_sets=_sets(args),
         seeds=args.seeds)
 

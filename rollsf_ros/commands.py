@@ -24,11 +24,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from rollsf_ros import montecarlo as mc
 from rollsf_ros.bag import BagDamagedError, BagError
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
 from rollsf_ros.flight.checks import check_flight, period_warning
 from rollsf_ros.graph import flight_nodes, parameters_file, replay_nodes
+from rollsf_ros.montecarlo import plots as montecarlo_plots
+from rollsf_ros.montecarlo import runners as montecarlo_runners
+from rollsf_ros.montecarlo.tasks import MonteCarloError, SfMode
+from rollsf_ros.montecarlo.text import format_summary
 from rollsf_ros.params import ParameterError
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
@@ -402,7 +405,7 @@ def write_params(config: RunConfig, out: Path | None) -> int:
 
 
 def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: int,
-                   sf_mode: mc.SfMode, workers: int | None, scheduler: str | None,
+                   sf_mode: SfMode, workers: int | None, scheduler: str | None,
                    progress: bool, config_sets: Sequence[str],
                    seeds: Sequence[int] | None = None) -> int:
     """`rollsf montecarlo`: the offline chain over many drawn flights, statistics, files.
@@ -414,7 +417,7 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
         seed: Master seed.
         sf_mode: `drawn` or `fixed` roll-gyro SF.
         workers: Worker processes (None: the CPU count).
-        scheduler: A Dask scheduler address, :data:`montecarlo.LOCAL_CLUSTER`, or None.
+        scheduler: A Dask scheduler address, :data:`montecarlo.runners.LOCAL_CLUSTER`, or None.
         progress: Show a progress line on stderr.
         config_sets: The --set overrides, for the workers to rebuild the configuration.
         seeds: A fixed seed list (one flight per seed; `runs` and `seed` ignored), or None.
@@ -442,19 +445,19 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
     # is then written from there; the stream is kept only when the campaign stops early
     rows = out / 'flights.jsonl'
     try:
-        result = mc.run_montecarlo(config, runs=runs, seed=seed, sf_mode=sf_mode,
-                                   workers=workers, scheduler=scheduler,
-                                   progress=show if progress else None, config_sets=config_sets,
-                                   seeds=seeds, store=rows)
-    except mc.MonteCarloError as err:
+        result = montecarlo_runners.run_montecarlo(
+            config, runs=runs, seed=seed, sf_mode=sf_mode, workers=workers, scheduler=scheduler,
+            progress=show if progress else None, config_sets=config_sets, seeds=seeds,
+            store=rows)
+    except MonteCarloError as err:
         _keep_flights(out, rows)
         raise CommandError(str(err)) from err
     except KeyboardInterrupt:
         kept = _keep_flights(out, rows)
         print(f'\n{PROG}: montecarlo interrupted; {kept}', file=sys.stderr)
         return SIGNAL_EXIT['SIGINT']
-    print(mc.format_summary(result))
-    files = mc.write_outputs(result, out)
+    print(format_summary(result))
+    files = montecarlo_plots.write_outputs(result, out)
     rows.unlink()
     print(f'wrote {files[0]} and {len(files) - 1} histograms in {out}')
     return 0

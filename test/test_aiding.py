@@ -22,7 +22,7 @@ from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG
-from rollsf_ros.montecarlo import track_frame_errors
+from rollsf_ros.montecarlo.metrics import track_frame_errors
 from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report, format_table
 from rollsf_ros.report.table import WIDTH

@@ -10,7 +10,7 @@ error ((K·measured − bias) against the true rate over the last interval) ≤ 
 flights (half the issue's 120 s).
 
 Consistency: at each accepted interval's end the aided lane's true roll error against the
-filter's own 1σ (`montecarlo.roll_consistency`). The interval ends of one flight are
+filter's own 1σ (`montecarlo.metrics.roll_consistency`). The interval ends of one flight are
 strongly correlated (the GS drift is one slow walk per flight), so the statistics have
 about 20 independent draws: the NEES of 20 χ²₁ draws has σ = √(2/20) = 0.32, bounds
 1 ± 2σ = [0.37, 1.63]; the 2σ coverage (95.4 % if honest) has σ ≈ 4.7 %, bound ≥ 85 %.
@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rollsf_ros import montecarlo as mc
 from rollsf_ros.flight.checks import check_flight
 from rollsf_ros.flight.prelaunch import (
     aligned_initial_state,
@@ -43,6 +42,8 @@ from rollsf_ros.flight.prelaunch import (
 from rollsf_ros.flight.simulators import imu_config
 from rollsf_ros.models.imu import ImuModel
 from rollsf_ros.models.units import DEG, G0
+from rollsf_ros.montecarlo.result import MonteCarloResult
+from rollsf_ros.montecarlo.runners import run_montecarlo
 from rollsf_ros.params import ParameterError, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,34 +79,34 @@ TWO_POSITION = ('imu_simulator.alignment=two_position',)
 
 
 @functools.cache
-def statistics(sets: tuple[str, ...]) -> mc.MonteCarloResult:
+def statistics(sets: tuple[str, ...]) -> MonteCarloResult:
     """The 20 flights of the seed list for these overrides (cached for the module)."""
     config = load_config(sets=[*sets, LANES])
-    return mc.run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed', workers=2)
+    return run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed', workers=2)
 
 
-def lane_values(result: mc.MonteCarloResult, lane: str, key: str) -> np.ndarray:
+def lane_values(result: MonteCarloResult, lane: str, key: str) -> np.ndarray:
     return np.array([f['lanes'][lane][key] for f in result.flights], dtype=np.float64)
 
 
-def roll_target_met(result: mc.MonteCarloResult) -> bool:
+def roll_target_met(result: MonteCarloResult) -> bool:
     """≥ 18 of 20 flights within 0.5° of roll after the first correction."""
     roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
     return bool(np.all(np.isfinite(roll)) and int(np.sum(roll <= 0.5)) >= 18)
 
 
-def rate_target_met(result: mc.MonteCarloResult) -> bool:
+def rate_target_met(result: MonteCarloResult) -> bool:
     """p90 over the flights of |rate error| ≤ 10 ppm."""
     rate = np.abs(lane_values(result, 'kalman_aided', 'sf_residual_ppm'))
     return bool(np.all(np.isfinite(rate)) and np.percentile(rate, 90) <= 10.0)
 
 
-def assert_targets(result: mc.MonteCarloResult) -> None:
+def assert_targets(result: MonteCarloResult) -> None:
     assert roll_target_met(result), result.summary['kalman_aided']
     assert rate_target_met(result), result.summary['kalman_aided']
 
 
-def assert_no_divergence(result: mc.MonteCarloResult, *, uncertain_first: int = 0) -> None:
+def assert_no_divergence(result: MonteCarloResult, *, uncertain_first: int = 0) -> None:
     """Every interval accepted, every 1σ and error finite, the roll bounded.
 
     Args:
@@ -176,7 +177,7 @@ def test_off_the_count_resonance_at_910_deg_s_no_interval_end_beyond_4_sigma() -
         assert c['max_abs_z'] <= MAX_Z, (sets, c)
 
 
-def assert_honest(result: mc.MonteCarloResult) -> None:
+def assert_honest(result: MonteCarloResult) -> None:
     """The roll NEES and 2σ coverage within the bounds of an honest filter's."""
     c = result.summary['kalman_aided']['consistency']
     assert c['nees'] <= 1.63, c
@@ -360,8 +361,8 @@ def test_high_g_with_friction_2_3_and_g_sensitivity_keeps_the_roll_within_1_deg(
     config = load_config(HIGH_G, sets=['gimbal_simulator.friction_scale=2.3', LANES])
     assert config.get('gimbal_simulator', 'g_sensitivity_dph_per_g') > 0.0
     assert config.get('imu_simulator', 'gyro_g_sensitivity_dph_per_g') > 0.0
-    result = mc.run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed',
-                               workers=2)
+    result = run_montecarlo(config, runs=len(SEEDS), seeds=SEEDS, sf_mode='fixed',
+                            workers=2)
     roll = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
     assert p95(roll) <= 1.0, roll
     assert_honest(result)

@@ -11,10 +11,21 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rollsf_ros import montecarlo as mc
 from rollsf_ros.cli import main
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.units import DEG, G0, PPM
+from rollsf_ros.montecarlo.metrics import (
+    METRICS,
+    flight_metrics,
+    roll_consistency,
+    sf_residual,
+    track_frame_errors,
+)
+from rollsf_ros.montecarlo.result import FlightStore, MonteCarloResult, StoredFlights
+from rollsf_ros.montecarlo.runners import LOCAL_CLUSTER, run_montecarlo, simulate_flight
+from rollsf_ros.montecarlo.statistics import statistics, summarize
+from rollsf_ros.montecarlo.tasks import FlightTask, flight_config, flight_draws, flight_tasks
+from rollsf_ros.montecarlo.text import describe_flight
 from rollsf_ros.params import RunConfig, load_config
 
 SHORT = ['imu_simulator.duration_s=2.0']
@@ -27,7 +38,7 @@ def short_config() -> RunConfig:
     return load_config(None, SHORT)
 
 
-def _doc(result: mc.MonteCarloResult) -> dict:
+def _doc(result: MonteCarloResult) -> dict:
     """The JSON document as a reader sees it (floats through text and back)."""
     return json.loads(result.to_json())
 
@@ -67,7 +78,7 @@ def test_pool_cli_matches_in_process_for_the_same_seed(
     ]
     pooled = json.loads((out / 'montecarlo.json').read_text(encoding='utf-8'))
     assert pooled['execution']['scheduler'] == 'process-pool'
-    local = _doc(mc.run_montecarlo(short_config, runs=5, seed=7, workers=1))
+    local = _doc(run_montecarlo(short_config, runs=5, seed=7, workers=1))
     assert local['execution']['scheduler'] == 'in-process'
     # Bit-identical: same seeds → same draws → same arithmetic in any process, any order.
     assert pooled['summary'] == local['summary']
@@ -78,10 +89,10 @@ def test_pool_cli_matches_in_process_for_the_same_seed(
 
 
 def test_different_seed_different_statistics(short_config: RunConfig) -> None:
-    a = mc.run_montecarlo(short_config, runs=3, seed=7, workers=1).summary
-    b = mc.run_montecarlo(short_config, runs=3, seed=8, workers=1).summary
+    a = run_montecarlo(short_config, runs=3, seed=7, workers=1).summary
+    b = run_montecarlo(short_config, runs=3, seed=8, workers=1).summary
     for lane in short_config.lanes:
-        for m in mc.METRICS:
+        for m in METRICS:
             if lane == 'raw' and m.key == 'drift_left_pct':
                 continue  # 100 % by definition: the raw lane is the reference
             assert a[lane][m.key]['mean'] != b[lane][m.key]['mean'], (lane, m.key)
@@ -90,7 +101,7 @@ def test_different_seed_different_statistics(short_config: RunConfig) -> None:
 def test_every_configured_lane_is_summarised() -> None:
     # The lanes come from the configuration through simulate_offline: no list in montecarlo.
     config = load_config(None, [*SHORT, 'rollsf.lanes=[paper_exact, raw, paper]'])
-    result = mc.run_montecarlo(config, runs=2, seed=1, workers=1)
+    result = run_montecarlo(config, runs=2, seed=1, workers=1)
     assert list(result.summary) == ['paper_exact', 'raw', 'paper']
     assert all(set(f['lanes']) == set(config.lanes) for f in result.flights)
     doc = _doc(result)
@@ -99,19 +110,19 @@ def test_every_configured_lane_is_summarised() -> None:
 
 def test_flight_i_does_not_depend_on_the_number_of_flights(short_config: RunConfig) -> None:
     # SeedSequence(s).spawn(n)[i] is the same child for every n > i.
-    three = mc.run_montecarlo(short_config, runs=3, seed=11, workers=1).flights
-    five = mc.run_montecarlo(short_config, runs=5, seed=11, workers=1).flights
+    three = run_montecarlo(short_config, runs=3, seed=11, workers=1).flights
+    five = run_montecarlo(short_config, runs=5, seed=11, workers=1).flights
     assert three == five[:3]
     child = np.random.SeedSequence(11).spawn(5)[4]
-    draws = mc.flight_draws(mc.FlightTask(short_config, 4, child, 'drawn'))
+    draws = flight_draws(FlightTask(short_config, 4, child, 'drawn'))
     assert (five[4]['imu_seed'], five[4]['gimbal_seed']) == (draws.imu_seed, draws.gimbal_seed)
     assert five[4]['roll_gyro_sf_error_ppm'] == draws.roll_gyro_sf_error_ppm
 
 
 def test_roll_gyro_sf_drawn_from_its_1_sigma(short_config: RunConfig) -> None:
     n = 400
-    tasks = mc.flight_tasks(short_config, n, seed=3, sf_mode='drawn')
-    draws = [mc.flight_draws(t) for t in tasks]
+    tasks = flight_tasks(short_config, n, seed=3, sf_mode='drawn')
+    draws = [flight_draws(t) for t in tasks]
     sf = np.array([d.roll_gyro_sf_error_ppm for d in draws])
     # σ of a sample σ is σ/√(2n) = 3.5 %; of the mean σ/√n = 30 ppm: both bounds ≈ 3.4 of those.
     assert abs(np.std(sf, ddof=1) / 600.0 - 1.0) < 0.12
@@ -120,16 +131,16 @@ def test_roll_gyro_sf_drawn_from_its_1_sigma(short_config: RunConfig) -> None:
     assert len({d.imu_seed for d in draws}) == n
     assert len({d.gimbal_seed for d in draws}) == n
     assert all(0 <= d.imu_seed < 2**31 and 0 <= d.gimbal_seed < 2**31 for d in draws)
-    fixed = [mc.flight_draws(t) for t in mc.flight_tasks(short_config, 5, 3, 'fixed')]
+    fixed = [flight_draws(t) for t in flight_tasks(short_config, 5, 3, 'fixed')]
     assert {d.roll_gyro_sf_error_ppm for d in fixed} == {600.0}
 
 
 def test_row_reproduces_as_a_single_run(short_config: RunConfig) -> None:
     # The row's `reproduce` overrides fly the same flight through load_config (as `rollsf run`).
-    row = mc.run_montecarlo(short_config, runs=2, seed=5, workers=1).flights[1]
+    row = run_montecarlo(short_config, runs=2, seed=5, workers=1).flights[1]
     sets = [s for s in row['reproduce'].split() if s != '--set']
     run = simulate_offline(load_config(None, [*SHORT, *sets]))
-    assert mc.flight_metrics(run, 5.0) == row['lanes']
+    assert flight_metrics(run, 5.0) == row['lanes']
 
 
 def test_metrics_closed_form_perfect_imu() -> None:
@@ -148,7 +159,7 @@ def test_metrics_closed_form_perfect_imu() -> None:
             'rollsf.lanes=[raw]',
         ],
     )
-    result = mc.run_montecarlo(config, runs=2, sf_mode='fixed', workers=1)
+    result = run_montecarlo(config, runs=2, sf_mode='fixed', workers=1)
     t, a = 2.0, 600.0 * PPM * 3600.0 * DEG
     for row in result.flights:
         raw = row['lanes']['raw']
@@ -177,11 +188,11 @@ def test_track_frame_is_along_cross_up() -> None:
     nav_pos[-1, :2] += 3.0 * u + 2.0 * left
     nav_pos[-1, 2] += 1.0
     nav = SimpleNamespace(pos_n=nav_pos)
-    along, lateral, up = mc.track_frame_errors(truth, nav)  # type: ignore[arg-type]
+    along, lateral, up = track_frame_errors(truth, nav)  # type: ignore[arg-type]
     assert (along, lateral, up) == pytest.approx((3.0, 2.0, 1.0), abs=1e-12)
     # Hovering: the displacement since t0 gives the track.
     truth.vel_n = np.zeros((2, 3))
-    assert mc.track_frame_errors(truth, nav) == pytest.approx((3.0, 2.0, 1.0), abs=1e-12)  # type: ignore[arg-type]
+    assert track_frame_errors(truth, nav) == pytest.approx((3.0, 2.0, 1.0), abs=1e-12)  # type: ignore[arg-type]
 
 
 def test_sf_residual_of_a_lane_with_a_bias() -> None:
@@ -199,13 +210,13 @@ def test_sf_residual_of_a_lane_with_a_bias() -> None:
         navigation=run.lanes['raw'].navigation,
     )
     # Rounding of the K·Δθ sums over 1000 samples: 1e-9 of the 100 ppm expected.
-    assert mc.sf_residual(run, lane, 1.0) == pytest.approx(-1e-4, rel=1e-6)  # type: ignore[arg-type]
+    assert sf_residual(run, lane, 1.0) == pytest.approx(-1e-4, rel=1e-6)  # type: ignore[arg-type]
     lane.bias = np.zeros(n)
-    assert abs(mc.sf_residual(run, lane, 1.0)) < 1e-12  # type: ignore[arg-type]
+    assert abs(sf_residual(run, lane, 1.0)) < 1e-12  # type: ignore[arg-type]
 
 
 def test_statistics() -> None:
-    s = mc.statistics([1.0, -3.0, math.nan, 2.0])
+    s = statistics([1.0, -3.0, math.nan, 2.0])
     assert s['n'] == 3
     assert s['nonfinite'] == 1
     assert s['mean'] == pytest.approx(0.0)
@@ -288,9 +299,9 @@ def test_dask_missing_is_a_one_line_error(
 
 @pytest.mark.skipif(not HAVE_DASK, reason='Dask not installed (pip install -e ".[dask]")')
 def test_dask_local_cluster_matches_in_process(short_config: RunConfig) -> None:
-    dask = mc.run_montecarlo(short_config, runs=4, seed=9, workers=2, scheduler=mc.LOCAL_CLUSTER)
+    dask = run_montecarlo(short_config, runs=4, seed=9, workers=2, scheduler=LOCAL_CLUSTER)
     assert dask.scheduler == 'dask-local'
-    local = mc.run_montecarlo(short_config, runs=4, seed=9, workers=1)
+    local = run_montecarlo(short_config, runs=4, seed=9, workers=1)
     assert _doc(dask)['summary'] == _doc(local)['summary']
     assert _doc(dask)['flights'] == _doc(local)['flights']
 
@@ -299,13 +310,13 @@ def test_two_lanes_of_one_method_each_with_its_period() -> None:
     lanes = [*SHORT, 'rollsf.lanes=[raw, paper, paper_half]',
              '/paper_half/sf_corrector.method=paper', '/paper_half/sf_corrector.period_s=0.5']
     config = load_config(None, lanes)
-    assert mc.describe_flight(config).endswith('Δt = 0.5, 5 s')
-    result = mc.run_montecarlo(config, runs=1, seed=1, workers=1)
+    assert describe_flight(config).endswith('Δt = 0.5, 5 s')
+    result = run_montecarlo(config, runs=1, seed=1, workers=1)
     (row,) = result.flights
-    run = simulate_offline(mc.flight_config(config, mc.flight_draws(
-        mc.flight_tasks(config, 1, 1, 'drawn')[0])))
+    run = simulate_offline(flight_config(config, flight_draws(
+        flight_tasks(config, 1, 1, 'drawn')[0])))
     # each lane's residual is taken over its own period: the mapping, not one Δt
-    assert mc.flight_metrics(run, {'raw': 5.0, 'paper': 5.0, 'paper_half': 0.5}) == row['lanes']
+    assert flight_metrics(run, {'raw': 5.0, 'paper': 5.0, 'paper_half': 0.5}) == row['lanes']
     assert len(run.lanes['paper_half'].estimates) == 4
     assert _doc(result)['config']['lane_parameters']['paper_half']['sf_corrector'][
         'period_s'] == 0.5
@@ -322,7 +333,7 @@ def test_roll_consistency_credits_what_a_step_limit_held_back() -> None:
                                    f'sf_corrector.max_roll_step_deg={step_deg}'])
         run = simulate_offline(config)
         lane = run.lanes['kalman_aided']
-        z = mc.roll_consistency(run, lane)
+        z = roll_consistency(run, lane)
         assert z
         err = lane.navigation.roll - run.vehicle.truth.roll
         t = run.vehicle.truth.t
@@ -341,10 +352,10 @@ def test_flights_streamed_to_disk_give_the_same_document(
     tmp_path: Path, short_config: RunConfig,
 ) -> None:
     # 3 lanes, one of them aided (roll consistency): the rows go to a file as they come
-    held = mc.run_montecarlo(short_config, runs=5, seed=3, workers=1)
-    stored = mc.run_montecarlo(short_config, runs=5, seed=3, workers=2,
-                               store=tmp_path / 'flights.jsonl')
-    assert isinstance(stored.flights, mc.StoredFlights)
+    held = run_montecarlo(short_config, runs=5, seed=3, workers=1)
+    stored = run_montecarlo(short_config, runs=5, seed=3, workers=2,
+                            store=tmp_path / 'flights.jsonl')
+    assert isinstance(stored.flights, StoredFlights)
     assert len(stored.flights) == 5
     assert not (tmp_path / 'flights.jsonl.z').exists()
     a, b = _doc(held), _doc(stored)
@@ -362,11 +373,11 @@ def test_flights_streamed_to_disk_give_the_same_document(
 def test_the_store_writes_rows_in_index_order_whatever_order_they_come_in(
     tmp_path: Path, short_config: RunConfig,
 ) -> None:
-    rows = [mc.simulate_flight(t) for t in mc.flight_tasks(short_config, 4, 11)]
-    store = mc.FlightStore(tmp_path / 'f.jsonl')
+    rows = [simulate_flight(t) for t in flight_tasks(short_config, 4, 11)]
+    store = FlightStore(tmp_path / 'f.jsonl')
     for i in (2, 0, 3, 1):
         store.add(rows[i])
         assert store.count == {2: 0, 0: 1, 3: 1, 1: 4}[i]  # written once contiguous
     store.close()
     assert [f['index'] for f in store.flights()] == [0, 1, 2, 3]
-    assert store.summary() == mc.summarize(rows, list(rows[0]['lanes']))
+    assert store.summary() == summarize(rows, list(rows[0]['lanes']))

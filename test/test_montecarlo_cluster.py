@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from rollsf_ros import montecarlo as mc
 from rollsf_ros.cli import main
+from rollsf_ros.montecarlo.runners import run_montecarlo
 from rollsf_ros.params import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,8 +87,8 @@ def test_a_campaign_on_separate_scheduler_and_worker_processes_equals_in_process
     doc = json.loads((out / 'montecarlo.json').read_text(encoding='utf-8'))
     assert doc['execution']['scheduler'] == f'dask {cluster}'
     assert doc['execution']['workers'] == 2
-    local = json.loads(mc.run_montecarlo(load_config(None, SHORT), runs=6, seed=5,
-                                         workers=1).to_json())
+    local = json.loads(run_montecarlo(load_config(None, SHORT), runs=6, seed=5,
+                                      workers=1).to_json())
     assert doc['flights'] == local['flights']
     assert doc['summary'] == local['summary']
     assert [f['index'] for f in doc['flights']] == list(range(6))

@@ -35,7 +35,7 @@ from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.montecarlo import track_frame_errors
+from rollsf_ros.montecarlo.metrics import track_frame_errors
 from rollsf_ros.params import load_config
 
 if TYPE_CHECKING:

@@ -18,7 +18,9 @@ import math
 
 import numpy as np
 
-from rollsf_ros import montecarlo as mc
+from rollsf_ros.flight.offline import simulate_offline
+from rollsf_ros.montecarlo.metrics import roll_z_by_interval
+from rollsf_ros.montecarlo.tasks import flight_config, flight_draws, flight_tasks
 from rollsf_ros.params import load_config
 
 INTERVALS = 8
@@ -35,16 +37,16 @@ def main() -> None:
     filt = np.full((20, INTERVALS), np.nan)
     lane = np.full((20, INTERVALS), np.nan)
     turn, means, pooled = [], [], []
-    tasks = mc.flight_tasks(config, 20, 0, 'fixed', seeds=list(range(1, 21)))
+    tasks = flight_tasks(config, 20, 0, 'fixed', seeds=list(range(1, 21)))
     for r, task in enumerate(tasks):
-        run = mc.simulate_offline(mc.flight_config(task.config, mc.flight_draws(task)))
+        run = simulate_offline(flight_config(task.config, flight_draws(task)))
         truth = run.vehicle.truth
         eps = run.lanes['raw'].navigation.roll - truth.roll
         aided = run.lanes['kalman_aided']
         for e in aided.estimates[:INTERVALS]:
             j = int(np.searchsorted(truth.t, e.t_end - 1e-9, side='left'))
             filt[r, e.index - 1] = (eps[j] - eps[0] - e.roll_error) / e.roll_sigma
-        z = mc.roll_z_by_interval(run, aided)
+        z = roll_z_by_interval(run, aided)
         for index, value in z.items():
             if index <= INTERVALS:
                 lane[r, index - 1] = value
