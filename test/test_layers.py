@@ -23,7 +23,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros.bag', 'rollsf_ros.flight'),
     ('rollsf_ros.topics',),
     ('rollsf_ros.nodes', 'rollsf_ros.graph'),
-    ('rollsf_ros.replay', 'rollsf_ros.report', 'rollsf_ros.runner', 'rollsf_ros.montecarlo'),
+    ('rollsf_ros.replay', 'rollsf_ros.report', 'rollsf_ros.runner', 'rollsf_ros.montecarlo',
+     'rollsf_ros.budget_tables'),
     ('rollsf_ros.commands',),
     ('rollsf_ros.cli',),
 )
@@ -32,10 +33,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 description sits under the runner, which spins its NodeSpecs."""
 
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',
-              'rollsf_ros.flight.offline', 'rollsf_ros.errors', 'rollsf_ros.commands')
+              'rollsf_ros.flight.offline', 'rollsf_ros.errors', 'rollsf_ros.commands',
+              'rollsf_ros.budget_tables')
 """Modules that import without rclpy: the parser, the graph description, the contract, the
 commands (`rollsf report`, `params`, `montecarlo` need no ROS graph; run and replay import
-the runner when they spin one)."""
+the runner when they spin one), the offline chain and the budget tables."""
 
 
 def _modules() -> dict[str, Path]:
