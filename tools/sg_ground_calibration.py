@@ -1,7 +1,7 @@
 """The gimbal board's pre-launch calibration of its platform gyro's SF error, over seeds.
 
 Body at rest, the loop swings the platform by ±295 °/s (2.5 s period) and the board fits
-the MEMS reading against the encoder (`models.gimbal.estimate_sf_error`). Gimbal seeds
+the MEMS reading against the encoder (`models.ground_calibration.estimate_sf_error`). Gimbal seeds
 2 … N + 1 (those of the flights' seed list); prints the median, p95 and worst of
 |ŝ_g − s_g|, of the board's 1σ and of |ŝ_g − s_g|/σ (docs/aiding.md)::
 
@@ -14,7 +14,8 @@ import argparse
 
 import numpy as np
 
-from rollsf_ros.models.gimbal import GROUND_PERIODS, Gimbal, GimbalConfig
+from rollsf_ros.models.gimbal import Gimbal, GimbalConfig
+from rollsf_ros.models.ground_calibration import GROUND_PERIODS
 from rollsf_ros.models.units import PPM
 
 DT = 1e-3

@@ -16,6 +16,11 @@ from numpy.typing import NDArray
 from rollsf_ros.models.bias_calibration import BiasCalibration, RestGyro, calibrate_at_rest
 from rollsf_ros.models.checks import check_integer, check_range
 from rollsf_ros.models.g_sensitivity import rate_per_specific_force
+from rollsf_ros.models.ground_calibration import (
+    GROUND_PERIODS,
+    GroundCalibration,
+    estimate_sf_error,
+)
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
 __all__ = [
@@ -23,10 +28,8 @@ __all__ = [
     'Gimbal',
     'GimbalConfig',
     'GimbalOutput',
-    'GroundCalibration',
     'MemsGyroConfig',
     'encoder_reading',
-    'estimate_sf_error',
     'friction_scale_for_residual',
     'friction_torque',
     'simulate_gimbal',
@@ -161,10 +164,6 @@ class EncoderConfig:
         """Amplitude a_h of each harmonic h = 1, 2, …, rad."""
         w = np.asarray(self.encoder_error_harmonics, dtype=np.float64)
         return np.asarray(self.encoder_error_arcmin * ARCMIN * w / w.sum(), dtype=np.float64)
-
-
-GROUND_PERIODS = 3
-"""Fewest whole swing periods in a ground calibration: its 1σ is their scatter."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -502,21 +501,6 @@ def _settled_state(config: GimbalConfig, sf: float, bias: float, gm0: float, rat
     return state, tau0
 
 
-@dataclass(frozen=True)
-class GroundCalibration:
-    """The board's pre-launch estimate of its MEMS gyro's scale-factor error.
-
-    Attributes:
-        sf_error: Estimated SF error ŝ_g (fraction).
-        sigma: Its 1σ, from the scatter of the per-period estimates (fraction).
-        periods: Whole swing periods that scatter is taken over.
-    """
-
-    sf_error: float
-    sigma: float
-    periods: int
-
-
 def _ground_swing(config: GimbalConfig, dt: float, sf: float, bias0: float,
                   phases: FloatArray, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
     """The calibration swing with the body at rest: MEMS readings and encoder angles.
@@ -538,52 +522,6 @@ def _ground_swing(config: GimbalConfig, dt: float, sf: float, bias0: float,
     _gimbal_kernel(state, params, rest, rest, normals, sub, true, meas, sat, alpha, torque)
     encoder, _, _ = encoder_reading(config.encoder, np.concatenate(([0.0], alpha)), phases)
     return meas, encoder
-
-
-def estimate_sf_error(reading: FloatArray, encoder_angle: FloatArray, dt: float,
-                      period_samples: int) -> GroundCalibration:
-    """The platform gyro's SF error from a swing with the body at rest (encoder = reference).
-
-    Least squares of ∫reading − encoder angle on that angle, with a bias (the Earth rate's
-    roll component included), an offset and the encoder's first two harmonics: over the whole
-    swing for ŝ_g, and over each whole period for the scatter that gives its 1σ.
-
-    Args:
-        reading: MEMS readings, interval averages over each dt, rad/s, shape (n,).
-        encoder_angle: Encoder angles at the n + 1 interval ends, rad.
-        dt: Sample interval, s.
-        period_samples: Samples per swing period.
-
-    Returns:
-        The estimate and its 1σ.
-
-    Raises:
-        ValueError: If the shapes disagree or fewer than three periods were swung.
-    """
-    n = reading.shape[0]
-    periods = n // period_samples if period_samples > 0 else 0
-    if encoder_angle.shape != (n + 1,) or periods < GROUND_PERIODS:
-        msg = (
-            f'estimate_sf_error needs n readings, n + 1 encoder angles and at least '
-            f'{GROUND_PERIODS} periods, got {n}, {encoder_angle.shape[0]} and {periods}'
-        )
-        raise ValueError(msg)
-    integral = np.concatenate(([0.0], np.cumsum(reading) * dt))
-
-    def fit(lo: int, hi: int) -> float:
-        theta = encoder_angle[lo:hi]
-        angle = theta - theta[0]
-        t = np.arange(hi - lo) * dt
-        design = np.column_stack([angle, t, np.ones(hi - lo), np.sin(theta), np.cos(theta),
-                                  np.sin(2.0 * theta), np.cos(2.0 * theta)])
-        rhs = integral[lo:hi] - integral[lo] - angle
-        solution, *_ = np.linalg.lstsq(design, rhs, rcond=None)
-        return float(solution[0])
-
-    parts = np.array([fit(i * period_samples, (i + 1) * period_samples + 1)
-                      for i in range(periods)])
-    sigma = float(np.std(parts, ddof=1) / math.sqrt(periods))
-    return GroundCalibration(sf_error=fit(0, n + 1), sigma=sigma, periods=periods)
 
 
 def friction_torque(config: GimbalConfig, relative_rate: float, lateral_accel: float) -> float:
