@@ -15,7 +15,6 @@ and rescale with the median absolute residual. Theory and measured figures: docs
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +48,8 @@ whole number (≥ 1) of median steps is at most this fraction of the median step
 small enough that every hole can be counted from its step."""
 MIN_FIT_SAMPLES = 256
 """Stamps an online time base waits for before its first fit."""
+STAMPS_START = 4096
+"""Stamps an online time base's buffer holds at first (doubled while its window grows)."""
 
 
 @dataclass(frozen=True)
@@ -247,7 +248,10 @@ class ImuTimeBase:
                  irregular_period_ns: float | None = None) -> None:
         self.window_ns = round(window_s * 1e9)
         self.refit = int(refit)
-        self._stamps: deque[int] = deque()
+        # The window's stamps as int64 in a buffer reused in place, not a deque of Python
+        # ints (≈40 B a stamp against 8: the window of a 1 kHz IMU is 60 000 stamps).
+        self._buf = np.empty(STAMPS_START, dtype=np.int64)
+        self._lo = self._hi = 0  # the window: _buf[_lo:_hi]
         self._since = 0
         self.fit: PeriodFit | None = None
         self.fits = 0
@@ -273,21 +277,34 @@ class ImuTimeBase:
 
     def push(self, stamp_ns: int) -> bool:
         """Take the next stamp (greater than the last); True when the period was refitted."""
-        stamps = self._stamps
-        stamps.append(int(stamp_ns))
-        while stamps[-1] - stamps[0] > self.window_ns and len(stamps) > MIN_FIT_SAMPLES:
-            stamps.popleft()
+        if self._hi == self._buf.size:
+            self._make_room()
+        stamp = int(stamp_ns)
+        buf, lo = self._buf, self._lo
+        buf[self._hi] = stamp
+        self._hi += 1
+        while stamp - int(buf[lo]) > self.window_ns and self._hi - lo > MIN_FIT_SAMPLES:
+            lo += 1
+        self._lo = lo
         self._since += 1
-        due = self.fit is None and len(stamps) >= MIN_FIT_SAMPLES
+        due = self.fit is None and self._hi - self._lo >= MIN_FIT_SAMPLES
         if not due and (self.fit is None or self._since < self.refit):
             return False
         return self.refit_now()
 
+    def _make_room(self) -> None:
+        """Move the window to the buffer's start; double the buffer if it is half full."""
+        live = self._buf[self._lo:self._hi]
+        size = self._buf.size * 2 if 2 * live.size > self._buf.size else self._buf.size
+        buf = np.empty(size, dtype=np.int64)
+        buf[:live.size] = live
+        self._buf, self._lo, self._hi = buf, 0, live.size
+
     def refit_now(self) -> bool:
         """Fit the period over the window now (e.g. at the end of a short record)."""
-        if len(self._stamps) < 2:
+        if self._hi - self._lo < 2:
             return False
-        self.fit = fit_period(np.fromiter(self._stamps, dtype=np.int64))
+        self.fit = fit_period(self._buf[self._lo:self._hi].copy())
         self._since = 0
         self.fits += 1
         return True

@@ -24,6 +24,7 @@ ERROR, K held.
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,6 +61,10 @@ if TYPE_CHECKING:
 
 BATCH = 10
 """IMU samples buffered before the streams are aligned and handed to the estimator."""
+ESTIMATES_KEPT = 64
+"""The latest intervals' estimates kept on the node (for a look after the run): the node
+itself needs only the last one, and a Kalman estimate holds its state and covariance (≈ 8 kB),
+ten a second in an aided lane: all of them would grow with the flight."""
 
 
 class SfCorrector(GraphNode):
@@ -70,7 +75,8 @@ class SfCorrector(GraphNode):
         self.params = declare_parameters(self, SF_CORRECTOR)
         self.estimator: Any = None
         load_estimator_kernels(self.params)  # before the flight, not at its first interval
-        self.estimates: list[IntervalEstimate] = []
+        self.estimates: deque[IntervalEstimate] = deque(maxlen=ESTIMATES_KEPT)
+        self.intervals = 0  # intervals published: the index of the last one
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
         self.timebase = (ImuTimeBase(self.params['imu_time_base_window_s'])
@@ -176,7 +182,7 @@ class SfCorrector(GraphNode):
         for est in self.estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
                                          aligned.encoder_angle, aligned.flags & GIMBAL_SAT > 0,
                                          None, gaps=aligned.flags & GAP > 0):
-            for index in range(len(self.estimates) + 1, est.index):
+            for index in range(self.intervals + 1, est.index):
                 self._publish(self._empty_interval(index))
             self._publish(est)
 
@@ -223,6 +229,7 @@ class SfCorrector(GraphNode):
 
     def _publish(self, est: IntervalEstimate) -> None:
         self.estimates.append(est)
+        self.intervals += 1
         self._pub_k.publish(self._float(float(est.correction)))
         self._pub_error.publish(self._float(float(est.sf_error)))
         self.published[self._topic_k] += 1

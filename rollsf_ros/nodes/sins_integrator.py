@@ -64,6 +64,48 @@ WORLD_FRAME = 'odom'
 ATTITUDE_NORM_TOLERANCE = 1e-3
 """Allowed departure of `initial_attitude` from a unit norm (it is then normalised): typed
 quaternions with four decimals pass, a wrong one ([0, 0, 0, 0], [2, 0, 0, 0]) does not."""
+FORGET_AT = 256
+"""Results no later sample can use that are kept until they are forgotten at once (a list's
+head deleted now and then, not at every sample)."""
+
+
+class Results:
+    """One per-interval result topic's values, in order; those no later sample needs forgotten.
+
+    Indexed like the list of every value received (``len`` counts them all), so that memory
+    stays bounded by the intervals still open, not the flight's (ten a second in an aided
+    lane, for hours).
+    """
+
+    def __init__(self) -> None:
+        self._values: list[float] = []
+        self._base = 0  # the index of _values[0]
+
+    def __len__(self) -> int:
+        return self._base + len(self._values)
+
+    def append(self, value: float) -> None:
+        """The next interval's value."""
+        self._values.append(value)
+
+    def __getitem__(self, index: int) -> float:
+        """The value of interval ``index + 1`` (negative: from the end), if not forgotten.
+
+        Raises:
+            IndexError: Forgotten, or not received.
+        """
+        at = index + len(self) if index < 0 else index
+        if not self._base <= at < len(self):
+            msg = f'result {index} of {len(self)}: the first {self._base} are forgotten'
+            raise IndexError(msg)
+        return self._values[at - self._base]
+
+    def forget(self, before: int) -> None:
+        """Forget the values before index ``before`` (the last one is always kept)."""
+        drop = min(before, len(self) - 1) - self._base
+        if drop >= FORGET_AT:
+            del self._values[:drop]
+            self._base += drop
 
 
 class SinsIntegrator(GraphNode):
@@ -83,10 +125,10 @@ class SinsIntegrator(GraphNode):
         self.t0_ns = p['initial_time_ns'] or round(p['initial_time'] * 1e9)
         self.period_ns = round(p['correction_period_s'] * 1e9)
         self.out_period_ns = round(1e9 / p['output_rate_hz'])
-        self.corrections: list[float] = []
-        self.biases: list[float] = []
-        self.roll_corrections: list[float] = []
-        self.interval_ends: list[float] = []
+        self.corrections = Results()
+        self.biases = Results()
+        self.roll_corrections = Results()
+        self.interval_ends = Results()
         self.use_bias = bool(p['use_correction'] and p['use_bias'])
         self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
         self._aids_applied = 0
@@ -145,7 +187,7 @@ class SinsIntegrator(GraphNode):
 
     # -- inputs -------------------------------------------------------------------------
 
-    def _receiver(self, topic: str, values: list[float]) -> Callable[[Float64], None]:
+    def _receiver(self, topic: str, values: Results) -> Callable[[Float64], None]:
         """The callback of a per-interval result topic: keep the value, integrate."""
         def on_value(msg: Float64) -> None:
             self.received[topic] += 1
@@ -168,6 +210,7 @@ class SinsIntegrator(GraphNode):
                         'aiding_period_s); set sins_integrator.correction_period_s to it')
                 self.get_logger().error(text)
                 raise ParameterError(text)
+            self.interval_ends.forget(n)  # only their count is needed
         return on_end
 
     def _on_imu(self, data: bytes) -> None:
@@ -307,7 +350,8 @@ class SinsIntegrator(GraphNode):
         self.rejected['correction_overdue'] += 1
         if index in self._overdue_said:
             return
-        self._overdue_said.add(index)
+        # the intervals come in order: only this one and the one before are asked again
+        self._overdue_said = {i for i in self._overdue_said if i >= index - 1} | {index}
         k = self.corrections[-1] if self.corrections else 1.0
         msg = (f'K of interval {index} overdue at {ns * 1e-9:.3f} s (waited '
                f'{self.params["correction_wait_s"]} s of IMU stamps): going on with K = {k!r}')
@@ -335,6 +379,7 @@ class SinsIntegrator(GraphNode):
         n = len(plan)
         if n == 0:
             return
+        self._forget_results(self._stamps[n - 1])
         stamps, self._stamps = self._stamps[:n], self._stamps[n:]
         rates = np.asarray(self._rates[:n])
         del self._rates[:n]
@@ -368,6 +413,23 @@ class SinsIntegrator(GraphNode):
                     rate = rates[i, :3] * (scales[i], 1.0, 1.0) - (biases[i], 0.0, 0.0)
                     self._publish(ns, nav, i - start, vel_b[i - start], rate)
             start = stop
+
+    def _forget_results(self, last_ns: int) -> None:
+        """Forget the results that no sample after the one stamped ``last_ns`` can use.
+
+        A later sample is in the same interval or a later one, and when its results are
+        overdue it takes the last ones known by then, never fewer than are known now
+        (:meth:`_correction_for`); the roll corrections up to those applied are done with.
+        """
+        known = len(self.corrections)
+        if self.use_bias:
+            known = min(known, len(self.biases))
+        if self.use_aiding:
+            known = min(known, len(self.roll_corrections))
+        oldest = min(self._interval(last_ns) - 1, known) - 1
+        self.corrections.forget(oldest)
+        self.biases.forget(oldest)
+        self.roll_corrections.forget(min(oldest, self._aids_applied))
 
     def _publish(self, ns: int, nav: Any, i: int, vel_b: np.ndarray, rate: np.ndarray) -> None:
         w, x, y, z = nav.quat_nb[i].tolist()

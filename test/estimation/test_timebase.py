@@ -128,3 +128,21 @@ def test_online_time_base_follows_a_clock_that_wanders() -> None:
     for ns in t[:14001].tolist():
         again.push(ns)
     assert again.period_ns == periods[14000]
+
+
+def test_online_time_base_holds_its_window_only() -> None:
+    """Every fit is the one over the last window_s of stamps; the buffer stays its size."""
+    t, _ = _driver_stamps(5, n=30000)
+    base = ImuTimeBase(window_s=20.0, refit=97)
+    window: list[int] = []
+    for ns in t.tolist():
+        window.append(ns)
+        while window[-1] - window[0] > base.window_ns and len(window) > MIN_FIT_SAMPLES:
+            window.pop(0)
+        if base.push(ns):
+            want = fit_period(np.array(window, dtype=np.int64))
+            assert base.fit is not None
+            assert base.period_ns == want.period_ns  # to the bit
+            assert np.array_equal(base.fit.count, want.count)
+    # 20 s at 100 Hz is ≈ 2000 stamps: the buffer doubled past it, not to the 30 000 pushed
+    assert base._buf.size <= 4 * 2000

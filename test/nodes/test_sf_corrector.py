@@ -20,6 +20,7 @@ from rollsf_ros.estimation.estimators import paper_estimates
 from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import kalman_estimates
 from rollsf_ros.models.units import DEG, PPM
+from rollsf_ros.nodes import sf_corrector
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sf_corrector import SfCorrector
 from rollsf_ros.params import ParameterError
@@ -149,7 +150,7 @@ def run(bench: Bench, s: Samples, order: str = 'interleaved', **params: Any) -> 
     }[order]
     bench.feed([lambda p=p, m=m: p.publish(m) for p, m in sends], node, STREAMS, chunk=500)
     node.finish()
-    n = len(node.estimates)
+    n = node.intervals
     assert bench.spin_until(lambda: len(out.k) == len(out.error) == len(out.diagnostics) == n)
     return out
 
@@ -207,6 +208,16 @@ def test_k_per_interval_is_the_paper_estimate(bench: Bench) -> None:
         '/gimbal/imu': 12_001,
     }
     assert not out.node.rejected
+
+
+def test_the_node_keeps_only_the_latest_estimates(bench: Bench,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Its memory does not grow with the flight: the intervals are counted, not all kept."""
+    monkeypatch.setattr(sf_corrector, 'ESTIMATES_KEPT', 2)
+    s = synthetic(3.0, lambda t: 600.0)
+    out = run(bench, s, period_s=0.5)
+    assert out.node.intervals == len(out.k) == 6
+    assert [e.index for e in out.node.estimates] == [5, 6]
 
 
 ORDER_S = synthetic(3.0, lambda t: 600.0 + 200.0 * t)  # a drifting SF: K differs per interval

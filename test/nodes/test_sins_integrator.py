@@ -21,7 +21,7 @@ from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import integrate
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes.base import stamp_ns
-from rollsf_ros.nodes.sins_integrator import SinsIntegrator
+from rollsf_ros.nodes.sins_integrator import FORGET_AT, Results, SinsIntegrator
 from rollsf_ros.params import IMU_SIMULATOR, SINS_INTEGRATOR, ParameterError
 from rollsf_ros.scenario import (
     gravity_model,
@@ -496,3 +496,21 @@ def test_bad_parameters_are_rejected_by_name(
     with pytest.raises(ParameterError) as err:
         bench.add(SinsIntegrator, namespace='/raw', **params)
     assert text in str(err.value)
+
+
+def test_results_forget_what_no_later_sample_needs() -> None:
+    """Indexed as every value received; the forgotten ones go at once, the last one stays."""
+    values = Results()
+    for k in range(3 * FORGET_AT):
+        values.append(float(k))
+    values.forget(FORGET_AT - 1)  # too few to be worth a deletion yet
+    assert values[0] == 0.0
+    values.forget(2 * FORGET_AT)
+    assert len(values) == 3 * FORGET_AT
+    assert values[2 * FORGET_AT] == 2 * FORGET_AT
+    assert values[-1] == 3 * FORGET_AT - 1
+    with pytest.raises(IndexError, match='forgotten'):
+        values[2 * FORGET_AT - 1]
+    values.forget(10**9)
+    assert len(values) == 3 * FORGET_AT
+    assert values[-1] == 3 * FORGET_AT - 1
