@@ -34,6 +34,7 @@ from rollsf_ros.topics import (
     SENSOR_TOPICS,
     Flight,
     check_types,
+    imu_remap_hint,
     usable_stamps,
 )
 
@@ -79,7 +80,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     if missing:
         msg = (
             f'{bag}: the estimator needs {", ".join(missing)}, which the bag does not have '
-            f'(it has: {", ".join(sorted(types)) or "no topics"})'
+            f'(it has: {", ".join(sorted(types)) or "no topics"})' + imu_remap_hint(types)
             + ('' if '/imu/data' in missing else '; `--lanes raw` replays the IMU alone')
         )
         raise BagError(msg)

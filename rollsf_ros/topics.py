@@ -168,6 +168,20 @@ def run_topics(lanes: Iterable[str] | Mapping[str, str | None], *, sensors: bool
     return topics
 
 
+def imu_remap_hint(types: Mapping[str, str]) -> str:
+    """How a bag whose IMU stream has another name maps onto `/imu/data` ('' if none).
+
+    Args:
+        types: The bag's topics and their types.
+    """
+    if '/imu/data' in types:
+        return ''
+    imus = sorted(t for t, ty in types.items() if ty == SENSOR_TOPICS['/imu/data'])
+    if not imus:
+        return ''
+    return f'; its IMU stream maps onto the contract with --remap {imus[0]}:=/imu/data'
+
+
 def expected_type(topic: str) -> str | None:
     """The message type the graph uses on a topic (None: not a topic of the graph)."""
     if topic in SENSOR_TOPICS:

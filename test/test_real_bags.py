@@ -162,6 +162,19 @@ def test_replay_with_a_corrected_lane_needs_the_gimbal(real_bags: Path, tmp_path
     assert not (tmp_path / 'r').exists()
 
 
+@pytest.mark.parametrize('command', ['report', 'replay'])
+def test_an_imu_of_another_name_is_named_with_its_remap(
+        command: str, real_bags: Path, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    argv = [command, str(real_bags / 'test3.bag'), '--out', str(tmp_path / 'r')]
+    code = main([*argv, '--lanes', 'raw', '--no-progress'] if command == 'replay' else argv)
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].endswith('maps onto the contract with --remap /ardrone/imu:=/imu/data')
+    assert not (tmp_path / 'r').exists()
+
+
 # -- a simulated flight with a real driver's habits, against the truth ---------------------
 
 DRIVER_PERIOD_S = 0.01 * (1 + 50e-6)  # a 100 Hz IMU whose crystal is 50 ppm slow

@@ -47,7 +47,7 @@ from rollsf_ros.report.streams import (
     stream_clocks,
     stream_timing,
 )
-from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, usable_stamps
+from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, imu_remap_hint, usable_stamps
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -95,6 +95,7 @@ def build_report(
         msg = (
             f'{bag}: nothing to report: no lane (/<lane>/sins/odom) and none of '
             f'{", ".join(ESTIMATOR_INPUTS)}'
+            + imu_remap_hint({t: td.msgtype for t, td in data.items()})
         )
         raise BagError(msg)
     left_out = {
