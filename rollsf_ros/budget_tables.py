@@ -17,6 +17,7 @@ from rollsf_ros.flight.prelaunch import prelaunch_budget
 from rollsf_ros.models import budget as bd
 from rollsf_ros.models.units import PPM
 from rollsf_ros.params import load_config
+from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -49,7 +50,7 @@ def format_aided_budget(budgets: dict[str, AidedBudget]) -> list[str]:
             for name, b in budgets.items() for i, r in enumerate(b.rows)]
     lines = ["The aided lane's floor from the launcher on (1σ; the embedded default flight,",
              '  level cruise at 250 m/s; docs/models.md, "The pre-launch phase")',
-             *_grid([head], body, left=2)]
+             *aligned_columns([head, *body], left=2)]
     return lines + _notes([
         'A lane aided from the GS keeps what the GS cannot see: the alignment\'s roll at t0 '
         '(common to the SINS and the platform) and the platform gyro\'s drift since t0, '
@@ -72,20 +73,6 @@ def _fmt(value: float | None, sig: int = 4) -> str:
     return f'{value:.{decimals}f}'
 
 
-def _grid(
-    header: Sequence[Sequence[str]], body: Sequence[Sequence[str]], left: int = 1
-) -> list[str]:
-    """Align columns: the first `left` left-aligned, the rest right-aligned."""
-    rows = [*header, *body]
-    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
-    out = []
-    for r in rows:
-        cells = [
-            s.ljust(w) if c < left else s.rjust(w)
-            for c, (s, w) in enumerate(zip(r, widths, strict=True))
-        ]
-        out.append('  '.join(cells).rstrip())
-    return out
 
 
 def _notes(notes: Sequence[str]) -> list[str]:
@@ -110,7 +97,7 @@ def _table_lines(table: bd.BudgetTable) -> list[str]:
         ]
         for r in table.rows
     ]
-    lines = [table.title, *_grid([head1, head2], body, left=2)]
+    lines = [table.title, *aligned_columns([head1, head2, *body], left=2)]
     lines += _notes([f'{r.label}: {r.formula}.' for r in table.rows] + list(table.notes))
     return lines
 
@@ -151,7 +138,7 @@ def _headline_lines(h: bd.Headline) -> list[str]:
         f'Headline: correction-coefficient error δK (eq. 7), Δt = {period:g} s '
         f'(paper: δK ≈ {bd.PAPER_PRINTED["correction_error"][0]:g}, '
         f'"{100 * bd.PAPER_PRINTED["removed_fraction"][0]:.0f} % removed")',
-        *_grid(head, body),
+        *aligned_columns([*head, *body]),
     ]
     lines += _notes(
         [

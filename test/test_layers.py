@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / 'rollsf_ros'
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.models'),
+    ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.text_columns',
+     'rollsf_ros.models'),
     ('rollsf_ros.estimation',),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
     ('rollsf_ros.bag', 'rollsf_ros.flight'),

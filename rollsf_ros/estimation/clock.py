@@ -47,7 +47,7 @@ __all__ = [
     'STEP_BACK_S',
     'VARIES_SIGMAS',
     'ClockFit',
-    'StreamClock',
+    'ClockMeasurement',
     'measure_clock',
 ]
 
@@ -123,7 +123,7 @@ class ClockFit:
 
 
 @dataclass(frozen=True)
-class StreamClock:
+class ClockMeasurement:
     """A stream's clock against the receive clock, or why it cannot be measured.
 
     Attributes:
@@ -269,7 +269,7 @@ def _steps_back(stamp: IntArray, receive: IntArray) -> list[tuple[int, float]]:
 
 
 def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
-                  at_ns: int | None = None) -> StreamClock:
+                  at_ns: int | None = None) -> ClockMeasurement:
     """A stream's clock (rate, offset, 1σ) against the receive clock.
 
     Args:
@@ -292,14 +292,14 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
                f'{stamp.shape} and {receive.shape}')
         raise ValueError(msg)
     if stamp.size and np.array_equal(stamp, receive):
-        return StreamClock(None, reason=SAME_CLOCK)
+        return ClockMeasurement(None, reason=SAME_CLOCK)
     shared = int(np.count_nonzero(np.diff(np.sort(receive)) == 0))
     if shared > MAX_SHARED * receive.size:
-        return StreamClock(None, reason=BATCHED)
+        return ClockMeasurement(None, reason=BATCHED)
     order = np.argsort(stamp, kind='stable')
     stamp, receive = stamp[order], receive[order]
     if stamp.size < 2:
-        return StreamClock(None, reason=_too_few(int(stamp.size), 0))
+        return ClockMeasurement(None, reason=_too_few(int(stamp.size), 0))
     steps = _steps_back(stamp, receive)
     bounds = [0, *(i for i, _ in steps), stamp.size]
     segments: list[ClockFit | None] = []
@@ -320,7 +320,7 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
     said = [f'segment {k + 1}: {why}' if len(segments) > 1 else why for k, why in reasons]
     reason = '; '.join(said)
     if not fits:
-        return StreamClock(None, tuple(segments), tuple(s for _, s in steps), reason, halves)
+        return ClockMeasurement(None, tuple(segments), tuple(s for _, s in steps), reason, halves)
     if len(fits) == 1:
         fit = fits[0]
     else:
@@ -336,4 +336,4 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
         fit = ClockFit(rate, sigma, first.offset_s, first.at_ns, first.start_ns,
                        max(f.end_ns for f in fits), sum(f.pairs for f in fits),
                        sum(f.spans for f in fits), sum(f.rejected for f in fits))
-    return StreamClock(fit, tuple(segments), tuple(s for _, s in steps), reason, halves)
+    return ClockMeasurement(fit, tuple(segments), tuple(s for _, s in steps), reason, halves)

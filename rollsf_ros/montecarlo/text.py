@@ -6,10 +6,10 @@ Nothing here imports rclpy.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from rollsf_ros.montecarlo.metrics import METRICS
+from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
     from rollsf_ros.montecarlo.result import MonteCarloResult
@@ -102,7 +102,7 @@ def format_summary(result: MonteCarloResult) -> str:
         f'Monte Carlo: {result.runs} flights, {describe_seeds(result)}, '
         f'{describe_flight(result.config)}',
         f'  {mode}; other IMU, MEMS and encoder errors drawn from their 1σ figures',
-        *_grid(head, body, left=3),
+        *aligned_columns([*head, *body], left=3),
         '  of |x| over the flights: median, 95th percentile, worst; at the last sample '
         'unless said;',
         '  drift left = 100 % − drift removed, from the max after the 1st correction.',
@@ -113,14 +113,3 @@ def format_summary(result: MonteCarloResult) -> str:
     return '\n'.join(lines)
 
 
-def _grid(head: Sequence[Sequence[str]], body: Sequence[Sequence[str]], left: int) -> list[str]:
-    """Aligned columns: the first ``left`` left-aligned, the rest right-aligned."""
-    rows = [*head, *body]
-    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
-    return [
-        '  '.join(
-            s.ljust(w) if c < left else s.rjust(w)
-            for c, (s, w) in enumerate(zip(r, widths, strict=True))
-        ).rstrip()
-        for r in rows
-    ]

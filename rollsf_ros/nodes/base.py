@@ -270,6 +270,22 @@ class InputWatch:
         return True
 
 
+def say_status(node: GraphNode, pub: Any, ns: int, message: str,
+               values: dict[str, Any]) -> None:
+    """One OK status of ``node`` in its log and on /diagnostics, stamped ``ns``.
+
+    What a board says once, such as its pre-launch calibrations; counted in ``published``.
+    """
+    node.get_logger().info(message)
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.OK, name=node.get_fully_qualified_name(), message=message,
+        values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
+    diag = DiagnosticArray(status=[status])
+    set_stamp(diag.header.stamp, ns)
+    pub.publish(diag)
+    node.published['/diagnostics'] += 1
+
+
 def stamp_ns(stamp: Time) -> int:
     """Nanoseconds of a builtin_interfaces/Time."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)

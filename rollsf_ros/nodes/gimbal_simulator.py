@@ -15,7 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -26,9 +26,8 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.flight.prelaunch import bias_calibration_values
 from rollsf_ros.flight.simulators import make_gimbal, make_gimbal_sensors
 from rollsf_ros.models.units import PPM
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
-from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -144,16 +143,9 @@ class GimbalSimulator(GraphNode):
         msg = (f'platform gyro SF calibrated at rest before launch ({seconds:g} s, '
                f'{cal.periods} swing periods): s_g {cal.sf_error / PPM:.3f} ± '
                f'{cal.sigma / PPM:.3f} ppm (1σ); readings divided by 1 + s_g from launch on')
-        self.get_logger().info(msg)
         values = {'ground_calibration_s': seconds, 'ground_sf_error': cal.sf_error,
                   'ground_sf_sigma': cal.sigma, 'ground_periods': cal.periods}
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
-            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
-        diag = DiagnosticArray(status=[status])
-        set_stamp(diag.header.stamp, self._t0_ns or 0)
-        self._pub_diag.publish(diag)
-        self.published['/diagnostics'] += 1
+        say_status(self, self._pub_diag, self._t0_ns or 0, msg, values)
 
     def _say_bias_calibration(self) -> None:
         """The board's bias calibration at rest before launch, once on /diagnostics."""
@@ -166,14 +158,7 @@ class GimbalSimulator(GraphNode):
                f's): b̂ {values["bias_calibration_dph"]:+.3f} ± '
                f'{values["bias_calibration_sigma_dph"]:.3f} °/h (1σ; stated '
                f'{values["bias_calibration_stated_dph"]:g} °/h); readings less b̂ from launch on')
-        self.get_logger().info(msg)
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
-            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
-        diag = DiagnosticArray(status=[status])
-        set_stamp(diag.header.stamp, self._t0_ns or 0)
-        self._pub_diag.publish(diag)
-        self.published['/diagnostics'] += 1
+        say_status(self, self._pub_diag, self._t0_ns or 0, msg, values)
 
     def _flush_stale(self) -> None:
         """Stand-alone, the stream may stop mid-batch: publish what waits (wall timer)."""

@@ -30,7 +30,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -45,9 +45,8 @@ from rollsf_ros.bag.cdr import MessageTemplate
 from rollsf_ros.flight.prelaunch import alignment_values
 from rollsf_ros.flight.simulators import imu_clock
 from rollsf_ros.flight.vehicle import VehicleSimulation
-from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
+from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
-from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -244,14 +243,7 @@ class ImuSimulator(GraphNode):
                f'{values["initial_roll_sigma_deg"]:.4f}°, '
                f'errors roll {values["roll_error_deg"]:+.4f}° pitch '
                f'{values["pitch_error_deg"]:+.4f}° heading {values["heading_error_deg"]:+.4f}°')
-        self.get_logger().info(msg)
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), message=msg,
-            values=[KeyValue(key=k, value=diagnostic_text(v)) for k, v in values.items()])
-        diag = DiagnosticArray(status=[status])
-        set_stamp(diag.header.stamp, ns)
-        pub.publish(diag)
-        self.published['/diagnostics'] += 1
+        say_status(self, pub, ns, msg, values)
 
     def _publish_output(self, k: int, ns: int) -> None:
         self._pub_odom.publish(self._msg_odom(ns, *self._odom_fields[k]))

@@ -19,6 +19,7 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.report.fmt import _fixed, _fmt, _num
 from rollsf_ros.report.metrics import rate_window_s
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_S
+from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
     from rollsf_ros.report.model import LaneReport, Report
@@ -61,7 +62,7 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     for statement in report.cannot_judge:
         lines += _wrap(f'cannot judge: {statement}')
     if report.truth and report.lanes:
-        lines += _grid(_error_rows(report))
+        lines += aligned_columns(_error_rows(report))
         if any(lane.incomplete for lane in report.lanes.values()):
             lines.append('* stops short of the flight: its end figures are left out (below)')
         # A flight is one draw of the sensor errors: its figures are not the method's.
@@ -73,7 +74,7 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
         )
         if any(lane.budget for lane in report.lanes.values()):
             lines.append('')
-            lines += _grid(_budget_rows(report), left=2)
+            lines += aligned_columns(_budget_rows(report), left=2)
             lines += _wrap(
                 "budget: analytic magnitudes (worst case), as printed (the paper's inputs and "
                 'arithmetic) and corrected; what each uses: report.json '
@@ -99,7 +100,7 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
         if lane.intervals:
             lines.append(f'{lane.name}: K per correction interval')
             rows, notes = _interval_rows(lane)
-            lines += ['  ' + line for line in _grid(rows)]
+            lines += ['  ' + line for line in aligned_columns(rows)]
             lines += [f'  {note}' for note in notes]
     lines += _sensor_lines(report)
     lines += _incomplete_lines(report)
@@ -217,7 +218,7 @@ def _bridge_lines(report: Report) -> list[str]:
             rows.append([f'{b["t_start_s"]:.2f}–{b["t_end_s"]:.2f}', _fmt(b['angle_deg']),
                          _fmt(b['saturated_s']), _fmt(b['budget_deg']), _fmt(b['filter_deg']),
                          _fmt(b['truth_deg'])])
-        lines += ['  ' + line for line in _grid(_drop_empty(rows))]
+        lines += ['  ' + line for line in aligned_columns(_drop_empty(rows))]
         more = len(lane.bridges) - BRIDGES_LISTED
         note = f'{more} more in report.json (lanes.{lane.name}.bridges); ' if more > 0 else ''
         seen = [b for b in lane.bridges if math.isfinite(_num(b['truth_deg']))]
@@ -359,7 +360,7 @@ def _sensor_lines(report: Report) -> list[str]:
     if report.streams:
         lines += _wrap("streams (flight time; rate: steps over span; steps: p1/median/p99/max; "
                        "offset: of the stamps on /imu/data's grid):")
-        lines += ['  ' + line for line in _grid(_stream_rows(report))]
+        lines += ['  ' + line for line in aligned_columns(_stream_rows(report))]
         lines += _stamp_lines(report)
         lines += _clock_lines(report)
     sat = report.saturation
@@ -442,7 +443,7 @@ def _clock_lines(report: Report) -> list[str]:
                          f'{_fixed(s["clock_rate_ppm"], 3)} ± '
                          + (_fixed(sigma, 3) if sigma is not None else '—'),
                          _fixed(s['clock_offset_s'] * 1e3, 4)])
-        lines += ['  ' + line for line in _grid(rows)]
+        lines += ['  ' + line for line in aligned_columns(rows)]
     for topic, s in report.streams.items():
         vs = s.get('clock_rate_vs_imu_ppm')
         if vs is not None:
@@ -515,13 +516,3 @@ def _wrap(text: str) -> list[str]:
     return textwrap.wrap(text, WIDTH, subsequent_indent='  ', break_on_hyphens=False)
 
 
-def _grid(rows: list[list[str]], left: int = 1) -> list[str]:
-    """Rows as aligned columns: the first ``left`` to the left, the rest to the right."""
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return [
-        '  '.join(
-            c.ljust(w) if i < left else c.rjust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        ).rstrip()
-        for r in rows
-    ]
