@@ -14,7 +14,8 @@ import argparse
 
 import numpy as np
 
-from rollsf_ros.models.gimbal import Gimbal, GimbalConfig
+from rollsf_ros.models.gimbal import Gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
 from rollsf_ros.models.ground_calibration import GROUND_PERIODS
 from rollsf_ros.models.units import PPM
 

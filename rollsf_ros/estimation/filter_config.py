@@ -50,7 +50,7 @@ class RollFilterConfig:
     The roll-gyro figures are the SIIMU02 datasheet's (600 ppm SF, 100 °/h bias
     instability read as IEEE 952 B as :func:`rollsf_ros.models.imu.siimu02` does) with the
     preset's assumed turn-on bias, ARW and RRW; the platform gyro is the GYPRO4300
-    (:class:`rollsf_ros.models.gimbal.MemsGyroConfig`), the encoder the AEDB-9340. These are
+    (:class:`rollsf_ros.models.platform_gyro.MemsGyroConfig`), the encoder the AEDB-9340. These are
     what the filter *assumes*; the simulated sensors draw their own errors.
 
     Args:

@@ -14,9 +14,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.models import imu as imu_model
+from rollsf_ros.models.encoder import EncoderConfig
 from rollsf_ros.models.g_sensitivity import rate_per_specific_force
-from rollsf_ros.models.gimbal import EncoderConfig, Gimbal, GimbalConfig, MemsGyroConfig
+from rollsf_ros.models.gimbal import Gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
+from rollsf_ros.models.platform_gyro import MemsGyroConfig
 from rollsf_ros.models.profiles import FlightProfile
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
 from rollsf_ros.models.units import DEG_PER_HOUR

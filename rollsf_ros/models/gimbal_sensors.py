@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rollsf_ros.models.gimbal import EncoderConfig, encoder_reading
+from rollsf_ros.models.encoder import EncoderConfig, encoder_reading
 from rollsf_ros.models.timing import Schedule, StreamClock
 
 FloatArray = NDArray[np.float64]

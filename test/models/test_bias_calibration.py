@@ -14,8 +14,8 @@ from rollsf_ros.models.bias_calibration import (
     calibration_sigma,
     rest_readings,
 )
-from rollsf_ros.models.gimbal import MemsGyroConfig
 from rollsf_ros.models.launcher import earth_rate_along_axis
+from rollsf_ros.models.platform_gyro import MemsGyroConfig
 from rollsf_ros.models.units import DEG_PER_HOUR
 
 GYRO = MemsGyroConfig().rest_gyro  # GYPRO4300: 10 °/h, 7 °/h GM over 100 s, 0.15 °/√h

@@ -7,7 +7,9 @@ import pytest
 
 from rollsf_ros.models import imu as imu_model
 from rollsf_ros.models.g_sensitivity import g_sensitive_rate, rate_per_specific_force
-from rollsf_ros.models.gimbal import Gimbal, GimbalConfig, MemsGyroConfig
+from rollsf_ros.models.gimbal import Gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
+from rollsf_ros.models.platform_gyro import MemsGyroConfig
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0
 
 

@@ -8,17 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from rollsf_ros.models.gimbal import (
-    EncoderConfig,
-    Gimbal,
-    GimbalConfig,
-    GimbalOutput,
-    MemsGyroConfig,
-    encoder_reading,
-    friction_scale_for_residual,
-    simulate_gimbal,
-    steady_residual_rate,
-)
+from rollsf_ros.models.bearing_friction import friction_scale_for_residual, steady_residual_rate
+from rollsf_ros.models.encoder import EncoderConfig, encoder_reading
+from rollsf_ros.models.gimbal import Gimbal, GimbalOutput, simulate_gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
+from rollsf_ros.models.platform_gyro import MemsGyroConfig
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0
 
 DT = 1e-3
@@ -336,12 +330,12 @@ def test_stiff_friction_is_stable_and_converged_in_substeps() -> None:
 
 def test_kernel_is_compiled_not_interpreted() -> None:
     """Speed lives in benchmarks/bench_models.py; here only that numba compiled the loop."""
-    from rollsf_ros.models import gimbal as gimbal_module
+    from rollsf_ros.models import gimbal_loop
 
     t = _time(0.01)
     simulate_gimbal(np.full_like(t, 3600.0 * DEG), np.full_like(t, G0), DT, GimbalConfig(),
                     np.random.default_rng(0))
-    assert gimbal_module._gimbal_kernel.signatures  # a numba dispatcher with a compiled loop
+    assert gimbal_loop.step_loop.signatures  # a numba dispatcher with a compiled loop
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rollsf_ros.models.gimbal import Gimbal, GimbalConfig
+from rollsf_ros.models.gimbal import Gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
 from rollsf_ros.models.ground_calibration import estimate_sf_error
 from rollsf_ros.models.units import DEG, G0, PPM
 

@@ -7,13 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rollsf_ros.models.gimbal import (
-    Gimbal,
-    GimbalConfig,
-    GimbalOutput,
-    simulate_gimbal,
-    steady_residual_rate,
-)
+from rollsf_ros.models.bearing_friction import steady_residual_rate
+from rollsf_ros.models.gimbal import Gimbal, GimbalOutput, simulate_gimbal
+from rollsf_ros.models.gimbal_config import GimbalConfig
 from rollsf_ros.models.units import DEG
 
 DT = 1e-3

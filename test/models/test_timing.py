@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rollsf_ros.models.gimbal import EncoderConfig, encoder_reading
+from rollsf_ros.models.encoder import EncoderConfig, encoder_reading
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
 from rollsf_ros.models.timing import StreamClock, StreamTiming
 
