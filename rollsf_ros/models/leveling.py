@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from rollsf_ros.models.rotation import quat_multiply, quat_to_dcm
 
 if TYPE_CHECKING:
-    from rollsf_ros.models.imu import DrawnErrors
+    from rollsf_ros.models.sensor_triad import DrawnErrors
 
 __all__ = [
     'level',
@@ -45,7 +45,7 @@ def measured_at_rest(specific_force: ArrayLike, drawn: DrawnErrors) -> FloatArra
     """The accelerometer triad's static reading of a specific force, with its own errors.
 
     (I + diag(s) + M)·f + b_0 + b_GM(t0): the unit's drawn scale factors, misalignments,
-    turn-on bias and Gauss–Markov bias at t0 (:class:`rollsf_ros.models.imu.DrawnErrors`).
+    turn-on bias and Gauss–Markov bias at t0 (:class:`rollsf_ros.models.sensor_triad.DrawnErrors`).
     The white noise averages out over the pre-launch (0.05 m/s/√h over 60 s: 8 µg, against
     the 2 mg bias) and is left out.
     """

@@ -17,17 +17,9 @@ from rollsf_ros.models.allan import (
     fit_noise_terms,
     gauss_markov_allan_deviation,
 )
-from rollsf_ros.models.imu import (
-    MILLI_G,
-    SQRT_HOUR,
-    ImuConfig,
-    ImuModel,
-    SensorErrors,
-    perfect,
-    siimu02,
-    simulate_imu,
-)
-from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0, PPM
+from rollsf_ros.models.imu import ImuConfig, ImuModel, perfect, siimu02, simulate_imu
+from rollsf_ros.models.sensor_errors import SensorErrors
+from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0, MILLI_G, PPM, SQRT_HOUR
 
 Array = np.ndarray[tuple[int, ...], np.dtype[np.float64]]
 

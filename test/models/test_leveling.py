@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from rollsf_ros.models.imu import DrawnErrors
 from rollsf_ros.models.leveling import (
     level,
     leveling_sigma,
@@ -17,6 +16,7 @@ from rollsf_ros.models.leveling import (
     two_position_level,
 )
 from rollsf_ros.models.rotation import quat_from_rpy
+from rollsf_ros.models.sensor_triad import DrawnErrors
 from rollsf_ros.models.units import DEG, G0
 
 MG = 1e-3 * G0
