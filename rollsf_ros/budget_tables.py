@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from rollsf_ros.flight.prelaunch import prelaunch_budget
 from rollsf_ros.models import budget as bd
+from rollsf_ros.models.paper_figures import PAPER_PRINTED
 from rollsf_ros.models.units import PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.text_columns import aligned_columns
@@ -136,8 +137,8 @@ def _headline_lines(h: bd.Headline) -> list[str]:
     period = h.corrected[0].period_s if h.corrected else h.as_printed.period_s
     lines = [
         f'Headline: correction-coefficient error δK (eq. 7), Δt = {period:g} s '
-        f'(paper: δK ≈ {bd.PAPER_PRINTED["correction_error"][0]:g}, '
-        f'"{100 * bd.PAPER_PRINTED["removed_fraction"][0]:.0f} % removed")',
+        f'(paper: δK ≈ {PAPER_PRINTED["correction_error"][0]:g}, '
+        f'"{100 * PAPER_PRINTED["removed_fraction"][0]:.0f} % removed")',
         *aligned_columns([*head, *body]),
     ]
     lines += _notes(

@@ -20,7 +20,8 @@ from rollsf_ros.estimation.filter_config import RollFilterConfig
 from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
-from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
+from rollsf_ros.models.budget import BudgetInputs
+from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo.metrics import track_frame_errors
 from rollsf_ros.params import load_config
@@ -211,7 +212,8 @@ def test_the_bridge_budget_covers_what_the_filter_sees_over_a_span(
 
 
 def test_the_aided_budget_names_its_floors() -> None:
-    from rollsf_ros.models.budget import BudgetInputs, gs_bias
+    from rollsf_ros.models.budget import BudgetInputs
+    from rollsf_ros.models.budget_terms import gs_bias
     from rollsf_ros.report.budget import lane_budget
 
     spin = 3600.0 * DEG

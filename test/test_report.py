@@ -15,7 +15,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, jazzy_typestore, read_raw
 from rollsf_ros.cli import main
 from rollsf_ros.commands import run_replay
-from rollsf_ros.models.budget import PAPER_ENCODER_ERROR_DEG, PAPER_GRAVITY
+from rollsf_ros.models.paper_figures import PAPER_ENCODER_ERROR_DEG, PAPER_GRAVITY
 from rollsf_ros.models.units import ARCMIN, DEG, G0, PPM
 from rollsf_ros.params import load_config
 from rollsf_ros.report import (

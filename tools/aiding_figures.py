@@ -33,7 +33,8 @@ import numpy as np
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
-from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
+from rollsf_ros.models.budget import BudgetInputs
+from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo.metrics import track_frame_errors
 from rollsf_ros.params import load_config

@@ -3,8 +3,9 @@
 Khyzhniak & Cherniak (2024) size the problem with a SINS roll error and the position error
 it causes (eqs. 4, 8; Table 2), size the GS reference (eq. 9; Table 3, called Table 4 in
 its text) and bound the error of the correction coefficient (eq. 7; the "0.093" headline).
-Each function here is one of the paper's formulas, named after it. ``paper_budget`` builds
-every table twice: *as printed* (the paper's own inputs and arithmetic, errors included)
+The formulas are :mod:`rollsf_ros.models.budget_terms`, the paper's numbers
+:mod:`rollsf_ros.models.paper_figures`; here the tables are put together. ``paper_budget``
+builds every table twice: *as printed* (the paper's own inputs and arithmetic, errors included)
 and *corrected* (the formula as written, SI units, unrounded inputs).
 
 What checking the paper shows (details in the notes of each table):
@@ -17,314 +18,56 @@ What checking the paper shows (details in the notes of each table):
   is itself the residual SF error.
 - Eq. (7) counts the encoder error once; an interval's GS *increment* carries it at both
   ends, so the worst case per interval is 2·Δenc/(ω·Δt) (``correction_error_worst_case``).
-
-Reference for the mis-resolved gravity (Fig. 3): Titterton & Weston (2004), §12 (error
-propagation); a roll error φ about a horizontal roll axis resolves g as
-``(0, −g·sin φ, g·cos φ)`` instead of ``(0, 0, g)``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rollsf_ros.models.budget_terms import (
+    correction_error,
+    correction_error_worst_case,
+    gs_bias,
+    gs_roll_error,
+    lateral_position_error,
+    lateral_position_error_as_printed,
+    non_ideal_gs_roll_error,
+    position_error_exact,
+    sins_roll_error,
+)
 from rollsf_ros.models.checks import check_range
+from rollsf_ros.models.paper_figures import (
+    PAPER_ENCODER_ERROR_DEG,
+    PAPER_GRAVITY,
+    PAPER_GS_BIAS_DPS,
+    PAPER_GS_SF_ERROR_AS_PRINTED,
+    PAPER_HEADLINE_SPIN_RATE_DPS,
+    PAPER_PERIOD_S,
+    PAPER_PRINTED,
+    PAPER_RESIDUAL_RATE_DPS,
+    PAPER_SF_ERROR,
+    PAPER_SPIN_RATE_DPS,
+    PAPER_TIMES_S,
+)
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
-FloatArray = TypeVar('FloatArray', float, NDArray[np.float64])
-
-# ---------------------------------------------------------------------------------------
-# The paper's inputs, as it prints them (converted to SI where it uses them consistently).
-
-PAPER_TIMES_S: tuple[float, ...] = (10.0, 60.0, 120.0)
-"""Flight times of Tables 2 and 3, s."""
-PAPER_SF_ERROR = 600.0 * PPM
-"""SIIMU02 roll-gyro SF error (1σ), Table 1."""
-PAPER_SPIN_RATE_DPS = 3600.0
-"""Roll rate of Table 2, °/s."""
-PAPER_GS_BIAS_DPS = 3.3e-3
-"""Δ0GS as the paper rounds it, °/s (sqrt(10² + 7²) °/h = 3.39·10⁻³ °/s)."""
-PAPER_ENCODER_ERROR_DEG = 0.33
-"""Encoder position error as the paper writes it, ° (±20′ = 0.333°)."""
-PAPER_GS_SF_ERROR_AS_PRINTED = 280e-3
-"""The MEMS SF error as it appears in the headline: 280·10⁻³ (it is 280 ppm = 280·10⁻⁶)."""
-PAPER_HEADLINE_SPIN_RATE_DPS = 900.0
-"""Roll rate of the headline δK, °/s."""
-PAPER_RESIDUAL_RATE_DPS = 300.0
-"""Uncompensated (residual) platform rate of the headline, °/s (the MEMS range)."""
-PAPER_PERIOD_S = 5.0
-"""Correction period Δt, s."""
-PAPER_GRAVITY = 9.84
-"""g that reproduces Table 2's Δr_z to its printed digits, m/s² (inferred, not stated).
-
-``g·Δ1·ω[°/s]·t³`` gives 21.25 (needs g in [9.8356, 9.8403)), 4590 to 3 significant
-figures ([9.8273, 9.8487)) and 36730 ([9.8392, 9.8419)); 9.84 is in all three. No single
-g gives 4590 to 4 figures together with 36730: the paper's 4590 is 21.25·6³ exactly.
-"""
-
-PAPER_PRINTED: dict[str, tuple[float, ...]] = {
-    'roll_error_deg': (21.6, 129.6, 259.2),
-    'lateral_error_km': (21.25, 4590.0, 36730.0),
-    'gs_bias_angle_deg': (0.033, 0.198, 0.396),
-    'gs_roll_error_deg': (0.363, 0.528, 0.726),
-    'correction_error': (0.093,),
-    'removed_fraction': (0.90,),
-}
-"""The numbers as they stand in the paper's Tables 2, 3 and its headline (for display)."""
-
-
-# ---------------------------------------------------------------------------------------
-# The paper's formulas (SI unless the name says otherwise).
-
-
-def sf_error_estimate(roll_difference: FloatArray, roll_rate: float, period: float) -> FloatArray:
-    """Eq. (2): SF error from the roll difference of one period, Δ1,i ≈ Δγ_i/(ω_x·Δt).
-
-    Args:
-        roll_difference: Δγ_i, rad.
-        roll_rate: Measured roll rate ω_x, rad/s.
-        period: Correction period Δt, s.
-
-    Returns:
-        Δ1,i (dimensionless).
-    """
-    return roll_difference / (roll_rate * period)
-
-
-def sins_roll_error(sf_error: float, spin_rate: float, duration: FloatArray) -> FloatArray:
-    """Eq. (4): SINS roll error from the roll-gyro SF error, Δγ_B = Δ1·ω·t.
-
-    Args:
-        sf_error: Δ1 (dimensionless).
-        spin_rate: Roll rate ω, rad/s (or °/s for a result in °).
-        duration: Time t, s.
-
-    Returns:
-        Δγ_B, in the angle unit of spin_rate.
-    """
-    return sf_error * spin_rate * duration
-
-
-def roll_difference_error(
-    sf_error: float, spin_rate: float, period: float, gs_bias: float, encoder_error: float
-) -> float:
-    """Eq. (5) as printed: Δγ_i = Δ1·ω̂_x·Δt − (Δ0GS·Δt + Δenc).
-
-    The SINS part is the signal the method estimates from; the bracket (eq. 9 over one
-    period) is the GS error that corrupts it. The paper subtracts the two; for uncorrelated
-    errors of either sign the bound is on the magnitude of the bracket.
-
-    Args:
-        sf_error: Δ1.
-        spin_rate: ω̂_x, rad/s.
-        period: Δt, s.
-        gs_bias: Δ0GS, rad/s.
-        encoder_error: Δenc, rad.
-
-    Returns:
-        Δγ_i, rad.
-    """
-    return sf_error * spin_rate * period - (gs_bias * period + encoder_error)
-
-
-def lateral_position_error(
-    sf_error: float, spin_rate: float, duration: FloatArray, gravity: float = G0
-) -> FloatArray:
-    """Eq. (8) as written: Δr_z ≈ g·Δ1·ω·t³/6 (small roll error, ω in rad/s).
-
-    Gravity mis-resolved by the roll error Δ1·ω·t gives a lateral acceleration error
-    g·Δ1·ω·t, integrated twice.
-
-    Args:
-        sf_error: Δ1.
-        spin_rate: ω, rad/s.
-        duration: t, s.
-        gravity: g, m/s².
-
-    Returns:
-        Δr_z, m.
-    """
-    return gravity * sf_error * spin_rate * duration**3 / 6.0
-
-
-def lateral_position_error_as_printed(
-    sf_error: float, spin_rate_dps: float, duration: FloatArray, gravity: float = PAPER_GRAVITY
-) -> FloatArray:
-    """Table 2's arithmetic: Δr_z = g·Δ1·ω·t³ with ω in °/s taken as rad/s and no 1/6.
-
-    This reproduces the paper's column (see ``PAPER_GRAVITY`` for the g it needs); it is
-    (6·180/π)≈344 times eq. (8).
-
-    Args:
-        sf_error: Δ1.
-        spin_rate_dps: ω, °/s (the number, used as if it were rad/s).
-        duration: t, s.
-        gravity: g, m/s².
-
-    Returns:
-        "Δr_z", m.
-    """
-    return gravity * sf_error * spin_rate_dps * duration**3
-
-
-def position_error_exact(
-    sf_error: float, spin_rate: float, duration: FloatArray, gravity: float = G0
-) -> tuple[FloatArray, FloatArray]:
-    """Position error of a roll error φ = a·t, a = Δ1·ω, without the small-angle step.
-
-    The paper's Fig. 3 picture: roll axis horizontal, no other motion. The SINS resolves
-    the specific force g (up) with roll wrong by φ, so its acceleration error is
-    g·sin φ sideways and g·(1 − cos φ) downwards. Integrating twice from rest,
-    x = ∬g·sin(a t) = (g/a²)·(a t − sin a t) and z = ∬g·(1 − cos a t) =
-    (g/a²)·((a t)²/2 − 1 + cos a t). Written as g·t²·f(a t) with series for small a t,
-    so that a → 0 gives eq. (8) (and 0 for a = 0) without cancellation.
-
-    Args:
-        sf_error: Δ1.
-        spin_rate: ω, rad/s.
-        duration: t, s.
-        gravity: g, m/s².
-
-    Returns:
-        (lateral, vertical) position error magnitudes, m.
-    """
-    t = np.asarray(duration, dtype=np.float64)
-    x = sf_error * spin_rate * t
-    x2 = x * x
-    small = np.abs(x) < 1e-2
-    with np.errstate(divide='ignore', invalid='ignore'):
-        lat = np.where(
-            small, x / 6.0 - x * x2 / 120.0 + x * x2 * x2 / 5040.0, (x - np.sin(x)) / x2
-        )
-        vert = np.where(
-            small,
-            x2 / 24.0 - x2 * x2 / 720.0 + x2 * x2 * x2 / 40320.0,
-            (0.5 * x2 - 1.0 + np.cos(x)) / x2,
-        )
-    lateral = gravity * t * t * lat
-    vertical = gravity * t * t * vert
-    if isinstance(duration, np.ndarray):
-        return lateral, vertical
-    return float(lateral), float(vertical)
-
-
-def gs_bias(repeatability: float, stability: float) -> float:
-    """Δ0GS = sqrt(Δrep² + Δstab²): the uncorrelated MEMS bias terms combined (Table 3).
-
-    Args:
-        repeatability: Bias repeatability Δrep (1σ), rad/s.
-        stability: In-run bias stability Δstab (1σ), rad/s.
-
-    Returns:
-        Δ0GS, rad/s.
-    """
-    return math.hypot(repeatability, stability)
-
-
-def gs_roll_error(gs_bias: float, duration: FloatArray, encoder_error: float) -> FloatArray:
-    """Eq. (9): roll error of an ideal GS, Δγ_GS = Δ0GS·t + Δenc.
-
-    Args:
-        gs_bias: Δ0GS, rad/s.
-        duration: t (Δt over one period), s.
-        encoder_error: Δenc, rad.
-
-    Returns:
-        Δγ_GS, rad.
-    """
-    return gs_bias * duration + encoder_error
-
-
-def non_ideal_gs_roll_error(
-    gs_bias: float,
-    gs_sf_error: float,
-    residual_rate: float,
-    duration: FloatArray,
-    encoder_error: float,
-) -> FloatArray:
-    """Eq. (6): roll error of a GS whose platform is not held still.
-
-    Δγ_GS ≈ Δ0GS·Δt + ∫ΔSF_GS·ω_n dt + Δenc, here with a constant residual rate ω_n (the
-    paper writes Δω_GS for both MEMS terms; the middle one is the SF error times ω_n).
-
-    Args:
-        gs_bias: Δ0GS, rad/s.
-        gs_sf_error: MEMS SF error ΔSF_GS.
-        residual_rate: |ω_n|, rad/s.
-        duration: Δt, s.
-        encoder_error: Δenc, rad.
-
-    Returns:
-        Δγ_GS, rad.
-    """
-    return gs_bias * duration + gs_sf_error * abs(residual_rate) * duration + encoder_error
-
-
-def correction_error(
-    spin_rate: float,
-    period: float,
-    gs_bias: float,
-    gs_sf_error: float,
-    residual_rate: float,
-    encoder_error: float,
-) -> float:
-    """Eq. (7): error of the correction coefficient, δK = (K − K_true)/K_true.
-
-    δK ≈ (Δ0GS + ΔSF_GS·ω_n)/ω_x + Δenc/(ω_x·Δt). With ω_n = 0 it is the ideal-GS form
-    (Δ0GS·Δt + Δenc)/(ω_x·Δt). δK is the residual SF error after correction.
-
-    Args:
-        spin_rate: ω_x, rad/s.
-        period: Δt, s.
-        gs_bias: Δ0GS, rad/s.
-        gs_sf_error: ΔSF_GS.
-        residual_rate: ω_n, rad/s.
-        encoder_error: Δenc, rad.
-
-    Returns:
-        δK.
-    """
-    omega = abs(spin_rate)
-    return (gs_bias + gs_sf_error * abs(residual_rate)) / omega + encoder_error / (omega * period)
-
-
-def correction_error_worst_case(
-    spin_rate: float,
-    period: float,
-    gs_bias: float,
-    gs_sf_error: float,
-    residual_rate: float,
-    encoder_error: float,
-) -> float:
-    """Eq. (7) with the encoder error at both ends of the interval (project addition).
-
-    The paper's estimator uses the GS *increment* γ_GS(t_i) − γ_GS(t_{i-1}); an
-    angle-periodic encoder error e(α) enters it as e(α_i) − e(α_{i-1}), anywhere in
-    [−2Δenc, 2Δenc] depending on the encoder phase at the two ends. This is eq. (7) with
-    2·Δenc: the bound a single interval can reach.
-
-    Args:
-        spin_rate: ω_x, rad/s.
-        period: Δt, s.
-        gs_bias: Δ0GS, rad/s.
-        gs_sf_error: ΔSF_GS.
-        residual_rate: ω_n, rad/s.
-        encoder_error: Δenc (amplitude), rad.
-
-    Returns:
-        Worst-case δK of one interval.
-    """
-    return correction_error(
-        spin_rate, period, gs_bias, gs_sf_error, residual_rate, 2.0 * encoder_error
-    )
-
-
-# ---------------------------------------------------------------------------------------
-# The tables.
+__all__ = [
+    'Budget',
+    'BudgetInputs',
+    'BudgetRow',
+    'BudgetTable',
+    'CorrectionCase',
+    'Headline',
+    'headline',
+    'paper_budget',
+    'table2',
+    'table3',
+]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -733,137 +476,3 @@ def _paper_cols(times: tuple[float, ...]) -> Any:
         return tuple(float(by_time[t]) if t in by_time else None for t in times)
 
     return cols
-
-
-# ---------------------------------------------------------------------------------------
-# A flight's budget: the formulas above over a roll-error history (used by the report).
-
-
-def gs_rate_floor(gs_bias: float, spin_rate: float) -> float:
-    """Residual SF error an estimator referenced to the GS cannot go below: Δ0GS/ω.
-
-    Eq. (7) for an estimator that uses every sample of a long interval: the encoder term
-    Δenc/(ω·Δt) is averaged out (or fitted, as the Kalman lanes fit its harmonics) and an
-    ideal platform has ω_n = 0; the GS MEMS bias Δ0GS stays, and it cannot be told from a
-    roll-gyro SF error at a constant spin.
-
-    Args:
-        gs_bias: Δ0GS, rad/s (or °/s, with spin_rate in °/s).
-        spin_rate: ω_x, same unit as gs_bias.
-
-    Returns:
-        The residual SF error floor (dimensionless).
-
-    Raises:
-        ValueError: spin_rate is zero or not finite.
-    """
-    if not (math.isfinite(spin_rate) and spin_rate != 0.0):
-        msg = f'spin_rate must be a finite nonzero rate, got {spin_rate!r}'
-        raise ValueError(msg)
-    return abs(gs_bias) / abs(spin_rate)
-
-
-def bridge_roll_sigma(
-    sf_sigma: float,
-    bias_sigma: float,
-    correlation: float,
-    angle: float,
-    duration: float,
-    *,
-    random_walk: float,
-) -> float:
-    """1σ of the roll error a span carried on the corrected SINS adds: δΔ1·θ + δb·T + ARW.
-
-    The SF and bias errors left (1σ each, and their correlation) times the angle θ swept
-    and the span's time T, and the roll gyro's angle random walk over T (N·√T), which no
-    correction before the span can take out. At a constant spin the SF and bias are
-    strongly anticorrelated (only their sum Δ1 + b/ω is seen), so their correlation is
-    kept: the sum of the two terms alone can be many times their 1σ.
-
-    Args:
-        sf_sigma: 1σ of δΔ1 (dimensionless).
-        bias_sigma: 1σ of δb, rad/s.
-        correlation: corr(δΔ1, δb).
-        angle: θ, rad.
-        duration: T, s.
-        random_walk: N, the roll gyro's angle random walk, rad/√s.
-
-    Returns:
-        The 1σ, rad (NaN where an input is).
-    """
-    a, b = sf_sigma * abs(angle), bias_sigma * duration
-    walk = random_walk * random_walk * duration
-    return math.sqrt(max(a * a + 2.0 * correlation * a * b + b * b + walk, 0.0))
-
-
-def corrected_sins_roll_error(
-    sf_error: float,
-    residual_sf_error: float,
-    swept_angle: FloatArray,
-    swept_at_correction: float,
-) -> FloatArray:
-    """Eq. (4) with an SF correction from the first accepted interval on, no roll reset.
-
-    Eq. (4) Δγ = Δ1·ω·t written with the angle swept θ = ∫ω dt (= ω·t at a constant
-    spin), so that it holds for a varying spin too. Before the first correction (θ_T swept
-    by then) the roll error grows as Δ1·θ; after it at the residual SF error δK (eq. 7)
-    the correction leaves: Δγ = Δ1·min(θ, θ_T) + δK·max(θ − θ_T, 0). The paper's method
-    does not reset the roll angle, so the first term stays. Magnitudes: the worst case.
-
-    Args:
-        sf_error: Δ1 before the correction.
-        residual_sf_error: δK after it.
-        swept_angle: θ, rad (or ° for a result in °).
-        swept_at_correction: θ_T at the first correction, same unit (inf: never).
-
-    Returns:
-        |Δγ|, in the angle unit of swept_angle.
-    """
-    theta = np.abs(np.asarray(swept_angle, dtype=np.float64))
-    before = np.minimum(theta, abs(swept_at_correction))
-    after = np.maximum(theta - abs(swept_at_correction), 0.0)
-    out = abs(sf_error) * before + abs(residual_sf_error) * after
-    if isinstance(swept_angle, np.ndarray):
-        return out
-    return float(out)
-
-
-def position_error_from_roll(
-    duration: NDArray[np.float64], roll_error: NDArray[np.float64], gravity: float = G0
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Position error of any roll-error history φ(t), integrated numerically.
-
-    ``position_error_exact`` for a roll error that is not a straight line (a correction
-    changes its slope): the same picture (Fig. 3, roll axis horizontal, from rest), lateral
-    ∬g·sin φ dt² and vertical ∬g·(1 − cos φ) dt², each by the trapezoid rule twice
-    (second order in the step: for a linear φ at 4000 steps over 10 s, within 1.3e-7 of
-    the final value of ``position_error_exact`` at every time).
-
-    Args:
-        duration: Times t from 0 (the first must be 0), increasing, s.
-        roll_error: φ at those times, rad.
-        gravity: g, m/s².
-
-    Returns:
-        (lateral, vertical) position error at each time, m.
-
-    Raises:
-        ValueError: Arrays of different length, fewer than 2 times, a first time that is
-            not 0, or times that do not increase.
-    """
-    t = np.asarray(duration, dtype=np.float64)
-    phi = np.asarray(roll_error, dtype=np.float64)
-    if t.ndim != 1 or t.shape != phi.shape or t.size < 2:
-        msg = f'duration and roll_error must be 1-D of one length >= 2, got {t.shape}, {phi.shape}'
-        raise ValueError(msg)
-    if t[0] != 0.0 or not np.all(np.diff(t) > 0.0):
-        msg = 'duration must start at 0 and increase strictly'
-        raise ValueError(msg)
-
-    def twice(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        h = np.diff(t)
-        v = np.concatenate(([0.0], np.cumsum(0.5 * h * (a[1:] + a[:-1]))))
-        return np.concatenate(([0.0], np.cumsum(0.5 * h * (v[1:] + v[:-1]))))
-
-    # 1 − cos φ as 2·sin²(φ/2): no cancellation for small φ.
-    return twice(gravity * np.sin(phi)), twice(2.0 * gravity * np.sin(0.5 * phi) ** 2)

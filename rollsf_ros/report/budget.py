@@ -7,21 +7,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.budget import (
+from rollsf_ros.models.budget import BudgetInputs
+from rollsf_ros.models.budget_terms import (
+    correction_error,
+    correction_error_worst_case,
+    gs_bias,
+    gs_roll_error,
+    lateral_position_error_as_printed,
+)
+from rollsf_ros.models.flight_budget import (
+    bridge_roll_sigma,
+    corrected_sins_roll_error,
+    gs_rate_floor,
+    position_error_from_roll,
+)
+from rollsf_ros.models.paper_figures import (
     PAPER_ENCODER_ERROR_DEG,
     PAPER_GRAVITY,
     PAPER_GS_BIAS_DPS,
     PAPER_GS_SF_ERROR_AS_PRINTED,
-    BudgetInputs,
-    bridge_roll_sigma,
-    corrected_sins_roll_error,
-    correction_error,
-    correction_error_worst_case,
-    gs_bias,
-    gs_rate_floor,
-    gs_roll_error,
-    lateral_position_error_as_printed,
-    position_error_from_roll,
 )
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import _num

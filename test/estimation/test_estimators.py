@@ -23,7 +23,7 @@ from rollsf_ros.estimation.estimators import (
     gs_roll,
     paper_estimates,
 )
-from rollsf_ros.models import budget as bd
+from rollsf_ros.models import budget_terms as bd
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 
 DT = 1e-3

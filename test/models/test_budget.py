@@ -14,6 +14,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from rollsf_ros.models import budget as bd
+from rollsf_ros.models import budget_terms as terms
+from rollsf_ros.models import flight_budget as fb
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, G0, PPM
 
 TIMES = (10.0, 60.0, 120.0)
@@ -56,9 +58,9 @@ def test_table2_lateral_error_as_printed(budget: bd.Budget) -> None:
 
 def test_table2_gravity_is_why_g0_misses_the_printed_digits() -> None:
     """With standard gravity the paper's arithmetic is 0.34 % under its column: the paper's
-    g is not stated; ~9.84 m/s² fits (see bd.PAPER_GRAVITY)."""
+    g is not stated; ~9.84 m/s² fits (see paper_figures.PAPER_GRAVITY)."""
     t = np.array(TIMES)
-    with_g0 = bd.lateral_position_error_as_printed(600 * PPM, 3600.0, t, gravity=G0) / 1e3
+    with_g0 = terms.lateral_position_error_as_printed(600 * PPM, 3600.0, t, gravity=G0) / 1e3
     printed = np.array([21.25, 4590.0, 36730.0])
     ratio = with_g0 / printed
     # 9.80665/9.84 = 0.9966: below 1 by more than the printed rounding (0.02 %) and less
@@ -94,7 +96,7 @@ def test_exact_position_error_matches_numerical_integration() -> None:
     sol = solve_ivp(
         rhs, (0.0, 120.0), [0.0] * 4, t_eval=TIMES, rtol=1e-12, atol=1e-9, method='DOP853'
     )
-    lat, vert = bd.position_error_exact(600 * PPM, 3600 * DEG, np.array(TIMES))
+    lat, vert = terms.position_error_exact(600 * PPM, 3600 * DEG, np.array(TIMES))
     # rtol 1e-12 integration: agreement to 1e-8 relative is far below the printed digits.
     assert lat == pytest.approx(sol.y[1], rel=1e-8)
     assert vert == pytest.approx(sol.y[3], rel=1e-8, abs=1e-9)
@@ -102,13 +104,13 @@ def test_exact_position_error_matches_numerical_integration() -> None:
 
 def test_exact_position_error_small_angle_limit_and_series_branch() -> None:
     # Tiny roll error: the exact lateral error is eq. 8 (next term is (a t)²/20 relative).
-    lat, vert = bd.position_error_exact(1e-9, 1.0, 10.0)
-    assert lat == pytest.approx(bd.lateral_position_error(1e-9, 1.0, 10.0), rel=1e-12)
+    lat, vert = terms.position_error_exact(1e-9, 1.0, 10.0)
+    assert lat == pytest.approx(terms.lateral_position_error(1e-9, 1.0, 10.0), rel=1e-12)
     assert vert == pytest.approx(G0 * 1e-18 * 10.0**4 / 24, rel=1e-9)
-    assert bd.position_error_exact(0.0, 1.0, 10.0) == (0.0, 0.0)
+    assert terms.position_error_exact(0.0, 1.0, 10.0) == (0.0, 0.0)
     # Series and closed form meet at |a t| = 1e-2 to near double precision.
-    below = bd.position_error_exact(1.0, 1.0, 1e-2 * (1 - 1e-9))
-    above = bd.position_error_exact(1.0, 1.0, 1e-2 * (1 + 1e-9))
+    below = terms.position_error_exact(1.0, 1.0, 1e-2 * (1 - 1e-9))
+    above = terms.position_error_exact(1.0, 1.0, 1e-2 * (1 + 1e-9))
     assert below[0] == pytest.approx(above[0], rel=1e-6)
     assert below[1] == pytest.approx(above[1], rel=1e-5)
 
@@ -125,7 +127,7 @@ def test_table3_as_printed(budget: bd.Budget) -> None:
 
 
 def test_table3_corrected(budget: bd.Budget) -> None:
-    bias = bd.gs_bias(10 * DEG_PER_HOUR, 7 * DEG_PER_HOUR)
+    bias = terms.gs_bias(10 * DEG_PER_HOUR, 7 * DEG_PER_HOUR)
     # METHOD.md: sqrt(10² + 7²) °/h = 3.39e-3 °/s (the paper rounds it to 3.3e-3).
     assert round(bias / DEG, 5) == 3.39e-3
     corrected = vals(budget.table3.row('gs_bias_angle').corrected)
@@ -182,8 +184,8 @@ def test_headline_corrected(budget: bd.Budget) -> None:
 
 def test_worst_case_counts_the_encoder_twice() -> None:
     args = (900 * DEG, 5.0, 3e-5, 280 * PPM, 0.0)
-    one = bd.correction_error(*args, 20 * ARCMIN)
-    two = bd.correction_error_worst_case(*args, 20 * ARCMIN)
+    one = terms.correction_error(*args, 20 * ARCMIN)
+    two = terms.correction_error_worst_case(*args, 20 * ARCMIN)
     assert two - one == pytest.approx(20 * ARCMIN / (900 * DEG * 5.0), rel=1e-12)
 
 
@@ -191,10 +193,11 @@ def test_equations_2_5_7_agree() -> None:
     """Eq. (5) into eq. (2) leaves Δ1 minus the ideal-GS δK of eq. (7) (the paper's own
     derivation of eq. 7)."""
     sf, w, dt, b, enc = 600 * PPM, 900 * DEG, 5.0, 3e-5, 20 * ARCMIN
-    est = bd.sf_error_estimate(bd.roll_difference_error(sf, w, dt, b, enc), w, dt)
-    assert est == pytest.approx(sf - bd.correction_error(w, dt, b, 0.0, 0.0, enc), rel=1e-12)
-    assert bd.non_ideal_gs_roll_error(b, 280 * PPM, 0.0, dt, enc) == bd.gs_roll_error(b, dt, enc)
-    assert bd.sins_roll_error(sf, w, 5.0) == pytest.approx(600e-6 * 900 * 5 * DEG, rel=1e-12)
+    est = terms.sf_error_estimate(terms.roll_difference_error(sf, w, dt, b, enc), w, dt)
+    assert est == pytest.approx(sf - terms.correction_error(w, dt, b, 0.0, 0.0, enc), rel=1e-12)
+    non_ideal = terms.non_ideal_gs_roll_error(b, 280 * PPM, 0.0, dt, enc)
+    assert non_ideal == terms.gs_roll_error(b, dt, enc)
+    assert terms.sins_roll_error(sf, w, 5.0) == pytest.approx(600e-6 * 900 * 5 * DEG, rel=1e-12)
 
 
 # --- Inputs and serialisation -----------------------------------------------------------
@@ -242,8 +245,8 @@ def test_position_error_from_roll_matches_the_closed_form() -> None:
     """A straight-line roll error: the numerical double integral is position_error_exact."""
     t = np.linspace(0.0, 60.0, 6001)
     a = 600e-6 * 3600 * DEG  # rad/s: the paper's drift, 2.16 °/s
-    lat, vert = bd.position_error_from_roll(t, a * t)
-    want_lat, want_vert = bd.position_error_exact(600e-6, 3600 * DEG, t[1:])
+    lat, vert = fb.position_error_from_roll(t, a * t)
+    want_lat, want_vert = terms.position_error_exact(600e-6, 3600 * DEG, t[1:])
     # Trapezoid twice: second order in the 10 ms step, 4e-8 of the final value measured;
     # 1e-6 of it (a few cm of 10 km) is far below any figure the report prints.
     assert np.max(np.abs(lat[1:] - want_lat)) <= 1e-6 * want_lat[-1]
@@ -257,24 +260,24 @@ def test_position_error_from_roll_matches_the_closed_form() -> None:
 )
 def test_position_error_from_roll_rejects_bad_times(t: list[float], phi: list[float]) -> None:
     with pytest.raises(ValueError, match='duration'):
-        bd.position_error_from_roll(np.array(t), np.array(phi, dtype=float))
+        fb.position_error_from_roll(np.array(t), np.array(phi, dtype=float))
 
 
 def test_corrected_roll_error_is_eq4_then_the_residual() -> None:
     """Δ1·θ up to the first correction, then δK·(θ − θ_T) on top; eq. (4) with no correction."""
     theta = np.array([0.0, 1.0, 2.0, 5.0])
-    got = bd.corrected_sins_roll_error(600e-6, 40e-6, theta, 2.0)
+    got = fb.corrected_sins_roll_error(600e-6, 40e-6, theta, 2.0)
     assert got == pytest.approx([0.0, 600e-6, 1200e-6, 1200e-6 + 3 * 40e-6], rel=1e-12)
-    never = bd.corrected_sins_roll_error(600e-6, 0.0, theta, math.inf)
-    assert never == pytest.approx(bd.sins_roll_error(600e-6, 1.0, theta), rel=1e-12)
-    assert bd.corrected_sins_roll_error(-600e-6, -40e-6, 5.0, 2.0) == pytest.approx(1.32e-3)
+    never = fb.corrected_sins_roll_error(600e-6, 0.0, theta, math.inf)
+    assert never == pytest.approx(terms.sins_roll_error(600e-6, 1.0, theta), rel=1e-12)
+    assert fb.corrected_sins_roll_error(-600e-6, -40e-6, 5.0, 2.0) == pytest.approx(1.32e-3)
 
 
 def test_gs_rate_floor() -> None:
     """Δ0GS/ω: hypot(10, 7) °/h over 3600 °/s is 0.94 ppm; eq. (7) with Δenc = ω_n = 0."""
-    bias = bd.gs_bias(10 * DEG_PER_HOUR, 7 * DEG_PER_HOUR)
-    floor = bd.gs_rate_floor(bias, 3600 * DEG)
+    bias = terms.gs_bias(10 * DEG_PER_HOUR, 7 * DEG_PER_HOUR)
+    floor = fb.gs_rate_floor(bias, 3600 * DEG)
     assert floor / PPM == pytest.approx(math.hypot(10, 7) / 3600 / 3600 / PPM, rel=1e-12)
-    assert floor == pytest.approx(bd.correction_error(3600 * DEG, 5.0, bias, 0.0, 0.0, 0.0))
+    assert floor == pytest.approx(terms.correction_error(3600 * DEG, 5.0, bias, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match='spin_rate'):
-        bd.gs_rate_floor(bias, 0.0)
+        fb.gs_rate_floor(bias, 0.0)
