@@ -14,7 +14,7 @@ end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame
 the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance
 (s_g of the readings as reported: what a ground calibration leaves of the drawn one).
 Over the spans of rejected intervals (carried on the corrected SINS), the largest of the
-flight: ``span_budget_deg`` the bridge's budget 1σ (``models.budget.bridge_roll_sigma``, as
+flight: ``span_budget_deg`` the bridge's budget 1σ (``models.flight_budget.bridge_roll_sigma``, as
 in the report's ``bridges``), ``span_truth_deg`` |Euler roll error growth|,
 ``span_axis_deg`` |roll-axis error growth| (the lane's K·Δθ − b̂·dt less the true ∫ω_x: what
 the budget describes) and ``span_axis_z`` that over the budget, ``span_filter_deg`` |growth

@@ -176,7 +176,7 @@ class Gimbal:
         self._rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
         self._stochastic = sigma_gm > 0.0 or mems.noise_density > 0.0
         self._state, tau0 = settled_state(config, self._sf, self._bias0 + gm0, gm0,
-                                           float(initial_roll_rate), float(initial_lateral_accel))
+                                          float(initial_roll_rate), float(initial_lateral_accel))
         self._initial_torque = -tau0
         self._calibration: GroundCalibration | None = None
         if config.ground_calibration_s > 0.0:
