@@ -1,17 +1,17 @@
 r"""Flight profiles: the truth motion of a rolling vehicle and its exact IMU increments.
 
-Theory, conventions and references: docs/models.md, "Flight profiles".
+The profile's parameters, its motion laws and the truth stream; the ideal IMU inputs and
+their quadrature over each sample are :mod:`rollsf_ros.models.sensed_increments`. Theory,
+conventions and references: docs/models.md, "Flight profiles".
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Protocol
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import OdeSolution, solve_ivp
@@ -24,6 +24,13 @@ from rollsf_ros.models.rotation import (
     quat_to_rpy,
     unwrap_about,
 )
+from rollsf_ros.models.sensed_increments import (
+    Kinematics,
+    gauss_legendre_increments,
+    quadrature_nodes,
+    sensed,
+    sensed_array,
+)
 from rollsf_ros.models.units import DEG, G0
 
 FloatArray = NDArray[np.float64]
@@ -34,24 +41,7 @@ SEA_LEVEL_DENSITY = 1.225
 """Air density at h = 0, kg/m³ (US Standard Atmosphere 1976)."""
 DENSITY_SCALE_HEIGHT = 9200.0
 """Scale height of the exponential density fit, m (fits US SA 1976 over 0–10 km)."""
-QUADRATURE_TOLERANCE = 1e-16
-"""Gauss–Legendre truncation bound, relative to the integrand's scale."""
 _MAX_SAMPLES = 100_000_000
-
-
-class Kinematics(NamedTuple):
-    """Truth motion evaluated at a set of instants (arrays with one row per instant)."""
-
-    quat_nb: FloatArray
-    """Attitude, body (FLU) to ENU, ``(M, 4)``."""
-    omega_nb_b: FloatArray
-    """Body rate relative to the navigation frame, body axes, ``(M, 3)`` rad/s."""
-    pos_n: FloatArray
-    """Position, ENU, ``(M, 3)`` m."""
-    vel_n: FloatArray
-    """Velocity relative to the navigation frame, ENU, ``(M, 3)`` m/s."""
-    acc_n: FloatArray
-    """Acceleration d(vel_n)/dt, ENU, ``(M, 3)`` m/s²."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -131,6 +121,18 @@ class FlightProfile:
         if self.profile not in PROFILES:
             msg = f'profile must be one of {PROFILES}, got {self.profile!r}'
             raise ValueError(msg)
+        rate, dur = self._check_sampling()
+        w0 = self._check_spin(rate, dur)
+        check_range('initial_roll_deg', self.initial_roll_deg)
+        check_range('heading_deg', self.heading_deg)
+        check_range('speed_mps', self.speed_mps, 0.0, 3000.0, unit='m/s')
+        check_range('altitude_m', self.altitude_m, -1000.0, 50000.0, unit='m')
+        self._check_cone(w0)
+        self._check_ballistic()
+        self._check_gravity()
+
+    def _check_sampling(self) -> tuple[float, float]:
+        """Check the rate and the duration; return them."""
         rate = check_range('rate_hz', self.rate_hz, 0.0, 1e5, lo_open=True, unit='Hz')
         dur = check_range('duration_s', self.duration_s, 0.0, 7200.0, lo_open=True, unit='s')
         n = round(dur * rate)
@@ -140,6 +142,10 @@ class FlightProfile:
                 f'got {dur} s at {rate} Hz'
             )
             raise ValueError(msg)
+        return rate, dur
+
+    def _check_spin(self, rate: float, dur: float) -> float:
+        """Check the spin rates and their ramp; return the initial spin rate, °/s."""
         nyquist = 180.0 * rate
         w0 = check_range(
             'spin_rate_dps', self.spin_rate_dps, 0.0, nyquist, hi_open=True, unit='deg/s'
@@ -174,10 +180,10 @@ class FlightProfile:
                     f'spin_ramp, got {self.spin_rate_dps!r} and {self.spin_rate_end_dps!r}'
                 )
                 raise ValueError(msg)
-        check_range('initial_roll_deg', self.initial_roll_deg)
-        check_range('heading_deg', self.heading_deg)
-        check_range('speed_mps', self.speed_mps, 0.0, 3000.0, unit='m/s')
-        check_range('altitude_m', self.altitude_m, -1000.0, 50000.0, unit='m')
+        return w0
+
+    def _check_cone(self, w0: float) -> None:
+        """Check the coning motion against the initial spin rate ``w0``, °/s."""
         beta = check_range('cone_half_angle_deg', self.cone_half_angle_deg, 0.0, 45.0, unit='deg')
         wc = check_range('cone_rate_hz', self.cone_rate_hz, 0.0, 100.0, unit='Hz')
         if self.profile == 'spin_cone' and not w0 - 360.0 * wc * math.cos(beta * DEG) > 0.0:
@@ -187,6 +193,9 @@ class FlightProfile:
                 f'{self.cone_rate_hz!r}'
             )
             raise ValueError(msg)
+
+    def _check_ballistic(self) -> None:
+        """Check the launch, the drag and the weave (``'ballistic'`` only)."""
         v0 = check_range('launch_speed_mps', self.launch_speed_mps, 0.0, 3000.0, unit='m/s')
         if self.profile == 'ballistic' and v0 <= 0.0:
             msg = f"launch_speed_mps must be > 0 m/s for profile 'ballistic', got {v0!r}"
@@ -213,6 +222,9 @@ class FlightProfile:
         check_range(
             'maneuver_period_s', self.maneuver_period_s, 0.0, 3600.0, lo_open=True, unit='s'
         )
+
+    def _check_gravity(self) -> None:
+        """Check the gravity model, the latitude and the Earth-rate switch."""
         if self.gravity_model not in GRAVITY_MODELS:
             msg = f'gravity_model must be one of {GRAVITY_MODELS}, got {self.gravity_model!r}'
             raise ValueError(msg)
@@ -517,114 +529,6 @@ def _motion(p: FlightProfile) -> _Motion:
     return _BallisticMotion(p)
 
 
-def sensed(
-    kin: Kinematics, gravity: GravityModel, earth_rate: bool
-) -> tuple[FloatArray, FloatArray]:
-    """Ideal gyro and accelerometer inputs of a motion: ``(ω_b, f_b)``, ``(M, 3)`` each.
-
-    ``ω_b = ω_nb^b + C_bn·Ω_ie``, ``f_b = C_bn·(a_n − g_n(h) + 2Ω_ie × v_n)`` (Ω_ie terms only
-    with ``earth_rate``).
-    """
-    out = _sensed_array(kin, gravity, earth_rate)
-    return out[:, :3], out[:, 3:]
-
-
-def _sensed_array(kin: Kinematics, gravity: GravityModel, earth_rate: bool) -> FloatArray:
-    out = np.empty((kin.quat_nb.shape[0], 6))
-    _sensed_kernel(
-        np.ascontiguousarray(kin.quat_nb),
-        np.ascontiguousarray(kin.omega_nb_b),
-        np.ascontiguousarray(kin.vel_n),
-        np.ascontiguousarray(kin.acc_n),
-        np.ascontiguousarray(kin.pos_n[:, 2]),
-        np.array(gravity.coefficients),
-        gravity.earth_rate_n if earth_rate else np.zeros(3),
-        out,
-    )
-    return out
-
-
-@numba.njit(cache=True, inline='always')
-def _rotate_inverse(
-    w: float, ux: float, uy: float, uz: float, ax: float, ay: float, az: float
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """``q* ⊗ a ⊗ q``: t = 2 u×a, a' = a − w t + u×t (as rotation.quat_rotate_inverse)."""
-    tx = 2.0 * (uy * az - uz * ay)
-    ty = 2.0 * (uz * ax - ux * az)
-    tz = 2.0 * (ux * ay - uy * ax)
-    return (
-        ax - w * tx + (uy * tz - uz * ty),
-        ay - w * ty + (uz * tx - ux * tz),
-        az - w * tz + (ux * ty - uy * tx),
-    )
-
-
-@numba.njit(cache=True)
-def _sensed_kernel(  # pragma: no cover - compiled
-    q: FloatArray,
-    omega_nb: FloatArray,
-    vel: FloatArray,
-    acc: FloatArray,
-    up: FloatArray,
-    grav: FloatArray,
-    w_ie: FloatArray,
-    out: FloatArray,
-) -> None:
-    """Fused :func:`sensed`, ``out[i] = [ω_b, f_b]`` in one pass (w_ie zero without Earth rate)."""
-    g0, k1, k2 = grav[0], grav[1], grav[2]
-    ex, ey, ez = w_ie[0], w_ie[1], w_ie[2]
-    for i in range(q.shape[0]):
-        w, ux, uy, uz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        h = up[i]
-        vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
-        fx = acc[i, 0] + 2.0 * (ey * vz - ez * vy)
-        fy = acc[i, 1] + 2.0 * (ez * vx - ex * vz)
-        fz = acc[i, 2] + 2.0 * (ex * vy - ey * vx) + g0 * (1.0 - k1 * h + k2 * h * h)
-        bx, by, bz = _rotate_inverse(w, ux, uy, uz, ex, ey, ez)
-        out[i, 0] = omega_nb[i, 0] + bx
-        out[i, 1] = omega_nb[i, 1] + by
-        out[i, 2] = omega_nb[i, 2] + bz
-        out[i, 3], out[i, 4], out[i, 5] = _rotate_inverse(w, ux, uy, uz, fx, fy, fz)
-
-
-def quadrature_nodes(max_rate: float, dt: float, tol: float = QUADRATURE_TOLERANCE) -> int:
-    """Fewest Gauss–Legendre nodes (4 to 16) that integrate ``e^{iωt}`` over ``dt`` to ``tol``.
-
-    Uses the Gauss–Legendre remainder ``h^(2n+1)(n!)^4/((2n+1)((2n)!)^3)·f^(2n)`` with
-    ``|f^(2n)| = ω^(2n)`` (Abramowitz & Stegun 25.4.30), relative to ``h·|f|``.
-    """
-    x = abs(max_rate) * dt
-    for n in range(4, 17):
-        bound = x ** (2 * n) * math.factorial(n) ** 4 / ((2 * n + 1) * math.factorial(2 * n) ** 3)
-        if bound < tol:
-            return n
-    return 16
-
-
-def gauss_legendre_increments(
-    integrand: Callable[[FloatArray], FloatArray], t: FloatArray, n_nodes: int
-) -> FloatArray:
-    """Integrals of ``integrand`` over each sample interval (t[k-1], t[k]].
-
-    Args:
-        integrand: vectorised function of instants ``(M,) -> (M, m)``.
-        t: sample instants ``(N+1,)``, increasing.
-        n_nodes: Gauss–Legendre nodes per interval (exact for polynomials of degree
-            ``2·n_nodes − 1``).
-
-    Returns:
-        ``(N+1, m)`` increments, row 0 zeros (the empty interval before t[0]).
-    """
-    x, w = np.polynomial.legendre.leggauss(n_nodes)
-    h = np.diff(t)
-    n = h.shape[0]
-    nodes = (t[:-1, None] + h[:, None] * (0.5 * (1.0 + x))).ravel()
-    y = integrand(nodes)
-    y = y.reshape(n, n_nodes, -1)
-    out = np.zeros((n + 1, y.shape[2]))
-    out[1:] = np.einsum('knj,n->kj', y, w) * (0.5 * h)[:, None]
-    return out
-
 
 class TruthStream:
     """The truth of a flight, generated a window of rows at a time.
@@ -647,7 +551,7 @@ class TruthStream:
         self._nodes = quadrature_nodes(self._motion.omega_max, self.dt)
 
     def _integrand(self, tn: FloatArray) -> FloatArray:
-        return _sensed_array(self._motion.evaluate(tn), self.gravity, self.earth_rate)
+        return sensed_array(self._motion.evaluate(tn), self.gravity, self.earth_rate)
 
     def increments(self, start: int, stop: int) -> FloatArray:
         """Exact ``[∫ω_b dt, ∫f_b dt]`` over the intervals ending at rows start … stop − 1.

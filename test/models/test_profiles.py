@@ -9,15 +9,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.profiles import (
-    PROFILES,
-    FlightProfile,
-    Truth,
-    TruthStream,
-    gauss_legendre_increments,
-    make_truth,
-    quadrature_nodes,
-)
+from rollsf_ros.models.profiles import PROFILES, FlightProfile, Truth, TruthStream, make_truth
 from rollsf_ros.models.rotation import (
     quat_conjugate,
     quat_multiply,
@@ -25,6 +17,7 @@ from rollsf_ros.models.rotation import (
     quat_to_rpy,
     wrap_angle,
 )
+from rollsf_ros.models.sensed_increments import gauss_legendre_increments, quadrature_nodes
 from rollsf_ros.models.units import DEG
 
 G = 9.80665

@@ -9,12 +9,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.models.gravity import GravityModel
-from rollsf_ros.models.profiles import (
-    FlightProfile,
-    Truth,
-    gauss_legendre_increments,
-    make_truth,
-)
+from rollsf_ros.models.profiles import FlightProfile, Truth, make_truth
 from rollsf_ros.models.rotation import (
     attitude_error,
     quat_conjugate,
@@ -27,6 +22,7 @@ from rollsf_ros.models.rotation import (
     quat_to_rpy,
     wrap_angle,
 )
+from rollsf_ros.models.sensed_increments import gauss_legendre_increments
 from rollsf_ros.models.strapdown import (
     Navigation,
     NavState,
