@@ -14,7 +14,7 @@ end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame
 the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance
 (s_g of the readings as reported: what a ground calibration leaves of the drawn one).
 Over the spans of rejected intervals (carried on the corrected SINS), the largest of the
-flight: ``span_budget_deg`` the bridge's budget 1σ (``models.budget.bridge_roll_sigma``, as
+flight: ``span_budget_deg`` the bridge's budget 1σ (``models.flight_budget.bridge_roll_sigma``, as
 in the report's ``bridges``), ``span_truth_deg`` |Euler roll error growth|,
 ``span_axis_deg`` |roll-axis error growth| (the lane's K·Δθ − b̂·dt less the true ∫ω_x: what
 the budget describes) and ``span_axis_z`` that over the budget, ``span_filter_deg`` |growth
@@ -33,7 +33,8 @@ import numpy as np
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
-from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
+from rollsf_ros.models.budget import BudgetInputs
+from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo.metrics import track_frame_errors
 from rollsf_ros.params import load_config
