@@ -163,8 +163,31 @@ RESONANT = {
 def test_no_interval_end_beyond_4_sigma_over_20_seeds(case: str) -> None:
     # at a perfect start: the alignment's roll 1σ, common to every interval end, would widen
     # each σ and hide a miss of the filter's own (900 °/s: 4.3σ, under 4 with leveling)
-    c = statistics((*PERFECT, *CASES[case])).summary['kalman_aided']['consistency']
+    result = statistics((*PERFECT, *CASES[case]))
+    c = result.summary['kalman_aided']['consistency']
     assert c['max_abs_z'] <= MAX_Z, c
+    # z credits the error the filter expects to be left (`roll_error_left`): a lane that
+    # ignores its K, the filter knowing it, is left ever more, and z stays small. So the
+    # lane's own error too, uncredited: within MAX_Z × the budget's roll 1σ at the end.
+    assert_roll_within_the_budget(result, (*PERFECT, *CASES[case]))
+
+
+def assert_roll_within_the_budget(result: MonteCarloResult, sets: tuple[str, ...]) -> None:
+    """Every flight's largest |lane roll − true roll| after its first correction (nothing
+    credited) ≤ ``MAX_Z`` × the budget's roll 1σ at 60 s.
+
+    The budget's roll 1σ (`prelaunch_budget`: the GS drift at its datasheet figures, with
+    the alignment's) grows with time, so its value at the end bounds every sample's; the
+    largest |e| of a walk over the flight exceeds ``MAX_Z`` × its final 1σ with at most
+    twice the probability of its end (the reflection principle), 1.3e-4 per flight.
+    """
+    config = load_config(sets=[*sets, LANES])
+    budget = prelaunch_budget(config.nodes['imu_simulator'], config.nodes['gimbal_simulator'],
+                              (60.0,))
+    sigma = budget.row('roll').sigma[0]
+    worst = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
+    assert np.all(np.isfinite(worst)), worst
+    assert worst.max() <= MAX_Z * sigma, (worst.max(), sigma)
 
 
 def test_off_the_count_resonance_at_910_deg_s_no_interval_end_beyond_4_sigma() -> None:

@@ -535,6 +535,24 @@ def test_at_constant_spin_a_clock_drift_is_an_sf_error() -> None:
     assert abs(last.drift_sf_correlation) > SEPARABLE_CORRELATION
     z = normalised_error(f, last)
     assert np.all(np.abs(z) < 3.0)
+    # The data see s = Δ1 + b/ω + r (the GS reads ω(1 − r)), and the filter splits ŝ between
+    # Δ̂1 + b̂/ω and r̂ by their priors: r̂ takes about σ_r²/(σ_Δ1² + σ_r²) of it (0.7 % at
+    # 600 and 50 ppm). So the effective SF error the lane applies is the true one plus the
+    # drift, within 3σ of ŝ (from P) and r̂'s prior share.
+    x = f.truth[round(last.t_end / DT)]
+    drift = x[X_DRIFT]
+    assert abs(drift) > 10.0 * PPM  # this draw's drift (14.5 ppm) is there to be carried
+    carried = x[X_SF] + x[X_BIAS] / last.mean_rate + drift
+    a = np.zeros(cfg.size)
+    a[X_SF], a[X_BIAS], a[X_DRIFT] = 1.0, 1.0 / last.mean_rate, 1.0
+    sigma_s = math.sqrt(float(a @ np.array(last.covariance) @ a))
+    p0 = np.diag(cfg.initial_covariance())
+    share = p0[X_DRIFT] / (p0[X_SF] + p0[X_DRIFT])
+    bound = 3.0 * sigma_s + share * abs(carried)
+    assert abs(last.effective_sf_error - carried) <= bound, (last.effective_sf_error, carried)
+    # ... and without the drift it would miss (measured: 10.8 ppm off with it, 39.8 without,
+    # bound 18.2)
+    assert abs(last.effective_sf_error - (carried - drift)) > bound
 
 
 @pytest.mark.parametrize(('timing', 'sets'), [
