@@ -28,7 +28,7 @@ from rollsf_ros.report import (
 if TYPE_CHECKING:
     from rollsf_ros.report import Report
 
-BAGS = Path(__file__).resolve().parents[1] / 'bags'
+BAGS = Path(__file__).resolve().parents[2] / 'bags'
 PAPER = BAGS / 'paper_3600'  # 10 s at 3600 °/s, lanes raw and paper, 1 kHz sensors
 DROPPED = range(2000, 2050)  # /imu/data messages left out: a 51 ms stamp step
 SATURATED = range(6000, 6100)  # /gimbal/imu messages set past the ±300 °/s range

@@ -21,7 +21,7 @@ from rollsf_ros.cli import main
 from rollsf_ros.estimation.clock import BATCHED, SAME_CLOCK, measure_clock
 from rollsf_ros.report import build_report, format_table
 
-PAPER = Path(__file__).resolve().parents[1] / 'bags' / 'paper_3600'
+PAPER = Path(__file__).resolve().parents[2] / 'bags' / 'paper_3600'
 BOARDS = {'/imu/data': 0.0, '/gimbal/joint_states': 20.0, '/gimbal/imu': 20.0}
 """The stamped sensor streams given receive times, and each board's clock rate, ppm."""
 

@@ -9,18 +9,18 @@ from __future__ import annotations
 import json
 import math
 import struct
-from typing import TYPE_CHECKING
+import sys
+from pathlib import Path
 
 import pytest
-from hostile import SOURCE, derive_bag
 
 from rollsf_ros.bag import read_bag
 from rollsf_ros.bag.cdr import FieldReader
 from rollsf_ros.cli import main
 from rollsf_ros.report.samples import drop_nonfinite
 
-if TYPE_CHECKING:
-    from pathlib import Path
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from hostile import SOURCE, derive_bag
 
 RATE_X = FieldReader('sensor_msgs/msg/Imu', ('angular_velocity.x',))
 

@@ -27,7 +27,7 @@ from rollsf_ros.report.table import WIDTH
 if TYPE_CHECKING:
     from rollsf_ros.report import Report
 
-PAPER = Path(__file__).resolve().parents[1] / 'bags' / 'paper_3600'
+PAPER = Path(__file__).resolve().parents[2] / 'bags' / 'paper_3600'
 GIMBAL = ('/gimbal/joint_states', '/gimbal/imu', '/gimbal/encoder_angle', '/gimbal/residual_rate')
 STAMPED_GIMBAL = GIMBAL[:2]
 LATE_NS = 310_000  # 310 µs: the gimbal's stamps late against /imu/data's
