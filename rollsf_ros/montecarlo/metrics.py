@@ -92,9 +92,9 @@ METRICS: tuple[Metric, ...] = (
         'sf_residual_ppm',
         'SF residual',
         'ppm',
-        'K_N*(1 + D1_eff) - 1, D1_eff = sum(measured dtheta_x)/sum(true dtheta_x) - 1 '
-        'over the flight; for a lane with a bias b: sum(K*dtheta_x - b*dt)/sum(true '
-        'dtheta_x) - 1 over the last correction period',
+        'sum(K*dtheta_x - b*dt)/sum(true dtheta_x) - 1 over the last correction period, '
+        'K and the bias b (rad/s) the lane applies per sample (b = 0 for a lane that '
+        'removes none)',
     ),
 )
 """The figures summarised per lane (each one's definition beside it, written into the JSON)."""
