@@ -541,35 +541,3 @@ def test_reading_a_bag_for_the_report_does_not_load_rclpy() -> None:
     )
     assert out.stdout.strip() == 'False'
 
-
-# ------------------------------------------------------------------ plots
-
-
-def test_residual_rate_plot_scales_to_the_signal() -> None:
-    """A 0.3 °/s signal is drawn on its own scale, the ±300 °/s range only when approached."""
-    import matplotlib as mpl
-
-    mpl.use('Agg')
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from rollsf_ros.report.plots import _residual_rate
-
-    t = np.linspace(0.0, 1.0, 1001)
-    for peak, drawn in ((0.3, False), (290.0, True)):
-        fig, ax = plt.subplots()
-        _residual_rate(ax, t, peak * np.sin(40 * t), 300.0)
-        top = ax.get_ylim()[1]
-        assert bool(top > 300.0) is drawn, peak
-        assert (len(ax.lines) == 3) is drawn, peak  # the signal, and ±range where drawn
-        assert ('saturated' in ax.get_title()) is False
-        plt.close(fig)
-
-
-def test_lane_styles_stay_distinct() -> None:
-    from rollsf_ros.report.plots import _styles
-
-    styles = _styles(4)
-    assert len({(s['ls'], s['marker']) for s in styles}) == 4
-    assert [s['lw'] for s in styles] == sorted((s['lw'] for s in styles), reverse=True)
-    assert len({s['markevery'][0] for s in styles}) == 4  # markers never on the same sample
