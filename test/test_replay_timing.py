@@ -10,6 +10,7 @@ does), and `rollsf report --remap` finds the timing and the gaps.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,10 @@ import pytest
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.cli import main
+from rollsf_ros.flight.simulators import imu_config
+from rollsf_ros.models.units import DEG
+from rollsf_ros.params import load_config
+from rollsf_ros.report.build import build_report
 
 PAPER = Path(__file__).resolve().parents[1] / 'bags' / 'paper_3600'
 NAMES = {'/imu/data': '/vehicle/imu', '/gimbal/joint_states': '/gs/encoder',
@@ -46,7 +51,7 @@ def real_vehicle(dst: Path) -> Path:
             if topic not in NAMES:
                 continue  # the lanes, /clock and the mirrors: the replay makes its own
             i = count[topic] = count.get(topic, -1) + 1
-            if topic == '/imu/data' and i % 500 == 250:
+            if topic == '/imu/data' and i % 500 == 250:  # LOST_IMU
                 continue
             if topic.startswith('/gimbal/'):
                 msgtype = raw.types[topic]
@@ -67,6 +72,24 @@ def real_vehicle(dst: Path) -> Path:
                 log_ns += LATE_NS
             bag.write(NAMES[topic], log_ns, bytes(data))
     return dst
+
+
+LOST_IMU = 20
+"""IMU samples `real_vehicle` leaves out: one in 500 of the 10 000."""
+
+
+def bridging_bound_deg() -> float:
+    """4σ of what bridging the lost IMU samples moves the raw lane's roll by, °.
+
+    A lost sample's increment is bridged by the next sample's rate over both periods, so
+    each bridge is off by (ω₂ − ω₁)·dt: at constant spin the difference of two samples'
+    white rate noise, √2 × the ARW over one sample (0.5 °/√h at 1 kHz: 2.6e-4°). 20
+    independent bridges: 1σ = 1.6e-3°; a sample dropped instead would move it by 3.6°.
+    """
+    imu = load_config().nodes['imu_simulator']
+    gyro = imu_config(imu).gyro
+    per_sample = gyro.random_walk[0] * math.sqrt(1.0 / imu['rate_hz'])
+    return 4.0 * math.sqrt(2.0 * LOST_IMU) * per_sample / DEG
 
 
 @pytest.fixture(scope='module')
@@ -105,9 +128,10 @@ def test_remapped_real_timing_replays_through_every_lane(vehicle: Path, tmp_path
     assert len(aided) >= 99  # every 0.1 s
     assert all(aided)
     # the lanes integrated the lost IMU samples: the raw lane's roll error is the
-    # synchronous flight's (21.84° at 10 s) to 1 %
+    # synchronous flight's (its report from the shipped bag), to what the bridges cost
     raw = report['lanes']['raw']
-    assert raw['final_roll_error_deg'] == pytest.approx(21.842, rel=0.01)
+    synchronous = build_report(PAPER).lanes['raw'].final_roll_error_deg
+    assert abs(raw['final_roll_error_deg'] - synchronous) <= bridging_bound_deg()
     best = report['lanes']['kalman_aided']
     assert abs(best['final_roll_error_deg']) < 0.5
 
@@ -123,6 +147,6 @@ def test_report_finds_the_timing_and_the_gaps(vehicle: Path,
     assert gyro['rate_hz'] == pytest.approx(500.0, rel=0.01)
     assert encoder['rate_hz'] == pytest.approx(1000.0, rel=0.01)
     assert encoder['offset_s'] == pytest.approx(310e-6, abs=2e-6)
-    assert imu['gaps']['count'] == 20  # one sample in 500 of 10 000
+    assert imu['gaps']['count'] == LOST_IMU  # one sample in 500 of 10 000
     assert encoder['gaps']['count'] == 1  # the 30 ms burst
     assert '/gimbal/imu' in text
