@@ -18,7 +18,7 @@ PACKAGE = ROOT / 'rollsf_ros'
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.text_columns',
-     'rollsf_ros.models'),
+     'rollsf_ros.lane_metrics', 'rollsf_ros.models'),
     ('rollsf_ros.estimation',),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
     ('rollsf_ros.bag', 'rollsf_ros.flight'),

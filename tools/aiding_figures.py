@@ -1,24 +1,27 @@
 """The aided lane's figures over a fixed seed list, on the offline chain (docs/aiding.md).
 
 Seed i flies IMU seed i and gimbal seed i + 1, lane ``kalman_aided`` only; prints the
-median, p95 and worst of each figure over the seeds::
+median, p95 and worst of each figure's magnitude over the seeds
+(:func:`rollsf_ros.montecarlo.statistics.statistics`)::
 
     .venv/bin/python tools/aiding_figures.py [--config FILE] [--seeds N] [--set K=V ...]
 
 Figures: ``first_t_s`` / ``first_deg`` the first roll correction's time and size;
-``max_after_deg`` the largest |roll error| from it on; ``final_deg`` |roll error| at the
-end; ``cross_m`` / ``vertical_m`` |position error| at the end in the track frame;
-``jump_deg`` the largest one-sample change of the roll error after the first correction
-(what a correction adds to the published odometry); ``rejected`` intervals rejected;
-``sg_sigma_ppm`` / ``sg_error_ppm`` / ``sg_sf_corr`` the filter's platform-gyro SF error at
-the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g) from its covariance
-(s_g of the readings as reported: what a ground calibration leaves of the drawn one).
-Over the spans of rejected intervals (carried on the corrected SINS), the largest of the
-flight: ``span_budget_deg`` the bridge's budget 1σ (``models.budget.bridge_roll_sigma``, as
-in the report's ``bridges``), ``span_truth_deg`` |Euler roll error growth|,
-``span_axis_deg`` |roll-axis error growth| (the lane's K·Δθ − b̂·dt less the true ∫ω_x: what
-the budget describes) and ``span_axis_z`` that over the budget, ``span_filter_deg`` |growth
-as the filter saw it| and ``span_filter_z`` that over the budget (NaN: no span).
+``max_after_deg`` the largest |roll error| after the first accepted interval
+(:func:`rollsf_ros.lane_metrics.worst_roll_error`, as the report and Monte Carlo);
+``final_deg`` |roll error| at the end; ``cross_m`` / ``vertical_m`` |position error| at the
+end in the track frame; ``jump_deg`` the largest one-sample change of the roll error after
+the first correction (what a correction adds to the published odometry); ``rejected``
+intervals rejected; ``sg_sigma_ppm`` / ``sg_error_ppm`` / ``sg_sf_corr`` the filter's
+platform-gyro SF error at the last accepted interval: its 1σ, |ŝ_g − s_g| and corr(Δ1, s_g)
+from its covariance (s_g of the readings as reported: what a ground calibration leaves of
+the drawn one). Over the spans of rejected intervals (carried on the corrected SINS), the
+largest of the flight: ``span_budget_deg`` the bridge's budget 1σ
+(``models.budget.bridge_roll_sigma``, as in the report's ``bridges``), ``span_truth_deg``
+|Euler roll error growth|, ``span_axis_deg`` |roll-axis error growth| (the lane's K·Δθ −
+b̂·dt less the true ∫ω_x: what the budget describes) and ``span_axis_z`` that over the
+budget, ``span_filter_deg`` |growth as the filter saw it| and ``span_filter_z`` that over
+the budget (NaN: no span).
 """
 
 from __future__ import annotations
@@ -33,9 +36,11 @@ import numpy as np
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
+from rollsf_ros.lane_metrics import worst_roll_error
 from rollsf_ros.models.budget import BudgetInputs, bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.montecarlo.metrics import track_frame_errors
+from rollsf_ros.montecarlo.metrics import after_first_correction, track_frame_errors
+from rollsf_ros.montecarlo.statistics import statistics
 from rollsf_ros.params import load_config
 
 if TYPE_CHECKING:
@@ -59,7 +64,7 @@ def figures(config_path: Path | None, seed: int, sets: list[str]) -> dict[str, f
     return {
         'first_t_s': float(truth.t[first]),
         'first_deg': abs(angle) / DEG,
-        'max_after_deg': float(np.abs(err[first:]).max()),
+        'max_after_deg': worst_roll_error(err, after_first_correction(truth.t, lane)),
         'final_deg': float(abs(err[-1])),
         'cross_m': abs(cross),
         'vertical_m': abs(vertical),
@@ -121,10 +126,9 @@ def main() -> None:
     rows = [figures(args.config, seed, args.sets) for seed in range(1, args.seeds + 1)]
     print(f'{"figure":15s} {"median":>10s} {"p95":>10s} {"worst":>10s}   ({args.seeds} seeds)')
     for key in rows[0]:
-        v = np.array([r[key] for r in rows])
-        v = v[np.isfinite(v)]
-        if v.size:
-            print(f'{key:15s} {np.median(v):10.4f} {np.percentile(v, 95):10.4f} {v.max():10.4f}')
+        s = statistics([r[key] for r in rows])
+        if s['n']:
+            print(f'{key:15s} {s["median_abs"]:10.4f} {s["p95_abs"]:10.4f} {s["max_abs"]:10.4f}')
 
 
 if __name__ == '__main__':

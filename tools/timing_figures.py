@@ -16,7 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from rollsf_ros.flight.offline import OfflineRun, simulate_offline
+from rollsf_ros.lane_metrics import worst_roll_error
 from rollsf_ros.models.units import DEG, PPM
+from rollsf_ros.montecarlo.metrics import after_first_correction, sf_residual
+from rollsf_ros.montecarlo.statistics import statistics
 from rollsf_ros.params import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,25 +43,27 @@ def fly(seed: int, duration: float, sets: list[str]) -> OfflineRun:
         f'imu_simulator.duration_s={duration}', *sets]))
 
 
+RATE_WINDOW_S = 10.0
+"""The rate error's window: the flight's last 10 s."""
+
+
 def lane_figures(run: OfflineRun, name: str) -> tuple[float, float, float]:
-    """Final roll error °, largest after the first correction °, rate error ppm."""
+    """Final roll error °, largest after the first correction °, rate error ppm.
+
+    As Monte Carlo defines them (:mod:`rollsf_ros.lane_metrics`); the rate error
+    :func:`~rollsf_ros.montecarlo.metrics.sf_residual` over the last ``RATE_WINDOW_S``.
+    """
     truth = run.vehicle.truth
     lane = run.lanes[name]
     err = (lane.navigation.roll - truth.roll) / DEG
-    first = lane.estimates[0].t_end if lane.estimates else 0.0
-    after = err[truth.t > first + 1e-9]
-    # effective roll-rate error over the last 10 s: the slope of the roll error / spin
-    last = truth.t > truth.t[-1] - 10.0
-    slope = np.polyfit(truth.t[last], err[last] * DEG, 1)[0]
-    spin = np.mean(np.diff(truth.roll[last]) / np.diff(truth.t[last]))
-    return float(err[-1]), float(np.max(np.abs(after))), float(slope / spin / PPM)
+    worst = worst_roll_error(err, after_first_correction(truth.t, lane))
+    return float(err[-1]), worst, sf_residual(run, lane, RATE_WINDOW_S) / PPM
 
 
 def stats(values: list[float]) -> str:
-    """Median, p95 and worst of |values|."""
-    a = np.abs(np.asarray(values))
-    return (f'median {np.median(a):.4g}, p95 {np.percentile(a, 95):.4g}, '
-            f'worst {np.max(a):.4g}')
+    """Median, p95 and worst of |values| (:func:`rollsf_ros.montecarlo.statistics.statistics`)."""
+    s = statistics(values)
+    return f'median {s["median_abs"]:.4g}, p95 {s["p95_abs"]:.4g}, worst {s["max_abs"]:.4g}'
 
 
 def main() -> None:

@@ -123,6 +123,8 @@ class Lane:
         navigation: Its strapdown solution.
         bias: Roll-gyro bias subtracted per sample (after K), rad/s.
         aids: Roll corrections applied: (index of the first sample after, angle rad).
+        corrected: Whether it has a corrector (in the graph: a `/<lane>/sf/correction`
+            topic, even one that never published).
     """
 
     name: str
@@ -131,6 +133,7 @@ class Lane:
     navigation: Navigation
     bias: NDArray[np.float64]
     aids: list[tuple[int, float]]
+    corrected: bool
 
 
 @dataclass(frozen=True)
@@ -248,7 +251,7 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
         nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
                              sins, k, bias, aids)
         lanes[name] = Lane(name=name, estimates=estimates, correction=k, navigation=nav,
-                           bias=bias, aids=aids)
+                           bias=bias, aids=aids, corrected=config.method(name) is not None)
     return OfflineRun(vehicle=vehicle, gimbal=gimbal, streams=streams, lanes=lanes)
 
 

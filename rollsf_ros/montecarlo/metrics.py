@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models import metrics
+from rollsf_ros import lane_metrics as metrics
 from rollsf_ros.models.units import DEG, PPM
 
 if TYPE_CHECKING:
@@ -85,8 +85,8 @@ METRICS: tuple[Metric, ...] = (
         'drift_left_pct',
         'drift left (max after 1st)',
         '%',
-        '100*max_roll_error_after_first / max |raw roll error| over the same samples '
-        '(drift removed = 100 - this)',
+        '100*max_roll_error_after_first / the uncorrected lane\'s (its whole flight; '
+        'drift removed = 100 - this)',
     ),
     Metric(
         'sf_residual_ppm',
@@ -167,21 +167,18 @@ def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
     """
     truth = run.vehicle.truth
     out: dict[str, dict[str, Any]] = {}
-    raw = run.lanes.get('raw')
-    raw_err = (np.abs(raw.navigation.roll - truth.roll) / DEG if raw is not None else None)
+    worst = {name: metrics.worst_roll_error(
+        (lane.navigation.roll - truth.roll) / DEG, after_first_correction(truth.t, lane))
+        for name, lane in run.lanes.items()}
+    reference = metrics.reference_lane((n, lane.corrected) for n, lane in run.lanes.items())
+    reference_worst = worst[reference] if reference is not None else math.nan
     for name, lane in run.lanes.items():
         nav = lane.navigation
         _, lateral, vertical = track_frame_errors(truth, nav)
-        err = np.abs(nav.roll - truth.roll) / DEG
-        after = after_first_correction(truth.t, lane)
-        worst = float(np.max(err[after])) if after.any() else math.nan
-        raw_worst = (float(np.max(raw_err[after]))
-                     if raw_err is not None and after.any() else math.nan)
         out[name] = {
             'roll_error_deg': float(nav.roll[-1] - truth.roll[-1]) / DEG,
-            'max_roll_error_after_first_deg': worst,
-            'drift_left_pct': 100.0 * worst / raw_worst
-            if math.isfinite(raw_worst) and raw_worst > 0.0 else math.nan,
+            'max_roll_error_after_first_deg': worst[name],
+            'drift_left_pct': metrics.drift_left_pct(worst[name], reference_worst),
             'lateral_error_m': lateral,
             'vertical_error_m': vertical,
             'sf_residual_ppm': sf_residual(
@@ -197,13 +194,12 @@ def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
 
 
 def after_first_correction(t: NDArray[np.float64], lane: Lane) -> NDArray[np.bool_]:
-    """Samples after the lane's first accepted interval (every sample for the raw lane)."""
-    if lane.name == 'raw':
-        return np.ones(t.shape, dtype=bool)
+    """Samples after the lane's first accepted interval (every sample of an uncorrected lane).
+
+    :func:`rollsf_ros.lane_metrics.after_first_correction` of the offline lane.
+    """
     first = next((e.t_end for e in lane.estimates if e.accepted), None)
-    if first is None:
-        return np.zeros(t.shape, dtype=bool)
-    return np.asarray(t > first + 1e-9)
+    return metrics.after_first_correction(t, first, corrected=lane.corrected)
 
 
 def roll_consistency(run: OfflineRun, lane: Lane) -> list[float] | None:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
+from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
@@ -31,6 +32,7 @@ from rollsf_ros.report.metrics import (
     _sins_minus_gs,
     _swept_angle,
     _true_sf_error,
+    is_corrected,
     lanes_window,
 )
 from rollsf_ros.report.model import (
@@ -147,15 +149,13 @@ def build_report(
         _interval_budget(lane, windows, t0)
         if lane.incomplete:
             _leave_out_final(lane)
-    raw = reports.get('raw')
     # From the worst after the first correction, not the last sample, which an aided lane
-    # can hit near zero by chance; the raw lane's worst is its drift at the end.
-    worst_raw = raw.max_roll_error_after_first_deg if raw is not None else math.nan
+    # can hit near zero by chance; the uncorrected lane's worst is its drift at the end.
+    reference = reference_lane((n, is_corrected(data, n)) for n in reports)
+    worst_raw = (reports[reference].max_roll_error_after_first_deg if reference is not None
+                 else math.nan)
     for lane in reports.values():
-        if math.isfinite(worst_raw) and worst_raw != 0.0:
-            lane.drift_removed_pct = 100.0 * (
-                1.0 - abs(lane.max_roll_error_after_first_deg) / abs(worst_raw)
-            )
+        lane.drift_removed_pct = drift_removed_pct(lane.max_roll_error_after_first_deg, worst_raw)
         _assign_budget(
             lane,
             data,

@@ -8,11 +8,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.metrics import (
+from rollsf_ros.lane_metrics import (
+    after_first_correction,
     applied_rate_error,
     cross_track,
     effective_sf_error,
     track_direction,
+    worst_roll_error,
 )
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -45,6 +47,16 @@ def _lanes(topics: dict[str, TopicData] | set[str]) -> list[str]:
         t.split('/')[1] for t in topics if t.endswith('/sins/odom') and t.count('/') == 3
     )
     return sorted(names, key=lambda n: (n != 'raw', n))
+
+
+def is_corrected(data: dict[str, TopicData] | set[str], lane: str) -> bool:
+    """Whether a lane has a corrector: its `/<lane>/sf/correction` is in the bag.
+
+    The one test of an uncorrected lane (raw, or any name with no correction), whatever
+    recorded the bag: the topic is there from the corrector's start, even if it never
+    published.
+    """
+    return f'/{lane}/sf/correction' in data
 
 
 def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) -> dict[str, float]:
@@ -100,7 +112,7 @@ def _track_direction(odom: TopicData) -> NDArray[np.float64]:
     """Unit horizontal direction of the true track at each `/truth/odom` sample (east, north).
 
     The true velocity (the body-frame twist rotated to ENU), as Monte Carlo uses it
-    (:func:`rollsf_ros.models.metrics.track_direction`).
+    (:func:`rollsf_ros.lane_metrics.track_direction`).
     """
     velocity = quat_rotate(odom['orientation'], odom['linear_velocity'])
     return track_direction(velocity, odom['position'] - odom['position'][:1])
@@ -460,9 +472,7 @@ def _lane_truth(
         (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
         None,
     )
-    # A lane without a corrector (raw, or any name with use_correction false): all of it.
-    uncorrected = f'/{lane.name}/sf/correction' not in data
-    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), uncorrected)
-    if after.any():
-        lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
+    # not recorded (an interrupted run's lone odometry message): NaN, left out
+    after = after_first_correction(t - t0, first, corrected=is_corrected(data, lane.name))
+    lane.max_roll_error_after_first_deg = worst_roll_error(roll_err, after & np.isfinite(roll_err))
     return t - t0, roll_err
