@@ -6,7 +6,8 @@ samples and call these, so that no two of them can define a figure differently:
 
 - the effective roll-gyro SF error ``Σ measured Δθx / Σ true Δθx − 1`` over the same
   intervals (it holds the bias and misalignment contributions at the flight's spin);
-- the effective roll-rate error a lane leaves, ``Σ(K·Δθx,meas − b·dt) / Σ Δθx,true − 1``;
+- the effective roll-rate error a lane leaves, ``Σ(K·Δθx,meas − b·dt) / Σ Δθx,true − 1``,
+  over the flight's last correction interval, the same span for every lane;
 - the cross-track position error: the horizontal error along the unit vector left of the
   true horizontal track, the track being the true horizontal velocity (the displacement
   since the start where the vehicle does not move horizontally, north failing that);
@@ -39,6 +40,7 @@ __all__ = [
     'drift_left_pct',
     'drift_removed_pct',
     'effective_sf_error',
+    'rate_window_s',
     'reference_lane',
     'track_direction',
     'worst_roll_error',
@@ -89,6 +91,21 @@ def applied_rate_error(
     applied = float(np.sum(np.broadcast_to(k * m - b * h, np.broadcast_shapes(m.shape, h.shape))))
     swept_true = float(np.sum(np.asarray(true, dtype=np.float64)))
     return applied / swept_true - 1.0 if swept_true != 0.0 else math.nan
+
+
+def rate_window_s(last_intervals_s: Iterable[float]) -> float:
+    """The span of every lane's rate error: the longest last correction interval of any lane.
+
+    One span for every lane of a flight, so that a lane correcting every 0.1 s is judged
+    beside a 5 s one over the same 5 s, not over 0.1 s of angle random walk.
+
+    Args:
+        last_intervals_s: Each lane's last correction interval (or its period), s.
+
+    Returns:
+        The span, s (0 without any).
+    """
+    return max(last_intervals_s, default=0.0)
 
 
 def track_direction(

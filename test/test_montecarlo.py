@@ -315,8 +315,12 @@ def test_two_lanes_of_one_method_each_with_its_period() -> None:
     (row,) = result.flights
     run = simulate_offline(flight_config(config, flight_draws(
         flight_tasks(config, 1, 1, 'drawn')[0])))
-    # each lane's residual is taken over its own period: the mapping, not one Δt
+    # every lane's residual over the longest period: the 0.5 s lane beside the 5 s ones
     assert flight_metrics(run, {'raw': 5.0, 'paper': 5.0, 'paper_half': 0.5}) == row['lanes']
+    half = run.lanes['paper_half']
+    assert row['lanes']['paper_half']['sf_residual_ppm'] == sf_residual(run, half, 5.0) / PPM
+    assert half.corrected
+    assert not run.lanes['raw'].corrected
     assert len(run.lanes['paper_half'].estimates) == 4
     assert _doc(result)['config']['lane_parameters']['paper_half']['sf_corrector'][
         'period_s'] == 0.5

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from rollsf_ros.report.build import _k_short
+from rollsf_ros.report.build import short_k_stream
 from rollsf_ros.report.model import LaneReport
 
 
@@ -15,7 +15,7 @@ def _lane(ends: list[float]) -> LaneReport:
 
 
 def test_a_k_stream_that_stops_early_is_said_with_where_it_ends() -> None:
-    cut = _k_short(_lane([1.0, 2.0]), 6.0)
+    cut = short_k_stream(_lane([1.0, 2.0]), 6.0)
     assert cut is not None
     assert cut['count'] == 2
     assert cut['incomplete']['reason'] == (
@@ -26,7 +26,7 @@ def test_a_k_stream_that_stops_early_is_said_with_where_it_ends() -> None:
 
 def test_the_last_interval_missing_is_not_news() -> None:
     # a corrector started alone never flushes the interval that ends with the flight
-    assert _k_short(_lane([1.0, 2.0, 3.0, 4.0, 5.0]), 6.0) is None
-    assert _k_short(_lane([1.0, 2.0, 3.0, 4.0]), 6.0) is None
-    assert _k_short(_lane([]), 6.0) is None
-    assert _k_short(_lane([1.0]), math.nan) is None
+    assert short_k_stream(_lane([1.0, 2.0, 3.0, 4.0, 5.0]), 6.0) is None
+    assert short_k_stream(_lane([1.0, 2.0, 3.0, 4.0]), 6.0) is None
+    assert short_k_stream(_lane([]), 6.0) is None
+    assert short_k_stream(_lane([1.0]), math.nan) is None

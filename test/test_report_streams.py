@@ -553,12 +553,12 @@ def test_residual_rate_plot_scales_to_the_signal() -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from rollsf_ros.report.plots import _residual_rate
+    from rollsf_ros.report.plots import residual_rate_panel
 
     t = np.linspace(0.0, 1.0, 1001)
     for peak, drawn in ((0.3, False), (290.0, True)):
         fig, ax = plt.subplots()
-        _residual_rate(ax, t, peak * np.sin(40 * t), 300.0)
+        residual_rate_panel(ax, t, peak * np.sin(40 * t), 300.0)
         top = ax.get_ylim()[1]
         assert bool(top > 300.0) is drawn, peak
         assert (len(ax.lines) == 3) is drawn, peak  # the signal, and ±range where drawn
@@ -567,9 +567,9 @@ def test_residual_rate_plot_scales_to_the_signal() -> None:
 
 
 def test_lane_styles_stay_distinct() -> None:
-    from rollsf_ros.report.plots import _styles
+    from rollsf_ros.report.plots import lane_styles
 
-    styles = _styles(4)
+    styles = lane_styles(4)
     assert len({(s['ls'], s['marker']) for s in styles}) == 4
     assert [s['lw'] for s in styles] == sorted((s['lw'] for s in styles), reverse=True)
     assert len({s['markevery'][0] for s in styles}) == 4  # markers never on the same sample

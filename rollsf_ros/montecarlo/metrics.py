@@ -92,9 +92,9 @@ METRICS: tuple[Metric, ...] = (
         'sf_residual_ppm',
         'SF residual',
         'ppm',
-        'K_N*(1 + D1_eff) - 1, D1_eff = sum(measured dtheta_x)/sum(true dtheta_x) - 1 '
-        'over the flight; for a lane with a bias b: sum(K*dtheta_x - b*dt)/sum(true '
-        'dtheta_x) - 1 over the last correction period',
+        'sum(K*dtheta_x - b*dt)/sum(true dtheta_x) - 1 over the flight\'s last correction '
+        'period, the longest of any lane (the same span for every lane; K_N*(1 + D1) - 1 '
+        'over it for a lane without a bias b)',
     ),
 )
 """The figures summarised per lane (each one's definition beside it, written into the JSON)."""
@@ -128,22 +128,23 @@ def effective_sf_error(run: OfflineRun) -> float:
     )
 
 
-def sf_residual(run: OfflineRun, lane: Lane, period_s: float) -> float:
+def sf_residual(run: OfflineRun, lane: Lane, window_s: float) -> float:
     """The roll-rate scale error a lane leaves at the end of the flight (fraction).
 
     Args:
         run: The flight.
         lane: One of its lanes.
-        period_s: Correction period, s: the window the residual is measured over.
+        window_s: The window the residual is measured over, s: the flight's last, the
+            same for every lane (:func:`rollsf_ros.lane_metrics.rate_window_s`).
 
     Returns:
-        The effective error ``Σ(K·Δθx − b·dt)/Σ Δθx,true − 1`` over the last ``period_s``,
+        The effective error ``Σ(K·Δθx − b·dt)/Σ Δθx,true − 1`` over the last ``window_s``,
         K and the bias b (rad/s) the lane's per sample (zero where it removes none: then
         ``K·(1 + Δ1) − 1`` over the window).
     """
     k = np.asarray(lane.correction, dtype=np.float64)
     truth = run.vehicle.truth
-    window = truth.t > truth.t[-1] - period_s
+    window = truth.t > truth.t[-1] - window_s
     b = np.broadcast_to(np.asarray(lane.bias, dtype=np.float64), truth.t.shape)
     return metrics.applied_rate_error(
         k[window],
@@ -160,7 +161,8 @@ def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
 
     Args:
         run: The flight.
-        period_s: Correction period, s; by lane when lanes differ (``RunConfig.period``).
+        period_s: Correction period, s; by lane when lanes differ (``RunConfig.period``):
+            the SF residual of every lane is over the longest.
 
     Returns:
         By lane name: the value of each metric key and ``final_correction``.
@@ -172,6 +174,8 @@ def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
         for name, lane in run.lanes.items()}
     reference = metrics.reference_lane((n, lane.corrected) for n, lane in run.lanes.items())
     reference_worst = worst[reference] if reference is not None else math.nan
+    window = metrics.rate_window_s(
+        period_s.values() if isinstance(period_s, Mapping) else [period_s])
     for name, lane in run.lanes.items():
         nav = lane.navigation
         _, lateral, vertical = track_frame_errors(truth, nav)
@@ -181,8 +185,7 @@ def flight_metrics(run: OfflineRun, period_s: float | Mapping[str, float]
             'drift_left_pct': metrics.drift_left_pct(worst[name], reference_worst),
             'lateral_error_m': lateral,
             'vertical_error_m': vertical,
-            'sf_residual_ppm': sf_residual(
-                run, lane, period_s[name] if isinstance(period_s, Mapping) else period_s) / PPM,
+            'sf_residual_ppm': sf_residual(run, lane, window) / PPM,
             'final_correction': float(lane.correction[-1]),
         }
         z = roll_consistency(run, lane)

@@ -24,7 +24,7 @@ from rollsf_ros.models.budget import (
     position_error_from_roll,
 )
 from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.fmt import _num
+from rollsf_ros.report.fmt import num
 from rollsf_ros.report.model import (
     REPORT_TIMES_S,
     LaneReport,
@@ -37,6 +37,19 @@ if TYPE_CHECKING:
     from rollsf_ros.report.metrics import FlightWindows
 
 
+__all__ = [
+    'BUDGET_BASIS',
+    'BUDGET_GRID',
+    'INTERVAL_BUDGET_FIELDS',
+    'POSITION_BASIS',
+    'assign_budget',
+    'bridged_spans',
+    'interval_budget',
+    'lane_budget',
+    'lane_kind',
+]
+
+
 INTERVAL_BUDGET_FIELDS = (
     'spin_rate_dps',
     'residual_rate_dps',
@@ -44,10 +57,10 @@ INTERVAL_BUDGET_FIELDS = (
     'eq7_corrected_ppm',
     'simulated_dk_ppm',
 )
-"""Per-interval eq. (7) figures added by :func:`_interval_budget`."""
+"""Per-interval eq. (7) figures added by :func:`interval_budget`."""
 
 
-def _interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> None:
+def interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> None:
     """Eq. (7) beside the simulation, per interval of a corrected lane.
 
     ω_x is the roll gyro's mean over the interval, ω_n the platform MEMS's mean |ω_n|
@@ -100,7 +113,7 @@ def _interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> Non
         iv['simulated_dk_ppm'] = windows.rate_error((start, end, k, bias))
 
 
-def _lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
+def lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
     """The lane's kind of budget: raw, paper (eqs. 1-3), kalman, kalman_aided (roll reset)."""
     if not lane.intervals:
         return 'raw'
@@ -321,7 +334,7 @@ def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: fl
     return out
 
 
-def _assign_budget(
+def assign_budget(
     lane: LaneReport,
     data: dict[str, TopicData],
     *,
@@ -351,7 +364,7 @@ def _assign_budget(
         if iv['accepted'] and math.isfinite(iv['residual_rate_dps'])
     ]
     lane.budget = lane_budget(
-        _lane_kind(lane, data),
+        lane_kind(lane, data),
         sf_error=sf_error,
         spin_rate=spin_rate,
         residual_rate=float(np.mean(used)) * DEG if used else flight_residual_rate,
@@ -421,11 +434,11 @@ def _span(
     start, end = float(run[0]['t_start_s']), float(run[-1]['t_end_s'])
     duration = end - start
     angle = abs(windows.imu.mean(t0 + start, t0 + end)) * duration
-    sf, bias = _num(before.get('sf_sigma')), _num(before.get('bias_sigma'))
-    rho = _num(before.get('sf_bias_correlation'))
+    sf, bias = num(before.get('sf_sigma')), num(before.get('bias_sigma'))
+    rho = num(before.get('sf_bias_correlation'))
     walk = BudgetInputs().roll_gyro_random_walk
-    left = _num(before.get('lane_roll_error')) + _num(before.get('roll_correction'))
-    seen = _num((run[-1].get('filter') or {}).get('lane_roll_error')) - left
+    left = num(before.get('lane_roll_error')) + num(before.get('roll_correction'))
+    seen = num((run[-1].get('filter') or {}).get('lane_roll_error')) - left
     return {
         't_start_s': start,
         't_end_s': end,

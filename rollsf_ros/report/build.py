@@ -18,22 +18,22 @@ from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
-from rollsf_ros.report.diagnostics import _ground_calibration, _intervals, _rejections
+from rollsf_ros.report.budget import assign_budget, bridged_spans, interval_budget, lane_kind
+from rollsf_ros.report.diagnostics import ground_calibration, lane_intervals, rejections
 from rollsf_ros.report.metrics import (
     FlightWindows,
-    _flight_span,
-    _lane_truth,
-    _lanes,
-    _mean_spin,
-    _residual_rate_series,
-    _roll,
-    _saturation,
-    _sins_minus_gs,
-    _swept_angle,
-    _true_sf_error,
+    flight_span,
     is_corrected,
+    lane_names,
+    lane_truth,
     lanes_window,
+    mean_spin,
+    residual_rate_series,
+    saturation,
+    sins_minus_gs,
+    swept_angle,
+    true_sf_error,
+    unwrapped_roll,
 )
 from rollsf_ros.report.model import (
     GIMBAL_GYRO_RANGE_DPS,
@@ -56,6 +56,14 @@ if TYPE_CHECKING:
     from pathlib import Path
 
     from rollsf_ros.bag import TopicData
+
+
+__all__ = [
+    'FINAL_FIGURES',
+    'build_report',
+    'sf_judgement',
+    'short_k_stream',
+]
 
 
 def build_report(
@@ -92,7 +100,7 @@ def build_report(
     clocks = stream_clocks(data)  # on every message as recorded, before any is dropped
     data, unordered = usable_stamps(data, bag)
     _mount_imu(data, imu_mounting_rpy_deg)
-    lanes = _lanes(data)
+    lanes = lane_names(data)
     if not lanes and not any(t in data for t in ESTIMATOR_INPUTS):
         msg = (
             f'{bag}: nothing to report: no lane (/<lane>/sins/odom) and none of '
@@ -109,7 +117,7 @@ def build_report(
 
     truth = data.get('/truth/odom')
     has_truth = truth is not None and len(truth) > 0
-    t0, _ = _flight_span(data)
+    t0, _ = flight_span(data)
     flight = flight_window(data)
     duration = flight[1] * 1e-9 - t0 if flight is not None else math.nan
     streams = stream_timing(data, t0, flight)
@@ -119,21 +127,21 @@ def build_report(
         if topic in streams:
             streams[topic].update(clock)
     windows = FlightWindows.of(data)
-    true_sf, sf_span = _true_sf_error(windows.rate_error)
-    spin = _mean_spin(data, duration)
-    roll_truth = _roll(data, '/truth/odom', '/truth/roll') if has_truth else None
+    true_sf, sf_span = true_sf_error(windows.rate_error)
+    spin = mean_spin(data, duration)
+    roll_truth = unwrapped_roll(data, '/truth/odom', '/truth/roll') if has_truth else None
     reports: dict[str, LaneReport] = {}
     series: dict[str, tuple[Any, Any]] = {}
     for name in lanes:
         lane = LaneReport(name=name)
-        _intervals(lane, data, t0)
+        lane_intervals(lane, data, t0)
         odom = streams[f'/{name}/sins/odom']
         lane.span_s = odom.get('span_s')
         lane.incomplete = _short(f'/{name}/sins/odom', odom) or (
             _short('/truth/odom', streams['/truth/odom']) if has_truth else None
         )
         if roll_truth is not None:
-            drawn = _lane_truth(lane, data, roll_truth, t0)
+            drawn = lane_truth(lane, data, roll_truth, t0)
             if drawn is not None:
                 series[name] = drawn
         if math.isfinite(true_sf):
@@ -143,10 +151,10 @@ def build_report(
                 lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
         reports[name] = lane
     residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
-    swept = _swept_angle(data, t0)
+    swept = swept_angle(data, t0)
     for lane in reports.values():
         lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
-        _interval_budget(lane, windows, t0)
+        interval_budget(lane, windows, t0)
         if lane.incomplete:
             _leave_out_final(lane)
     # From the worst after the first correction, not the last sample, which an aided lane
@@ -156,7 +164,7 @@ def build_report(
                  else math.nan)
     for lane in reports.values():
         lane.drift_removed_pct = drift_removed_pct(lane.max_roll_error_after_first_deg, worst_raw)
-        _assign_budget(
+        assign_budget(
             lane,
             data,
             sf_error=true_sf,
@@ -172,7 +180,7 @@ def build_report(
     lost = None
     if published is not None:
         lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
-    difference, difference_series = _sins_minus_gs(
+    difference, difference_series = sins_minus_gs(
         data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
     )
     _judge_sins_minus_gs(difference, reports, streams, duration)
@@ -183,12 +191,12 @@ def build_report(
         if 'imu' in difference:
             difference['imu']['apparent_sf_error_ppm'] = math.nan
     for lane in reports.values():
-        if _lane_kind(lane, data) == 'kalman_aided':
+        if lane_kind(lane, data) == 'kalman_aided':
             lane.bridges = bridged_spans(
                 lane, windows, t0, limit=gimbal_gyro_range_dps * DEG,
                 roll_error=series.get(lane.name))
     for lane in reports.values():
-        k_cut = _k_short(lane, duration)
+        k_cut = short_k_stream(lane, duration)
         if k_cut is not None:
             streams[f'/{lane.name}/sf/correction'] = k_cut
     return Report(
@@ -198,15 +206,15 @@ def build_report(
         true_sf_error_ppm=true_sf / PPM if math.isfinite(true_sf) else math.nan,
         lanes=reports,
         message_counts=counts,
-        rejections=_rejections(data),
+        rejections=rejections(data),
         lost_messages=lost,
         truth=has_truth,
         t0_s=t0,
         partial=partial,
         sins_minus_gs=difference,
         gaps={t: streams[t]['gaps'] for t in ESTIMATOR_INPUTS if 'gaps' in streams.get(t, {})},
-        saturation=_saturation(data, t0, gimbal_gyro_range_dps * DEG),
-        ground_calibration=_ground_calibration(data),
+        saturation=saturation(data, t0, gimbal_gyro_range_dps * DEG),
+        ground_calibration=ground_calibration(data),
         flight_s=[flight[0] * 1e-9 - t0, flight[1] * 1e-9 - t0] if flight else None,
         true_sf_span_s=[sf_span[0] - t0, sf_span[1] - t0] if sf_span else None,
         streams=streams,
@@ -214,7 +222,7 @@ def build_report(
         cannot_judge=cannot_judge,
         roll_error_series=series,
         sins_minus_gs_series=difference_series,
-        residual_rate_series=_residual_rate_series(data, t0),
+        residual_rate_series=residual_rate_series(data, t0),
         skipped=skipped,
     )
 
@@ -283,7 +291,7 @@ def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:
     return {'reason': f'{topic} {cut["reason"]}', 'span': cut['span']}
 
 
-def _k_short(lane: LaneReport, duration: float) -> dict[str, Any] | None:
+def short_k_stream(lane: LaneReport, duration: float) -> dict[str, Any] | None:
     """A lane's K stream as a stream entry when it stops short of the flight (None: it does not).
 
     Its corrector died or hung: the lane went on with its last K, so its own figures stand

@@ -9,7 +9,7 @@ import numpy as np
 
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import (
-    _fmt,
+    fmt,
 )
 from rollsf_ros.report.model import (
     LaneReport,
@@ -18,6 +18,13 @@ from rollsf_ros.topics import KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
+
+
+__all__ = [
+    'ground_calibration',
+    'lane_intervals',
+    'rejections',
+]
 
 
 def _status_values(status: dict[str, Any]) -> dict[str, Any]:
@@ -31,7 +38,7 @@ def _level(status: dict[str, Any]) -> int:
     return int(level[0]) if isinstance(level, bytes | bytearray) else int(level)
 
 
-def _intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
+def lane_intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
     """K and Δ1 per interval from the lane's topics, with each interval's verdict."""
     k_topic = data.get(f'/{lane.name}/sf/correction')
     if k_topic is None or not len(k_topic):
@@ -110,15 +117,15 @@ def _estimate(f: dict[str, Any]) -> dict[str, Any]:
     if out['separable']:
         out['statement'] = (
             f'SF and bias separately observable (corr {out["sf_bias_correlation"]:.2f}): '
-            f'bias {_fmt(out["bias_dph"])} ± {_fmt(out["bias_dph_sigma"])} °/h (1σ, '
+            f'bias {fmt(out["bias_dph"])} ± {fmt(out["bias_dph_sigma"])} °/h (1σ, '
             'including the GS bias it cannot be told from)'
         )
     else:
         out['statement'] = (
             f'SF and bias not separately observable (corr {out["sf_bias_correlation"]:.3f}; '
             'constant spin: only their sum is): effective SF error '
-            f'{_fmt(out["effective_sf_error_ppm"])} ± {_fmt(out["effective_sf_error_ppm_sigma"])}'
-            f' ppm (1σ) at {_fmt(out["mean_rate_dps"])} °/s'
+            f'{fmt(out["effective_sf_error_ppm"])} ± {fmt(out["effective_sf_error_ppm_sigma"])}'
+            f' ppm (1σ) at {fmt(out["mean_rate_dps"])} °/s'
         )
     out['timing_statement'] = _timing_statement(f)
     return out
@@ -131,22 +138,22 @@ def _timing_statement(f: dict[str, Any]) -> str:
     if isinstance(sig_t, float) and sig_t > 0.0:
         dt = f.get('time_offset')
         if f.get('time_offset_observed') is True and isinstance(dt, float):
-            said.append(f'gimbal time offset left after the calibration {_fmt(dt * 1e6)} ± '
-                        f'{_fmt(sig_t * 1e6)} µs (1σ; observed: the spin changed)')
+            said.append(f'gimbal time offset left after the calibration {fmt(dt * 1e6)} ± '
+                        f'{fmt(sig_t * 1e6)} µs (1σ; observed: the spin changed)')
         else:
             said.append(f'gimbal time offset not observable (constant spin: a constant roll '
                         f'offset, merged with the encoder\'s zero offset, harmless to the SF); '
-                        f'its prior kept, σ {_fmt(sig_t * 1e6)} µs')
+                        f'its prior kept, σ {fmt(sig_t * 1e6)} µs')
     sig_r = f.get('clock_drift_sigma')
     if isinstance(sig_r, float) and sig_r > 0.0:
         r = f.get('clock_drift')
         if f.get('drift_observed') is True and isinstance(r, float):
-            said.append(f'gimbal clock drift {_fmt(r / PPM)} ± {_fmt(sig_r / PPM)} ppm (1σ; '
+            said.append(f'gimbal clock drift {fmt(r / PPM)} ± {fmt(sig_r / PPM)} ppm (1σ; '
                         'told apart from the SF error by the varying spin)')
         else:
             corr = f.get('drift_sf_correlation')
             said.append('gimbal clock drift not told apart from the SF error (corr '
-                        f'{_fmt(corr) if isinstance(corr, float) else "?"}: at constant spin '
+                        f'{fmt(corr) if isinstance(corr, float) else "?"}: at constant spin '
                         'a drift r is an SF error of r, and the lane\'s K carries it)')
     else:
         said.append('gimbal clock drift not estimated (one clock assumed): a drift r of the '
@@ -155,7 +162,8 @@ def _timing_statement(f: dict[str, Any]) -> str:
     return '; '.join(said)
 
 
-def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
+def rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
+    """Every WARN or ERROR status on `/diagnostics`, in order: its node and message."""
     diag = data.get('/diagnostics')
     out: list[dict[str, Any]] = []
     if diag is None:
@@ -167,7 +175,7 @@ def _rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
     return out
 
 
-def _ground_calibration(data: dict[str, TopicData]) -> dict[str, Any]:
+def ground_calibration(data: dict[str, TopicData]) -> dict[str, Any]:
     """The gimbal board's pre-launch SF calibration, if it said one (ppm; {}: none)."""
     diag = data.get('/diagnostics')
     for msg in diag.messages if diag is not None else ():

@@ -5,8 +5,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
+__all__ = [
+    'fixed',
+    'fmt',
+    'num',
+]
 
-def _num(value: Any) -> float:
+
+def num(value: Any) -> float:
+    """A number of report.json as a float: NaN for None or anything but a number."""
     return float(value) if isinstance(value, int | float) else math.nan
 
 
@@ -15,12 +22,16 @@ def _signless_zero(text: str) -> str:
     return text[1:] if text.startswith('-') and not text.strip('-0.') else text
 
 
-def _fixed(value: float, digits: int) -> str:
+def fixed(value: float, digits: int) -> str:
     """A fixed-point number, never '-0'; '—' when not finite."""
     return _signless_zero(f'{value:.{digits}f}') if math.isfinite(value) else '—'
 
 
-def _fmt(value: float | None) -> str:
+def fmt(value: float | None) -> str:
+    """A figure for the text, never '-0'; '—' for None or a value that is not finite.
+
+    4 significant digits from 1000, 3 decimals from 1, else 3 significant digits.
+    """
     if value is None or not math.isfinite(value):
         return '—'
     mag = abs(value)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros import lane_metrics
 from rollsf_ros.lane_metrics import (
     after_first_correction,
     applied_rate_error,
@@ -42,7 +43,28 @@ if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
 
 
-def _lanes(topics: dict[str, TopicData] | set[str]) -> list[str]:
+__all__ = [
+    'FlightWindows',
+    'RateErrors',
+    'Segment',
+    'flight_span',
+    'is_corrected',
+    'lane_names',
+    'lane_truth',
+    'lanes_window',
+    'mean_spin',
+    'rate_window_s',
+    'residual_rate_series',
+    'saturation',
+    'sins_minus_gs',
+    'swept_angle',
+    'true_sf_error',
+    'unwrapped_roll',
+]
+
+
+def lane_names(topics: dict[str, TopicData] | set[str]) -> list[str]:
+    """The lanes of a bag: each `/<lane>/sins/odom`'s namespace, raw first, then by name."""
     names = sorted(
         t.split('/')[1] for t in topics if t.endswith('/sins/odom') and t.count('/') == 3
     )
@@ -71,7 +93,9 @@ def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) ->
     return out
 
 
-def _roll(data: dict[str, TopicData], odom_topic: str, roll_topic: str) -> NDArray[np.float64]:
+def unwrapped_roll(
+    data: dict[str, TopicData], odom_topic: str, roll_topic: str
+) -> NDArray[np.float64]:
     """Unwrapped roll at each odometry message: the node's Float64 roll where recorded."""
     odom = data[odom_topic]
     roll = data.get(roll_topic)
@@ -86,7 +110,7 @@ def _roll(data: dict[str, TopicData], odom_topic: str, roll_topic: str) -> NDArr
     return np.unwrap(quat_to_rpy(odom['orientation'])[0])
 
 
-def _flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
+def flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
     """Flight start stamp t0 and duration, s: from the truth, else the gimbal, else the IMU."""
     for topic in ('/truth/odom', '/gimbal/joint_states', '/gimbal/imu', '/imu/data'):
         td = data.get(topic)
@@ -96,7 +120,7 @@ def _flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
     return math.nan, math.nan
 
 
-def _mean_spin(data: dict[str, TopicData], duration: float) -> float:
+def mean_spin(data: dict[str, TopicData], duration: float) -> float:
     """Mean roll rate, rad/s: the true one where recorded, else the roll gyro's."""
     for topic in ('/truth/imu', '/imu/data'):
         td = data.get(topic)
@@ -118,7 +142,7 @@ def _track_direction(odom: TopicData) -> NDArray[np.float64]:
     return track_direction(velocity, odom['position'] - odom['position'][:1])
 
 
-def _true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
+def true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
     """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1, paired by stamp.
 
     Over the `/imu/data` sample intervals that `/truth/imu` covers (the truth interpolated
@@ -140,12 +164,12 @@ Segment = tuple[float, float, float, float]
 
 
 def rate_window_s(reports: dict[str, LaneReport]) -> float:
-    """The span of every lane's rate error: the longest last interval of any lane, s."""
-    lengths = [float(r.intervals[-1]['t_end_s']) - float(r.intervals[-1]['t_start_s'])
-               for r in reports.values() if r.intervals
-               and r.intervals[-1].get('t_start_s') is not None
-               and r.intervals[-1].get('t_end_s') is not None]
-    return max(lengths, default=0.0)
+    """The span of every lane's rate error (:func:`rollsf_ros.lane_metrics.rate_window_s`), s."""
+    return lane_metrics.rate_window_s(
+        float(r.intervals[-1]['t_end_s']) - float(r.intervals[-1]['t_start_s'])
+        for r in reports.values() if r.intervals
+        and r.intervals[-1].get('t_start_s') is not None
+        and r.intervals[-1].get('t_end_s') is not None)
 
 
 def lanes_window(
@@ -269,7 +293,7 @@ class FlightWindows:
                    RateErrors(data))
 
 
-def _swept_angle(
+def swept_angle(
     data: dict[str, TopicData], t0: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """True roll angle swept from the start, (flight time s, rad), from `/truth/imu`."""
@@ -280,7 +304,7 @@ def _swept_angle(
     return np.asarray(ns * 1e-9 - t0, dtype=np.float64), swept
 
 
-def _sins_minus_gs(
+def sins_minus_gs(
     data: dict[str, TopicData], lanes: list[str], t0: float, limit: float, max_gap_s: float
 ) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, Any]]]:
     """SINS − GS roll over the flight: the raw roll gyro's, and each lane's.
@@ -349,7 +373,7 @@ def _sins_minus_gs(
     first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[-1]] + slack
     for name in lanes:
         odom = data[f'/{name}/sins/odom']
-        roll = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
+        roll = unwrapped_roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
         keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
         if not keep.any():
             continue
@@ -398,7 +422,7 @@ def _lane_roll(
     return np.asarray(o_roll[m - 1] + (o_roll[m] - o_roll[m - 1]) * frac, dtype=np.float64)
 
 
-def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
+def residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
     """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).
 
     The measured (clipped) rate: the bag has no true platform rate (`/gimbal/residual_rate`
@@ -410,7 +434,7 @@ def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, A
     return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
 
 
-def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
+def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
     """Platform MEMS samples at or above its range, and the spans they form."""
     gimu = data.get('/gimbal/imu')
     if gimu is None or not len(gimu):
@@ -433,7 +457,7 @@ def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str
     }
 
 
-def _lane_truth(
+def lane_truth(
     lane: LaneReport, data: dict[str, TopicData], roll_truth: NDArray[np.float64], t0: float
 ) -> tuple[Any, Any] | None:
     """A lane against the truth at the lane's output stamps, into ``lane``.
@@ -448,7 +472,7 @@ def _lane_truth(
         the truth's span.
     """
     truth, odom = data['/truth/odom'], data[f'/{lane.name}/sins/odom']
-    roll_lane = _roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
+    roll_lane = unwrapped_roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
     tns = truth['stamp_ns']
     inside = (odom['stamp_ns'] >= tns[0]) & (odom['stamp_ns'] <= tns[-1])
     if not inside.any():

@@ -9,6 +9,18 @@ from typing import Any
 
 from rollsf_ros.params import SF_CORRECTOR
 
+__all__ = [
+    'GIMBAL_GYRO_RANGE_DPS',
+    'LANE_LEFT_OUT_EXIT',
+    'LISTED',
+    'MAX_GAP_S',
+    'REPORT_TIMES_S',
+    'SPIN_ENVELOPE_DPS',
+    'LaneReport',
+    'Report',
+]
+
+
 REPORT_TIMES_S = (10.0, 60.0, 120.0)
 """Times at which errors are tabulated, where the flight reaches them."""
 
@@ -129,7 +141,7 @@ class Report:
             `imu` also the SF error it implies over the whole flight, ppm, the IMU
             intervals left out (``excluded_samples``: the GS reference not known there)
             and the lost IMU samples bridged (``bridged_samples``), as the lanes bridge
-            them (see :func:`rollsf_ros.report.metrics._sins_minus_gs`).
+            them (see :func:`rollsf_ros.report.metrics.sins_minus_gs`).
         gaps: Per sensor stream: stamp steps above 1.5 sample periods (count, missing
             samples, the first few with their flight time).
         saturation: Platform MEMS gyro samples at or above its range.

@@ -48,6 +48,20 @@ if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
 
 
+__all__ = [
+    'GsReference',
+    'Intervals',
+    'at',
+    'bridged_intervals',
+    'covered',
+    'gs_reference',
+    'imu_intervals',
+    'overlapping',
+    'true_angle',
+    'true_increments',
+]
+
+
 @dataclass(frozen=True)
 class Intervals:
     """The sample intervals ``(start, end]`` of an interval-average stream (`/imu/data`).

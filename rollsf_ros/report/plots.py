@@ -1,6 +1,6 @@
 """report.json and the PNG plots written next to a bag.
 
-Every time series is drawn decimated to at most ``PLOT_POINTS`` points (:func:`_decimated`:
+Every time series is drawn decimated to at most ``PLOT_POINTS`` points (:func:`decimated`:
 each bucket's minimum and maximum, in time order, so spikes, saturation and the envelope
 stay visible): a one-hour flight's 3.6 M IMU intervals are drawn as 20 000 points, the
 same picture at the plots' resolution (880 px wide). The per-interval correction plot is
@@ -20,7 +20,7 @@ import numpy as np
 
 from rollsf_ros.models.units import DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import (
-    _num,
+    num,
 )
 from rollsf_ros.report.model import (
     GIMBAL_GYRO_RANGE_DPS,
@@ -32,6 +32,21 @@ if TYPE_CHECKING:
     from pathlib import Path
 
     from numpy.typing import NDArray
+
+
+__all__ = [
+    'LINE_STYLES',
+    'MARKERS',
+    'MARKS',
+    'NEAR_LIMIT',
+    'PLOT_POINTS',
+    'PLOT_SPANS',
+    'decimated',
+    'lane_styles',
+    'merged_spans',
+    'residual_rate_panel',
+    'write_outputs',
+]
 
 
 def write_outputs(report: Report, out_dir: Path) -> list[Path]:
@@ -65,8 +80,8 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
     if report.roll_error_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         series = report.roll_error_series
-        for style, (name, (t, err)) in zip(_styles(len(series)), series.items(), strict=True):
-            tp, yp = _decimated(*_floats(t, np.maximum(np.abs(err), 1e-6)), PLOT_POINTS)
+        for style, (name, (t, err)) in zip(lane_styles(len(series)), series.items(), strict=True):
+            tp, yp = decimated(*_floats(t, np.maximum(np.abs(err), 1e-6)), PLOT_POINTS)
             ax.semilogy(tp, yp, label=name, **style)
         ax.set_xlabel('flight time, s')
         ax.set_ylabel('|roll error|, °')
@@ -84,14 +99,14 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         t, rate = (np.asarray(x, dtype=np.float64) for x in report.residual_rate_series)
         limit = float(report.saturation.get('range_dps', GIMBAL_GYRO_RANGE_DPS))
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-        _residual_rate(ax, t, rate, limit)
+        residual_rate_panel(ax, t, rate, limit)
         save(fig, ax, 'residual_rate.png')
     if report.sins_minus_gs_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         series = report.sins_minus_gs_series
-        for style, (name, (t, diff)) in zip(_styles(len(series)), series.items(), strict=True):
+        for style, (name, (t, diff)) in zip(lane_styles(len(series)), series.items(), strict=True):
             label = 'raw roll gyro (open loop)' if name == 'imu' else f'lane {name}'
-            ax.plot(*_decimated(*_floats(t, diff), PLOT_POINTS), label=label, **style)
+            ax.plot(*decimated(*_floats(t, diff), PLOT_POINTS), label=label, **style)
         for i, span in enumerate(report.saturation.get('spans', [])):
             ax.axvspan(
                 span['t_start_s'],
@@ -113,7 +128,7 @@ MARKS = 12
 """Markers per line; lane i's are shifted by i/n of their spacing, so they never overlap."""
 
 
-def _styles(n: int) -> list[dict[str, Any]]:
+def lane_styles(n: int) -> list[dict[str, Any]]:
     """Matplotlib keywords for n lines that stay distinct where they coincide."""
     out = []
     for i in range(n):
@@ -134,11 +149,11 @@ NEAR_LIMIT = 0.5
 """The MEMS range is drawn only where |ω_n| comes within this share of it."""
 
 
-def _residual_rate(
+def residual_rate_panel(
     ax: Any, t: NDArray[np.float64], rate: NDArray[np.float64], limit: float
 ) -> None:
     """Platform MEMS rate on its own scale; its ±range only where the rate approaches it."""
-    tp, rp = _decimated(t, rate, PLOT_POINTS)
+    tp, rp = decimated(t, rate, PLOT_POINTS)
     peak = float(np.nanmax(np.abs(rate))) if rate.size else math.nan
     ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
     if math.isfinite(peak) and peak >= NEAR_LIMIT * limit:
@@ -150,7 +165,7 @@ def _residual_rate(
                 lw=1,
                 label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
             )
-        spans = _merged([(t[a], t[b]) for a, b in _spans(np.abs(rate) >= limit)],
+        spans = merged_spans([(t[a], t[b]) for a, b in _spans(np.abs(rate) >= limit)],
                         (t[-1] - t[0]) / PLOT_SPANS)
         for i, (a, b) in enumerate(spans):
             ax.axvspan(a, b, color='r', alpha=0.15, label='saturated' if i == 0 else None)
@@ -170,7 +185,7 @@ def _floats(t: Any, y: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
 
 
-def _decimated(
+def decimated(
     t: NDArray[np.float64], y: NDArray[np.float64], points: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """At most ``points`` samples: each bucket's min and max, in time order.
@@ -197,7 +212,7 @@ PLOT_SPANS = 2000
 """Saturated spans closer than 1/PLOT_SPANS of the flight are shaded as one (< a pixel)."""
 
 
-def _merged(spans: list[tuple[float, float]], gap: float) -> list[tuple[float, float]]:
+def merged_spans(spans: list[tuple[float, float]], gap: float) -> list[tuple[float, float]]:
     """Time spans (in order) joined where they are less than ``gap`` apart."""
     out: list[tuple[float, float]] = []
     for a, b in spans:
@@ -239,7 +254,7 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
         for iv in lane.intervals:
             f = iv.get('filter') or {}
             # a lane that also subtracts a bias applies K − b/ω as its effective factor
-            omega = _num(f.get('mean_rate'))
+            omega = num(f.get('mean_rate'))
             slope = (
                 iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
                 if biased and math.isfinite(omega) and omega != 0.0
@@ -247,17 +262,17 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
             )
             k_ppm.append((iv['correction'] - slope - 1.0) / PPM)
             if kalman:
-                sigma = _num(f.get('effective_sf_sigma')) / PPM
+                sigma = num(f.get('effective_sf_sigma')) / PPM
                 k_err.append(sigma)
                 if f.get('separable'):
                     d_ppm.append(iv['sf_error_ppm'])
-                    d_err.append(_num(f.get('sf_sigma')) / PPM)
+                    d_err.append(num(f.get('sf_sigma')) / PPM)
                 else:
                     effective = True
-                    d_ppm.append(_num(f.get('effective_sf_error')) / PPM)
+                    d_ppm.append(num(f.get('effective_sf_error')) / PPM)
                     d_err.append(sigma)
             else:
-                bound = _num(iv.get('eq7_corrected_ppm'))
+                bound = num(iv.get('eq7_corrected_ppm'))
                 k_err.append(bound)
                 d_ppm.append(iv['sf_error_ppm'])
                 d_err.append(bound)

@@ -34,6 +34,17 @@ if TYPE_CHECKING:
 
     from rollsf_ros.bag import TopicData
 
+__all__ = [
+    'EARLY_PERIODS',
+    'GIMBAL_STREAMS',
+    'flight_window',
+    'grid_offset',
+    'stamped_topics',
+    'stream_clocks',
+    'stream_timing',
+]
+
+
 GIMBAL_STREAMS = ('/gimbal/joint_states', '/gimbal/imu')
 """The gimbal board's stamped streams, whose clock is also given against the IMU's."""
 EARLY_PERIODS = 2.0

@@ -16,13 +16,23 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.estimation.timebase import IRREGULAR_RESIDUAL
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.report.fmt import _fixed, _fmt, _num
+from rollsf_ros.report.fmt import fixed, fmt, num
 from rollsf_ros.report.metrics import rate_window_s
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_S
 from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
     from rollsf_ros.report.model import LaneReport, Report
+
+__all__ = [
+    'BRIDGES_LISTED',
+    'SHOWN_ENDS',
+    'STATISTICS_DOC',
+    'WIDTH',
+    'format_table',
+    'skipped_line',
+]
+
 
 WIDTH = 100
 """Columns of the printed report."""
@@ -44,7 +54,7 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
         report: The report.
         draw: The seeds of the simulated flight, named in the footer (None: not known).
     """
-    spin = _fixed(report.mean_spin_rate_dps, 0)
+    spin = fixed(report.mean_spin_rate_dps, 0)
     head = f'bag {report.bag}: {report.duration_s:.1f} s, spin {spin} °/s'
     if report.truth:
         if math.isfinite(report.true_sf_error_ppm):
@@ -85,11 +95,11 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
     for lane in report.lanes.values():
         said = []
         if math.isfinite(lane.rate_error_ppm):
-            window, rate = _fmt(rate_window_s(report.lanes)), _fmt(lane.rate_error_ppm)
+            window, rate = fmt(rate_window_s(report.lanes)), fmt(lane.rate_error_ppm)
             said.append(f'roll-rate error over the last {window} s {rate} ppm')
         if math.isfinite(lane.max_roll_error_after_first_deg):
             when = ' after the first correction' if lane.intervals else ''
-            said.append(f'max |roll error|{when} {_fmt(lane.max_roll_error_after_first_deg)}°')
+            said.append(f'max |roll error|{when} {fmt(lane.max_roll_error_after_first_deg)}°')
         if lane.estimate:
             said.append(lane.estimate['statement'])
             if lane.estimate.get('timing_statement'):
@@ -150,13 +160,13 @@ def _error_rows(report: Report) -> list[list[str]]:
         rows.append(
             [
                 f'{lane.name}*' if lane.incomplete else lane.name,
-                *[_fmt(lane.roll_error_deg.get(t)) for t in times],
-                _fmt(lane.final_roll_error_deg),
-                _fmt(end['lat']),
-                _fmt(end['vert']),
-                _fmt(lane.residual_sf_error_ppm),
-                _fmt(lane.rate_error_ppm),
-                _fmt(lane.drift_removed_pct),
+                *[fmt(lane.roll_error_deg.get(t)) for t in times],
+                fmt(lane.final_roll_error_deg),
+                fmt(end['lat']),
+                fmt(end['vert']),
+                fmt(lane.residual_sf_error_ppm),
+                fmt(lane.rate_error_ppm),
+                fmt(lane.drift_removed_pct),
             ]
         )
     return _drop_empty(rows)
@@ -178,11 +188,11 @@ def _budget_rows(report: Report) -> list[list[str]]:
             [
                 lane.name,
                 'measured',
-                _fmt(lane.final_roll_error_deg),
-                _fmt(end['lat']),
-                _fmt(end['vert']),
-                _fmt(lane.rate_error_ppm),
-                _fmt(lane.drift_removed_pct),
+                fmt(lane.final_roll_error_deg),
+                fmt(end['lat']),
+                fmt(end['vert']),
+                fmt(lane.rate_error_ppm),
+                fmt(lane.drift_removed_pct),
             ]
         )
         for variant in ('printed', 'corrected'):
@@ -194,11 +204,11 @@ def _budget_rows(report: Report) -> list[list[str]]:
                 [
                     '',
                     label,
-                    _fmt(b['final_roll_error_deg']),
-                    _fmt(b['final_lateral_error_m']),
-                    _fmt(b['final_vertical_error_m']),
-                    _fmt(b['rate_error_ppm']),
-                    _fmt(b['drift_removed_pct']),
+                    fmt(b['final_roll_error_deg']),
+                    fmt(b['final_lateral_error_m']),
+                    fmt(b['final_vertical_error_m']),
+                    fmt(b['rate_error_ppm']),
+                    fmt(b['drift_removed_pct']),
                 ]
             )
     return rows
@@ -215,18 +225,18 @@ def _bridge_lines(report: Report) -> list[str]:
                        '(intervals rejected: K and bias held, no roll correction)')
         rows = [['span s', 'angle °', 'sat. s', 'budget 1σ °', 'filter saw °', 'truth °']]
         for b in lane.bridges[:BRIDGES_LISTED]:
-            rows.append([f'{b["t_start_s"]:.2f}–{b["t_end_s"]:.2f}', _fmt(b['angle_deg']),
-                         _fmt(b['saturated_s']), _fmt(b['budget_deg']), _fmt(b['filter_deg']),
-                         _fmt(b['truth_deg'])])
+            rows.append([f'{b["t_start_s"]:.2f}–{b["t_end_s"]:.2f}', fmt(b['angle_deg']),
+                         fmt(b['saturated_s']), fmt(b['budget_deg']), fmt(b['filter_deg']),
+                         fmt(b['truth_deg'])])
         lines += ['  ' + line for line in aligned_columns(_drop_empty(rows))]
         more = len(lane.bridges) - BRIDGES_LISTED
         note = f'{more} more in report.json (lanes.{lane.name}.bridges); ' if more > 0 else ''
-        seen = [b for b in lane.bridges if math.isfinite(_num(b['truth_deg']))]
+        seen = [b for b in lane.bridges if math.isfinite(num(b['truth_deg']))]
         if seen:
             worst = max(seen, key=lambda b: abs(b['truth_deg']))
-            note += (f'largest |truth| {_fmt(abs(worst["truth_deg"]))}° at '
+            note += (f'largest |truth| {fmt(abs(worst["truth_deg"]))}° at '
                      f'{worst["t_start_s"]:.2f} s against a budget of '
-                     f'{_fmt(worst["budget_deg"])}°; ')
+                     f'{fmt(worst["budget_deg"])}°; ')
         lines += _wrap(
             f'  {note}budget: the 1σ of residual SF × angle + bias × time (the filter\'s at the '
             "span's start, with their correlation) + the roll gyro's ARW × √time; filter saw: "
@@ -260,25 +270,25 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
             verdict = 'accepted'
         else:
             verdict = 'rejected'
-        row = [str(iv['index']), _fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
+        row = [str(iv['index']), fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
         if kalman:
             # Δ1 and bias alone only where observable; their sum always.
             sep = bool(f.get('separable'))
             row += [
-                _fmt(iv['sf_error_ppm']) if sep else 'not obs.',
-                _fmt(iv.get('bias_dph')) if sep else 'not obs.',
-                _fmt(_num(f.get('effective_sf_error')) / PPM),
-                _fmt(_num(f.get('effective_sf_sigma')) / PPM),
-                _fmt(_num(f.get('roll_correction')) / DEG),
+                fmt(iv['sf_error_ppm']) if sep else 'not obs.',
+                fmt(iv.get('bias_dph')) if sep else 'not obs.',
+                fmt(num(f.get('effective_sf_error')) / PPM),
+                fmt(num(f.get('effective_sf_sigma')) / PPM),
+                fmt(num(f.get('roll_correction')) / DEG),
             ]
         else:
             row += [
-                _fmt(iv['sf_error_ppm']),
-                _fmt(iv.get('residual_rate_dps')),
-                _fmt(iv.get('eq7_printed_ppm')),
-                _fmt(iv.get('eq7_corrected_ppm')),
+                fmt(iv['sf_error_ppm']),
+                fmt(iv.get('residual_rate_dps')),
+                fmt(iv.get('eq7_printed_ppm')),
+                fmt(iv.get('eq7_corrected_ppm')),
             ]
-        rows.append([*row, _fmt(iv.get('simulated_dk_ppm')), verdict])
+        rows.append([*row, fmt(iv.get('simulated_dk_ppm')), verdict])
     notes += _rejected_notes(lane.intervals, runs)
     hidden = len(lane.intervals) - len(shown)
     if hidden:
@@ -330,14 +340,14 @@ def _sensor_lines(report: Report) -> list[str]:
     imu = report.sins_minus_gs.get('imu')
     if imu:
         lanes = ', '.join(
-            f'{n} {_fmt(v["final_deg"])}°' for n, v in report.sins_minus_gs.items() if n != 'imu'
+            f'{n} {fmt(v["final_deg"])}°' for n, v in report.sins_minus_gs.items() if n != 'imu'
         )
         left_out = imu.get('excluded_samples', 0)
         bridged = imu.get('bridged_samples', 0)
         apparent = imu['apparent_sf_error_ppm']
         lines += _wrap(
-            f'SINS − GS roll at the end: raw roll gyro {_fmt(imu["final_deg"])}° ('
-            + (f'apparent SF error {_fmt(apparent)} ppm' if math.isfinite(_num(apparent))
+            f'SINS − GS roll at the end: raw roll gyro {fmt(imu["final_deg"])}° ('
+            + (f'apparent SF error {fmt(apparent)} ppm' if math.isfinite(num(apparent))
                else 'no SF figure: see "cannot judge"' if report.cannot_judge
                else 'apparent SF error — ppm')
             + (f'; {bridged} lost IMU samples bridged as the lanes bridge them' if bridged else '')
@@ -373,8 +383,8 @@ def _sensor_lines(report: Report) -> list[str]:
     cal = report.ground_calibration
     if cal:
         lines += _wrap(
-            f'platform gyro SF calibrated at rest before launch ({_fmt(cal["duration_s"])} s): '
-            f's_g {_fmt(cal["sf_error_ppm"])} ± {_fmt(cal["sf_sigma_ppm"])} ppm (1σ), '
+            f'platform gyro SF calibrated at rest before launch ({fmt(cal["duration_s"])} s): '
+            f's_g {fmt(cal["sf_error_ppm"])} ± {fmt(cal["sf_sigma_ppm"])} ppm (1σ), '
             'taken out of its readings'
         )
     if report.lost_messages is not None:
@@ -399,10 +409,10 @@ def _stream_rows(report: Report) -> list[list[str]]:
                 topic,
                 str(s['count']),
                 f'{span[0]:.3f}–{span[1]:.3f}' if span else '—',
-                _fmt(s.get('mean_rate_hz', s.get('rate_hz'))),
+                fmt(s.get('mean_rate_hz', s.get('rate_hz'))),
                 '/'.join(f'{steps[k] * 1e3:.3g}' for k in ('p1', 'median', 'p99', 'max'))
                 if steps else '—',
-                _fmt(_us(s.get('offset_s'))),
+                fmt(_us(s.get('offset_s'))),
                 str(gaps.get('count', 0)) if regular else 'irregular',
                 (str(lost) if regular else '—') + (' (end)' if cut.get('missing_samples') else ''),
             ]
@@ -440,19 +450,19 @@ def _clock_lines(report: Report) -> list[str]:
         for topic, s in measured.items():
             sigma = s.get('clock_rate_sigma_ppm')
             rows.append([topic,
-                         f'{_fixed(s["clock_rate_ppm"], 3)} ± '
-                         + (_fixed(sigma, 3) if sigma is not None else '—'),
-                         _fixed(s['clock_offset_s'] * 1e3, 4)])
+                         f'{fixed(s["clock_rate_ppm"], 3)} ± '
+                         + (fixed(sigma, 3) if sigma is not None else '—'),
+                         fixed(s['clock_offset_s'] * 1e3, 4)])
         lines += ['  ' + line for line in aligned_columns(rows)]
     for topic, s in report.streams.items():
         vs = s.get('clock_rate_vs_imu_ppm')
         if vs is not None:
-            lines.append(f'gimbal clock against the IMU\'s ({topic}): {_fixed(vs, 3)} ± '
-                         f'{_fixed(s["clock_rate_vs_imu_sigma_ppm"], 3)} ppm')
+            lines.append(f'gimbal clock against the IMU\'s ({topic}): {fixed(vs, 3)} ± '
+                         f'{fixed(s["clock_rate_vs_imu_sigma_ppm"], 3)} ppm')
         if s.get('clock_rate_varies'):
             (a, b), (sa, sb) = s['clock_rate_halves_ppm'], s['clock_rate_halves_sigma_ppm']
-            lines += _wrap(f'clock rate of {topic} not constant: {_fixed(a, 3)} ± {_fixed(sa, 3)} '
-                           f'ppm over the first half, {_fixed(b, 3)} ± {_fixed(sb, 3)} over the '
+            lines += _wrap(f'clock rate of {topic} not constant: {fixed(a, 3)} ± {fixed(sa, 3)} '
+                           f'ppm over the first half, {fixed(b, 3)} ± {fixed(sb, 3)} over the '
                            'second (a crystal warming?): the rate above is the mean')
         steps = s.get('clock_steps_back_s')
         if steps:
@@ -474,7 +484,7 @@ def _clock_lines(report: Report) -> list[str]:
 
 
 def _us(value: Any) -> float:
-    return _num(value) * 1e6
+    return num(value) * 1e6
 
 
 def _incomplete_lines(report: Report) -> list[str]:

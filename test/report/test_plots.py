@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rollsf_ros.report.plots import PLOT_POINTS, _decimated, _merged
+from rollsf_ros.report.plots import PLOT_POINTS, decimated, merged_spans
 
 
 def test_a_one_hour_imu_series_keeps_its_spikes_in_few_points() -> None:
@@ -14,7 +14,7 @@ def test_a_one_hour_imu_series_keeps_its_spikes_in_few_points() -> None:
     y[1_234_567] = 50.0  # a single-sample spike
     y[2_000_001] = -50.0
     y[3_000_000:3_000_100] = np.nan  # a hole: NaN ignored within its buckets
-    tp, yp = _decimated(t, y, PLOT_POINTS)
+    tp, yp = decimated(t, y, PLOT_POINTS)
     assert len(tp) <= PLOT_POINTS + 2 * n // PLOT_POINTS
     assert np.all(np.diff(tp) > 0)  # still in time order
     assert 50.0 in yp
@@ -28,17 +28,17 @@ def test_a_bucket_of_nan_only_is_a_gap() -> None:
     t = np.arange(1000.0)
     y = np.ones(1000)
     y[100:300] = np.nan
-    _, yp = _decimated(t, y, 20)
+    _, yp = decimated(t, y, 20)
     assert np.isnan(yp).any()
     assert np.nanmax(yp) == 1.0
 
 
 def test_a_short_series_is_drawn_as_it_is() -> None:
     t, y = np.arange(10.0), np.arange(10.0) ** 2
-    tp, yp = _decimated(t, y, PLOT_POINTS)
+    tp, yp = decimated(t, y, PLOT_POINTS)
     assert tp is t
     assert yp is y
 
 
 def test_spans_closer_than_a_pixel_are_shaded_as_one() -> None:
-    assert _merged([(0.0, 1.0), (1.05, 2.0), (5.0, 6.0)], 0.1) == [(0.0, 2.0), (5.0, 6.0)]
+    assert merged_spans([(0.0, 1.0), (1.05, 2.0), (5.0, 6.0)], 0.1) == [(0.0, 2.0), (5.0, 6.0)]
