@@ -217,22 +217,22 @@ def test_the_aided_budget_names_its_floors() -> None:
     spin = 3600.0 * DEG
     budget = lane_budget('kalman_aided', sf_error=600e-6, spin_rate=spin, residual_rate=0.0,
                          period=0.1, first_correction=0.1, duration=60.0)
-    floors = budget['corrected']['floors']
+    floors = budget.corrected.floors
     inputs = BudgetInputs()
     b = gs_bias(inputs.gs_bias_repeatability, inputs.gs_bias_stability)
     # the GS MEMS bias: g·b·t³/6 ≈ 21 m of cross-track error at 60 s
-    assert floors['gs_bias']['final_lateral_error_m'] == pytest.approx(
+    assert floors['gs_bias'].final_lateral_error_m == pytest.approx(
         9.80665 * b * 60.0**3 / 6.0, rel=0.01)
-    assert 20.0 < floors['gs_bias']['final_lateral_error_m'] < 22.0
+    assert 20.0 < floors['gs_bias'].final_lateral_error_m < 22.0
     # an ideal platform (ω_n = 0) has no SF term; the first 0.1 s leaves < 0.2 m
-    assert floors['gs_sf_residual']['final_roll_error_deg'] == 0.0
-    assert floors['before_first']['final_lateral_error_m'] < 0.2
+    assert floors['gs_sf_residual'].final_roll_error_deg == 0.0
+    assert floors['before_first'].final_lateral_error_m < 0.2
     slipping = lane_budget('kalman_aided', sf_error=600e-6, spin_rate=spin,
                            residual_rate=237.0 * DEG, period=0.1, first_correction=0.1,
-                           duration=60.0)['corrected']['floors']['gs_sf_residual']
-    assert slipping['final_roll_error_deg'] == pytest.approx(280e-6 * 237.0 * 60.0, rel=1e-6)
+                           duration=60.0).corrected.floors['gs_sf_residual']
+    assert slipping.final_roll_error_deg == pytest.approx(280e-6 * 237.0 * 60.0, rel=1e-6)
     assert lane_budget('paper', sf_error=600e-6, spin_rate=spin, residual_rate=0.0, period=5.0,
-                       first_correction=5.0, duration=60.0)['corrected']['floors'] == {}
+                       first_correction=5.0, duration=60.0).corrected.floors == {}
 
 
 BRIDGED_WEAVE = [  # config/high_g.yaml in 12 s: the 50 g weave from 6 s to 8 s, four peaks
@@ -256,37 +256,37 @@ def test_the_report_gives_each_bridged_span_its_budget_beside_what_happened(
     weave_report: Report,
 ) -> None:
     lane = weave_report.lanes['kalman_aided']
-    rejected = [iv for iv in lane.intervals if iv['accepted'] is False]
+    rejected = [iv for iv in lane.intervals if iv.accepted is False]
     bridges = lane.bridges
     assert len(bridges) == 4  # one span per load peak
-    assert sum(b['intervals'] for b in bridges) == len(rejected)
-    before = {round(iv['t_end_s'], 6): iv['filter'] for iv in lane.intervals if iv['accepted']}
+    assert sum(b.intervals for b in bridges) == len(rejected)
+    before = {round(iv.t_end_s, 6): iv.filter for iv in lane.intervals if iv.accepted}
     for b in bridges:
-        duration = b['t_end_s'] - b['t_start_s']
-        assert b['reasons'] == ['gimbal_saturation']
-        assert 0.0 < b['saturated_s'] < duration
+        duration = b.t_end_s - b.t_start_s
+        assert b.reasons == ['gimbal_saturation']
+        assert 0.0 < b.saturated_s < duration
         # the angle the roll gyro swept: 3600 °/s and its 600 ppm
-        assert b['angle_deg'] == pytest.approx(3600.0 * duration, rel=1e-3)
+        assert b.angle_deg == pytest.approx(3600.0 * duration, rel=1e-3)
         # the budget from the filter's SF and bias 1σ at the span's start, and their
         # correlation: at constant spin only their sum is seen (ρ ≈ −0.99), so the 1σ is a
         # fraction of the two terms' sum; and the ARW's 0.5 °/√h over the span's time
-        f = before[round(b['t_start_s'], 6)]
-        assert b['budget_deg'] * DEG == pytest.approx(bridge_roll_sigma(
-            f['sf_sigma'], f['bias_sigma'], f['sf_bias_correlation'], b['angle_deg'] * DEG,
+        f = before[round(b.t_start_s, 6)]
+        assert b.budget_deg * DEG == pytest.approx(bridge_roll_sigma(
+            f['sf_sigma'], f['bias_sigma'], f['sf_bias_correlation'], b.angle_deg * DEG,
             duration, random_walk=BudgetInputs().roll_gyro_random_walk))
-        assert b['budget_deg'] < 0.5 * (b['sf_term_deg'] + b['bias_term_deg'])
-        assert b['walk_term_deg'] == pytest.approx(0.5 / 60.0 * math.sqrt(duration))
+        assert b.budget_deg < 0.5 * (b.sf_term_deg + b.bias_term_deg)
+        assert b.walk_term_deg == pytest.approx(0.5 / 60.0 * math.sqrt(duration))
         # what happened: as the filter saw it, and from the truth
-        assert np.isfinite(b['filter_deg'])
-        assert np.isfinite(b['truth_deg'])
+        assert np.isfinite(b.filter_deg)
+        assert np.isfinite(b.truth_deg)
     # in report.json, and in the text beside the budget table, within its width
     doc = json.loads(weave_report.to_json())
     assert doc['lanes']['kalman_aided']['bridges'][0]['budget_deg'] == pytest.approx(
-        bridges[0]['budget_deg'])
+        bridges[0].budget_deg)
     assert doc['lanes']['raw']['bridges'] == []
     text = format_table(weave_report).splitlines()
     head = next(i for i, line in enumerate(text) if 'spans carried on the corrected SINS' in line)
     section = text[head:head + 10]
-    assert any(line.lstrip().startswith(f'{bridges[0]["t_start_s"]:.2f}–') for line in section)
+    assert any(line.lstrip().startswith(f'{bridges[0].t_start_s:.2f}–') for line in section)
     assert any('budget 1σ °' in line and 'truth °' in line for line in section)
     assert max(map(len, section)) <= WIDTH

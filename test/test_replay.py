@@ -212,7 +212,7 @@ def test_another_correction_period(live: tuple[GraphRun, Path], tmp_path: Path) 
     out = tmp_path / 'bag'
     run = spin_graph(replay_nodes(config, bag, out, inspect_flight(bag)))
     report = build_report(out, published=run.published)
-    ks = [iv['correction'] for iv in report.lanes['paper'].intervals]
+    ks = [iv.correction for iv in report.lanes['paper'].intervals]
     assert len(ks) == round(DURATION_S / period)
     target = 1.0 / (1.0 + report.true_sf_error_ppm * PPM)
     # The encoder's ±20′ error at both ends of an interval sweeping 3600 °/s · 3 s (eq. 7),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,6 +25,7 @@ from rollsf_ros.report import (
     build_report,
     format_table,
 )
+from rollsf_ros.report.model import BudgetFigures
 
 if TYPE_CHECKING:
     from rollsf_ros.report import Report
@@ -74,11 +76,11 @@ def test_without_truth_the_report_says_what_the_sensors_show(real_report: Report
     # Measured spin: (1 + Δ1)·3600 °/s, Δ1 ≈ 600 ppm.
     assert r.mean_spin_rate_dps == pytest.approx(3600.0 * (1 + 600e-6), abs=0.5)
     paper = r.lanes['paper']
-    assert [iv['index'] for iv in paper.intervals] == [1, 2]
-    assert [iv['t_end_s'] for iv in paper.intervals] == pytest.approx([5.0, 10.0])
-    assert all(iv['accepted'] for iv in paper.intervals)
+    assert [iv.index for iv in paper.intervals] == [1, 2]
+    assert [iv.t_end_s for iv in paper.intervals] == pytest.approx([5.0, 10.0])
+    assert all(iv.accepted for iv in paper.intervals)
     for iv in paper.intervals:  # K = 1 − Δ1 (eq. 3), the two as the corrector published
-        assert iv['correction'] == pytest.approx(1.0 - iv['sf_error_ppm'] * PPM, abs=1e-12)
+        assert iv.correction == pytest.approx(1.0 - iv.sf_error_ppm * PPM, abs=1e-12)
     assert r.lanes['raw'].intervals == []
     text = format_table(r)
     assert 'no truth topics' in text
@@ -141,7 +143,7 @@ def test_rejected_intervals_come_from_diagnostics() -> None:
     paper = r.lanes['paper']
     assert paper.rejected_intervals == 1
     first = paper.intervals[0]
-    assert (first['accepted'], first['reason'], first['correction']) == (
+    assert (first.accepted, first.reason, first.correction) == (
         False,
         'gimbal_saturation',
         1.0,
@@ -208,40 +210,43 @@ def every_report(every_lane: Path) -> Report:
 def test_raw_lane_budget_is_its_drift(every_report: Report) -> None:
     """The raw drift IS Δ1·ω·t (eq. 4): the corrected budget must match the measurement."""
     raw = every_report.lanes['raw']
-    b = raw.budget['corrected']
+    b = raw.budget.corrected
     # 1 %: the strapdown's coning/sculling and the level-flight dynamics (docs/results.md: ±1 %).
-    assert b['roll_error_deg']['10'] == pytest.approx(abs(raw.roll_error_deg['10']), rel=0.01)
+    assert b.roll_error_deg['10'] == pytest.approx(abs(raw.roll_error_deg['10']), rel=0.01)
     # Lateral: ∬g·sin φ of the same drift, 1 % for the same reason.
-    assert b['lateral_error_m']['10'] == pytest.approx(abs(raw.lateral_error_m['10']), rel=0.01)
+    assert b.lateral_error_m['10'] == pytest.approx(abs(raw.lateral_error_m['10']), rel=0.01)
     # Vertical: ∬g·(1 − cos φ) is 6 m beside the strapdown's own vertical channel: 5 %.
-    assert b['vertical_error_m']['10'] == pytest.approx(abs(raw.vertical_error_m['10']), rel=0.05)
-    assert b['rate_error_ppm'] == pytest.approx(every_report.true_sf_error_ppm, rel=1e-12)
-    assert b['drift_removed_pct'] == 0.0
+    assert b.vertical_error_m['10'] == pytest.approx(abs(raw.vertical_error_m['10']), rel=0.05)
+    assert b.rate_error_ppm == pytest.approx(every_report.true_sf_error_ppm, rel=1e-12)
+    assert b.drift_removed_pct == 0.0
 
 
 def test_printed_and_corrected_differ_where_the_paper_is_off(every_report: Report) -> None:
     """METHOD.md: Table 2's Δr_z is ~344× eq. (8); the aided roll keeps Δenc only as printed."""
     raw = every_report.lanes['raw'].budget
-    ratio = raw['printed']['lateral_error_m']['10'] / raw['corrected']['lateral_error_m']['10']
+    ratio = raw.printed.lateral_error_m['10'] / raw.corrected.lateral_error_m['10']
     # 6·180/π·(9.84/g0) = 345 against eq. (8); the exact ∬g·sin φ is 6(x − sin x)/x³ of
     # eq. (8) for the drift x = Δ1·ω·t (0.38 rad at 10 s). 0.5 %: the trapezoid sums.
     x = every_report.true_sf_error_ppm * PPM * 3600 * DEG * 10
     exact_over_eq8 = 6 * (x - math.sin(x)) / x**3
     assert ratio == pytest.approx(6 / DEG * PAPER_GRAVITY / G0 / exact_over_eq8, rel=0.005)
-    assert raw['printed']['vertical_error_m']['10'] == 0.0  # the paper has none
-    assert raw['corrected']['vertical_error_m']['10'] > 1.0
+    assert raw.printed.vertical_error_m['10'] == 0.0  # the paper has none
+    assert raw.corrected.vertical_error_m['10'] > 1.0
     aided = every_report.lanes['kalman_aided'].budget
-    gap = aided['printed']['roll_error_deg']['10'] - aided['corrected']['roll_error_deg']['10']
+    gap = aided.printed.roll_error_deg['10'] - aided.corrected.roll_error_deg['10']
     # Δenc = 0.33° counted as printed, fitted away as corrected; the bias terms differ by
     # 3.39e-3 − 3.3e-3 °/s over 10 s (−0.001°).
     assert gap == pytest.approx(PAPER_ENCODER_ERROR_DEG, abs=2e-3)
     paper = every_report.lanes['paper'].budget
     # Eq. (7) as printed counts Δenc once, the worst case twice: 18 ppm more at 3600 °/s, 5 s.
-    assert paper['corrected']['rate_error_ppm'] - paper['printed']['rate_error_ppm'] > 10.0
+    assert paper.corrected.rate_error_ppm - paper.printed.rate_error_ppm > 10.0
     for lane in every_report.lanes.values():
-        assert set(lane.budget) == {'printed', 'corrected', 'basis', 'inputs'}, lane.name
-        assert BUDGET_KEYS <= set(lane.budget['printed']) == set(lane.budget['corrected'])
-        assert lane.budget['inputs']['kind'] == lane.name  # the lanes here are named by kind
+        assert lane.budget is not None, lane.name
+        assert lane.budget.inputs.kind == lane.name  # the lanes here are named by kind
+
+
+def test_the_budget_figures_are_the_report_s() -> None:
+    assert {f.name for f in fields(BudgetFigures)} >= BUDGET_KEYS
 
 
 def test_paper_lane_delta_k_within_eq7_bound() -> None:
@@ -249,47 +254,47 @@ def test_paper_lane_delta_k_within_eq7_bound() -> None:
     ideal-gimbal flight, and the decay where the encoder phase makes δK swing by ±80 ppm."""
     for name in ('paper_3600', 'spin_decay_15_5hz'):
         paper = build_report(BAGS / name).lanes['paper']
-        accepted = [iv for iv in paper.intervals if iv['accepted']]
+        accepted = [iv for iv in paper.intervals if iv.accepted]
         assert accepted, name
         for iv in accepted:
-            assert abs(iv['simulated_dk_ppm']) <= iv['eq7_corrected_ppm'], (name, iv)
+            assert abs(iv.simulated_dk_ppm) <= iv.eq7_corrected_ppm, (name, iv)
         # The lane's roll at the end is inside its corrected budget (a worst case), and
         # the drift it removes at least the budget's.
-        b = paper.budget['corrected']
-        assert abs(paper.final_roll_error_deg) <= b['final_roll_error_deg'], name
-        assert paper.drift_removed_pct >= b['drift_removed_pct'], name
+        b = paper.budget.corrected
+        assert abs(paper.final_roll_error_deg) <= b.final_roll_error_deg, name
+        assert paper.drift_removed_pct >= b.drift_removed_pct, name
 
 
 def test_rejected_interval_shows_why() -> None:
     """Gimbal friction: the saturated interval's ω_n and eq. (7) say why it was rejected."""
     first, *rest = build_report(BAGS / 'gimbal_friction').lanes['paper'].intervals
-    assert first['accepted'] is False
+    assert first.accepted is False
     # The platform dragged past the ±300 °/s range for 1.5 s of the 2 s interval.
-    assert first['residual_rate_dps'] > 200.0
-    assert all(iv['residual_rate_dps'] < 0.5 * first['residual_rate_dps'] for iv in rest)
+    assert first.residual_rate_dps > 200.0
+    assert all(iv.residual_rate_dps < 0.5 * first.residual_rate_dps for iv in rest)
     # The estimate it did not publish is off by far more than the eq. (7) bound.
-    assert abs(first['simulated_dk_ppm']) > 10 * first['eq7_corrected_ppm']
+    assert abs(first.simulated_dk_ppm) > 10 * first.eq7_corrected_ppm
     # As printed (280e-3 for 280 ppm) eq. (7) is 10³ times the corrected ΔSF_GS·ω_n term.
-    assert first['eq7_printed_ppm'] > 100 * first['eq7_corrected_ppm']
+    assert first.eq7_printed_ppm > 100 * first.eq7_corrected_ppm
     for iv in rest:
-        assert abs(iv['simulated_dk_ppm']) <= iv['eq7_corrected_ppm'], iv
+        assert abs(iv.simulated_dk_ppm) <= iv.eq7_corrected_ppm, iv
 
 
 def test_kalman_lanes_budget_is_the_gs_floor(every_report: Report) -> None:
     """The Kalman lanes' floor is Δ0GS/ω (0.94 ppm at 3600 °/s); the aided lane's roll
     stays inside the GS roll error of eq. (9), the plain one at the first interval's drift."""
     aided, plain = every_report.lanes['kalman_aided'], every_report.lanes['kalman']
-    floor = aided.budget['corrected']['rate_error_ppm']
+    floor = aided.budget.corrected.rate_error_ppm
     assert floor == pytest.approx(12.2066 / 3600 / 3600 / PPM, rel=1e-4)
-    assert plain.budget['corrected']['rate_error_ppm'] == floor
+    assert plain.budget.corrected.rate_error_ppm == floor
     # Δ0GS·t = 0.034° at 10 s is a 1σ figure: one flight's roll against it is one draw
     # (other seeds exceed it); the aided lane's roll against its floor over 20 seeds is
     # test/test_flight_targets.py's (NEES and coverage of the filter's own 1σ).
-    assert aided.budget['corrected']['roll_error_deg']['10'] == pytest.approx(
+    assert aided.budget.corrected.roll_error_deg['10'] == pytest.approx(
         12.2066 / 3600 * 10, rel=1e-4)
     # Plain: Δ1·ω·5 s kept (no reset); 0.5 % for the whole flight's Δ1 against the first 5 s.
     assert abs(plain.roll_error_deg['10']) == pytest.approx(
-        plain.budget['corrected']['roll_error_deg']['10'], rel=0.005
+        plain.budget.corrected.roll_error_deg['10'], rel=0.005
     )
 
 
@@ -333,29 +338,29 @@ def test_drift_removed_is_from_the_largest_error_after_the_first_correction(
 def test_without_truth_eq7_but_no_budget(real_report: Report) -> None:
     """A real flight: eq. (7) from the sensors per interval, no truth to budget or simulate."""
     for lane in real_report.lanes.values():
-        assert lane.budget == {}
+        assert lane.budget is None
         for iv in lane.intervals:
-            assert math.isnan(iv['simulated_dk_ppm'])
+            assert math.isnan(iv.simulated_dk_ppm)
     first, second = real_report.lanes['paper'].intervals
     # Interval 1, platform held (ω_n ≈ 0.06 °/s): the encoder term decides, counted twice
     # in the worst case (37 ppm) against once as printed (18 ppm + the 280e-3·ω_n term).
-    assert first['eq7_corrected_ppm'] > first['eq7_printed_ppm'] > 0
+    assert first.eq7_corrected_ppm > first.eq7_printed_ppm > 0
     # Interval 2 holds the 0.1 s faked at 344 °/s: mean |ω_n| ≈ 7 °/s, and the paper's
     # 280e-3 for 280 ppm makes eq. (7) as printed 10× the corrected worst case.
-    assert second['residual_rate_dps'] == pytest.approx(
+    assert second.residual_rate_dps == pytest.approx(
         len(SATURATED) * 1e-3 * FAKE_RATE / DEG / 5.0, rel=0.05
     )
-    assert second['eq7_printed_ppm'] > 10 * second['eq7_corrected_ppm']
+    assert second.eq7_printed_ppm > 10 * second.eq7_corrected_ppm
 
 
 def test_a_long_lane_lists_its_ends_and_each_run_of_rejections() -> None:
     """An aided lane's 0.1 s intervals: the table keeps to the ends and the rejected runs."""
     report = build_report(BAGS / 'gimbal_friction')
     lane = report.lanes['paper']
-    accepted = next(iv for iv in lane.intervals if iv['accepted'])
-    rejected = next(iv for iv in lane.intervals if not iv['accepted'])
+    accepted = next(iv for iv in lane.intervals if iv.accepted)
+    rejected = next(iv for iv in lane.intervals if not iv.accepted)
     lane.intervals = [
-        {**(rejected if 10 <= i < 15 else accepted), 'index': i + 1} for i in range(40)
+        replace(rejected if 10 <= i < 15 else accepted, index=i + 1) for i in range(40)
     ]
     text = format_table(report)
     listed = [line.split()[0] for line in text.splitlines() if line.startswith('  ')]

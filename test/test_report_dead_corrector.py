@@ -5,13 +5,12 @@ from __future__ import annotations
 import math
 
 from rollsf_ros.report.build import short_k_stream
-from rollsf_ros.report.model import LaneReport
+from rollsf_ros.report.model import Interval, LaneReport
 
 
 def _lane(ends: list[float]) -> LaneReport:
-    lane = LaneReport(name='paper')
-    lane.intervals = [{'index': i + 1, 't_end_s': t} for i, t in enumerate(ends)]
-    return lane
+    return LaneReport(name='paper',
+                      intervals=[Interval(index=i + 1, t_end_s=t) for i, t in enumerate(ends)])
 
 
 def test_a_k_stream_that_stops_early_is_said_with_where_it_ends() -> None:

@@ -396,8 +396,8 @@ def test_gimbal_stopped_early_is_said_and_its_figures_left_out(gimbal_cut: Path)
     # Neither interval is covered by the gimbal (the first only to 0.5 s of its 5 s): no
     # mean ω_n over a tenth of it given as the interval's, and no eq. (7) from it.
     for iv in r.lanes['paper'].intervals:
-        assert math.isnan(iv['residual_rate_dps']), iv['index']
-        assert math.isnan(iv['eq7_corrected_ppm']), iv['index']
+        assert math.isnan(iv.residual_rate_dps), iv.index
+        assert math.isnan(iv.eq7_corrected_ppm), iv.index
     assert 'paper*' not in format_table(r)  # the lanes themselves flew to the end
     text = format_table(r)
     assert 'INCOMPLETE stream /gimbal/imu: ends at 0.500 s of a 10.000 s flight' in text

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -27,6 +28,12 @@ from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import num
 from rollsf_ros.report.model import (
     REPORT_TIMES_S,
+    Bridge,
+    BudgetFigures,
+    BudgetInputsUsed,
+    Floor,
+    Interval,
+    LaneBudget,
     LaneReport,
 )
 
@@ -42,8 +49,8 @@ __all__ = [
     'BUDGET_GRID',
     'INTERVAL_BUDGET_FIELDS',
     'POSITION_BASIS',
-    'assign_budget',
     'bridged_spans',
+    'budget_of',
     'interval_budget',
     'lane_budget',
     'lane_kind',
@@ -60,7 +67,8 @@ INTERVAL_BUDGET_FIELDS = (
 """Per-interval eq. (7) figures added by :func:`interval_budget`."""
 
 
-def interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> None:
+def interval_budget(intervals: list[Interval], windows: FlightWindows, t0: float
+                    ) -> list[Interval]:
     """Eq. (7) beside the simulation, per interval of a corrected lane.
 
     ω_x is the roll gyro's mean over the interval, ω_n the platform MEMS's mean |ω_n|
@@ -69,48 +77,54 @@ def interval_budget(lane: LaneReport, windows: FlightWindows, t0: float) -> None
     datasheet values. With the truth, `simulated_dk_ppm` is the interval's own estimate
     applied on its own interval (for a rejected interval, whose K was held, the estimate
     it did not publish: K = 1/(1 + Δ1 estimate)).
+
+    Returns:
+        The intervals with their ``INTERVAL_BUDGET_FIELDS`` (NaN where not timed).
     """
     datasheet = BudgetInputs()
     bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
-    for iv in lane.intervals:
-        for key in INTERVAL_BUDGET_FIELDS:
-            iv[key] = math.nan
-        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+    out: list[Interval] = []
+    nan = math.nan
+    for iv in intervals:
+        if iv.t_start_s is None or iv.t_end_s is None:
+            out.append(replace(iv, spin_rate_dps=nan, residual_rate_dps=nan, eq7_printed_ppm=nan,
+                               eq7_corrected_ppm=nan, simulated_dk_ppm=nan))
             continue
-        start, end = t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s'])
+        start, end = t0 + float(iv.t_start_s), t0 + float(iv.t_end_s)
         period = end - start
         omega = windows.imu.mean(start, end)
         residual = windows.gimbal.mean(start, end, absolute=True)
-        iv['spin_rate_dps'] = omega / DEG
-        iv['residual_rate_dps'] = residual / DEG
+        printed = corrected = nan
         if period > 0.0 and math.isfinite(omega) and omega != 0.0 and math.isfinite(residual):
-            iv['eq7_printed_ppm'] = (
-                correction_error(
-                    omega / DEG,
-                    period,
-                    PAPER_GS_BIAS_DPS,
-                    PAPER_GS_SF_ERROR_AS_PRINTED,
-                    residual / DEG,
-                    PAPER_ENCODER_ERROR_DEG,
-                )
-                / PPM
-            )
-            iv['eq7_corrected_ppm'] = (
-                correction_error_worst_case(
-                    omega,
-                    period,
-                    bias_gs,
-                    datasheet.gs_sf_error,
-                    residual,
-                    datasheet.encoder_error,
-                )
-                / PPM
-            )
-        k = float(iv['correction'])
-        if iv['accepted'] is False:
-            k = 1.0 / (1.0 + float(iv['sf_error_ppm']) * PPM)
-        bias = float(iv.get('bias_dph', 0.0)) * DEG_PER_HOUR
-        iv['simulated_dk_ppm'] = windows.rate_error((start, end, k, bias))
+            printed = correction_error(
+                omega / DEG,
+                period,
+                PAPER_GS_BIAS_DPS,
+                PAPER_GS_SF_ERROR_AS_PRINTED,
+                residual / DEG,
+                PAPER_ENCODER_ERROR_DEG,
+            ) / PPM
+            corrected = correction_error_worst_case(
+                omega,
+                period,
+                bias_gs,
+                datasheet.gs_sf_error,
+                residual,
+                datasheet.encoder_error,
+            ) / PPM
+        k = float(iv.correction)
+        if iv.accepted is False:
+            k = 1.0 / (1.0 + float(iv.sf_error_ppm) * PPM)
+        bias = float(iv.bias_dph if iv.bias_dph is not None else 0.0) * DEG_PER_HOUR
+        out.append(replace(
+            iv,
+            spin_rate_dps=omega / DEG,
+            residual_rate_dps=residual / DEG,
+            eq7_printed_ppm=printed,
+            eq7_corrected_ppm=corrected,
+            simulated_dk_ppm=windows.rate_error((start, end, k, bias)),
+        ))
+    return out
 
 
 def lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
@@ -119,7 +133,7 @@ def lane_kind(lane: LaneReport, data: dict[str, TopicData]) -> str:
         return 'raw'
     if f'/{lane.name}/sf/roll_correction' in data:
         return 'kalman_aided'
-    if any('filter' in iv for iv in lane.intervals):
+    if any(iv.filter is not None for iv in lane.intervals):
         return 'kalman'
     return 'paper'
 
@@ -177,7 +191,7 @@ def lane_budget(
     first_correction: float,
     duration: float,
     swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-) -> dict[str, Any]:
+) -> LaneBudget:
     """The analytic error budget of one lane, as printed and corrected.
 
     The formulas are :mod:`rollsf_ros.models.budget`'s; this gathers the flight's inputs
@@ -198,7 +212,7 @@ def lane_budget(
         swept: (flight time s, true angle swept rad) from the start; None: ω·t.
 
     Returns:
-        {'printed': {...}, 'corrected': {...}, 'basis': str, 'inputs': {...}}.
+        The budget, as printed and corrected, its basis and its inputs.
 
     Raises:
         ValueError: An unknown kind.
@@ -229,7 +243,7 @@ def lane_budget(
     floors = (_aided_floors(grid, bias_gs, datasheet.gs_sf_error * residual_dps * DEG,
                             np.where(grid < first_correction, abs(sf_error) * theta_grid, 0.0))
               if kind == 'kalman_aided' else {})
-    out: dict[str, Any] = {}
+    out: dict[str, BudgetFigures] = {}
     for variant in ('printed', 'corrected'):
         printed = variant == 'printed'
         if kind == 'raw':
@@ -274,38 +288,41 @@ def lane_budget(
             lat = np.abs(lateral_position_error_as_printed(sf_error, omega_dps, t_eval))
             vert = np.zeros_like(t_eval)
         keys = [f'{w:g}' for w in times]
-        out[variant] = {
-            'roll_error_deg': dict(zip(keys, map(float, roll[:-1]), strict=True)),
-            'lateral_error_m': dict(zip(keys, map(float, lat[:-1]), strict=True)),
-            'vertical_error_m': dict(zip(keys, map(float, vert[:-1]), strict=True)),
-            'final_roll_error_deg': float(roll[-1]),
-            'final_lateral_error_m': float(lat[-1]),
-            'final_vertical_error_m': float(vert[-1]),
-            'rate_error_ppm': float(rate) / PPM,
-            'drift_removed_pct': (
+        out[variant] = BudgetFigures(
+            roll_error_deg=dict(zip(keys, map(float, roll[:-1]), strict=True)),
+            lateral_error_m=dict(zip(keys, map(float, lat[:-1]), strict=True)),
+            vertical_error_m=dict(zip(keys, map(float, vert[:-1]), strict=True)),
+            final_roll_error_deg=float(roll[-1]),
+            final_lateral_error_m=float(lat[-1]),
+            final_vertical_error_m=float(vert[-1]),
+            rate_error_ppm=float(rate) / PPM,
+            drift_removed_pct=(
                 100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
             ),
-            'floors': floors,
-        }
-    out['basis'] = BUDGET_BASIS[kind] + POSITION_BASIS
-    out['inputs'] = {
-        'kind': kind,
-        'sf_error_ppm': sf_error / PPM,
-        'spin_rate_dps': omega_dps,
-        'swept_deg': float(theta(duration)) / DEG,
-        'residual_rate_dps': residual_dps,
-        'period_s': period,
-        'first_correction_s': first_correction,
-        'duration_s': duration,
-        'gs_bias_dph': bias_gs / DEG_PER_HOUR,
-        'gs_sf_error_ppm': datasheet.gs_sf_error / PPM,
-        'encoder_error_arcmin': datasheet.encoder_error / ARCMIN,
-    }
-    return out
+            floors=floors,
+        )
+    return LaneBudget(
+        printed=out['printed'],
+        corrected=out['corrected'],
+        basis=BUDGET_BASIS[kind] + POSITION_BASIS,
+        inputs=BudgetInputsUsed(
+            kind=kind,
+            sf_error_ppm=sf_error / PPM,
+            spin_rate_dps=omega_dps,
+            swept_deg=float(theta(duration)) / DEG,
+            residual_rate_dps=residual_dps,
+            period_s=period,
+            first_correction_s=first_correction,
+            duration_s=duration,
+            gs_bias_dph=bias_gs / DEG_PER_HOUR,
+            gs_sf_error_ppm=datasheet.gs_sf_error / PPM,
+            encoder_error_arcmin=datasheet.encoder_error / ARCMIN,
+        ),
+    )
 
 
 def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: float,
-                  before_first: NDArray[np.float64]) -> dict[str, dict[str, float]]:
+                  before_first: NDArray[np.float64]) -> dict[str, Floor]:
     """What limits an aided lane, term by term, at the end of the flight (datasheet 1σ).
 
     The aided lane's roll error is what the filter cannot see: the GS's own drift. Its
@@ -324,17 +341,17 @@ def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: fl
     A span of rejected intervals is bridged on the corrected SINS: its own budget, beside
     what happened, is one row per span (:func:`bridged_spans`).
     """
-    out: dict[str, dict[str, float]] = {}
+    out: dict[str, Floor] = {}
     for name, phi in (('gs_bias', gs_bias_rate * grid), ('gs_sf_residual', gs_sf_rate * grid),
                       ('before_first', before_first)):
         lat, vert = position_error_from_roll(grid, phi)
-        out[name] = {'final_roll_error_deg': float(phi[-1]) / DEG,
-                     'final_lateral_error_m': float(lat[-1]),
-                     'final_vertical_error_m': float(vert[-1])}
+        out[name] = Floor(final_roll_error_deg=float(phi[-1]) / DEG,
+                          final_lateral_error_m=float(lat[-1]),
+                          final_vertical_error_m=float(vert[-1]))
     return out
 
 
-def assign_budget(
+def budget_of(
     lane: LaneReport,
     data: dict[str, TopicData],
     *,
@@ -343,27 +360,25 @@ def assign_budget(
     flight_residual_rate: float,
     duration: float,
     swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
-) -> None:
+) -> LaneBudget | None:
     """A lane's :func:`lane_budget` from its intervals and the flight's measured inputs.
 
     ω_n is the mean over the intervals whose K the lane applied (a rejected interval sets
     none); over the flight (``flight_residual_rate``) for a lane without any.
+
+    Returns:
+        The budget; None without a finite SF error and a spin.
     """
     if not (math.isfinite(sf_error) and math.isfinite(spin_rate) and spin_rate != 0.0):
-        return
-    ivs = [
-        iv
-        for iv in lane.intervals
-        if iv.get('t_start_s') is not None and iv.get('t_end_s') is not None
-    ]
-    first = next((iv['t_end_s'] for iv in ivs if iv['accepted']), math.inf)
-    period = float(np.median([iv['t_end_s'] - iv['t_start_s'] for iv in ivs])) if ivs else math.nan
-    used = [
-        iv['residual_rate_dps']
-        for iv in ivs
-        if iv['accepted'] and math.isfinite(iv['residual_rate_dps'])
-    ]
-    lane.budget = lane_budget(
+        return None
+    ivs = [iv for iv in lane.intervals if iv.t_start_s is not None and iv.t_end_s is not None]
+    first = next((iv.t_end_s for iv in ivs if iv.accepted and iv.t_end_s is not None), math.inf)
+    period = (float(np.median([float(iv.t_end_s) - float(iv.t_start_s) for iv in ivs
+                               if iv.t_end_s is not None and iv.t_start_s is not None]))
+              if ivs else math.nan)
+    used = [iv.residual_rate_dps for iv in ivs
+            if iv.accepted and math.isfinite(iv.residual_rate_dps)]
+    return lane_budget(
         lane_kind(lane, data),
         sf_error=sf_error,
         spin_rate=spin_rate,
@@ -382,7 +397,7 @@ def bridged_spans(
     *,
     limit: float,
     roll_error: tuple[Any, Any] | None,
-) -> list[dict[str, Any]]:
+) -> list[Bridge]:
     """Each span an aided lane carried on its corrected SINS: its budget beside what happened.
 
     A span is a run of rejected intervals (K and bias held, no roll correction; after a
@@ -407,53 +422,56 @@ def bridged_spans(
     Returns:
         One entry per span, in flight order.
     """
-    spans: list[dict[str, Any]] = []
+    spans: list[Bridge] = []
     before: dict[str, Any] = {}
-    run: list[dict[str, Any]] = []
+    run: list[Interval] = []
     for iv in [*lane.intervals, None]:
-        if iv is not None and iv['accepted'] is False and iv.get('t_start_s') is not None:
+        if iv is not None and iv.accepted is False and iv.t_start_s is not None:
             run.append(iv)
             continue
         if run:
             spans.append(_span(run, before, windows, t0, limit, roll_error))
             run = []
-        if iv is not None and iv['accepted'] and 'filter' in iv:
-            before = iv['filter']
+        if iv is not None and iv.accepted and iv.filter is not None:
+            before = iv.filter
     return spans
 
 
 def _span(
-    run: list[dict[str, Any]],
+    run: list[Interval],
     before: dict[str, Any],
     windows: FlightWindows,
     t0: float,
     limit: float,
     roll_error: tuple[Any, Any] | None,
-) -> dict[str, Any]:
+) -> Bridge:
     """One span's entry of :func:`bridged_spans` (``before``: the filter's figures then)."""
-    start, end = float(run[0]['t_start_s']), float(run[-1]['t_end_s'])
+    start, end = run[0].t_start_s, run[-1].t_end_s
+    if start is None or end is None:
+        msg = f'a bridged span needs timed intervals: {run[0].index}–{run[-1].index} are not'
+        raise ValueError(msg)
     duration = end - start
     angle = abs(windows.imu.mean(t0 + start, t0 + end)) * duration
     sf, bias = num(before.get('sf_sigma')), num(before.get('bias_sigma'))
     rho = num(before.get('sf_bias_correlation'))
     walk = BudgetInputs().roll_gyro_random_walk
     left = num(before.get('lane_roll_error')) + num(before.get('roll_correction'))
-    seen = num((run[-1].get('filter') or {}).get('lane_roll_error')) - left
-    return {
-        't_start_s': start,
-        't_end_s': end,
-        'intervals': len(run),
-        'reasons': sorted({str(iv['reason']) for iv in run}),
-        'angle_deg': angle / DEG,
-        'saturated_s': windows.gimbal.time_at_limit(t0 + start, t0 + end, limit),
-        'sf_term_deg': sf * angle / DEG,
-        'bias_term_deg': bias * duration / DEG,
-        'sf_bias_correlation': rho,
-        'walk_term_deg': walk * math.sqrt(duration) / DEG,
-        'budget_deg': bridge_roll_sigma(sf, bias, rho, angle, duration, random_walk=walk) / DEG,
-        'truth_deg': _change(roll_error, start, end),
-        'filter_deg': seen / DEG,
-    }
+    seen = num((run[-1].filter or {}).get('lane_roll_error')) - left
+    return Bridge(
+        t_start_s=start,
+        t_end_s=end,
+        intervals=len(run),
+        reasons=sorted({str(iv.reason) for iv in run}),
+        angle_deg=angle / DEG,
+        saturated_s=windows.gimbal.time_at_limit(t0 + start, t0 + end, limit),
+        sf_term_deg=sf * angle / DEG,
+        bias_term_deg=bias * duration / DEG,
+        sf_bias_correlation=rho,
+        walk_term_deg=walk * math.sqrt(duration) / DEG,
+        budget_deg=bridge_roll_sigma(sf, bias, rho, angle, duration, random_walk=walk) / DEG,
+        truth_deg=_change(roll_error, start, end),
+        filter_deg=seen / DEG,
+    )
 
 
 def _change(series: tuple[Any, Any] | None, start: float, end: float) -> float:

@@ -18,8 +18,8 @@ from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.budget import assign_budget, bridged_spans, interval_budget, lane_kind
-from rollsf_ros.report.diagnostics import ground_calibration, lane_intervals, rejections
+from rollsf_ros.report.budget import bridged_spans, budget_of, interval_budget, lane_kind
+from rollsf_ros.report.diagnostics import ground_calibration, lane_from_topics, rejections
 from rollsf_ros.report.metrics import (
     FlightWindows,
     flight_span,
@@ -133,8 +133,7 @@ def build_report(
     reports: dict[str, LaneReport] = {}
     series: dict[str, tuple[Any, Any]] = {}
     for name in lanes:
-        lane = LaneReport(name=name)
-        lane_intervals(lane, data, t0)
+        lane = lane_from_topics(data, name)
         odom = streams[f'/{name}/sins/odom']
         lane.span_s = odom.get('span_s')
         lane.incomplete = _short(f'/{name}/sins/odom', odom) or (
@@ -154,7 +153,7 @@ def build_report(
     swept = swept_angle(data, t0)
     for lane in reports.values():
         lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
-        interval_budget(lane, windows, t0)
+        lane.intervals = interval_budget(lane.intervals, windows, t0)
         if lane.incomplete:
             _leave_out_final(lane)
     # From the worst after the first correction, not the last sample, which an aided lane
@@ -164,7 +163,7 @@ def build_report(
                  else math.nan)
     for lane in reports.values():
         lane.drift_removed_pct = drift_removed_pct(lane.max_roll_error_after_first_deg, worst_raw)
-        assign_budget(
+        lane.budget = budget_of(
             lane,
             data,
             sf_error=true_sf,
@@ -298,10 +297,10 @@ def short_k_stream(lane: LaneReport, duration: float) -> dict[str, Any] | None:
     (it is not incomplete), but the K per interval ends early. One interval less than the
     flight is normal (a corrector started alone never flushes the last one).
     """
-    ends = [iv['t_end_s'] for iv in lane.intervals if iv.get('t_end_s') is not None]
+    ends = [iv.t_end_s for iv in lane.intervals if iv.t_end_s is not None]
     if not ends or not math.isfinite(duration):
         return None
-    period = ends[0] / lane.intervals[0]['index']  # corrector time: interval n ends at n·Δt
+    period = ends[0] / lane.intervals[0].index  # corrector time: interval n ends at n·Δt
     if period <= 0 or duration - ends[-1] <= EARLY_PERIODS * period:
         return None
     reason = (f'ends at interval {len(lane.intervals)} (t = {ends[-1]:.3f} s) of a '

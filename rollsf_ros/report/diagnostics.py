@@ -8,12 +8,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
-from rollsf_ros.report.fmt import (
-    fmt,
-)
-from rollsf_ros.report.model import (
-    LaneReport,
-)
+from rollsf_ros.report.fmt import fmt
+from rollsf_ros.report.model import Estimate, Interval, LaneReport
 from rollsf_ros.topics import KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
@@ -22,7 +18,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'ground_calibration',
-    'lane_intervals',
+    'lane_from_topics',
     'rejections',
 ]
 
@@ -38,17 +34,68 @@ def _level(status: dict[str, Any]) -> int:
     return int(level[0]) if isinstance(level, bytes | bytearray) else int(level)
 
 
-def lane_intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> None:
-    """K and Δ1 per interval from the lane's topics, with each interval's verdict."""
-    k_topic = data.get(f'/{lane.name}/sf/correction')
+def lane_from_topics(data: dict[str, TopicData], name: str) -> LaneReport:
+    """A lane's intervals, K and bias from its topics, each interval's verdict from `/diagnostics`.
+
+    Args:
+        data: The bag's topics.
+        name: The lane.
+
+    Returns:
+        The lane with its intervals, final K and bias, rejected count and (a Kalman lane)
+        its last accepted estimate; the figures against the truth are not yet in it.
+    """
+    k_topic = data.get(f'/{name}/sf/correction')
     if k_topic is None or not len(k_topic):
-        return
+        return LaneReport(name=name)
     ks = k_topic['data']
-    e_topic = data.get(f'/{lane.name}/sf/error')
+    e_topic = data.get(f'/{name}/sf/error')
     errs = e_topic['data'] if e_topic is not None else np.full(len(ks), math.nan)
+    verdicts = _verdicts(data, f'/{name}/sf_corrector')
+    b_topic = data.get(f'/{name}/sf/bias')
+    biases = b_topic['data'] if b_topic is not None else np.empty(0)
+    intervals: list[Interval] = []
+    said_rejected = 0
+    for i, k in enumerate(ks):
+        # The n-th K is the n-th interval's (a rejected interval is published with K held).
+        verdict = verdicts.get(i + 1, {})
+        t_end, t_start = verdict.get('t_end'), verdict.get('t_start')
+        accepted = verdict['level'] == 0 if verdict else None
+        said_rejected += accepted is False
+        if 'accepted' in verdict:
+            accepted = bool(verdict['accepted'])
+        intervals.append(Interval(
+            index=i + 1,
+            # The corrector reports interval times from its t0 (the first gimbal sample):
+            # never a stamp minus t0, which a bag stamped in wall-clock time turned into
+            # −1.4e9 s.
+            t_end_s=float(t_end) if isinstance(t_end, float) else None,
+            correction=float(k),
+            sf_error_ppm=float(errs[i]) / PPM if i < len(errs) else math.nan,
+            accepted=accepted,
+            reason=verdict.get('reason') or '',
+            bias_dph=float(biases[i]) / DEG_PER_HOUR if i < len(biases) else None,
+            t_start_s=float(t_start) if isinstance(t_start, float) else None,
+            filter={key: verdict.get(key) for key in KALMAN_DIAGNOSTICS}
+            if 'separable' in verdict else None,
+        ))
+    last = next((iv for iv in reversed(intervals) if iv.accepted and iv.filter is not None),
+                None)
+    return LaneReport(
+        name=name,
+        final_correction=float(ks[-1]),
+        intervals=intervals,
+        rejected_intervals=said_rejected,
+        final_bias_dph=float(biases[-1]) / DEG_PER_HOUR if len(biases) else 0.0,
+        estimate=_estimate(last.filter) if last is not None and last.filter is not None
+        else None,
+    )
+
+
+def _verdicts(data: dict[str, TopicData], corrector: str) -> dict[int, dict[str, Any]]:
+    """A corrector's interval statuses on `/diagnostics`: interval → level and key-values."""
     verdicts: dict[int, dict[str, Any]] = {}
     diag = data.get('/diagnostics')
-    corrector = f'/{lane.name}/sf_corrector'
     for msg in diag.messages if diag is not None else ():
         for status in msg.get('status', []):
             if status.get('name') != corrector:
@@ -56,79 +103,46 @@ def lane_intervals(lane: LaneReport, data: dict[str, TopicData], t0: float) -> N
             values = _status_values(status)
             if isinstance(values.get('interval'), int):
                 verdicts[values['interval']] = {'level': _level(status), **values}
-    lane.final_correction = float(ks[-1])
-    for i, k in enumerate(ks):
-        # The n-th K is the n-th interval's (a rejected interval is published with K held).
-        verdict = verdicts.get(i + 1, {})
-        t_end = verdict.get('t_end')
-        entry: dict[str, Any] = {
-            'index': i + 1,
-            # The corrector reports interval times from its t0 (the first gimbal sample).
-            't_end_s': float(t_end) if isinstance(t_end, float) else None,
-            'correction': float(k),
-            'sf_error_ppm': float(errs[i]) / PPM if i < len(errs) else math.nan,
-            'accepted': verdict['level'] == 0 if verdict else None,
-            'reason': verdict.get('reason') or '',
-        }
-        lane.intervals.append(entry)
-    lane.rejected_intervals = sum(iv['accepted'] is False for iv in lane.intervals)
-    b_topic = data.get(f'/{lane.name}/sf/bias')
-    if b_topic is not None and len(b_topic):
-        for iv, b in zip(lane.intervals, b_topic['data'], strict=False):
-            iv['bias_dph'] = float(b) / DEG_PER_HOUR
-        lane.final_bias_dph = float(b_topic['data'][-1]) / DEG_PER_HOUR
-    for iv in lane.intervals:
-        verdict = verdicts.get(iv['index'], {})
-        # corrector time, as t_end (its t0 is the flight's, to a sample): never a stamp
-        # minus t0, which a bag stamped in wall-clock time turned into −1.4e9 s
-        iv['t_start_s'] = (
-            float(verdict['t_start']) if isinstance(verdict.get('t_start'), float) else None
-        )
-        if 'accepted' in verdict:
-            iv['accepted'] = bool(verdict['accepted'])
-        if 'separable' in verdict:
-            iv['filter'] = {k: verdict.get(k) for k in KALMAN_DIAGNOSTICS}
-    last = next((iv for iv in reversed(lane.intervals) if iv['accepted'] and 'filter' in iv), None)
-    if last is not None:
-        lane.estimate = _estimate(last['filter'])
+    return verdicts
 
 
-
-
-def _estimate(f: dict[str, Any]) -> dict[str, Any]:
+def _estimate(f: dict[str, Any]) -> Estimate:
     """The filter's figures of an interval in report units, and what may be said of them."""
 
     def num(key: str, scale: float) -> float:
         v = f.get(key)
         return float(v) / scale if isinstance(v, int | float) else math.nan
 
-    out: dict[str, Any] = {
-        'sf_error_ppm_sigma': num('sf_sigma', PPM),
-        'bias_dph': num('bias_estimate', DEG_PER_HOUR),
-        'bias_dph_sigma': num('bias_sigma', DEG_PER_HOUR),
-        'effective_sf_error_ppm': num('effective_sf_error', PPM),
-        'effective_sf_error_ppm_sigma': num('effective_sf_sigma', PPM),
-        'mean_rate_dps': num('mean_rate', DEG),
-        'sf_bias_correlation': num('sf_bias_correlation', 1.0),
-        'separable': bool(f.get('separable')),
-        'roll_sigma_deg': num('roll_sigma', DEG),
-        'nis': num('nis', 1.0),
-    }
-    if out['separable']:
-        out['statement'] = (
-            f'SF and bias separately observable (corr {out["sf_bias_correlation"]:.2f}): '
-            f'bias {fmt(out["bias_dph"])} ± {fmt(out["bias_dph_sigma"])} °/h (1σ, '
+    bias, bias_sigma = num('bias_estimate', DEG_PER_HOUR), num('bias_sigma', DEG_PER_HOUR)
+    effective, effective_sigma = num('effective_sf_error', PPM), num('effective_sf_sigma', PPM)
+    rate, corr = num('mean_rate', DEG), num('sf_bias_correlation', 1.0)
+    separable = bool(f.get('separable'))
+    if separable:
+        statement = (
+            f'SF and bias separately observable (corr {corr:.2f}): '
+            f'bias {fmt(bias)} ± {fmt(bias_sigma)} °/h (1σ, '
             'including the GS bias it cannot be told from)'
         )
     else:
-        out['statement'] = (
-            f'SF and bias not separately observable (corr {out["sf_bias_correlation"]:.3f}; '
+        statement = (
+            f'SF and bias not separately observable (corr {corr:.3f}; '
             'constant spin: only their sum is): effective SF error '
-            f'{fmt(out["effective_sf_error_ppm"])} ± {fmt(out["effective_sf_error_ppm_sigma"])}'
-            f' ppm (1σ) at {fmt(out["mean_rate_dps"])} °/s'
+            f'{fmt(effective)} ± {fmt(effective_sigma)} ppm (1σ) at {fmt(rate)} °/s'
         )
-    out['timing_statement'] = _timing_statement(f)
-    return out
+    return Estimate(
+        sf_error_ppm_sigma=num('sf_sigma', PPM),
+        bias_dph=bias,
+        bias_dph_sigma=bias_sigma,
+        effective_sf_error_ppm=effective,
+        effective_sf_error_ppm_sigma=effective_sigma,
+        mean_rate_dps=rate,
+        sf_bias_correlation=corr,
+        separable=separable,
+        roll_sigma_deg=num('roll_sigma', DEG),
+        nis=num('nis', 1.0),
+        statement=statement,
+        timing_statement=_timing_statement(f),
+    )
 
 
 def _timing_statement(f: dict[str, Any]) -> str:

@@ -166,10 +166,8 @@ Segment = tuple[float, float, float, float]
 def rate_window_s(reports: dict[str, LaneReport]) -> float:
     """The span of every lane's rate error (:func:`rollsf_ros.lane_metrics.rate_window_s`), s."""
     return lane_metrics.rate_window_s(
-        float(r.intervals[-1]['t_end_s']) - float(r.intervals[-1]['t_start_s'])
-        for r in reports.values() if r.intervals
-        and r.intervals[-1].get('t_start_s') is not None
-        and r.intervals[-1].get('t_end_s') is not None)
+        span[1] - span[0] for r in reports.values()
+        if r.intervals and (span := r.intervals[-1].span_s) is not None)
 
 
 def lanes_window(
@@ -185,21 +183,23 @@ def lanes_window(
     """
     own = bool(lane.intervals)
     ivs = lane.intervals or next((r.intervals for r in reports.values() if r.intervals), [])
-    if not ivs or ivs[-1].get('t_start_s') is None or ivs[-1].get('t_end_s') is None:
+    last = ivs[-1].span_s if ivs else None
+    if last is None:
         return None
     span = rate_window_s(reports)
-    end = float(ivs[-1]['t_end_s'])
+    end = last[1]
     segments: list[Segment] = []
     for i in range(len(ivs) - 1, -1, -1):
-        iv = ivs[i]
-        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+        times = ivs[i].span_s
+        if times is None:
             break
         k, bias = 1.0, 0.0
         if own and i >= 1:
-            k = float(ivs[i - 1]['correction'])
-            bias = float(ivs[i - 1].get('bias_dph', 0.0)) * DEG_PER_HOUR
-        segments.insert(0, (t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s']), k, bias))
-        if end - float(iv['t_start_s']) >= span - 1e-9:
+            before = ivs[i - 1]
+            k = float(before.correction)
+            bias = float(before.bias_dph if before.bias_dph is not None else 0.0) * DEG_PER_HOUR
+        segments.insert(0, (t0 + times[0], t0 + times[1], k, bias))
+        if end - times[0] >= span - 1e-9:
             break
     return segments
 
@@ -493,7 +493,7 @@ def lane_truth(
     lane.final_lateral_error_m = float(lateral[-1])
     lane.final_vertical_error_m = float(dpos[-1, 2])
     first = next(
-        (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
+        (iv.t_end_s for iv in lane.intervals if iv.accepted and iv.t_end_s is not None),
         None,
     )
     # not recorded (an interrupted run's lone odometry message): NaN, left out

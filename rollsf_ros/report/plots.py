@@ -246,42 +246,42 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
     limits: dict[Any, list[float]] = {ax_k: [], ax_d: []}
     drawn: list[tuple[Any, float, float, str]] = []
     for off, (name, lane) in zip(offsets, lanes.items(), strict=True):
-        kalman = any('filter' in iv for iv in lane.intervals)
-        x = np.array([iv['index'] for iv in lane.intervals], dtype=float) + off
+        kalman = any(iv.filter is not None for iv in lane.intervals)
+        x = np.array([iv.index for iv in lane.intervals], dtype=float) + off
         k_ppm, k_err, d_ppm, d_err = [], [], [], []
         effective = False
-        biased = any('bias_dph' in iv for iv in lane.intervals)
+        biased = any(iv.bias_dph is not None for iv in lane.intervals)
         for iv in lane.intervals:
-            f = iv.get('filter') or {}
+            f = iv.filter or {}
             # a lane that also subtracts a bias applies K − b/ω as its effective factor
             omega = num(f.get('mean_rate'))
             slope = (
-                iv.get('bias_dph', 0.0) * DEG_PER_HOUR / omega
+                (iv.bias_dph or 0.0) * DEG_PER_HOUR / omega
                 if biased and math.isfinite(omega) and omega != 0.0
                 else 0.0
             )
-            k_ppm.append((iv['correction'] - slope - 1.0) / PPM)
+            k_ppm.append((iv.correction - slope - 1.0) / PPM)
             if kalman:
                 sigma = num(f.get('effective_sf_sigma')) / PPM
                 k_err.append(sigma)
                 if f.get('separable'):
-                    d_ppm.append(iv['sf_error_ppm'])
+                    d_ppm.append(iv.sf_error_ppm)
                     d_err.append(num(f.get('sf_sigma')) / PPM)
                 else:
                     effective = True
                     d_ppm.append(num(f.get('effective_sf_error')) / PPM)
                     d_err.append(sigma)
             else:
-                bound = num(iv.get('eq7_corrected_ppm'))
+                bound = num(iv.eq7_corrected_ppm)
                 k_err.append(bound)
-                d_ppm.append(iv['sf_error_ppm'])
+                d_ppm.append(iv.sf_error_ppm)
                 d_err.append(bound)
         what = '1σ (filter)' if kalman else 'eq. (7) bound'
         d_label = 'Δ1 (+ b/ω where not separable)' if effective else 'Δ1'
         k_label = 'K − b/ω − 1' if biased else 'K − 1'
         for ax, y, err, label in ((ax_k, k_ppm, k_err, k_label), (ax_d, d_ppm, d_err, d_label)):
             ya, ea = np.array(y, dtype=float), np.nan_to_num(np.array(err, dtype=float))
-            ok = np.array([iv['accepted'] is not False for iv in lane.intervals])
+            ok = np.array([iv.accepted is not False for iv in lane.intervals])
             ax.errorbar(
                 x[ok],
                 ya[ok],

@@ -22,7 +22,7 @@ from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT, MAX_GAP_S, REPORT_TIMES_
 from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
-    from rollsf_ros.report.model import LaneReport, Report
+    from rollsf_ros.report.model import Interval, LaneReport, Report
 
 __all__ = [
     'BRIDGES_LISTED',
@@ -101,9 +101,9 @@ def format_table(report: Report, *, draw: str | None = None) -> str:
             when = ' after the first correction' if lane.intervals else ''
             said.append(f'max |roll error|{when} {fmt(lane.max_roll_error_after_first_deg)}°')
         if lane.estimate:
-            said.append(lane.estimate['statement'])
-            if lane.estimate.get('timing_statement'):
-                said.append(lane.estimate['timing_statement'])
+            said.append(lane.estimate.statement)
+            if lane.estimate.timing_statement:
+                said.append(lane.estimate.timing_statement)
         if said:
             lines += _wrap(f'{lane.name}: ' + '; '.join(said))
     for lane in report.lanes.values():
@@ -196,7 +196,7 @@ def _budget_rows(report: Report) -> list[list[str]]:
             ]
         )
         for variant in ('printed', 'corrected'):
-            b = lane.budget.get(variant)
+            b = getattr(lane.budget, variant)
             label = 'budget as printed' if variant == 'printed' else 'budget corrected'
             if not b:
                 continue
@@ -204,11 +204,11 @@ def _budget_rows(report: Report) -> list[list[str]]:
                 [
                     '',
                     label,
-                    fmt(b['final_roll_error_deg']),
-                    fmt(b['final_lateral_error_m']),
-                    fmt(b['final_vertical_error_m']),
-                    fmt(b['rate_error_ppm']),
-                    fmt(b['drift_removed_pct']),
+                    fmt(b.final_roll_error_deg),
+                    fmt(b.final_lateral_error_m),
+                    fmt(b.final_vertical_error_m),
+                    fmt(b.rate_error_ppm),
+                    fmt(b.drift_removed_pct),
                 ]
             )
     return rows
@@ -225,18 +225,18 @@ def _bridge_lines(report: Report) -> list[str]:
                        '(intervals rejected: K and bias held, no roll correction)')
         rows = [['span s', 'angle °', 'sat. s', 'budget 1σ °', 'filter saw °', 'truth °']]
         for b in lane.bridges[:BRIDGES_LISTED]:
-            rows.append([f'{b["t_start_s"]:.2f}–{b["t_end_s"]:.2f}', fmt(b['angle_deg']),
-                         fmt(b['saturated_s']), fmt(b['budget_deg']), fmt(b['filter_deg']),
-                         fmt(b['truth_deg'])])
+            rows.append([f'{b.t_start_s:.2f}–{b.t_end_s:.2f}', fmt(b.angle_deg),
+                         fmt(b.saturated_s), fmt(b.budget_deg), fmt(b.filter_deg),
+                         fmt(b.truth_deg)])
         lines += ['  ' + line for line in aligned_columns(_drop_empty(rows))]
         more = len(lane.bridges) - BRIDGES_LISTED
         note = f'{more} more in report.json (lanes.{lane.name}.bridges); ' if more > 0 else ''
-        seen = [b for b in lane.bridges if math.isfinite(num(b['truth_deg']))]
+        seen = [b for b in lane.bridges if math.isfinite(num(b.truth_deg))]
         if seen:
-            worst = max(seen, key=lambda b: abs(b['truth_deg']))
-            note += (f'largest |truth| {fmt(abs(worst["truth_deg"]))}° at '
-                     f'{worst["t_start_s"]:.2f} s against a budget of '
-                     f'{fmt(worst["budget_deg"])}°; ')
+            worst = max(seen, key=lambda b: abs(b.truth_deg))
+            note += (f'largest |truth| {fmt(abs(worst.truth_deg))}° at '
+                     f'{worst.t_start_s:.2f} s against a budget of '
+                     f'{fmt(worst.budget_deg)}°; ')
         lines += _wrap(
             f'  {note}budget: the 1σ of residual SF × angle + bias × time (the filter\'s at the '
             "span's start, with their correlation) + the roll gyro's ARW × √time; filter saw: "
@@ -247,7 +247,7 @@ def _bridge_lines(report: Report) -> list[str]:
 
 def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
     """A lane's intervals; the verdicts that do not fit a column as notes below."""
-    kalman = any('filter' in iv for iv in lane.intervals)
+    kalman = any(iv.filter is not None for iv in lane.intervals)
     columns = ['#', 'end s', 'K', 'Δ1 ppm']
     if kalman:
         # The filter's own figures; eq. (7) bounds the paper's estimator: in report.json.
@@ -263,32 +263,32 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
             if i - 1 in shown:
                 rows.append(['…'] + [''] * (len(columns)))
             continue
-        f = iv.get('filter') or {}
-        if iv['accepted'] is None:
+        f = iv.filter or {}
+        if iv.accepted is None:
             verdict = '—'
-        elif iv['accepted']:
+        elif iv.accepted:
             verdict = 'accepted'
         else:
             verdict = 'rejected'
-        row = [str(iv['index']), fmt(iv['t_end_s']), f'{iv["correction"]:.6f}']
+        row = [str(iv.index), fmt(iv.t_end_s), f'{iv.correction:.6f}']
         if kalman:
             # Δ1 and bias alone only where observable; their sum always.
             sep = bool(f.get('separable'))
             row += [
-                fmt(iv['sf_error_ppm']) if sep else 'not obs.',
-                fmt(iv.get('bias_dph')) if sep else 'not obs.',
+                fmt(iv.sf_error_ppm) if sep else 'not obs.',
+                fmt(iv.bias_dph) if sep else 'not obs.',
                 fmt(num(f.get('effective_sf_error')) / PPM),
                 fmt(num(f.get('effective_sf_sigma')) / PPM),
                 fmt(num(f.get('roll_correction')) / DEG),
             ]
         else:
             row += [
-                fmt(iv['sf_error_ppm']),
-                fmt(iv.get('residual_rate_dps')),
-                fmt(iv.get('eq7_printed_ppm')),
-                fmt(iv.get('eq7_corrected_ppm')),
+                fmt(iv.sf_error_ppm),
+                fmt(iv.residual_rate_dps),
+                fmt(iv.eq7_printed_ppm),
+                fmt(iv.eq7_corrected_ppm),
             ]
-        rows.append([*row, fmt(iv.get('simulated_dk_ppm')), verdict])
+        rows.append([*row, fmt(iv.simulated_dk_ppm), verdict])
     notes += _rejected_notes(lane.intervals, runs)
     hidden = len(lane.intervals) - len(shown)
     if hidden:
@@ -296,30 +296,30 @@ def _interval_rows(lane: LaneReport) -> tuple[list[list[str]], list[str]]:
     return rows, notes
 
 
-def _rejected_runs(intervals: list[dict[str, Any]]) -> list[tuple[int, int]]:
+def _rejected_runs(intervals: list[Interval]) -> list[tuple[int, int]]:
     """Runs [first, last] of consecutive rejected intervals with the same reason."""
     runs: list[tuple[int, int]] = []
     for i, iv in enumerate(intervals):
-        if iv['accepted'] is not False:
+        if iv.accepted is not False:
             continue
-        if runs and runs[-1][1] == i - 1 and intervals[i - 1]['reason'] == iv['reason']:
+        if runs and runs[-1][1] == i - 1 and intervals[i - 1].reason == iv.reason:
             runs[-1] = (runs[-1][0], i)
         else:
             runs.append((i, i))
     return runs
 
 
-def _rejected_notes(intervals: list[dict[str, Any]], runs: list[tuple[int, int]]) -> list[str]:
+def _rejected_notes(intervals: list[Interval], runs: list[tuple[int, int]]) -> list[str]:
     """One line per run of rejected intervals."""
     notes = []
     for a, b in runs:
         first, last = intervals[a], intervals[b]
-        skipped = sum(int((iv.get('filter') or {}).get('skipped') or 0)
+        skipped = sum(int((iv.filter or {}).get('skipped') or 0)
                       for iv in intervals[a:b + 1])
-        which = (f'interval {first["index"]}' if a == b
-                 else f'intervals {first["index"]}–{last["index"]}')
+        which = (f'interval {first.index}' if a == b
+                 else f'intervals {first.index}–{last.index}')
         used = f' ({skipped} samples not used)' if skipped else ''
-        notes.append(f'{which} rejected: {first["reason"]}, K held{used}')
+        notes.append(f'{which} rejected: {first.reason}, K held{used}')
     return notes
 
 
