@@ -4,6 +4,7 @@ largest roll error there, the reference lane and the drift it removes."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,3 +67,19 @@ def test_drift_left_and_removed_are_complements() -> None:
 @pytest.mark.parametrize('worst', [0.0, 0.3, 1.7])
 def test_left_plus_removed_is_the_whole(worst: float) -> None:
     assert drift_left_pct(worst, 1.7) + drift_removed_pct(worst, 1.7) == pytest.approx(100.0)
+
+
+def test_the_report_knows_an_uncorrected_lane_by_its_topics_not_its_name() -> None:
+    """The shipped bag with its raw lane recorded as `/open/...` (another recorder's name):
+    the same figures, the open lane the reference."""
+    from rollsf_ros.report import build_report
+
+    bag = Path(__file__).resolve().parents[1] / 'bags' / 'paper_3600'
+    named = build_report(bag)
+    renamed = build_report(bag, remap={'/raw/sins/odom': '/open/sins/odom',
+                                       '/raw/sins/roll': '/open/sins/roll'})
+    assert list(renamed.lanes) == ['open', 'paper']
+    raw, open_loop = named.lanes['raw'], renamed.lanes['open']
+    assert open_loop.max_roll_error_after_first_deg == raw.max_roll_error_after_first_deg
+    assert open_loop.drift_removed_pct == 0.0
+    assert renamed.lanes['paper'].drift_removed_pct == named.lanes['paper'].drift_removed_pct
