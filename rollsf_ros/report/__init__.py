@@ -25,13 +25,24 @@ The package, along its seams: :mod:`.model` (the report's data model), :mod:`.sa
 streams), :mod:`.metrics` (figures over the bag's arrays), :mod:`.diagnostics`
 (`/diagnostics` read back), :mod:`.budget` (the error budget beside the measurement),
 :mod:`.fmt` and :mod:`.table` (the text), :mod:`.plots` (report.json and the PNGs) and
-:mod:`.build` (:func:`build_report`, orchestration only).
+:mod:`.build` (:func:`build_report`, orchestration only). A lane's figures against the truth
+are defined once, for the report and Monte Carlo alike, in :mod:`rollsf_ros.lane_metrics`.
 """
 
 from rollsf_ros.report.budget import BUDGET_BASIS, INTERVAL_BUDGET_FIELDS, lane_budget
 from rollsf_ros.report.build import build_report
 from rollsf_ros.report.metrics import lanes_window
-from rollsf_ros.report.model import GIMBAL_GYRO_RANGE_DPS, REPORT_TIMES_S, LaneReport, Report
+from rollsf_ros.report.model import (
+    GIMBAL_GYRO_RANGE_DPS,
+    REPORT_TIMES_S,
+    Bridge,
+    BudgetFigures,
+    Estimate,
+    Interval,
+    LaneBudget,
+    LaneReport,
+    Report,
+)
 from rollsf_ros.report.plots import write_outputs
 from rollsf_ros.report.table import format_table
 from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, expected_type, usable_stamps
@@ -42,6 +53,11 @@ __all__ = [
     'GIMBAL_GYRO_RANGE_DPS',
     'INTERVAL_BUDGET_FIELDS',
     'REPORT_TIMES_S',
+    'Bridge',
+    'BudgetFigures',
+    'Estimate',
+    'Interval',
+    'LaneBudget',
     'LaneReport',
     'Report',
     'build_report',

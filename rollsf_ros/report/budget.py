@@ -78,6 +78,11 @@ def interval_budget(intervals: list[Interval], windows: FlightWindows, t0: float
     applied on its own interval (for a rejected interval, whose K was held, the estimate
     it did not publish: K = 1/(1 + Δ1 estimate)).
 
+    Args:
+        intervals: A lane's intervals (:func:`.diagnostics.lane_from_topics`).
+        windows: The bag's streams, indexed (:class:`.metrics.FlightWindows`).
+        t0: Stamp of the flight start, s.
+
     Returns:
         The intervals with their ``INTERVAL_BUDGET_FIELDS`` (NaN where not timed).
     """
