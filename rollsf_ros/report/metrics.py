@@ -8,11 +8,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.models.metrics import (
+from rollsf_ros import lane_metrics
+from rollsf_ros.lane_metrics import (
+    after_first_correction,
     applied_rate_error,
     cross_track,
     effective_sf_error,
     track_direction,
+    worst_roll_error,
 )
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -40,11 +43,42 @@ if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
 
 
-def _lanes(topics: dict[str, TopicData] | set[str]) -> list[str]:
+__all__ = [
+    'FlightWindows',
+    'RateErrors',
+    'Segment',
+    'flight_span',
+    'is_corrected',
+    'lane_names',
+    'lane_truth',
+    'lanes_window',
+    'mean_spin',
+    'rate_window_s',
+    'residual_rate_series',
+    'saturation',
+    'sins_minus_gs',
+    'swept_angle',
+    'true_sf_error',
+    'unwrapped_roll',
+]
+
+
+def lane_names(topics: dict[str, TopicData] | set[str]) -> list[str]:
+    """The lanes of a bag: each `/<lane>/sins/odom`'s namespace, raw first, then by name."""
     names = sorted(
         t.split('/')[1] for t in topics if t.endswith('/sins/odom') and t.count('/') == 3
     )
     return sorted(names, key=lambda n: (n != 'raw', n))
+
+
+def is_corrected(data: dict[str, TopicData] | set[str], lane: str) -> bool:
+    """Whether a lane has a corrector: its `/<lane>/sf/correction` is in the bag.
+
+    The one test of an uncorrected lane (raw, or any name with no correction), whatever
+    recorded the bag: the topic is there from the corrector's start, even if it never
+    published.
+    """
+    return f'/{lane}/sf/correction' in data
 
 
 def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) -> dict[str, float]:
@@ -59,7 +93,9 @@ def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) ->
     return out
 
 
-def _roll(data: dict[str, TopicData], odom_topic: str, roll_topic: str) -> NDArray[np.float64]:
+def unwrapped_roll(
+    data: dict[str, TopicData], odom_topic: str, roll_topic: str
+) -> NDArray[np.float64]:
     """Unwrapped roll at each odometry message: the node's Float64 roll where recorded."""
     odom = data[odom_topic]
     roll = data.get(roll_topic)
@@ -74,7 +110,7 @@ def _roll(data: dict[str, TopicData], odom_topic: str, roll_topic: str) -> NDArr
     return np.unwrap(quat_to_rpy(odom['orientation'])[0])
 
 
-def _flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
+def flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
     """Flight start stamp t0 and duration, s: from the truth, else the gimbal, else the IMU."""
     for topic in ('/truth/odom', '/gimbal/joint_states', '/gimbal/imu', '/imu/data'):
         td = data.get(topic)
@@ -84,7 +120,7 @@ def _flight_span(data: dict[str, TopicData]) -> tuple[float, float]:
     return math.nan, math.nan
 
 
-def _mean_spin(data: dict[str, TopicData], duration: float) -> float:
+def mean_spin(data: dict[str, TopicData], duration: float) -> float:
     """Mean roll rate, rad/s: the true one where recorded, else the roll gyro's."""
     for topic in ('/truth/imu', '/imu/data'):
         td = data.get(topic)
@@ -100,13 +136,13 @@ def _track_direction(odom: TopicData) -> NDArray[np.float64]:
     """Unit horizontal direction of the true track at each `/truth/odom` sample (east, north).
 
     The true velocity (the body-frame twist rotated to ENU), as Monte Carlo uses it
-    (:func:`rollsf_ros.models.metrics.track_direction`).
+    (:func:`rollsf_ros.lane_metrics.track_direction`).
     """
     velocity = quat_rotate(odom['orientation'], odom['linear_velocity'])
     return track_direction(velocity, odom['position'] - odom['position'][:1])
 
 
-def _true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
+def true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
     """Effective roll-gyro SF error: ∫measured ω_x / ∫true ω_x − 1, paired by stamp.
 
     Over the `/imu/data` sample intervals that `/truth/imu` covers (the truth interpolated
@@ -128,12 +164,10 @@ Segment = tuple[float, float, float, float]
 
 
 def rate_window_s(reports: dict[str, LaneReport]) -> float:
-    """The span of every lane's rate error: the longest last interval of any lane, s."""
-    lengths = [float(r.intervals[-1]['t_end_s']) - float(r.intervals[-1]['t_start_s'])
-               for r in reports.values() if r.intervals
-               and r.intervals[-1].get('t_start_s') is not None
-               and r.intervals[-1].get('t_end_s') is not None]
-    return max(lengths, default=0.0)
+    """The span of every lane's rate error (:func:`rollsf_ros.lane_metrics.rate_window_s`), s."""
+    return lane_metrics.rate_window_s(
+        span[1] - span[0] for r in reports.values()
+        if r.intervals and (span := r.intervals[-1].span_s) is not None)
 
 
 def lanes_window(
@@ -149,21 +183,23 @@ def lanes_window(
     """
     own = bool(lane.intervals)
     ivs = lane.intervals or next((r.intervals for r in reports.values() if r.intervals), [])
-    if not ivs or ivs[-1].get('t_start_s') is None or ivs[-1].get('t_end_s') is None:
+    last = ivs[-1].span_s if ivs else None
+    if last is None:
         return None
     span = rate_window_s(reports)
-    end = float(ivs[-1]['t_end_s'])
+    end = last[1]
     segments: list[Segment] = []
     for i in range(len(ivs) - 1, -1, -1):
-        iv = ivs[i]
-        if iv.get('t_start_s') is None or iv.get('t_end_s') is None:
+        times = ivs[i].span_s
+        if times is None:
             break
         k, bias = 1.0, 0.0
         if own and i >= 1:
-            k = float(ivs[i - 1]['correction'])
-            bias = float(ivs[i - 1].get('bias_dph', 0.0)) * DEG_PER_HOUR
-        segments.insert(0, (t0 + float(iv['t_start_s']), t0 + float(iv['t_end_s']), k, bias))
-        if end - float(iv['t_start_s']) >= span - 1e-9:
+            before = ivs[i - 1]
+            k = float(before.correction)
+            bias = float(before.bias_dph if before.bias_dph is not None else 0.0) * DEG_PER_HOUR
+        segments.insert(0, (t0 + times[0], t0 + times[1], k, bias))
+        if end - times[0] >= span - 1e-9:
             break
     return segments
 
@@ -257,7 +293,7 @@ class FlightWindows:
                    RateErrors(data))
 
 
-def _swept_angle(
+def swept_angle(
     data: dict[str, TopicData], t0: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """True roll angle swept from the start, (flight time s, rad), from `/truth/imu`."""
@@ -268,7 +304,7 @@ def _swept_angle(
     return np.asarray(ns * 1e-9 - t0, dtype=np.float64), swept
 
 
-def _sins_minus_gs(
+def sins_minus_gs(
     data: dict[str, TopicData], lanes: list[str], t0: float, limit: float, max_gap_s: float
 ) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, Any]]]:
     """SINS − GS roll over the flight: the raw roll gyro's, and each lane's.
@@ -337,7 +373,7 @@ def _sins_minus_gs(
     first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[-1]] + slack
     for name in lanes:
         odom = data[f'/{name}/sins/odom']
-        roll = _roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
+        roll = unwrapped_roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
         keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
         if not keep.any():
             continue
@@ -386,7 +422,7 @@ def _lane_roll(
     return np.asarray(o_roll[m - 1] + (o_roll[m] - o_roll[m - 1]) * frac, dtype=np.float64)
 
 
-def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
+def residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, Any] | None:
     """Platform MEMS rate ω_n (°/s) against flight time, from `/gimbal/imu` (for the plot).
 
     The measured (clipped) rate: the bag has no true platform rate (`/gimbal/residual_rate`
@@ -398,7 +434,7 @@ def _residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, A
     return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
 
 
-def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
+def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
     """Platform MEMS samples at or above its range, and the spans they form."""
     gimu = data.get('/gimbal/imu')
     if gimu is None or not len(gimu):
@@ -421,7 +457,7 @@ def _saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str
     }
 
 
-def _lane_truth(
+def lane_truth(
     lane: LaneReport, data: dict[str, TopicData], roll_truth: NDArray[np.float64], t0: float
 ) -> tuple[Any, Any] | None:
     """A lane against the truth at the lane's output stamps, into ``lane``.
@@ -436,7 +472,7 @@ def _lane_truth(
         the truth's span.
     """
     truth, odom = data['/truth/odom'], data[f'/{lane.name}/sins/odom']
-    roll_lane = _roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
+    roll_lane = unwrapped_roll(data, f'/{lane.name}/sins/odom', f'/{lane.name}/sins/roll')
     tns = truth['stamp_ns']
     inside = (odom['stamp_ns'] >= tns[0]) & (odom['stamp_ns'] <= tns[-1])
     if not inside.any():
@@ -457,12 +493,10 @@ def _lane_truth(
     lane.final_lateral_error_m = float(lateral[-1])
     lane.final_vertical_error_m = float(dpos[-1, 2])
     first = next(
-        (iv['t_end_s'] for iv in lane.intervals if iv['accepted'] and iv['t_end_s'] is not None),
+        (iv.t_end_s for iv in lane.intervals if iv.accepted and iv.t_end_s is not None),
         None,
     )
-    # A lane without a corrector (raw, or any name with use_correction false): all of it.
-    uncorrected = f'/{lane.name}/sf/correction' not in data
-    after = t - t0 > first + 1e-9 if first is not None else np.full(len(t), uncorrected)
-    if after.any():
-        lane.max_roll_error_after_first_deg = float(np.nanmax(np.abs(roll_err[after])))
+    # not recorded (an interrupted run's lone odometry message): NaN, left out
+    after = after_first_correction(t - t0, first, corrected=is_corrected(data, lane.name))
+    lane.max_roll_error_after_first_deg = worst_roll_error(roll_err, after & np.isfinite(roll_err))
     return t - t0, roll_err

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rollsf_ros.report.plots import PLOT_POINTS, _decimated, _merged
+from rollsf_ros.report.plots import PLOT_POINTS, decimated, merged_spans
 
 
 def test_a_one_hour_imu_series_keeps_its_spikes_in_few_points() -> None:
@@ -14,7 +14,7 @@ def test_a_one_hour_imu_series_keeps_its_spikes_in_few_points() -> None:
     y[1_234_567] = 50.0  # a single-sample spike
     y[2_000_001] = -50.0
     y[3_000_000:3_000_100] = np.nan  # a hole: NaN ignored within its buckets
-    tp, yp = _decimated(t, y, PLOT_POINTS)
+    tp, yp = decimated(t, y, PLOT_POINTS)
     assert len(tp) <= PLOT_POINTS + 2 * n // PLOT_POINTS
     assert np.all(np.diff(tp) > 0)  # still in time order
     assert 50.0 in yp
@@ -28,22 +28,20 @@ def test_a_bucket_of_nan_only_is_a_gap() -> None:
     t = np.arange(1000.0)
     y = np.ones(1000)
     y[100:300] = np.nan
-    _, yp = _decimated(t, y, 20)
+    _, yp = decimated(t, y, 20)
     assert np.isnan(yp).any()
     assert np.nanmax(yp) == 1.0
 
 
 def test_a_short_series_is_drawn_as_it_is() -> None:
     t, y = np.arange(10.0), np.arange(10.0) ** 2
-    tp, yp = _decimated(t, y, PLOT_POINTS)
+    tp, yp = decimated(t, y, PLOT_POINTS)
     assert tp is t
     assert yp is y
 
 
 def test_spans_closer_than_a_pixel_are_shaded_as_one() -> None:
-    assert _merged([(0.0, 1.0), (1.05, 2.0), (5.0, 6.0)], 0.1) == [(0.0, 2.0), (5.0, 6.0)]
-
-
+    assert merged_spans([(0.0, 1.0), (1.05, 2.0), (5.0, 6.0)], 0.1) == [(0.0, 2.0), (5.0, 6.0)]
 
 
 def test_residual_rate_plot_scales_to_the_signal() -> None:
@@ -54,12 +52,12 @@ def test_residual_rate_plot_scales_to_the_signal() -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from rollsf_ros.report.plots import _residual_rate
+    from rollsf_ros.report.plots import residual_rate_panel
 
     t = np.linspace(0.0, 1.0, 1001)
     for peak, drawn in ((0.3, False), (290.0, True)):
         fig, ax = plt.subplots()
-        _residual_rate(ax, t, peak * np.sin(40 * t), 300.0)
+        residual_rate_panel(ax, t, peak * np.sin(40 * t), 300.0)
         top = ax.get_ylim()[1]
         assert bool(top > 300.0) is drawn, peak
         assert (len(ax.lines) == 3) is drawn, peak  # the signal, and ±range where drawn
@@ -68,9 +66,9 @@ def test_residual_rate_plot_scales_to_the_signal() -> None:
 
 
 def test_lane_styles_stay_distinct() -> None:
-    from rollsf_ros.report.plots import _styles
+    from rollsf_ros.report.plots import lane_styles
 
-    styles = _styles(4)
+    styles = lane_styles(4)
     assert len({(s['ls'], s['marker']) for s in styles}) == 4
     assert [s['lw'] for s in styles] == sorted((s['lw'] for s in styles), reverse=True)
     assert len({s['markevery'][0] for s in styles}) == 4  # markers never on the same sample
