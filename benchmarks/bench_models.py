@@ -100,24 +100,23 @@ def best_time(run: Callable[[], Any], repeat: int) -> float:
 
 def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
     """The benchmarked calls, each a closure over inputs prepared (untimed) here."""
-    imu = config.nodes['imu_simulator']
-    gim = config.nodes['gimbal_simulator']
-    corrector = config.lane_params('paper', 'sf_corrector')  # the paper's lane is timed
-    sins = {**config.lane_params('paper', 'sins_integrator'),
-            **initial_state_parameters(imu)}
+    imu = config.imu_simulator
+    gim = config.gimbal_simulator
+    corrector = config.corrector('paper')  # the paper's lane is timed
+    sins = config.integrator('paper').with_values(initial_state_parameters(imu))
     profile = flight_profile(imu)
     truth = make_truth(profile)
     imu_cfg = imu_config(imu)
     measured = simulate_imu(
-        truth.delta_theta, truth.delta_v, truth.dt, imu_cfg, np.random.default_rng(imu['seed'])
+        truth.delta_theta, truth.delta_v, truth.dt, imu_cfg, np.random.default_rng(imu.seed)
     )
     lateral = np.hypot(truth.specific_force_b[:, 1], truth.specific_force_b[:, 2])
     gimbal_cfg = gimbal_config(gim)
     gimbal = simulate_gimbal(
-        truth.omega_b[:, 0], lateral, truth.dt, gimbal_cfg, np.random.default_rng(gim['seed'])
+        truth.omega_b[:, 0], lateral, truth.dt, gimbal_cfg, np.random.default_rng(gim.seed)
     )
     rate_x = measured.delta_theta[:, 0] / truth.dt
-    limit = corrector['gimbal_gyro_range_dps'] * DEG
+    limit = corrector.gimbal_gyro_range_dps * DEG
 
     def estimator() -> Any:
         estimates = paper_estimates(
@@ -125,7 +124,7 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
             rate_x,
             gimbal.residual_rate,
             gimbal.encoder_angle,
-            corrector['period_s'],
+            corrector.period_s,
             'paper',
             dt=truth.dt,
             residual_rate_limit=limit,
@@ -133,9 +132,9 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
         return correction_schedule(truth.t, estimates)
 
     def kalman_estimator() -> Any:
-        est = make_estimator({**corrector, 'method': 'kalman_aided'}, truth.dt)
+        est = make_estimator(corrector.with_values({'method': 'kalman_aided'}), truth.dt)
         return lane_schedules(
-            truth.t, est.update(truth.t, rate_x, gimbal.residual_rate, gimbal.encoder_angle)
+            truth.t, est.update_arrays(truth.t, rate_x, gimbal.residual_rate, gimbal.encoder_angle)
         )
 
     k = estimator()
@@ -148,8 +147,8 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
             measured.delta_v,
             truth.dt,
             gravity=gravity,
-            coning=sins['coning'],
-            sculling=sins['sculling'],
+            coning=sins.coning,
+            sculling=sins.sculling,
             roll_scale=k,
         )
 
@@ -158,18 +157,18 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
         fp = replace(
             profile,
             profile=name,
-            spin_rate_end_dps=imu['spin_rate_end_dps'] if name == 'spin_decay' else None,
+            spin_rate_end_dps=imu.spin_rate_end_dps if name == 'spin_decay' else None,
         )
         out.append((f'make_truth ({name})', functools.partial(make_truth, fp)))
     out += [
         (
-            f'imu ({imu["imu_model"]})',
+            f'imu ({imu.imu_model})',
             lambda: simulate_imu(
                 truth.delta_theta,
                 truth.delta_v,
                 truth.dt,
                 imu_cfg,
-                np.random.default_rng(imu['seed']),
+                np.random.default_rng(imu.seed),
             ),
         ),
         (
@@ -179,7 +178,7 @@ def cases(config: RunConfig) -> list[tuple[str, Callable[[], Any]]]:
                 lateral,
                 truth.dt,
                 gimbal_cfg,
-                np.random.default_rng(gim['seed']),
+                np.random.default_rng(gim.seed),
             ),
         ),
         ('strapdown (integrate, 1 lane)', strapdown),

@@ -37,8 +37,8 @@ def aided_budgets(times: tuple[float, ...]) -> dict[str, AidedBudget]:
     out = {}
     for alignment in ('leveling', 'two_position', 'perfect'):
         config = load_config(sets=[f'imu_simulator.alignment={alignment}'])
-        out[alignment] = prelaunch_budget(config.nodes['imu_simulator'],
-                                          config.nodes['gimbal_simulator'], times)
+        out[alignment] = prelaunch_budget(config.imu_simulator, config.gimbal_simulator,
+                                          times)
     return out
 
 

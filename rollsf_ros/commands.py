@@ -67,7 +67,7 @@ def utc_stamp() -> str:
 
 def default_run_dir(config: RunConfig) -> Path:
     """`bags/<profile>_<UTC time>` under the current directory."""
-    return Path('bags') / f'{config.get("imu_simulator", "profile")}_{utc_stamp()}'
+    return Path('bags') / f'{config.imu_simulator.profile}_{utc_stamp()}'
 
 
 def default_replay_dir(bag: Path) -> Path:
@@ -288,14 +288,14 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
     except ParameterError as err:
         raise CommandError(str(err)) from err
     check_out_dir(out)
-    text = period_warning(config, config.get('imu_simulator', 'duration_s'))
+    text = period_warning(config, config.imu_simulator.duration_s)
 
     def done(sim: float, wall: float, rtf: float, messages: int) -> str:
         return (f'recorded {out} ({messages} messages, {sim:.2f} s simulated in {wall:.2f} s '
                 f'wall, real-time factor {rtf:.2f})')
 
-    draw = (f'imu_simulator.seed {config.get("imu_simulator", "seed")}, '
-            f'gimbal_simulator.seed {config.get("gimbal_simulator", "seed")}')
+    draw = (f'imu_simulator.seed {config.imu_simulator.seed}, '
+            f'gimbal_simulator.seed {config.gimbal_simulator.seed}')
     return _spin_record_report(specs, out, done=done, progress=progress,
                                discoverable=discoverable, warnings=[text] if text else [],
                                draw=draw)

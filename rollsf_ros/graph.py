@@ -107,16 +107,16 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
         Every node of the run; the simulator first, the recorder last.
     """
     check_flight(config)
-    imu = config.nodes['imu_simulator']
-    gimbal = {**gimbal_parameters(config), 'use_sim_time': True}
+    imu = config.imu_simulator
+    gimbal = {**gimbal_parameters(config).values(), 'use_sim_time': True}
     # As separate processes the simulator starts once every reader of /imu/data is there.
     nodes = [
         NodeSpec('imu_simulator', 'imu_simulator', '/',
-                 {**imu, 'wait_for_readers': _readers(config)}),
+                 {**config.nodes['imu_simulator'], 'wait_for_readers': _readers(config)}),
         NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal),
         *estimator_nodes(config, aligned_initial_state(imu),
-                         {'imu_sample_kind': imu['imu_sample_kind']},
-                         corrector_prelaunch_parameters(imu, config.nodes['gimbal_simulator'])),
+                         {'imu_sample_kind': imu.imu_sample_kind},
+                         corrector_prelaunch_parameters(imu, config.gimbal_simulator)),
         recorder_node(config, out_dir, run_topics(config.methods)),
     ]
     return nodes

@@ -11,7 +11,8 @@ from __future__ import annotations
 import contextlib
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from itertools import zip_longest
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,6 +21,14 @@ import yaml
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 from rollsf_ros.errors import shown
 from rollsf_ros.models.checks import RangeError, check_range
+from rollsf_ros.node_params import (
+    GimbalSimulatorParams,
+    ImuSimulatorParams,
+    NodeParams,
+    RecorderParams,
+    SfCorrectorParams,
+    SinsIntegratorParams,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -382,11 +391,6 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       0.0, 3600.0),
 )
 
-BIAS_METHODS = ('kalman', 'kalman_aided')
-"""Methods that also estimate and remove a roll-gyro bias: their lanes publish `sf/bias`."""
-AIDED_METHODS = ('kalman_aided',)
-"""Methods that also reset the lane's roll angle: their lanes publish `sf/roll_correction`."""
-
 SINS_INTEGRATOR: tuple[ParamSpec, ...] = (
     _OUTPUT_RATE,
     P('use_correction', True, 'apply the K published on sf/correction (false: a lane without '
@@ -449,6 +453,40 @@ NODES: dict[str, tuple[ParamSpec, ...]] = {
 }
 LANE_NODES = ('sf_corrector', 'sins_integrator')
 """The nodes of a lane: one of each in every lane's namespace, `/<lane>/<node>`."""
+
+RECORDS: dict[str, type[NodeParams]] = {record.node: record for record in (
+    ImuSimulatorParams, GimbalSimulatorParams, SfCorrectorParams, SinsIntegratorParams,
+    RecorderParams)}
+"""Each node's typed record (:mod:`rollsf_ros.node_params`), by node."""
+
+
+def spec_type(spec: ParamSpec) -> str:
+    """The Python type of a parameter's record field, as written: `float`, `tuple[str, ...]`."""
+    names = {bool: 'bool', int: 'int', float: 'float', str: 'str'}
+    default = spec.default
+    if isinstance(default, list):
+        return f'tuple[{names[type(default[0])] if default else "str"}, ...]'
+    return names[type(default)]
+
+
+def check_records() -> None:
+    """Each node's record has its table's names and types, in order.
+
+    Raises:
+        TypeError: A record and its table disagree (names the first difference).
+    """
+    for node, specs in NODES.items():
+        want = [(s.name, spec_type(s)) for s in specs]
+        got = [(f.name, str(f.type)) for f in fields(RECORDS[node])]
+        if got != want:
+            table, record = next((w, g) for w, g in zip_longest(want, got) if w != g)
+            msg = (f'{RECORDS[node].__name__} is not params.{node.upper()} (the same names '
+                   f'and types, in order): the table has {table or "nothing"} where the record '
+                   f'has {record or "nothing"}')
+            raise TypeError(msg)
+
+
+check_records()  # at every import: a parameter added to one and not the other fails here
 
 RUN: tuple[ParamSpec, ...] = (
     P('lanes', ['raw', 'paper'], 'lanes of the run, each a namespace: its method is '
@@ -575,19 +613,51 @@ class RunConfig:
         """
         return self.lanes_nodes[lane][node]
 
+    @property
+    def imu_simulator(self) -> ImuSimulatorParams:
+        """imu_simulator's parameters."""
+        return ImuSimulatorParams.of(self.nodes['imu_simulator'])
+
+    @property
+    def gimbal_simulator(self) -> GimbalSimulatorParams:
+        """gimbal_simulator's parameters (as configured: the pre-launch's not added)."""
+        return GimbalSimulatorParams.of(self.nodes['gimbal_simulator'])
+
+    @property
+    def recorder(self) -> RecorderParams:
+        """The recorder's parameters."""
+        return RecorderParams.of(self.nodes['recorder'])
+
+    def corrector(self, lane: str) -> SfCorrectorParams:
+        """A corrected lane's sf_corrector parameters.
+
+        Raises:
+            KeyError: Not a lane of the run, or a lane without correction.
+        """
+        return SfCorrectorParams.of(self.lanes_nodes[lane]['sf_corrector'])
+
+    def integrator(self, lane: str) -> SinsIntegratorParams:
+        """A lane's sins_integrator parameters.
+
+        Raises:
+            KeyError: Not a lane of the run.
+        """
+        return SinsIntegratorParams.of(self.lanes_nodes[lane]['sins_integrator'])
+
     def method(self, lane: str) -> str | None:
         """The sf_corrector method of a lane; None for a lane without correction."""
         corrector = self.lanes_nodes[lane].get('sf_corrector')
         return None if corrector is None else str(corrector['method'])
 
     def period(self, lane: str) -> float:
-        """A lane's correction period Δt, s.
+        """The paper's Δt of a lane, s: the window its figures are taken over.
 
-        Its corrector's; for a lane without correction the `/**/` one (the window its
-        figures are taken over, as for the others).
+        Its corrector's `period_s` (an aided lane's too, which corrects more often:
+        :attr:`SfCorrectorParams.correction_period_s`); for a lane without correction the
+        `/**/` one, as for the others.
         """
         corrector = self.lanes_nodes[lane].get('sf_corrector', self.nodes['sf_corrector'])
-        return float(corrector['period_s'])
+        return SfCorrectorParams.of(corrector).period_s
 
     @property
     def methods(self) -> dict[str, str | None]:
@@ -749,28 +819,17 @@ def _lane_nodes(lane: str, values: dict[str, dict[str, Any]],
                    f' the methods are {", ".join(METHODS)}')
             raise ParameterError(msg)
         corrector['method'] = lane
-    period = correction_period(corrector)
+    typed = SfCorrectorParams.of(corrector)
+    period = typed.correction_period_s
     if 'correction_period_s' in explicit and explicit['correction_period_s'] != period:
-        name = 'aiding_period_s' if corrector['method'] in AIDED_METHODS else 'period_s'
+        name = 'aiding_period_s' if typed.aided else 'period_s'
         msg = (f'/{lane}/sins_integrator.correction_period_s = '
                f'{explicit["correction_period_s"]} s is not its corrector\'s {name} = '
                f'{period} s: leave it out, the lane\'s integrator takes its corrector\'s')
         raise ParameterError(msg)
-    method = corrector['method']
     integrator.update(use_correction=True, correction_period_s=period,
-                      use_bias=method in BIAS_METHODS, use_roll_aiding=method in AIDED_METHODS)
+                      use_bias=typed.estimates_bias, use_roll_aiding=typed.aided)
     return {'sf_corrector': corrector, 'sins_integrator': integrator}
-
-
-def correction_period(corrector: dict[str, Any]) -> float:
-    """The period at which a lane's sf_corrector publishes its results, s.
-
-    The paper's Δt (`period_s`) for every method but an aided one, which corrects its roll
-    at `aiding_period_s`: the lane's sins_integrator counts its results at this period.
-    """
-    if corrector['method'] in AIDED_METHODS:
-        return float(corrector['aiding_period_s'])
-    return float(corrector['period_s'])
 
 
 def _is_int(value: Any) -> bool:

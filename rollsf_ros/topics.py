@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.params import AIDED_METHODS, BIAS_METHODS
+from rollsf_ros.node_params import AIDED_METHODS, BIAS_METHODS
 
 if TYPE_CHECKING:
     from collections.abc import Iterable

@@ -124,10 +124,10 @@ def test_a_large_correction_is_spread_over_intervals() -> None:
     # NIS gate would answer by trusting the GS less; test_filters checks that)
     cfg = RollFilterConfig(period_s=0.1, aid_roll=True, max_roll_step_deg=0.05, nis_gate=1e9)
     est = KalmanRollEstimator(cfg, dt=dt)
-    out = est.update(t[:1000], rate[:1000], residual[:1000], enc[:1000])
+    out = est.update_arrays(t[:1000], rate[:1000], residual[:1000], enc[:1000])
     # the SINS loses 0.5° (a corrupted increment) at 1 s: the GS (absolute) shows it
     rate[1000] += 0.5 * DEG / dt
-    out += est.update(t[1000:], rate[1000:], residual[1000:], enc[1000:])
+    out += est.update_arrays(t[1000:], rate[1000:], residual[1000:], enc[1000:])
     steps = np.array([e.roll_correction for e in out if e.roll_correction != 0.0])
     assert abs(steps[0]) > 0.1 * DEG  # the first: the error grown before it
     later = np.abs(steps[1:])
@@ -154,7 +154,7 @@ def test_a_saturated_span_is_bridged_on_the_sins_and_the_gs_re_anchored() -> Non
     enc = np.mod(platform - spin * t, 2.0 * np.pi)
     residual = np.clip(slip, -300.0 * DEG, 300.0 * DEG)
     cfg = RollFilterConfig(period_s=0.1, aid_roll=True, max_roll_step_deg=0.05)
-    out = KalmanRollEstimator(cfg, dt=dt).update(t, rate, residual, enc)
+    out = KalmanRollEstimator(cfg, dt=dt).update_arrays(t, rate, residual, enc)
     span = [e for e in out if 2.0 < e.t_end <= 2.25]
     assert span
     assert all(not e.accepted and e.reason == 'gimbal_saturation' for e in span)

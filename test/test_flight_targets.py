@@ -303,8 +303,7 @@ def test_with_alignment_errors_the_filter_stays_honest(sets: tuple[str, ...]) ->
 def test_the_cross_track_at_60_s_is_on_its_budget() -> None:
     """rms over seeds 1..20 within ±30 % of the budget's 1σ (its p95 over 1..100: docs)."""
     config = load_config(sets=[LANES])
-    budget = prelaunch_budget(config.nodes['imu_simulator'], config.nodes['gimbal_simulator'],
-                              (60.0,))
+    budget = prelaunch_budget(config.imu_simulator, config.gimbal_simulator, (60.0,))
     sigma = budget.row('cross_track').sigma[0]
     lateral = lane_values(statistics(()), 'kalman_aided', 'lateral_error_m')
     rms = float(np.sqrt(np.mean(lateral**2)))
@@ -312,7 +311,7 @@ def test_the_cross_track_at_60_s_is_on_its_budget() -> None:
 
 
 def test_a_perfect_start_is_the_truth_and_tells_the_lanes_nothing() -> None:
-    imu = load_config(sets=PERFECT).nodes['imu_simulator']
+    imu = load_config(sets=PERFECT).imu_simulator
     assert aligned_initial_state(imu) == initial_state_parameters(imu)
     assert gimbal_prelaunch_parameters(imu) == {}
     assert alignment_values(imu) == {}
@@ -320,9 +319,8 @@ def test_a_perfect_start_is_the_truth_and_tells_the_lanes_nothing() -> None:
 
 def test_leveling_takes_the_units_own_accelerometer_biases() -> None:
     """Roll ≈ b_y/g + M_yz of the IMU's draw for the seed (no draw of its own), 5 seeds."""
-    imu = dict(load_config().nodes['imu_simulator'])
     for seed in range(1, 6):
-        imu['seed'] = seed
+        imu = load_config().imu_simulator.with_values({'seed': seed})
         drawn = ImuModel(imu_config(imu), np.random.default_rng(seed)).accel_drawn
         b_y = drawn.turn_on_bias[1] + drawn.initial_gm_bias[1]
         coupled = drawn.misalignment[1, 2]  # the true z (1 g) read on y
@@ -331,12 +329,10 @@ def test_leveling_takes_the_units_own_accelerometer_biases() -> None:
 
 
 def test_the_launchers_azimuth_error_has_its_stated_sigma() -> None:
-    imu = dict(load_config().nodes['imu_simulator'])
-    heading = []
-    for seed in range(200):
-        imu['seed'] = seed
-        heading.append(alignment_values(imu)['heading_error_deg'])
-    assert float(np.std(heading)) == pytest.approx(imu['launcher_azimuth_sigma_deg'], rel=0.15)
+    imu = load_config().imu_simulator
+    heading = [alignment_values(imu.with_values({'seed': seed}))['heading_error_deg']
+               for seed in range(200)]
+    assert float(np.std(heading)) == pytest.approx(imu.launcher_azimuth_sigma_deg, rel=0.15)
 
 
 @pytest.mark.parametrize(('sets', 'match'), [

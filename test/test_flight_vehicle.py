@@ -13,6 +13,7 @@ import pytest
 from rollsf_ros.flight.simulators import imu_clock, imu_schedule
 from rollsf_ros.flight.vehicle import Vehicle, VehicleSimulation, simulate_vehicle
 from rollsf_ros.models.imu import ImuMeasurement
+from rollsf_ros.node_params import ImuSimulatorParams
 from rollsf_ros.params import load_config
 
 TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
@@ -29,11 +30,11 @@ def join_vehicle(parts: list[Vehicle]) -> Vehicle:
     return Vehicle(truth=truth, measured=measured, imu=parts[0].imu)
 
 
-def imu_params(*sets: str) -> dict[str, Any]:
-    return load_config(None, ['imu_simulator.duration_s=2.5', *sets]).nodes['imu_simulator']
+def imu_params(*sets: str) -> ImuSimulatorParams:
+    return load_config(None, ['imu_simulator.duration_s=2.5', *sets]).imu_simulator
 
 
-def windows(imu: dict[str, Any], sizes: list[int]) -> list[Any]:
+def windows(imu: ImuSimulatorParams, sizes: list[int]) -> list[Any]:
     sim = VehicleSimulation(imu)
     parts, i = [], 0
     while not sim.finished:

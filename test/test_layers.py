@@ -20,6 +20,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.text_columns',
      'rollsf_ros.models'),
     ('rollsf_ros.estimation',),
+    ('rollsf_ros.node_params',),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
     ('rollsf_ros.bag', 'rollsf_ros.flight'),
     ('rollsf_ros.topics',),

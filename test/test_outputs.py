@@ -158,7 +158,7 @@ def test_an_imu_rate_the_gimbal_cannot_follow_is_refused_before_anything_is_writ
 
 
 def test_the_lowest_imu_rate_is_the_gimbal_models_own_bound() -> None:
-    gimbal = load_config().nodes['gimbal_simulator']
+    gimbal = load_config().gimbal_simulator
     lowest = lowest_imu_rate_hz(gimbal)
     assert lowest == pytest.approx(75.398, abs=1e-3)
     rng = np.random.default_rng(1)

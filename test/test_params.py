@@ -3,12 +3,23 @@ validated against the node parameter specs before any node starts (no ROS needed
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import pytest
 import yaml
 
-from rollsf_ros.params import NODES, RUN, ParameterError, default_config_path, load_config
+from rollsf_ros.flight.lane import filter_config
+from rollsf_ros.node_params import RecorderParams
+from rollsf_ros.params import (
+    NODES,
+    RECORDS,
+    RUN,
+    ParameterError,
+    check_records,
+    default_config_path,
+    load_config,
+)
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -328,3 +339,47 @@ def test_a_bad_file_is_one_line_naming_the_file_and_parameter(
 def test_a_bad_lane_in_the_file(tmp_path: Path, lanes: str, message: str) -> None:
     path = write(tmp_path, f'rollsf:\n  ros__parameters:\n    lanes: {lanes}\n')
     assert message in error(path)
+
+
+def test_each_nodes_record_has_its_tables_names_types_and_defaults() -> None:
+    check_records()  # also at every import of rollsf_ros.params
+    for node, specs in NODES.items():
+        defaults = {s.name: s.default for s in specs}
+        record = RECORDS[node].of(defaults)
+        assert record.values() == defaults  # and back to what ROS takes (lists)
+        assert [type(v) for v in record.values().values()] == [type(v) for v in defaults.values()]
+
+
+def test_a_record_that_is_not_its_tables_fails_the_import(monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    specs = NODES['recorder']
+    monkeypatch.setitem(NODES, 'recorder', specs[:-1])
+    with pytest.raises(TypeError, match=r"RecorderParams .* nothing where the record has \('min"):
+        check_records()
+    renamed = (*specs[:-1], dataclasses.replace(specs[-1], name='min_free_mb'))
+    monkeypatch.setitem(NODES, 'recorder', renamed)
+    with pytest.raises(TypeError, match="'min_free_mb', 'float'"):
+        check_records()
+    retyped = (*specs[:-1], dataclasses.replace(specs[-1], default=1))
+    monkeypatch.setitem(NODES, 'recorder', retyped)
+    with pytest.raises(TypeError, match="'min_free_mib', 'int'"):
+        check_records()
+
+
+def test_a_record_takes_its_nodes_names_only() -> None:
+    values = load_config().nodes['recorder']
+    with pytest.raises(KeyError, match=r"missing \['topics'\]"):
+        RecorderParams.of({k: v for k, v in values.items() if k != 'topics'})
+    with pytest.raises(KeyError, match=r"unknown \['use_sim_time'\]"):
+        RecorderParams.of({**values, 'use_sim_time': True})
+    with pytest.raises(KeyError, match=r"unknown \['topic'\]"):
+        load_config().recorder.with_values({'topic': ['/imu/data']})
+
+
+def test_one_correction_period_for_the_corrector_its_filter_and_its_integrator() -> None:
+    config = load_config(sets=['sf_corrector.aiding_period_s=0.2'])
+    for lane, period in (('paper', 5.0), ('kalman_aided', 0.2)):
+        assert config.corrector(lane).correction_period_s == period
+        assert config.integrator(lane).correction_period_s == period
+        assert filter_config(config.corrector(lane)).period_s == period
+    assert config.period('kalman_aided') == 5.0  # the window its figures are taken over

@@ -190,10 +190,10 @@ def test_initial_state_is_the_live_runs_aligned_state(live: tuple[GraphRun, Path
     _, bag = live
     flight = inspect_flight(bag)
     config = load_config(sets=[f'imu_simulator.duration_s={DURATION_S}'])
-    imu = config.nodes['imu_simulator']
+    imu = config.imu_simulator
     want = aligned_initial_state(imu)
     assert want['initial_attitude'] != initial_state_parameters(imu)['initial_attitude']
-    priors = corrector_prelaunch_parameters(imu, config.nodes['gimbal_simulator'])
+    priors = corrector_prelaunch_parameters(imu, config.gimbal_simulator)
     assert {k: flight.initial_state[k] for k in priors} == priors
     got = flight.initial_state
     assert flight.has_truth

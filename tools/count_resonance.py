@@ -33,7 +33,7 @@ def main() -> None:
     parser.add_argument('--set', action='append', default=[], dest='sets')
     args = parser.parse_args()
     config = load_config(sets=['rollsf.lanes=[raw, kalman_aided]', *args.sets])
-    q = 2.0 * math.pi / (4 * int(config.nodes['gimbal_simulator']['encoder_cpr']))  # a count
+    q = 2.0 * math.pi / (4 * config.gimbal_simulator.encoder_cpr)  # a count
     filt = np.full((20, INTERVALS), np.nan)
     lane = np.full((20, INTERVALS), np.nan)
     turn, means, pooled = [], [], []

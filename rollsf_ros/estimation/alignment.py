@@ -391,6 +391,25 @@ class AlignedSamples:
     def __len__(self) -> int:
         return int(self.stamp_ns.size)
 
+    def seconds_since(self, t0_ns: int) -> FloatArray:
+        """The stamps in s from ``t0_ns``.
+
+        From t0, not the epoch: a float cannot hold an epoch stamp (≈1.7e9 s) to better than
+        ≈0.2 µs, which is 240 ppm of a 1 ms sample interval.
+        """
+        seconds: FloatArray = ((self.stamp_ns - t0_ns) * 1e-9).astype(np.float64, copy=False)
+        return seconds
+
+    @property
+    def saturated(self) -> NDArray[np.bool_]:
+        """Samples overlapping a saturated platform-gyro sample."""
+        return self.flags & GIMBAL_SAT > 0
+
+    @property
+    def in_gap(self) -> NDArray[np.bool_]:
+        """Samples in a gimbal gap too long to bridge (no GS reference)."""
+        return self.flags & GAP > 0
+
 
 @dataclass
 class AlignerCounters:

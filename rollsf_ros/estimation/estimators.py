@@ -20,6 +20,8 @@ if TYPE_CHECKING:
 
     from numpy.typing import ArrayLike, NDArray
 
+    from rollsf_ros.estimation.alignment import AlignedSamples
+
 Method = Literal['paper', 'paper_exact']
 METHODS: tuple[Method, ...] = ('paper', 'paper_exact')
 """Correction formulas of the paper's estimator: K = 1 − Δ1 (eq. 3) or 1/(1 + Δ1)."""
@@ -111,13 +113,13 @@ class IntervalEstimate:
 
 
 class RollScaleEstimator(Protocol):
-    """What the sf_corrector node needs from an estimator (the paper's, or a later one).
+    """What a lane needs from an estimator: :class:`PaperEstimator`, the Kalman filters.
 
     A least-squares fit over every sample of the interval or a Kalman filter over roll
-    error, SF error, GS bias and encoder harmonics fits the same shape: fed samples in
-    stamp order in batches of any size, it returns the intervals it has closed and holds
-    the K in force. An interval's ``bias`` and ``roll_correction`` (0 for the paper's
-    method) go with its K (:mod:`rollsf_ros.estimation.filters`).
+    error, SF error, GS bias and encoder harmonics fits the same shape: fed the aligned
+    samples in stamp order in batches of any size, it returns the intervals it has closed
+    and holds the K in force. An interval's ``bias`` and ``roll_correction`` (0 for the
+    paper's method) go with its K (:mod:`rollsf_ros.estimation.filters`).
     """
 
     @property
@@ -125,18 +127,14 @@ class RollScaleEstimator(Protocol):
         """K in force for the next sample."""
         ...
 
-    def update(
-        self,
-        t: ArrayLike,
-        roll_rate: ArrayLike,
-        residual_rate: ArrayLike,
-        encoder_angle: ArrayLike,
-        flags: ArrayLike | None = None,
-        imu_flags: ArrayLike | None = None,
-        *,
-        gaps: ArrayLike | None = None,
-    ) -> list[IntervalEstimate]:
-        """Feed samples; return the intervals they complete."""
+    def update(self, samples: AlignedSamples, t0_ns: int) -> list[IntervalEstimate]:
+        """Feed samples on the IMU's stamps (the aligner's); return the intervals they close.
+
+        Args:
+            samples: The next aligned samples, in stamp order.
+            t0_ns: The stamp the estimator's times count from (the flight's first
+                aligned sample's).
+        """
         ...
 
 
@@ -254,6 +252,12 @@ class PaperEstimator:
         self._intervals = 0
         self._rejected = 0
 
+    def update(self, samples: AlignedSamples, t0_ns: int) -> list[IntervalEstimate]:
+        """Feed samples on the IMU's stamps: :meth:`RollScaleEstimator.update`."""
+        return self.update_arrays(samples.seconds_since(t0_ns), samples.roll_rate,
+                                  samples.residual_rate, samples.encoder_angle,
+                                  samples.saturated, gaps=samples.in_gap)
+
     @property
     def correction(self) -> float:
         """K in force for the next sample (1 before the first accepted estimate)."""
@@ -275,7 +279,7 @@ class PaperEstimator:
             'rejected': self._rejected,
         }
 
-    def update(
+    def update_arrays(
         self,
         t: ArrayLike,
         roll_rate: ArrayLike,
@@ -399,7 +403,7 @@ def paper_estimates(
         roll_rate_limit=roll_rate_limit,
         residual_rate_limit=residual_rate_limit,
     )
-    return est.update(t, roll_rate, residual_rate, encoder_angle, flags, imu_flags)
+    return est.update_arrays(t, roll_rate, residual_rate, encoder_angle, flags, imu_flags)
 
 
 def correction_schedule(

@@ -32,6 +32,7 @@ from rollsf_ros.models.units import DEG, PPM
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
+    from rollsf_ros.estimation.alignment import AlignedSamples
     from rollsf_ros.estimation.filter_config import RollFilterConfig
 
 OBSERVED_SHRINK = 0.5
@@ -256,7 +257,13 @@ class KalmanRollEstimator:
             'rejected': self._rejected,
         }
 
-    def update(
+    def update(self, samples: AlignedSamples, t0_ns: int) -> list[IntervalEstimate]:
+        """Feed samples on the IMU's stamps: :meth:`RollScaleEstimator.update`."""
+        return self.update_arrays(samples.seconds_since(t0_ns), samples.roll_rate,
+                                  samples.residual_rate, samples.encoder_angle,
+                                  samples.saturated, gaps=samples.in_gap)
+
+    def update_arrays(
         self,
         t: ArrayLike,
         roll_rate: ArrayLike,
@@ -603,4 +610,4 @@ def kalman_estimates(
     if dt is None:
         dt = iv.sample_period(t)
     est = KalmanRollEstimator(config, dt=dt)
-    return est.update(t, roll_rate, residual_rate, encoder_angle, flags, imu_flags)
+    return est.update_arrays(t, roll_rate, residual_rate, encoder_angle, flags, imu_flags)

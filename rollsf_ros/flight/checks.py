@@ -8,7 +8,7 @@ correction interval. Nothing here imports rclpy.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.models.bias_calibration import calibration_sigma
@@ -16,6 +16,7 @@ from rollsf_ros.models.units import DEG_PER_HOUR
 from rollsf_ros.params import ParameterError
 
 if TYPE_CHECKING:
+    from rollsf_ros.node_params import GimbalSimulatorParams
     from rollsf_ros.params import RunConfig
 
 __all__ = [
@@ -33,12 +34,12 @@ def check_prelaunch(config: RunConfig) -> None:
     Raises:
         ParameterError: One line naming the parameters and the fix.
     """
-    imu, gim = config.nodes['imu_simulator'], config.nodes['gimbal_simulator']
-    if imu['alignment'] == 'perfect':
+    imu, gim = config.imu_simulator, config.gimbal_simulator
+    if imu.alignment == 'perfect':
         return
-    rest = gimbal_config(gim).mems.rest_gyro.at_rest(gim['launch_bias_shift_dph'] * DEG_PER_HOUR)
-    stated = gim['bias_calibration_sigma_dph'] * DEG_PER_HOUR
-    seconds = imu['prelaunch_s']
+    rest = gimbal_config(gim).mems.rest_gyro.at_rest(gim.launch_bias_shift_dph * DEG_PER_HOUR)
+    stated = gim.bias_calibration_sigma_dph * DEG_PER_HOUR
+    seconds = imu.prelaunch_s
     got = calibration_sigma(rest, seconds)
     if got <= stated:
         return
@@ -65,7 +66,7 @@ GIMBAL_STEP_LIMIT = 0.25
 :class:`rollsf_ros.models.gimbal.Gimbal` enforces (test/test_params.py ties the two)."""
 
 
-def lowest_imu_rate_hz(gimbal: dict[str, Any]) -> float:
+def lowest_imu_rate_hz(gimbal: GimbalSimulatorParams) -> float:
     """The lowest IMU rate the gimbal model can run at, Hz.
 
     The gimbal steps its rate loop in `substeps` sub-steps of the IMU sample interval (its
@@ -85,9 +86,9 @@ def check_flight(config: RunConfig) -> None:
     Raises:
         ParameterError: One line naming the parameters and the fix.
     """
-    rate = config.get('imu_simulator', 'rate_hz')
+    rate = config.imu_simulator.rate_hz
     try:
-        lowest = math.ceil(lowest_imu_rate_hz(config.nodes['gimbal_simulator']) * 10.0) / 10.0
+        lowest = math.ceil(lowest_imu_rate_hz(config.gimbal_simulator) * 10.0) / 10.0
     except ValueError as err:  # a gimbal no node could build (ground_calibration_s)
         msg = f'gimbal_simulator.{err}'
         raise ParameterError(msg) from err
@@ -108,8 +109,7 @@ def period_warning(config: RunConfig, duration_s: float) -> str | None:
         config: The run configuration (its lanes and each one's sf_corrector.period_s).
         duration_s: The flight's length, s.
     """
-    long = {lane: config.lane_params(lane, 'sf_corrector')['period_s']
-            for lane in config.corrected}
+    long = {lane: config.corrector(lane).period_s for lane in config.corrected}
     long = {lane: period for lane, period in long.items() if period > duration_s}
     if not long:
         return None

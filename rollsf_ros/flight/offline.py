@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
 from rollsf_ros.estimation.estimators import correction_schedule
-from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.flight.lane import (
-    ALIGNER_PARAMETERS,
+    aligner_key,
     gravity_model,
     make_aligner,
     make_estimator,
@@ -39,6 +38,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from rollsf_ros.estimation.estimators import IntervalEstimate
+    from rollsf_ros.node_params import SfCorrectorParams, SinsIntegratorParams
     from rollsf_ros.params import RunConfig
 
 __all__ = [
@@ -72,7 +72,7 @@ def lane_schedules(t: NDArray[np.float64], estimates: list[IntervalEstimate]
 
 
 def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
-                   delta_v: NDArray[np.float64], dt: float, sins: dict[str, Any],
+                   delta_v: NDArray[np.float64], dt: float, sins: SinsIntegratorParams,
                    k: NDArray[np.float64], bias: NDArray[np.float64],
                    aids: list[tuple[int, float]]) -> Navigation:
     """A lane's strapdown over a whole record, with its K, bias and roll aids.
@@ -83,10 +83,10 @@ def integrate_lane(initial: NavState, delta_theta: NDArray[np.float64],
     gravity = gravity_model(sins)
     if not aids:
         return integrate(initial, delta_theta, delta_v, dt, gravity=gravity,
-                         coning=sins['coning'], sculling=sins['sculling'], roll_scale=k,
+                         coning=sins.coning, sculling=sins.sculling, roll_scale=k,
                          roll_bias=bias)
-    sd = Strapdown(initial, dt, gravity=gravity, coning=sins['coning'],
-                   sculling=sins['sculling'])
+    sd = Strapdown(initial, dt, gravity=gravity, coning=sins.coning,
+                   sculling=sins.sculling)
     n1 = delta_theta.shape[0]
     first = sd.state
     t = first.t + np.arange(n1, dtype=np.float64) * dt
@@ -173,7 +173,7 @@ class OfflineRun:
 
 def sensor_streams(config: RunConfig, vehicle: Vehicle) -> tuple[GimbalOutput, SensorStreams]:
     """The gimbal over the flight and every sensor stream as the simulator nodes send it."""
-    imu = config.nodes['imu_simulator']
+    imu = config.imu_simulator
     gim = gimbal_parameters(config)
     truth = vehicle.truth
     grid = np.round(truth.t * 1e9).astype(np.int64)
@@ -193,7 +193,7 @@ def sensor_streams(config: RunConfig, vehicle: Vehicle) -> tuple[GimbalOutput, S
         gyro_ns=gyro.stamp_ns[gyro.kept], gyro=gyro.value[gyro.kept])
 
 
-def align_streams(corrector: dict[str, Any], streams: SensorStreams) -> GsAligner:
+def align_streams(corrector: SfCorrectorParams, streams: SensorStreams) -> GsAligner:
     """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's)."""
     aligner = make_aligner(corrector)
     aligner.add_imu(streams.imu_ns, streams.imu[:, 0])
@@ -211,7 +211,7 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     Returns:
         Every lane's estimates, K schedule and navigation solution.
     """
-    imu = config.nodes['imu_simulator']
+    imu = config.imu_simulator
     vehicle = simulate_vehicle(imu)
     truth = vehicle.truth
     gimbal, streams = sensor_streams(config, vehicle)
@@ -219,31 +219,28 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     # The node's inputs depend on a few of a lane's parameters only: computed once for
     # each setting of those (every lane of the default configuration shares them).
     lane_inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-    aligned: dict[tuple[Any, ...], tuple[AlignedSamples, float]] = {}
+    aligned: dict[tuple[float | str, ...], tuple[AlignedSamples, float]] = {}
     lanes: dict[str, Lane] = {}
     # what /imu/data carries is the simulator's to say, as in the graph (flight_nodes)
-    stream = {'imu_sample_kind': imu['imu_sample_kind']}
+    stream = {'imu_sample_kind': imu.imu_sample_kind}
     for name in config.lanes:
-        sins = {**config.lane_params(name, 'sins_integrator'), **initial, **stream}
-        kind = sins['imu_sample_kind']
+        sins = config.integrator(name).with_values({**initial, **stream})
+        kind = sins.imu_sample_kind
         if kind not in lane_inputs:
             lane_inputs[kind] = _lane_increments(streams, truth, sins)
         t_lane, increments = lane_inputs[kind]
         estimates: list[IntervalEstimate] = []
         if config.method(name) is not None:
-            corrector = {**corrector_parameters(config, name), **stream}
+            corrector = corrector_parameters(config, name).with_values(stream)
             # The node's estimator on the whole record (the node feeds it in batches: the
             # same estimates), on the streams aligned onto the IMU's stamps as in the node.
-            key = tuple(corrector[k] for k in ALIGNER_PARAMETERS)
+            key = aligner_key(corrector)
             if key not in aligned:
                 aligner = align_streams(corrector, streams)
                 aligned[key] = (aligner.pop(final=True), aligner.dt_ns * 1e-9)  # type: ignore[operator]
             samples, dt = aligned[key]
             estimator = make_estimator(corrector, dt)
-            t_rel = (samples.stamp_ns - samples.stamp_ns[0]) * 1e-9
-            estimates = estimator.update(t_rel, samples.roll_rate, samples.residual_rate,
-                                         samples.encoder_angle, samples.flags & GIMBAL_SAT > 0,
-                                         None, gaps=samples.flags & GAP > 0)
+            estimates = estimator.update(samples, int(samples.stamp_ns[0]))
         k, bias, aids = lane_schedules(t_lane, estimates)
         nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
                              sins, k, bias, aids)
@@ -252,19 +249,19 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
     return OfflineRun(vehicle=vehicle, gimbal=gimbal, streams=streams, lanes=lanes)
 
 
-def _lane_increments(streams: SensorStreams, truth: Truth, sins: dict[str, Any]
+def _lane_increments(streams: SensorStreams, truth: Truth, sins: SinsIntegratorParams
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A lane integrator's sample times and increments, as the node forms them.
 
     Lost samples are bridged on the IMU's interval; instantaneous samples are averaged
     over their intervals. Returns (t from the flight start, s; increments (n+1, 6)).
     """
-    t0_ns = round(sins['initial_time'] * 1e9)
+    t0_ns = round(sins.initial_time * 1e9)
     bridge = ImuBridge(math.inf)
     bridge.dt_ns = int(streams.imu_ns[0]) - t0_ns
     lane_imu = bridge.push(streams.imu_ns, streams.imu)
     lane_samples = lane_imu.samples
-    if sins['imu_sample_kind'] == 'instantaneous':
+    if sins.imu_sample_kind == 'instantaneous':
         lane_samples = IntervalAverage().push(lane_samples)
     t_lane = (np.concatenate(([t0_ns], lane_imu.stamp_ns)) - t0_ns) * 1e-9 + truth.t[0]
     increments = np.vstack((np.zeros((1, 6)), lane_samples * truth.dt))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from rollsf_ros.models.imu import ImuMeasurement
+    from rollsf_ros.node_params import ImuSimulatorParams
 
 __all__ = [
     'CHUNK_S',
@@ -78,12 +79,12 @@ class VehicleSimulation:
         ValueError: A parameter the models reject (named in the message).
     """
 
-    def __init__(self, imu: dict[str, Any]) -> None:
+    def __init__(self, imu: ImuSimulatorParams) -> None:
         self.params = imu
         self.truth = TruthStream(flight_profile(imu))
         self.config = imu_config(imu)
         self.dt = self.truth.dt
-        self.model = imu_model.ImuModel(self.config, np.random.default_rng(imu['seed']),
+        self.model = imu_model.ImuModel(self.config, np.random.default_rng(imu.seed),
                                         self.dt)
         self.rows_total = self.truth.rows_total
         self.chunk_rows = max(1, round(CHUNK_S / self.dt))
@@ -137,7 +138,7 @@ class VehicleSimulation:
         stop = min(start + (self.chunk_rows if count is None else count), self.rows_total)
         self.next_row = stop
         truth = self.truth.rows(start, stop)
-        if self.params['imu_sample_kind'] == 'instantaneous':
+        if self.params.imu_sample_kind == 'instantaneous':
             # the error model on the rate and specific force at each stamp (times dt)
             rate, force = truth.omega_b * truth.dt, truth.specific_force_b * truth.dt
             if start == 0:
@@ -148,7 +149,7 @@ class VehicleSimulation:
         return Vehicle(truth=truth, measured=measured, imu=self.model)
 
 
-def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
+def simulate_vehicle(imu: ImuSimulatorParams) -> Vehicle:
     """Truth and IMU measurement of a whole flight, from imu_simulator's parameters.
 
     :class:`VehicleSimulation` in one window over the flight (the node flies it in
@@ -164,9 +165,9 @@ def simulate_vehicle(imu: dict[str, Any]) -> Vehicle:
     return vehicle
 
 
-def _cannot_measure(imu: dict[str, Any], err: ValueError) -> ValueError:
-    msg = (f'the {imu["imu_model"]} IMU cannot measure this flight (spin_rate_dps '
-           f'{imu["spin_rate_dps"]}): {err}; lower spin_rate_dps or choose another imu_model')
+def _cannot_measure(imu: ImuSimulatorParams, err: ValueError) -> ValueError:
+    msg = (f'the {imu.imu_model} IMU cannot measure this flight (spin_rate_dps '
+           f'{imu.spin_rate_dps}): {err}; lower spin_rate_dps or choose another imu_model')
     return ValueError(msg)
 
 

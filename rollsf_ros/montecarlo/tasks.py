@@ -159,7 +159,7 @@ def flight_draws(task: FlightTask) -> FlightDraws:
     else:
         imu_seed = int(imu_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
         gimbal_seed = int(gimbal_ss.generate_state(1, np.uint32)[0]) % _SEED_LIMIT
-    configured = float(task.config.nodes['imu_simulator']['roll_gyro_sf_error_ppm'])
+    configured = task.config.imu_simulator.roll_gyro_sf_error_ppm
     if task.sf_mode == 'drawn':
         sf = abs(configured) * float(np.random.default_rng(sf_ss).standard_normal())
     else:

@@ -42,10 +42,10 @@ def format_number(value: float | None, sig: int = 4) -> str:
 
 def describe_flight(config: RunConfig) -> str:
     """One line: the flight every Monte Carlo run flies."""
-    imu = config.nodes['imu_simulator']
+    imu = config.imu_simulator
     return (
-        f'{imu["profile"]} {imu["duration_s"]:g} s at {imu["spin_rate_dps"]:g} °/s, '
-        f'{imu["rate_hz"]:g} Hz, IMU {imu["imu_model"]}, '
+        f'{imu.profile} {imu.duration_s:g} s at {imu.spin_rate_dps:g} °/s, '
+        f'{imu.rate_hz:g} Hz, IMU {imu.imu_model}, '
         f'Δt = {", ".join(f"{p:g}" for p in sorted({config.period(n) for n in config.lanes}))} s'
     )
 
@@ -64,7 +64,7 @@ def describe_seeds(result: MonteCarloResult) -> str:
 
 def format_summary(result: MonteCarloResult) -> str:
     """The per-lane table: median, p95 and worst of |x| of every metric; consistency."""
-    sf = result.config.nodes['imu_simulator']['roll_gyro_sf_error_ppm']
+    sf = result.config.imu_simulator.roll_gyro_sf_error_ppm
     mode = (
         f'roll-gyro SF drawn per flight, N(0, ({abs(sf):g} ppm)²)'
         if result.sf_mode == 'drawn'

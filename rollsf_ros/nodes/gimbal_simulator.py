@@ -26,6 +26,7 @@ from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.flight.prelaunch import bias_calibration_values
 from rollsf_ros.flight.simulators import make_gimbal, make_gimbal_sensors
 from rollsf_ros.models.units import PPM
+from rollsf_ros.node_params import GimbalSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
 
@@ -46,11 +47,11 @@ class GimbalSimulator(GraphNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('gimbal_simulator', **kwargs)
-        self.params = declare_parameters(self, GIMBAL_SIMULATOR)
+        self.params = GimbalSimulatorParams.of(declare_parameters(self, GIMBAL_SIMULATOR))
         self.gimbal: Gimbal | None = None
         self.subscribed = ('/truth/imu',)
         self._t0_ns: int | None = None
-        self._out_period_ns = round(1e9 / self.params['output_rate_hz'])
+        self._out_period_ns = round(1e9 / self.params.output_rate_hz)
         self._last_ns: int | None = None
         self._first: tuple[float, float] | None = None
         # Raw bytes in and out: only the fields used are read and written, no Python
@@ -139,7 +140,7 @@ class GimbalSimulator(GraphNode):
         cal = self.gimbal.ground_calibration if self.gimbal is not None else None
         if cal is None:
             return
-        seconds = self.params['ground_calibration_s']
+        seconds = self.params.ground_calibration_s
         msg = (f'platform gyro SF calibrated at rest before launch ({seconds:g} s, '
                f'{cal.periods} swing periods): s_g {cal.sf_error / PPM:.3f} ± '
                f'{cal.sigma / PPM:.3f} ppm (1σ); readings divided by 1 + s_g from launch on')

@@ -45,6 +45,7 @@ from rollsf_ros.bag.cdr import MessageTemplate
 from rollsf_ros.flight.prelaunch import alignment_values
 from rollsf_ros.flight.simulators import imu_clock
 from rollsf_ros.flight.vehicle import VehicleSimulation
+from rollsf_ros.node_params import ImuSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
 
@@ -70,7 +71,7 @@ class ImuSimulator(GraphNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('imu_simulator', **kwargs)
-        self.params = declare_parameters(self, IMU_SIMULATOR)
+        self.params = ImuSimulatorParams.of(declare_parameters(self, IMU_SIMULATOR))
         try:
             self.flight = VehicleSimulation(self.params)
             self.flight.check_range()
@@ -78,7 +79,7 @@ class ImuSimulator(GraphNode):
             raise ParameterError(f'imu_simulator: {err}') from err
         self.count = self.flight.rows_total
         self.duration = float((self.count - 1) * self.flight.dt)
-        self.decimation = max(1, round(self.params['rate_hz'] / self.params['output_rate_hz']))
+        self.decimation = max(1, round(self.params.rate_hz / self.params.output_rate_hz))
         # Which /imu/data samples reach the graph (the truth keeps every one).
         self._losses = imu_clock(self.params)
         self._chunk_start = 0
@@ -139,14 +140,14 @@ class ImuSimulator(GraphNode):
         now = time.monotonic()
         if self._wall_start is None:
             # Stand-alone: a reliable sample sent before a reader is matched is lost.
-            if self._pub_imu.get_subscription_count() < self.params['wait_for_readers']:
+            if self._pub_imu.get_subscription_count() < self.params.wait_for_readers:
                 return 0
-            self._wall_start = now + self.params['start_delay_s']
+            self._wall_start = now + self.params.start_delay_s
             self._watch_readers()
-        elapsed = (now - self._wall_start) * self.params['real_time_factor']
+        elapsed = (now - self._wall_start) * self.params.real_time_factor
         if elapsed < 0.0:
             return 0
-        due = int(elapsed * self.params['rate_hz']) + 1 - self.next_index
+        due = int(elapsed * self.params.rate_hz) + 1 - self.next_index
         return min(MAX_PER_TICK, due)
 
     def _tick(self) -> None:
@@ -239,7 +240,7 @@ class ImuSimulator(GraphNode):
         """The SINS's initial state from the pre-launch, once on /diagnostics at t0."""
         values = self._alignment
         msg = (f'SINS aligned on the launcher ({values["alignment"]}, '
-               f'{self.params["prelaunch_s"]:g} s): roll 1σ '
+               f'{self.params.prelaunch_s:g} s): roll 1σ '
                f'{values["initial_roll_sigma_deg"]:.4f}°, '
                f'errors roll {values["roll_error_deg"]:+.4f}° pitch '
                f'{values["pitch_error_deg"]:+.4f}° heading {values["heading_error_deg"]:+.4f}°')

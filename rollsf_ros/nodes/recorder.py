@@ -49,6 +49,7 @@ from rclpy.utilities import try_shutdown
 
 from rollsf_ros import qos
 from rollsf_ros.bag import BagError, BagWriter, jazzy_typestore
+from rollsf_ros.node_params import RecorderParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, spin
 from rollsf_ros.params import RECORDER
 
@@ -115,11 +116,10 @@ class Recorder(GraphNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self._log = cast('_Logger', self.get_logger())
-        p = declare_parameters(self, RECORDER)
-        output_dir = p['output_dir'] or default_output_dir()
-        topics, compression, period = p['topics'], p['compression'], p['discovery_period_s']
-        min_free = p['min_free_mib']
-        self._min_free_bytes = float(min_free) * MIB
+        p = RecorderParams.of(declare_parameters(self, RECORDER))
+        output_dir = p.output_dir or default_output_dir()
+        topics, compression, period = p.topics, p.compression, p.discovery_period_s
+        self._min_free_bytes = p.min_free_mib * MIB
         self.failure: str | None = None
         """Why recording stopped early (one line), else None."""
         self._explicit: list[str] | None = (

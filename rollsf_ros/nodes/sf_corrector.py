@@ -37,10 +37,10 @@ from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
-from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.flight.lane import load_estimator_kernels, make_aligner, make_estimator
 from rollsf_ros.models.rotation import mounting_dcm
+from rollsf_ros.node_params import SfCorrectorParams
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -48,7 +48,7 @@ from rollsf_ros.nodes.base import (
     run_node,
     set_stamp,
 )
-from rollsf_ros.params import SF_CORRECTOR, ParameterError, correction_period
+from rollsf_ros.params import SF_CORRECTOR, ParameterError
 from rollsf_ros.topics import (
     INTERVAL_DIAGNOSTICS,
     KALMAN_DIAGNOSTICS,
@@ -58,6 +58,8 @@ from rollsf_ros.topics import (
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
+    from rollsf_ros.estimation.estimators import RollScaleEstimator
 
 BATCH = 10
 """IMU samples buffered before the streams are aligned and handed to the estimator."""
@@ -72,22 +74,22 @@ class SfCorrector(GraphNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sf_corrector', **kwargs)
-        self.params = declare_parameters(self, SF_CORRECTOR)
-        self.estimator: Any = None
+        self.params = SfCorrectorParams.of(declare_parameters(self, SF_CORRECTOR))
+        self.estimator: RollScaleEstimator | None = None
         load_estimator_kernels(self.params)  # before the flight, not at its first interval
         self.estimates: deque[IntervalEstimate] = deque(maxlen=ESTIMATES_KEPT)
         self.intervals = 0  # intervals published: the index of the last one
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
-        self.timebase = (ImuTimeBase(self.params['imu_time_base_window_s'])
-                         if self.params['imu_time_base'] == 'fitted' else None)
+        self.timebase = (ImuTimeBase(self.params.imu_time_base_window_s)
+                         if self.params.imu_time_base == 'fitted' else None)
         self._last_imu_ns = -(2**62)
         self._imu: list[tuple[int, float]] = []
         self._first_ns: int | None = None
         self._silent_said = False
         # Raw subscriptions: a stamp and one float read from the bytes of each message.
         # the roll rate, body x: of the IMU's x, or of all three axes through the mounting
-        mounting = mounting_dcm(self.params['imu_mounting_rpy_deg'])
+        mounting = mounting_dcm(self.params.imu_mounting_rpy_deg)
         self._roll_axis = None if mounting is None else mounting[0]
         self._read_imu = FieldReader('sensor_msgs/msg/Imu', ('stamp', 'angular_velocity.x')
                                      if mounting is None else ('stamp', 'angular_velocity'))
@@ -110,9 +112,9 @@ class SfCorrector(GraphNode):
                        for t, f in (('sf/bias', 'bias'),
                                     ('sf/roll_correction', 'roll_correction'),
                                     ('sf/interval_end', 't_end'))
-                       if t in corrector_topics(self.params['method'])]
+                       if t in corrector_topics(self.params.method)]
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
-        self.watch = InputWatch(self, self.subscribed, self.params['input_wall_timeout_s'],
+        self.watch = InputWatch(self, self.subscribed, self.params.input_wall_timeout_s,
                                 self._pub_diag.publish, 'no GS reference, no K')
 
     def _on_imu(self, data: bytes) -> None:
@@ -132,7 +134,7 @@ class SfCorrector(GraphNode):
 
     def _joint_angle(self, data: bytes) -> tuple[int, float]:
         """Stamp and position of the gimbal's joint (by name, or the first)."""
-        name = self.params['gimbal_joint_name']
+        name = self.params.gimbal_joint_name
         if not name:
             ns, angle = self._read_joint(data)  # an empty position reads NaN
             return ns, angle
@@ -176,12 +178,7 @@ class SfCorrector(GraphNode):
                 self.estimator = make_estimator(self.params, self.aligner.dt_ns * 1e-9)  # type: ignore[operator]
             except ValueError as err:
                 raise ParameterError(f'sf_corrector: {err}') from err
-        # Time from t0, in s: a float cannot hold an epoch stamp (≈1.7e9 s) to better than
-        # ≈0.2 µs, which is 240 ppm of a 1 ms sample interval.
-        t_rel = (aligned.stamp_ns - self._first_ns) * 1e-9
-        for est in self.estimator.update(t_rel, aligned.roll_rate, aligned.residual_rate,
-                                         aligned.encoder_angle, aligned.flags & GIMBAL_SAT > 0,
-                                         None, gaps=aligned.flags & GAP > 0):
+        for est in self.estimator.update(aligned, self._first_ns):
             for index in range(self.intervals + 1, est.index):
                 self._publish(self._empty_interval(index))
             self._publish(est)
@@ -192,7 +189,7 @@ class SfCorrector(GraphNode):
         if since is None or self._silent_said:
             return
         self._silent_said = True
-        wait = self.params['input_timeout_s']
+        wait = self.params.input_timeout_s
         msg = (f'gimbal streams silent since {since * 1e-9:.3f} s ({wait} s of IMU samples '
                'came without a gimbal reading): no GS reference, K held')
         self.get_logger().error(msg)
@@ -211,7 +208,7 @@ class SfCorrector(GraphNode):
         The estimator skips it; it is published rejected with K held, so that the n-th K
         stays the n-th interval's (the integrators count the K messages: no stamp).
         """
-        period = correction_period(self.params)
+        period = self.params.correction_period_s
         return IntervalEstimate(
             index=index,
             t_start=(index - 1) * period,

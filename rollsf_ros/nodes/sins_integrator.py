@@ -45,6 +45,7 @@ from rollsf_ros.estimation.intervals import GAP_FACTOR
 from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.flight.lane import make_strapdown
 from rollsf_ros.models.rotation import mounting_dcm, quat_rotate_inverse
+from rollsf_ros.node_params import SinsIntegratorParams
 from rollsf_ros.nodes.base import (
     GraphNode,
     InputWatch,
@@ -113,37 +114,37 @@ class SinsIntegrator(GraphNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sins_integrator', **kwargs)
-        self.params = declare_parameters(self, SINS_INTEGRATOR)
+        self.params = SinsIntegratorParams.of(declare_parameters(self, SINS_INTEGRATOR))
         p = self.params
-        norm = math.sqrt(sum(c * c for c in p['initial_attitude']))
+        norm = math.sqrt(sum(c * c for c in p.initial_attitude))
         if abs(norm - 1.0) > ATTITUDE_NORM_TOLERANCE:
-            msg = (f'sins_integrator.initial_attitude = {p["initial_attitude"]} is not a unit '
+            msg = (f'sins_integrator.initial_attitude = {list(p.initial_attitude)} is not a unit '
                    f'quaternion [w, x, y, z] (norm {norm:.6g}; allowed: 1 ± '
                    f'{ATTITUDE_NORM_TOLERANCE})')
             raise ParameterError(msg)
         # A float in s cannot hold an epoch stamp to the ns; the integer parameter can.
-        self.t0_ns = p['initial_time_ns'] or round(p['initial_time'] * 1e9)
-        self.period_ns = round(p['correction_period_s'] * 1e9)
-        self.out_period_ns = round(1e9 / p['output_rate_hz'])
+        self.t0_ns = p.initial_time_ns or round(p.initial_time * 1e9)
+        self.period_ns = round(p.correction_period_s * 1e9)
+        self.out_period_ns = round(1e9 / p.output_rate_hz)
         self.corrections = Results()
         self.biases = Results()
         self.roll_corrections = Results()
         self.interval_ends = Results()
-        self.use_bias = bool(p['use_correction'] and p['use_bias'])
-        self.use_aiding = bool(p['use_correction'] and p['use_roll_aiding'])
+        self.use_bias = bool(p.use_correction and p.use_bias)
+        self.use_aiding = bool(p.use_correction and p.use_roll_aiding)
         self._aids_applied = 0
         self.strapdown: Strapdown | None = None
-        self._mounting = mounting_dcm(p['imu_mounting_rpy_deg'])
-        self.timebase = ImuTimeBase(p['imu_time_base_window_s'],
-                                    irregular_period_ns=p['imu_period_s'] * 1e9 or None)
+        self._mounting = mounting_dcm(p.imu_mounting_rpy_deg)
+        self.timebase = ImuTimeBase(p.imu_time_base_window_s,
+                                    irregular_period_ns=p.imu_period_s * 1e9 or None)
         self._waiting: list[tuple[int, tuple[float, ...]]] = []
         self._last_ns = self._taken_ns = self.t0_ns
         self._last_sample: tuple[float, ...] = ()
         self._dts: list[float] = []
-        self.wait_ns = round(p['correction_wait_s'] * 1e9)
+        self.wait_ns = round(p.correction_wait_s * 1e9)
         self.bridge = ImuBridge(math.inf)
         self._stamps_seen = False
-        self._average = IntervalAverage() if p['imu_sample_kind'] == 'instantaneous' else None
+        self._average = IntervalAverage() if p.imu_sample_kind == 'instantaneous' else None
         self._overdue_said: set[int] = set()
         # outputs on the output grid from t0: the first sample at or after each instant
         self._next_out_ns = self.t0_ns + self.out_period_ns
@@ -155,7 +156,7 @@ class SinsIntegrator(GraphNode):
         self._read_imu = FieldReader('sensor_msgs/msg/Imu',
                                      ('stamp', 'angular_velocity', 'linear_acceleration'))
         self.create_subscription(Imu, '/imu/data', self._on_imu, qos.SENSOR_STREAM, raw=True)
-        for use, name, values in ((p['use_correction'], 'sf/correction', self.corrections),
+        for use, name, values in ((p.use_correction, 'sf/correction', self.corrections),
                                   (self.use_bias, 'sf/bias', self.biases),
                                   (self.use_aiding, 'sf/roll_correction',
                                    self.roll_corrections)):
@@ -173,7 +174,7 @@ class SinsIntegrator(GraphNode):
         self._pub_odom = self.create_publisher(Odometry, 'sins/odom', qos.SENSOR_STREAM)
         self._pub_roll = self.create_publisher(Float64, 'sins/roll', qos.SENSOR_STREAM)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
-        self.watch = InputWatch(self, ('/imu/data',), p['input_wall_timeout_s'],
+        self.watch = InputWatch(self, ('/imu/data',), p.input_wall_timeout_s,
                                 self._pub_diag.publish, 'this lane has no more output')
         odom = Odometry()
         odom.header.frame_id = WORLD_FRAME
@@ -197,7 +198,7 @@ class SinsIntegrator(GraphNode):
 
     def _on_interval_end(self, topic: str) -> Callable[[Float64], None]:
         """The callback of `sf/interval_end`: the n-th result must end at ≈ n·period."""
-        period = self.params['correction_period_s']
+        period = self.params.correction_period_s
 
         def on_end(msg: Float64) -> None:
             self.received[topic] += 1
@@ -271,7 +272,7 @@ class SinsIntegrator(GraphNode):
         self.bridge.dt_ns = round(period_ns) if self.timebase.regular else 2**62
         step = ns - self._taken_ns
         self._taken_ns = ns
-        own_steps = self.params['imu_time_base'] == 'stamps'
+        own_steps = self.params.imu_time_base == 'stamps'
         if self._average is None and step <= GAP_FACTOR * self.bridge.dt_ns and self._stamps_seen:
             # the common case, a sample on the grid: no arrays (≈10 µs a sample saved)
             self.bridge.follow(ns, sample)
@@ -327,7 +328,7 @@ class SinsIntegrator(GraphNode):
         Returns:
             (K, bias rad/s, number of roll corrections to apply before it), or None.
         """
-        if not self.params['use_correction']:
+        if not self.params.use_correction:
             return 1.0, 0.0, 0
         due = self._interval(ns) - 1  # interval j's samples follow the (j-1)-th results
         if due <= 0:
@@ -354,7 +355,7 @@ class SinsIntegrator(GraphNode):
         self._overdue_said = {i for i in self._overdue_said if i >= index - 1} | {index}
         k = self.corrections[-1] if self.corrections else 1.0
         msg = (f'K of interval {index} overdue at {ns * 1e-9:.3f} s (waited '
-               f'{self.params["correction_wait_s"]} s of IMU stamps): going on with K = {k!r}')
+               f'{self.params.correction_wait_s} s of IMU stamps): going on with K = {k!r}')
         if index - 1 not in self._overdue_said:  # the log: the first of each overdue run
             self.get_logger().warning(msg)
         status = DiagnosticStatus(level=DiagnosticStatus.WARN,

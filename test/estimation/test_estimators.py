@@ -331,7 +331,7 @@ def test_stamp_backwards_is_skipped_and_counted(
         ins(f.encoder_angle, 0.0),
     )
     est = PaperEstimator(PERIOD, dt=DT)
-    out = est.update(g.t, g.roll_rate, g.residual_rate, g.encoder_angle)
+    out = est.update_arrays(g.t, g.roll_rate, g.residual_rate, g.encoder_angle)
     assert out[1].reason == 'stamp_backwards'
     assert out[1].samples == 5000
     assert est.counters['stamp_backwards'] == 1
@@ -358,7 +358,7 @@ def test_chunked_update_equals_one_shot(alternating: Flight) -> None:
     flags = np.zeros(f.t.size, dtype=bool)
     flags[45_000] = True
     one = PaperEstimator(PERIOD, dt=DT)
-    whole = one.update(f.t, f.roll_rate, f.residual_rate, f.encoder_angle, flags)
+    whole = one.update_arrays(f.t, f.roll_rate, f.residual_rate, f.encoder_angle, flags)
     rng = np.random.default_rng(7)
     cuts = np.sort(rng.integers(0, f.t.size, 400))
     cuts = np.concatenate(([0], cuts, [10_000, 10_000, 10_001], [f.t.size]))  # 0, 1-sample
@@ -366,7 +366,7 @@ def test_chunked_update_equals_one_shot(alternating: Flight) -> None:
     chunked = PaperEstimator(PERIOD, dt=DT)
     parts: list[IntervalEstimate] = []
     for a, b in itertools.pairwise(cuts):
-        parts += chunked.update(
+        parts += chunked.update_arrays(
             f.t[a:b], f.roll_rate[a:b], f.residual_rate[a:b], f.encoder_angle[a:b], flags[a:b]
         )
     assert len(whole) == 12
@@ -410,9 +410,9 @@ def test_bad_parameters(kwargs: dict[str, object], match: str) -> None:
 def test_bad_shapes() -> None:
     est = PaperEstimator(PERIOD, dt=DT)
     with pytest.raises(ValueError, match='roll_rate'):
-        est.update(np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3))
+        est.update_arrays(np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3))
     with pytest.raises(ValueError, match='flags'):
-        est.update(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2, bool))
+        est.update_arrays(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2, bool))
     with pytest.raises(ValueError, match='residual_rate'):
         gs_roll(np.zeros(3), np.zeros(4), DT)
-    assert est.update([], [], [], []) == []
+    assert est.update_arrays([], [], [], []) == []

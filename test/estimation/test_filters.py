@@ -303,7 +303,8 @@ def test_chunks_of_any_size_give_the_same_estimates() -> None:
     parts = []
     cuts = np.sort(np.random.default_rng(0).choice(len(f.t), 40, replace=False))
     for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(f.t)], strict=True):
-        parts += est.update(f.t[a:b], f.roll_rate[a:b], f.residual_rate[a:b], f.encoder_angle[a:b])
+        parts += est.update_arrays(f.t[a:b], f.roll_rate[a:b], f.residual_rate[a:b],
+                                   f.encoder_angle[a:b])
     assert [dataclasses.astuple(e) for e in parts] == [dataclasses.astuple(e) for e in whole]
     assert est.correction == whole[-1].correction
     assert est.bias == whole[-1].bias
@@ -318,7 +319,7 @@ def test_chunks_give_the_same_estimates_when_the_covariance_is_inflated() -> Non
     parts = []
     cuts = np.sort(np.random.default_rng(1).choice(len(g.t), 60, replace=False))
     for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(g.t)], strict=True):
-        parts += est.update(g.t[a:b], g.roll_rate[a:b], g.residual_rate[a:b],
+        parts += est.update_arrays(g.t[a:b], g.roll_rate[a:b], g.residual_rate[a:b],
                             g.encoder_angle[a:b])
     assert [dataclasses.astuple(e) for e in parts] == [dataclasses.astuple(e) for e in whole]
 
@@ -344,7 +345,8 @@ def damaged(f: Flight) -> Flight:
 def test_intervals_are_those_of_the_papers_estimator() -> None:
     f = damaged(flight(np.random.default_rng(8), duration=15.0))
     ours = run(f)
-    paper = PaperEstimator(5.0, dt=DT).update(f.t, f.roll_rate, f.residual_rate, f.encoder_angle)
+    paper = PaperEstimator(5.0, dt=DT).update_arrays(f.t, f.roll_rate, f.residual_rate,
+                                                     f.encoder_angle)
     fields = ('index', 't_start', 't_end', 'samples', 'sins_increment', 'gs_increment', 'reason')
     for a, b in zip(ours, paper, strict=True):
         assert [getattr(a, k) for k in fields] == [getattr(b, k) for k in fields]
@@ -459,9 +461,9 @@ def test_bad_inputs_are_rejected() -> None:
         KalmanRollEstimator(dataclasses.replace(CONFIG, period_s=1e-3), dt=1e-3)
     est = KalmanRollEstimator(CONFIG, dt=DT)
     with pytest.raises(ValueError, match='residual_rate'):
-        est.update(np.zeros(3), np.zeros(3), np.zeros(2), np.zeros(3))
+        est.update_arrays(np.zeros(3), np.zeros(3), np.zeros(2), np.zeros(3))
     with pytest.raises(ValueError, match='flags'):
-        est.update(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2, bool))
+        est.update_arrays(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2, bool))
 
 
 # --- the gimbal's time offset and clock drift ---------------------------------------------
@@ -549,7 +551,6 @@ def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
     from pathlib import Path
 
     from rollsf_ros.estimation import filters
-    from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
     from rollsf_ros.flight.lane import make_estimator
     from rollsf_ros.flight.offline import align_streams, sensor_streams
     from rollsf_ros.flight.vehicle import simulate_vehicle
@@ -557,18 +558,16 @@ def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
 
     config = load_config(Path(__file__).parents[2] / 'config' / 'real_timing.yaml'
                          if timing else None, sets)
-    vehicle = simulate_vehicle(config.nodes['imu_simulator'])
+    vehicle = simulate_vehicle(config.imu_simulator)
     _, streams = sensor_streams(config, vehicle)
-    corrector = {**config.lane_params('kalman_aided', 'sf_corrector'),
-                 'imu_sample_kind': config.nodes['imu_simulator']['imu_sample_kind']}
+    corrector = config.corrector('kalman_aided').with_values(
+        {'imu_sample_kind': config.imu_simulator.imu_sample_kind})
     aligner = align_streams(corrector, streams)
     got = aligner.pop(final=True)
-    t = (got.stamp_ns - got.stamp_ns[0]) * 1e-9
 
     def estimates() -> list[object]:
         est = make_estimator(corrector, (aligner.dt_ns or 0) * 1e-9)
-        return est.update(t, got.roll_rate, got.residual_rate, got.encoder_angle,
-                          got.flags & GIMBAL_SAT > 0, None, gaps=got.flags & GAP > 0)
+        return list(est.update(got, int(got.stamp_ns[0])))
 
     batched = estimates()
     monkeypatch.setattr(filters, 'BATCH_INTERVALS', 1)  # one kernel call per interval

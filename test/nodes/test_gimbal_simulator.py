@@ -16,6 +16,7 @@ from rollsf_ros import qos
 from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.models.gimbal import simulate_gimbal
 from rollsf_ros.models.units import ARCMIN, DEG
+from rollsf_ros.node_params import GimbalSimulatorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.gimbal_simulator import GimbalSimulator
 from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
@@ -74,7 +75,8 @@ def model(msgs: list[Imu], seed: int) -> Any:
     lateral = np.array(
         [math.hypot(m.linear_acceleration.y, m.linear_acceleration.z) for m in msgs]
     )
-    config = gimbal_config({s.name: s.default for s in GIMBAL_SIMULATOR} | {'seed': seed})
+    config = gimbal_config(
+        GimbalSimulatorParams.of({s.name: s.default for s in GIMBAL_SIMULATOR} | {'seed': seed}))
     return simulate_gimbal(rate, lateral, DT_NS * 1e-9, config, np.random.default_rng(seed))
 
 

@@ -16,6 +16,7 @@ from rollsf_ros import qos
 from rollsf_ros.flight.simulators import imu_schedule
 from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.models.units import DEG, PPM
+from rollsf_ros.node_params import ImuSimulatorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.imu_simulator import ImuSimulator
 from rollsf_ros.params import IMU_SIMULATOR, ParameterError
@@ -40,6 +41,8 @@ FLIGHT: dict[str, Any] = {
     'seed': 7,
     'output_rate_hz': OUTPUT_RATE_HZ,
 }
+DEFAULT_FLIGHT = ImuSimulatorParams.of({s.name: s.default for s in IMU_SIMULATOR} | FLIGHT)
+"""The flight of FLIGHT, the rest at their defaults: what the node flies."""
 
 
 def vec(v: Any) -> list[float]:
@@ -98,7 +101,7 @@ def test_imu_data_is_the_measured_interval_average(
     assert {m.header.frame_id for m in imu} == {'base_link'}
     assert {m.orientation_covariance[0] for m in imu} == {-1.0}  # REP-145: no orientation
     # the model's measurement for the same parameters and seed, bit for bit
-    params = {s.name: s.default for s in IMU_SIMULATOR} | FLIGHT
+    params = DEFAULT_FLIGHT
     vehicle = simulate_vehicle(params)
     dt = vehicle.truth.dt
     rate = np.array([vec(m.angular_velocity) for m in imu])
@@ -122,7 +125,7 @@ def test_truth_imu_from_t0_with_true_orientation(
 ) -> None:
     _, got = flight
     truth_msgs = got['/truth/imu']
-    truth = simulate_vehicle({s.name: s.default for s in IMU_SIMULATOR} | FLIGHT).truth
+    truth = simulate_vehicle(DEFAULT_FLIGHT).truth
     assert [stamp_ns(m.header.stamp) for m in truth_msgs] == [k * 1_000_000 for k in range(N + 1)]
     assert {m.header.frame_id for m in truth_msgs} == {'base_link'}
     assert np.array_equal([quat(m.orientation) for m in truth_msgs], truth.quat_nb)
@@ -134,7 +137,7 @@ def test_truth_imu_from_t0_with_true_orientation(
 
 def test_output_rate_topics(flight: tuple[ImuSimulator, dict[str, list[Any]]]) -> None:
     _, got = flight
-    truth = simulate_vehicle({s.name: s.default for s in IMU_SIMULATOR} | FLIGHT).truth
+    truth = simulate_vehicle(DEFAULT_FLIGHT).truth
     rows = np.arange(0, N + 1, DECIMATION)
     stamps = [int(k) * 1_000_000 for k in rows]
     odom = got['/truth/odom']
@@ -218,7 +221,8 @@ def test_flown_in_windows_it_publishes_the_whole_flights_samples(
 ) -> None:
     # windows of 7 samples (the flight is generated as it is flown; 1 s windows in a run)
     monkeypatch.setattr('rollsf_ros.flight.vehicle.CHUNK_S', 0.007)
-    params = {s.name: s.default for s in IMU_SIMULATOR} | FLIGHT | {'drop_fraction': 0.2}
+    params = ImuSimulatorParams.of({s.name: s.default for s in IMU_SIMULATOR} | FLIGHT
+                                   | {'drop_fraction': 0.2})
     sim: ImuSimulator = bench.add(ImuSimulator, **FLIGHT, drop_fraction=0.2)
     assert sim.flight.chunk_rows == 7
     sim.credit = lambda: 0

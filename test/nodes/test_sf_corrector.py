@@ -427,7 +427,7 @@ def loaded():
     return len(_interval_kernel.signatures), len(filter_samples.signatures)
 print(*loaded())
 for lane in config.lanes:
-    load_estimator_kernels(config.lane_params(lane, 'sf_corrector'))
+    load_estimator_kernels(config.corrector(lane))
 print(*loaded())
 simulate_offline(config)
 print(*loaded())

@@ -24,6 +24,7 @@ from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.models.rotation import quat_conjugate, quat_rotate
 from rollsf_ros.models.strapdown import integrate
 from rollsf_ros.models.units import DEG, PPM
+from rollsf_ros.node_params import ImuSimulatorParams, SinsIntegratorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sins_integrator import FORGET_AT, Results, SinsIntegrator
 from rollsf_ros.params import IMU_SIMULATOR, SINS_INTEGRATOR, ParameterError
@@ -37,7 +38,7 @@ N = 1000  # 1 s
 OUT_EVERY = 10  # 100 Hz outputs
 SF_PPM = 600.0
 PERIOD_S = 0.25
-IMU: dict[str, Any] = {s.name: s.default for s in IMU_SIMULATOR} | {
+IMU = ImuSimulatorParams.of({s.name: s.default for s in IMU_SIMULATOR} | {
     'profile': 'spin',
     'imu_model': 'perfect',
     'duration_s': N * DT,
@@ -45,7 +46,7 @@ IMU: dict[str, Any] = {s.name: s.default for s in IMU_SIMULATOR} | {
     'spin_rate_dps': 3600.0,
     'roll_gyro_sf_error_ppm': SF_PPM,
     'heading_deg': 30.0,
-}
+})
 VEHICLE = simulate_vehicle(IMU)
 RATE = VEHICLE.measured.delta_theta / VEHICLE.truth.dt  # what /imu/data carries
 FORCE = VEHICLE.measured.delta_v / VEHICLE.truth.dt
@@ -54,6 +55,7 @@ SINS: dict[str, Any] = (
     | initial_state_parameters(IMU)
     | {'correction_period_s': PERIOD_S, 'use_sim_time': True}
 )
+LANE = SinsIntegratorParams.of({k: v for k, v in SINS.items() if k != 'use_sim_time'})
 K = [1.0 / (1.0 + 600.0 * PPM), 1.0 / (1.0 + 650.0 * PPM), 1.0 / (1.0 + 550.0 * PPM)]
 """The K of intervals 1-3 (each one different, so a K applied to the wrong interval shows)."""
 
@@ -88,7 +90,7 @@ def lane(bench: Bench, ns: str, **params: Any) -> Lane:
         odom=bench.collect(Odometry, f'{ns}/sins/odom', qos.SENSOR_STREAM),
         roll=bench.collect(Float64, f'{ns}/sins/roll', qos.SENSOR_STREAM),
     )
-    if node.params['use_correction']:
+    if node.params.use_correction:
         out.k_pub = bench.publisher(Float64, f'{ns}/sf/correction', qos.RESULT)
     return out
 
@@ -120,13 +122,13 @@ def offline(rows: list[int], roll_scale: Any = 1.0) -> Any:
     dth = np.vstack([np.zeros(3), RATE[rows] * DT])
     dv = np.vstack([np.zeros(3), FORCE[rows] * DT])
     return integrate(
-        nav_state(SINS),
+        nav_state(LANE),
         dth,
         dv,
         DT,
-        gravity=gravity_model(SINS),
-        coning=SINS['coning'],
-        sculling=SINS['sculling'],
+        gravity=gravity_model(LANE),
+        coning=LANE.coning,
+        sculling=LANE.sculling,
         roll_scale=roll_scale,
     )
 
@@ -308,11 +310,11 @@ def test_bias_and_roll_corrections_are_applied_by_stamp(bench: Bench) -> None:
     k_, b_, aids = lane_schedules(t, estimates)
     rows = list(range(1, N + 1))
     nav = integrate_lane(
-        nav_state(SINS),
+        nav_state(LANE),
         np.vstack([np.zeros(3), RATE[rows] * DT]),
         np.vstack([np.zeros(3), FORCE[rows] * DT]),
         DT,
-        SINS,
+        LANE,
         k_,
         b_,
         aids,
