@@ -62,6 +62,9 @@ class NodeParams:
     def with_values(self, values: Mapping[str, Any]) -> Self:
         """This record with some values replaced (by parameter name).
 
+        For values the flight computes (the pre-launch's priors, the initial state): they
+        are not checked against the parameters' ranges here.
+
         Raises:
             KeyError: A name the node does not have.
         """
@@ -81,6 +84,7 @@ class ImuSimulatorParams(NodeParams):
     """
 
     node: ClassVar[str] = 'imu_simulator'
+
     profile: str
     rate_hz: float
     duration_s: float
@@ -126,6 +130,7 @@ class GimbalSimulatorParams(NodeParams):
     """
 
     node: ClassVar[str] = 'gimbal_simulator'
+
     encoder_cpr: int
     encoder_error_arcmin: float
     gyro_noise_scale: float
@@ -159,6 +164,7 @@ class SfCorrectorParams(NodeParams):
     """
 
     node: ClassVar[str] = 'sf_corrector'
+
     period_s: float
     aiding_period_s: float
     max_roll_step_deg: float
@@ -223,6 +229,7 @@ class SinsIntegratorParams(NodeParams):
     """
 
     node: ClassVar[str] = 'sins_integrator'
+
     output_rate_hz: float
     use_correction: bool
     use_bias: bool
@@ -255,6 +262,7 @@ class RecorderParams(NodeParams):
     """
 
     node: ClassVar[str] = 'recorder'
+
     output_dir: str
     topics: tuple[str, ...]
     compression: str
