@@ -14,20 +14,25 @@ keeps the names and the plain values.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, ClassVar, Self
+from itertools import zip_longest
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Self
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Mapping, Sequence
 
 __all__ = [
     'AIDED_METHODS',
     'BIAS_METHODS',
+    'RECORDS',
     'GimbalSimulatorParams',
     'ImuSimulatorParams',
     'NodeParams',
     'RecorderParams',
     'SfCorrectorParams',
     'SinsIntegratorParams',
+    'Spec',
+    'check_records',
+    'field_type',
 ]
 
 BIAS_METHODS = ('kalman', 'kalman_aided')
@@ -268,3 +273,52 @@ class RecorderParams(NodeParams):
     compression: str
     discovery_period_s: float
     min_free_mib: float
+
+
+RECORDS: dict[str, type[NodeParams]] = {record.node: record for record in (
+    ImuSimulatorParams, GimbalSimulatorParams, SfCorrectorParams, SinsIntegratorParams,
+    RecorderParams)}
+"""Each node's record, by node."""
+
+
+class Spec(Protocol):
+    """What a record is checked against: a `rollsf_ros.params.ParamSpec`."""
+
+    @property
+    def name(self) -> str:
+        """The parameter's name."""
+        ...
+
+    @property
+    def default(self) -> object:
+        """Its default, whose Python type is the parameter's."""
+        ...
+
+
+def field_type(spec: Spec) -> str:
+    """The type of a parameter's record field, as written: `float`, `tuple[str, ...]`."""
+    names = {bool: 'bool', int: 'int', float: 'float', str: 'str'}
+    default = spec.default
+    if isinstance(default, list):
+        return f'tuple[{names[type(default[0])] if default else "str"}, ...]'
+    return names[type(default)]
+
+
+def check_records(tables: Mapping[str, Sequence[Spec]]) -> None:
+    """Each node's record has its table's names and types, in order.
+
+    Args:
+        tables: Each node's parameter specs (`rollsf_ros.params.NODES`).
+
+    Raises:
+        TypeError: A record and its table disagree (names the first difference).
+    """
+    for node, specs in tables.items():
+        want = [(s.name, field_type(s)) for s in specs]
+        got = [(f.name, str(f.type)) for f in fields(RECORDS[node])]
+        if got != want:
+            table, record = next((w, g) for w, g in zip_longest(want, got) if w != g)
+            msg = (f'{RECORDS[node].__name__} is not params.{node.upper()} (the same names '
+                   f'and types, in order): the table has {table or "nothing"} where the record '
+                   f'has {record or "nothing"}')
+            raise TypeError(msg)

@@ -11,8 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 import re
-from dataclasses import dataclass, fields
-from itertools import zip_longest
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,10 +23,10 @@ from rollsf_ros.models.checks import RangeError, check_range
 from rollsf_ros.node_params import (
     GimbalSimulatorParams,
     ImuSimulatorParams,
-    NodeParams,
     RecorderParams,
     SfCorrectorParams,
     SinsIntegratorParams,
+    check_records,
 )
 
 if TYPE_CHECKING:
@@ -454,39 +453,7 @@ NODES: dict[str, tuple[ParamSpec, ...]] = {
 LANE_NODES = ('sf_corrector', 'sins_integrator')
 """The nodes of a lane: one of each in every lane's namespace, `/<lane>/<node>`."""
 
-RECORDS: dict[str, type[NodeParams]] = {record.node: record for record in (
-    ImuSimulatorParams, GimbalSimulatorParams, SfCorrectorParams, SinsIntegratorParams,
-    RecorderParams)}
-"""Each node's typed record (:mod:`rollsf_ros.node_params`), by node."""
-
-
-def spec_type(spec: ParamSpec) -> str:
-    """The Python type of a parameter's record field, as written: `float`, `tuple[str, ...]`."""
-    names = {bool: 'bool', int: 'int', float: 'float', str: 'str'}
-    default = spec.default
-    if isinstance(default, list):
-        return f'tuple[{names[type(default[0])] if default else "str"}, ...]'
-    return names[type(default)]
-
-
-def check_records() -> None:
-    """Each node's record has its table's names and types, in order.
-
-    Raises:
-        TypeError: A record and its table disagree (names the first difference).
-    """
-    for node, specs in NODES.items():
-        want = [(s.name, spec_type(s)) for s in specs]
-        got = [(f.name, str(f.type)) for f in fields(RECORDS[node])]
-        if got != want:
-            table, record = next((w, g) for w, g in zip_longest(want, got) if w != g)
-            msg = (f'{RECORDS[node].__name__} is not params.{node.upper()} (the same names '
-                   f'and types, in order): the table has {table or "nothing"} where the record '
-                   f'has {record or "nothing"}')
-            raise TypeError(msg)
-
-
-check_records()  # at every import: a parameter added to one and not the other fails here
+check_records(NODES)  # at every import: a parameter added to one and not the other fails here
 
 RUN: tuple[ParamSpec, ...] = (
     P('lanes', ['raw', 'paper'], 'lanes of the run, each a namespace: its method is '

@@ -10,16 +10,8 @@ import pytest
 import yaml
 
 from rollsf_ros.flight.lane import filter_config
-from rollsf_ros.node_params import RecorderParams
-from rollsf_ros.params import (
-    NODES,
-    RECORDS,
-    RUN,
-    ParameterError,
-    check_records,
-    default_config_path,
-    load_config,
-)
+from rollsf_ros.node_params import RECORDS, RecorderParams, check_records
+from rollsf_ros.params import NODES, RUN, ParameterError, default_config_path, load_config
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -342,7 +334,7 @@ def test_a_bad_lane_in_the_file(tmp_path: Path, lanes: str, message: str) -> Non
 
 
 def test_each_nodes_record_has_its_tables_names_types_and_defaults() -> None:
-    check_records()  # also at every import of rollsf_ros.params
+    check_records(NODES)  # also at every import of rollsf_ros.params
     for node, specs in NODES.items():
         defaults = {s.name: s.default for s in specs}
         record = RECORDS[node].of(defaults)
@@ -355,15 +347,15 @@ def test_a_record_that_is_not_its_tables_fails_the_import(monkeypatch: pytest.Mo
     specs = NODES['recorder']
     monkeypatch.setitem(NODES, 'recorder', specs[:-1])
     with pytest.raises(TypeError, match=r"RecorderParams .* nothing where the record has \('min"):
-        check_records()
+        check_records(NODES)
     renamed = (*specs[:-1], dataclasses.replace(specs[-1], name='min_free_mb'))
     monkeypatch.setitem(NODES, 'recorder', renamed)
     with pytest.raises(TypeError, match="'min_free_mb', 'float'"):
-        check_records()
+        check_records(NODES)
     retyped = (*specs[:-1], dataclasses.replace(specs[-1], default=1))
     monkeypatch.setitem(NODES, 'recorder', retyped)
     with pytest.raises(TypeError, match="'min_free_mib', 'int'"):
-        check_records()
+        check_records(NODES)
 
 
 def test_a_record_takes_its_nodes_names_only() -> None:
