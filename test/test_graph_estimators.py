@@ -95,8 +95,8 @@ def test_best_lane_meets_the_targets_in_the_default_scenario(
     assert abs(paper.final_roll_error_deg) > 10.0
     assert abs(best.final_roll_error_deg) < 0.05 * abs(paper.final_roll_error_deg)
     # constant spin: the report says the split of SF and bias is not observable
-    assert best.estimate['separable'] is False
-    assert 'not separately observable' in best.estimate['statement']
+    assert best.estimate.separable is False
+    assert 'not separately observable' in best.estimate.statement
 
 
 def test_bias_and_roll_corrections_are_on_the_wire(
@@ -157,11 +157,11 @@ def test_non_ideal_gimbal_rejections_are_reported_and_drift_is_removed(
     best = report.lanes['kalman_aided']
     # the weave (8–13 s): its 0.1 s intervals with a saturated sample are rejected, and the
     # report says why; every interval outside it is accepted
-    rejected = [iv for iv in best.intervals if not iv['accepted']]
+    rejected = [iv for iv in best.intervals if not iv.accepted]
     assert len(rejected) > 10
-    assert all(iv['reason'] == 'gimbal_saturation' for iv in rejected)
-    assert all(8.0 <= iv['t_end_s'] <= 13.5 for iv in rejected)
-    assert all(iv['filter']['skipped'] > 0 for iv in rejected)
+    assert all(iv.reason == 'gimbal_saturation' for iv in rejected)
+    assert all(8.0 <= iv.t_end_s <= 13.5 for iv in rejected)
+    assert all(iv.filter['skipped'] > 0 for iv in rejected)
     assert any(
         r['node'] == '/kalman_aided/sf_corrector' and 'gimbal_saturation' in r['message']
         for r in report.rejections
@@ -205,6 +205,6 @@ def test_real_timing_meets_the_synchronous_flights_figures(
     # the drift/SF confound is said too
     last = real.lanes['kalman_aided'].estimates[-1]
     assert not last.time_offset_observed
-    said = best.estimate['timing_statement']
+    said = best.estimate.timing_statement
     assert 'time offset not observable' in said
     assert 'would read as an SF error of r' in said
