@@ -12,7 +12,7 @@ from setuptools.command.build_py import build_py
 
 PACKAGE = 'rollsf_ros'
 NODES = ('imu_simulator', 'gimbal_simulator', 'sf_corrector', 'sins_integrator', 'recorder',
-         'player')
+         'player', 'host_link')
 TEST_REQUIRES = ['pytest>=7']
 DASK = ['dask[distributed]>=2024.1']
 

@@ -32,7 +32,8 @@ def _nodes(context, *_args, **_kwargs):
     out_dir = Path(out or f'bags/{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}')
     return [
         Node(package=PACKAGE, executable=spec.executable, name=spec.name,
-             namespace=spec.namespace, parameters=[spec.parameters], output='screen')
+             namespace=spec.namespace, parameters=[spec.parameters],
+             remappings=list(spec.remappings), output='screen')
         for spec in flight_nodes(config, out_dir)
     ]
 

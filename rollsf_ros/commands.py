@@ -39,6 +39,7 @@ from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
+from rollsf_ros.topics import LINK_PREFIX
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -229,14 +230,16 @@ def _spin_record_report(
     if run.interrupted and failure is None:
         print(f'\ninterrupted at t = {run.sim_s:.3f} s: the bag holds every message '
               'received up to the stop', file=sys.stderr)
-    print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(run.published.values())))
+    # a link's inputs (/link/...) are delivered under their own names: those are the run's
+    published = {t: n for t, n in run.published.items() if not t.startswith(f'{LINK_PREFIX}/')}
+    print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(published.values())))
     for gone in run.dead:
         print(f'{PROG}: node {gone["node"]} raised at t = {gone["sim_s"]:.3f} s and the run went '
               f'on without it: {gone["error"]}', file=sys.stderr)
     error = None
     fix = 'free space or choose another --out'
     try:
-        report = build_report(out, published=run.published, imu_mounting_rpy_deg=mounting)
+        report = build_report(out, published=published, imu_mounting_rpy_deg=mounting)
     except BagError as err:
         # Only a recorder that stopped early leaves a bag without a report: one it could
         # not finish (damaged), or one with nothing in it (a disk full from the start).

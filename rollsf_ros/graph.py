@@ -8,7 +8,7 @@ Nothing here imports rclpy or reads a bag.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.flight.checks import check_flight
@@ -17,7 +17,9 @@ from rollsf_ros.flight.prelaunch import (
     corrector_prelaunch_parameters,
     gimbal_parameters,
 )
-from rollsf_ros.topics import COMMON_TOPICS, lane_topics, run_topics
+from rollsf_ros.flight.simulators import link_parameters
+from rollsf_ros.params import TRANSPORT_PARAMETERS
+from rollsf_ros.topics import COMMON_TOPICS, LINK_PREFIX, lane_topics, run_topics
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -44,12 +46,19 @@ class NodeSpec:
         name: Node name.
         namespace: Node namespace ('/' or '/<lane>').
         parameters: Parameter values (ROS types: float for doubles).
+        remappings: Topic remappings (from, to), as `--ros-args -r from:=to`.
     """
 
     executable: str
     name: str
     namespace: str = '/'
     parameters: dict[str, Any] = field(default_factory=dict)
+    remappings: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def ros_args(self) -> list[str]:
+        """The node's remappings as command-line arguments (`-r from:=to` each)."""
+        return [arg for old, new in self.remappings for arg in ('-r', f'{old}:={new}')]
 
     @property
     def fqn(self) -> str:
@@ -110,16 +119,60 @@ def flight_nodes(config: RunConfig, out_dir: Path) -> list[NodeSpec]:
     imu = config.imu_simulator
     gimbal = {**gimbal_parameters(config).values(), 'use_sim_time': True}
     # As separate processes the simulator starts once every reader of /imu/data is there.
+    source = NodeSpec('imu_simulator', 'imu_simulator', '/',
+                      {**config.nodes['imu_simulator'], 'wait_for_readers': _readers(config)})
+    boards = [source, NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal)]
+    if linked(config):
+        boards = link_nodes(source, boards[1], config)
     nodes = [
-        NodeSpec('imu_simulator', 'imu_simulator', '/',
-                 {**config.nodes['imu_simulator'], 'wait_for_readers': _readers(config)}),
-        NodeSpec('gimbal_simulator', 'gimbal_simulator', '/', gimbal),
+        *boards,
         *estimator_nodes(config, aligned_initial_state(imu),
                          {'imu_sample_kind': imu.imu_sample_kind},
                          corrector_prelaunch_parameters(imu, config.gimbal_simulator)),
         recorder_node(config, out_dir, run_topics(config.methods)),
     ]
     return nodes
+
+
+PER_MESSAGE_CLOCK_HZ = 1e9
+"""The player's /clock rate that steps it to every message's log time before the message."""
+
+
+def measures_clocks(config: RunConfig) -> bool:
+    """Whether a lane measures the gimbal's clock against the host's receive times."""
+    return any(config.corrector(lane).gimbal_clock == 'measured' for lane in config.corrected)
+
+
+def linked(config: RunConfig) -> bool:
+    """Whether the boards' messages reach the host over a link (host_link in the graph).
+
+    So when either simulator has a transport latency or a stall, or a lane measures the
+    gimbal's clock against the host's receive times: the graph must then deliver each
+    message at its receive time. Otherwise the graph is as it always was.
+    """
+    boards = (config.imu_simulator, config.gimbal_simulator)
+    carried = any(getattr(board, name) != 0.0 for board in boards
+                  for name in TRANSPORT_PARAMETERS if name != 'stall_start_s')
+    return carried or measures_clocks(config)
+
+
+def link_nodes(imu: NodeSpec, gimbal: NodeSpec, config: RunConfig) -> list[NodeSpec]:
+    """The boards with their sensor streams remapped onto the link, and the host_link.
+
+    The link delivers them on the contract topics at their receive times and is the host's
+    clock (the simulator publishes no /clock), so every node's callbacks and the
+    recorder's log times are receive times.
+    """
+    def onto_link(spec: NodeSpec, topics: tuple[str, ...], **parameters: Any) -> NodeSpec:
+        return replace(spec, parameters={**spec.parameters, **parameters},
+                       remappings=tuple((t, f'{LINK_PREFIX}{t}') for t in topics))
+
+    return [
+        onto_link(imu, ('/imu/data',), publish_clock=False, wait_for_readers=1),
+        onto_link(gimbal, ('/gimbal/joint_states', '/gimbal/imu')),
+        NodeSpec('host_link', 'host_link', '/',
+                 link_parameters(config.imu_simulator, config.gimbal_simulator)),
+    ]
 
 
 def recorder_node(config: RunConfig, out_dir: Path, topics: dict[str, str]) -> NodeSpec:
@@ -148,7 +201,11 @@ def parameters_file(specs: list[NodeSpec]) -> str:
             return True  # rcl's parser rejects YAML anchors
 
     doc = {spec.fqn: {'ros__parameters': spec.parameters} for spec in specs}
-    return str(yaml.dump(doc, Dumper=_NoAliases, sort_keys=False))
+    # what a file cannot hold: the nodes' remappings, said as their command lines
+    said = ''.join(f'# {spec.fqn}: ros2 run {PACKAGE} {spec.executable} --ros-args '
+                   f'{" ".join(spec.ros_args)} --params-file FILE\n'
+                   for spec in specs if spec.remappings)
+    return said + str(yaml.dump(doc, Dumper=_NoAliases, sort_keys=False))
 
 
 def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
@@ -166,7 +223,10 @@ def replay_nodes(config: RunConfig, bag: Path, out_dir: Path, flight: Flight
         recorder records the topics of a live run that the bag can provide: the sensor
         topics it has, `/clock`, `/diagnostics` and every lane's outputs.
     """
+    # lanes that measure the gimbal's clock need each message's receive time: the log time
+    per_message = {'clock_rate_hz': PER_MESSAGE_CLOCK_HZ} if measures_clocks(config) else {}
     player = NodeSpec('player', 'player', '/', {
+        **per_message,
         'bag': str(bag),
         'topics': sorted(flight.topics),
         'allow_partial': flight.partial or flight.allow_partial,

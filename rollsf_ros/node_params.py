@@ -121,7 +121,12 @@ class ImuSimulatorParams(NodeParams):
     drop_fraction: float
     burst_start_s: float
     burst_duration_s: float
+    transport_latency_s: float
+    transport_random_s: float
+    stall_start_s: float
+    stall_duration_s: float
     output_rate_hz: float
+    publish_clock: bool
     real_time_factor: float
     wait_for_readers: int
     start_delay_s: float
@@ -159,6 +164,10 @@ class GimbalSimulatorParams(NodeParams):
     drop_fraction: float
     burst_start_s: float
     burst_duration_s: float
+    transport_latency_s: float
+    transport_random_s: float
+    stall_start_s: float
+    stall_duration_s: float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,6 +194,7 @@ class SfCorrectorParams(NodeParams):
     gimbal_time_offset_s: float
     gimbal_time_offset_sigma_s: float
     gimbal_clock_drift_sigma_ppm: float
+    gimbal_clock: str
     gimbal_stamp_jitter_s: float
     encoder_fit_window_s: float
     sf_error_ppm: float

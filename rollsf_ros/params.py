@@ -171,6 +171,18 @@ P = ParamSpec
 _SEED = P('seed', 1, 'seed of the random errors drawn for this run', '', 0, 2**31 - 1)
 _OUTPUT_RATE = P('output_rate_hz', 100.0, 'rate of the odometry, roll and /clock outputs', 'Hz',
                  1.0, 1000.0)
+_TRANSPORT = (
+    P('transport_latency_s', 0.0, 'fixed part of the latency from this board to the host '
+      '(receive time = send time + latency; 0 with the random part: delivered when sent)',
+      's', 0.0, 1.0),
+    P('transport_random_s', 0.0, 'mean of the exponential part of that latency', 's',
+      0.0, 0.1),
+    P('stall_start_s', 0.0, 'start of a stall of the link to the host, from t0 (every message '
+      'sent in it arrives at its end, in order)', 's', 0.0, 7200.0),
+    P('stall_duration_s', 0.0, 'length of that stall (0: none)', 's', 0.0, 1.0),
+)
+TRANSPORT_PARAMETERS = tuple(spec.name for spec in _TRANSPORT)
+"""A simulator's parameters of its board's link to the host (models.timing.StreamTiming's)."""
 _IMU_TIME_BASE = (
     P('imu_time_base', 'fitted', 'the IMU sample interval each /imu/data sample is integrated '
       'over: fitted (a robust line through stamp against sample count over the last '
@@ -245,7 +257,10 @@ IMU_SIMULATOR: tuple[ParamSpec, ...] = (
     P('burst_start_s', 0.0, 'start of a burst of lost /imu/data samples, from t0', 's',
       0.0, 7200.0),
     P('burst_duration_s', 0.0, 'length of that burst (0: none)', 's', 0.0, 60.0),
+    *_TRANSPORT,
     _OUTPUT_RATE,
+    P('publish_clock', True, 'publish /clock at the output rate (false: another node is the '
+      'host\'s clock, the host_link of a graph whose messages reach the host over a link)'),
     P('real_time_factor', 1.0, 'pace of a stand-alone simulator (sim s per wall s)', '',
       0.01, 1000.0),
     P('wait_for_readers', 0, 'stand-alone: start once /imu/data has this many readers', '',
@@ -306,6 +321,7 @@ GIMBAL_SIMULATOR: tuple[ParamSpec, ...] = (
     P('burst_start_s', 0.0, 'start of a burst in which both gimbal streams are lost, from t0',
       's', 0.0, 7200.0),
     P('burst_duration_s', 0.0, 'length of that burst (0: none)', 's', 0.0, 60.0),
+    *_TRANSPORT,
 )
 
 SF_CORRECTOR: tuple[ParamSpec, ...] = (
@@ -338,6 +354,10 @@ SF_CORRECTOR: tuple[ParamSpec, ...] = (
       'time-offset state; 0: not estimated)', 's', 0.0, 0.01),
     P('gimbal_clock_drift_sigma_ppm', 0.0, 'prior 1σ of a gimbal clock drift (Kalman lanes; 0: '
       'not estimated, one clock)', 'ppm', 0.0, 1000.0),
+    P('gimbal_clock', 'shared', 'the gimbal board\'s clock: shared with the IMU\'s (hardware '
+      'synchronised or PPS-disciplined stamps: no drift assumed), or measured against the '
+      'host from each message\'s receive time and the gimbal stamps mapped onto the IMU\'s '
+      '(offline chain: rollsf montecarlo)', choices=('shared', 'measured')),
     P('gimbal_stamp_jitter_s', 0.0, '1σ of the gimbal stamp jitter the Kalman filter assumes '
       '(measurement noise ω·σ)', 's', 0.0, 0.001),
     P('encoder_fit_window_s', 0.0, 'window of the straight-line fit that reads the encoder at '

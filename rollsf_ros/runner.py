@@ -104,6 +104,7 @@ def create_nodes(specs: Sequence[NodeSpec], context: Context,
             nodes.append(cls(
                 context=context, namespace=spec.namespace,
                 parameter_overrides=overrides(spec.parameters),
+                cli_args=['--ros-args', *spec.ros_args] if spec.remappings else None,
                 start_parameter_services=False, enable_rosout=False,
             ))
     except BaseException:

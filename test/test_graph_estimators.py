@@ -17,8 +17,13 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import read_bag
-from rollsf_ros.flight.offline import simulate_offline
+from rollsf_ros.estimation.clock import measure_clock
+from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.flight.offline import sensor_streams, simulate_offline
+from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.graph import flight_nodes
+from rollsf_ros.models.units import PPM
+from rollsf_ros.montecarlo.metrics import sf_residual
 from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
 from rollsf_ros.runner import spin_graph
@@ -47,6 +52,11 @@ SYNCHRONOUS = [  # the same flight on one clock: every stream on the IMU's sampl
     'gimbal_simulator.burst_duration_s=0.0',
     'sf_corrector.gimbal_time_offset_s=0.0',
 ]
+FREE_CLOCKS = Path(__file__).resolve().parents[1] / 'config' / 'free_clocks.yaml'
+FREE = [  # config/free_clocks.yaml in 12 s: the bursts and the gimbal link's stall inside it
+    *TIMING,
+    'gimbal_simulator.stall_start_s=5.0',
+]
 NOMINAL = ['imu_simulator.duration_s=15.0', f'rollsf.lanes={LANES}']
 FRICTION = [
     'imu_simulator.duration_s=20.0',
@@ -73,6 +83,11 @@ def nominal(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, 
 @pytest.fixture(scope='module')
 def timing(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, Report]:
     return fly(tmp_path_factory.mktemp('timing'), TIMING, REAL_TIMING)
+
+
+@pytest.fixture(scope='module')
+def free(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, Path, Report]:
+    return fly(tmp_path_factory.mktemp('free'), FREE, FREE_CLOCKS)
 
 
 @pytest.fixture(scope='module')
@@ -128,7 +143,7 @@ def test_bias_and_roll_corrections_are_on_the_wire(
     assert np.array_equal(odom['angular_velocity'][later, 0], expected)
 
 
-@pytest.mark.parametrize('flight', ['nominal', 'friction', 'timing'])
+@pytest.mark.parametrize('flight', ['nominal', 'friction', 'timing', 'free'])
 def test_graph_equals_the_offline_chain(flight: str, request: pytest.FixtureRequest) -> None:
     config, out, _ = request.getfixturevalue(flight)
     data = read_bag(out)
@@ -208,3 +223,49 @@ def test_real_timing_meets_the_synchronous_flights_figures(
     said = best.estimate.timing_statement
     assert 'time offset not observable' in said
     assert 'would read as an SF error of r' in said
+
+
+def test_over_a_link_every_message_is_logged_at_its_receive_time(
+        free: tuple[RunConfig, Path, Report]) -> None:
+    # host_link delivers each board message at its modelled receive time, /clock stepped to
+    # it: the recorder's log time is that receive time to the ns, never before the send
+    config, out, report = free
+    data = read_bag(out)
+    _, streams = sensor_streams(config, simulate_vehicle(config.imu_simulator))
+    gimbal = config.nodes['gimbal_simulator']
+    for topic, stamp, receive in (
+            ('/imu/data', streams.imu_ns, streams.imu_receive_ns),
+            ('/gimbal/joint_states', streams.encoder_ns, streams.encoder_receive_ns),
+            ('/gimbal/imu', streams.gyro_ns, streams.gyro_receive_ns)):
+        assert np.array_equal(data[topic]['stamp_ns'], stamp), topic
+        assert np.array_equal(data[topic].log_time_ns, receive), topic
+        # the report's clock of each stream is the estimator's on those pairs, and the
+        # gimbal's is the +20 ppm flown, within 3σ of its stated 1σ
+        fit = measure_clock(stamp, receive).fit
+        got = report.streams[topic]
+        assert got['clock_rate_ppm'] == fit.rate_ppm, topic
+        flown = gimbal['clock_drift_ppm'] if topic != '/imu/data' else 0.0
+        assert abs(got['clock_rate_ppm'] - flown) < 3.0 * got['clock_rate_sigma_ppm'], topic
+    stalled = (streams.encoder_ns > 5.0e9) & (streams.encoder_ns < 5.03e9)
+    assert (streams.encoder_receive_ns[stalled] >= 5.03e9).all()  # the stall held them
+
+
+def test_a_free_running_gimbal_clock_is_no_longer_an_sf_error() -> None:
+    # The offline chain (the graph's, bit for bit: test_graph_equals_the_offline_chain): the
+    # aided lane with its gimbal clock measured through the receive times leaves the roll-
+    # rate error of the same flight without drift; assumed shared, it leaves the drift.
+    def lane(*sets: str) -> tuple[float, float, FilterEstimate]:
+        run = simulate_offline(load_config(FREE_CLOCKS, [*FREE, *sets]))
+        aided = run.lanes['kalman_aided']
+        last = aided.estimates[-1]
+        assert isinstance(last, FilterEstimate)
+        return sf_residual(run, aided, 1.0) / PPM, last.clock_drift / PPM, last
+
+    measured, drift, last = lane()
+    clean, _, _ = lane('gimbal_simulator.clock_drift_ppm=0.0')
+    shared, _, _ = lane('/kalman_aided/sf_corrector.gimbal_clock=shared',
+                        '/kalman_aided/sf_corrector.gimbal_clock_drift_sigma_ppm=0.0')
+    assert abs(drift - 20.0) < 3.0 * last.clock_drift_sigma / PPM  # the +20 ppm flown
+    assert last.clock_drift_sigma / PPM < 1.0
+    assert abs(measured - clean) < 1.0  # ppm: as if the clocks were one
+    assert abs(shared - clean + 20.0) < 2.0  # the drift, read as an SF error

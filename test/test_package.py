@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NODES = ('imu_simulator', 'gimbal_simulator', 'sf_corrector', 'sins_integrator', 'recorder',
-         'player')
+         'player', 'host_link')
 SKIP_DIRS = {'.venv', 'build', 'install', 'log', '.git', 'bags', '.pytest_cache', '.mypy_cache'}
 
 
@@ -78,6 +78,7 @@ BAD_PARAMETER = {
     'sins_integrator': ('output_rate_hz:=0.0', 'sins_integrator.output_rate_hz'),
     'recorder': ('compression:=lz4', 'compression'),
     'player': ('rate:=0.0', 'player.rate'),
+    'host_link': ('gimbal.clock_drift_ppm:=5000.0', 'host_link.gimbal.clock_drift_ppm'),
 }
 
 

@@ -391,6 +391,13 @@ class AlignedSamples:
     def __len__(self) -> int:
         return int(self.stamp_ns.size)
 
+    def rows(self, start: int, stop: int) -> AlignedSamples:
+        """Rows ``start`` to ``stop`` (exclusive): views, not copies."""
+        part = slice(start, stop)
+        return AlignedSamples(stamp_ns=self.stamp_ns[part], roll_rate=self.roll_rate[part],
+                              residual_rate=self.residual_rate[part],
+                              encoder_angle=self.encoder_angle[part], flags=self.flags[part])
+
     def seconds_since(self, t0_ns: int) -> FloatArray:
         """The stamps in s from ``t0_ns``.
 

@@ -257,6 +257,31 @@ class KalmanRollEstimator:
             'rejected': self._rejected,
         }
 
+    def measure_clock_drift(self, drift: float, variance: float) -> None:
+        """A direct measurement of the gimbal clock's drift state (its rate against the IMU's).
+
+        A scalar Kalman update of ``clock_drift`` (fraction) with the measurement's variance,
+        applied between samples. The drift is a constant of the model, so the update holds
+        for the open interval from its start as well: the state an inflated R restarts
+        that interval from (:meth:`_run`) gets it too.
+
+        Args:
+            drift: The measured drift, fraction (d gimbal stamp / d IMU stamp − 1).
+            variance: Its variance (positive).
+
+        Raises:
+            ValueError: A variance that is not positive and finite, or a drift not finite.
+        """
+        if not (math.isfinite(drift) and math.isfinite(variance) and variance > 0.0):
+            msg = (f'a clock-drift measurement needs a finite drift and a variance > 0, got '
+                   f'{drift}, {variance}')
+            raise ValueError(msg)
+        _scalar_update(self._x, self._p, X_DRIFT, drift, variance)
+        if self._pending:
+            _scalar_update(self._start[1], self._start[2], X_DRIFT, drift, variance)
+        else:
+            self._start = (self._s.copy(), self._x.copy(), self._p.copy())
+
     def update(self, samples: AlignedSamples, t0_ns: int) -> list[IntervalEstimate]:
         """Feed samples on the IMU's stamps: :meth:`RollScaleEstimator.update`."""
         return self.update_arrays(samples.seconds_since(t0_ns), samples.roll_rate,
@@ -576,6 +601,23 @@ class KalmanRollEstimator:
             state=tuple(xs),
             covariance=tuple(map(tuple, ps)),
         )
+
+
+def _scalar_update(x: NDArray[np.float64], p: NDArray[np.float64], index: int, z: float,
+                   variance: float) -> None:
+    """Kalman update in place of ``x``, ``p`` by a direct measurement z of state ``index``.
+
+    Joseph form, so P stays symmetric and positive semi-definite whatever the gain.
+    """
+    ph = p[:, index].copy()
+    s = float(ph[index]) + variance
+    if not ph[index] > 0.0:
+        return  # a state held at zero (not estimated): nothing to learn
+    gain = ph / s
+    x += gain * (z - float(x[index]))
+    ikh = np.eye(p.shape[0])
+    ikh[:, index] -= gain
+    p[:] = ikh @ p @ ikh.T + variance * np.outer(gain, gain)
 
 
 def kalman_estimates(

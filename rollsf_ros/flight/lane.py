@@ -8,6 +8,7 @@ on arrays. Nothing here imports rclpy.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,15 +21,22 @@ from rollsf_ros.models.strapdown import NavState, Strapdown
 from rollsf_ros.models.units import DEG
 from rollsf_ros.node_params import BIAS_METHODS, SfCorrectorParams, SinsIntegratorParams
 
+if TYPE_CHECKING:
+    from collections import deque
+
+    from rollsf_ros.estimation.estimators import IntervalEstimate
+
 __all__ = [
     'KALMAN_METHODS',
     'aligner_key',
+    'feed_estimator',
     'filter_config',
     'gravity_model',
     'load_estimator_kernels',
     'make_aligner',
     'make_estimator',
     'make_strapdown',
+    'maps_gimbal_stamps',
     'nav_state',
 ]
 
@@ -125,11 +133,57 @@ def load_estimator_kernels(corrector: SfCorrectorParams, dt: float = 1e-3) -> No
                                     flags=np.zeros(n, dtype=np.int64)), 0)
 
 
-def aligner_key(corrector: SfCorrectorParams) -> tuple[float | str, ...]:
-    """The sf_corrector parameters :func:`make_aligner` reads.
+def feed_estimator(estimator: RollScaleEstimator, samples: AlignedSamples, t0_ns: int,
+                   drifts: deque[tuple[int, float, float]]) -> list[IntervalEstimate]:
+    """Aligned samples into a lane's estimator, the clock-drift measurements due among them.
 
-    Lanes equal in these see the same aligned samples.
+    Each measurement (receive time ns, drift, variance; a Kalman lane's, in order) is
+    applied before the first sample stamped at or after the receive time it was made at,
+    and taken off ``drifts``; those due after the last sample stay for the next call, so
+    batches of any size apply them at the same samples.
+
+    Args:
+        estimator: The lane's estimator.
+        samples: The streams aligned on the IMU's stamps.
+        t0_ns: The stamp the estimator's times count from.
+        drifts: The pending measurements (empty for a lane that measures no clock).
+
+    Returns:
+        The intervals the samples close, in order.
+    """
+    if not drifts:
+        return estimator.update(samples, t0_ns)
+    estimates: list[IntervalEstimate] = []
+    start, n = 0, len(samples)
+    while True:
+        stop = n
+        if drifts:
+            stop = max(start, int(np.searchsorted(samples.stamp_ns, drifts[0][0], side='left')))
+        if stop > start:
+            estimates += estimator.update(samples.rows(start, stop), t0_ns)
+            start = stop
+        if not drifts or stop >= n:
+            return estimates
+        _, drift, variance = drifts.popleft()
+        if isinstance(estimator, KalmanRollEstimator):
+            estimator.measure_clock_drift(drift, variance)
+
+
+def aligner_key(corrector: SfCorrectorParams) -> tuple[float | str | bool, ...]:
+    """What the aligned samples depend on: what :func:`make_aligner` reads, and the stamp map.
+
+    The stamp map: whether the gimbal stamps are mapped through the measured clocks first
+    (:func:`maps_gimbal_stamps`). Lanes equal in these see the same aligned samples.
     """
     c = corrector
     return (c.gimbal_time_offset_s, c.max_gap_s, c.input_timeout_s, c.gimbal_gyro_range_dps,
-            c.encoder_fit_window_s, c.imu_sample_kind)
+            c.encoder_fit_window_s, c.imu_sample_kind, maps_gimbal_stamps(c))
+
+
+def maps_gimbal_stamps(corrector: SfCorrectorParams) -> bool:
+    """Whether a lane maps the gimbal stamps through the measured clocks (the paper's lanes).
+
+    A Kalman lane takes the clocks as measurements of its drift state instead
+    (:func:`feed_estimator`).
+    """
+    return corrector.gimbal_clock == 'measured' and corrector.method not in KALMAN_METHODS

@@ -9,18 +9,23 @@ Nothing here imports rclpy.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.estimation.board_clock import BoardClockMap, map_gimbal_stamps
 from rollsf_ros.estimation.estimators import correction_schedule
+from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.flight.lane import (
     aligner_key,
+    feed_estimator,
     gravity_model,
     make_aligner,
     make_estimator,
+    maps_gimbal_stamps,
     nav_state,
 )
 from rollsf_ros.flight.prelaunch import (
@@ -48,6 +53,7 @@ __all__ = [
     'align_streams',
     'integrate_lane',
     'lane_schedules',
+    'maps_gimbal_stamps',
     'sensor_streams',
     'simulate_offline',
 ]
@@ -147,6 +153,9 @@ class SensorStreams:
         encoder: Encoder readings, rad.
         gyro_ns: /gimbal/imu stamps, ns (in the order sent).
         gyro: Platform gyro readings, rad/s.
+        imu_receive_ns: When each /imu/data sample reached the host, ns.
+        encoder_receive_ns: When each encoder reading did, ns.
+        gyro_receive_ns: When each platform gyro reading did, ns.
     """
 
     imu_ns: NDArray[np.int64]
@@ -155,6 +164,16 @@ class SensorStreams:
     encoder: NDArray[np.float64]
     gyro_ns: NDArray[np.int64]
     gyro: NDArray[np.float64]
+    imu_receive_ns: NDArray[np.int64]
+    encoder_receive_ns: NDArray[np.int64]
+    gyro_receive_ns: NDArray[np.int64]
+
+    def gimbal_clock_map(self) -> BoardClockMap:
+        """The gimbal stamps' map onto the IMU's, from both boards' clocks at the host."""
+        return map_gimbal_stamps(
+            self.imu_ns, self.imu_receive_ns,
+            np.concatenate((self.encoder_ns, self.gyro_ns)),
+            np.concatenate((self.encoder_receive_ns, self.gyro_receive_ns)))
 
 
 @dataclass(frozen=True)
@@ -187,21 +206,34 @@ def sensor_streams(config: RunConfig, vehicle: Vehicle) -> tuple[GimbalOutput, S
     gimbal = first.then(rest)
     enc, gyro = make_gimbal_sensors(gim, model, int(grid[0])).push(
         grid[1:], rest.relative_angle_true, rest.residual_rate, rest.saturated)
-    kept = imu_schedule(imu, grid).kept
+    schedule = imu_schedule(imu, grid)
+    kept = schedule.kept
     kept[0] = False  # no measurement at t0
     samples = vehicle.published
     return gimbal, SensorStreams(
         imu_ns=grid[kept], imu=samples[kept],
         encoder_ns=enc.stamp_ns[enc.kept], encoder=enc.value[enc.kept],
-        gyro_ns=gyro.stamp_ns[gyro.kept], gyro=gyro.value[gyro.kept])
+        gyro_ns=gyro.stamp_ns[gyro.kept], gyro=gyro.value[gyro.kept],
+        imu_receive_ns=schedule.receive_ns[kept], encoder_receive_ns=enc.receive_ns[enc.kept],
+        gyro_receive_ns=gyro.receive_ns[gyro.kept])
 
 
 def align_streams(corrector: SfCorrectorParams, streams: SensorStreams) -> GsAligner:
-    """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's)."""
+    """The sf_corrector's aligner fed a whole flight (its ``pop(final=True)`` is the node's).
+
+    With a `gimbal_clock` measured, the paper lanes' gimbal stamps are first mapped onto
+    the IMU's time base through both boards' clocks against the host
+    (:mod:`~rollsf_ros.estimation.board_clock`); a Kalman lane takes the clocks as
+    measurements of its drift state instead (:func:`~rollsf_ros.flight.lane.feed_estimator`).
+    """
+    encoder_ns, gyro_ns = streams.encoder_ns, streams.gyro_ns
+    if maps_gimbal_stamps(corrector):
+        clock = streams.gimbal_clock_map()
+        encoder_ns, gyro_ns = clock.apply(encoder_ns), clock.apply(gyro_ns)
     aligner = make_aligner(corrector)
     aligner.add_imu(streams.imu_ns, streams.imu[:, 0])
-    aligner.add_encoders(streams.encoder_ns, streams.encoder)
-    aligner.add_gyros(streams.gyro_ns, streams.gyro)
+    aligner.add_encoders(encoder_ns, streams.encoder)
+    aligner.add_gyros(gyro_ns, streams.gyro)
     return aligner
 
 
@@ -243,7 +275,10 @@ def simulate_offline(config: RunConfig) -> OfflineRun:
                 aligned[key] = (aligner.pop(final=True), aligner.dt_ns * 1e-9)  # type: ignore[operator]
             samples, dt = aligned[key]
             estimator = make_estimator(corrector, dt)
-            estimates = estimator.update(samples, int(samples.stamp_ns[0]))
+            drifts = deque(streams.gimbal_clock_map().drift_measurements()
+                           if corrector.gimbal_clock == 'measured'
+                           and isinstance(estimator, KalmanRollEstimator) else ())
+            estimates = feed_estimator(estimator, samples, int(samples.stamp_ns[0]), drifts)
         k, bias, aids = lane_schedules(t_lane, estimates)
         nav = integrate_lane(nav_state(sins), increments[:, :3], increments[:, 3:], truth.dt,
                              sins, k, bias, aids)

@@ -9,7 +9,7 @@ with the same random draws. Nothing here imports rclpy.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,7 @@ from rollsf_ros.models.platform_gyro import MemsGyroConfig
 from rollsf_ros.models.profiles import FlightProfile
 from rollsf_ros.models.timing import Schedule, StreamClock, StreamTiming
 from rollsf_ros.models.units import DEG_PER_HOUR
+from rollsf_ros.params import TRANSPORT_PARAMETERS
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -30,6 +31,8 @@ if TYPE_CHECKING:
     from rollsf_ros.node_params import GimbalSimulatorParams, ImuSimulatorParams
 
 __all__ = [
+    'GIMBAL_LINK',
+    'IMU_LINK',
     'flight_profile',
     'gimbal_config',
     'gimbal_timing',
@@ -37,8 +40,10 @@ __all__ = [
     'imu_config',
     'imu_schedule',
     'imu_timing',
+    'link_parameters',
     'make_gimbal',
     'make_gimbal_sensors',
+    'transport',
 ]
 
 
@@ -121,10 +126,29 @@ def gimbal_config(gimbal: GimbalSimulatorParams) -> GimbalConfig:
     )
 
 
+def transport(board: ImuSimulatorParams | GimbalSimulatorParams) -> dict[str, float]:
+    """A board's link to the host of its simulator's parameters (:class:`StreamTiming`'s)."""
+    return {name: getattr(board, name) for name in TRANSPORT_PARAMETERS}
+
+
+IMU_LINK = ('seed', 'drop_fraction', 'burst_start_s', 'burst_duration_s', *TRANSPORT_PARAMETERS)
+"""imu_simulator's parameters of its /imu/data stream (host_link's `imu.<name>`)."""
+GIMBAL_LINK = ('seed', 'encoder_rate_hz', 'gyro_rate_hz', 'stamp_latency_s', 'stamp_jitter_s',
+               'clock_drift_ppm', 'drop_fraction', 'burst_start_s', 'burst_duration_s',
+               *TRANSPORT_PARAMETERS)
+"""gimbal_simulator's parameters of its two streams (host_link's `gimbal.<name>`)."""
+
+
+def link_parameters(imu: ImuSimulatorParams, gimbal: GimbalSimulatorParams) -> dict[str, Any]:
+    """The host_link's parameters, of the two simulators' (the same streams, the same seeds)."""
+    return {**{f'imu.{n}': getattr(imu, n) for n in IMU_LINK},
+            **{f'gimbal.{n}': getattr(gimbal, n) for n in GIMBAL_LINK}}
+
+
 def imu_timing(imu: ImuSimulatorParams) -> StreamTiming:
-    """The losses of /imu/data (the IMU's stamps are the time base: no latency, no drift)."""
+    """The losses and link of /imu/data (its stamps are the time base: no latency, drift)."""
     return StreamTiming(drop_fraction=imu.drop_fraction, burst_start_s=imu.burst_start_s,
-                        burst_duration_s=imu.burst_duration_s)
+                        burst_duration_s=imu.burst_duration_s, **transport(imu))
 
 
 def imu_clock(imu: ImuSimulatorParams) -> StreamClock:
@@ -144,7 +168,7 @@ def gimbal_timing(gimbal: GimbalSimulatorParams, rate_hz: float) -> StreamTiming
                         clock_drift_ppm=gimbal.clock_drift_ppm,
                         drop_fraction=gimbal.drop_fraction,
                         burst_start_s=gimbal.burst_start_s,
-                        burst_duration_s=gimbal.burst_duration_s)
+                        burst_duration_s=gimbal.burst_duration_s, **transport(gimbal))
 
 
 def make_gimbal_sensors(gimbal: GimbalSimulatorParams, model: Gimbal, t0_ns: int) -> GimbalSensors:

@@ -33,12 +33,14 @@ class SensorSamples:
         value: Reading (encoder angle rad, or platform rate rad/s).
         kept: Whether it reaches the recorder.
         saturated: Platform gyro saturated within the sample (False for the encoder).
+        receive_ns: When it reaches the host, ns.
     """
 
     stamp_ns: IntArray
     value: FloatArray
     kept: NDArray[np.bool_]
     saturated: NDArray[np.bool_]
+    receive_ns: IntArray
 
 
 class GimbalSensors:
@@ -106,7 +108,8 @@ class GimbalSensors:
         inst = (sched.true_ns - self._t0).astype(np.float64)
         angle, _, _ = encoder_reading(self._encoder, np.interp(inst, t, a), self._phases)
         return SensorSamples(stamp_ns=sched.stamp_ns, value=angle, kept=sched.kept,
-                             saturated=np.zeros(inst.size, dtype=np.bool_))
+                             saturated=np.zeros(inst.size, dtype=np.bool_),
+                             receive_ns=sched.receive_ns)
 
     def _gyro_samples(self, sched: Schedule, t: FloatArray, m: FloatArray, s: FloatArray,
                       rate: FloatArray, saturated: NDArray[np.bool_]) -> SensorSamples:
@@ -129,4 +132,4 @@ class GimbalSensors:
                 t_prev, m_prev, s_prev = float(inst[n]), float(cum[n]), float(sat_time[n])
             self._gyro_prev = (t_prev, m_prev, s_prev)
         return SensorSamples(stamp_ns=sched.stamp_ns, value=value, kept=sched.kept,
-                             saturated=sat)
+                             saturated=sat, receive_ns=sched.receive_ns)

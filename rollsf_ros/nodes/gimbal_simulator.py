@@ -175,11 +175,11 @@ class GimbalSimulator(GraphNode):
         """One reading: the encoder (stream 0) or the platform gyro (1), and its mirror."""
         if stream == 0:
             self._pub_joint.publish(self._joint(ns, value))
-            self.published['/gimbal/joint_states'] += 1
+            self.published[self._pub_joint.topic_name] += 1
             mirror, topic = self._pub_encoder, '/gimbal/encoder_angle'
         else:
             self._pub_imu.publish(self._imu(ns, value))
-            self.published['/gimbal/imu'] += 1
+            self.published[self._pub_imu.topic_name] += 1
             mirror, topic = self._pub_residual, '/gimbal/residual_rate'
         # the plain mirrors at the output rate: the first reading at or after each instant
         if ns >= self._next_mirror_ns[stream]:

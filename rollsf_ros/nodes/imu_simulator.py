@@ -4,7 +4,9 @@ Publishes `/imu/data` (measured, sensor_msgs/Imu, every sample: the average rate
 specific force over the sample interval, stamped at its end), `/truth/imu` (true rate,
 specific force and orientation at the sample time, every sample from t0), and at the output
 rate `/truth/odom` (nav_msgs/Odometry, ENU pose, body-frame twist), `/truth/roll` (Float64,
-unwrapped true roll, rad) and `/clock`. With an alignment other than `perfect` it says the
+unwrapped true roll, rad) and `/clock` (unless `publish_clock` is false: in a graph whose
+messages reach the host over a link, `nodes.host_link` is the clock, and `/imu/data` is
+remapped onto the link). With an alignment other than `perfect` it says the
 SINS's initial state from the pre-launch once on `/diagnostics` at t0 (what a replay starts
 the lanes from).
 
@@ -95,7 +97,12 @@ class ImuSimulator(GraphNode):
         self._pub_truth = self.create_publisher(Imu, '/truth/imu', qos.SENSOR_STREAM)
         self._pub_odom = self.create_publisher(Odometry, '/truth/odom', qos.SENSOR_STREAM)
         self._pub_roll = self.create_publisher(Float64, '/truth/roll', qos.SENSOR_STREAM)
-        self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_SOURCE)
+        # A graph whose messages reach the host over a link has the link as its clock
+        self._pub_clock = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK_SOURCE)
+                           if self.params.publish_clock else None)
+        # counted under the names they go out on (a link's graph remaps the sensor stream)
+        self._topic_imu, self._topic_truth = (self._pub_imu.topic_name,
+                                              self._pub_truth.topic_name)
         self._alignment = alignment_values(self.params)
         self._pub_diag = (self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
                           if self._alignment else None)
@@ -126,8 +133,9 @@ class ImuSimulator(GraphNode):
         self._roll: list[float] = []
         self._wall_start: float | None = None
         self.exit_code = 0
-        self._publishers_out = (self._pub_imu, self._pub_truth, self._pub_odom, self._pub_roll,
-                                self._pub_clock)
+        self._publishers_out = tuple(p for p in (self._pub_imu, self._pub_truth, self._pub_odom,
+                                                 self._pub_roll, self._pub_clock)
+                                     if p is not None)
         self._readers: dict[str, int] = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(TICK_S, self._tick, clock=steady)
@@ -227,10 +235,10 @@ class ImuSimulator(GraphNode):
         ns = self._stamps_ns[i]
         self.sim_time = ns * 1e-9
         self._pub_truth.publish(self._msg_truth(ns, *self._truth_fields[i]))
-        self.published['/truth/imu'] += 1
+        self.published[self._topic_truth] += 1
         if k > 0 and self._kept[i]:  # a measurement needs an interval: none at t0
             self._pub_imu.publish(self._msg_imu(ns, *self._imu_fields[i]))
-            self.published['/imu/data'] += 1
+            self.published[self._topic_imu] += 1
         if k % self.decimation == 0:
             self._publish_output(i, ns)
         if k == 0 and self._pub_diag is not None:
@@ -249,10 +257,11 @@ class ImuSimulator(GraphNode):
     def _publish_output(self, k: int, ns: int) -> None:
         self._pub_odom.publish(self._msg_odom(ns, *self._odom_fields[k]))
         self._pub_roll.publish(self._msg_roll(self._roll[k]))
-        self._pub_clock.publish(self._msg_clock(ns))
         self.published['/truth/odom'] += 1
         self.published['/truth/roll'] += 1
-        self.published['/clock'] += 1
+        if self._pub_clock is not None:
+            self._pub_clock.publish(self._msg_clock(ns))
+            self.published['/clock'] += 1
 
 
 NODE_CLASS = ImuSimulator

@@ -53,7 +53,9 @@ PLAYER: tuple[ParamSpec, ...] = (
         0.01,
         1000.0,
     ),
-    P('clock_rate_hz', 100.0, 'rate of /clock, in bag time', 'Hz', 1.0, 10000.0),
+    P('clock_rate_hz', 100.0, 'rate of /clock, in bag time (1e9: a /clock at each message\'s '
+      'log time before it, for lanes that measure clocks against the receive times)', 'Hz',
+      1.0, 1e9),
     P('allow_partial', False, 'play the readable messages of a truncated or corrupt bag'),
     P('remap', [''], 'recorded topics played under other names, each FROM:=TO (as ros2 bag '
       'play --remap)'),

@@ -18,7 +18,11 @@ its figures, or WARN with why it was rejected (a gap too long to bridge, saturat
 estimate too uncertain) or which samples the filter skipped; a rejected interval holds K
 and bias and corrects no roll, so the n-th message always belongs to the n-th interval.
 Gimbal streams that stop are given up on after `input_timeout_s` of IMU samples: one
-ERROR, K held.
+ERROR, K held. With `gimbal_clock: measured` it also reads each message's receive time (the
+last `/clock` before it: the host_link's, or a player's stepped to each log time) and
+measures both boards' clocks against the host (`estimation.board_clock.BoardClocks`): a
+Kalman lane takes the gimbal's rate against the IMU's as measurements of its drift state, a
+paper lane maps the gimbal stamps onto the IMU's time base through it.
 """
 
 from __future__ import annotations
@@ -30,15 +34,23 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
+from rollsf_ros.estimation.board_clock import BoardClocks
 from rollsf_ros.estimation.estimators import IntervalEstimate
 from rollsf_ros.estimation.filters import FilterEstimate
 from rollsf_ros.estimation.timebase import ImuTimeBase
-from rollsf_ros.flight.lane import load_estimator_kernels, make_aligner, make_estimator
+from rollsf_ros.flight.lane import (
+    KALMAN_METHODS,
+    feed_estimator,
+    load_estimator_kernels,
+    make_aligner,
+    make_estimator,
+)
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.node_params import SfCorrectorParams
 from rollsf_ros.nodes.base import (
@@ -81,6 +93,7 @@ class SfCorrector(GraphNode):
         self.intervals = 0  # intervals published: the index of the last one
         self.subscribed = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
         self.aligner = make_aligner(self.params)
+        self._kalman = self.params.method in KALMAN_METHODS
         self.timebase = (ImuTimeBase(self.params.imu_time_base_window_s)
                          if self.params.imu_time_base == 'fitted' else None)
         self._last_imu_ns = -(2**62)
@@ -116,10 +129,45 @@ class SfCorrector(GraphNode):
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULT)
         self.watch = InputWatch(self, self.subscribed, self.params.input_wall_timeout_s,
                                 self._pub_diag.publish, 'no GS reference, no K')
+        # A gimbal clock of its own, measured against the host's receive times: each
+        # message's is the last /clock before it (the host_link steps /clock to each
+        # arrival), read from a deep subscription of this node's own so none is skipped.
+        self.clocks: BoardClocks | None = None
+        self._drifts: deque[tuple[int, float, float]] = deque()
+        if self.params.gimbal_clock == 'measured':
+            self.clocks = BoardClocks()
+            self._clock_map = self.clocks.map
+            self._drifts_taken = 0
+            self._host_ns = 0
+            self._read_clock = FieldReader('rosgraph_msgs/msg/Clock', ('clock',))
+            self.create_subscription(ClockMsg, '/clock', self._on_clock,
+                                     qos.recording_qos(qos.CLOCK), raw=True)
+
+    def _on_clock(self, data: bytes) -> None:
+        (self._host_ns,) = self._read_clock(data)
+
+    def _arrived(self, ns: int, *, gimbal: bool) -> int:
+        """A message stamped ``ns`` arrived: its pair for the clocks; its stamp to use."""
+        clocks = self.clocks
+        if clocks is None:
+            return ns
+        if clocks.arrive(self._host_ns):
+            self._clock_map = clocks.map
+            measured = self._clock_map.drift_measurements()
+            self._drifts.extend(measured[self._drifts_taken:])
+            self._drifts_taken = len(measured)
+        if not gimbal:
+            clocks.add_imu(ns, self._host_ns)
+            return ns
+        clocks.add_gimbal(ns, self._host_ns)
+        # a paper lane maps the gimbal stamps through the clocks; a Kalman lane takes them
+        # as measurements of its drift state (feed_estimator)
+        return ns if self._kalman else self._clock_map.apply_one(ns)
 
     def _on_imu(self, data: bytes) -> None:
         self.received['/imu/data'] += 1
         ns, *omega = self._read_imu(data)
+        ns = self._arrived(ns, gimbal=False)
         rate = omega[0] if self._roll_axis is None else float(self._roll_axis @ omega)
         if not math.isfinite(rate):
             self.rejected['nonfinite'] += 1  # bridged over like a lost sample
@@ -149,12 +197,14 @@ class SfCorrector(GraphNode):
         self.received['/gimbal/joint_states'] += 1
         ns, angle = self._joint_angle(data)
         self.watch.last_stamp_ns['/gimbal/joint_states'] = ns
+        ns = self._arrived(ns, gimbal=True)
         self.aligner.add_encoder(ns, angle)
 
     def _on_gimbal_imu(self, data: bytes) -> None:
         self.received['/gimbal/imu'] += 1
         ns, rate = self._read_gimbal_imu(data)
         self.watch.last_stamp_ns['/gimbal/imu'] = ns
+        ns = self._arrived(ns, gimbal=True)
         self.aligner.add_gyro(ns, rate)
 
     def _advance(self, *, final: bool = False) -> None:
@@ -178,7 +228,7 @@ class SfCorrector(GraphNode):
                 self.estimator = make_estimator(self.params, self.aligner.dt_ns * 1e-9)  # type: ignore[operator]
             except ValueError as err:
                 raise ParameterError(f'sf_corrector: {err}') from err
-        for est in self.estimator.update(aligned, self._first_ns):
+        for est in feed_estimator(self.estimator, aligned, self._first_ns, self._drifts):
             for index in range(self.intervals + 1, est.index):
                 self._publish(self._empty_interval(index))
             self._publish(est)

@@ -8,7 +8,7 @@ import pytest
 
 from rollsf_ros.models.encoder import EncoderConfig, encoder_reading
 from rollsf_ros.models.gimbal_sensors import GimbalSensors
-from rollsf_ros.models.timing import StreamClock, StreamTiming
+from rollsf_ros.models.timing import LINK_GAP_NS, StreamClock, StreamTiming
 
 GRID = np.arange(0, 20_001, dtype=np.int64) * 1_000_000  # 20 s at 1 kHz
 
@@ -119,3 +119,51 @@ def test_the_gimbal_sensors_in_batches_of_any_size_give_the_same_readings() -> N
     for batch in (1, 7, 10, 1000):
         for a, b in zip(run(batch), whole, strict=True):
             assert a.tobytes() == b.tobytes(), batch
+
+
+LINK = StreamTiming(rate_hz=2000.0, latency_s=310e-6, jitter_s=20e-6, clock_drift_ppm=20.0,
+                    transport_latency_s=400e-6, transport_random_s=200e-6,
+                    stall_start_s=4.0, stall_duration_s=0.03)
+
+
+def receive(timing: StreamTiming, chunk: int = 10_000) -> tuple[np.ndarray, np.ndarray]:
+    """True instants and receive times of a stream over GRID, fed in chunks."""
+    clock = StreamClock(timing, 3, 1)
+    parts = [clock.take(GRID[s:s + chunk]) for s in range(0, GRID.size, chunk)]
+    return (np.concatenate([p.true_ns for p in parts]),
+            np.concatenate([p.receive_ns for p in parts]))
+
+
+def test_without_a_link_a_message_arrives_when_it_is_sent() -> None:
+    true, got = receive(StreamTiming(rate_hz=2000.0, latency_s=310e-6, jitter_s=20e-6))
+    assert np.array_equal(got, true + 310_000)  # sent once stamped, 310 µs after the sample
+    true, got = receive(StreamTiming())
+    assert np.array_equal(got, true)
+
+
+def test_the_link_delays_in_order_never_early_and_holds_a_stall() -> None:
+    true, got = receive(LINK)
+    sent = true + 310_000
+    assert (got >= sent + 400_000).all()  # the fixed part, never before it was sent
+    assert (np.diff(got) >= LINK_GAP_NS).all()  # one link, in order, a transfer apart
+    burst = np.flatnonzero(np.diff(got) == LINK_GAP_NS)
+    assert burst.size > 0  # the stall's run arrives as a burst
+    rel = true - true[0]
+    stall = (rel >= 4_000_000_000) & (rel < 4_030_000_000)
+    assert (got[stall] >= true[0] + 4_030_000_000).all()
+    free = ~stall & (rel > 4_100_000_000)  # past the stall's queue
+    extra = (got[free] - sent[free] - 400_000) * 1e-9
+    # exponential of mean 200 µs: in-order delivery raises the ≈4 % drawn more than a
+    # period (500 µs) below their predecessor's, by ≈0.5·e^−2.5·200 µs on the mean
+    assert np.mean(extra) == pytest.approx(200e-6 * (1 + 0.5 * np.exp(-2.5)), rel=0.03)
+
+
+def test_the_link_in_batches_of_any_size_gives_the_same_receive_times() -> None:
+    a, b = receive(LINK, chunk=20_001), receive(LINK, chunk=7)
+    assert np.array_equal(a[1], b[1])
+    # its own generator: the stamps and losses are those of the same stream without a link
+    plain = take(StreamTiming(rate_hz=2000.0, latency_s=310e-6, jitter_s=20e-6,
+                              clock_drift_ppm=20.0))
+    linked = take(LINK)
+    for x, y in zip(plain, linked, strict=True):
+        assert np.array_equal(x, y)
