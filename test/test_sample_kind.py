@@ -2,7 +2,7 @@
 
 The strapdown and the estimators integrate increments: an instantaneous sample stream is
 turned into interval averages by the trapezoid of the samples at each interval's ends
-(`estimation.alignment.IntervalAverage`), second-order accurate. On a spin decaying linearly
+(`estimation.imu_bridge.IntervalAverage`), second-order accurate. On a spin decaying linearly
 (3600 → 1800 °/s in 10 s, a perfect IMU but for its 600 ppm roll-gyro SF error) the
 trapezoid of a linear rate is exact, so the raw lane's roll error is the SF error times the
 angle swept with either kind, and the paper lane's K is the same.

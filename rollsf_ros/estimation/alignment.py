@@ -1,15 +1,13 @@
-"""Each sensor stream at its own stamps, brought onto the SINS IMU's stamps.
+"""The gyrostabilizer's roll reference on the SINS IMU's stamps.
 
-Two steps, both streaming (fed in batches of any size they give the same samples as one
-call over the whole record):
-
-- :class:`ImuBridge` fills lost IMU samples on the IMU's own grid, interpolating every
-  channel linearly between the samples either side, so that an integrator keeps the angle
-  swept while samples were missing (a lost sample at 3600 °/s and 1 kHz is 3.6° of roll).
-- :class:`GsAligner` evaluates the gyrostabilizer's roll reference at the IMU's stamps:
-  the platform gyro's integrated rate from its own samples, and the encoder reading by
-  interpolation between its samples guided by the SINS (module notes in ``docs/timing.md``).
-  Stamps of the gimbal are taken minus the calibrated gimbal time offset.
+:class:`GsAligner` evaluates the gyrostabilizer's roll reference at the IMU's stamps: the
+platform gyro's integrated rate from its own samples, and the encoder reading by
+interpolation between its samples guided by the SINS (module notes in ``docs/timing.md``).
+Stamps of the gimbal are taken minus the calibrated gimbal time offset. The IMU samples
+go through an :class:`~rollsf_ros.estimation.imu_bridge.ImuBridge` first; the rules by
+which the streams are read between their stamps are in
+:mod:`rollsf_ros.estimation.gimbal_readings`. Streaming: fed in batches of any size it
+gives the same samples as one call over the whole record.
 """
 
 from __future__ import annotations
@@ -20,257 +18,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rollsf_ros.estimation.intervals import GAP, GAP_FACTOR, GIMBAL_SAT
+from rollsf_ros.estimation.gimbal_readings import (
+    GYRO_PERIOD_STEPS,
+    TWO_PI,
+    encoder_line_fit,
+    encoder_turns,
+    gyro_sample_interval,
+    platform_angle_at,
+    platform_angle_steps,
+    sins_roll_at,
+)
+from rollsf_ros.estimation.imu_bridge import ImuBridge, IntervalAverage, advancing
+from rollsf_ros.estimation.intervals import GAP, GIMBAL_SAT
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-TWO_PI = 2.0 * math.pi
-GYRO_PERIOD_STEPS = 9
-"""Stamp steps of the platform gyro whose median is taken as its sample interval."""
-
-
-# -- the alignment rules, one implementation for the estimator and the report ---------------
-
-
-def lost_samples(step_ns: int, dt_ns: int) -> int:
-    """Samples lost in a stamp step of a stream sampled every ``dt_ns``.
-
-    A step longer than ``GAP_FACTOR`` intervals holds ``round(step/dt) − 1`` lost samples
-    (at least one); a shorter one none (stamp jitter).
-    """
-    return max(round(step_ns / dt_ns) - 1, 1) if step_ns > GAP_FACTOR * dt_ns else 0
-
-
-def gyro_sample_interval(stamp_ns: IntArray) -> int:
-    """The platform gyro's sample interval h: the median of its first stamp steps, ns."""
-    return int(np.median(np.diff(stamp_ns[:GYRO_PERIOD_STEPS + 1])))
-
-
-def platform_angle_steps(
-    step_ns: IntArray, rate_before: FloatArray, rate: FloatArray, h_ns: int
-) -> tuple[FloatArray, IntArray]:
-    """The platform's inertial angle Φ swept over each stamp step of its gyro, rad.
-
-    A sample is the average rate over its own window ``(t − h, t]``; the rest of a longer
-    step (lost samples) is bridged with the mean of the rates either side.
-
-    Args:
-        step_ns: Stamp steps, ns.
-        rate_before: The rate of the sample that opens each step, rad/s.
-        rate: The rate of the sample that closes it, rad/s.
-        h_ns: The gyro's sample interval (:func:`gyro_sample_interval`), ns.
-
-    Returns:
-        Φ's increment over each step, and the part of the step the closing sample covers.
-    """
-    cover = np.minimum(step_ns, h_ns)
-    mean = 0.5 * (rate_before + rate)
-    inc: FloatArray = rate * (cover * 1e-9) + mean * ((step_ns - cover) * 1e-9)
-    return inc, cover
-
-
-def platform_angle_at(
-    stamp_ns: IntArray, rate: FloatArray, phi: FloatArray, cover: IntArray, t: IntArray
-) -> FloatArray:
-    """Φ(t) between the gyro's samples (:func:`platform_angle_steps`), extrapolated past them.
-
-    Args:
-        stamp_ns: Gyro stamps, ns.
-        rate: Its rates, rad/s.
-        phi: Φ at the stamps, rad.
-        cover: The part of the step before each stamp its sample covers, ns.
-        t: Where Φ is wanted, ns.
-    """
-    j = np.searchsorted(stamp_ns, t, side='left')
-    out = np.empty(t.size)
-    before = j == 0
-    after = j >= stamp_ns.size
-    inside = ~(before | after)
-    if np.any(before):
-        r1 = rate[1] if rate.size > 1 else 0.0
-        out[before] = phi[0] - r1 * ((stamp_ns[0] - t[before]) * 1e-9)
-    if np.any(after):
-        out[after] = phi[-1] + rate[-1] * ((t[after] - stamp_ns[-1]) * 1e-9)
-    ji = j[inside]
-    ti = t[inside]
-    start = stamp_ns[ji] - cover[ji]
-    in_window = ti >= start
-    mean = 0.5 * (rate[ji - 1] + rate[ji])
-    out[inside] = np.where(
-        in_window, phi[ji] - rate[ji] * ((stamp_ns[ji] - ti) * 1e-9),
-        phi[ji - 1] + mean * ((ti - stamp_ns[ji - 1]) * 1e-9))
-    return out
-
-
-def sins_roll_at(
-    stamp_ns: IntArray, roll: FloatArray, rate: FloatArray, t: IntArray
-) -> FloatArray:
-    """Γ(t), the raw SINS roll between its samples: linear in each (its average rate).
-
-    Past either end, extrapolated with the first (last) interval's rate.
-
-    Args:
-        stamp_ns: Interval ends, ns (the first: the start of the first interval).
-        roll: Γ there, rad.
-        rate: The rate of the interval ending at each stamp, rad/s (the first unused).
-        t: Where Γ is wanted, ns.
-    """
-    i = np.clip(np.searchsorted(stamp_ns, t, side='left'), 1, stamp_ns.size - 1)
-    i[t > stamp_ns[-1]] = stamp_ns.size - 1
-    out: FloatArray = roll[i] - rate[i] * ((stamp_ns[i] - t) * 1e-9)
-    return out
-
-
-def encoder_turns(d_raw: FloatArray, d_gamma: FloatArray, turns0: float = 0.0) -> FloatArray:
-    """Whole turns to take off each encoder reading, unwrapped against the SINS.
-
-    The platform is still, so the encoder angle changes as −dγ_B: each step's turn count
-    is the whole turns by which the reading's change misses that (never the nearest turn
-    of the reading alone: a 50 ms hole at 3600 °/s is half a turn).
-
-    Args:
-        d_raw: Change of the raw (wrapped or not) reading over each step, rad.
-        d_gamma: Change of the raw SINS roll γ_B over the same steps, rad.
-        turns0: Turns before the first step.
-
-    Returns:
-        The turns at the end of each step.
-    """
-    out: FloatArray = turns0 + np.cumsum(np.floor((d_raw + d_gamma) / TWO_PI + 0.5))
-    return out
-
-
-@dataclass(frozen=True)
-class BridgedImu:
-    """IMU samples on a grid without holes.
-
-    Attributes:
-        stamp_ns: Stamps, ns (received and reconstructed).
-        samples: Rates and specific forces, (n, 6): ω_x, ω_y, ω_z, f_x, f_y, f_z.
-        bridged: Whether a sample was reconstructed.
-        long_gap: Whether it lies in a gap longer than the bridge limit.
-    """
-
-    stamp_ns: IntArray
-    samples: FloatArray
-    bridged: NDArray[np.bool_]
-    long_gap: NDArray[np.bool_]
-
-
-class ImuBridge:
-    """Fills lost IMU samples by interpolation on the IMU's sample interval.
-
-    The sample interval is the stamp step between the first two samples. A step longer
-    than ``GAP_FACTOR`` intervals holds ``round(step/dt) − 1`` lost samples; each is
-    stamped evenly across the step and given the roll rate interpolated linearly between
-    the samples either side, so that the roll swept over the gap is the trapezoid of the
-    two measured rates (exact for a rate that changes linearly). For six channels (rates
-    and specific forces) the transverse pairs (y, z) are interpolated in the frame that
-    rolls with the body: each neighbour's vector is turned by the roll swept to the lost
-    instant, then the two are blended, so a vector fixed in space while the body spins
-    (gravity at 3600 °/s turns 3.6° per sample) is bridged exactly, not along its chord.
-
-    Args:
-        max_bridge_s: Longest gap whose reconstructed samples are trusted for estimation,
-            s (longer ones are still bridged, and flagged ``long_gap``).
-    """
-
-    def __init__(self, max_bridge_s: float) -> None:
-        self.max_bridge_ns = round(max_bridge_s * 1e9) if math.isfinite(max_bridge_s) else 2**62
-        self.dt_ns: int | None = None
-        self._last: tuple[int, FloatArray | tuple[float, ...]] | None = None
-        self.gaps = 0
-        self.bridged = 0
-        self.long_gaps = 0
-        self.backwards = 0
-
-    def follow(self, stamp_ns: int, sample: tuple[float, ...]) -> None:
-        """Take a sample known to follow the last one on the grid (no hole: nothing to fill).
-
-        What :meth:`push` does for such a sample, without its arrays: for a caller's fast
-        path (one sample a message).
-        """
-        self._last = (stamp_ns, sample)  # made an array only if a gap follows
-
-    def push(self, stamp_ns: IntArray, samples: FloatArray) -> BridgedImu:
-        """Feed samples in stamp order; return them with the holes filled.
-
-        Args:
-            stamp_ns: Stamps, ns; one that does not advance is dropped (and counted).
-            samples: One row per stamp, any number of channels.
-        """
-        rows = np.asarray(samples, dtype=np.float64)
-        width = rows.shape[1] if rows.ndim == 2 else 1
-        rows = rows.reshape(-1, width)
-        stamps = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
-        if stamps.size != rows.shape[0]:
-            msg = f'{stamps.size} stamps for {rows.shape[0]} samples'
-            raise ValueError(msg)
-        # whole arrays: a stamp that does not pass every earlier one is dropped
-        last = self._last
-        keep = advancing(stamps, None if last is None else last[0])
-        self.backwards += int(keep.size - np.count_nonzero(keep))
-        t, rows = stamps[keep], rows[keep]
-        empty = np.zeros(0, dtype=np.bool_)
-        if t.size == 0:
-            return BridgedImu(t, rows, empty, empty)
-        prev = np.concatenate(([last[0]], t[:-1])) if last is not None else t[:-1]
-        steps = t[-prev.size:] - prev if prev.size else np.zeros(0, dtype=np.int64)
-        first = t.size - steps.size  # 1 when no sample came before: the first has no step
-        if self.dt_ns is None and steps.size:
-            self.dt_ns = int(steps[0])
-            steps = steps[1:]
-            first += 1
-        self._last = (int(t[-1]), rows[-1])
-        dt = self.dt_ns
-        gaps = (np.flatnonzero(steps > GAP_FACTOR * dt) if dt is not None and steps.size
-                else np.zeros(0, dtype=np.int64))
-        if gaps.size == 0:
-            no = np.zeros(t.size, dtype=np.bool_)
-            return BridgedImu(t, rows, no, no.copy())
-        return self._bridge(t, rows, gaps + first, last)
-
-    def _bridge(self, t: IntArray, rows: FloatArray, gaps: IntArray,
-                last: tuple[int, FloatArray | tuple[float, ...]] | None) -> BridgedImu:
-        """The samples with the lost ones before each sample ``gaps`` indexes filled in."""
-        dt = self.dt_ns or 1
-        long_kept = np.zeros(t.size, dtype=np.bool_)  # a sample that closes a long gap
-        fills: list[tuple[int, IntArray, FloatArray, bool]] = []
-        for k in gaps.tolist():
-            if k == 0:  # the first sample closes a gap after the last one of a batch before
-                assert last is not None  # k = 0 has a step only after an earlier batch
-                before = (last[0], np.asarray(last[1], dtype=np.float64))
-            else:
-                before = (int(t[k - 1]), rows[k - 1])
-            step = int(t[k]) - before[0]
-            lost = lost_samples(step, dt)
-            long = step - dt > self.max_bridge_ns
-            self.gaps += 1
-            self.bridged += lost
-            self.long_gaps += int(long)
-            long_kept[k] = long
-            w = [i / (lost + 1) for i in range(1, lost + 1)]
-            fills.append((k, np.asarray([before[0] + round(step * wi) for wi in w],
-                                        dtype=np.int64),
-                          np.asarray([_bridged_row(before[1], rows[k], wi, step * 1e-9)
-                                      for wi in w]).reshape(lost, rows.shape[1]), long))
-        out_t: list[IntArray] = []
-        out_s: list[FloatArray] = []
-        out_b: list[NDArray[np.bool_]] = []
-        out_l: list[NDArray[np.bool_]] = []
-        done = 0
-        for k, ft, fs, long in fills:
-            out_t += [t[done:k], ft]
-            out_s += [rows[done:k], fs]
-            out_b += [np.zeros(k - done, dtype=np.bool_), np.ones(ft.size, dtype=np.bool_)]
-            out_l += [long_kept[done:k], np.full(ft.size, long)]
-            done = k
-        out_t.append(t[done:])
-        out_s.append(rows[done:])
-        out_b.append(np.zeros(t.size - done, dtype=np.bool_))
-        out_l.append(long_kept[done:])
-        return BridgedImu(stamp_ns=np.concatenate(out_t), samples=np.concatenate(out_s),
-                          bridged=np.concatenate(out_b), long_gap=np.concatenate(out_l))
 
 
 class _Readings:
@@ -312,58 +74,6 @@ class _Readings:
         """Forget the first ``n`` readings (placed)."""
         t, v = self.arrays()
         self._parts = [(t[n:], v[n:])] if n < t.size else []
-
-
-def advancing(stamp_ns: IntArray, floor: int | None) -> NDArray[np.bool_]:
-    """Which stamps advance past ``floor`` and every stamp before them (the rest: dropped)."""
-    t = np.asarray(stamp_ns, dtype=np.int64)
-    if t.size == 0:
-        return np.zeros(0, dtype=np.bool_)
-    low = np.iinfo(np.int64).min if floor is None else floor
-    before = np.maximum.accumulate(np.concatenate(([low], t[:-1])))
-    return np.asarray(t > before)
-
-
-class IntervalAverage:
-    """Instantaneous IMU samples on a grid without holes, as averages over their intervals.
-
-    A driver's /imu/data often carries the filtered rate at the stamp, not the average
-    over the sample interval (pyins's ``rate`` sensors against ``increment`` ones). The
-    strapdown and the estimators integrate increments: the trapezoid of the two samples
-    that bound each interval, ``(x_{k−1} + x_k)/2``, second-order accurate (the first
-    sample, with nothing before it, stands for its own interval).
-    """
-
-    def __init__(self) -> None:
-        self._last: FloatArray | None = None
-
-    def push(self, samples: FloatArray) -> FloatArray:
-        """Averages of the intervals ending at these samples (rows in stamp order)."""
-        rows = np.asarray(samples, dtype=np.float64)
-        if rows.shape[0] == 0:
-            return rows.copy()
-        before = np.concatenate(((rows[:1] if self._last is None else self._last[None]),
-                                 rows[:-1]))
-        self._last = rows[-1].copy()
-        out: FloatArray = 0.5 * (before + rows)
-        return out
-
-
-def _bridged_row(before: FloatArray, after: FloatArray, w: float, step_s: float) -> FloatArray:
-    """A lost sample at fraction w of a step between two samples (see :class:`ImuBridge`)."""
-    row = before + (after - before) * w
-    if row.size == 6:
-        rate = 0.5 * (before[0] + after[0])
-        for y in (1, 4):
-            z = y + 1
-            for src, angle, weight in ((before, rate * step_s * w, 1.0 - w),
-                                       (after, -rate * step_s * (1.0 - w), w)):
-                c, s = math.cos(angle), math.sin(angle)
-                if src is before:
-                    row[y] = row[z] = 0.0
-                row[y] += weight * (c * src[y] + s * src[z])
-                row[z] += weight * (-s * src[y] + c * src[z])
-    return row
 
 
 @dataclass(frozen=True)
@@ -741,40 +451,13 @@ class GsAligner:
         w = np.where(span > 0, (t - ta) / np.where(span > 0, span, 1.0), 0.0)
         d = ed[ai] + (ed[bi] - ed[ai]) * w
         if self.fit_half_ns > 0:
-            d = self._fitted(t, d)
+            d = encoder_line_fit(self._et, self._ed, t, self.fit_half_ns, d)
         theta = np.where(exact & (self.fit_half_ns == 0), eth[bi], d - gamma)
         edge = (b == 0) | (b >= et.size)
         gap = np.where(edge, np.abs(t - np.where(b == 0, et[0], et[-1])) > self.max_gap_ns,
                        (tb - ta) > self.max_gap_ns)
         self.counters.gimbal_gaps += int(np.count_nonzero(gap & ~edge))
         return theta, gap
-
-    def _fitted(self, t: IntArray, d_pair: FloatArray) -> FloatArray:
-        """d(t) from a straight line fitted to the readings within ± the half-window.
-
-        Averages the stamp jitter of the readings (ω·σ_t each: 0.072° for 20 µs at 3600 °/s)
-        over the window; where fewer than 3 readings fall in it, the two-point value stays.
-        """
-        et, ed = self._et, self._ed
-        lo = np.searchsorted(et, t - self.fit_half_ns, side='left')
-        hi = np.searchsorted(et, t + self.fit_half_ns, side='right')
-        width = int(np.max(hi - lo)) if t.size else 0
-        if width < 3:
-            return d_pair
-        idx = lo[:, None] + np.arange(width)[None, :]
-        use = idx < hi[:, None]
-        idx = np.minimum(idx, et.size - 1)
-        x = np.where(use, (et[idx] - t[:, None]) * 1e-9, 0.0)
-        ref = ed[np.minimum(lo, et.size - 1)][:, None]
-        y = np.where(use, ed[idx] - ref, 0.0)
-        n = use.sum(axis=1).astype(np.float64)
-        sx, sy = x.sum(axis=1), y.sum(axis=1)
-        sxx, sxy = (x * x).sum(axis=1), (x * y).sum(axis=1)
-        det = n * sxx - sx * sx
-        ok = (n >= 3) & (det > 0)
-        # the line's value at x = 0 (the stamp itself)
-        a = np.where(ok, (sy * sxx - sx * sxy) / np.where(ok, det, 1.0), 0.0)
-        return np.where(ok, ref[:, 0] + a, d_pair)
 
     def _gyro_gap(self, t: IntArray) -> NDArray[np.bool_]:
         gt = self._gt

@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner, ImuBridge, IntervalAverage
+from rollsf_ros.estimation.alignment import AlignedSamples, GsAligner
 from rollsf_ros.estimation.board_clock import BoardClockMap, map_gimbal_stamps
 from rollsf_ros.estimation.estimators import correction_schedule
 from rollsf_ros.estimation.filters import KalmanRollEstimator
+from rollsf_ros.estimation.imu_bridge import ImuBridge, IntervalAverage
 from rollsf_ros.flight.lane import (
     aligner_key,
     feed_estimator,

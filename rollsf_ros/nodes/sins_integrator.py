@@ -15,7 +15,7 @@ applies to it is known, so the result depends on stamps alone, never on the orde
 messages happen to arrive; but only boundedly: once IMU stamps pass t_n +
 `correction_wait_s` the n-th results are overdue, the lane goes on with its last ones and
 says so (a late K applies from the next sample on). Lost IMU samples are bridged on the
-grid (`estimation.alignment.ImuBridge`), so a gap costs no roll; outputs are the first sample
+grid (`estimation.imu_bridge.ImuBridge`), so a gap costs no roll; outputs are the first sample
 at or after each output instant from t0.
 
 The lane counts its results at `correction_period_s`, which must be its corrector's period
@@ -40,7 +40,7 @@ from std_msgs.msg import Float64
 
 from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
-from rollsf_ros.estimation.alignment import ImuBridge, IntervalAverage
+from rollsf_ros.estimation.imu_bridge import ImuBridge, IntervalAverage
 from rollsf_ros.estimation.intervals import GAP_FACTOR
 from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.flight.lane import make_strapdown

@@ -17,7 +17,7 @@ increments only if the increments join up. Leaving out the increment over a hole
 the reference's error at the hole's one end and drops it at the other: a 50 ms hole at
 3600 °/s is half a turn, up to 2·20′ = 0.67° added to the difference. So there the IMU
 holes are bridged as the lanes bridge them (:func:`bridged_intervals`, the estimator's
-:class:`~rollsf_ros.estimation.alignment.ImuBridge`), and the gimbal streams' holes as the
+:class:`~rollsf_ros.estimation.imu_bridge.ImuBridge`), and the gimbal streams' holes as the
 estimator bridges them (:func:`gs_reference`, the rules of
 :class:`~rollsf_ros.estimation.alignment.GsAligner`): only what cannot be bridged (a
 saturated platform gyro, a hole longer than the estimator's ``max_gap_s``) is left out.
@@ -30,16 +30,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rollsf_ros.estimation.alignment import (
+from rollsf_ros.estimation.gimbal_readings import (
     TWO_PI,
-    ImuBridge,
     encoder_turns,
     gyro_sample_interval,
-    lost_samples,
     platform_angle_at,
     platform_angle_steps,
     sins_roll_at,
 )
+from rollsf_ros.estimation.imu_bridge import ImuBridge, lost_samples
 from rollsf_ros.estimation.intervals import GAP_FACTOR
 
 if TYPE_CHECKING:
@@ -198,7 +197,7 @@ def overlapping(
 def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDArray[np.bool_]]:
     """The sample intervals of `/imu/data` with its lost samples bridged as the lanes do.
 
-    The samples go through the estimator's :class:`~rollsf_ros.estimation.alignment.ImuBridge`
+    The samples go through the estimator's :class:`~rollsf_ros.estimation.imu_bridge.ImuBridge`
     (a non-finite rate counts as a lost sample), so the SINS angle summed here is the one
     the lanes integrate, on a grid without holes: each interval starts where the previous
     one ended (the first one a median period long).
@@ -234,7 +233,8 @@ class GsReference:
 
     Built on each gimbal stream's own stamps, read between them as the estimator's
     :class:`~rollsf_ros.estimation.alignment.GsAligner` reads them: Φ, the platform's inertial
-    angle, on the platform gyro's (:func:`~rollsf_ros.estimation.alignment.platform_angle_at`);
+    angle, on the platform gyro's
+    (:func:`~rollsf_ros.estimation.gimbal_readings.platform_angle_at`);
     d = θ + γ_B, the encoder reading plus the raw SINS roll (which changes slowly: the
     platform is still), on the encoder's, linear between readings, so that the SINS
     carries the encoder angle's fast change and the encoder its level.
@@ -295,10 +295,11 @@ def gs_reference(
 
     As :class:`~rollsf_ros.estimation.alignment.GsAligner` builds it, with its rules (without
     its calibrated time offset, which a bag does not record): the platform gyro's lost
-    samples bridged (:func:`~rollsf_ros.estimation.alignment.platform_angle_steps`, its sample
-    interval :func:`~rollsf_ros.estimation.alignment.gyro_sample_interval`), the encoder
+    samples bridged (:func:`~rollsf_ros.estimation.gimbal_readings.platform_angle_steps`,
+    its sample interval :func:`~rollsf_ros.estimation.gimbal_readings.gyro_sample_interval`),
+    the encoder
     unwrapped by whole turns against the SINS-predicted change
-    (:func:`~rollsf_ros.estimation.alignment.encoder_turns`). Non-finite readings count as
+    (:func:`~rollsf_ros.estimation.gimbal_readings.encoder_turns`). Non-finite readings count as
     lost. What cannot be bridged is marked: a step whose bridged part is longer than
     ``max_gap_s`` (the estimator rejects those too), and a gyro step whose rate is at or
     above the range ``limit`` (the clipped rate misses the platform's motion).

@@ -15,15 +15,13 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import TopicData
-from rollsf_ros.estimation.alignment import (
-    GsAligner,
-    ImuBridge,
-    IntervalAverage,
+from rollsf_ros.estimation.alignment import GsAligner
+from rollsf_ros.estimation.gimbal_readings import (
     encoder_turns,
-    lost_samples,
     platform_angle_at,
     platform_angle_steps,
 )
+from rollsf_ros.estimation.imu_bridge import ImuBridge, IntervalAverage, lost_samples
 from rollsf_ros.estimation.intervals import GAP
 from rollsf_ros.models.units import DEG
 from rollsf_ros.report.pairing import at, bridged_intervals, gs_reference
