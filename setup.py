@@ -24,7 +24,7 @@ class BuildWithConfig(build_py):
     The configurations live once, in config/ (where colcon installs them into
     share/rollsf_ros/config and `ros2 run` users look for them); a wheel has no share/
     that the package can find, so it carries a copy as package data, the embedded default
-    `rollsf run` falls back to (rollsf_ros.params.default_config_path).
+    `rollsf run` falls back to (rollsf_ros.run_config.default_config_path).
     """
 
     def run(self) -> None:

@@ -52,14 +52,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from skeleton import SKELETON
 
 from rollsf_ros.graph import flight_nodes
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import WINDOW, spin_graph
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
     from rollsf_ros.nodes.base import GraphNode
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
     from rollsf_ros.runner import GraphRun
 
 TARGET_RTF = 2.0

@@ -57,12 +57,12 @@ from rollsf_ros.models.imu import simulate_imu  # noqa: E402
 from rollsf_ros.models.profiles import make_truth  # noqa: E402
 from rollsf_ros.models.strapdown import integrate  # noqa: E402
 from rollsf_ros.models.units import DEG  # noqa: E402
-from rollsf_ros.params import load_config  # noqa: E402
+from rollsf_ros.run_config import load_config  # noqa: E402
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 PROFILES = ('spin', 'spin_decay', 'level_cruise', 'spin_cone', 'ballistic')
 TARGET_RTF = 200.0

@@ -21,7 +21,7 @@ from launch_ros.actions import Node
 
 from launch import LaunchDescription
 from rollsf_ros.graph import PACKAGE, flight_nodes
-from rollsf_ros.params import default_config_path, load_config
+from rollsf_ros.run_config import default_config_path, load_config
 
 
 def _nodes(context, *_args, **_kwargs):

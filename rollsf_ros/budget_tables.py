@@ -17,7 +17,7 @@ from rollsf_ros.flight.prelaunch import prelaunch_budget
 from rollsf_ros.models import budget as bd
 from rollsf_ros.models.paper_figures import PAPER_PRINTED
 from rollsf_ros.models.units import PPM
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:

@@ -23,7 +23,7 @@ from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 class UsageError(UserError):
     """A user error of the command line: reported as one line on stderr, exit code 2."""
@@ -113,7 +113,8 @@ def _config(args: argparse.Namespace, extra: Sequence[str] = ()) -> RunConfig:
     Raises:
         UsageError: The file or a value is wrong (one line).
     """
-    from rollsf_ros.params import ParameterError, load_config
+    from rollsf_ros.param_spec import ParameterError
+    from rollsf_ros.run_config import load_config
 
     try:
         return load_config(args.config, _sets(args, extra))

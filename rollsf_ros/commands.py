@@ -34,7 +34,7 @@ from rollsf_ros.montecarlo import plots as montecarlo_plots
 from rollsf_ros.montecarlo import runners as montecarlo_runners
 from rollsf_ros.montecarlo.tasks import MonteCarloError, SfMode
 from rollsf_ros.montecarlo.text import format_summary
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
@@ -45,8 +45,8 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
 
     from rollsf_ros.graph import NodeSpec
-    from rollsf_ros.params import RunConfig
     from rollsf_ros.report.model import Report
+    from rollsf_ros.run_config import RunConfig
 
 SIGNAL_EXIT = {'SIGINT': 130, 'SIGTERM': 143}
 """Exit code of a run stopped by a signal: 128 + the signal number."""

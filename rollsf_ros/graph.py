@@ -24,7 +24,7 @@ from rollsf_ros.topics import COMMON_TOPICS, LINK_PREFIX, lane_topics, run_topic
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
     from rollsf_ros.topics import Flight
 
 PACKAGE = 'rollsf_ros'

@@ -6,7 +6,7 @@ meaning and error message. The records are written out here, not made from the t
 import time, so that mypy sees each field's type; `rollsf_ros.params` checks at import that
 each record's fields are its table's names and types, in order (a field added to one and not
 the other fails every import). A record is built from validated values only
-(:meth:`NodeParams.of`): a run's configuration (:class:`rollsf_ros.params.RunConfig`) or a
+(:meth:`NodeParams.of`): a run's configuration (:class:`rollsf_ros.run_config.RunConfig`) or a
 node's declared parameters. The ROS side (parameters files, `--set`, the nodes' overrides)
 keeps the names and the plain values.
 """
@@ -292,7 +292,7 @@ RECORDS: dict[str, type[NodeParams]] = {record.node: record for record in (
 
 
 class Spec(Protocol):
-    """What a record is checked against: a `rollsf_ros.params.ParamSpec`."""
+    """What a record is checked against: a `rollsf_ros.param_spec.ParamSpec`."""
 
     @property
     def name(self) -> str:

@@ -24,9 +24,9 @@ from rollsf_ros.models.budget import BudgetInputs
 from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo.metrics import track_frame_errors
-from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report, format_table
 from rollsf_ros.report.table import WIDTH
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 from tools.aiding_figures import span_figures
 

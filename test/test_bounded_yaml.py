@@ -14,7 +14,8 @@ import yaml
 from hostile import rollsf
 
 from rollsf_ros.bounded_yaml import MAX_DEPTH, MAX_TEXT_BYTES, LimitError, load_yaml, read_text
-from rollsf_ros.params import MAX_ITEMS, ParameterError, load_config
+from rollsf_ros.param_spec import MAX_ITEMS, ParameterError
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from pathlib import Path

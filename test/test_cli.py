@@ -218,7 +218,7 @@ def test_params_writes_each_lanes_own_sections(tmp_path: Path) -> None:
     config_file.write_text(yaml.safe_dump({
         **sections,
         'rollsf': {'ros__parameters': {'lanes': ['raw', 'paper', 'paper_1s']}}}))
-    from rollsf_ros.params import load_config
+    from rollsf_ros.run_config import load_config
 
     again = load_config(config_file)
     assert again.period('paper_1s') == 1.0

@@ -31,7 +31,7 @@ from std_msgs.msg import Float64
 from rollsf_ros import qos
 from rollsf_ros.bag import read_bag
 from rollsf_ros.graph import flight_nodes, parameters_file
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

@@ -44,7 +44,8 @@ from rollsf_ros.models.imu import ImuModel
 from rollsf_ros.models.units import DEG, G0
 from rollsf_ros.montecarlo.result import MonteCarloResult
 from rollsf_ros.montecarlo.runners import run_montecarlo
-from rollsf_ros.params import ParameterError, load_config
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.run_config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = tuple(range(1, 21))

@@ -14,7 +14,7 @@ from rollsf_ros.flight.simulators import imu_clock, imu_schedule
 from rollsf_ros.flight.vehicle import Vehicle, VehicleSimulation, simulate_vehicle
 from rollsf_ros.models.imu import ImuMeasurement
 from rollsf_ros.node_params import ImuSimulatorParams
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 TRUTH_ROWS = ('t', 'quat_nb', 'omega_b', 'specific_force_b', 'vel_n', 'pos_n', 'roll',
               'delta_theta', 'delta_v', 'lateral_accel')

@@ -115,7 +115,8 @@ def _worker(seed: int) -> int:
     import tempfile
 
     from rollsf_ros.bag import BagError, read_bag, read_raw
-    from rollsf_ros.params import ParameterError, default_config_path, load_config
+    from rollsf_ros.param_spec import ParameterError
+    from rollsf_ros.run_config import default_config_path, load_config
 
     rng = random.Random(seed)
     outcomes = {'config loaded': 0, 'config refused': 0, 'bag read': 0, 'bag refused': 0}

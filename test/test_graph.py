@@ -16,8 +16,8 @@ from rollsf_ros.bag import read_bag
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.units import PPM
-from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 from rollsf_ros.topics import run_topics
 

@@ -24,13 +24,13 @@ from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.units import PPM
 from rollsf_ros.montecarlo.metrics import sf_residual
-from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 
 if TYPE_CHECKING:
-    from rollsf_ros.params import RunConfig
     from rollsf_ros.report import Report
+    from rollsf_ros.run_config import RunConfig
 
 LANES = '[raw, paper, kalman_aided]'
 HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'

@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import pytest
 
 from rollsf_ros.graph import flight_nodes
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 LAUNCH = Path(__file__).resolve().parents[1] / 'launch' / 'flight.launch.py'
 

@@ -20,8 +20,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('rollsf_ros', 'rollsf_ros.errors', 'rollsf_ros.bounded_yaml', 'rollsf_ros.text_columns',
      'rollsf_ros.lane_metrics', 'rollsf_ros.models'),
     ('rollsf_ros.estimation',),
-    ('rollsf_ros.node_params',),
+    ('rollsf_ros.node_params', 'rollsf_ros.param_spec'),
     ('rollsf_ros.params', 'rollsf_ros.qos'),
+    ('rollsf_ros.run_config',),
     ('rollsf_ros.bag', 'rollsf_ros.flight'),
     ('rollsf_ros.topics',),
     ('rollsf_ros.nodes', 'rollsf_ros.graph'),
@@ -35,6 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 description sits under the runner, which spins its NodeSpecs."""
 
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',
+              'rollsf_ros.param_spec', 'rollsf_ros.run_config',
               'rollsf_ros.flight.offline', 'rollsf_ros.errors', 'rollsf_ros.commands',
               'rollsf_ros.budget_tables')
 """Modules that import without rclpy: the parser, the graph description, the contract, the

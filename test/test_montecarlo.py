@@ -26,7 +26,7 @@ from rollsf_ros.montecarlo.runners import LOCAL_CLUSTER, run_montecarlo, simulat
 from rollsf_ros.montecarlo.statistics import statistics, summarize
 from rollsf_ros.montecarlo.tasks import FlightTask, flight_config, flight_draws, flight_tasks
 from rollsf_ros.montecarlo.text import describe_flight
-from rollsf_ros.params import RunConfig, load_config
+from rollsf_ros.run_config import RunConfig, load_config
 
 SHORT = ['imu_simulator.duration_s=2.0']
 """2 s flights: the whole chain, every lane, in a few ms each."""

@@ -17,7 +17,7 @@ import pytest
 
 from rollsf_ros.cli import main
 from rollsf_ros.montecarlo.runners import run_montecarlo
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ['imu_simulator.duration_s=2.0']

@@ -26,7 +26,8 @@ from rollsf_ros.flight.checks import check_flight, lowest_imu_rate_hz
 from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.gimbal import Gimbal
-from rollsf_ros.params import ParameterError, load_config
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from collections.abc import Iterator

@@ -151,7 +151,7 @@ def test_a_wheel_installed_in_a_fresh_venv_runs(wheel: Path, tmp_path: Path) -> 
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     where = subprocess.run([str(venv / 'bin' / 'python'), '-c',
-                            'import rollsf_ros.params as p; print(p.default_config_path())'],
+                            'import rollsf_ros.run_config as p; print(p.default_config_path())'],
                            env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert where.returncode == 0, where.stderr[-3000:]
     assert Path(where.stdout.strip()) == site / 'rollsf_ros' / 'data' / 'flight.yaml'

@@ -11,7 +11,9 @@ import yaml
 
 from rollsf_ros.flight.lane import filter_config
 from rollsf_ros.node_params import RECORDS, RecorderParams, check_records
-from rollsf_ros.params import NODES, RUN, ParameterError, default_config_path, load_config
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import NODES, RUN
+from rollsf_ros.run_config import default_config_path, load_config
 
 if TYPE_CHECKING:
     from pathlib import Path

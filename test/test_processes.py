@@ -18,7 +18,7 @@ from rosbags.highlevel import AnyReader
 from rollsf_ros import qos
 from rollsf_ros.bag import read_bag
 from rollsf_ros.graph import flight_nodes, parameters_file
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.topics import run_topics
 
 if TYPE_CHECKING:

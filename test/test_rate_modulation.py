@@ -22,7 +22,7 @@ from scipy import stats
 from rollsf_ros.estimation.filter_config import X_GS_SF
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.models.units import DEG, PPM
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 SEEDS = range(1, 21)
 HIGH_G = Path(__file__).resolve().parents[1] / 'config' / 'high_g.yaml'

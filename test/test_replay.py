@@ -27,9 +27,9 @@ from rollsf_ros.flight.prelaunch import (
 )
 from rollsf_ros.graph import flight_nodes, replay_nodes
 from rollsf_ros.models.units import ARCMIN, DEG, PPM
-from rollsf_ros.params import load_config
 from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 from rollsf_ros.topics import ESTIMATOR_INPUTS, run_topics
 

@@ -21,8 +21,8 @@ from rollsf_ros.bag import BagWriter, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.cli import main
 from rollsf_ros.flight.simulators import imu_config
 from rollsf_ros.models.units import DEG
-from rollsf_ros.params import load_config
 from rollsf_ros.report.build import build_report
+from rollsf_ros.run_config import load_config
 
 PAPER = Path(__file__).resolve().parents[1] / 'bags' / 'paper_3600'
 NAMES = {'/imu/data': '/vehicle/imu', '/gimbal/joint_states': '/gs/encoder',

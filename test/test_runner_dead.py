@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 from rollsf_ros.commands import run_flight
 from rollsf_ros.nodes import sins_integrator
 from rollsf_ros.nodes.sins_integrator import SinsIntegrator
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from pathlib import Path

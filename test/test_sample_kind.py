@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.flight.offline import OfflineRun, simulate_offline
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 FLIGHT = ['imu_simulator.profile=spin_decay', 'imu_simulator.spin_rate_end_dps=1800.0',
           'imu_simulator.duration_s=10.0', 'imu_simulator.imu_model=perfect',

@@ -42,7 +42,7 @@ from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo.metrics import after_first_correction, track_frame_errors
 from rollsf_ros.montecarlo.statistics import statistics
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from rollsf_ros.flight.offline import OfflineRun

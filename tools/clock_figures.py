@@ -19,7 +19,7 @@ from rollsf_ros.estimation.clock import measure_clock
 from rollsf_ros.flight.offline import sensor_streams
 from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.montecarlo.statistics import statistics
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 FREE = ROOT / 'config' / 'free_clocks.yaml'

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from rollsf_ros.params import LANE_NODES, NODES, RUN, load_config
+from rollsf_ros.params import LANE_NODES, NODES, RUN
+from rollsf_ros.run_config import load_config
 
 
 def _show(value: Any) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.montecarlo.metrics import roll_z_by_interval
 from rollsf_ros.montecarlo.tasks import flight_config, flight_draws, flight_tasks
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 INTERVALS = 8
 TURN_SAMPLES = 400  # one turn at 900 °/s and 1 kHz

@@ -20,7 +20,7 @@ from rollsf_ros.lane_metrics import worst_roll_error
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo.metrics import after_first_correction, sf_residual
 from rollsf_ros.montecarlo.statistics import statistics
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / 'config' / 'real_timing.yaml'

@@ -19,8 +19,9 @@ from pathlib import Path
 
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
-from rollsf_ros.params import NODES, load_config
+from rollsf_ros.params import NODES
 from rollsf_ros.report import build_report
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 
 METHODS = next(s.choices for s in NODES['sf_corrector'] if s.name == 'method')

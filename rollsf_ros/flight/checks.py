@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING
 from rollsf_ros.flight.simulators import gimbal_config
 from rollsf_ros.models.bias_calibration import calibration_sigma
 from rollsf_ros.models.units import DEG_PER_HOUR
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 
 if TYPE_CHECKING:
     from rollsf_ros.node_params import GimbalSimulatorParams
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'GIMBAL_STEP_LIMIT',

@@ -45,7 +45,7 @@ if TYPE_CHECKING:
 
     from rollsf_ros.estimation.estimators import IntervalEstimate
     from rollsf_ros.node_params import SfCorrectorParams, SinsIntegratorParams
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'Lane',

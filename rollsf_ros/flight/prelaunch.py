@@ -37,7 +37,7 @@ from rollsf_ros.models.rotation import (
     quat_to_rpy,
 )
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, G0
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 
 if TYPE_CHECKING:
     from rollsf_ros.node_params import (
@@ -45,7 +45,7 @@ if TYPE_CHECKING:
         ImuSimulatorParams,
         SfCorrectorParams,
     )
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'ALIGNED_STATE_KEYS',

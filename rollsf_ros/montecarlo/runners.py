@@ -35,7 +35,7 @@ from rollsf_ros.montecarlo.tasks import (
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'LOCAL_CLUSTER',

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 if TYPE_CHECKING:
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'MAX_RUNS',

@@ -13,7 +13,7 @@ from rollsf_ros.text_columns import aligned_columns
 
 if TYPE_CHECKING:
     from rollsf_ros.montecarlo.result import MonteCarloResult
-    from rollsf_ros.params import RunConfig
+    from rollsf_ros.run_config import RunConfig
 
 __all__ = [
     'describe_flight',

@@ -28,7 +28,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rollsf_ros.params import ParameterError, ParamSpec
+from rollsf_ros.param_spec import ParameterError, ParamSpec
 from rollsf_ros.topics import diagnostic_text
 
 if TYPE_CHECKING:

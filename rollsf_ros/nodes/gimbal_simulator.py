@@ -28,7 +28,8 @@ from rollsf_ros.flight.simulators import make_gimbal, make_gimbal_sensors
 from rollsf_ros.models.units import PPM
 from rollsf_ros.node_params import GimbalSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
-from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import GIMBAL_SIMULATOR
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

@@ -33,7 +33,8 @@ from rollsf_ros.flight.simulators import GIMBAL_LINK, IMU_LINK, gimbal_timing, i
 from rollsf_ros.models.timing import StreamClock
 from rollsf_ros.node_params import GimbalSimulatorParams, ImuSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
-from rollsf_ros.params import GIMBAL_SIMULATOR, IMU_SIMULATOR, ParamSpec
+from rollsf_ros.param_spec import ParamSpec
+from rollsf_ros.params import GIMBAL_SIMULATOR, IMU_SIMULATOR
 from rollsf_ros.topics import LINK_PREFIX, LINKED_TOPICS
 
 if TYPE_CHECKING:

@@ -49,7 +49,8 @@ from rollsf_ros.flight.simulators import imu_clock
 from rollsf_ros.flight.vehicle import VehicleSimulation
 from rollsf_ros.node_params import ImuSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, say_status
-from rollsf_ros.params import IMU_SIMULATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import IMU_SIMULATOR
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from rollsf_ros import qos
 from rollsf_ros.bag import BagError, stream_raw
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node, set_stamp
-from rollsf_ros.params import ParameterError, ParamSpec
+from rollsf_ros.param_spec import ParameterError, ParamSpec
 from rollsf_ros.topics import SENSOR_TOPICS, parse_remaps
 
 if TYPE_CHECKING:

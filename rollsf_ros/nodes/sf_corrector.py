@@ -60,7 +60,8 @@ from rollsf_ros.nodes.base import (
     run_node,
     set_stamp,
 )
-from rollsf_ros.params import SF_CORRECTOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import SF_CORRECTOR
 from rollsf_ros.topics import (
     INTERVAL_DIAGNOSTICS,
     KALMAN_DIAGNOSTICS,

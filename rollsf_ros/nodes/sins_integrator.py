@@ -53,7 +53,8 @@ from rollsf_ros.nodes.base import (
     run_node,
     set_stamp,
 )
-from rollsf_ros.params import SINS_INTEGRATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import SINS_INTEGRATOR
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

@@ -572,7 +572,7 @@ def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
     from rollsf_ros.flight.lane import make_estimator
     from rollsf_ros.flight.offline import align_streams, sensor_streams
     from rollsf_ros.flight.vehicle import simulate_vehicle
-    from rollsf_ros.params import load_config
+    from rollsf_ros.run_config import load_config
 
     config = load_config(Path(__file__).parents[2] / 'config' / 'real_timing.yaml'
                          if timing else None, sets)

@@ -25,7 +25,8 @@ from rollsf_ros.nodes.base import (
     set_stamp,
     stamp_ns,
 )
-from rollsf_ros.params import NODES, RUN, ParameterError, ParamSpec
+from rollsf_ros.param_spec import ParameterError, ParamSpec
+from rollsf_ros.params import NODES, RUN
 
 if TYPE_CHECKING:
     from pathlib import Path

@@ -19,7 +19,8 @@ from rollsf_ros.models.units import ARCMIN, DEG
 from rollsf_ros.node_params import GimbalSimulatorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.gimbal_simulator import GimbalSimulator
-from rollsf_ros.params import GIMBAL_SIMULATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import GIMBAL_SIMULATOR
 from rollsf_ros.topics import diagnostic_values
 
 if TYPE_CHECKING:

@@ -6,7 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from rollsf_ros.graph import flight_nodes, linked
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 
 FREE_CLOCKS = Path(__file__).resolve().parents[2] / 'config' / 'free_clocks.yaml'

@@ -19,7 +19,8 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.node_params import ImuSimulatorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.imu_simulator import ImuSimulator
-from rollsf_ros.params import IMU_SIMULATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import IMU_SIMULATOR
 
 if TYPE_CHECKING:
     from conftest import Bench

@@ -17,7 +17,7 @@ from rollsf_ros.bag import BagWriter, jazzy_typestore, read_raw
 from rollsf_ros.nodes import player as player_module
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.player import Player
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 
 if TYPE_CHECKING:
     from pathlib import Path

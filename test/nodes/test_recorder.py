@@ -34,7 +34,8 @@ from rollsf_ros import qos
 from rollsf_ros.bag import COMPRESSIONS, BagError, read_bag
 from rollsf_ros.nodes.base import Closable, Discovering, Failing, Finishable, GraphNode, Source
 from rollsf_ros.nodes.recorder import Recorder, default_output_dir
-from rollsf_ros.params import RECORDER, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import RECORDER
 
 if TYPE_CHECKING:
     from collections.abc import Callable

@@ -23,7 +23,7 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes import sf_corrector
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sf_corrector import SfCorrector
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 from rollsf_ros.topics import INTERVAL_DIAGNOSTICS, KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:

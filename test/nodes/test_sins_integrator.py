@@ -27,7 +27,8 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.node_params import ImuSimulatorParams, SinsIntegratorParams
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sins_integrator import FORGET_AT, Results, SinsIntegrator
-from rollsf_ros.params import IMU_SIMULATOR, SINS_INTEGRATOR, ParameterError
+from rollsf_ros.param_spec import ParameterError
+from rollsf_ros.params import IMU_SIMULATOR, SINS_INTEGRATOR
 
 if TYPE_CHECKING:
     from conftest import Bench

@@ -18,7 +18,6 @@ from rollsf_ros.cli import main
 from rollsf_ros.commands import run_replay
 from rollsf_ros.models.paper_figures import PAPER_ENCODER_ERROR_DEG, PAPER_GRAVITY
 from rollsf_ros.models.units import ARCMIN, DEG, G0, PPM
-from rollsf_ros.params import load_config
 from rollsf_ros.report import (
     ESTIMATOR_INPUTS,
     INTERVAL_BUDGET_FIELDS,
@@ -26,6 +25,7 @@ from rollsf_ros.report import (
     format_table,
 )
 from rollsf_ros.report.model import BudgetFigures
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from rollsf_ros.report import Report
