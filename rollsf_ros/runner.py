@@ -253,13 +253,50 @@ def spin_graph(
     """
     stop: dict[str, Any] = {}
     previous_handlers = _catch_signals(stop)
+    context = _init_context(domain_id, discoverable)
+    executor = EventsExecutor(context=context)
+    nodes: list[GraphNode] = []
+    live: list[GraphNode] = []  # the nodes still in the executor
+    guard = RunGuard(context, run_topics(specs)) if discoverable else None
+    try:
+        if guard is not None:
+            guard.check_alone(executor)  # before the run has a publisher
+        nodes = create_nodes(specs, context, classes)
+        source = _source(nodes)
+        source.credit = lambda: 0  # nothing before matching
+        for node in nodes:
+            executor.add_node(node)
+        live.extend(nodes)
+        if on_nodes is not None:
+            on_nodes(nodes)
+        _wait_matched(executor, nodes)
+        if guard is not None:
+            guard.check_matched()
+            nodes[0].create_timer(GUARD_PERIOD_S, lambda: _guard(guard, source, stop),
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        source.credit = lambda: 0 if stop else max(
+            0, window - lag(live))
+        return _Spin(executor, nodes, live, source, stop).run(progress)
+    finally:
+        _tear_down(executor, nodes, live, guard, context)
+        for sig, previous in previous_handlers.items():
+            signal.signal(sig, previous)
+
+
+def _init_context(domain_id: int | None, discoverable: bool) -> Context:
+    """A fresh rclpy Context, initialised on the domain, with discovery as asked.
+
+    Args:
+        domain_id: ROS domain (None: the environment's).
+        discoverable: Let other processes see the run.
+    """
     context = Context()
     init_kwargs: dict[str, Any] = {'context': context, 'args': []}
     if domain_id is not None:
         init_kwargs['domain_id'] = domain_id
-    # Our handlers (above), not rclpy's, so that a signal stops the run cleanly. Unless the
-    # run is to be seen from outside, discovery stays inside this process: two runs on one
-    # machine and domain would otherwise feed each other's estimators.
+    # Our handlers (_catch_signals), not rclpy's, so that a signal stops the run cleanly.
+    # Unless the run is to be seen from outside, discovery stays inside this process: two
+    # runs on one machine and domain would otherwise feed each other's estimators.
     saved = os.environ.get(DISCOVERY_ENV)
     if not discoverable:
         os.environ[DISCOVERY_ENV] = 'OFF'
@@ -270,114 +307,139 @@ def spin_graph(
             os.environ.pop(DISCOVERY_ENV, None)
         else:
             os.environ[DISCOVERY_ENV] = saved
-    executor = EventsExecutor(context=context)
-    nodes: list[GraphNode] = []
-    live: list[GraphNode] = []  # the nodes still in the executor
-    dead: list[dict[str, Any]] = []
-    interrupted = False
-    start = time.perf_counter()
-    guard = RunGuard(context, run_topics(specs)) if discoverable else None
-    try:
-        if guard is not None:
-            guard.check_alone(executor)  # before the run has a publisher
-        nodes = create_nodes(specs, context, classes)
-        source = _source(nodes)
-        source.credit = lambda: 0  # nothing before matching
-        for node in nodes:
-            executor.add_node(node)
-        live = list(nodes)
-        if on_nodes is not None:
-            on_nodes(nodes)
-        _wait_matched(executor, nodes)
-        if guard is not None:
-            guard.check_matched()
-            nodes[0].create_timer(GUARD_PERIOD_S, lambda: _guard(guard, source, stop),
-                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
-        source.credit = lambda: 0 if stop else max(
-            0, window - lag(live))
+    return context
+
+
+class _Spin:
+    """A matched graph spun to the end of the flight: the nodes that raise are detached.
+
+    Args:
+        executor: The executor holding the nodes.
+        nodes: Every node, the source first.
+        live: The nodes still in the executor (shared with the caller's teardown: a node
+            detached here is not removed from the executor again).
+        source: The source (nodes[0]).
+        stop: What stopped the run early, filled by the signal handlers and the watch.
+    """
+
+    def __init__(self, executor: EventsExecutor, nodes: list[GraphNode],
+                 live: list[GraphNode], source: Source, stop: dict[str, Any]) -> None:
+        self.executor = executor
+        self.nodes = nodes
+        self.live = live
+        self.source = source
+        self.stop = stop
+        self.dead: list[dict[str, Any]] = []
+        self.end = Future()
+
+    def run(self, progress: Callable[[float, float, float], None] | None) -> GraphRun:
+        """Spin until the source is done or the run is stopped; drain, finish, count.
+
+        Args:
+            progress: Called about twice a second with (sim time, duration, wall time).
+        """
+        source = self.source
         start = time.perf_counter()
-        end = Future()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-
-        def guarded(call: Callable[[], Any]) -> None:
-            """Run a spin or a node's call; a node that raises is named and detached.
-
-            The run goes on without it: the credit window no longer waits for its readers.
-            """
-            try:
-                call()
-            except Exception as err:
-                node = _culprit(err, nodes)
-                if node is None:
-                    raise
-                if node not in live:
-                    return  # an event queued for a node already detached
-                live.remove(node)
-                executor.remove_node(node)
-                line = f'{type(err).__name__}: {err}'.splitlines()[0]
-                dead.append({'node': node.get_fully_qualified_name(),
-                             'sim_s': float(getattr(source, 'sim_time', 0.0)), 'error': line})
-                if node is source and not end.done():
-                    end.set_result(True)
-
-        def watch() -> None:
-            for node in nodes:
-                # A node that cannot go on (the recorder on a full disk) stops the run as a
-                # signal would: the source stops, the graph drains, the bag is closed.
-                if isinstance(node, Failing) and node.failure is not None:
-                    stop.setdefault('failure', node.failure)
-            if not end.done() and (stop or source.done.done()):
-                end.set_result(True)
-
-        nodes[0].create_timer(0.01, watch, clock=steady)
+        self.nodes[0].create_timer(0.01, self.watch, clock=steady)
+        interrupted = False
         try:
             if progress is not None:
-                nodes[0].create_timer(0.5, lambda: progress(
+                self.nodes[0].create_timer(0.5, lambda: progress(
                     source.sim_time, source.duration,
                     time.perf_counter() - start), clock=steady)
-            # Always with a timeout: rclpy's EventsExecutor waits on its empty event queue
-            # with a deadline of steady_clock::max() when given none, which libstdc++ turns
-            # into a busy loop that can starve the threads enqueuing events (a livelock seen
-            # in about 1 run in 10 under load: no callback ever runs again).
-            while not end.done():
-                guarded(lambda: executor.spin_until_future_complete(end, timeout_sec=0.1))
-            interrupted = bool(stop)
-            guarded(lambda: _drain(executor, live))
-            # In graph order (a lane's corrector before its integrator), each flush reaching
-            # its readers before the next node flushes.
-            for node in nodes[1:]:
-                if isinstance(node, Finishable) and node in live:
-                    guarded(node.finish)
-                    guarded(lambda: _drain(executor, live))
+            interrupted = self._spin_and_finish()
         except KeyboardInterrupt:  # raised outside the handlers' reach (e.g. off-thread)
             interrupted = True
-        interrupted = interrupted or bool(stop)
+        interrupted = interrupted or bool(self.stop)
         wall = time.perf_counter() - start
         sim = source.sim_time
         if progress is not None:
             progress(sim, source.duration, wall)
-        published: dict[str, int] = {}
-        for node in nodes:
-            for topic, count in node.published.items():
-                published[topic] = published.get(topic, 0) + count
-        received = {(n.get_fully_qualified_name(), t): c
-                    for n in nodes for t, c in n.received.items()}
-        return GraphRun(nodes={n.get_fully_qualified_name(): n for n in nodes},
-                        published=published, received=received, wall_s=wall, sim_s=sim,
-                        interrupted=interrupted, extra=stop, dead=dead)
-    finally:
-        for node in reversed(nodes):
-            if isinstance(node, Closable):
-                node.close()
-            if node in live:
-                executor.remove_node(node)
-            node.destroy_node()
-        if guard is not None:
-            guard.node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown(context=context)
-        for sig, previous in previous_handlers.items():
-            signal.signal(sig, previous)
+        return _graph_run(self.nodes, wall_s=wall, sim_s=sim, interrupted=interrupted,
+                          extra=self.stop, dead=self.dead)
+
+    def _spin_and_finish(self) -> bool:
+        """Spin to the end, drain, then finish each node; whether the run was stopped."""
+        executor, live = self.executor, self.live
+        end = self.end
+        # Always with a timeout: rclpy's EventsExecutor waits on its empty event queue
+        # with a deadline of steady_clock::max() when given none, which libstdc++ turns
+        # into a busy loop that can starve the threads enqueuing events (a livelock seen
+        # in about 1 run in 10 under load: no callback ever runs again).
+        while not end.done():
+            self.guarded(lambda: executor.spin_until_future_complete(end, timeout_sec=0.1))
+        interrupted = bool(self.stop)
+        self.guarded(lambda: _drain(executor, live))
+        # In graph order (a lane's corrector before its integrator), each flush reaching
+        # its readers before the next node flushes.
+        for node in self.nodes[1:]:
+            if isinstance(node, Finishable) and node in live:
+                self.guarded(node.finish)
+                self.guarded(lambda: _drain(executor, live))
+        return interrupted
+
+    def guarded(self, call: Callable[[], Any]) -> None:
+        """Run a spin or a node's call; a node that raises is named and detached.
+
+        The run goes on without it: the credit window no longer waits for its readers.
+        """
+        try:
+            call()
+        except Exception as err:
+            node = _culprit(err, self.nodes)
+            if node is None:
+                raise
+            if node not in self.live:
+                return  # an event queued for a node already detached
+            self.live.remove(node)
+            self.executor.remove_node(node)
+            line = f'{type(err).__name__}: {err}'.splitlines()[0]
+            self.dead.append({'node': node.get_fully_qualified_name(),
+                              'sim_s': float(getattr(self.source, 'sim_time', 0.0)),
+                              'error': line})
+            if node is self.source and not self.end.done():
+                self.end.set_result(True)
+
+    def watch(self) -> None:
+        """Stop the run on a node's failure; end the spin once stopped or the source is done."""
+        for node in self.nodes:
+            # A node that cannot go on (the recorder on a full disk) stops the run as a
+            # signal would: the source stops, the graph drains, the bag is closed.
+            if isinstance(node, Failing) and node.failure is not None:
+                self.stop.setdefault('failure', node.failure)
+        if not self.end.done() and (self.stop or self.source.done.done()):
+            self.end.set_result(True)
+
+
+def _graph_run(nodes: Sequence[GraphNode], *, wall_s: float, sim_s: float,
+               interrupted: bool, extra: dict[str, Any],
+               dead: list[dict[str, Any]]) -> GraphRun:
+    """What the run leaves: the nodes' message counts summed by topic and by reader."""
+    published: dict[str, int] = {}
+    for node in nodes:
+        for topic, count in node.published.items():
+            published[topic] = published.get(topic, 0) + count
+    received = {(n.get_fully_qualified_name(), t): c
+                for n in nodes for t, c in n.received.items()}
+    return GraphRun(nodes={n.get_fully_qualified_name(): n for n in nodes},
+                    published=published, received=received, wall_s=wall_s, sim_s=sim_s,
+                    interrupted=interrupted, extra=extra, dead=dead)
+
+
+def _tear_down(executor: EventsExecutor, nodes: Sequence[GraphNode],
+               live: Sequence[GraphNode], guard: RunGuard | None, context: Context) -> None:
+    """Close and destroy the nodes (last first: the recorder finalises its bag), shut down."""
+    for node in reversed(nodes):
+        if isinstance(node, Closable):
+            node.close()
+        if node in live:
+            executor.remove_node(node)
+        node.destroy_node()
+    if guard is not None:
+        guard.node.destroy_node()
+    executor.shutdown()
+    rclpy.try_shutdown(context=context)
 
 
 GUARD_PERIOD_S = 0.25
