@@ -511,56 +511,19 @@ class KalmanRollEstimator:
         offset = self._offset + (self._k - 1.0) * sins - self._bias * n_rate * self.dt
         sf, bias = xs[X_SF], xs[X_BIAS]
         var_sf, var_b = ps[X_SF][X_SF], ps[X_BIAS][X_BIAS]
-        cov = ps[X_SF][X_BIAS]
-        corr = cov / math.sqrt(var_sf * var_b) if var_sf > 0.0 and var_b > 0.0 else 0.0
-        mean_rate = sins / (n_rate * self.dt * (1.0 + sf)) if n_rate else math.nan
-        if mean_rate != 0.0 and math.isfinite(mean_rate):
-            eff = sf + bias / mean_rate
-            eff_var = var_sf + 2.0 * cov / mean_rate + var_b / mean_rate**2
-        else:
-            eff, eff_var = math.nan, math.inf
-        eff_sigma = math.sqrt(max(eff_var, 0.0))
+        eff = _effective_sf(xs, ps, sins, n_rate, self.dt)
         roll_sigma = math.sqrt(max(ps[X_ROLL][X_ROLL], 0.0))
         finite = bool(np.isfinite(x).all() and np.isfinite(p).all())
-        if not finite:
-            reasons |= NONFINITE
-        elif not math.isfinite(mean_rate) or mean_rate == 0.0:
-            reasons |= LOW_RATE
-        elif eff_sigma > cfg.max_sf_sigma_ppm * PPM or (
-            cfg.aid_roll and roll_sigma > cfg.max_roll_sigma_deg * DEG
-        ):
-            reasons |= _UNCERTAIN
+        reasons |= self._gates(finite, eff, roll_sigma)
         accepted = reasons == 0
         lane_roll_error = offset + xs[X_ROLL]
-        roll_correction = 0.0
-        if accepted:
-            self._k = 1.0 / (1.0 + sf)
-            self._bias = self._k * bias  # K·ω_x − K·b̂ = K·(ω_x − b̂)
-            if cfg.aid_roll:
-                roll_correction = -lane_roll_error
-                if self._aided:
-                    # a bounded jump in the published roll; the rest comes next interval
-                    step = cfg.max_roll_step_deg * DEG
-                    roll_correction = min(max(roll_correction, -step), step)
-                self._aided = True
-        else:
-            self._rejected += 1
+        roll_correction = self._apply(accepted, sf, bias, lane_roll_error)
         self._offset = offset + roll_correction
         self._intervals += 1
         reason = next((name for bit, name in FILTER_REASONS if reasons & bit), '')
         nh = cfg.encoder_harmonics
         amps = tuple(math.hypot(xs[X_ENC + 2 * h], xs[X_ENC + 2 * h + 1]) for h in range(nh))
-        sig_t = math.sqrt(max(ps[X_TIME][X_TIME], 0.0))
-        sig_r = math.sqrt(max(ps[X_DRIFT][X_DRIFT], 0.0))
-        var_r = ps[X_DRIFT][X_DRIFT]
-        # against the effective SF error: at constant spin the drift, the SF error and the
-        # bias over the rate are one regressor (ω·t), so only their sum is seen
-        cov_r = (ps[X_SF][X_DRIFT] + ps[X_BIAS][X_DRIFT] / mean_rate
-                 if math.isfinite(mean_rate) and mean_rate != 0.0 else math.nan)
-        corr_r = (cov_r / math.sqrt(eff_var * var_r)
-                  if var_r > 0.0 and 0.0 < eff_var < math.inf and math.isfinite(cov_r) else 0.0)
-        prior_t = cfg.time_offset_sigma_s
-        prior_r = cfg.clock_drift_sigma_ppm * PPM
+        clock = _clock_states(cfg, xs, ps, eff)
         return FilterEstimate(
             index=index,
             t_start=t_start,
@@ -578,11 +541,11 @@ class KalmanRollEstimator:
             sf_sigma=math.sqrt(max(var_sf, 0.0)),
             bias_estimate=bias,
             bias_sigma=math.sqrt(max(var_b, 0.0)),
-            mean_rate=mean_rate,
-            effective_sf_error=eff,
-            effective_sf_sigma=eff_sigma,
-            sf_bias_correlation=corr,
-            separable=abs(corr) < SEPARABLE_CORRELATION,
+            mean_rate=eff.mean_rate,
+            effective_sf_error=eff.error,
+            effective_sf_sigma=eff.sigma,
+            sf_bias_correlation=eff.sf_bias_correlation,
+            separable=abs(eff.sf_bias_correlation) < SEPARABLE_CORRELATION,
             roll_error=xs[X_ROLL],
             roll_sigma=roll_sigma,
             lane_roll_error=lane_roll_error,
@@ -591,16 +554,143 @@ class KalmanRollEstimator:
             nis=nis,
             nis_inflation=self._nis_inflation,
             time_offset=xs[X_TIME],
-            time_offset_sigma=sig_t,
-            time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,
+            time_offset_sigma=clock.time_offset_sigma,
+            time_offset_observed=clock.time_offset_observed,
             clock_drift=xs[X_DRIFT],
-            clock_drift_sigma=sig_r,
-            drift_sf_correlation=corr_r,
-            drift_observed=(prior_r > 0.0 and sig_r < OBSERVED_SHRINK * prior_r
-                            and abs(corr_r) < SEPARABLE_CORRELATION),
+            clock_drift_sigma=clock.drift_sigma,
+            drift_sf_correlation=clock.drift_sf_correlation,
+            drift_observed=clock.drift_observed,
             state=tuple(xs),
             covariance=tuple(map(tuple, ps)),
         )
+
+    def _gates(self, finite: bool, eff: _EffectiveSf, roll_sigma: float) -> int:
+        """The reason bits an interval's state fails the gates with (0: it passes).
+
+        Args:
+            finite: Whether the state and covariance are finite.
+            eff: The interval's effective SF error (:func:`_effective_sf`).
+            roll_sigma: The roll error's 1σ, rad.
+        """
+        cfg = self.config
+        if not finite:
+            return NONFINITE
+        if not math.isfinite(eff.mean_rate) or eff.mean_rate == 0.0:
+            return LOW_RATE
+        if eff.sigma > cfg.max_sf_sigma_ppm * PPM or (
+            cfg.aid_roll and roll_sigma > cfg.max_roll_sigma_deg * DEG
+        ):
+            return _UNCERTAIN
+        return 0
+
+    def _apply(self, accepted: bool, sf: float, bias: float, lane_roll_error: float) -> float:
+        """Take an accepted interval's K and bias for the next; the roll correction, rad.
+
+        A rejected interval is counted and changes nothing (the correction is 0).
+
+        Args:
+            accepted: Whether the interval passed the gates.
+            sf: The SF error estimate.
+            bias: The roll gyro bias estimate, rad/s.
+            lane_roll_error: The lane's roll error at the interval's end, rad.
+        """
+        cfg = self.config
+        roll_correction = 0.0
+        if accepted:
+            self._k = 1.0 / (1.0 + sf)
+            self._bias = self._k * bias  # K·ω_x − K·b̂ = K·(ω_x − b̂)
+            if cfg.aid_roll:
+                roll_correction = -lane_roll_error
+                if self._aided:
+                    # a bounded jump in the published roll; the rest comes next interval
+                    step = cfg.max_roll_step_deg * DEG
+                    roll_correction = min(max(roll_correction, -step), step)
+                self._aided = True
+        else:
+            self._rejected += 1
+        return roll_correction
+
+
+class _EffectiveSf(NamedTuple):
+    """The SF error as the interval sees it: the SF error and the bias over the mean rate."""
+
+    mean_rate: float
+    """The interval's mean roll rate, rad/s (NaN without rate samples)."""
+    error: float
+    """SF error + bias / mean rate (NaN at no rate)."""
+    variance: float
+    """Its variance (inf at no rate)."""
+    sigma: float
+    """Its 1σ."""
+    sf_bias_correlation: float
+    """Correlation of the SF error and bias estimates (0 without variance)."""
+
+
+def _effective_sf(xs: list[float], ps: list[list[float]], sins: float, n_rate: int,
+                  dt: float) -> _EffectiveSf:
+    """The effective SF error of an interval from its filter state.
+
+    Args:
+        xs: The state.
+        ps: Its covariance.
+        sins: The raw SINS roll increment over the interval, rad.
+        n_rate: The interval's rate samples.
+        dt: The IMU sample interval, s.
+    """
+    sf, bias = xs[X_SF], xs[X_BIAS]
+    var_sf, var_b = ps[X_SF][X_SF], ps[X_BIAS][X_BIAS]
+    cov = ps[X_SF][X_BIAS]
+    corr = cov / math.sqrt(var_sf * var_b) if var_sf > 0.0 and var_b > 0.0 else 0.0
+    mean_rate = sins / (n_rate * dt * (1.0 + sf)) if n_rate else math.nan
+    if mean_rate != 0.0 and math.isfinite(mean_rate):
+        eff = sf + bias / mean_rate
+        eff_var = var_sf + 2.0 * cov / mean_rate + var_b / mean_rate**2
+    else:
+        eff, eff_var = math.nan, math.inf
+    return _EffectiveSf(mean_rate=mean_rate, error=eff, variance=eff_var,
+                        sigma=math.sqrt(max(eff_var, 0.0)), sf_bias_correlation=corr)
+
+
+class _ClockStates(NamedTuple):
+    """How well the interval's filter knows the gimbal's time offset and clock drift."""
+
+    time_offset_sigma: float
+    time_offset_observed: bool
+    drift_sigma: float
+    drift_sf_correlation: float
+    drift_observed: bool
+
+
+def _clock_states(cfg: RollFilterConfig, xs: list[float], ps: list[list[float]],
+                  eff: _EffectiveSf) -> _ClockStates:
+    """The time offset's and clock drift's 1σ, and whether the measurements shrank them.
+
+    Args:
+        cfg: The filter's configuration (the priors).
+        xs: The state.
+        ps: Its covariance.
+        eff: The interval's effective SF error (:func:`_effective_sf`).
+    """
+    mean_rate, eff_var = eff.mean_rate, eff.variance
+    sig_t = math.sqrt(max(ps[X_TIME][X_TIME], 0.0))
+    sig_r = math.sqrt(max(ps[X_DRIFT][X_DRIFT], 0.0))
+    var_r = ps[X_DRIFT][X_DRIFT]
+    # against the effective SF error: at constant spin the drift, the SF error and the
+    # bias over the rate are one regressor (ω·t), so only their sum is seen
+    cov_r = (ps[X_SF][X_DRIFT] + ps[X_BIAS][X_DRIFT] / mean_rate
+             if math.isfinite(mean_rate) and mean_rate != 0.0 else math.nan)
+    corr_r = (cov_r / math.sqrt(eff_var * var_r)
+              if var_r > 0.0 and 0.0 < eff_var < math.inf and math.isfinite(cov_r) else 0.0)
+    prior_t = cfg.time_offset_sigma_s
+    prior_r = cfg.clock_drift_sigma_ppm * PPM
+    return _ClockStates(
+        time_offset_sigma=sig_t,
+        time_offset_observed=prior_t > 0.0 and sig_t < OBSERVED_SHRINK * prior_t,
+        drift_sigma=sig_r,
+        drift_sf_correlation=corr_r,
+        drift_observed=(prior_r > 0.0 and sig_r < OBSERVED_SHRINK * prior_r
+                        and abs(corr_r) < SEPARABLE_CORRELATION),
+    )
 
 
 def _scalar_update(x: NDArray[np.float64], p: NDArray[np.float64], index: int, z: float,
