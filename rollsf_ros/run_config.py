@@ -227,6 +227,41 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         ParameterError: The file is missing or malformed, or a name or value is invalid.
     """
     path = path or default_config_path()
+    doc = _read_document(path)
+    values: dict[str, dict[str, Any]] = {
+        node: {s.name: s.default for s in specs} for node, specs in NODES.items()
+    }
+    values['rollsf'] = {s.name: s.default for s in RUN}
+    given = _file_values(path, doc)
+    from_sets = _set_values(sets)
+    for (lane, node), params in [*given.items(), *from_sets.items()]:
+        if lane is None:
+            values[node].update(params)
+    lanes = _run_lanes(values['rollsf']['lanes'], from_sets)
+    wildcard = {node: {**given.get((None, node), {}), **from_sets.get((None, node), {})}
+                for node in LANE_NODES}
+    if 'method' in wildcard['sf_corrector']:
+        msg = ('sf_corrector.method is set for every lane: a method is a lane\'s own, set it '
+               'under /<lane>/sf_corrector (or name the lane after it)')
+        raise ParameterError(msg)
+    lanes_nodes: dict[str, dict[str, dict[str, Any]]] = {}
+    for lane in lanes:
+        own = {node: {**given.get((lane, node), {}), **from_sets.get((lane, node), {})}
+               for node in LANE_NODES}
+        lanes_nodes[lane] = _lane_nodes(lane, values, wildcard, own)
+    return RunConfig(nodes=values, lanes=lanes, source=str(path), lanes_nodes=lanes_nodes)
+
+
+_Given = dict[tuple[str | None, str], dict[str, Any]]
+"""Values given, by (lane, or None for the root and `/**/`, node) then by name."""
+
+
+def _read_document(path: Path) -> dict[Any, Any]:
+    """The parameters file as a mapping of sections.
+
+    Raises:
+        ParameterError: Unreadable, over the reader's limits, not YAML, or not a mapping.
+    """
     try:
         doc = load_yaml(read_text(path))
     except OSError as err:
@@ -241,12 +276,17 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
     if not isinstance(doc, dict):
         msg = f'{path}: expected a ROS 2 parameters file (NODE: ros__parameters: ...)'
         raise ParameterError(msg)
-    values: dict[str, dict[str, Any]] = {
-        node: {s.name: s.default for s in specs} for node, specs in NODES.items()
-    }
-    values['rollsf'] = {s.name: s.default for s in RUN}
-    # What was given, by (lane or None for `/**/`, node): a lane's section beats `/**/`.
-    given: dict[tuple[str | None, str], dict[str, Any]] = {}
+    return doc
+
+
+def _file_values(path: Path, doc: dict[Any, Any]) -> _Given:
+    """What the file's sections give, checked (a lane's section beats `/**/` later).
+
+    Raises:
+        ParameterError: A section without ros__parameters, an unknown node or name, or a
+            wrong value; the message names the file.
+    """
+    given: _Given = {}
     for key, section in doc.items():
         params = section.get('ros__parameters') if isinstance(section, dict) else None
         try:
@@ -264,7 +304,16 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
         except ParameterError as err:
             msg = f'{path}: {err}'  # which file said it
             raise ParameterError(msg) from err
-    from_sets: dict[tuple[str | None, str], dict[str, Any]] = {}
+    return given
+
+
+def _set_values(sets: Sequence[str]) -> _Given:
+    """What the `NODE.PARAM=VALUE` overrides give, checked.
+
+    Raises:
+        ParameterError: Not of that form, an unknown node or name, or a wrong value.
+    """
+    from_sets: _Given = {}
     for item in sets:
         target, sep, text = item.partition('=')
         key, dot, name = target.partition('.')
@@ -277,30 +326,52 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
             _graph_wide(name, None, from_sets)  # the error: not a graph-wide parameter
         lane, node = (None, LANE_NODES[-1]) if graph else _node_key(key)
         spec = _spec(node, name)
-        try:
-            value = load_yaml(text)
-        except LimitError as err:
-            msg = f'--set {shown(item)}: {err}'
-            raise ParameterError(msg) from err
-        except yaml.YAMLError as err:
-            msg = f'--set {shown(item)}: the value is not valid YAML'
-            raise ParameterError(msg) from err
-        if isinstance(spec.default, float) and _is_int(value):
-            value = float(value)  # on the command line 12 means 12.0
-        elif isinstance(spec.default, float) and isinstance(value, str):
-            with contextlib.suppress(ValueError):
-                value = float(value)  # YAML 1.1 reads 1e-3 (no dot) and nan as strings
-        elif _is_float_list(spec.default) and isinstance(value, list):
-            value = [float(v) if _is_int(v) else v for v in value]  # [1, 0] means [1.0, 0.0]
+        value = _set_value(item, spec, text)
         if graph:
             _graph_wide(name, value, from_sets)
             continue
         where = node if lane is None else f'/{lane}/{node}'
         from_sets.setdefault((lane, node), {})[name] = spec.check(where, value)
-    for (lane, node), params in [*given.items(), *from_sets.items()]:
-        if lane is None:
-            values[node].update(params)
-    lanes = tuple(values['rollsf']['lanes'])
+    return from_sets
+
+
+def _set_value(item: str, spec: ParamSpec, text: str) -> Any:
+    """An override's VALUE read as YAML, as a command line means it for the spec's type.
+
+    Args:
+        item: The whole `NODE.PARAM=VALUE`, for the message.
+        spec: The parameter's spec.
+        text: VALUE.
+
+    Raises:
+        ParameterError: Not YAML, or over the reader's limits.
+    """
+    try:
+        value = load_yaml(text)
+    except LimitError as err:
+        msg = f'--set {shown(item)}: {err}'
+        raise ParameterError(msg) from err
+    except yaml.YAMLError as err:
+        msg = f'--set {shown(item)}: the value is not valid YAML'
+        raise ParameterError(msg) from err
+    if isinstance(spec.default, float) and _is_int(value):
+        value = float(value)  # on the command line 12 means 12.0
+    elif isinstance(spec.default, float) and isinstance(value, str):
+        with contextlib.suppress(ValueError):
+            value = float(value)  # YAML 1.1 reads 1e-3 (no dot) and nan as strings
+    elif _is_float_list(spec.default) and isinstance(value, list):
+        value = [float(v) if _is_int(v) else v for v in value]  # [1, 0] means [1.0, 0.0]
+    return value
+
+
+def _run_lanes(given_lanes: list[str], from_sets: _Given) -> tuple[str, ...]:
+    """The run's lanes (`rollsf.lanes`), checked, and every lane a --set names among them.
+
+    Raises:
+        ParameterError: A lane twice, none or more than MAX_LANES, one that is not a lane
+            name, or a --set for a lane that is not run.
+    """
+    lanes = tuple(given_lanes)
     if len(set(lanes)) != len(lanes) or not 1 <= len(lanes) <= MAX_LANES:
         msg = (f'rollsf.lanes = {shown(list(lanes))}: give each lane once, at least one'
                f' and at most {MAX_LANES}')
@@ -311,23 +382,12 @@ def load_config(path: Path | None = None, sets: Sequence[str] = ()) -> RunConfig
                    'letters, digits and _)')
             raise ParameterError(msg)
     # A section for a lane that is not run is kept for another --lanes; a --set is not.
-    for lane, node in from_sets:
-        if lane is not None and lane not in lanes:
-            msg = (f'--set /{lane}/{node}: {shown(lane)} is not a lane of this run '
+    for set_lane, node in from_sets:
+        if set_lane is not None and set_lane not in lanes:
+            msg = (f'--set /{set_lane}/{node}: {shown(set_lane)} is not a lane of this run '
                    f'(rollsf.lanes: {", ".join(lanes)})')
             raise ParameterError(msg)
-    wildcard = {node: {**given.get((None, node), {}), **from_sets.get((None, node), {})}
-                for node in LANE_NODES}
-    if 'method' in wildcard['sf_corrector']:
-        msg = ('sf_corrector.method is set for every lane: a method is a lane\'s own, set it '
-               'under /<lane>/sf_corrector (or name the lane after it)')
-        raise ParameterError(msg)
-    lanes_nodes: dict[str, dict[str, dict[str, Any]]] = {}
-    for lane in lanes:
-        own = {node: {**given.get((lane, node), {}), **from_sets.get((lane, node), {})}
-               for node in LANE_NODES}
-        lanes_nodes[lane] = _lane_nodes(lane, values, wildcard, own)
-    return RunConfig(nodes=values, lanes=lanes, source=str(path), lanes_nodes=lanes_nodes)
+    return lanes
 
 
 def _lane_nodes(lane: str, values: dict[str, dict[str, Any]],
