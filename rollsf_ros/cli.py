@@ -23,6 +23,7 @@ from rollsf_ros.models.units import ARCMIN, DEG, DEG_PER_HOUR, PPM
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
+    from rollsf_ros.models.budget import BudgetInputs
     from rollsf_ros.run_config import RunConfig
 
 class UsageError(UserError):
@@ -421,6 +422,15 @@ def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
         "set the corrected inputs; the as-printed columns always use the paper's.",
     )
     p.add_argument('--json', action='store_true', help='print JSON instead of text')
+    _add_budget_sins(p, d)
+    _add_budget_gs(p, d)
+    _add_budget_headline(p, d)
+    p.set_defaults(func=_budget)
+
+
+
+def _add_budget_sins(p: argparse.ArgumentParser, d: BudgetInputs) -> None:
+    """The options of Table 2: the SINS's scale-factor error, the roll rate, the times."""
     p.add_argument(
         '--sf-error-ppm',
         type=_PPM,
@@ -443,6 +453,10 @@ def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
         metavar='S',
         help='flight times of Tables 2 and 3, s (default 10 60 120)',
     )
+
+
+def _add_budget_gs(p: argparse.ArgumentParser, d: BudgetInputs) -> None:
+    """The options of Table 3/4: the platform MEMS, the encoder, Δt and a non-ideal GS."""
     p.add_argument(
         '--gs-bias-repeatability-dph',
         type=_DPH,
@@ -485,6 +499,10 @@ def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
         metavar='DPS',
         help='uncompensated platform rate ω_n of a non-ideal GS, °/s (default %(default)g)',
     )
+
+
+def _add_budget_headline(p: argparse.ArgumentParser, d: BudgetInputs) -> None:
+    """The option of the headline correction error δK (eq. 7): its roll rates."""
     p.add_argument(
         '--headline-spin-rates-dps',
         type=_RATE_DPS,
@@ -493,8 +511,6 @@ def _add_budget(sub: argparse._SubParsersAction[_Parser]) -> None:
         metavar='DPS',
         help='roll rates of the δK cases, °/s (default 900 3600)',
     )
-    p.set_defaults(func=_budget)
-
 
 def _budget(args: argparse.Namespace) -> int:
     from rollsf_ros.budget_tables import aided_budgets, format_aided_budget, format_budget
