@@ -42,7 +42,7 @@ _WORKER = _HWM + '''
 import json, statistics, sys, time
 from rollsf_ros.montecarlo.runners import simulate_flight
 from rollsf_ros.montecarlo.tasks import flight_tasks
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 config = load_config(None, sys.argv[2:])
 tasks = flight_tasks(config, int(sys.argv[1]) + 1, 1)
 simulate_flight(tasks[0])  # warm-up: numba cache load
@@ -59,7 +59,7 @@ _PARENT = _HWM + '''
 import json, sys, tempfile, time
 from pathlib import Path
 from rollsf_ros.montecarlo.runners import run_montecarlo
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 config = load_config(None, [f"imu_simulator.duration_s={sys.argv[2]}"])
 with tempfile.TemporaryDirectory() as tmp:
     start = time.perf_counter()

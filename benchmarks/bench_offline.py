@@ -44,7 +44,10 @@ try:
     from rollsf_ros.flight.offline import simulate_offline
 except ImportError:  # a tree older than rollsf_ros.flight
     from rollsf_ros.scenario import simulate_offline
-from rollsf_ros.params import load_config
+try:
+    from rollsf_ros.run_config import load_config
+except ImportError:  # a tree older than rollsf_ros.run_config
+    from rollsf_ros.params import load_config
 config = load_config(None, sys.argv[2:])
 simulate_offline(config)  # warm-up: numba cache load, first-call caches
 times = []

@@ -417,7 +417,7 @@ WARM_UP_CHECK = '''
 import sys
 from rollsf_ros.estimation.estimators import _interval_kernel
 from rollsf_ros.estimation.filter_kernel import filter_samples
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.flight.lane import load_estimator_kernels
 from rollsf_ros.flight.offline import simulate_offline
 
