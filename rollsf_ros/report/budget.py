@@ -239,56 +239,21 @@ def lane_budget(
     knots = [*t_eval, *([first_correction] if first_correction <= grid[-1] else [])]
     grid = np.union1d(grid, knots)
     at = np.searchsorted(grid, t_eval)
-
-    def theta(t: Any) -> Any:
-        """The angle swept by flight time t, rad."""
-        if swept is None:
-            return abs(spin_rate) * np.asarray(t, dtype=np.float64)
-        return np.interp(t, swept[0], np.abs(swept[1]))
-
-    theta_grid = theta(grid)
-    theta_first = float(theta(first_correction)) if math.isfinite(first_correction) else math.inf
-    raw_final = abs(sf_error) * float(theta(duration)) / DEG
+    theta_grid = _swept_angle(grid, spin_rate, swept)
+    theta_first = (float(_swept_angle(first_correction, spin_rate, swept))
+                   if math.isfinite(first_correction) else math.inf)
+    raw_final = abs(sf_error) * float(_swept_angle(duration, spin_rate, swept)) / DEG
     floors = (_aided_floors(grid, bias_gs, datasheet.gs_sf_error * residual_dps * DEG,
                             np.where(grid < first_correction, abs(sf_error) * theta_grid, 0.0))
               if kind == 'kalman_aided' else {})
     out: dict[str, BudgetFigures] = {}
     for variant in ('printed', 'corrected'):
         printed = variant == 'printed'
-        if kind == 'raw':
-            rate = sf_error
-        elif kind == 'paper' and printed:
-            rate = correction_error(
-                omega_dps,
-                period,
-                PAPER_GS_BIAS_DPS,
-                PAPER_GS_SF_ERROR_AS_PRINTED,
-                residual_dps,
-                PAPER_ENCODER_ERROR_DEG,
-            )
-        elif kind == 'paper':
-            rate = correction_error_worst_case(
-                spin_rate,
-                period,
-                bias_gs,
-                datasheet.gs_sf_error,
-                residual_dps * DEG,
-                datasheet.encoder_error,
-            )
-        else:
-            rate = (
-                gs_rate_floor(PAPER_GS_BIAS_DPS, omega_dps)
-                if printed
-                else gs_rate_floor(bias_gs, spin_rate)
-            )
+        rate = _rate_error(kind, printed, sf_error=sf_error, spin_rate=spin_rate,
+                           period=period, residual_dps=residual_dps, gs_bias_rate=bias_gs)
         phi = corrected_sins_roll_error(sf_error, rate, theta_grid, theta_first)
         if kind == 'kalman_aided':
-            gs = (
-                gs_roll_error(PAPER_GS_BIAS_DPS * DEG, grid, PAPER_ENCODER_ERROR_DEG * DEG)
-                if printed
-                else gs_roll_error(bias_gs, grid, 0.0)
-            )
-            phi = np.where(grid < first_correction, phi, gs)
+            phi = np.where(grid < first_correction, phi, _gs_roll_error(printed, grid, bias_gs))
         lat_grid, vert_grid = position_error_from_roll(grid, phi)
         roll, lat, vert = phi[at] / DEG, lat_grid[at], vert_grid[at]
         if kind == 'raw' and printed:
@@ -318,7 +283,7 @@ def lane_budget(
             kind=kind,
             sf_error_ppm=sf_error / PPM,
             spin_rate_dps=omega_dps,
-            swept_deg=float(theta(duration)) / DEG,
+            swept_deg=float(_swept_angle(duration, spin_rate, swept)) / DEG,
             residual_rate_dps=residual_dps,
             period_s=period,
             first_correction_s=first_correction,
@@ -328,6 +293,67 @@ def lane_budget(
             encoder_error_arcmin=datasheet.encoder_error / ARCMIN,
         ),
     )
+
+
+def _swept_angle(t: Any, spin_rate: float,
+                 swept: tuple[NDArray[np.float64], NDArray[np.float64]] | None) -> Any:
+    """The angle swept by flight time t, rad: the true one (``swept``) or |ω|·t."""
+    if swept is None:
+        return abs(spin_rate) * np.asarray(t, dtype=np.float64)
+    return np.interp(t, swept[0], np.abs(swept[1]))
+
+
+def _rate_error(kind: str, printed: bool, *, sf_error: float, spin_rate: float,
+                period: float, residual_dps: float, gs_bias_rate: float) -> float:
+    """The roll-gyro rate error a lane is left with: the SF error it runs on after correction.
+
+    Args:
+        kind: The lane's kind (:data:`BUDGET_BASIS`).
+        printed: The paper's inputs and arithmetic (else the datasheet's, corrected).
+        sf_error: The flight's true effective SF error Δ1 (a raw lane keeps it).
+        spin_rate: Mean roll rate ω, rad/s.
+        period: Correction period Δt, s.
+        residual_dps: Mean |ω_n| of the platform MEMS, °/s.
+        gs_bias_rate: The platform MEMS bias (repeatability and stability), rad/s.
+    """
+    datasheet = BudgetInputs()
+    omega_dps = spin_rate / DEG
+    if kind == 'raw':
+        return sf_error
+    if kind == 'paper' and printed:
+        return correction_error(
+            omega_dps,
+            period,
+            PAPER_GS_BIAS_DPS,
+            PAPER_GS_SF_ERROR_AS_PRINTED,
+            residual_dps,
+            PAPER_ENCODER_ERROR_DEG,
+        )
+    if kind == 'paper':
+        return correction_error_worst_case(
+            spin_rate,
+            period,
+            gs_bias_rate,
+            datasheet.gs_sf_error,
+            residual_dps * DEG,
+            datasheet.encoder_error,
+        )
+    return (
+        gs_rate_floor(PAPER_GS_BIAS_DPS, omega_dps)
+        if printed
+        else gs_rate_floor(gs_bias_rate, spin_rate)
+    )
+
+
+def _gs_roll_error(printed: bool, grid: NDArray[np.float64],
+                   gs_bias_rate: float) -> NDArray[np.float64]:
+    """An aided lane's roll error once aided: the GS reference's own (the paper's or ours)."""
+    gs: NDArray[np.float64] = (
+        gs_roll_error(PAPER_GS_BIAS_DPS * DEG, grid, PAPER_ENCODER_ERROR_DEG * DEG)
+        if printed
+        else gs_roll_error(gs_bias_rate, grid, 0.0)
+    )
+    return gs
 
 
 def _aided_floors(grid: NDArray[np.float64], gs_bias_rate: float, gs_sf_rate: float,
