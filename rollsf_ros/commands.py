@@ -47,6 +47,7 @@ if TYPE_CHECKING:
     from rollsf_ros.graph import NodeSpec
     from rollsf_ros.report.model import Report
     from rollsf_ros.run_config import RunConfig
+    from rollsf_ros.runner import GraphRun
 
 SIGNAL_EXIT = {'SIGINT': 130, 'SIGTERM': 143}
 """Exit code of a run stopped by a signal: 128 + the signal number."""
@@ -224,6 +225,30 @@ def _spin_record_report(
                          discoverable=discoverable)
     except (ParameterError, BagError, ForeignGraphError) as err:
         raise CommandError(str(err)) from err
+    published = _run_summary(run, done, warnings)
+    report, error = _report_bag(run, out, published, draw=draw, mounting=mounting)
+    if error is not None:
+        print(f'{PROG}: error: {error}', file=sys.stderr)
+        return EXIT_USER_ERROR
+    assert report is not None  # no error: the report was built
+    if not run.interrupted:
+        # 3: a lane produced nothing, or a node raised (a run that lost a node is not done)
+        return report.exit_code or (LANE_LEFT_OUT_EXIT if run.dead else 0)
+    return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
+
+
+def _run_summary(run: GraphRun, done: Callable[[float, float, float, int], str],
+                 warnings: Sequence[str]) -> dict[str, int]:
+    """Print the warnings, the stop, the summary line and the nodes that raised.
+
+    Args:
+        run: The finished spin.
+        done: The summary line from (sim s, wall s, real-time factor, messages).
+        warnings: Lines to show once the graph ran.
+
+    Returns:
+        The messages published per topic of the run (a link's inputs left out).
+    """
     for text in warnings:
         warn(text)
     failure = run.extra.get('failure')
@@ -236,6 +261,24 @@ def _spin_record_report(
     for gone in run.dead:
         print(f'{PROG}: node {gone["node"]} raised at t = {gone["sim_s"]:.3f} s and the run went '
               f'on without it: {gone["error"]}', file=sys.stderr)
+    return published
+
+
+def _report_bag(run: GraphRun, out: Path, published: dict[str, int], *, draw: str | None,
+                mounting: Sequence[float]) -> tuple[Report | None, str | None]:
+    """The report on the bag the run wrote, printed and written beside it.
+
+    Args:
+        run: The finished spin (whether a node stopped it, and why).
+        out: The bag folder.
+        published: The messages published per topic (:func:`_run_summary`).
+        draw: The seeds of the flight's sensor errors, for the footer (None: not known).
+        mounting: The graph's ``imu_mounting_rpy_deg``.
+
+    Returns:
+        The report (None when the bag gave none), and the error line (None: none).
+    """
+    failure = run.extra.get('failure')
     error = None
     fix = 'free space or choose another --out'
     try:
@@ -246,27 +289,21 @@ def _spin_record_report(
         error = f'{failure or err}; {fix}'
         if isinstance(err, BagDamagedError):
             error += f'; `{PROG} report {out} --allow-partial` reads what was written'
-    else:
-        print(format_table(report, draw=draw))
-        try:
-            written = write_report(report, out)
-        except OSError as err:
-            written = []
-            error = f'{out}: report.json and plots not written ({err.strerror}); {fix}'
-        for path in written:
-            print(f'wrote {path}')
-        if failure is not None:
-            stopped = f'{failure}: the bag and its report cover the flight up to there'
-            if error is not None:
-                stopped += '; report.json and plots not written'
-            error = stopped if run.extra.get('foreign') else f'{stopped}; {fix}'
-    if error is not None:
-        print(f'{PROG}: error: {error}', file=sys.stderr)
-        return EXIT_USER_ERROR
-    if not run.interrupted:
-        # 3: a lane produced nothing, or a node raised (a run that lost a node is not done)
-        return report.exit_code or (LANE_LEFT_OUT_EXIT if run.dead else 0)
-    return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
+        return None, error
+    print(format_table(report, draw=draw))
+    try:
+        written = write_report(report, out)
+    except OSError as err:
+        written = []
+        error = f'{out}: report.json and plots not written ({err.strerror}); {fix}'
+    for path in written:
+        print(f'wrote {path}')
+    if failure is not None:
+        stopped = f'{failure}: the bag and its report cover the flight up to there'
+        if error is not None:
+            stopped += '; report.json and plots not written'
+        error = stopped if run.extra.get('foreign') else f'{stopped}; {fix}'
+    return report, error
 
 
 def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool = True,
