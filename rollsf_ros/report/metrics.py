@@ -26,6 +26,7 @@ from rollsf_ros.report.model import (
 )
 from rollsf_ros.report.pairing import (
     GsReference,
+    Intervals,
     at,
     bridged_intervals,
     gs_reference,
@@ -333,35 +334,12 @@ def sins_minus_gs(
     lane's difference is the raw gyro's, whatever is left out. ``span_s`` is the flight
     time covered (first to last interval compared).
     """
-    imu, joint, gimu = (data.get(t) for t in ESTIMATOR_INPUTS)
-    if imu is None or joint is None or gimu is None or min(map(len, (imu, joint, gimu))) < 2:
+    raw = _raw_difference(data, t0, limit, max_gap_s)
+    if raw is None:
         return {}, {}
-    try:
-        iv, bridged = bridged_intervals(imu, max_gap_s)
-    except ValueError:
-        return {}, {}
-    gs = gs_reference(gimu, joint, iv, limit, max_gap_s)
-    if gs is None:
-        return {}, {}
-    valid = gs.valid(iv) & ~iv.after_gap
-    d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
-    d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
-    diff = np.cumsum(d_sins - d_gs)
-    t = iv.end
-    swept = float(np.sum(d_sins))
-    used = np.flatnonzero(valid)
-    span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
-    summary: dict[str, dict[str, Any]] = {
-        'imu': {
-            'final_deg': float(diff[-1]) / DEG,
-            'at_deg': _at_times(t, diff / DEG, t0),
-            'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
-            'excluded_samples': int(np.count_nonzero(~valid)),
-            'bridged_samples': int(np.count_nonzero(bridged)),
-            'span_s': span,
-        }
-    }
-    series: dict[str, tuple[Any, Any]] = {'imu': (t - t0, diff / DEG)}
+    summary: dict[str, dict[str, Any]] = {'imu': raw.summary}
+    series: dict[str, tuple[Any, Any]] = {'imu': raw.series}
+    iv, used = raw.iv, raw.used
     if not used.size:
         return summary, series
     # A lane's outputs within the compared span, or a stamp jitter's worth past either end
@@ -372,31 +350,111 @@ def sins_minus_gs(
     slack = int(EARLY_PERIODS * np.median(iv.end_ns - iv.start_ns))
     first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[-1]] + slack
     for name in lanes:
-        odom = data[f'/{name}/sins/odom']
-        roll = unwrapped_roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
-        keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
-        if not keep.any():
-            continue
-        o_ns, o_roll = odom['stamp_ns'][keep], roll[keep]
-        anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
-        lane_diff = np.full(len(o_ns), anchor)
-        inside = (iv.start_ns >= o_ns[0]) & (iv.end_ns <= o_ns[-1])
-        if len(o_ns) >= 2 and inside.any():
-            step = _lane_roll(gs, o_ns, o_roll, iv.end_ns[inside]) - _lane_roll(
-                gs, o_ns, o_roll, iv.start_ns[inside]
-            )
-            ok = valid[inside]
-            knots = np.concatenate((o_ns[:1], iv.end_ns[inside]))
-            run = np.cumsum(np.where(ok, step, 0.0) - d_gs[inside])
-            lane_diff = at(knots, anchor + np.concatenate(([0.0], run)), o_ns)
-        tl = o_ns * 1e-9
-        summary[name] = {
-            'final_deg': float(lane_diff[-1]) / DEG,
-            'at_deg': _at_times(tl, lane_diff / DEG, t0),
-            'span_s': [float(tl[0]) - t0, float(tl[-1]) - t0],
-        }
-        series[name] = (tl - t0, lane_diff / DEG)
+        lane = _lane_difference(data, name, raw, first, last, t0)
+        if lane is not None:
+            summary[name], series[name] = lane
     return summary, series
+
+
+@dataclass(frozen=True)
+class _RawDifference:
+    """The raw roll gyro's SINS − GS over the flight, and what a lane's is compared on.
+
+    Attributes:
+        iv: The `/imu/data` intervals, lost samples bridged.
+        gs: The GS roll reference.
+        valid: The intervals compared.
+        d_gs: The GS increment over each (0 where not compared), rad.
+        diff: The raw SINS − GS at each interval's end, rad.
+        used: The indices of the intervals compared.
+        summary: Its figures (report.json `sins_minus_gs.imu`).
+        series: (flight time s, difference °) for the plot.
+    """
+
+    iv: Intervals
+    gs: GsReference
+    valid: NDArray[np.bool_]
+    d_gs: NDArray[np.float64]
+    diff: NDArray[np.float64]
+    used: NDArray[np.intp]
+    summary: dict[str, Any]
+    series: tuple[Any, Any]
+
+
+def _raw_difference(data: dict[str, TopicData], t0: float, limit: float,
+                    max_gap_s: float) -> _RawDifference | None:
+    """The raw roll gyro's SINS − GS (:func:`sins_minus_gs`); None without the streams."""
+    imu, joint, gimu = (data.get(t) for t in ESTIMATOR_INPUTS)
+    if imu is None or joint is None or gimu is None or min(map(len, (imu, joint, gimu))) < 2:
+        return None
+    try:
+        iv, bridged = bridged_intervals(imu, max_gap_s)
+    except ValueError:
+        return None
+    gs = gs_reference(gimu, joint, iv, limit, max_gap_s)
+    if gs is None:
+        return None
+    valid = gs.valid(iv) & ~iv.after_gap
+    d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
+    d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
+    diff = np.cumsum(d_sins - d_gs)
+    t = iv.end
+    swept = float(np.sum(d_sins))
+    used = np.flatnonzero(valid)
+    span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
+    summary = {
+        'final_deg': float(diff[-1]) / DEG,
+        'at_deg': _at_times(t, diff / DEG, t0),
+        'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
+        'excluded_samples': int(np.count_nonzero(~valid)),
+        'bridged_samples': int(np.count_nonzero(bridged)),
+        'span_s': span,
+    }
+    return _RawDifference(iv=iv, gs=gs, valid=valid, d_gs=d_gs, diff=diff, used=used,
+                          summary=summary, series=(t - t0, diff / DEG))
+
+
+def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
+                     first: int, last: int, t0: float
+                     ) -> tuple[dict[str, Any], tuple[Any, Any]] | None:
+    """A lane's SINS − GS, over the intervals the raw gyro's is (:func:`sins_minus_gs`).
+
+    Args:
+        data: The bag's topics.
+        name: The lane.
+        raw: The raw gyro's difference.
+        first: The first output stamp compared, ns.
+        last: The last, ns.
+        t0: The flight's start, s.
+
+    Returns:
+        Its figures and (flight time s, difference °); None when no output is compared.
+    """
+    iv, gs, valid, d_gs, diff = raw.iv, raw.gs, raw.valid, raw.d_gs, raw.diff
+    odom = data[f'/{name}/sins/odom']
+    roll = unwrapped_roll(data, f'/{name}/sins/odom', f'/{name}/sins/roll')
+    keep = (odom['stamp_ns'] >= first) & (odom['stamp_ns'] <= last) & np.isfinite(roll)
+    if not keep.any():
+        return None
+    o_ns, o_roll = odom['stamp_ns'][keep], roll[keep]
+    anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
+    lane_diff = np.full(len(o_ns), anchor)
+    inside = (iv.start_ns >= o_ns[0]) & (iv.end_ns <= o_ns[-1])
+    if len(o_ns) >= 2 and inside.any():
+        step = _lane_roll(gs, o_ns, o_roll, iv.end_ns[inside]) - _lane_roll(
+            gs, o_ns, o_roll, iv.start_ns[inside]
+        )
+        ok = valid[inside]
+        knots = np.concatenate((o_ns[:1], iv.end_ns[inside]))
+        run = np.cumsum(np.where(ok, step, 0.0) - d_gs[inside])
+        lane_diff = at(knots, anchor + np.concatenate(([0.0], run)), o_ns)
+    tl = o_ns * 1e-9
+    summary = {
+        'final_deg': float(lane_diff[-1]) / DEG,
+        'at_deg': _at_times(tl, lane_diff / DEG, t0),
+        'span_s': [float(tl[0]) - t0, float(tl[-1]) - t0],
+    }
+    return summary, (tl - t0, lane_diff / DEG)
 
 
 def _lane_roll(
