@@ -14,7 +14,7 @@ markers at staggered samples, so that a line on top never hides one below it.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -230,6 +230,84 @@ def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
+class _CorrectionValues(NamedTuple):
+    """A lane's per-interval K and Δ1, in ppm, with their error bars."""
+
+    k_ppm: list[float]
+    k_err: list[float]
+    d_ppm: list[float]
+    d_err: list[float]
+    kalman: bool
+    """The bars are the filter's 1σ (else the eq. (7) bound)."""
+    effective: bool
+    """Some Δ1 is the effective SF error Δ1 + b/ω (SF and bias not separable)."""
+    biased: bool
+    """The lane removes a bias: K is its effective factor K − b/ω."""
+
+
+def _correction_values(lane: LaneReport) -> _CorrectionValues:
+    """K − 1 (or K − b/ω − 1) and Δ1 of each interval, with their 1σ or eq. (7) bound."""
+    kalman = any(iv.filter is not None for iv in lane.intervals)
+    k_ppm: list[float] = []
+    k_err: list[float] = []
+    d_ppm: list[float] = []
+    d_err: list[float] = []
+    effective = False
+    biased = any(iv.bias_dph is not None for iv in lane.intervals)
+    for iv in lane.intervals:
+        f = iv.filter or {}
+        # a lane that also subtracts a bias applies K − b/ω as its effective factor
+        omega = num(f.get('mean_rate'))
+        slope = (
+            (iv.bias_dph or 0.0) * DEG_PER_HOUR / omega
+            if biased and math.isfinite(omega) and omega != 0.0
+            else 0.0
+        )
+        k_ppm.append((iv.correction - slope - 1.0) / PPM)
+        if kalman:
+            sigma = num(f.get('effective_sf_sigma')) / PPM
+            k_err.append(sigma)
+            if f.get('separable'):
+                d_ppm.append(iv.sf_error_ppm)
+                d_err.append(num(f.get('sf_sigma')) / PPM)
+            else:
+                effective = True
+                d_ppm.append(num(f.get('effective_sf_error')) / PPM)
+                d_err.append(sigma)
+        else:
+            bound = num(iv.eq7_corrected_ppm)
+            k_err.append(bound)
+            d_ppm.append(iv.sf_error_ppm)
+            d_err.append(bound)
+    return _CorrectionValues(k_ppm, k_err, d_ppm, d_err, kalman, effective, biased)
+
+
+def _mark_rejected(drawn: list[tuple[Any, float, float, str]]) -> None:
+    """Cross each rejected interval (axes, x, value, lane); one off the scale at its edge.
+
+    Its value is written beside it then, so that an outlier neither hides nor stretches
+    the scale of the accepted ones.
+    """
+    labelled: set[tuple[Any, str]] = set()
+    for ax, xi, yi, name in drawn:
+        lo, hi = ax.get_ylim()
+        shown = min(max(yi, lo), hi)
+        tag = None if (ax, name) in labelled else f'{name}: rejected (K held)'
+        labelled.add((ax, name))
+        ax.plot([xi], [shown], 'rx', ms=10, mew=2, label=tag)
+        if shown != yi:
+            ax.annotate(
+                f'{yi:.4g} (off scale)',
+                (xi, shown),
+                textcoords='offset points',
+                xytext=(5, -8 if shown == hi else 8),
+                va='top' if shown == hi else 'bottom',
+                rotation=90,  # neighbouring intervals' labels side by side, not overlapping
+                fontsize='small',
+                color='r',
+            )
+
+
 def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, ax_d: Any) -> None:
     """K − 1 (top) and Δ1 (bottom) per interval, with their uncertainty.
 
@@ -246,40 +324,13 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
     limits: dict[Any, list[float]] = {ax_k: [], ax_d: []}
     drawn: list[tuple[Any, float, float, str]] = []
     for off, (name, lane) in zip(offsets, lanes.items(), strict=True):
-        kalman = any(iv.filter is not None for iv in lane.intervals)
         x = np.array([iv.index for iv in lane.intervals], dtype=float) + off
-        k_ppm, k_err, d_ppm, d_err = [], [], [], []
-        effective = False
-        biased = any(iv.bias_dph is not None for iv in lane.intervals)
-        for iv in lane.intervals:
-            f = iv.filter or {}
-            # a lane that also subtracts a bias applies K − b/ω as its effective factor
-            omega = num(f.get('mean_rate'))
-            slope = (
-                (iv.bias_dph or 0.0) * DEG_PER_HOUR / omega
-                if biased and math.isfinite(omega) and omega != 0.0
-                else 0.0
-            )
-            k_ppm.append((iv.correction - slope - 1.0) / PPM)
-            if kalman:
-                sigma = num(f.get('effective_sf_sigma')) / PPM
-                k_err.append(sigma)
-                if f.get('separable'):
-                    d_ppm.append(iv.sf_error_ppm)
-                    d_err.append(num(f.get('sf_sigma')) / PPM)
-                else:
-                    effective = True
-                    d_ppm.append(num(f.get('effective_sf_error')) / PPM)
-                    d_err.append(sigma)
-            else:
-                bound = num(iv.eq7_corrected_ppm)
-                k_err.append(bound)
-                d_ppm.append(iv.sf_error_ppm)
-                d_err.append(bound)
-        what = '1σ (filter)' if kalman else 'eq. (7) bound'
-        d_label = 'Δ1 (+ b/ω where not separable)' if effective else 'Δ1'
-        k_label = 'K − b/ω − 1' if biased else 'K − 1'
-        for ax, y, err, label in ((ax_k, k_ppm, k_err, k_label), (ax_d, d_ppm, d_err, d_label)):
+        values = _correction_values(lane)
+        what = '1σ (filter)' if values.kalman else 'eq. (7) bound'
+        d_label = 'Δ1 (+ b/ω where not separable)' if values.effective else 'Δ1'
+        k_label = 'K − b/ω − 1' if values.biased else 'K − 1'
+        for ax, y, err, label in ((ax_k, values.k_ppm, values.k_err, k_label),
+                                  (ax_d, values.d_ppm, values.d_err, d_label)):
             ya, ea = np.array(y, dtype=float), np.nan_to_num(np.array(err, dtype=float))
             ok = np.array([iv.accepted is not False for iv in lane.intervals])
             ax.errorbar(
@@ -300,30 +351,13 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
         ax_d.axhline(report.true_sf_error_ppm, color='k', ls='--', lw=1, label='Δ1 true')
         limits[ax_k].append(true_k)
         limits[ax_d].append(report.true_sf_error_ppm)
-    for ax, values in limits.items():
-        finite = [v for v in values if math.isfinite(v)]
+    for ax, bounds in limits.items():
+        finite = [v for v in bounds if math.isfinite(v)]
         if finite:
             lo, hi = min(finite), max(finite)
             pad = max(0.15 * (hi - lo), 5.0)
             ax.set_ylim(lo - pad, hi + pad)
-    labelled: set[tuple[Any, str]] = set()
-    for ax, xi, yi, name in drawn:
-        lo, hi = ax.get_ylim()
-        shown = min(max(yi, lo), hi)
-        tag = None if (ax, name) in labelled else f'{name}: rejected (K held)'
-        labelled.add((ax, name))
-        ax.plot([xi], [shown], 'rx', ms=10, mew=2, label=tag)
-        if shown != yi:
-            ax.annotate(
-                f'{yi:.4g} (off scale)',
-                (xi, shown),
-                textcoords='offset points',
-                xytext=(5, -8 if shown == hi else 8),
-                va='top' if shown == hi else 'bottom',
-                rotation=90,  # neighbouring intervals' labels side by side, not overlapping
-                fontsize='small',
-                color='r',
-            )
+    _mark_rejected(drawn)
     from matplotlib.ticker import MaxNLocator
 
     ax_d.xaxis.set_major_locator(MaxNLocator(integer=True))
