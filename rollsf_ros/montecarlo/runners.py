@@ -134,29 +134,13 @@ def run_montecarlo(
     """
     tasks = flight_tasks(config, runs, seed, sf_mode, seeds)
     runs = len(tasks)
-    if workers is None:
-        workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        msg = f'workers must be an integer >= 1, got {workers!r}'
-        raise MonteCarloError(msg)
-    workers = min(workers, runs)
+    workers = _worker_count(workers, runs)
     sink = FlightStore(store) if store is not None else None
     rows: list[dict[str, Any]] = []
     take: Callable[[dict[str, Any]], None] = rows.append if sink is None else sink.add
     start = time.perf_counter()
     try:
-        if scheduler is not None:
-            workers = _run_dask(tasks, scheduler, workers, take, progress)
-            where = 'dask-local' if scheduler == LOCAL_CLUSTER else f'dask {scheduler}'
-        elif workers == 1:
-            where = 'in-process'
-            for done, task in enumerate(tasks, 1):
-                take(simulate_flight(task))
-                if progress is not None:
-                    progress(done, runs)
-        else:
-            _run_pool(tasks, workers, take, progress)
-            where = 'process-pool'
+        workers, where = _fly(tasks, scheduler, workers, take, progress)
     finally:
         if sink is not None:
             sink.close()
@@ -178,6 +162,47 @@ def run_montecarlo(
         seeds=tuple(seeds) if seeds is not None else None,
         store=sink,
     )
+
+
+def _worker_count(workers: int | None, runs: int) -> int:
+    """The workers asked for (None: one a CPU), checked, at most one a flight.
+
+    Raises:
+        MonteCarloError: Not an integer of at least 1.
+    """
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        msg = f'workers must be an integer >= 1, got {workers!r}'
+        raise MonteCarloError(msg)
+    return min(workers, runs)
+
+
+def _fly(tasks: Sequence[FlightTask], scheduler: str | None, workers: int,
+         take: Callable[[dict[str, Any]], None], progress: Progress | None) -> tuple[int, str]:
+    """The flights on the scheduler asked for, each row to ``take`` as it comes.
+
+    Args:
+        tasks: The flights.
+        scheduler: None: this process (one worker) or the process pool; else Dask's.
+        workers: The workers (:func:`_worker_count`).
+        take: Where each flight's row goes.
+        progress: Called as flights finish.
+
+    Returns:
+        The workers that flew them (Dask's may differ from those asked for), and where.
+    """
+    if scheduler is not None:
+        workers = _run_dask(tasks, scheduler, workers, take, progress)
+        return workers, 'dask-local' if scheduler == LOCAL_CLUSTER else f'dask {scheduler}'
+    if workers == 1:
+        for done, task in enumerate(tasks, 1):
+            take(simulate_flight(task))
+            if progress is not None:
+                progress(done, len(tasks))
+        return workers, 'in-process'
+    _run_pool(tasks, workers, take, progress)
+    return workers, 'process-pool'
 
 
 def _run_pool(tasks: Sequence[FlightTask], workers: int, take: Callable[[dict[str, Any]], None],
