@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from rollsf_ros.estimation.filter_config import RollFilterConfig
-from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
+from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.budget import BudgetInputs

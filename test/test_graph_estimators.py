@@ -18,7 +18,7 @@ import pytest
 
 from rollsf_ros.bag import read_bag
 from rollsf_ros.estimation.clock import measure_clock
-from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
 from rollsf_ros.flight.offline import sensor_streams, simulate_offline
 from rollsf_ros.flight.vehicle import simulate_vehicle
 from rollsf_ros.graph import flight_nodes

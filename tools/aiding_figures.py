@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
-from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.lane_metrics import worst_roll_error
 from rollsf_ros.models.budget import BudgetInputs

@@ -42,7 +42,7 @@ from rollsf_ros import qos
 from rollsf_ros.bag.cdr import FieldReader, MessageTemplate
 from rollsf_ros.estimation.board_clock import BoardClocks
 from rollsf_ros.estimation.estimators import IntervalEstimate
-from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
 from rollsf_ros.estimation.timebase import ImuTimeBase
 from rollsf_ros.flight.lane import (
     KALMAN_METHODS,

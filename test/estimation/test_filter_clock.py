@@ -9,7 +9,8 @@ import pytest
 from test_filters import CONFIG, DT, flight, normalised_error
 
 from rollsf_ros.estimation.filter_config import X_DRIFT
-from rollsf_ros.estimation.filters import SEPARABLE_CORRELATION, KalmanRollEstimator
+from rollsf_ros.estimation.filter_estimate import SEPARABLE_CORRELATION
+from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.models.units import PPM
 
 DRIFTING = dataclasses.replace(CONFIG, clock_drift_sigma_ppm=50.0)

@@ -34,13 +34,8 @@ from rollsf_ros.estimation.filter_config import (
     RollFilterConfig,
     state_names,
 )
-from rollsf_ros.estimation.filters import (
-    MAX_INFLATION,
-    SEPARABLE_CORRELATION,
-    FilterEstimate,
-    KalmanRollEstimator,
-    kalman_estimates,
-)
+from rollsf_ros.estimation.filter_estimate import SEPARABLE_CORRELATION, FilterEstimate
+from rollsf_ros.estimation.filters import MAX_INFLATION, KalmanRollEstimator, kalman_estimates
 from rollsf_ros.models.units import DEG, PPM
 
 DT = 1e-3
