@@ -231,14 +231,9 @@ def lane_budget(
         raise ValueError(msg)
     datasheet = BudgetInputs()
     bias_gs = gs_bias(datasheet.gs_bias_repeatability, datasheet.gs_bias_stability)
-    times = [w for w in REPORT_TIMES_S if w <= duration + 1e-3]
-    t_eval = np.array([*times, duration])
+    times, t_eval, grid, at = _budget_grid(duration, first_correction)
     omega_dps = spin_rate / DEG
     residual_dps = residual_rate / DEG if math.isfinite(residual_rate) else 0.0
-    grid = np.linspace(0.0, max([duration, *times]), BUDGET_GRID)
-    knots = [*t_eval, *([first_correction] if first_correction <= grid[-1] else [])]
-    grid = np.union1d(grid, knots)
-    at = np.searchsorted(grid, t_eval)
     theta_grid = _swept_angle(grid, spin_rate, swept)
     theta_first = (float(_swept_angle(first_correction, spin_rate, swept))
                    if math.isfinite(first_correction) else math.inf)
@@ -254,27 +249,11 @@ def lane_budget(
         phi = corrected_sins_roll_error(sf_error, rate, theta_grid, theta_first)
         if kind == 'kalman_aided':
             phi = np.where(grid < first_correction, phi, _gs_roll_error(printed, grid, bias_gs))
-        lat_grid, vert_grid = position_error_from_roll(grid, phi)
-        roll, lat, vert = phi[at] / DEG, lat_grid[at], vert_grid[at]
-        if kind == 'raw' and printed:
-            # Table 2's arithmetic (ω in °/s as rad/s, no 1/6) and no vertical error (the
-            # small-angle model of eq. 8 has cos φ = 1).
-            lat = np.abs(lateral_position_error_as_printed(sf_error, omega_dps, t_eval))
-            vert = np.zeros_like(t_eval)
-        keys = [f'{w:g}' for w in times]
-        out[variant] = BudgetFigures(
-            roll_error_deg=dict(zip(keys, map(float, roll[:-1]), strict=True)),
-            lateral_error_m=dict(zip(keys, map(float, lat[:-1]), strict=True)),
-            vertical_error_m=dict(zip(keys, map(float, vert[:-1]), strict=True)),
-            final_roll_error_deg=float(roll[-1]),
-            final_lateral_error_m=float(lat[-1]),
-            final_vertical_error_m=float(vert[-1]),
-            rate_error_ppm=float(rate) / PPM,
-            drift_removed_pct=(
-                100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
-            ),
-            floors=floors,
-        )
+        # Table 2's arithmetic for a raw lane as printed (ω in °/s as rad/s, no 1/6)
+        table2 = (np.abs(lateral_position_error_as_printed(sf_error, omega_dps, t_eval))
+                  if kind == 'raw' and printed else None)
+        out[variant] = _budget_figures(grid, phi, at, times, rate=rate, raw_final=raw_final,
+                                       floors=floors, lateral_as_printed=table2)
     return LaneBudget(
         printed=out['printed'],
         corrected=out['corrected'],
@@ -292,6 +271,61 @@ def lane_budget(
             gs_sf_error_ppm=datasheet.gs_sf_error / PPM,
             encoder_error_arcmin=datasheet.encoder_error / ARCMIN,
         ),
+    )
+
+
+def _budget_grid(duration: float, first_correction: float) -> tuple[
+        list[float], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    """The times a budget is given at and the grid its roll-error history is integrated on.
+
+    Returns:
+        The report's times within the flight (s), those and the flight's end (s), the
+        grid (s; it holds them and the first correction as knots), and their indices in it.
+    """
+    times = [w for w in REPORT_TIMES_S if w <= duration + 1e-3]
+    t_eval = np.array([*times, duration])
+    grid = np.linspace(0.0, max([duration, *times]), BUDGET_GRID)
+    knots = [*t_eval, *([first_correction] if first_correction <= grid[-1] else [])]
+    grid = np.union1d(grid, knots)
+    at = np.searchsorted(grid, t_eval)
+    return times, t_eval, grid, at
+
+
+def _budget_figures(grid: NDArray[np.float64], phi: NDArray[np.float64],
+                    at: NDArray[np.intp], times: list[float], *, rate: float,
+                    raw_final: float, floors: dict[str, Floor],
+                    lateral_as_printed: NDArray[np.float64] | None) -> BudgetFigures:
+    """A lane's budget figures from its roll-error history: roll and position at the times.
+
+    Args:
+        grid: Flight times of the history, s.
+        phi: The roll error over them, rad.
+        at: The indices in ``grid`` of the report's times and of the flight's end.
+        times: The report's times within the flight, s.
+        rate: The rate error the lane is left with (:func:`_rate_error`).
+        raw_final: The raw lane's final roll error, ° (for the share removed).
+        floors: What limits an aided lane (empty for the others).
+        lateral_as_printed: Table 2's lateral error at ``at`` (its arithmetic, with no
+            vertical error: the small-angle model of eq. 8 has cos φ = 1); None: from φ.
+    """
+    lat_grid, vert_grid = position_error_from_roll(grid, phi)
+    roll, lat, vert = phi[at] / DEG, lat_grid[at], vert_grid[at]
+    if lateral_as_printed is not None:
+        lat = lateral_as_printed
+        vert = np.zeros_like(lateral_as_printed)
+    keys = [f'{w:g}' for w in times]
+    return BudgetFigures(
+        roll_error_deg=dict(zip(keys, map(float, roll[:-1]), strict=True)),
+        lateral_error_m=dict(zip(keys, map(float, lat[:-1]), strict=True)),
+        vertical_error_m=dict(zip(keys, map(float, vert[:-1]), strict=True)),
+        final_roll_error_deg=float(roll[-1]),
+        final_lateral_error_m=float(lat[-1]),
+        final_vertical_error_m=float(vert[-1]),
+        rate_error_ppm=float(rate) / PPM,
+        drift_removed_pct=(
+            100.0 * (1.0 - float(roll[-1]) / raw_final) if raw_final else math.nan
+        ),
+        floors=floors,
     )
 
 
