@@ -17,16 +17,17 @@ import numpy as np
 import pytest
 
 from rollsf_ros.estimation.filter_config import RollFilterConfig
-from rollsf_ros.estimation.filters import FilterEstimate, KalmanRollEstimator
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
+from rollsf_ros.estimation.filters import KalmanRollEstimator
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.graph import flight_nodes
 from rollsf_ros.models.budget import BudgetInputs
 from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG
 from rollsf_ros.montecarlo.metrics import track_frame_errors
-from rollsf_ros.params import load_config
 from rollsf_ros.report import build_report, format_table
 from rollsf_ros.report.table import WIDTH
+from rollsf_ros.run_config import load_config
 from rollsf_ros.runner import spin_graph
 from tools.aiding_figures import span_figures
 

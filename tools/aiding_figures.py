@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollsf_ros.estimation.filter_config import X_GS_SF, X_SF
-from rollsf_ros.estimation.filters import FilterEstimate
+from rollsf_ros.estimation.filter_estimate import FilterEstimate
 from rollsf_ros.flight.offline import simulate_offline
 from rollsf_ros.lane_metrics import worst_roll_error
 from rollsf_ros.models.budget import BudgetInputs
@@ -42,7 +42,7 @@ from rollsf_ros.models.flight_budget import bridge_roll_sigma
 from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.montecarlo.metrics import after_first_correction, track_frame_errors
 from rollsf_ros.montecarlo.statistics import statistics
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 
 if TYPE_CHECKING:
     from rollsf_ros.flight.offline import OfflineRun

@@ -34,13 +34,8 @@ from rollsf_ros.estimation.filter_config import (
     RollFilterConfig,
     state_names,
 )
-from rollsf_ros.estimation.filters import (
-    MAX_INFLATION,
-    SEPARABLE_CORRELATION,
-    FilterEstimate,
-    KalmanRollEstimator,
-    kalman_estimates,
-)
+from rollsf_ros.estimation.filter_estimate import SEPARABLE_CORRELATION, FilterEstimate
+from rollsf_ros.estimation.filters import MAX_INFLATION, KalmanRollEstimator, kalman_estimates
 from rollsf_ros.models.units import DEG, PPM
 
 DT = 1e-3
@@ -572,7 +567,7 @@ def test_intervals_batched_in_one_kernel_call_equal_one_call_each(
     from rollsf_ros.flight.lane import make_estimator
     from rollsf_ros.flight.offline import align_streams, sensor_streams
     from rollsf_ros.flight.vehicle import simulate_vehicle
-    from rollsf_ros.params import load_config
+    from rollsf_ros.run_config import load_config
 
     config = load_config(Path(__file__).parents[2] / 'config' / 'real_timing.yaml'
                          if timing else None, sets)

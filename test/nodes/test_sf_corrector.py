@@ -23,7 +23,7 @@ from rollsf_ros.models.units import DEG, PPM
 from rollsf_ros.nodes import sf_corrector
 from rollsf_ros.nodes.base import stamp_ns
 from rollsf_ros.nodes.sf_corrector import SfCorrector
-from rollsf_ros.params import ParameterError
+from rollsf_ros.param_spec import ParameterError
 from rollsf_ros.topics import INTERVAL_DIAGNOSTICS, KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
@@ -417,7 +417,7 @@ WARM_UP_CHECK = '''
 import sys
 from rollsf_ros.estimation.estimators import _interval_kernel
 from rollsf_ros.estimation.filter_kernel import filter_samples
-from rollsf_ros.params import load_config
+from rollsf_ros.run_config import load_config
 from rollsf_ros.flight.lane import load_estimator_kernels
 from rollsf_ros.flight.offline import simulate_offline
 
