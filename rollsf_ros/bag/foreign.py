@@ -30,12 +30,12 @@ from rollsf_ros.bag.storage import Channel, Storage
 from rollsf_ros.bag.typestore import jazzy_typestore
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Collection
+    from collections.abc import Callable, Collection, Iterator
 
     from rosbags.interfaces import Connection
     from rosbags.typesys.store import Typestore
 
-__all__ = ['FOREIGN_SUFFIXES', 'is_foreign', 'read_foreign']
+__all__ = ['CHUNK_MESSAGES', 'FOREIGN_SUFFIXES', 'foreign_chunks', 'is_foreign', 'read_foreign']
 
 FOREIGN_SUFFIXES = ('.bag', '.db3')
 """Storage files read through rosbags (a folder holding one is read through rosbags too)."""
@@ -86,16 +86,30 @@ def _open(path: Path) -> AnyReader:
     return reader
 
 
-def read_foreign(path: Path, topics: Collection[str] | None = None) -> Storage:
-    """Read a sqlite3, ROS 1 or multi-file bag through rosbags.
+CHUNK_MESSAGES = 4096
+"""Messages per list :func:`foreign_chunks` yields: what is held of a foreign bag at once."""
+
+
+def foreign_chunks(
+    path: Path, storage: Storage, topics: Collection[str] | None = None,
+    size: int = CHUNK_MESSAGES,
+) -> Iterator[list[tuple[int, int, bytes]]]:
+    """Stream a sqlite3, ROS 1 or multi-file bag through rosbags, ``size`` messages a list.
+
+    rosbags iterates the bag's messages in log-time order; they are converted and handed on
+    a list at a time, so what is held is one list, not the bag (the same messages, in the
+    same order, as one read of the whole bag).
 
     Args:
         path: A rosbag2 folder, a bare ``.db3`` or a ROS 1 ``.bag``.
-        topics: Topics whose messages to keep (all when None); every topic is listed.
+        storage: Filled as the bag is read: its channels (one per topic and type) and
+            ``expected`` (the count rosbags' index gives) before the first list, ``count``
+            and ``start_ns`` complete once the iterator is exhausted.
+        topics: Topics whose messages to read (all when None); every topic is listed.
+        size: Messages per list.
 
-    Returns:
-        The storage: one channel per topic and type, every message as ROS 2 CDR bytes in
-        log-time order, ``expected`` the count rosbags' index gives.
+    Yields:
+        ``(channel_id, log_time_ns, cdr)`` of up to ``size`` messages, in log-time order.
 
     Raises:
         BagError: rosbags cannot open the bag or a message does not convert.
@@ -104,7 +118,7 @@ def read_foreign(path: Path, topics: Collection[str] | None = None) -> Storage:
     try:
         ros1 = not reader.is2
         dst = get_typestore(Stores.ROS2_JAZZY) if ros1 else reader.typestore
-        storage = Storage(size=path.stat().st_size if path.is_file() else 0)
+        storage.size = path.stat().st_size if path.is_file() else 0
         ids: dict[tuple[str, str], int] = {}
         by_conn: dict[int, int] = {}
         convert: dict[str, Callable[[bytes], bytes]] = {}
@@ -119,18 +133,45 @@ def read_foreign(path: Path, topics: Collection[str] | None = None) -> Storage:
                 storage.channels[ids[key]] = Channel(conn.topic, 'cdr', conn.msgtype,
                                                      encoding, text)
             by_conn[id(conn)] = ids[key]
+            channel = ids[key]
+            storage.channel_counts[channel] = storage.channel_counts.get(channel, 0) + (
+                conn.msgcount)
         wanted = [c for c in reader.connections if topics is None or c.topic in topics]
         storage.expected = sum(c.msgcount for c in reader.connections)
-        messages = storage.messages
+        storage.start_ns = reader.start_time if reader.message_count else None
+        messages: list[tuple[int, int, bytes]] = []
         for conn, log_ns, data in reader.messages(wanted) if wanted else ():
             raw = convert[conn.msgtype](data) if ros1 else bytes(data)
             messages.append((by_conn[id(conn)], log_ns, raw))
-        storage.count = len(messages)
-        storage.start_ns = reader.start_time if reader.message_count else None
+            if len(messages) >= size:
+                storage.count += len(messages)
+                yield messages
+                messages = []
+        storage.count += len(messages)
+        if messages:
+            yield messages
     except (AnyReaderError, SerdeError, TypesysError, KeyError, ValueError) as err:
         msg = f'{path}: a message does not convert to ROS 2: {one_line(err)}'
         raise BagError(msg) from err
     finally:
         reader.close()
-    return storage
 
+
+def read_foreign(path: Path, topics: Collection[str] | None = None) -> Storage:
+    """Read a sqlite3, ROS 1 or multi-file bag through rosbags, whole.
+
+    Args:
+        path: A rosbag2 folder, a bare ``.db3`` or a ROS 1 ``.bag``.
+        topics: Topics whose messages to keep (all when None); every topic is listed.
+
+    Returns:
+        The storage: as :func:`foreign_chunks` fills it, with every message (ROS 2 CDR
+        bytes, log-time order) in ``messages``.
+
+    Raises:
+        BagError: rosbags cannot open the bag or a message does not convert.
+    """
+    storage = Storage()
+    for chunk in foreign_chunks(path, storage, topics):
+        storage.messages += chunk
+    return storage

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING
 
 import yaml
 
-from rollsf_ros.bag.columns import ColumnReader, TopicData
+from rollsf_ros.bag.columns import ColumnReader, Keep, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
-from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, is_foreign, read_foreign
+from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, foreign_chunks, is_foreign
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
@@ -188,23 +188,17 @@ def _screened_chunks(
     """Each chunk's messages as read (channel id, log time, bytes), less those ``screen`` drops.
 
     ``storage`` is filled as the file is read (complete once the iterator is exhausted); a
-    foreign bag (sqlite3, ROS 1) is read whole through rosbags, as one chunk.
+    foreign bag (sqlite3, ROS 1) is streamed through rosbags, its messages in lists of
+    :data:`~.foreign.CHUNK_MESSAGES` as its chunks.
 
     Raises:
         BagError: The storage file cannot be read.
     """
     try:
-        if is_foreign(opened.mcap):  # sqlite3 and ROS 1 bags: through rosbags, whole
-            whole = read_foreign(path, opened.names)
-            for f in dataclasses.fields(Storage):
-                setattr(storage, f.name, getattr(whole, f.name))
-            messages, storage.messages = storage.messages, []
-            del whole
+        chunks = (foreign_chunks(path, storage, opened.names) if is_foreign(opened.mcap)
+                  else read_chunks(opened.mcap, storage, opened.names))
+        for messages in chunks:
             yield screen(messages, _named(storage, opened.rename))
-            del messages
-        else:
-            for messages in read_chunks(opened.mcap, storage, opened.names):
-                yield screen(messages, _named(storage, opened.rename))
     except OSError as err:
         msg = f'{opened.mcap}: cannot read the storage file: {err.strerror or one_line(err)}'
         raise BagError(msg) from err
@@ -347,7 +341,7 @@ class RawStream:
 
         The chunks that hold a message streamed are read again, by earliest log time, and
         merged (:func:`.merge.merge_chunks`): what is held is the chunks that overlap in
-        log time, not the bag. A foreign bag is read whole again, as one chunk.
+        log time, not the bag. A foreign bag is streamed through rosbags again.
 
         Raises:
             BagError: The file cannot be read, or changed since :func:`stream_raw` read it.
@@ -364,7 +358,8 @@ class RawStream:
                 for chunk in _screened_chunks(path, opened, storage, screen):
                     topics = {c: rename.get(ch.topic, ch.topic)
                               for c, ch in storage.channels.items()}
-                    yield [(topics[c], t, data) for c, t, data in chunk]
+                    if chunk:  # as the first pass's order, which leaves out empty chunks
+                        yield [(topics[c], t, data) for c, t, data in chunk]
                 return
             topics = {c: rename.get(ch.topic, ch.topic) for c, ch in first.channels.items()}
             named = {c: (topics[c], ch.schema_name) for c, ch in first.channels.items()}
@@ -396,7 +391,7 @@ def stream_raw(
     :func:`read_raw` refuses is refused here, with the same error, before a message is
     streamed; what is kept is each chunk's offset, message count and earliest log time
     (24 bytes a chunk). :meth:`RawStream.messages` then reads it again. A foreign bag
-    (sqlite3, ROS 1) is read whole through rosbags in each pass.
+    (sqlite3, ROS 1) is streamed through rosbags in each pass.
 
     Args:
         path: Bag folder or bare ``.mcap`` file.
@@ -441,6 +436,7 @@ def read_bag(
     *,
     allow_partial: bool = False,
     remap: Mapping[str, str] | None = None,
+    keep: Keep | None = None,
 ) -> dict[str, TopicData]:
     """Read a bag back into numpy arrays, per topic.
 
@@ -451,6 +447,9 @@ def read_bag(
         allow_partial: When the storage is truncated, corrupt or was never closed, read the
             messages of every intact chunk instead of raising :class:`BagDamagedError`.
         remap: Recorded topic -> the name it is read under (as :func:`read_raw`).
+        keep: What to hold of each chunk's decoded columns (:data:`.columns.Keep`; every
+            field when None): a reader that needs a few fields of a long flight holds only
+            those.
 
     Returns:
         ``{topic: TopicData}`` in the requested (or the bag's sorted) order; messages in
@@ -462,7 +461,7 @@ def read_bag(
             many messages could still be read), a requested topic missing or of another
             type.
     """
-    columns = ColumnReader(dict(remap or {}))
+    columns = ColumnReader(dict(remap or {}), keep)
     raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
                       sink=columns)
     result = columns.finish(raw.path, raw.types)
