@@ -25,7 +25,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.bag import BagDamagedError, BagError, jazzy_typestore, read_bag, read_raw
+from rollsf_ros.bag import (
+    BagDamagedError,
+    BagError,
+    jazzy_typestore,
+    read_bag,
+    read_raw,
+    stream_raw,
+)
 from rollsf_ros.estimation.timebase import fit_period
 from rollsf_ros.flight.prelaunch import aligned_state_of
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
@@ -40,6 +47,8 @@ from rollsf_ros.topics import (
 
 if TYPE_CHECKING:
     from pathlib import Path
+
+    from numpy.typing import NDArray
 
 INITIAL_STATE_TOPICS = ('/truth/odom', '/truth/roll')
 
@@ -88,7 +97,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     # simulators' pre-launch (the lanes' start) from /diagnostics
     wanted = list(dict.fromkeys(t for t in [*inputs, *INITIAL_STATE_TOPICS, *SENSOR_TOPICS,
                                             '/diagnostics'] if t in types))
-    data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap)
+    data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap, keep=_stamps_only)
     data, _ = usable_stamps(data, bag)  # what the lanes will drop: not the flight's start
     if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
@@ -122,8 +131,8 @@ def check_joint(bag: Path, name: str, remap: dict[str, str] | None) -> None:
     Raises:
         BagError: It is not, naming the joints there are and the parameter.
     """
-    raw = read_raw(bag, ['/gimbal/joint_states'], remap=remap, allow_partial=True)
-    data = next((m[2] for m in raw.messages if m[0] == '/gimbal/joint_states'), None)
+    stream = stream_raw(bag, ['/gimbal/joint_states'], remap=remap, allow_partial=True)
+    data = next((m[2] for m in stream.messages()), None)  # the first chunk is read, no more
     msg: Any = (None if data is None else
                 jazzy_typestore().deserialize_cdr(data, 'sensor_msgs/msg/JointState'))
     first = [] if msg is None else list(msg.name)
@@ -144,6 +153,19 @@ def flight_start_ns(imu_ns: Any, encoder_ns: Any) -> int:
     if len(imu_ns) >= 2:
         return int(imu_ns[0]) - round(fit_period(imu_ns).period_ns)
     return int(imu_ns[0] if encoder_ns is None else encoder_ns[0])
+
+
+STAMPS_ONLY = ('sensor_msgs/msg/Imu', 'sensor_msgs/msg/JointState')
+"""The 1 kHz streams, of which :func:`inspect_flight` needs only the stamps."""
+
+
+def _stamps_only(msgtype: str, arrays: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
+    """What :func:`inspect_flight` holds of a topic: a 1 kHz stream's stamps, else all.
+
+    The flight's start, end, period and counts are the streams' stamps; the initial state
+    is the first `/truth/odom` and `/truth/roll` (100 Hz), and the pre-launch statuses.
+    """
+    return {'stamp_ns': arrays['stamp_ns']} if msgtype in STAMPS_ONLY else arrays
 
 
 def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> dict[str, str]:

@@ -7,6 +7,10 @@ where a file has none): what is held is the decoded columns and the chunk being 
 every message's bytes. Decoding is message by message, so the columns equal those of the
 whole topic decoded at once; at the end each topic is put in log-time order (stable: file
 order within a log time), as the messages of the whole bag sorted by log time would be.
+
+A reader that needs only some fields passes ``keep`` (:data:`Keep`): each chunk's decoded
+columns are reduced by it before they are stored, so the fields it leaves out are never
+held for the whole topic (e.g. the report does not hold `/imu/data`'s orientation).
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from __future__ import annotations
 import functools
 import struct
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 from rosbags.serde import SerdeError
@@ -25,6 +29,7 @@ from rollsf_ros.bag.errors import BagError, one_line
 from rollsf_ros.bag.typestore import jazzy_typestore
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from pathlib import Path
 
     from numpy.typing import NDArray
@@ -32,9 +37,13 @@ if TYPE_CHECKING:
 
     from rollsf_ros.bag.storage import Storage
 
-__all__ = ['ColumnReader', 'TopicData']
+__all__ = ['ColumnReader', 'Keep', 'TopicData']
 
 _DECODE_ERRORS = (SerdeError, TypesysError, ValueError, KeyError, struct.error)
+
+Keep: TypeAlias = 'Callable[[str, dict[str, NDArray[Any]]], dict[str, NDArray[Any]]]'
+"""``(msgtype, decoded columns of some rows) -> the columns stored``: row by row, the same
+for any split of the rows (it is applied to each chunk's rows, and to a topic's zero rows)."""
 
 
 @dataclass(frozen=True)
@@ -166,8 +175,8 @@ class _Columns:
         self.messages += messages
         self.filled += n
 
-    def topic_data(self, topic: str) -> TopicData:
-        """The topic's columns in log-time order."""
+    def topic_data(self, topic: str, keep: Keep | None = None) -> TopicData:
+        """The topic's columns in log-time order (``keep``: as the reader's, for no row)."""
         log_ns = self.log_ns[: self.filled]
         arrays = {k: v[: self.filled] for k, v in self.arrays.items()}
         messages = self.messages
@@ -177,6 +186,7 @@ class _Columns:
             messages = [messages[i] for i in order] if messages else messages
         if not self.filled and self.msgtype in DECODED_TYPES:
             arrays = empty_arrays(self.msgtype)
+            arrays = arrays if keep is None else keep(self.msgtype, arrays)
         return TopicData(topic, self.msgtype, log_ns, arrays, messages)
 
 
@@ -187,9 +197,15 @@ class ColumnReader:
     the topic is selected (after the read's own checks, as a whole-bag decode would).
     """
 
-    def __init__(self, rename: dict[str, str]) -> None:
-        """Read under the names ``rename`` gives (recorded topic -> new name)."""
+    def __init__(self, rename: dict[str, str], keep: Keep | None = None) -> None:
+        """Read under the names ``rename`` gives (recorded topic -> new name).
+
+        Args:
+            rename: Recorded topic -> the name it is read under.
+            keep: What to store of each chunk's decoded columns (all when None).
+        """
         self._rename = rename
+        self._keep = keep
         self._topics: dict[str, _Columns] = {}
 
     def __call__(self, storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
@@ -219,7 +235,10 @@ class ColumnReader:
             deserialize = _Deserializer(_schemas(storage, self._types()))
             try:
                 if msgtype in DECODED_TYPES:
-                    columns.add(log, decode_columns(msgtype, raws, deserialize), [])
+                    arrays = decode_columns(msgtype, raws, deserialize)
+                    if self._keep is not None:
+                        arrays = self._keep(msgtype, arrays)
+                    columns.add(log, arrays, [])
                 else:
                     columns.add(log, None, [to_builtin(deserialize(r, msgtype)) for r in raws])
             except _DECODE_ERRORS as err:
@@ -255,7 +274,7 @@ class ColumnReader:
                 err = columns.error
                 msg = f'{path}: cannot decode {topic} ({msgtype}): {one_line(err)}'
                 raise BagError(msg) from err
-            result[topic] = columns.topic_data(topic)
+            result[topic] = columns.topic_data(topic, self._keep)
         return result
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
+from rollsf_ros.estimation.timebase import increasing
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import _assign_budget, _interval_budget, _lane_kind, bridged_spans
@@ -40,14 +41,20 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
-from rollsf_ros.report.samples import skipped_messages
+from rollsf_ros.report.samples import FINITE, report_columns, skipped_messages
 from rollsf_ros.report.streams import (
     EARLY_PERIODS,
     flight_window,
     stream_clocks,
     stream_timing,
 )
-from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, imu_remap_hint, usable_stamps
+from rollsf_ros.topics import (
+    ESTIMATOR_INPUTS,
+    SENSOR_TOPICS,
+    check_types,
+    imu_remap_hint,
+    usable_stamps,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -226,7 +233,8 @@ def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
     if dcm is None or imu is None:
         return
     for key in ('angular_velocity', 'linear_acceleration'):
-        imu.arrays[key] = imu.arrays[key] @ dcm.T
+        if key in imu.arrays:  # the specific force is not held (report_columns)
+            imu.arrays[key] = imu.arrays[key] @ dcm.T
 
 
 def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:
@@ -264,15 +272,31 @@ def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
           ) -> tuple[dict[str, TopicData], bool]:
     """The bag's topics, and whether only the readable part of a damaged bag was read."""
     try:
-        return read_bag(bag, remap=remap), False
+        return _columns(bag, allow_partial=False, remap=remap), False
     except BagDamagedError:
         if not allow_partial:
             raise
-        return read_bag(bag, allow_partial=True, remap=remap), True
+        return _columns(bag, allow_partial=True, remap=remap), True
     except BagStampError:  # raised after the damage check: the bag is not damaged
         if not allow_partial:
             raise
-        return read_bag(bag, allow_partial=True, remap=remap), False
+        return _columns(bag, allow_partial=True, remap=remap), False
+
+
+def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
+             ) -> dict[str, TopicData]:
+    """The bag's topics as the report holds them (:func:`.samples.report_columns`).
+
+    An IMU stream with a repeated or backward stamp is read again whole: whether a repeat
+    is merged into the sample before it compares every field (``usable_stamps``), those
+    the report does not hold included. A recording has none; a driver's bag, rarely.
+    """
+    data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns)
+    again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
+             and not increasing(td['stamp_ns']).all()]
+    if again:
+        data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap))
+    return data
 
 
 def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:

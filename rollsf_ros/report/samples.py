@@ -9,21 +9,46 @@ every figure after it into NaN; the report says what was left out.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
+    from numpy.typing import NDArray
+
     from rollsf_ros.bag import TopicData
 
-__all__ = ['NONFINITE', 'drop_nonfinite', 'skipped_messages']
+__all__ = ['FINITE', 'IMU', 'NONFINITE', 'drop_nonfinite', 'report_columns', 'skipped_messages']
 
 NONFINITE = 'nonfinite'
 """The count's key of a sample left out because a value is not finite."""
 _IMU_FIELDS = ('angular_velocity', 'linear_acceleration')
 """What the lanes integrate: a sample with one of these not finite is rejected."""
+IMU = 'sensor_msgs/msg/Imu'
+FINITE = 'finite'
+"""The column :func:`report_columns` holds instead of an IMU sample's orientation and
+specific force: True where its rate and specific force are finite."""
+_NOT_HELD = ('orientation', 'linear_acceleration')
+"""What the report does not hold of an IMU stream: no figure is computed from them."""
+
+
+def report_columns(msgtype: str, arrays: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
+    """What the report holds of a bag's decoded columns (:data:`rollsf_ros.bag.columns.Keep`).
+
+    An IMU stream without its orientation and specific force, which no figure uses, but
+    with :data:`FINITE` (what :func:`drop_nonfinite` needs of them): 49 bytes a sample held
+    instead of 104, on the three 1 kHz IMU streams of a flight. Other topics as decoded.
+    """
+    if msgtype != IMU:
+        return arrays
+    finite = np.ones(len(arrays['angular_velocity']), dtype=bool)
+    for name in _IMU_FIELDS:
+        finite &= np.isfinite(arrays[name]).all(axis=1)
+    held = {k: v for k, v in arrays.items() if k not in _NOT_HELD}
+    held[FINITE] = finite
+    return held
 
 
 def skipped_messages(data: Mapping[str, TopicData]
@@ -58,11 +83,14 @@ def drop_nonfinite(data: Mapping[str, TopicData]) -> tuple[dict[str, TopicData],
     out = dict(data)
     dropped: dict[str, int] = {}
     for topic, td in data.items():
-        if td.msgtype != 'sensor_msgs/msg/Imu' or not len(td):
+        if td.msgtype != IMU or not len(td):
             continue
-        keep = np.ones(len(td), dtype=bool)
-        for name in _IMU_FIELDS:
-            keep &= np.isfinite(td.arrays[name]).all(axis=1)
+        if FINITE in td.arrays:  # read through report_columns
+            keep = td.arrays[FINITE].copy()
+        else:
+            keep = np.ones(len(td), dtype=bool)
+            for name in _IMU_FIELDS:
+                keep &= np.isfinite(td.arrays[name]).all(axis=1)
         if keep.all():
             continue
         dropped[topic] = int((~keep).sum())
