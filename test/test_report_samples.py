@@ -67,3 +67,15 @@ def test_report_of_a_bag_with_nonfinite_samples_keeps_every_figure(
             assert other[figure] is not None, (name, figure)
             assert other[figure] == pytest.approx(lane[figure], abs=0.1), (name, figure)
         assert other['budget'].keys() == lane['budget'].keys()
+
+
+def test_the_report_columns_drop_the_same_samples(tmp_path: Path) -> None:
+    """Held as report_columns holds them (no specific force), the same samples are dropped."""
+    from rollsf_ros.report.samples import report_columns
+
+    bag = derive_bag(tmp_path / 'bag', _nonfinite)
+    full, held = drop_nonfinite(read_bag(bag)), drop_nonfinite(read_bag(bag, keep=report_columns))
+    assert held[1] == full[1] == {'/imu/data': 2}
+    for topic, td in full[0].items():
+        assert held[0][topic]['stamp_ns'].tolist() == td['stamp_ns'].tolist() if (
+            'stamp_ns' in td.arrays) else len(held[0][topic]) == len(td)

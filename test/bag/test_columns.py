@@ -97,3 +97,24 @@ def test_topics_asked_for_are_read_alone(topics: list[str]) -> None:
     got = read_bag(SOURCE, topics)
     assert list(got) == topics
     _assert_same(SOURCE, topics=topics)
+
+
+def test_keep_holds_what_it_gives_for_the_whole_topic() -> None:
+    """A reduction applied chunk by chunk equals it applied to the topic read whole."""
+    from rollsf_ros.report.samples import FINITE, report_columns
+
+    whole = read_bag(SOURCE)
+    kept = read_bag(SOURCE, keep=report_columns)
+    assert list(kept) == list(whole)
+    for topic, td in whole.items():
+        want = report_columns(td.msgtype, dict(td.arrays)) if td.arrays else {}
+        assert kept[topic].arrays.keys() == want.keys()
+        for name, values in want.items():
+            np.testing.assert_array_equal(kept[topic].arrays[name], values, strict=True)
+        np.testing.assert_array_equal(kept[topic].log_time_ns, td.log_time_ns)
+    imu = kept['/imu/data'].arrays
+    # the report does not hold the 1 kHz IMU streams' orientation and specific force
+    assert 'orientation' not in imu
+    assert 'linear_acceleration' not in imu
+    assert imu[FINITE].dtype == np.bool_
+    assert bool(imu[FINITE].all())

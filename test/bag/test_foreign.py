@@ -17,7 +17,8 @@ from rosbags.rosbag2 import Reader as Reader2
 from rosbags.typesys import Stores, get_typestore
 
 from rollsf_ros.bag import BagError, read_bag, read_raw, stream_raw
-from rollsf_ros.bag.foreign import is_foreign
+from rollsf_ros.bag.foreign import CHUNK_MESSAGES, foreign_chunks, is_foreign, read_foreign
+from rollsf_ros.bag.storage import Storage
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -78,7 +79,7 @@ def test_counts_equal_rosbags_in_every_format(name: str,
 @pytest.mark.parametrize('name', sorted(BAGS))
 def test_every_format_streams_as_read_raw_reads_it(name: str,
                                                    formats: dict[str, dict[str, Path]]) -> None:
-    """The player's stream: a foreign bag read whole in each pass, the same messages."""
+    """The player's stream: a foreign bag streamed in each pass, the same messages."""
     for kind, path in formats[name].items():
         raw = read_raw(path, [BAGS[name]])
         stream = stream_raw(path, [BAGS[name], '/not/there'])
@@ -125,3 +126,22 @@ def test_a_file_that_is_no_bag(tmp_path: Path) -> None:
     (tmp_path / 'x.txt').write_text('', encoding='utf-8')
     with pytest.raises(BagError, match=r'not a bag \(expected a rosbag2 folder'):
         read_raw(tmp_path / 'x.txt')
+
+
+@pytest.mark.parametrize('kind', ['ros1', 'sqlite3 folder'])
+def test_a_foreign_bag_is_streamed_a_list_at_a_time(kind: str,
+                                                     formats: dict[str, dict[str, Path]]) -> None:
+    """Never the whole bag in one list: lists of ``size``, the bag's messages in its order."""
+    path = formats['test1.bag'][kind]
+    storage = Storage()
+    lists = [len(chunk) for chunk in foreign_chunks(path, storage, size=1000)]
+    whole = read_foreign(path)
+    assert len(lists) > 1
+    assert max(lists) == 1000
+    assert sum(lists) == storage.count == whole.count == len(whole.messages)
+    assert storage.channels == whole.channels
+    assert storage.expected == whole.expected
+    assert sum(storage.channel_counts.values()) == storage.expected
+    assert whole.count > CHUNK_MESSAGES  # the readers' own lists are smaller than the bag
+    joined = [m for chunk in foreign_chunks(path, Storage(), size=1000) for m in chunk]
+    assert joined == whole.messages
