@@ -10,12 +10,15 @@ order within a log time), as the messages of the whole bag sorted by log time wo
 
 A reader that needs only some fields passes ``keep`` (:data:`Keep`): each chunk's decoded
 columns are reduced by it before they are stored, so the fields it leaves out are never
-held for the whole topic (e.g. the report does not hold `/imu/data`'s orientation).
+held for the whole topic (e.g. the report does not hold `/imu/data`'s orientation). With
+``spill`` the long columns are allocated in a mapped temporary file (:mod:`.spill`) and
+their pages released after each chunk: the read holds them without their being resident.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import struct
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -26,6 +29,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 
 from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
 from rollsf_ros.bag.errors import BagError, one_line
+from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release
 from rollsf_ros.bag.typestore import jazzy_typestore
 
 if TYPE_CHECKING:
@@ -130,12 +134,14 @@ class _Columns:
     """One topic's decoded columns and log times, filled chunk by chunk.
 
     Allocated on the first chunk for the topic's expected count (grown, by doubling, past
-    it); ``filled`` rows are valid.
+    it); ``filled`` rows are valid. With ``spill``, a column of :data:`.spill.SPILL_BYTES`
+    or more is allocated in a mapped temporary file (:func:`.spill.mapped_empty`).
     """
 
-    def __init__(self, msgtype: str, expected: int) -> None:
+    def __init__(self, msgtype: str, expected: int, *, spill: bool = False) -> None:
         self.msgtype = msgtype
         self.expected = expected
+        self.spill = spill
         self.filled = 0
         self.log_ns = np.empty(0, dtype=np.int64)
         self.arrays: dict[str, NDArray[Any]] = {}
@@ -150,7 +156,9 @@ class _Columns:
         held = len(self.log_ns)
         size = max(need, 2 * held if held else self.expected)
         for name, old in [('', self.log_ns), *self.arrays.items()]:
-            new = np.empty((size, *old.shape[1:]), dtype=old.dtype)
+            shape = (size, *old.shape[1:])
+            mapped = self.spill and math.prod(shape) * old.dtype.itemsize >= SPILL_BYTES
+            new = mapped_empty(shape, old.dtype) if mapped else np.empty(shape, old.dtype)
             new[: self.filled] = old[: self.filled]
             if name:
                 self.arrays[name] = new
@@ -174,6 +182,8 @@ class _Columns:
             self.arrays[name][rows] = values
         self.messages += messages
         self.filled += n
+        if self.spill:  # what this chunk wrote leaves the resident set (it stays in the file)
+            release([self.log_ns, *self.arrays.values()])
 
     def topic_data(self, topic: str, keep: Keep | None = None) -> TopicData:
         """The topic's columns in log-time order (``keep``: as the reader's, for no row)."""
@@ -197,15 +207,18 @@ class ColumnReader:
     the topic is selected (after the read's own checks, as a whole-bag decode would).
     """
 
-    def __init__(self, rename: dict[str, str], keep: Keep | None = None) -> None:
+    def __init__(self, rename: dict[str, str], keep: Keep | None = None, *,
+                 spill: bool = False) -> None:
         """Read under the names ``rename`` gives (recorded topic -> new name).
 
         Args:
             rename: Recorded topic -> the name it is read under.
             keep: What to store of each chunk's decoded columns (all when None).
+            spill: Allocate the long columns in a mapped temporary file (:mod:`.spill`).
         """
         self._rename = rename
         self._keep = keep
+        self._spill = spill
         self._topics: dict[str, _Columns] = {}
 
     def __call__(self, storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
@@ -229,7 +242,7 @@ class ColumnReader:
                                if c in storage.channels
                                and self._rename.get(storage.channels[c].topic,
                                                     storage.channels[c].topic) == topic)
-                columns = self._topics[topic] = _Columns(msgtype, expected)
+                columns = self._topics[topic] = _Columns(msgtype, expected, spill=self._spill)
             if columns.error is not None or columns.msgtype != msgtype:
                 continue
             deserialize = _Deserializer(_schemas(storage, self._types()))

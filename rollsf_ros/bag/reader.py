@@ -437,6 +437,7 @@ def read_bag(
     allow_partial: bool = False,
     remap: Mapping[str, str] | None = None,
     keep: Keep | None = None,
+    spill: bool = False,
 ) -> dict[str, TopicData]:
     """Read a bag back into numpy arrays, per topic.
 
@@ -450,6 +451,8 @@ def read_bag(
         keep: What to hold of each chunk's decoded columns (:data:`.columns.Keep`; every
             field when None): a reader that needs a few fields of a long flight holds only
             those.
+        spill: Hold the long columns in a mapped temporary file, released after each chunk
+            (:mod:`.spill`; :func:`.spill.release_columns` releases them again after use).
 
     Returns:
         ``{topic: TopicData}`` in the requested (or the bag's sorted) order; messages in
@@ -461,7 +464,7 @@ def read_bag(
             many messages could still be read), a requested topic missing or of another
             type.
     """
-    columns = ColumnReader(dict(remap or {}), keep)
+    columns = ColumnReader(dict(remap or {}), keep, spill=spill)
     raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
                       sink=columns)
     result = columns.finish(raw.path, raw.types)

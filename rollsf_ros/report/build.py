@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
+from rollsf_ros.bag.spill import release_columns
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.estimation.timebase import increasing
 from rollsf_ros.models.rotation import mounting_dcm
@@ -123,6 +124,9 @@ def build_report(
     for topic, clock in clocks.items():
         if topic in streams:
             streams[topic].update(clock)
+    # Each stage reads some columns of the bag back into memory (spilled: _columns); what
+    # the last one read need not stay resident through the next.
+    release_columns(data)
     windows = FlightWindows.of(data)
     true_sf, sf_span = _true_sf_error(windows.rate_error)
     spin = _mean_spin(data, duration)
@@ -179,6 +183,7 @@ def build_report(
     lost = None
     if published is not None:
         lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
+    release_columns(data)
     difference, difference_series = _sins_minus_gs(
         data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
     )
@@ -194,6 +199,7 @@ def build_report(
             lane.bridges = bridged_spans(
                 lane, windows, t0, limit=gimbal_gyro_range_dps * DEG,
                 roll_error=series.get(lane.name))
+    release_columns(data)
     for lane in reports.values():
         k_cut = _k_short(lane, duration)
         if k_cut is not None:
@@ -285,17 +291,21 @@ def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
 
 def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
              ) -> dict[str, TopicData]:
-    """The bag's topics as the report holds them (:func:`.samples.report_columns`).
+    """The bag's topics as the report holds them (:func:`.samples.report_columns`), spilled.
+
+    The long columns in a mapped temporary file (:mod:`rollsf_ros.bag.spill`): resident
+    only while a stage reads them (:func:`build_report` releases them between stages).
 
     An IMU stream with a repeated or backward stamp is read again whole: whether a repeat
     is merged into the sample before it compares every field (``usable_stamps``), those
     the report does not hold included. A recording has none; a driver's bag, rarely.
     """
-    data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns)
+    data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns,
+                    spill=True)
     again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
              and not increasing(td['stamp_ns']).all()]
     if again:
-        data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap))
+        data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap, spill=True))
     return data
 
 

@@ -118,3 +118,34 @@ def test_keep_holds_what_it_gives_for_the_whole_topic() -> None:
     assert 'linear_acceleration' not in imu
     assert imu[FINITE].dtype == np.bool_
     assert bool(imu[FINITE].all())
+
+
+def test_spilled_columns_are_mapped_from_a_file_and_equal(monkeypatch: pytest.MonkeyPatch,
+                                                          ) -> None:
+    """With spill, the long columns are over a file mapping: held, released, the same values."""
+    from rollsf_ros.bag import columns, spill
+
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 16 << 10)  # the shipped bag's are short
+    whole = read_bag(SOURCE)
+    spilled = read_bag(SOURCE, spill=True)
+    imu = spilled['/imu/data']
+    long = [imu.log_time_ns, *imu.arrays.values()]
+    assert all(spill._mapping(a) is not None for a in long)  # none is held in memory
+    assert spill._mapping(spilled['/diagnostics'].log_time_ns) is None  # short: in memory
+    spill.release_columns(spilled)  # the values stay, in the file
+    for topic, td in whole.items():
+        np.testing.assert_array_equal(spilled[topic].log_time_ns, td.log_time_ns, strict=True)
+        for name, values in td.arrays.items():
+            np.testing.assert_array_equal(spilled[topic][name], values, strict=True)
+    assert spilled['/diagnostics'].messages == whole['/diagnostics'].messages
+
+
+def test_the_report_reads_its_columns_spilled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The report holds the IMU streams' long columns in the file, not in memory."""
+    from rollsf_ros.bag import columns, spill
+    from rollsf_ros.report import build
+
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 16 << 10)
+    data = build._columns(SOURCE, allow_partial=False, remap=None)
+    for topic in ('/imu/data', '/truth/imu', '/gimbal/imu', '/gimbal/joint_states'):
+        assert spill._mapping(data[topic]['stamp_ns']) is not None, topic

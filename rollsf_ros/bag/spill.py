@@ -1,0 +1,84 @@
+"""Long columns in a temporary file, mapped: held by the process, not resident in it.
+
+A one-hour flight's decoded 1 kHz streams are hundreds of MB. With ``spill`` the column
+reader (:class:`~rollsf_ros.bag.columns.ColumnReader`) allocates each column of at least
+:data:`SPILL_BYTES` in an unlinked temporary file mapped shared (:func:`mapped_empty`): the
+array is an ordinary ndarray over the mapping, the values are the same bytes, and the
+pages it has written or read leave the process's resident set on :func:`release` (the
+kernel keeps them in its page cache, or writes them back to the file, and reads them again
+where they are used next). A reader releases after each chunk, a consumer between the
+stages that use different columns: what is resident is the columns a stage reads, not every
+column of the bag.
+
+The file is unlinked when created, so nothing is left behind: its space is freed when the
+last array over it is. It lives in :func:`tempfile.gettempdir` (``TMPDIR``): on a disk
+the pages are reclaimable cache; on a tmpfs they would stay in memory as shared memory.
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+import tempfile
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable, Mapping
+
+    from numpy.typing import DTypeLike, NDArray
+
+    from rollsf_ros.bag.columns import TopicData
+
+__all__ = ['SPILL_BYTES', 'mapped_empty', 'release', 'release_columns']
+
+SPILL_BYTES = 1 << 20
+"""Columns at least this long are mapped from a file; shorter ones are not worth a file."""
+
+_DONTNEED = getattr(mmap, 'MADV_DONTNEED', None)
+"""Drop a mapping's pages from the resident set (Linux; elsewhere nothing is released)."""
+
+
+def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:
+    """An uninitialised array over an unlinked temporary file, mapped shared.
+
+    Args:
+        shape: Its shape (more than zero elements).
+        dtype: Its element type.
+
+    Returns:
+        A writable ndarray whose memory is the file's mapping.
+    """
+    kind = np.dtype(dtype)
+    size = math.prod(shape) * kind.itemsize
+    with tempfile.TemporaryFile(prefix='rollsf_columns_') as file:  # unlinked already
+        file.truncate(size)
+        view = mmap.mmap(file.fileno(), size)  # keeps its own descriptor of the file
+    return np.frombuffer(view, dtype=kind).reshape(shape)
+
+
+def _mapping(array: NDArray[Any]) -> mmap.mmap | None:
+    """The file mapping an array (or a view of one) is over, if any."""
+    base: Any = array
+    while base is not None and not isinstance(base, mmap.mmap):
+        # ndarray views chain by .base; np.frombuffer's ends in a memoryview of the mapping
+        base = base.obj if isinstance(base, memoryview) else getattr(base, 'base', None)
+    return base
+
+
+def release(arrays: Iterable[NDArray[Any]]) -> None:
+    """Drop the resident pages of the arrays that are over a file mapping (values kept)."""
+    if _DONTNEED is None:
+        return
+    done: set[int] = set()
+    for array in arrays:
+        view = _mapping(array)
+        if view is not None and id(view) not in done and not view.closed:
+            done.add(id(view))
+            view.madvise(_DONTNEED)
+
+
+def release_columns(data: Mapping[str, TopicData]) -> None:
+    """:func:`release` every column of a bag's topics (those not mapped are left as they are)."""
+    release(a for td in data.values() for a in (td.log_time_ns, *td.arrays.values()))
