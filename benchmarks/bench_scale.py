@@ -22,6 +22,12 @@ included). Then, from the figures of this one run:
   (numba's compilation or cache load), and its peak RSS (what one worker holds, the
   parent's share included).
 
+With ``--against REV`` the report, replay and play jobs also run from another revision of
+the project (``git archive`` into a temporary folder), on the same bags, each pair back to
+back (which tree goes first alternating from one duration to the next, so that load from
+other work falls on both); its rows are labelled ``job@REV`` and its growth is given beside
+this tree's. `run` is this tree's only (its bag is the input of both).
+
 A measurement, not a test: PASS/FAIL is printed and the exit status is 0 either way; 1 only
 when a job failed (its figures would not be valid).
 
@@ -29,7 +35,7 @@ Usage::
 
     python benchmarks/bench_scale.py [--durations 60,300,900] [--mc-flights 2,6]
         [--mc-duration 60] [--keep DIR] [--jobs run,report,replay,play] [--bags DIR]
-        [--no-montecarlo]
+        [--no-montecarlo] [--against REV]
 """
 
 from __future__ import annotations
@@ -65,17 +71,17 @@ class Measure:
     lines: list[tuple[float, str]]
 
 
-def measure(args: list[str], command: list[str] = CLI) -> Measure:
-    """Run ``rollsf <args>`` (or ``command <args>``) in a child process and measure it.
+def measure(args: list[str], command: list[str] = CLI, tree: Path = ROOT) -> Measure:
+    """Run ``rollsf <args>`` (or ``command <args>``) of ``tree`` in a child process, measured.
 
     Raises:
         SystemExit: The child failed (its output is printed).
     """
     # A stand-alone node stays out of other processes' graphs (the runner's default too).
-    env = {**os.environ, 'PYTHONPATH': str(ROOT), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}
+    env = {**os.environ, 'PYTHONPATH': str(tree), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}
     start = time.perf_counter()
     proc = subprocess.Popen(
-        [*command, *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        [*command, *args], cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         text=True,
     )
     assert proc.stdout is not None
@@ -119,15 +125,21 @@ def verdict(ok: bool) -> str:
 
 
 def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
-            bags: Path | None) -> dict[str, dict[float, Measure]]:
+            bags: Path | None, against: dict[str, Path] | None = None,
+            ) -> dict[str, dict[float, Measure]]:
     """Run, report and replay each duration; print one row each as it completes.
 
     With ``bags`` the flights are not flown: ``bags/run_<D>`` (a ``--keep`` folder of an
-    earlier run) are reported and replayed.
+    earlier run) are reported and replayed. With ``against`` (``{REV: its tree}``) every job
+    but `run` is measured from that tree too, under the key ``job@REV``.
     """
-    out: dict[str, dict[float, Measure]] = {job: {} for job in jobs}
-    print(f'{"job":8}{"flight s":>10}{"wall s":>10}{"peak RSS MB":>13}')
-    for d in durations:
+    other = next(iter(against.items())) if against else None
+    keys = [*jobs, *(f'{job}@{other[0]}' for job in jobs if job != 'run' and other)]
+    out: dict[str, dict[float, Measure]] = {key: {} for key in keys}
+    width = max(8, *(len(key) + 2 for key in keys))
+    print(f'{"job":{width}}{"flight s":>10}{"wall s":>10}{"peak RSS MB":>13}'
+          f'{"MB / flight s":>15}')
+    for n, d in enumerate(durations):
         bag = (bags or scratch) / f'run_{d:g}'
         commands = {
             'run': ['run', '--duration', f'{d:g}', '--out', str(bag), '--no-progress'],
@@ -139,14 +151,30 @@ def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
                      '-p', 'start_delay_s:=0.0'],
         }
         for job in jobs:
-            m = out[job][d] = measure(commands[job], PLAYER if job == 'play' else CLI)
-            print(f'{job:8}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}', flush=True)
+            trees = [(job, ROOT)]
+            if other is not None and job != 'run':
+                trees.append((f'{job}@{other[0]}', other[1]))
+                trees = trees[::-1] if n % 2 else trees  # who goes first, alternating
+            for key, tree in trees:
+                m = out[key][d] = measure(commands[job], PLAYER if job == 'play' else CLI, tree)
+                first = out[key][durations[0]]
+                per = ((m.rss_mb - first.rss_mb) / (d - durations[0]) if d > durations[0]
+                       else math.nan)
+                print(f'{key:{width}}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}'
+                      f'{_per(per):>15}', flush=True)
     return out
+
+
+def _per(value: float) -> str:
+    """MB per flight second since the shortest flight ('-' for the shortest itself)."""
+    return '-' if math.isnan(value) else f'{value:.3f}'
 
 
 def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) -> None:
     """The wall-time growth of each job (three durations) and its RSS per flight second."""
-    jobs = [job for job in JOBS if job in measured]
+    jobs = [*(job for job in JOBS if job in measured),
+            *(key for key in measured if '@' in key)]
+    w = max(8, *(len(job) + 1 for job in jobs))
     if len(durations) >= 3:
         d = (durations[-3], durations[-2], durations[-1])
         target = GROWTH_SLACK * (d[2] - d[1]) / (d[1] - d[0])
@@ -155,12 +183,12 @@ def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) ->
         for job in jobs:
             t = (measured[job][d[0]].wall, measured[job][d[1]].wall, measured[job][d[2]].wall)
             if not (t[1] > t[0] and t[2] > t[1]):
-                print(f'  {job:8}   no figure: the wall times {t[0]:.1f}, {t[1]:.1f}, '
+                print(f'  {job:{w}}   no figure: the wall times {t[0]:.1f}, {t[1]:.1f}, '
                       f'{t[2]:.1f} s do not grow (start-up and load swamp the flight)')
                 continue
             ratio = (t[2] - t[1]) / (t[1] - t[0])
             p = exponent(d, t)
-            print(f'  {job:8}{ratio:8.2f}  exponent p = {p:.2f}  {verdict(ratio <= target)}')
+            print(f'  {job:{w}}{ratio:8.2f}  exponent p = {p:.2f}  {verdict(ratio <= target)}')
     for flight in durations if 'run' in measured else ():
         run = measured['run'][flight]
         share = report_share(run)
@@ -176,7 +204,7 @@ def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) ->
         slope = (measured[job][b].rss_mb - measured[job][a].rss_mb) / (b - a)
         at = measured[job][b].rss_mb + slope * (RSS_TARGET_S - b)
         limit = min(measured[job][durations[0]].rss_mb + RSS_OVER_SHORTEST_MB, RSS_CEILING_MB)
-        print(f'  {job:8}{slope:8.3f} MB/s  {at:8.0f} MB at {RSS_TARGET_S:g} s '
+        print(f'  {job:{w}}{slope:8.3f} MB/s  {at:8.0f} MB at {RSS_TARGET_S:g} s '
               f'(limit {limit:.0f} MB)  {verdict(at <= limit)}')
 
 
@@ -201,6 +229,20 @@ def montecarlo(sizes: tuple[int, int], duration: float, scratch: Path) -> None:
           f'a worker holds ≤ {rss:.0f} MB (peak RSS of one process flying them itself)')
 
 
+def archive(rev: str, into: Path) -> None:
+    """The project at ``rev`` (``git archive``) in the folder ``into``.
+
+    Raises:
+        SystemExit: git cannot archive it (not a revision of this repository).
+    """
+    into.mkdir(parents=True)
+    got = subprocess.run(['git', 'archive', rev], cwd=ROOT, capture_output=True, check=False)
+    if got.returncode != 0:
+        print(f'--against {rev}: git archive failed: {got.stderr.decode().strip()}')
+        raise SystemExit(1)
+    subprocess.run(['tar', '-x', '-C', str(into)], input=got.stdout, check=True)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--durations', default='60,300,900',
@@ -219,6 +261,9 @@ def main() -> int:
                         '--keep) instead of flying them')
     parser.add_argument('--no-montecarlo', action='store_true',
                         help='leave the Monte Carlo out')
+    parser.add_argument('--against', default=None, metavar='REV',
+                        help='also measure report, replay and play from this git revision '
+                        '(git archive into a temporary folder), on the same bags')
     args = parser.parse_args()
     durations = sorted(float(x) for x in args.durations.split(','))
     sizes = sorted(int(x) for x in args.mc_flights.split(','))
@@ -231,9 +276,13 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix='bench_scale_') as tmp:
         scratch = args.keep or Path(tmp)
         scratch.mkdir(parents=True, exist_ok=True)
+        against = None
+        if args.against:
+            against = {args.against: Path(tmp) / 'against'}
+            archive(args.against, against[args.against])
         if not args.no_montecarlo:
             montecarlo((sizes[0], sizes[1]), args.mc_duration, scratch)
-        measured = flights(durations, scratch, jobs, args.bags)
+        measured = flights(durations, scratch, jobs, args.bags, against)
         growth(durations, measured)
     print(f'load average {os.getloadavg()[0]:.1f} at the end')
     return 0
