@@ -93,8 +93,9 @@ def test_bench_scale_prints_every_job_its_growth_and_the_monte_carlo_cost() -> N
               '--mc-duration', '1', timeout=1200)
     for job in ('run', 'report', 'replay'):
         for d in (1, 2, 3):
-            # job, flight s, wall s, peak RSS MB
-            assert re.search(rf'^{job}\s+{d}\s+{NUMBER}\s+[0-9]+$', out, re.M), (job, d)
+            # job, flight s, wall s, peak RSS MB, MB per flight s since the shortest
+            assert re.search(rf'^{job}\s+{d}\s+{NUMBER}\s+[0-9]+\s+(-|-?{NUMBER})$', out,
+                             re.M), (job, d)
         # at 1..3 s the start-up may swamp the growth: a figure, or saying there is none
         assert re.search(
             rf'^  {job}\s+({NUMBER}  exponent p = ({NUMBER}|nan)  (PASS|FAIL)|no figure: )',
