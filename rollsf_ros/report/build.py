@@ -127,6 +127,12 @@ def build_report(
     # Each stage reads some columns of the bag back into memory (spilled: _columns); what
     # the last one read need not stay resident through the next.
     release_columns(data)
+    # SINS − GS first: its whole-flight arrays are gone before the windows' are built (a
+    # lower peak; the figures are the same, from the same data).
+    difference, difference_series = _sins_minus_gs(
+        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
+    )
+    release_columns(data)
     windows = FlightWindows.of(data)
     true_sf, sf_span = _true_sf_error(windows.rate_error)
     spin = _mean_spin(data, duration)
@@ -183,10 +189,6 @@ def build_report(
     lost = None
     if published is not None:
         lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
-    release_columns(data)
-    difference, difference_series = _sins_minus_gs(
-        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
-    )
     _judge_sins_minus_gs(difference, reports, streams, duration)
     cannot_judge = sf_judgement(data, spin, duration)
     if cannot_judge:  # no SF figure the data cannot support
