@@ -97,7 +97,8 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     # simulators' pre-launch (the lanes' start) from /diagnostics
     wanted = list(dict.fromkeys(t for t in [*inputs, *INITIAL_STATE_TOPICS, *SENSOR_TOPICS,
                                             '/diagnostics'] if t in types))
-    data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap, keep=_stamps_only)
+    data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap, keep=_stamps_only,
+                    spill=True)
     data, _ = usable_stamps(data, bag)  # what the lanes will drop: not the flight's start
     if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
