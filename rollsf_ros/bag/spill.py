@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import mmap
 import tempfile
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -29,9 +29,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import DTypeLike, NDArray
 
-    from rollsf_ros.bag.columns import TopicData
-
-__all__ = ['SPILL_BYTES', 'mapped_empty', 'release', 'release_columns']
+__all__ = ['SPILL_BYTES', 'Columns', 'mapped_empty', 'release', 'release_columns']
 
 SPILL_BYTES = 1 << 20
 """Columns at least this long are mapped from a file; shorter ones are not worth a file."""
@@ -79,6 +77,21 @@ def release(arrays: Iterable[NDArray[Any]]) -> None:
             view.madvise(_DONTNEED)
 
 
-def release_columns(data: Mapping[str, TopicData]) -> None:
+class Columns(Protocol):
+    """A topic's columns, as :class:`~rollsf_ros.bag.columns.TopicData` holds them.
+
+    Named by shape: the column reader imports this module, not the other way round.
+    """
+
+    @property
+    def log_time_ns(self) -> NDArray[np.int64]:
+        """Log time of every message, ns."""
+
+    @property
+    def arrays(self) -> dict[str, NDArray[Any]]:
+        """The decoded fields."""
+
+
+def release_columns(data: Mapping[str, Columns]) -> None:
     """:func:`release` every column of a bag's topics (those not mapped are left as they are)."""
     release(a for td in data.values() for a in (td.log_time_ns, *td.arrays.values()))
