@@ -14,7 +14,9 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
+from rollsf_ros.bag.spill import release_columns
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
+from rollsf_ros.estimation.timebase import increasing
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -42,14 +44,20 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
-from rollsf_ros.report.samples import skipped_messages
+from rollsf_ros.report.samples import FINITE, report_columns, skipped_messages
 from rollsf_ros.report.streams import (
     EARLY_PERIODS,
     flight_window,
     stream_clocks,
     stream_timing,
 )
-from rollsf_ros.topics import ESTIMATOR_INPUTS, check_types, imu_remap_hint, usable_stamps
+from rollsf_ros.topics import (
+    ESTIMATOR_INPUTS,
+    SENSOR_TOPICS,
+    check_types,
+    imu_remap_hint,
+    usable_stamps,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -126,6 +134,15 @@ def build_report(
     for topic, clock in clocks.items():
         if topic in streams:
             streams[topic].update(clock)
+    # Each stage reads some columns of the bag back into memory (spilled: _columns); what
+    # the last one read need not stay resident through the next.
+    release_columns(data)
+    # SINS − GS first: its whole-flight arrays are gone before the windows' are built (a
+    # lower peak; the figures are the same, from the same data).
+    difference, difference_series = sins_minus_gs(
+        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
+    )
+    release_columns(data)
     windows = FlightWindows.of(data)
     true_sf, sf_span = true_sf_error(windows.rate_error)
     spin = mean_spin(data, duration)
@@ -179,9 +196,6 @@ def build_report(
     lost = None
     if published is not None:
         lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
-    difference, difference_series = sins_minus_gs(
-        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
-    )
     _judge_sins_minus_gs(difference, reports, streams, duration)
     cannot_judge = sf_judgement(data, spin, duration)
     if cannot_judge:  # no SF figure the data cannot support
@@ -194,6 +208,7 @@ def build_report(
             lane.bridges = bridged_spans(
                 lane, windows, t0, limit=gimbal_gyro_range_dps * DEG,
                 roll_error=series.get(lane.name))
+    release_columns(data)
     for lane in reports.values():
         k_cut = short_k_stream(lane, duration)
         if k_cut is not None:
@@ -233,7 +248,8 @@ def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
     if dcm is None or imu is None:
         return
     for key in ('angular_velocity', 'linear_acceleration'):
-        imu.arrays[key] = imu.arrays[key] @ dcm.T
+        if key in imu.arrays:  # the specific force is not held (report_columns)
+            imu.arrays[key] = imu.arrays[key] @ dcm.T
 
 
 def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:
@@ -271,15 +287,35 @@ def _read(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
           ) -> tuple[dict[str, TopicData], bool]:
     """The bag's topics, and whether only the readable part of a damaged bag was read."""
     try:
-        return read_bag(bag, remap=remap), False
+        return _columns(bag, allow_partial=False, remap=remap), False
     except BagDamagedError:
         if not allow_partial:
             raise
-        return read_bag(bag, allow_partial=True, remap=remap), True
+        return _columns(bag, allow_partial=True, remap=remap), True
     except BagStampError:  # raised after the damage check: the bag is not damaged
         if not allow_partial:
             raise
-        return read_bag(bag, allow_partial=True, remap=remap), False
+        return _columns(bag, allow_partial=True, remap=remap), False
+
+
+def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
+             ) -> dict[str, TopicData]:
+    """The bag's topics as the report holds them (:func:`.samples.report_columns`), spilled.
+
+    The long columns in a mapped temporary file (:mod:`rollsf_ros.bag.spill`): resident
+    only while a stage reads them (:func:`build_report` releases them between stages).
+
+    An IMU stream with a repeated or backward stamp is read again whole: whether a repeat
+    is merged into the sample before it compares every field (``usable_stamps``), those
+    the report does not hold included. A recording has none; a driver's bag, rarely.
+    """
+    data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns,
+                    spill=True)
+    again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
+             and not increasing(td['stamp_ns']).all()]
+    if again:
+        data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap, spill=True))
+    return data
 
 
 def _short(topic: str, timing: dict[str, Any]) -> dict[str, Any] | None:

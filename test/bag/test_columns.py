@@ -97,3 +97,55 @@ def test_topics_asked_for_are_read_alone(topics: list[str]) -> None:
     got = read_bag(SOURCE, topics)
     assert list(got) == topics
     _assert_same(SOURCE, topics=topics)
+
+
+def test_keep_holds_what_it_gives_for_the_whole_topic() -> None:
+    """A reduction applied chunk by chunk equals it applied to the topic read whole."""
+    from rollsf_ros.report.samples import FINITE, report_columns
+
+    whole = read_bag(SOURCE)
+    kept = read_bag(SOURCE, keep=report_columns)
+    assert list(kept) == list(whole)
+    for topic, td in whole.items():
+        want = report_columns(td.msgtype, dict(td.arrays)) if td.arrays else {}
+        assert kept[topic].arrays.keys() == want.keys()
+        for name, values in want.items():
+            np.testing.assert_array_equal(kept[topic].arrays[name], values, strict=True)
+        np.testing.assert_array_equal(kept[topic].log_time_ns, td.log_time_ns)
+    imu = kept['/imu/data'].arrays
+    # the report does not hold the 1 kHz IMU streams' orientation and specific force
+    assert 'orientation' not in imu
+    assert 'linear_acceleration' not in imu
+    assert imu[FINITE].dtype == np.bool_
+    assert bool(imu[FINITE].all())
+
+
+def test_spilled_columns_are_mapped_from_a_file_and_equal(monkeypatch: pytest.MonkeyPatch,
+                                                          ) -> None:
+    """With spill, the long columns are over a file mapping: held, released, the same values."""
+    from rollsf_ros.bag import columns, spill
+
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 16 << 10)  # the shipped bag's are short
+    whole = read_bag(SOURCE)
+    spilled = read_bag(SOURCE, spill=True)
+    imu = spilled['/imu/data']
+    long = [imu.log_time_ns, *imu.arrays.values()]
+    assert all(spill._mapping(a) is not None for a in long)  # none is held in memory
+    assert spill._mapping(spilled['/diagnostics'].log_time_ns) is None  # short: in memory
+    spill.release_columns(spilled)  # the values stay, in the file
+    for topic, td in whole.items():
+        np.testing.assert_array_equal(spilled[topic].log_time_ns, td.log_time_ns, strict=True)
+        for name, values in td.arrays.items():
+            np.testing.assert_array_equal(spilled[topic][name], values, strict=True)
+    assert spilled['/diagnostics'].messages == whole['/diagnostics'].messages
+
+
+def test_the_report_reads_its_columns_spilled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The report holds the IMU streams' long columns in the file, not in memory."""
+    from rollsf_ros.bag import columns, spill
+    from rollsf_ros.report import build
+
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 16 << 10)
+    data = build._columns(SOURCE, allow_partial=False, remap=None)
+    for topic in ('/imu/data', '/truth/imu', '/gimbal/imu', '/gimbal/joint_states'):
+        assert spill._mapping(data[topic]['stamp_ns']) is not None, topic
