@@ -203,11 +203,9 @@ def lane_budget(
 ) -> LaneBudget:
     """The analytic error budget of one lane, as printed and corrected.
 
-    The formulas are :mod:`rollsf_ros.models.budget`'s; this gathers the flight's inputs
-    (all from the bag) and the datasheet figures (``BudgetInputs`` defaults, the paper's
-    rounded ``PAPER_*`` for the printed variant). Values are magnitudes: the worst case.
-    Eq. (4)'s ω·t is the true angle swept (``swept``), so that a varying spin is budgeted
-    right; eq. (7)'s ω (δK, the GS floor) is the flight's mean spin.
+    The formulas of :mod:`~rollsf_ros.models.budget_terms`, on the flight's inputs (from the
+    bag) and the datasheet's (``BudgetInputs``; the paper's ``PAPER_*`` printed), as worst-case
+    magnitudes; eq. (4)'s ω·t is the true angle ``swept``, eq. (7)'s ω the mean spin.
 
     Args:
         kind: 'raw', 'paper', 'kalman' or 'kalman_aided' (what the lane's budget is).

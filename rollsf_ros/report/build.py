@@ -108,21 +108,7 @@ def build_report(
     clocks = stream_clocks(data)  # on every message as recorded, before any is dropped
     data, unordered = usable_stamps(data, bag)
     _mount_imu(data, imu_mounting_rpy_deg)
-    lanes = lane_names(data)
-    if not lanes and not any(t in data for t in ESTIMATOR_INPUTS):
-        msg = (
-            f'{bag}: nothing to report: no lane (/<lane>/sins/odom) and none of '
-            f'{", ".join(ESTIMATOR_INPUTS)}'
-            + imu_remap_hint({t: td.msgtype for t, td in data.items()})
-        )
-        raise BagError(msg)
-    left_out = {
-        n: f'produced nothing: /{n}/sins/odom has no message'
-        for n in lanes
-        if not len(data[f'/{n}/sins/odom'])
-    }
-    lanes = [n for n in lanes if n not in left_out]
-
+    lanes, left_out = _lanes_with_output(data, bag)
     truth = data.get('/truth/odom')
     has_truth = truth is not None and len(truth) > 0
     t0, _ = flight_span(data)
@@ -146,49 +132,9 @@ def build_report(
     windows = FlightWindows.of(data)
     true_sf, sf_span = true_sf_error(windows.rate_error)
     spin = mean_spin(data, duration)
-    roll_truth = unwrapped_roll(data, '/truth/odom', '/truth/roll') if has_truth else None
-    reports: dict[str, LaneReport] = {}
-    series: dict[str, tuple[Any, Any]] = {}
-    for name in lanes:
-        lane = lane_from_topics(data, name)
-        odom = streams[f'/{name}/sins/odom']
-        lane.span_s = odom.get('span_s')
-        lane.incomplete = _short(f'/{name}/sins/odom', odom) or (
-            _short('/truth/odom', streams['/truth/odom']) if has_truth else None
-        )
-        if roll_truth is not None:
-            drawn = lane_truth(lane, data, roll_truth, t0)
-            if drawn is not None:
-                series[name] = drawn
-        if math.isfinite(true_sf):
-            lane.residual_sf_error_ppm = (lane.final_correction * (1.0 + true_sf) - 1.0) / PPM
-            if lane.final_bias_dph and math.isfinite(spin) and spin != 0.0:
-                # the bias the lane subtracts, as a scale error at the flight's mean spin
-                lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
-        reports[name] = lane
-    residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
-    swept = swept_angle(data, t0)
-    for lane in reports.values():
-        lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
-        lane.intervals = interval_budget(lane.intervals, windows, t0)
-        if lane.incomplete:
-            _leave_out_final(lane)
-    # From the worst after the first correction, not the last sample, which an aided lane
-    # can hit near zero by chance; the uncorrected lane's worst is its drift at the end.
-    reference = reference_lane((n, is_corrected(data, n)) for n in reports)
-    worst_raw = (reports[reference].max_roll_error_after_first_deg if reference is not None
-                 else math.nan)
-    for lane in reports.values():
-        lane.drift_removed_pct = drift_removed_pct(lane.max_roll_error_after_first_deg, worst_raw)
-        lane.budget = budget_of(
-            lane,
-            data,
-            sf_error=true_sf,
-            spin_rate=spin,
-            flight_residual_rate=residual_rate,
-            duration=duration,
-            swept=swept,
-        )
+    reports, series = _lane_reports(data, lanes, streams, t0, true_sf, spin,
+                                    truth=has_truth)
+    _lane_figures(reports, data, windows, t0, true_sf=true_sf, spin=spin, duration=duration)
     counts = {
         topic: {'recorded': n, 'published': (published or {}).get(topic)}
         for topic, n in sorted(recorded.items())
@@ -239,6 +185,90 @@ def build_report(
         residual_rate_series=residual_rate_series(data, t0),
         skipped=skipped,
     )
+
+
+def _lanes_with_output(data: dict[str, TopicData], bag: Path
+                       ) -> tuple[list[str], dict[str, str]]:
+    """The lanes to report on, and those left out with why (no odometry at all).
+
+    Raises:
+        BagError: No lane and none of the estimator's inputs: nothing to report on.
+    """
+    lanes = lane_names(data)
+    if not lanes and not any(t in data for t in ESTIMATOR_INPUTS):
+        msg = (
+            f'{bag}: nothing to report: no lane (/<lane>/sins/odom) and none of '
+            f'{", ".join(ESTIMATOR_INPUTS)}'
+            + imu_remap_hint({t: td.msgtype for t, td in data.items()})
+        )
+        raise BagError(msg)
+    left_out = {
+        n: f'produced nothing: /{n}/sins/odom has no message'
+        for n in lanes
+        if not len(data[f'/{n}/sins/odom'])
+    }
+    return [n for n in lanes if n not in left_out], left_out
+
+
+def _lane_reports(data: dict[str, TopicData], lanes: list[str],
+                  streams: dict[str, dict[str, Any]], t0: float, true_sf: float,
+                  spin: float, *, truth: bool
+                  ) -> tuple[dict[str, LaneReport], dict[str, tuple[Any, Any]]]:
+    """Each lane's topics, its span, its errors against the truth and its SF left.
+
+    Returns:
+        The lanes by name, and each one's roll error series (those the truth draws).
+    """
+    roll_truth = unwrapped_roll(data, '/truth/odom', '/truth/roll') if truth else None
+    reports: dict[str, LaneReport] = {}
+    series: dict[str, tuple[Any, Any]] = {}
+    for name in lanes:
+        lane = lane_from_topics(data, name)
+        odom = streams[f'/{name}/sins/odom']
+        lane.span_s = odom.get('span_s')
+        lane.incomplete = _short(f'/{name}/sins/odom', odom) or (
+            _short('/truth/odom', streams['/truth/odom']) if truth else None
+        )
+        if roll_truth is not None:
+            drawn = lane_truth(lane, data, roll_truth, t0)
+            if drawn is not None:
+                series[name] = drawn
+        if math.isfinite(true_sf):
+            lane.residual_sf_error_ppm = (lane.final_correction * (1.0 + true_sf) - 1.0) / PPM
+            if lane.final_bias_dph and math.isfinite(spin) and spin != 0.0:
+                # the bias the lane subtracts, as a scale error at the flight's mean spin
+                lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
+        reports[name] = lane
+    return reports, series
+
+
+def _lane_figures(reports: dict[str, LaneReport], data: dict[str, TopicData],
+                  windows: FlightWindows, t0: float, *, true_sf: float, spin: float,
+                  duration: float) -> None:
+    """Each lane's rate error, its intervals' budgets, the drift it removed and its budget."""
+    residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
+    swept = swept_angle(data, t0)
+    for lane in reports.values():
+        lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
+        lane.intervals = interval_budget(lane.intervals, windows, t0)
+        if lane.incomplete:
+            _leave_out_final(lane)
+    # From the worst after the first correction, not the last sample, which an aided lane
+    # can hit near zero by chance; the uncorrected lane's worst is its drift at the end.
+    reference = reference_lane((n, is_corrected(data, n)) for n in reports)
+    worst_raw = (reports[reference].max_roll_error_after_first_deg if reference is not None
+                 else math.nan)
+    for lane in reports.values():
+        lane.drift_removed_pct = drift_removed_pct(lane.max_roll_error_after_first_deg, worst_raw)
+        lane.budget = budget_of(
+            lane,
+            data,
+            sf_error=true_sf,
+            spin_rate=spin,
+            flight_residual_rate=residual_rate,
+            duration=duration,
+            swept=swept,
+        )
 
 
 def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
