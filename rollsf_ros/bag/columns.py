@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
     from rosbags.typesys.store import Typestore
 
-    from rollsf_ros.bag.storage import Storage
+    from rollsf_ros.bag.read_result import Storage
 
 __all__ = ['ColumnReader', 'Keep', 'TopicData']
 

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from rollsf_ros.bag.storage import ChunkDamage
+    from rollsf_ros.bag.read_result import ChunkDamage
 
 __all__ = ['BagDamagedError', 'BagError', 'one_line']
 

@@ -4,7 +4,7 @@ The project's own bags (rosbag2 folders with MCAP storage, or a bare ``.mcap``) 
 :mod:`~rollsf_ros.bag.storage`, chunk by chunk with every CRC checked. Everything else a
 fleet holds is read here with rosbags' :class:`~rosbags.highlevel.AnyReader`: a rosbag2
 folder with sqlite3 storage (or several storage files), a bare ``.db3``, and a ROS 1
-``.bag``. The result is the same :class:`~rollsf_ros.bag.storage.Storage` the MCAP reader
+``.bag``. The result is the same :class:`~rollsf_ros.bag.read_result.Storage` the MCAP reader
 gives, with every message as ROS 2 CDR bytes, so the decoders, the player and the report
 see one kind of bag.
 
@@ -26,7 +26,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rollsf_ros.bag.errors import BagError, one_line
-from rollsf_ros.bag.storage import Channel, Storage
+from rollsf_ros.bag.read_result import Channel, Storage
 from rollsf_ros.bag.typestore import jazzy_typestore
 
 if TYPE_CHECKING:

@@ -13,9 +13,10 @@ from rollsf_ros.bag.columns import ColumnReader, Keep, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, foreign_chunks, is_foreign
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
+from rollsf_ros.bag.read_result import Storage
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
-from rollsf_ros.bag.storage import Storage, read_chunks, read_records_at
+from rollsf_ros.bag.storage import read_chunks, read_records_at
 from rollsf_ros.bounded_yaml import LimitError, load_yaml, read_text
 
 if TYPE_CHECKING:

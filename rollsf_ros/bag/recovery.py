@@ -21,7 +21,7 @@ from rollsf_ros.bag.storage import read_storage
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from rollsf_ros.bag.storage import ChunkDamage, Storage
+    from rollsf_ros.bag.read_result import ChunkDamage, Storage
 
 __all__ = ['damage_error', 'describe_damage', 'readable_messages']
 

@@ -20,12 +20,13 @@ import dataclasses
 import os
 import struct
 import zlib
-from array import array
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, BinaryIO
 
 import lz4.frame
 import zstandard
+
+from rollsf_ros.bag.read_result import Channel, ChunkDamage, Storage
 
 if TYPE_CHECKING:
     from collections.abc import Collection, Container, Iterable, Iterator
@@ -35,9 +36,6 @@ __all__ = [
     'CHUNK_CRC_OFFSET',
     'FOOTER_SIZE',
     'MCAP_MAGIC',
-    'Channel',
-    'ChunkDamage',
-    'Storage',
     'chunk_records',
     'decompress',
     'read_chunks',
@@ -68,84 +66,6 @@ _CHANNEL_COUNT = struct.Struct('<HQ')
 
 class _CorruptError(ValueError):
     """A record does not parse (its bytes are damaged)."""
-
-
-@dataclass(frozen=True)
-class Channel:
-    """A channel of the file: topic, message encoding, schema name, encoding and text."""
-
-    topic: str
-    encoding: str
-    schema_name: str
-    schema_encoding: str
-    schema: bytes
-
-
-@dataclass(frozen=True)
-class ChunkDamage:
-    """A chunk that failed its checks and was left out.
-
-    Attributes:
-        index: The chunk's number in the file, from 0.
-        offset: Byte offset of its Chunk record.
-        start_ns: ``message_start_time`` of the chunk (log time, ns).
-        end_ns: ``message_end_time`` of the chunk (log time, ns).
-        messages: Messages the chunk held (from its message index records; None when
-            they cannot be read).
-        reason: What failed, e.g. ``CRC mismatch``.
-    """
-
-    index: int
-    offset: int
-    start_ns: int
-    end_ns: int
-    messages: int | None
-    reason: str
-
-
-@dataclass
-class Storage:
-    """What one read of an MCAP file found.
-
-    Attributes:
-        channels: Channel id -> channel, every channel seen.
-        messages: ``(channel_id, log_time_ns, data)`` of the messages read (of the topics
-            asked for), file order (:func:`read_storage`; :func:`read_chunks` yields them
-            chunk by chunk instead).
-        count: Messages read, of every topic.
-        damage: The damaged chunks left out.
-        chunks: Chunks in the file (the summary's count, or those the scan reached).
-        truncated: Why the file could not be read to its end ('' when it could): no
-            footer, a summary that fails its CRC, or a record that does not parse.
-        start_ns: Log time of the bag's first message (its statistics, or the first chunk).
-        size: File size in bytes.
-        expected: Messages the summary's statistics count (None without them).
-        indexed: True when the chunks were found through the summary's chunk indexes
-            (``chunks`` is then the file's count, not the count a forward scan reached).
-        channel_counts: Channel id -> messages, from the summary's statistics (empty
-            without them): what a reader may allocate for.
-        offsets: Byte offset of the record (a chunk, or a message outside chunks) each
-            list :func:`read_chunks` yielded came from, in yield order: where
-            :func:`read_records_at` finds it again.
-    """
-
-    channels: dict[int, Channel] = field(default_factory=dict)
-    messages: list[tuple[int, int, bytes]] = field(default_factory=list)
-    count: int = 0
-    damage: list[ChunkDamage] = field(default_factory=list)
-    chunks: int = 0
-    truncated: str = ''
-    start_ns: int | None = None
-    size: int = 0
-    expected: int | None = None
-    indexed: bool = False
-    channel_counts: dict[int, int] = field(default_factory=dict)
-    offsets: array[int] = field(default_factory=lambda: array('Q'))
-
-    @property
-    def intact(self) -> bool:
-        """True when every chunk and the summary were read without a fault."""
-        return not self.damage and not self.truncated
 
 
 # ------------------------------------------------------------------------ primitives

@@ -12,7 +12,8 @@ import pytest
 from rollsf_ros import qos
 from rollsf_ros.bag import BagWriter, jazzy_typestore, read_bag, read_raw
 from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, to_builtin
-from rollsf_ros.bag.storage import Storage, read_chunks
+from rollsf_ros.bag.read_result import Storage
+from rollsf_ros.bag.storage import read_chunks
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE = ROOT / 'bags' / 'gimbal_friction'  # 9 chunks, 28 647 messages

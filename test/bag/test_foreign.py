@@ -18,7 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from rollsf_ros.bag import BagError, read_bag, read_raw, stream_raw
 from rollsf_ros.bag.foreign import CHUNK_MESSAGES, foreign_chunks, is_foreign, read_foreign
-from rollsf_ros.bag.storage import Storage
+from rollsf_ros.bag.read_result import Storage
 
 if TYPE_CHECKING:
     from pathlib import Path

@@ -16,8 +16,9 @@ from mcap.writer import CompressionType, Writer
 from rollsf_ros.bag import BagDamagedError, BagError, read_raw, stream_raw
 from rollsf_ros.bag import reader as reader_module
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
+from rollsf_ros.bag.read_result import Storage
 from rollsf_ros.bag.screen import BagStampError
-from rollsf_ros.bag.storage import Storage, chunk_records, read_chunks
+from rollsf_ros.bag.storage import chunk_records, read_chunks
 from rollsf_ros.topics import SENSOR_TOPICS
 
 if TYPE_CHECKING:
