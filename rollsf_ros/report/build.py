@@ -109,56 +109,25 @@ def build_report(
     data, unordered = usable_stamps(data, bag)
     _mount_imu(data, imu_mounting_rpy_deg)
     lanes, left_out = _lanes_with_output(data, bag)
-    truth = data.get('/truth/odom')
-    has_truth = truth is not None and len(truth) > 0
+    has_truth = len(data['/truth/odom']) > 0 if '/truth/odom' in data else False
     t0, _ = flight_span(data)
     flight = flight_window(data)
     duration = flight[1] * 1e-9 - t0 if flight is not None else math.nan
-    streams = stream_timing(data, t0, flight)
-    for topic, dropped in unordered.items():
-        streams[topic]['stamps_dropped'] = dropped
-    for topic, clock in clocks.items():
-        if topic in streams:
-            streams[topic].update(clock)
-    # Each stage reads some columns of the bag back into memory (spilled: _columns); what
-    # the last one read need not stay resident through the next.
+    streams = _stream_table(data, t0, flight, unordered, clocks)
+    # Each stage reads spilled columns back into memory: none stays resident through the
+    # next. SINS − GS first: its whole-flight arrays are gone before the windows' are built.
     release_columns(data)
-    # SINS − GS first: its whole-flight arrays are gone before the windows' are built (a
-    # lower peak; the figures are the same, from the same data).
-    difference, difference_series = sins_minus_gs(
-        data, lanes, t0, gimbal_gyro_range_dps * DEG, MAX_GAP_S
-    )
+    difference, difference_series = sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG,
+                                                  MAX_GAP_S)
     release_columns(data)
     windows = FlightWindows.of(data)
     true_sf, sf_span = true_sf_error(windows.rate_error)
     spin = mean_spin(data, duration)
-    reports, series = _lane_reports(data, lanes, streams, t0, true_sf, spin,
-                                    truth=has_truth)
+    reports, series = _lane_reports(data, lanes, streams, t0, true_sf, spin, truth=has_truth)
     _lane_figures(reports, data, windows, t0, true_sf=true_sf, spin=spin, duration=duration)
-    counts = {
-        topic: {'recorded': n, 'published': (published or {}).get(topic)}
-        for topic, n in sorted(recorded.items())
-    }
-    lost = None
-    if published is not None:
-        lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
-    _judge_sins_minus_gs(difference, reports, streams, duration)
-    cannot_judge = sf_judgement(data, spin, duration)
-    if cannot_judge:  # no SF figure the data cannot support
-        for lane in reports.values():
-            lane.residual_sf_error_ppm = math.nan
-        if 'imu' in difference:
-            difference['imu']['apparent_sf_error_ppm'] = math.nan
-    for lane in reports.values():
-        if lane_kind(lane, data) == 'kalman_aided':
-            lane.bridges = bridged_spans(
-                lane, windows, t0, limit=gimbal_gyro_range_dps * DEG,
-                roll_error=series.get(lane.name))
-    release_columns(data)
-    for lane in reports.values():
-        k_cut = short_k_stream(lane, duration)
-        if k_cut is not None:
-            streams[f'/{lane.name}/sf/correction'] = k_cut
+    counts, lost = _message_counts(recorded, published)
+    cannot_judge = _judgements(data, reports, streams, difference, windows, series, t0, spin=spin,
+                               duration=duration, limit=gimbal_gyro_range_dps * DEG)
     return Report(
         bag=str(bag),
         duration_s=duration,
@@ -185,6 +154,60 @@ def build_report(
         residual_rate_series=residual_rate_series(data, t0),
         skipped=skipped,
     )
+
+
+def _stream_table(data: dict[str, TopicData], t0: float, flight: tuple[int, int] | None,
+                  unordered: dict[str, dict[str, int]], clocks: dict[str, dict[str, Any]]
+                  ) -> dict[str, dict[str, Any]]:
+    """Each stream's timing, the stamps dropped as out of order, and its clock."""
+    streams = stream_timing(data, t0, flight)
+    for topic, dropped in unordered.items():
+        streams[topic]['stamps_dropped'] = dropped
+    for topic, clock in clocks.items():
+        if topic in streams:
+            streams[topic].update(clock)
+    return streams
+
+
+def _message_counts(recorded: dict[str, int], published: dict[str, int] | None
+                    ) -> tuple[dict[str, dict[str, int | None]], int | None]:
+    """Per topic, recorded and published; and published − recorded over every topic."""
+    counts = {
+        topic: {'recorded': n, 'published': (published or {}).get(topic)}
+        for topic, n in sorted(recorded.items())
+    }
+    lost = None
+    if published is not None:
+        lost = sum(max(0, n - recorded.get(t, 0)) for t, n in published.items())
+    return counts, lost
+
+
+def _judgements(data: dict[str, TopicData], reports: dict[str, LaneReport],
+                streams: dict[str, dict[str, Any]], difference: dict[str, Any],
+                windows: FlightWindows, series: dict[str, tuple[Any, Any]], t0: float, *,
+                spin: float, duration: float, limit: float) -> list[str]:
+    """What the data cannot support, left out; the aided lanes' bridges; short K streams.
+
+    Returns:
+        Why no SF figure can be judged (empty: they can).
+    """
+    _judge_sins_minus_gs(difference, reports, streams, duration)
+    cannot_judge = sf_judgement(data, spin, duration)
+    if cannot_judge:  # no SF figure the data cannot support
+        for lane in reports.values():
+            lane.residual_sf_error_ppm = math.nan
+        if 'imu' in difference:
+            difference['imu']['apparent_sf_error_ppm'] = math.nan
+    for lane in reports.values():
+        if lane_kind(lane, data) == 'kalman_aided':
+            lane.bridges = bridged_spans(lane, windows, t0, limit=limit,
+                                         roll_error=series.get(lane.name))
+    release_columns(data)
+    for lane in reports.values():
+        k_cut = short_k_stream(lane, duration)
+        if k_cut is not None:
+            streams[f'/{lane.name}/sf/correction'] = k_cut
+    return cannot_judge
 
 
 def _lanes_with_output(data: dict[str, TopicData], bag: Path
