@@ -424,7 +424,7 @@ def _mul(
 
 
 @numba.njit(cache=True, inline='always')
-def _jr_inv_coefficient(a: float) -> float:  # pragma: no cover - compiled
+def jr_inv_coefficient(a: float) -> float:  # pragma: no cover - compiled
     """c(φ) = 1/φ² − (1 + cos φ)/(2 φ sin φ) = (1 − (φ/2)·cot(φ/2))/φ² of J_r⁻¹."""
     if a < 0.3:
         a2 = a * a
@@ -436,7 +436,7 @@ def _jr_inv_coefficient(a: float) -> float:  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline='always')
-def _coning_coefficients(t: float) -> tuple[float, float]:  # pragma: no cover - compiled
+def coning_coefficients(t: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """(q, p) of φ = Δθ + q·c + p·c×Δθ, c = Δθ_{k-1}×Δθ_k, at t = |Δθ_k| (module docs).
 
     With a = t/2 and n = a² − sin²a: q = cos a·n/(4a sin³a), p = n/(8a² sin²a).
@@ -510,13 +510,13 @@ def _strapdown_kernel(
         fx, fy, fz = ax, ay, az
         if coning:
             cx, cy, cz = _cross(rax, ray, raz, ax, ay, az)
-            cq, cp = _coning_coefficients(math.sqrt(ax * ax + ay * ay + az * az))
+            cq, cp = coning_coefficients(math.sqrt(ax * ax + ay * ay + az * az))
             dx, dy, dz = _cross(cx, cy, cz, ax, ay, az)
             fx, fy, fz = fx + cq * cx + cp * dx, fy + cq * cy + cp * dy, fz + cq * cz + cp * dz
         # specific-force increment in b(k-1): J_r(φ)⁻¹ Δv + sculling
         wx, wy, wz = _cross(fx, fy, fz, ux, uy, uz)
         w2x, w2y, w2z = _cross(fx, fy, fz, wx, wy, wz)
-        c = _jr_inv_coefficient(math.sqrt(fx * fx + fy * fy + fz * fz))
+        c = jr_inv_coefficient(math.sqrt(fx * fx + fy * fy + fz * fz))
         bx = ux + 0.5 * wx + c * w2x
         by = uy + 0.5 * wy + c * w2y
         bz = uz + 0.5 * wz + c * w2z

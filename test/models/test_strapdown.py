@@ -27,8 +27,8 @@ from rollsf_ros.models.strapdown import (
     Navigation,
     NavState,
     Strapdown,
-    _coning_coefficients,
-    _jr_inv_coefficient,
+    coning_coefficients,
+    jr_inv_coefficient,
     integrate,
 )
 from rollsf_ros.models.units import DEG, PPM
@@ -173,13 +173,13 @@ def test_coefficient_series_match_closed_forms() -> None:
         q_ref = math.cos(a) * n / (4.0 * a * math.sin(a) ** 3)
         p_ref = n / (8.0 * a * a * math.sin(a) ** 2)
         c_ref = 1.0 / t**2 - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
-        q, p = _coning_coefficients(t)
+        q, p = coning_coefficients(t)
         # the closed forms lose ~1e-12 to cancellation below 0.3, hence the tolerance
         assert abs(q - q_ref) < 1e-11
         assert abs(p - p_ref) < 1e-11
-        assert abs(_jr_inv_coefficient(t) - c_ref) < 1e-11
-    assert _coning_coefficients(0.0) == (1.0 / 12.0, 1.0 / 24.0)
-    assert _jr_inv_coefficient(0.0) == 1.0 / 12.0
+        assert abs(jr_inv_coefficient(t) - c_ref) < 1e-11
+    assert coning_coefficients(0.0) == (1.0 / 12.0, 1.0 / 24.0)
+    assert jr_inv_coefficient(0.0) == 1.0 / 12.0
 
 
 # ---------------------------------------------------------------- velocity and position
