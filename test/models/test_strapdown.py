@@ -28,8 +28,8 @@ from rollsf_ros.models.strapdown import (
     NavState,
     Strapdown,
     coning_coefficients,
-    jr_inv_coefficient,
     integrate,
+    jr_inv_coefficient,
 )
 from rollsf_ros.models.units import DEG, PPM
 
