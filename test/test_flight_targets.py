@@ -183,8 +183,7 @@ def assert_roll_within_the_budget(result: MonteCarloResult, sets: tuple[str, ...
     twice the probability of its end (the reflection principle), 1.3e-4 per flight.
     """
     config = load_config(sets=[*sets, LANES])
-    budget = prelaunch_budget(config.nodes['imu_simulator'], config.nodes['gimbal_simulator'],
-                              (60.0,))
+    budget = prelaunch_budget(config.imu_simulator, config.gimbal_simulator, (60.0,))
     sigma = budget.row('roll').sigma[0]
     worst = lane_values(result, 'kalman_aided', 'max_roll_error_after_first_deg')
     assert np.all(np.isfinite(worst)), worst
