@@ -86,9 +86,9 @@ def bridging_bound_deg() -> float:
     white rate noise, √2 × the ARW over one sample (0.5 °/√h at 1 kHz: 2.6e-4°). 20
     independent bridges: 1σ = 1.6e-3°; a sample dropped instead would move it by 3.6°.
     """
-    imu = load_config().nodes['imu_simulator']
+    imu = load_config().imu_simulator
     gyro = imu_config(imu).gyro
-    per_sample = gyro.random_walk[0] * math.sqrt(1.0 / imu['rate_hz'])
+    per_sample = gyro.random_walk[0] * math.sqrt(1.0 / imu.rate_hz)
     return 4.0 * math.sqrt(2.0 * LOST_IMU) * per_sample / DEG
 
 
