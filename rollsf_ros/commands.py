@@ -39,7 +39,6 @@ from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
-from rollsf_ros.topics import LINK_PREFIX
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -225,8 +224,8 @@ def _spin_record_report(
                          discoverable=discoverable)
     except (ParameterError, BagError, ForeignGraphError) as err:
         raise CommandError(str(err)) from err
-    published = _run_summary(run, done, warnings)
-    report, error = _report_bag(run, out, published, draw=draw, mounting=mounting)
+    _run_summary(run, done, warnings)
+    report, error = _report_bag(run, out, draw=draw, mounting=mounting)
     if error is not None:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USER_ERROR
@@ -238,16 +237,13 @@ def _spin_record_report(
 
 
 def _run_summary(run: GraphRun, done: Callable[[float, float, float, int], str],
-                 warnings: Sequence[str]) -> dict[str, int]:
+                 warnings: Sequence[str]) -> None:
     """Print the warnings, the stop, the summary line and the nodes that raised.
 
     Args:
         run: The finished spin.
         done: The summary line from (sim s, wall s, real-time factor, messages).
         warnings: Lines to show once the graph ran.
-
-    Returns:
-        The messages published per topic of the run (a link's inputs left out).
     """
     for text in warnings:
         warn(text)
@@ -255,23 +251,19 @@ def _run_summary(run: GraphRun, done: Callable[[float, float, float, int], str],
     if run.interrupted and failure is None:
         print(f'\ninterrupted at t = {run.sim_s:.3f} s: the bag holds every message '
               'received up to the stop', file=sys.stderr)
-    # a link's inputs (/link/...) are delivered under their own names: those are the run's
-    published = {t: n for t, n in run.published.items() if not t.startswith(f'{LINK_PREFIX}/')}
-    print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(published.values())))
+    print(done(run.sim_s, run.wall_s, run.real_time_factor, sum(run.published.values())))
     for gone in run.dead:
         print(f'{PROG}: node {gone["node"]} raised at t = {gone["sim_s"]:.3f} s and the run went '
               f'on without it: {gone["error"]}', file=sys.stderr)
-    return published
 
 
-def _report_bag(run: GraphRun, out: Path, published: dict[str, int], *, draw: str | None,
+def _report_bag(run: GraphRun, out: Path, *, draw: str | None,
                 mounting: Sequence[float]) -> tuple[Report | None, str | None]:
     """The report on the bag the run wrote, printed and written beside it.
 
     Args:
-        run: The finished spin (whether a node stopped it, and why).
+        run: The finished spin (its message counts, whether a node stopped it, and why).
         out: The bag folder.
-        published: The messages published per topic (:func:`_run_summary`).
         draw: The seeds of the flight's sensor errors, for the footer (None: not known).
         mounting: The graph's ``imu_mounting_rpy_deg``.
 
@@ -282,7 +274,7 @@ def _report_bag(run: GraphRun, out: Path, published: dict[str, int], *, draw: st
     error = None
     fix = 'free space or choose another --out'
     try:
-        report = build_report(out, published=published, imu_mounting_rpy_deg=mounting)
+        report = build_report(out, published=run.published, imu_mounting_rpy_deg=mounting)
     except BagError as err:
         # Only a recorder that stopped early leaves a bag without a report: one it could
         # not finish (damaged), or one with nothing in it (a disk full from the start).

@@ -33,6 +33,7 @@ from rollsf_ros.nodes.base import (
     overrides,
 )
 from rollsf_ros.nodes.run_guard import ForeignGraphError, RunGuard
+from rollsf_ros.topics import LINK_PREFIX
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -50,7 +51,7 @@ class GraphRun:
 
     Args:
         nodes: The nodes by fully qualified name (destroyed; counters still readable).
-        published: Messages published per topic, by all nodes.
+        published: Messages published per topic, by all nodes (a link's inputs left out).
         received: Messages received per (node, topic).
         wall_s: Wall time of the spin.
         sim_s: Simulated time reached.
@@ -415,11 +416,16 @@ class _Spin:
 def _graph_run(nodes: Sequence[GraphNode], *, wall_s: float, sim_s: float,
                interrupted: bool, extra: dict[str, Any],
                dead: list[dict[str, Any]]) -> GraphRun:
-    """What the run leaves: the nodes' message counts summed by topic and by reader."""
+    """What the run leaves: the nodes' message counts summed by topic and by reader.
+
+    A link's inputs (`/link/...`) are left out of ``published``: the same messages are
+    published again under their own names, which are the run's topics.
+    """
     published: dict[str, int] = {}
     for node in nodes:
         for topic, count in node.published.items():
-            published[topic] = published.get(topic, 0) + count
+            if not topic.startswith(f'{LINK_PREFIX}/'):
+                published[topic] = published.get(topic, 0) + count
     received = {(n.get_fully_qualified_name(), t): c
                 for n in nodes for t, c in n.received.items()}
     return GraphRun(nodes={n.get_fully_qualified_name(): n for n in nodes},

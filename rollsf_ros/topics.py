@@ -38,10 +38,9 @@ SENSOR_TOPICS: dict[str, str] = {
 """Topics of the vehicle and gimbal simulators (what a player replays), with their types."""
 
 LINK_PREFIX = '/link'
-"""Where the simulators publish the streams a link carries to the host (host_link delivers
-them on their own names at their receive times)."""
-LINKED_TOPICS = ('/imu/data', '/gimbal/joint_states', '/gimbal/imu')
-"""The streams a link carries, in stream order (models.timing.StreamClock's stream numbers)."""
+"""Where the simulators publish the streams a link carries to the host, the estimator's
+inputs (:data:`ESTIMATOR_INPUTS`; host_link delivers them on their own names at their
+receive times)."""
 
 CORRECTOR_TOPICS: dict[str, str] = {
     'sf/correction': 'std_msgs/msg/Float64',

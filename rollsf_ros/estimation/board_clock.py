@@ -99,16 +99,8 @@ class BoardClockMap:
         return stamp + np.round(correction).astype(np.int64)
 
     def apply_one(self, stamp_ns: int) -> int:
-        """One gimbal stamp on the IMU's time base, ns: :meth:`apply`'s, without arrays."""
-        if not self.updates:
-            return stamp_ns
-        starts, slopes, at_start = self._pieces
-        p = int(np.searchsorted(starts, stamp_ns, side='left')) - 1
-        if p < 0:
-            return stamp_ns
-        # the same float64 operations as apply's, so the same rounding
-        offset = float(stamp_ns - int(starts[p]))
-        return stamp_ns + round(float(at_start[p]) + float(slopes[p]) * offset)
+        """One gimbal stamp on the IMU's time base, ns (:meth:`apply`'s)."""
+        return int(self.apply([stamp_ns])[0]) if self.updates else stamp_ns
 
     def drift_measurements(self) -> list[tuple[int, float, float]]:
         """The measurements as independent ones of the drift: (receive time ns, drift, var).

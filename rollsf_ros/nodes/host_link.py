@@ -35,7 +35,7 @@ from rollsf_ros.node_params import GimbalSimulatorParams, ImuSimulatorParams
 from rollsf_ros.nodes.base import GraphNode, declare_parameters, run_node
 from rollsf_ros.param_spec import ParamSpec
 from rollsf_ros.params import GIMBAL_SIMULATOR, IMU_SIMULATOR
-from rollsf_ros.topics import LINK_PREFIX, LINKED_TOPICS
+from rollsf_ros.topics import ESTIMATOR_INPUTS, LINK_PREFIX
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -74,8 +74,9 @@ class HostLink(GraphNode):
             StreamClock(imu_timing(imu), imu.seed, 0),
             StreamClock(gimbal_timing(gim, gim.encoder_rate_hz), gim.seed, 1),
             StreamClock(gimbal_timing(gim, gim.gyro_rate_hz), gim.seed, 2))
-        self.subscribed = (f'{LINK_PREFIX}/imu/data', f'{LINK_PREFIX}/gimbal/joint_states',
-                           f'{LINK_PREFIX}/gimbal/imu', '/truth/imu')
+        # the streams in StreamClock's numbering: /imu/data, /gimbal/joint_states, /gimbal/imu
+        self._linked = tuple(ESTIMATOR_INPUTS)
+        self.subscribed = (*(f'{LINK_PREFIX}{t}' for t in self._linked), '/truth/imu')
         # per stream, the messages its schedule expects, in order: (stamp, receive time)
         self._expected: list[deque[tuple[int, int]]] = [deque(), deque(), deque()]
         self._grid_ns: int | None = None  # the last true instant the schedules cover
@@ -86,9 +87,9 @@ class HostLink(GraphNode):
         self._read_stamp = FieldReader('sensor_msgs/msg/Imu', ('stamp',))
         self._read_truth = FieldReader('sensor_msgs/msg/Imu', ('stamp',))
         self._read_joint = FieldReader('sensor_msgs/msg/JointState', ('stamp',))
-        self._pubs = (self.create_publisher(Imu, LINKED_TOPICS[0], qos.SENSOR_STREAM),
-                      self.create_publisher(JointState, LINKED_TOPICS[1], qos.SENSOR_STREAM),
-                      self.create_publisher(Imu, LINKED_TOPICS[2], qos.SENSOR_STREAM))
+        kinds = (Imu, JointState, Imu)
+        self._pubs = tuple(self.create_publisher(kind, topic, qos.SENSOR_STREAM)
+                           for kind, topic in zip(kinds, self._linked, strict=True))
         # reliable and deep: a reader of its own (the recorder's, a corrector's receive
         # clock) sees every step, in order with the messages
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.SENSOR_STREAM)
@@ -97,8 +98,7 @@ class HostLink(GraphNode):
         self.failure: str | None = None
         self.create_subscription(Imu, '/truth/imu', self._on_truth, qos.SENSOR_STREAM,
                                  raw=True)
-        for stream, (topic, kind) in enumerate(zip(self.subscribed[:3],
-                                                   (Imu, JointState, Imu), strict=True)):
+        for stream, (topic, kind) in enumerate(zip(self.subscribed[:3], kinds, strict=True)):
             self.create_subscription(kind, topic, self._on_board(stream, topic),
                                      qos.SENSOR_STREAM, raw=True)
 
@@ -180,7 +180,7 @@ class HostLink(GraphNode):
                 self._pub_clock.publish(self._msg_clock(receive))
                 self.published['/clock'] += 1
             self._pubs[stream].publish(data)
-            self.published[LINKED_TOPICS[stream]] += 1
+            self.published[self._linked[stream]] += 1
 
     def finish(self) -> None:
         """The flight is over: deliver what the link still holds."""
