@@ -21,6 +21,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -175,12 +176,26 @@ def write_report(report: Report, out: Path) -> list[Path]:
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM held back (delivered on leaving) around a few file operations."""
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    """SIGINT and SIGTERM held back (delivered on leaving) around a few file operations.
+
+    By Python's handlers, not the thread's signal mask: a process with other threads (numpy,
+    numba, compression) has the signal delivered to one of them, and Python then raises
+    KeyboardInterrupt in the main thread all the same, mid-operation. Off the main thread
+    nothing is held (no Python handler runs there).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, _frame: caught.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if caught:
+            signal.raise_signal(caught[0])  # now, by the handler in force again
 
 
 def _spin_record_report(
