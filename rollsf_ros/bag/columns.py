@@ -10,7 +10,8 @@ order within a log time), as the messages of the whole bag sorted by log time wo
 
 A reader that needs only some fields passes ``keep`` (:data:`Keep`): each chunk's decoded
 columns are reduced by it before they are stored, so the fields it leaves out are never
-held for the whole topic (e.g. the report does not hold `/imu/data`'s orientation). With
+held for the whole topic (e.g. the report does not hold `/imu/data`'s orientation); a type
+read as dicts is reduced message by message by ``keep_message`` (:data:`KeepMessage`). With
 ``spill`` the long columns are allocated in a mapped temporary file (:mod:`.spill`) and
 their pages released after each chunk: the read holds them without their being resident.
 """
@@ -41,13 +42,16 @@ if TYPE_CHECKING:
 
     from rollsf_ros.bag.read_result import Storage
 
-__all__ = ['ColumnReader', 'Keep', 'TopicData']
+__all__ = ['ColumnReader', 'Keep', 'KeepMessage', 'TopicData']
 
 _DECODE_ERRORS = (SerdeError, TypesysError, ValueError, KeyError, struct.error)
 
 Keep: TypeAlias = 'Callable[[str, dict[str, NDArray[Any]]], dict[str, NDArray[Any]]]'
 """``(msgtype, decoded columns of some rows) -> the columns stored``: row by row, the same
 for any split of the rows (it is applied to each chunk's rows, and to a topic's zero rows)."""
+
+KeepMessage: TypeAlias = 'Callable[[str, dict[str, Any]], Any]'
+"""``(msgtype, a message of a type not decoded into columns, as dicts) -> what is stored``."""
 
 
 @dataclass(frozen=True)
@@ -208,16 +212,19 @@ class ColumnReader:
     """
 
     def __init__(self, rename: dict[str, str], keep: Keep | None = None, *,
-                 spill: bool = False) -> None:
+                 keep_message: KeepMessage | None = None, spill: bool = False) -> None:
         """Read under the names ``rename`` gives (recorded topic -> new name).
 
         Args:
             rename: Recorded topic -> the name it is read under.
             keep: What to store of each chunk's decoded columns (all when None).
+            keep_message: What to store of each message of the other types (the
+                message's dicts when None).
             spill: Allocate the long columns in a mapped temporary file (:mod:`.spill`).
         """
         self._rename = rename
         self._keep = keep
+        self._keep_message = keep_message
         self._spill = spill
         self._topics: dict[str, _Columns] = {}
 
@@ -253,7 +260,10 @@ class ColumnReader:
                         arrays = self._keep(msgtype, arrays)
                     columns.add(log, arrays, [])
                 else:
-                    columns.add(log, None, [to_builtin(deserialize(r, msgtype)) for r in raws])
+                    messages = [to_builtin(deserialize(r, msgtype)) for r in raws]
+                    if self._keep_message is not None:
+                        messages = [self._keep_message(msgtype, m) for m in messages]
+                    columns.add(log, None, messages)
             except _DECODE_ERRORS as err:
                 columns.error = err
 

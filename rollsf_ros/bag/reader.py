@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import yaml
 
-from rollsf_ros.bag.columns import ColumnReader, Keep, TopicData
+from rollsf_ros.bag.columns import ColumnReader, Keep, KeepMessage, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, foreign_chunks, is_foreign
 from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
@@ -438,6 +438,7 @@ def read_bag(
     allow_partial: bool = False,
     remap: Mapping[str, str] | None = None,
     keep: Keep | None = None,
+    keep_message: KeepMessage | None = None,
     spill: bool = False,
 ) -> dict[str, TopicData]:
     """Read a bag back into numpy arrays, per topic.
@@ -452,6 +453,8 @@ def read_bag(
         keep: What to hold of each chunk's decoded columns (:data:`.columns.Keep`; every
             field when None): a reader that needs a few fields of a long flight holds only
             those.
+        keep_message: What to hold of each message of a type read as dicts
+            (:data:`.columns.KeepMessage`; its dicts when None).
         spill: Hold the long columns in a mapped temporary file, released after each chunk
             (:mod:`.spill`; :func:`.spill.release_columns` releases them again after use).
 
@@ -465,7 +468,7 @@ def read_bag(
             many messages could still be read), a requested topic missing or of another
             type.
     """
-    columns = ColumnReader(dict(remap or {}), keep, spill=spill)
+    columns = ColumnReader(dict(remap or {}), keep, keep_message=keep_message, spill=spill)
     raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
                       sink=columns)
     result = columns.finish(raw.path, raw.types)

@@ -21,7 +21,12 @@ from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.budget import bridged_spans, budget_of, interval_budget, lane_kind
-from rollsf_ros.report.diagnostics import ground_calibration, lane_from_topics, rejections
+from rollsf_ros.report.diagnostics import (
+    ground_calibration,
+    held_diagnostics,
+    lane_from_topics,
+    rejections,
+)
 from rollsf_ros.report.metrics import (
     FlightWindows,
     flight_span,
@@ -44,6 +49,7 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
+from rollsf_ros.report.plots import plot_series
 from rollsf_ros.report.samples import FINITE, report_columns, skipped_messages
 from rollsf_ros.report.streams import (
     EARLY_PERIODS,
@@ -117,8 +123,10 @@ def build_report(
     # Each stage reads spilled columns back into memory: none stays resident through the
     # next. SINS − GS first: its whole-flight arrays are gone before the windows' are built.
     release_columns(data)
-    difference, difference_series = sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG,
-                                                  MAX_GAP_S)
+    difference, full_series = sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG,
+                                            MAX_GAP_S)
+    difference_series = {name: plot_series(*xy) for name, xy in full_series.items()}
+    del full_series
     release_columns(data)
     windows = FlightWindows.of(data)
     true_sf, sf_span = true_sf_error(windows.rate_error)
@@ -128,6 +136,7 @@ def build_report(
     counts, lost = _message_counts(recorded, published)
     cannot_judge = _judgements(data, reports, streams, difference, windows, series, t0, spin=spin,
                                duration=duration, limit=gimbal_gyro_range_dps * DEG)
+    residual = residual_rate_series(data, t0)
     return Report(
         bag=str(bag),
         duration_s=duration,
@@ -149,9 +158,9 @@ def build_report(
         streams=streams,
         left_out=left_out,
         cannot_judge=cannot_judge,
-        roll_error_series=series,
+        roll_error_series={name: plot_series(*xy) for name, xy in series.items()},
         sins_minus_gs_series=difference_series,
-        residual_rate_series=residual_rate_series(data, t0),
+        residual_rate_series=plot_series(*residual) if residual is not None else None,
         skipped=skipped,
     )
 
@@ -363,7 +372,7 @@ def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
     the report does not hold included. A recording has none; a driver's bag, rarely.
     """
     data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns,
-                    spill=True)
+                    keep_message=held_diagnostics, spill=True)
     again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
              and not increasing(td['stamp_ns']).all()]
     if again:

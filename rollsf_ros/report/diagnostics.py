@@ -1,8 +1,15 @@
-"""`/diagnostics` read back: each interval's verdict and filter figures, every warning."""
+"""`/diagnostics` read back: each interval's verdict and filter figures, every warning.
+
+The report holds each message as :func:`held_diagnostics` reduces it while the bag is read:
+a status's typed key-values in one dict (keys shared), not a dict per key-value. An aided
+lane says one status per interval, ten a second: as plain dicts a one-hour flight's
+`/diagnostics` alone is ≈ 360 MB.
+"""
 
 from __future__ import annotations
 
 import math
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -10,7 +17,7 @@ import numpy as np
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import fmt
 from rollsf_ros.report.model import Estimate, Interval, LaneReport
-from rollsf_ros.topics import KALMAN_DIAGNOSTICS, diagnostic_values
+from rollsf_ros.topics import COMMON_TOPICS, KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
     from rollsf_ros.bag import TopicData
@@ -18,15 +25,27 @@ if TYPE_CHECKING:
 
 __all__ = [
     'ground_calibration',
+    'held_diagnostics',
     'lane_from_topics',
     'rejections',
 ]
 
 
-def _status_values(status: dict[str, Any]) -> dict[str, Any]:
-    """A DiagnosticStatus's key-values, typed as the topic contract says."""
-    return diagnostic_values(
-        (str(kv.get('key')), str(kv.get('value', ''))) for kv in status.get('values', []))
+def held_diagnostics(msgtype: str, message: dict[str, Any]) -> Any:
+    """What the report holds of a message read as dicts (``read_bag``'s ``keep_message``).
+
+    A DiagnosticArray as its statuses' name, level (an int), message and key-values typed
+    as the topic contract says (:func:`rollsf_ros.topics.diagnostic_values`; a repeated key:
+    its last value); any other type as read.
+    """
+    if msgtype != COMMON_TOPICS['/diagnostics']:
+        return message
+    return {'status': [
+        {'name': status.get('name'), 'level': _level(status), 'message': status.get('message'),
+         'values': diagnostic_values((sys.intern(str(kv.get('key'))), str(kv.get('value', '')))
+                                     for kv in status.get('values', []))}
+        for status in message.get('status', [])
+    ]}
 
 
 def _level(status: dict[str, Any]) -> int:
@@ -100,9 +119,9 @@ def _verdicts(data: dict[str, TopicData], corrector: str) -> dict[int, dict[str,
         for status in msg.get('status', []):
             if status.get('name') != corrector:
                 continue
-            values = _status_values(status)
+            values = status['values']
             if isinstance(values.get('interval'), int):
-                verdicts[values['interval']] = {'level': _level(status), **values}
+                verdicts[values['interval']] = {'level': status['level'], **values}
     return verdicts
 
 
@@ -184,7 +203,7 @@ def rejections(data: dict[str, TopicData]) -> list[dict[str, Any]]:
         return out
     for msg in diag.messages:
         for status in msg.get('status', []):
-            if _level(status) > 0:
+            if status['level'] > 0:
                 out.append({'node': status.get('name'), 'message': status.get('message')})
     return out
 
@@ -194,9 +213,9 @@ def ground_calibration(data: dict[str, TopicData]) -> dict[str, Any]:
     diag = data.get('/diagnostics')
     for msg in diag.messages if diag is not None else ():
         for status in msg.get('status', []):
-            if not any(kv.get('key') == 'ground_sf_error' for kv in status.get('values', [])):
-                continue  # the one status that says it; every other left unparsed
-            values = _status_values(status)
+            values = status['values']
+            if 'ground_sf_error' not in values:
+                continue  # the one status that says it
             sf, sigma = values.get('ground_sf_error'), values.get('ground_sf_sigma')
             if isinstance(sf, float) and isinstance(sigma, float):
                 return {'node': status.get('name'),

@@ -28,6 +28,7 @@ from rollsf_ros.report.pairing import (
     GsReference,
     Intervals,
     at,
+    blockwise,
     bridged_intervals,
     gs_reference,
     imu_intervals,
@@ -340,7 +341,7 @@ def sins_minus_gs(
     summary: dict[str, dict[str, Any]] = {'imu': raw.summary}
     series: dict[str, tuple[Any, Any]] = {'imu': raw.series}
     iv, used = raw.iv, raw.used
-    if not used.size:
+    if used is None:
         return summary, series
     # A lane's outputs within the compared span, or a stamp jitter's worth past either end
     # of it (the stream-completeness tolerance): a last output one jittered gimbal stamp
@@ -348,7 +349,7 @@ def sins_minus_gs(
     # out, as for the raw gyro), not dropped for the one before it, a whole output step
     # short of the flight's end.
     slack = int(EARLY_PERIODS * np.median(iv.end_ns - iv.start_ns))
-    first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[-1]] + slack
+    first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[1]] + slack
     for name in lanes:
         lane = _lane_difference(data, name, raw, first, last, t0)
         if lane is not None:
@@ -366,7 +367,7 @@ class _RawDifference:
         valid: The intervals compared.
         d_gs: The GS increment over each (0 where not compared), rad.
         diff: The raw SINS − GS at each interval's end, rad.
-        used: The indices of the intervals compared.
+        used: The first and the last interval compared (None: none is).
         summary: Its figures (report.json `sins_minus_gs.imu`).
         series: (flight time s, difference °) for the plot.
     """
@@ -376,7 +377,7 @@ class _RawDifference:
     valid: NDArray[np.bool_]
     d_gs: NDArray[np.float64]
     diff: NDArray[np.float64]
-    used: NDArray[np.intp]
+    used: tuple[int, int] | None
     summary: dict[str, Any]
     series: tuple[Any, Any]
 
@@ -396,22 +397,27 @@ def _raw_difference(data: dict[str, TopicData], t0: float, limit: float,
         return None
     valid = gs.valid(iv) & ~iv.after_gap
     d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
-    d_gs = np.where(valid, gs(iv.end_ns) - gs(iv.start_ns), 0.0)
+    d_gs = blockwise(lambda start, end: gs(end) - gs(start), iv.start_ns, iv.end_ns)
+    d_gs[~valid] = 0.0
     diff = np.cumsum(d_sins - d_gs)
-    t = iv.end
     swept = float(np.sum(d_sins))
-    used = np.flatnonzero(valid)
-    span = [float(iv.start[used[0]]) - t0, float(iv.end[used[-1]]) - t0] if used.size else None
+    del d_sins
+    used = None
+    if valid.any():
+        used = int(np.argmax(valid)), len(valid) - 1 - int(np.argmax(valid[::-1]))
+    t = iv.end
     summary = {
         'final_deg': float(diff[-1]) / DEG,
         'at_deg': _at_times(t, diff / DEG, t0),
         'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
         'excluded_samples': int(np.count_nonzero(~valid)),
         'bridged_samples': int(np.count_nonzero(bridged)),
-        'span_s': span,
+        'span_s': None if used is None else [float(iv.start_ns[used[0]] * 1e-9) - t0,
+                                             float(t[used[1]]) - t0],
     }
+    t -= t0
     return _RawDifference(iv=iv, gs=gs, valid=valid, d_gs=d_gs, diff=diff, used=used,
-                          summary=summary, series=(t - t0, diff / DEG))
+                          summary=summary, series=(t, diff / DEG))
 
 
 def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
@@ -439,15 +445,18 @@ def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
     o_ns, o_roll = odom['stamp_ns'][keep], roll[keep]
     anchor = float(at(iv.end_ns, diff, o_ns[:1])[0])
     lane_diff = np.full(len(o_ns), anchor)
-    inside = (iv.start_ns >= o_ns[0]) & (iv.end_ns <= o_ns[-1])
-    if len(o_ns) >= 2 and inside.any():
-        step = _lane_roll(gs, o_ns, o_roll, iv.end_ns[inside]) - _lane_roll(
-            gs, o_ns, o_roll, iv.start_ns[inside]
-        )
-        ok = valid[inside]
+    # The intervals within the outputs' span: a run of them (both ends increase).
+    inside = slice(int(np.searchsorted(iv.start_ns, o_ns[0], side='left')),
+                   int(np.searchsorted(iv.end_ns, o_ns[-1], side='right')))
+    if len(o_ns) >= 2 and inside.stop > inside.start:
+        step = blockwise(
+            lambda start, end: _lane_roll(gs, o_ns, o_roll, end) - _lane_roll(gs, o_ns, o_roll,
+                                                                              start),
+            iv.start_ns[inside], iv.end_ns[inside])
+        step[~valid[inside]] = 0.0
+        step -= d_gs[inside]
         knots = np.concatenate((o_ns[:1], iv.end_ns[inside]))
-        run = np.cumsum(np.where(ok, step, 0.0) - d_gs[inside])
-        lane_diff = at(knots, anchor + np.concatenate(([0.0], run)), o_ns)
+        lane_diff = at(knots, anchor + np.concatenate(([0.0], np.cumsum(step))), o_ns)
     tl = o_ns * 1e-9
     summary = {
         'final_deg': float(lane_diff[-1]) / DEG,

@@ -401,11 +401,14 @@ class Report:
     skipped: dict[str, dict[str, int]] = field(default_factory=dict)
     cannot_judge: list[str] = field(default_factory=list)
     roll_error_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
-    """Per lane (flight time s, roll error °), for the plots; not in report.json."""
+    """Per lane (flight time s, roll error °), for the plots (decimated,
+    :func:`~rollsf_ros.report.plots.plot_series`); not in report.json."""
     sins_minus_gs_series: dict[str, tuple[Any, Any]] = field(default_factory=dict, repr=False)
-    """Per `imu`/lane (flight time s, SINS − GS roll °), for the plots; not in report.json."""
+    """Per `imu`/lane (flight time s, SINS − GS roll °), for the plots (decimated); not in
+    report.json."""
     residual_rate_series: tuple[Any, Any] | None = field(default=None, repr=False)
-    """(flight time s, platform MEMS rate ω_n °/s) from `/gimbal/imu`, for the plots."""
+    """(flight time s, platform MEMS rate ω_n °/s) from `/gimbal/imu`, for the plots
+    (decimated)."""
 
     @property
     def exit_code(self) -> int:

@@ -42,15 +42,19 @@ from rollsf_ros.estimation.imu_bridge import ImuBridge, lost_samples
 from rollsf_ros.estimation.intervals import GAP_FACTOR
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData
 
 
 __all__ = [
+    'BLOCK',
     'GsReference',
     'Intervals',
     'at',
+    'blockwise',
     'bridged_intervals',
     'covered',
     'gs_reference',
@@ -160,6 +164,25 @@ def at(
     return np.asarray(
         np.interp((when_ns - origin).astype(np.float64), x, values), dtype=np.float64
     )
+
+
+BLOCK = 1 << 15
+"""Stamps read at once by :func:`blockwise`: 256 kB per temporary, however long the flight."""
+
+
+def blockwise(
+    read: Callable[..., NDArray[np.float64]], *stamps_ns: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """``read(*stamps_ns)`` of a reading that is elementwise in the stamps, a block at a time.
+
+    The same values as one call (each value depends on its own stamps only); what is held
+    meanwhile is a block's temporaries, not a dozen of the flight's length.
+    """
+    n = len(stamps_ns[0])
+    out = np.empty(n)
+    for a in range(0, n, BLOCK):
+        out[a : a + BLOCK] = read(*(s[a : a + BLOCK] for s in stamps_ns))
+    return out
 
 
 def true_increments(iv: Intervals, truth: TopicData) -> tuple[Intervals, NDArray[np.float64]]:
@@ -329,12 +352,22 @@ def gs_reference(
     # a bridged step uses the rate before it too
     g_bad = saturated[1:] | ((g_step > cover) & saturated[:-1]) | (g_step - cover > max_gap_ns)
     sins_ns = np.concatenate((iv.start_ns[:1], iv.end_ns))
-    sins = np.concatenate(([0.0], np.cumsum(iv.rate * iv.dt)))
+    sins = _running_sum(iv.rate * iv.dt)
     sins_rate = np.concatenate((iv.rate[:1], iv.rate))
-    gamma = sins_roll_at(sins_ns, sins, sins_rate, j_ns)
+    gamma = blockwise(lambda t: sins_roll_at(sins_ns, sins, sins_rate, t), j_ns)
     turns = np.concatenate(([0.0], encoder_turns(np.diff(raw), np.diff(gamma))))
+    level = raw - TWO_PI * turns
+    level += gamma
     return GsReference(
-        g_ns, rate, np.concatenate(([0.0], np.cumsum(inc))), np.concatenate(([0], cover)),
-        g_bad, j_ns, raw - TWO_PI * turns + gamma, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
+        g_ns, rate, _running_sum(inc), np.concatenate(([0], cover)),
+        g_bad, j_ns, level, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
         sins_rate,
     )
+
+
+def _running_sum(steps: NDArray[np.float64]) -> NDArray[np.float64]:
+    """0 and the cumulative sums of ``steps`` (one array, no copy of them)."""
+    out = np.empty(len(steps) + 1)
+    out[0] = 0.0
+    np.cumsum(steps, out=out[1:])
+    return out

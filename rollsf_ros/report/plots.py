@@ -44,6 +44,7 @@ __all__ = [
     'decimated',
     'lane_styles',
     'merged_spans',
+    'plot_series',
     'residual_rate_panel',
     'write_outputs',
 ]
@@ -183,6 +184,15 @@ PLOT_POINTS = 20_000
 
 def _floats(t: Any, y: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
+
+
+def plot_series(t: Any, y: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A series as the report holds it for its plots: :func:`decimated` to ``PLOT_POINTS``.
+
+    Decimated as soon as it is computed, so that a long flight's report does not hold its
+    whole-flight series until the plots are drawn.
+    """
+    return decimated(*_floats(t, y), PLOT_POINTS)
 
 
 def decimated(
