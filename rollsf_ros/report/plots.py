@@ -39,6 +39,7 @@ __all__ = [
     'MARKERS',
     'MARKS',
     'NEAR_LIMIT',
+    'OFF_SCALE_LABELS',
     'PLOT_POINTS',
     'PLOT_SPANS',
     'decimated',
@@ -292,26 +293,37 @@ def _correction_values(lane: LaneReport) -> _CorrectionValues:
     return _CorrectionValues(k_ppm, k_err, d_ppm, d_err, kalman, effective, biased)
 
 
+OFF_SCALE_LABELS = 12
+"""Off-scale rejected intervals whose value is written beside them, per panel and lane."""
+
+
 def _mark_rejected(drawn: list[tuple[Any, float, float, str]]) -> None:
     """Cross each rejected interval (axes, x, value, lane); one off the scale at its edge.
 
-    Its value is written beside it then, so that an outlier neither hides nor stretches
-    the scale of the accepted ones.
+    The first ``OFF_SCALE_LABELS`` of those off the scale have their value written beside
+    them (the legend counts them all), so that an outlier neither hides nor stretches the
+    scale of the accepted ones. One line per panel and lane: a line per cross made a long
+    flight's plot quadratic in its rejected intervals (5740 on a 900 s flight: 44 s).
     """
-    labelled: set[tuple[Any, str]] = set()
+    groups: dict[tuple[Any, str], list[tuple[float, float]]] = {}
     for ax, xi, yi, name in drawn:
+        groups.setdefault((ax, name), []).append((xi, yi))
+    for (ax, name), points in groups.items():
         lo, hi = ax.get_ylim()
-        shown = min(max(yi, lo), hi)
-        tag = None if (ax, name) in labelled else f'{name}: rejected (K held)'
-        labelled.add((ax, name))
-        ax.plot([xi], [shown], 'rx', ms=10, mew=2, label=tag)
-        if shown != yi:
+        x = np.array([p[0] for p in points])
+        y = np.array([p[1] for p in points])
+        shown = np.minimum(np.maximum(y, lo), hi)
+        off = np.flatnonzero(shown != y)
+        counted = f', {off.size} off scale' if off.size else ''
+        ax.plot(x, shown, 'rx', ls='none', ms=10, mew=2,
+                label=f'{name}: rejected (K held){counted}')
+        for i in off[:OFF_SCALE_LABELS]:
             ax.annotate(
-                f'{yi:.4g} (off scale)',
-                (xi, shown),
+                f'{y[i]:.4g} (off scale)',
+                (x[i], shown[i]),
                 textcoords='offset points',
-                xytext=(5, -8 if shown == hi else 8),
-                va='top' if shown == hi else 'bottom',
+                xytext=(5, -8 if shown[i] == hi else 8),
+                va='top' if shown[i] == hi else 'bottom',
                 rotation=90,  # neighbouring intervals' labels side by side, not overlapping
                 fontsize='small',
                 color='r',
