@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.params import SF_CORRECTOR
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 __all__ = [
     'EMPTY_IF_NONE',
@@ -418,6 +421,16 @@ class Report:
     def to_json(self) -> str:
         """The report as JSON (NaN written as null; the plots' series left out)."""
         return json.dumps(plain(self), indent=2, sort_keys=False)
+
+    def write_json(self, path: Path) -> None:
+        """Write :meth:`to_json` and a newline to a file, encoded as it goes.
+
+        The same bytes, without the text whole in memory: the encoder's pieces of a one-hour
+        flight's report (its 36 000 intervals) would be millions of strings.
+        """
+        with path.open('w', encoding='utf-8') as out:
+            json.dump(plain(self), out, indent=2, sort_keys=False)
+            out.write('\n')
 
 
 PLOT_SERIES = ('roll_error_series', 'sins_minus_gs_series', 'residual_rate_series')

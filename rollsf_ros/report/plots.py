@@ -68,7 +68,7 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / 'report.json']
-    written[0].write_text(report.to_json() + '\n', encoding='utf-8')
+    report.write_json(written[0])
 
     def save(fig: Any, ax: Any, name: str) -> None:
         ax.grid(True, which='both', alpha=0.3)
