@@ -23,6 +23,7 @@ Modules:
 - :mod:`~rollsf_ros.bag.merge`: chunks merged into log-time order from a window (the
   player's stream).
 - :mod:`~rollsf_ros.bag.storage`: the MCAP file read chunk by chunk, each one checked.
+- :mod:`~rollsf_ros.bag.messages`: a chunk's messages as numpy columns over its buffer.
 - :mod:`~rollsf_ros.bag.columns`: each chunk decoded into per-topic columns as it is read
   (:class:`TopicData`).
 - :mod:`~rollsf_ros.bag.cdr`: the CDR layout walker behind :func:`read_bag`, the nodes' field

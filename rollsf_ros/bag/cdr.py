@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.bag.messages import Messages
+
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
@@ -31,6 +33,7 @@ __all__ = [
     'MessageTemplate',
     'canonical',
     'decode_columns',
+    'decode_layout',
     'empty_arrays',
     'to_builtin',
 ]
@@ -234,25 +237,29 @@ _QUATERNION_FIELDS = ('orientation',)
 """Fields stored x, y, z, w in ROS messages, returned w, x, y, z."""
 
 
-def _decode_fast(msgtype: str, raws: Sequence[bytes]) -> dict[str, NDArray[Any]] | None:
+def _decode_fast(msgtype: str, rows: Messages) -> dict[str, NDArray[Any]] | None:
     """Decode all messages at once; None when their layouts differ (use the fallback)."""
     walker, _ = _DECODERS[msgtype]
-    first = raws[0]
-    length = len(first)
-    if first[:2] != _CDR_LE or any(len(x) != length for x in raws):
+    length = int(rows.end[0] - rows.start[0])
+    first = rows.buf[rows.start[0] : rows.end[0]]
+    if first[:2] != _CDR_LE or ((rows.end - rows.start) != length).any():
         return None
     layout = _Layout(first)
     try:
         spec = walker(layout)
     except (ValueError, struct.error):
         return None
-    buf = np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), length)
-    for offset in [0, *layout.checks]:
-        # The encapsulation header and every length word must be those of the first message.
-        if not (buf[:, offset : offset + 4] == buf[0, offset : offset + 4]).all():
-            return None
+    # Of each message, the bytes up to the end of its last field, in one copy.
+    words = [0, *layout.checks]
+    top = max([w + 4 for w in words] + [offset + (8 if kind == 't' else 8 * count)
+                                        for kind, offset, count in spec.values() if kind != 'n'])
+    buf = rows.at(0, top)
+    # The encapsulation header and every length word must be those of the first message.
+    word = buf[:, np.add.outer(words, np.arange(4)).ravel()]
+    if not (word == word[0]).all():
+        return None
     out: dict[str, NDArray[Any]] = {}
-    n = len(raws)
+    n = len(rows)
     for name, (kind, offset, count) in spec.items():
         if kind == 't':
             sec = np.ascontiguousarray(buf[:, offset : offset + 4]).view('<i4')[:, 0]
@@ -322,17 +329,27 @@ def empty_arrays(msgtype: str) -> dict[str, NDArray[Any]]:
 
 def to_builtin(value: Any) -> Any:
     """A deserialized rosbags message as plain dicts, lists, numbers and strings."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {
-            f.name: to_builtin(getattr(value, f.name))
-            for f in dataclasses.fields(value)
-            if not f.name.startswith('_')
-        }
+    kind = type(value)
+    if kind in _PLAIN:
+        return value
+    if kind not in _PUBLIC_FIELDS:
+        _PUBLIC_FIELDS[kind] = (
+            tuple(f.name for f in dataclasses.fields(kind) if not f.name.startswith('_'))
+            if dataclasses.is_dataclass(kind) else None)
+    names = _PUBLIC_FIELDS[kind]
+    if names is not None:
+        return {name: to_builtin(getattr(value, name)) for name in names}
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, list | tuple):
         return [to_builtin(x) for x in value]
     return value
+
+
+_PUBLIC_FIELDS: dict[type, tuple[str, ...] | None] = {}
+"""Per type, the fields :func:`to_builtin` gives of it (None: not a dataclass)."""
+_PLAIN = frozenset({str, int, float, bool, bytes, type(None)})
+"""Types :func:`to_builtin` returns as they are (most of a message's values)."""
 
 
 DECODED_TYPES = frozenset(_DECODERS)
@@ -343,13 +360,13 @@ STAMPED_TYPES = frozenset(t for t in _DECODERS if t != 'std_msgs/msg/Float64')
 
 
 def decode_columns(
-    msgtype: str, raws: Sequence[bytes], deserialize: Callable[[bytes, str], Any]
+    msgtype: str, raws: Sequence[bytes] | Messages, deserialize: Callable[[bytes, str], Any]
 ) -> dict[str, NDArray[Any]]:
     """Decode one topic's messages into arrays (one row per message).
 
     Args:
         msgtype: One of :data:`DECODED_TYPES`.
-        raws: The CDR bytes of every message (at least one).
+        raws: The CDR bytes of every message (at least one), or the messages in a buffer.
         deserialize: ``(cdr, msgtype) -> message``, used when the layouts differ.
 
     Returns:
@@ -360,13 +377,29 @@ def decode_columns(
         ValueError: A message does not decode (also :class:`struct.error` or the
             deserializer's own errors).
     """
-    arrays = _decode_fast(msgtype, raws)
+    rows = raws if isinstance(raws, Messages) else Messages.of([(0, 0, r) for r in raws])
+    arrays = _decode_fast(msgtype, rows)
     if arrays is None:
-        arrays = _decode_each(msgtype, raws, deserialize)
+        arrays = _decode_each(msgtype, rows.datas(), deserialize)
     return _finish(arrays)
 
 
+
+def decode_layout(msgtype: str, rows: Messages) -> dict[str, NDArray[Any]] | None:
+    """What :func:`decode_columns` gives when every message has the first's layout.
+
+    Args:
+        msgtype: One of :data:`DECODED_TYPES`.
+        rows: At least one message.
+
+    Returns:
+        The arrays, or None when the layouts differ (or do not decode).
+    """
+    arrays = _decode_fast(msgtype, rows)
+    return None if arrays is None else _finish(arrays)
+
 _COMPONENTS = 'xyzw'
+
 """Field suffixes: the element of a vector or quaternion, in message order (x, y, z, w)."""
 _NS = 1_000_000_000
 

@@ -4,7 +4,8 @@
 :class:`ColumnReader`, which decodes them topic by topic (:func:`.cdr.decode_columns`) into
 columns allocated once for the topic's message count (from the summary's statistics; grown
 where a file has none): what is held is the decoded columns and the chunk being read, never
-every message's bytes. Decoding is message by message, so the columns equal those of the
+every message's bytes. Decoding is message by message (the topics of one type whose
+messages share a layout are decoded in one pass), so the columns equal those of the
 whole topic decoded at once; at the end each topic is put in log-time order (stable: file
 order within a log time), as the messages of the whole bag sorted by log time would be.
 
@@ -27,8 +28,15 @@ import numpy as np
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
-from rollsf_ros.bag.cdr import DECODED_TYPES, decode_columns, empty_arrays, to_builtin
+from rollsf_ros.bag.cdr import (
+    DECODED_TYPES,
+    decode_columns,
+    decode_layout,
+    empty_arrays,
+    to_builtin,
+)
 from rollsf_ros.bag.errors import BagError, one_line
+from rollsf_ros.bag.messages import Messages
 from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release
 from rollsf_ros.bag.typestore import jazzy_typestore
 
@@ -99,14 +107,19 @@ class TopicData:
 class _Deserializer:
     """``(cdr, msgtype) -> message`` with the bag's own ros2msg schemas (Jazzy's otherwise).
 
-    The typestore is built on the first call only: the column decoder rarely needs it.
+    Of the schemas of ``types`` in the storage; found and made into a typestore on the
+    first call only: the column decoder rarely needs it.
     """
 
-    def __init__(self, schemas: tuple[tuple[str, str, bytes], ...]) -> None:
-        self._schemas = schemas
+    def __init__(self, storage: Storage, types: set[str]) -> None:
+        self._storage = storage
+        self._types = types
+        self._store: Typestore | None = None
 
     def __call__(self, raw: bytes, msgtype: str) -> Any:
-        return _typestore(self._schemas).deserialize_cdr(raw, msgtype)
+        if self._store is None:
+            self._store = _typestore(_schemas(self._storage, self._types))
+        return self._store.deserialize_cdr(raw, msgtype)
 
 
 @functools.lru_cache(maxsize=8)
@@ -165,7 +178,7 @@ class _Columns:
             else:
                 self.log_ns = new
 
-    def add(self, log_ns: list[int], arrays: dict[str, NDArray[Any]] | None,
+    def add(self, log_ns: NDArray[np.uint64], arrays: dict[str, NDArray[Any]] | None,
             messages: list[dict[str, Any]]) -> None:
         """Append one chunk's rows (decoded ``arrays``, or ``messages`` for other types)."""
         n = len(log_ns)
@@ -221,21 +234,12 @@ class ColumnReader:
         self._spill = spill
         self._topics: dict[str, _Columns] = {}
 
-    def __call__(self, storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
-        """Decode one chunk's messages (``(channel_id, log_time_ns, cdr)``, file order)."""
-        by_topic: dict[str, tuple[str, list[int], list[bytes]]] = {}
-        # Per channel: its topic's lists in this chunk (None: not read). A topic's
-        # channels share them, so its messages stay in file order.
-        lists: dict[int, tuple[list[int], list[bytes]] | None] = {}
-        for channel_id, log_ns, data in chunk:
-            try:
-                entry = lists[channel_id]
-            except KeyError:
-                entry = lists[channel_id] = self._lists(storage, channel_id, by_topic)
-            if entry is not None:
-                entry[0].append(log_ns)
-                entry[1].append(data)
-        for topic, (msgtype, log, raws) in by_topic.items():
+    def __call__(self, storage: Storage, chunk: Messages) -> None:
+        """Decode one chunk's messages (file order)."""
+        # The topics of a decoded type whose first messages have one length are decoded
+        # together: in one layout, their rows decode as each topic's alone would.
+        together: dict[tuple[str, int], list[tuple[_Columns, Messages, _Deserializer]]] = {}
+        for topic, msgtype, rows in self._topic_rows(storage, chunk):
             columns = self._topics.get(topic)
             if columns is None:
                 expected = sum(n for c, n in storage.channel_counts.items()
@@ -245,31 +249,72 @@ class ColumnReader:
                 columns = self._topics[topic] = _Columns(msgtype, expected, spill=self._spill)
             if columns.error is not None or columns.msgtype != msgtype:
                 continue
-            deserialize = _Deserializer(_schemas(storage, self._types()))
+            deserialize = _Deserializer(storage, self._types())
+            if msgtype in DECODED_TYPES:
+                length = int(rows.end[0] - rows.start[0])
+                together.setdefault((msgtype, length), []).append((columns, rows, deserialize))
+                continue
             try:
-                if msgtype in DECODED_TYPES:
-                    arrays = decode_columns(msgtype, raws, deserialize)
-                    if self._keep is not None:
-                        arrays = self._keep(msgtype, arrays)
-                    columns.add(log, arrays, [])
-                else:
-                    columns.add(log, None, [to_builtin(deserialize(r, msgtype)) for r in raws])
+                columns.add(rows.log_ns, None,
+                            [to_builtin(deserialize(r, msgtype)) for r in rows.datas()])
             except _DECODE_ERRORS as err:
                 columns.error = err
+        for (msgtype, _), topics in together.items():
+            if len(topics) == 1 or not self._add_together(msgtype, topics):
+                for columns, rows, deserialize in topics:
+                    try:
+                        arrays = decode_columns(msgtype, rows, deserialize)
+                        if self._keep is not None:
+                            arrays = self._keep(msgtype, arrays)
+                        columns.add(rows.log_ns, arrays, [])
+                    except _DECODE_ERRORS as err:
+                        columns.error = err
 
-    def _lists(
-        self, storage: Storage, channel_id: int,
-        by_topic: dict[str, tuple[str, list[int], list[bytes]]],
-    ) -> tuple[list[int], list[bytes]] | None:
-        """Where a channel's messages of this chunk go (None: nowhere)."""
-        channel = storage.channels[channel_id]
-        if not channel.schema_name:
-            return None  # not a ROS 2 message this reader can type
-        topic = self._rename.get(channel.topic, channel.topic)
-        entry = by_topic.setdefault(topic, (channel.schema_name, [], []))
-        if entry[0] != channel.schema_name:
-            return None  # a second type on the topic is the read's error
-        return entry[1], entry[2]
+    def _topic_rows(self, storage: Storage, chunk: Messages
+                    ) -> list[tuple[str, str, Messages]]:
+        """(topic, message type, messages) of each topic read, in order of first message.
+
+        A topic's type is that of its first channel; the channels of another type are left
+        out (a second type on the topic is the read's error), as those of no schema.
+        """
+        ids, first, inverse = np.unique(chunk.channel, return_index=True, return_inverse=True)
+        topics: dict[str, tuple[str, int]] = {}
+        of_id = np.full(len(ids), -1, np.int16)  # 16 bits: argsort by radix
+        for k in np.argsort(first, kind='stable').tolist():
+            channel = storage.channels[int(ids[k])]
+            if not channel.schema_name:
+                continue  # not a ROS 2 message this reader can type
+            topic = self._rename.get(channel.topic, channel.topic)
+            msgtype, t = topics.setdefault(topic, (channel.schema_name, len(topics)))
+            if msgtype == channel.schema_name:
+                of_id[k] = t
+        topic_of = of_id[inverse]
+        order = np.argsort(topic_of, kind='stable')  # each topic's rows, in file order
+        bounds = np.searchsorted(topic_of[order], np.arange(len(topics) + 1)).tolist()
+        return [(topic, msgtype, chunk.take(order[bounds[t] : bounds[t + 1]]))
+                for topic, (msgtype, t) in topics.items()]
+
+    def _add_together(self, msgtype: str,
+                      topics: list[tuple[_Columns, Messages, _Deserializer]]) -> bool:
+        """Decode topics' rows at once and add each its own; False: not in one layout."""
+        rows = [r for _, r, _ in topics]
+        arrays = decode_layout(msgtype, Messages.concat(rows))
+        if arrays is None:
+            return False
+        if self._keep is not None:
+            try:
+                arrays = self._keep(msgtype, arrays)
+            except _DECODE_ERRORS:
+                return False  # each topic's own decode says which fails
+        at = 0
+        for (columns, part, _) in topics:
+            n = len(part)
+            try:
+                columns.add(part.log_ns, {k: v[at : at + n] for k, v in arrays.items()}, [])
+            except _DECODE_ERRORS as err:
+                columns.error = err
+            at += n
+        return True
 
     def _types(self) -> set[str]:
         return {c.msgtype for c in self._topics.values()}

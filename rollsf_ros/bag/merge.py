@@ -50,8 +50,12 @@ class ChunkSpans:
 
     def add(self, chunk: Sequence[tuple[object, int, bytes]]) -> None:
         """Note a chunk's messages (as they will be merged)."""
-        self.counts.append(len(chunk))
-        self.starts.append(min((m[1] for m in chunk), default=NO_MESSAGE))
+        self.note(len(chunk), min((m[1] for m in chunk), default=NO_MESSAGE))
+
+    def note(self, count: int, start: int) -> None:
+        """Note a chunk of ``count`` messages, the earliest at ``start`` (or NO_MESSAGE)."""
+        self.counts.append(count)
+        self.starts.append(start)
 
     def order(self) -> array[int]:
         """The numbers of the chunks that have messages, by earliest log time, then number."""

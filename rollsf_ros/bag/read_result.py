@@ -68,7 +68,7 @@ class Storage:
         channel_counts: Channel id -> messages, from the summary's statistics (empty
             without them): what a reader may allocate for.
         offsets: Byte offset of the record (a chunk, or a message outside chunks) each
-            list :func:`read_chunks` yielded came from, in yield order: where
+            chunk of messages :func:`read_chunks` yielded came from, in yield order: where
             :func:`read_records_at` finds it again.
     """
 

@@ -7,12 +7,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import yaml
 
 from rollsf_ros.bag.columns import ColumnReader, Keep, TopicData
 from rollsf_ros.bag.errors import BagDamagedError, BagError, one_line
 from rollsf_ros.bag.foreign import FOREIGN_SUFFIXES, foreign_chunks, is_foreign
-from rollsf_ros.bag.merge import ChunkSpans, merge_chunks
+from rollsf_ros.bag.merge import NO_MESSAGE, ChunkSpans, merge_chunks
+from rollsf_ros.bag.messages import Messages
 from rollsf_ros.bag.read_result import Storage
 from rollsf_ros.bag.recovery import damage_error, readable_messages
 from rollsf_ros.bag.screen import TimeScreen
@@ -185,8 +187,8 @@ def _open(
 
 def _screened_chunks(
     path: Path, opened: _Opened, storage: Storage, screen: TimeScreen
-) -> Iterator[list[tuple[int, int, bytes]]]:
-    """Each chunk's messages as read (channel id, log time, bytes), less those ``screen`` drops.
+) -> Iterator[Messages]:
+    """Each chunk's messages as read, less those ``screen`` drops.
 
     ``storage`` is filled as the file is read (complete once the iterator is exhausted); a
     foreign bag (sqlite3, ROS 1) is streamed through rosbags, its messages in lists of
@@ -196,8 +198,8 @@ def _screened_chunks(
         BagError: The storage file cannot be read.
     """
     try:
-        chunks = (foreign_chunks(path, storage, opened.names) if is_foreign(opened.mcap)
-                  else read_chunks(opened.mcap, storage, opened.names))
+        chunks = (map(Messages.of, foreign_chunks(path, storage, opened.names))
+                  if is_foreign(opened.mcap) else read_chunks(opened.mcap, storage, opened.names))
         for messages in chunks:
             yield screen(messages, _named(storage, opened.rename))
     except OSError as err:
@@ -217,7 +219,7 @@ def _read(
     *,
     allow_partial: bool,
     remap: Mapping[str, str] | None = None,
-    sink: Callable[[Storage, list[tuple[int, int, bytes]]], None],
+    sink: Callable[[Storage, Messages], None],
     present_only: bool = False,
 ) -> tuple[RawBag, dict[str, tuple[str, bytes]], _Opened]:
     """The one core of the readers: the file read chunk by chunk.
@@ -306,10 +308,10 @@ def read_raw(
     rename = dict(remap or {})
     messages: list[tuple[str, int, bytes]] = []
 
-    def keep(storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+    def keep(storage: Storage, chunk: Messages) -> None:
         channels = storage.channels
         messages.extend((rename.get(channels[c].topic, channels[c].topic), t, data)
-                        for c, t, data in chunk)
+                        for c, t, data in chunk.tuples())
 
     raw, _, _ = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,
                       sink=keep)
@@ -359,15 +361,16 @@ class RawStream:
                 for chunk in _screened_chunks(path, opened, storage, screen):
                     topics = {c: rename.get(ch.topic, ch.topic)
                               for c, ch in storage.channels.items()}
-                    if chunk:  # as the first pass's order, which leaves out empty chunks
-                        yield [(topics[c], t, data) for c, t, data in chunk]
+                    if len(chunk):  # as the first pass's order, which leaves out empty chunks
+                        yield [(topics[c], t, data) for c, t, data in chunk.tuples()]
                 return
             topics = {c: rename.get(ch.topic, ch.topic) for c, ch in first.channels.items()}
             named = {c: (topics[c], ch.schema_name) for c, ch in first.channels.items()}
             offsets = (first.offsets[n] for n in order)
             try:
                 for chunk in read_records_at(opened.mcap, first, offsets, opened.names):
-                    yield [(topics[c], t, data) for c, t, data in screen(chunk, named)]
+                    yield [(topics[c], t, data)
+                           for c, t, data in screen(chunk, named).tuples()]
             except OSError as err:
                 msg = (f'{opened.mcap}: cannot read the storage file: '
                        f'{err.strerror or one_line(err)}')
@@ -412,15 +415,16 @@ def stream_raw(
     bounds: list[int] = []
     found = Storage()  # the storage read (one object through the pass)
 
-    def note(storage: Storage, chunk: list[tuple[int, int, bytes]]) -> None:
+    def note(storage: Storage, chunk: Messages) -> None:
         nonlocal found
         found = storage
-        spans.add(chunk)
-        for c, _, _ in chunk:
-            topic = storage.channels[c].topic
-            counts[topic] = counts.get(topic, 0) + 1
-        if chunk:
-            lo, hi = min(m[1] for m in chunk), max(m[1] for m in chunk)
+        spans.note(len(chunk), int(chunk.log_ns.min()) if len(chunk) else NO_MESSAGE)
+        ids, first, n = np.unique(chunk.channel, return_index=True, return_counts=True)
+        for k in np.argsort(first, kind='stable').tolist():  # topics in order of first message
+            topic = storage.channels[int(ids[k])].topic
+            counts[topic] = counts.get(topic, 0) + int(n[k])
+        if len(chunk):
+            lo, hi = int(chunk.log_ns.min()), int(chunk.log_ns.max())
             bounds[:] = [min(lo, bounds[0]), max(hi, bounds[1])] if bounds else [lo, hi]
 
     raw, _, opened = _read(Path(path), topics, allow_partial=allow_partial, remap=remap,

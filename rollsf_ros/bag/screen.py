@@ -12,12 +12,13 @@ screen, of non-finite IMU samples, is :mod:`rollsf_ros.report.samples`.)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rollsf_ros.bag.cdr import STAMPED_TYPES
 from rollsf_ros.bag.errors import BagError
+from rollsf_ros.bag.messages import Messages
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
@@ -33,8 +34,7 @@ _NS = 1_000_000_000
 _FAULTS = ('log_time', 'nanosec', 'negative_sec')
 
 Message = tuple[str, int, bytes]
-Keyed = tuple[Any, int, bytes]
-"""A message as read: its channel (or topic), log time ns and CDR bytes."""
+"""A message as read: its topic, log time ns and CDR bytes."""
 
 
 class BagStampError(BagError):
@@ -49,32 +49,25 @@ def _what(fault: str, log_ns: int, sec: int, nanosec: int) -> str:
     return f'header stamp sec = {sec} is negative (before 1970)'
 
 
-def _stamps(datas: Sequence[bytes]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+def _stamps(messages: Messages) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Sec and nanosec of the Time each message starts with (its header stamp or clock).
 
     The CDR encapsulation header says the byte order (0x0001 little-endian); a message
     too short for a stamp reads as 0, 0 here and is refused by the decoder.
     """
-    head = np.frombuffer(b''.join(d[:12].ljust(12, b'\0') for d in datas), np.uint8)
-    head = head.reshape(len(datas), 12)
+    if (messages.end - messages.start >= 12).all():
+        head = messages.at(0, 12)
+    else:  # the bytes past a message's end read as 0
+        at = messages.start[:, None] + np.arange(12)
+        inside = at < messages.end[:, None]
+        head = np.zeros(at.shape, np.uint8)
+        head[inside] = np.frombuffer(messages.buf, np.uint8)[at[inside]]
     little = (head[:, 1] & 1).astype(bool)
     le = np.ascontiguousarray(head[:, 4:12]).view('<i4, <u4').ravel()
     be = np.ascontiguousarray(head[:, 4:12]).view('>i4, >u4').ravel()
     sec = np.where(little, le['f0'], be['f0']).astype(np.int64)
     nanosec = np.where(little, le['f1'], be['f1']).astype(np.int64)
     return sec, nanosec
-
-
-def _faults(topic_messages: Sequence[Message], stamped: bool) -> NDArray[np.int64]:
-    """Per message: 0 usable, else 1 + the index in ``_FAULTS`` of its first fault."""
-    n = len(topic_messages)
-    log = np.fromiter((m[1] for m in topic_messages), dtype=np.uint64, count=n)
-    fault = np.where(log > MAX_LOG_TIME_NS, 1, 0)
-    if stamped:
-        sec, nanosec = _stamps([m[2] for m in topic_messages])
-        fault = np.where(fault == 0, np.where(nanosec >= _NS, 2, 0), fault)
-        fault = np.where(fault == 0, np.where(sec < 0, 3, 0), fault)
-    return fault
 
 
 class TimeScreen:
@@ -91,44 +84,60 @@ class TimeScreen:
         self._allow_partial = allow_partial
         self._seen: dict[str, int] = {}
         self._counts: dict[str, NDArray[np.int64]] = {}
-        self._first: dict[str, tuple[int, int, int, bytes]] = {}  # index, fault, log, cdr
+        self._first: dict[str, tuple[int, int, int, int, int]] = {}  # index, fault, log, stamp
 
-    def __call__(self, messages: Sequence[Keyed], names: Mapping[Any, tuple[str, str]]
-                 ) -> list[Keyed]:
+    def __call__(self, messages: Messages, names: Mapping[int, tuple[str, str]]) -> Messages:
         """The usable messages of a chunk.
 
         Args:
-            messages: ``(key, log_time_ns, cdr)`` in file order.
-            names: Key -> (topic, message type); the header stamps of
+            messages: In file order.
+            names: Channel -> (topic, message type); the header stamps of
                 :data:`~rollsf_ros.bag.cdr.STAMPED_TYPES` are checked.
 
         Returns:
             The messages whose times can be used, in their order.
         """
-        by_topic: dict[str, list[int]] = {}
-        for i, m in enumerate(messages):
-            by_topic.setdefault(names[m[0]][0], []).append(i)
-        bad: NDArray[np.bool_] | None = None
-        for topic, where in by_topic.items():
+        if not len(messages):
+            return messages
+        # Topics in order of their first message; a topic's type is that of its first.
+        ids, first, inverse = np.unique(messages.channel, return_index=True,
+                                        return_inverse=True)
+        topics: dict[str, int] = {}
+        stamped: list[bool] = []
+        of_id = np.empty(len(ids), np.int16)
+        for k in np.argsort(first, kind='stable').tolist():
+            topic, msgtype = names[int(ids[k])]
+            if topic not in topics:
+                topics[topic] = len(topics)
+                stamped.append(msgtype in STAMPED_TYPES)
+            of_id[k] = topics[topic]
+        topic_of = of_id[inverse]
+        fault = np.where(messages.log_ns > MAX_LOG_TIME_NS, 1, 0)
+        checked = np.asarray(stamped)[topic_of]
+        sec = nanosec = np.zeros(len(messages), np.int64)
+        if checked.any():
+            sec, nanosec = _stamps(messages)
+            fault = np.where((fault == 0) & checked & (nanosec >= _NS), 2, fault)
+            fault = np.where((fault == 0) & checked & (sec < 0), 3, fault)
+        counts = np.bincount(topic_of, minlength=len(topics)).tolist()
+        hit = np.flatnonzero(fault)
+        hit_topics = set(topic_of[hit].tolist())
+        for topic, t in topics.items():
             seen = self._seen.get(topic, 0)
-            self._seen[topic] = seen + len(where)
-            stamped = names[messages[where[0]][0]][1] in STAMPED_TYPES
-            fault = _faults([messages[i] for i in where], stamped)
-            hits = np.flatnonzero(fault)
-            if not hits.size:
+            self._seen[topic] = seen + counts[t]
+            if t not in hit_topics:
                 continue
+            where = np.flatnonzero(topic_of == t)
+            faults = fault[where]
+            hits = np.flatnonzero(faults)
             if topic not in self._first:
                 k = int(hits[0])
-                _, log_ns, data = messages[where[k]]
-                self._first[topic] = (seen + k, int(fault[k]), log_ns, data)
-            counts = np.bincount(fault[hits], minlength=len(_FAULTS) + 1)
-            self._counts[topic] = self._counts.get(topic, 0) + counts
-            if bad is None:
-                bad = np.zeros(len(messages), dtype=bool)
-            bad[np.asarray(where)[hits]] = True
-        if bad is None:
-            return list(messages)
-        return [m for m, b in zip(messages, bad.tolist(), strict=True) if not b]
+                i = int(where[k])
+                self._first[topic] = (seen + k, int(faults[k]), int(messages.log_ns[i]),
+                                      int(sec[i]), int(nanosec[i]))
+            n = np.bincount(faults[hits], minlength=len(_FAULTS) + 1)
+            self._counts[topic] = self._counts.get(topic, 0) + n
+        return messages if not hit.size else messages.take(fault == 0)
 
     def finish(self) -> dict[str, dict[str, int]]:
         """Per topic, the messages left out by fault (``log_time``, ``nanosec``, ``negative_sec``).
@@ -138,8 +147,7 @@ class TimeScreen:
                 naming its topic, its index on the topic and the fault.
         """
         if self._first and not self._allow_partial:
-            topic, (index, fault, log_ns, data) = next(iter(self._first.items()))
-            sec, nanosec = (int(x[0]) for x in _stamps([data]))
+            topic, (index, fault, log_ns, sec, nanosec) = next(iter(self._first.items()))
             what = _what(_FAULTS[fault - 1], log_ns, sec, nanosec)
             such = int(self._counts[topic].sum())
             msg = (f'{self._path}: {topic} message {index + 1} of {self._seen[topic]}: {what} '
@@ -170,5 +178,8 @@ def screen_times(
         BagStampError: As :meth:`TimeScreen.finish`.
     """
     screen = TimeScreen(path, allow_partial=allow_partial)
-    kept = screen(messages, {m[0]: (m[0], types.get(m[0], '')) for m in messages})
-    return kept, screen.finish()
+    topics = list(dict.fromkeys(m[0] for m in messages))
+    key = {topic: i for i, topic in enumerate(topics)}
+    names = {i: (topic, types.get(topic, '')) for i, topic in enumerate(topics)}
+    kept = screen(Messages.of([(key[m[0]], m[1], m[2]) for m in messages]), names)
+    return [(topics[c], t, data) for c, t, data in kept], screen.finish()

@@ -24,13 +24,17 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, BinaryIO
 
 import lz4.frame
+import numpy as np
 import zstandard
 
+from rollsf_ros.bag.messages import Messages
 from rollsf_ros.bag.read_result import Channel, ChunkDamage, Storage
 
 if TYPE_CHECKING:
     from collections.abc import Collection, Container, Iterable, Iterator
     from pathlib import Path
+
+    from numpy.typing import NDArray
 
 __all__ = [
     'CHUNK_CRC_OFFSET',
@@ -223,11 +227,13 @@ def decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
 
 
 def _read_chunk(
-    file: _File, index: _Index, builder: _Builder, wanted: Container[int] | None
-) -> tuple[list[tuple[int, int, bytes]], int]:
+    file: _File, index: _Index, builder: _Builder, wanted: Container[int] | None,
+    listed: NDArray[np.int64] | None = None,
+) -> tuple[Messages, int]:
     """The messages of one chunk (of the channels wanted, and how many of all channels).
 
-    The chunk is checked against its index and its CRC first.
+    The chunk is checked against its index and its CRC first. ``listed``: the offsets its
+    message index records give, if read (:func:`_walk`).
 
     Raises:
         _CorruptError: The chunk fails a check; the message says which.
@@ -270,50 +276,145 @@ def _read_chunk(
     if crc and zlib.crc32(raw) != crc:
         msg = 'CRC mismatch'
         raise _CorruptError(msg)
-    return _chunk_messages(raw, builder, wanted)
+    return _chunk_messages(raw, builder, wanted, listed)
 
 
 def _chunk_messages(
-    raw: bytes, builder: _Builder, wanted: Container[int] | None
-) -> tuple[list[tuple[int, int, bytes]], int]:
+    raw: bytes, builder: _Builder, wanted: Container[int] | None,
+    listed: NDArray[np.int64] | None = None,
+) -> tuple[Messages, int]:
     """The messages of a chunk's records (of the channels wanted), and how many of all.
 
-    The records walked as :func:`_records` walks them, inline: this loop runs once per
-    message of the bag.
+    The records are walked at once (:func:`_walk`); the schema and channel records met are
+    then taken in order, each run of messages between them checked against the channels
+    known by then, so a fault is the first one in record order.
 
     Raises:
         _CorruptError: A record does not parse.
     """
-    messages: list[tuple[int, int, bytes]] = []
-    keep = messages.append
-    channels = builder.storage.channels
+    rows, log, (code, pos, length) = _walk(raw, listed)
+    opcode, channel = rows[:, 0], np.maximum(rows[:, 3], 0)
+    message = opcode == _MESSAGE
+    keep = np.zeros(len(rows), dtype=bool)
+    records = np.flatnonzero((opcode == _SCHEMA) | (opcode == _CHANNEL)).tolist()
+    first = 0
+    for last in [*records, len(rows)]:
+        ids = channel[first:last][message[first:last]]
+        present = np.flatnonzero(np.bincount(ids)).tolist()
+        undefined = [c for c in present if c not in builder.storage.channels]
+        if undefined:
+            msg = (f'message on channel {ids[np.isin(ids, undefined).argmax()]}, which the '
+                   f'file does not define')
+            raise _CorruptError(msg)
+        taken = np.zeros(max(present, default=0) + 1, dtype=bool)
+        taken[[c for c in present if wanted is None or c in wanted]] = True
+        keep[first:last] = message[first:last] & taken[np.minimum(channel[first:last],
+                                                                   len(taken) - 1)]
+        if last < len(rows):
+            start, end = rows[last, 1], rows[last, 2]
+            builder.record(int(opcode[last]), memoryview(raw)[start:end])
+        first = last + 1
+    if code:
+        msg = (f'record header cut at byte {pos}' if code == _CUT
+               else f'record at byte {pos} runs past the end ({length} bytes)'
+               if code == _PAST_END else 'message record too short')
+        raise _CorruptError(msg)
+    picked = np.flatnonzero(keep)
+    return Messages(raw, channel[picked].astype(np.uint16), log[picked],
+                    rows[picked, 1] + _MESSAGE_HEAD.size, rows[picked, 2]), int(message.sum())
+
+
+_CUT, _PAST_END, _SHORT = 1, 2, 3
+"""Where :func:`_walk` stops: a record header cut, a record past the end, a short message."""
+_Walk = tuple['NDArray[np.int64]', 'NDArray[np.uint64]', tuple[int, int, int]]
+
+
+def _walk(raw: bytes, listed: NDArray[np.int64] | None) -> _Walk:
+    """Every record of a chunk in order, up to the first that does not parse.
+
+    Where the message index lists every record and they follow one another to the end,
+    the walk is checked in numpy; otherwise it is made record by record.
+
+    Returns:
+        A row ``(opcode, body start, body end, channel id)`` per record walked (channel id
+        -1 but for a message), the log time of each (0 but for a message), and where the
+        walk stopped: ``(0, 0, 0)`` at the end, else (``_CUT``, ``_PAST_END`` or ``_SHORT``,
+        the record's byte, its length).
+    """
+    walked = None if listed is None else _walk_listed(raw, listed)
+    return walked if walked is not None else _walk_each(raw)
+
+
+def _walk_listed(raw: bytes, at: NDArray[np.int64]) -> _Walk | None:
+    """:func:`_walk` when ``at`` are every record, all messages, back to back (else None).
+
+    The walk from byte 0 then meets exactly these records: each one's end is the next
+    one's start, and the last ends the chunk.
+    """
+    size = len(raw)
+    if not len(at) or at[0] != 0 or at[-1] + 9 + _MESSAGE_HEAD.size > size:
+        return None
+    head = Messages(raw, at.astype(np.uint16), at.astype(np.uint64), at, at).at(0, 9 + 22)
+    length = np.ascontiguousarray(head[:, 1:9]).view('<u8')[:, 0]
+    if not ((head[:, 0] == _MESSAGE).all() and (length >= _MESSAGE_HEAD.size).all()
+            and (length <= np.uint64(size) - (at + 9).astype(np.uint64)).all()):
+        return None
+    end = at + 9 + length.astype(np.int64)
+    if end[-1] != size or (end[:-1] != at[1:]).any():
+        return None
+    channel = np.ascontiguousarray(head[:, 9:11]).view('<u2')[:, 0].astype(np.int64)
+    log = np.ascontiguousarray(head[:, 15:23]).view('<u8')[:, 0]
+    rows = np.stack([np.full(len(at), _MESSAGE, np.int64), at + 9, end, channel], axis=1)
+    return rows, log, (0, 0, 0)
+
+
+def _walk_each(raw: bytes) -> _Walk:
+    """:func:`_walk`, record by record."""
+    rows: list[tuple[int, int, int, int]] = []
+    logs: list[int] = []
     unpack_record, unpack_message = _RECORD.unpack_from, _MESSAGE_HEAD.unpack_from
-    count, pos, size = 0, 0, len(raw)
+    stop, pos, size = (0, 0, 0), 0, len(raw)
     while pos < size:
         if pos + 9 > size:
-            msg = f'record header cut at byte {pos}'
-            raise _CorruptError(msg)
+            stop = (_CUT, pos, 0)
+            break
         opcode, length = unpack_record(raw, pos)
         start = pos + 9
         if length > size - start:
-            msg = f'record at byte {pos} runs past the end ({length} bytes)'
-            raise _CorruptError(msg)
+            stop = (_PAST_END, pos, length)
+            break
         end = start + length
+        channel, log = -1, 0
         if opcode == _MESSAGE:
-            count += 1
             if length < _MESSAGE_HEAD.size:
-                msg = 'message record too short'
-                raise _CorruptError(msg)
-            channel_id, _, log_time, _ = unpack_message(raw, start)
-            if channel_id not in channels:
-                msg = f'message on channel {channel_id}, which the file does not define'
-                raise _CorruptError(msg)
-            if wanted is None or channel_id in wanted:
-                keep((channel_id, log_time, raw[start + 22 : end]))
-        elif opcode in {_SCHEMA, _CHANNEL}:
-            builder.record(opcode, memoryview(raw)[start:end])
+                stop = (_SHORT, pos, 0)
+                break
+            channel, _, log, _ = unpack_message(raw, start)
+        rows.append((opcode, start, end, channel))
+        logs.append(log)
         pos = end
-    return messages, count
+    return (np.array(rows, np.int64).reshape(-1, 4), np.array(logs, np.uint64), stop)
+
+
+def _listed(file: _File, start: int, end: int) -> NDArray[np.int64] | None:
+    """The message offsets the MessageIndex records in ``[start, end)`` list, sorted.
+
+    None where they do not parse or list none: the chunk is then walked record by record.
+    """
+    buf = memoryview(file.read(start, end - start))
+    parts = []
+    try:
+        for opcode, body, stop in _records(buf):
+            if opcode != _MESSAGE_INDEX:
+                return None
+            (size,) = _U32.unpack_from(buf, body + 2)
+            if body + 6 + size != stop or size % 16:
+                return None
+            parts.append(np.frombuffer(buf, '<u8', size // 16 * 2, body + 6)[1::2])
+    except (_CorruptError, struct.error):
+        return None
+    offsets = np.unique(np.concatenate(parts)) if parts else np.empty(0, np.uint64)
+    return offsets.astype(np.int64) if offsets.size and offsets[-1] < 1 << 62 else None
 
 
 def chunk_records(buf: memoryview) -> Iterator[tuple[int, int]]:
@@ -427,7 +528,7 @@ class _TopicFilter:
 
 def _scan_forward(
     file: _File, storage: Storage, wanted: Container[int] | None
-) -> Iterator[list[tuple[int, int, bytes]]]:
+) -> Iterator[Messages]:
     """Read the file record by record from its start (no usable summary).
 
     Yields:
@@ -480,7 +581,7 @@ def _scan_forward(
                     storage.count += 1
                     if wanted is None or channel_id in wanted:
                         storage.offsets.append(pos)
-                        yield [(channel_id, log_time, bytes(body[22:]))]
+                        yield Messages.of([(channel_id, log_time, bytes(body[22:]))])
                 else:
                     builder.record(opcode, body)
             except (_CorruptError, struct.error):
@@ -495,7 +596,7 @@ def _scan_forward(
 
 def _read_indexed(
     file: _File, storage: Storage, indexes: list[_Index], wanted: Container[int] | None
-) -> Iterator[list[tuple[int, int, bytes]]]:
+) -> Iterator[Messages]:
     """Read the chunks the summary indexes, in file order, each checked on its own.
 
     Yields:
@@ -507,10 +608,11 @@ def _read_indexed(
     for number, index in enumerate(indexes):
         if storage.start_ns is None or index.start_ns < storage.start_ns:
             storage.start_ns = index.start_ns
+        after = index.offset + (index.length or 0)
         try:
-            messages, count = _read_chunk(file, index, builder, wanted)
+            offsets = _listed(file, after, after + (index.index_length or 0))
+            messages, count = _read_chunk(file, index, builder, wanted, offsets)
         except (_CorruptError, struct.error) as err:
-            after = index.offset + (index.length or 0)
             listed = _index_count(file, after, after + (index.index_length or 0))
             storage.damage.append(
                 ChunkDamage(number, index.offset, index.start_ns, index.end_ns, listed, str(err))
@@ -523,7 +625,7 @@ def _read_indexed(
 
 def read_chunks(
     path: Path, storage: Storage, topics: Collection[str] | None = None
-) -> Iterator[list[tuple[int, int, bytes]]]:
+) -> Iterator[Messages]:
     """Read an MCAP file chunk by chunk, leaving out (and naming) the chunks that fail.
 
     ``storage`` is filled as the file is read (channels first where the summary has them,
@@ -536,8 +638,8 @@ def read_chunks(
         topics: Topics whose messages to yield (all when None); every channel is listed.
 
     Yields:
-        ``(channel_id, log_time_ns, data)`` of the wanted messages of each intact chunk,
-        file order.
+        The wanted messages of each intact chunk (:class:`.messages.Messages`: iterated,
+        ``(channel_id, log_time_ns, data)``), file order.
 
     Raises:
         OSError: The file cannot be read.
@@ -578,7 +680,7 @@ class _Known(_Builder):
 
 def read_records_at(
     path: Path, storage: Storage, offsets: Iterable[int], topics: Collection[str] | None = None
-) -> Iterator[list[tuple[int, int, bytes]]]:
+) -> Iterator[Messages]:
     """Read again, in the order given, records that :func:`read_chunks` read before.
 
     Each chunk is checked again as :func:`read_chunks` checks it.
@@ -590,7 +692,7 @@ def read_records_at(
         topics: Topics whose messages to yield (all when None).
 
     Yields:
-        ``(channel_id, log_time_ns, data)`` of the wanted messages of each record.
+        The wanted messages of each record (:class:`.messages.Messages`).
 
     Raises:
         OSError: The file cannot be read.
@@ -622,7 +724,7 @@ def read_records_at(
                 raise _CorruptError(msg)
             channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body, 0)
             keep = wanted is None or channel_id in wanted
-            yield [(channel_id, log_time, body[22:])] if keep else []
+            yield Messages.of([(channel_id, log_time, body[22:])] if keep else [])
 
 
 def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
@@ -640,5 +742,5 @@ def read_storage(path: Path, topics: Collection[str] | None = None) -> Storage:
     """
     storage = Storage()
     for messages in read_chunks(path, storage, topics):
-        storage.messages += messages
+        storage.messages += messages.tuples()
     return storage
