@@ -44,6 +44,7 @@ __all__ = [
     'PLOT_SPANS',
     'decimated',
     'lane_styles',
+    'mark_rejected',
     'merged_spans',
     'plot_series',
     'residual_rate_panel',
@@ -297,7 +298,7 @@ OFF_SCALE_LABELS = 12
 """Off-scale rejected intervals whose value is written beside them, per panel and lane."""
 
 
-def _mark_rejected(drawn: list[tuple[Any, float, float, str]]) -> None:
+def mark_rejected(drawn: list[tuple[Any, float, float, str]]) -> None:
     """Cross each rejected interval (axes, x, value, lane); one off the scale at its edge.
 
     The first ``OFF_SCALE_LABELS`` of those off the scale have their value written beside
@@ -379,7 +380,7 @@ def _correction_panels(report: Report, lanes: dict[str, LaneReport], ax_k: Any, 
             lo, hi = min(finite), max(finite)
             pad = max(0.15 * (hi - lo), 5.0)
             ax.set_ylim(lo - pad, hi + pad)
-    _mark_rejected(drawn)
+    mark_rejected(drawn)
     from matplotlib.ticker import MaxNLocator
 
     ax_d.xaxis.set_major_locator(MaxNLocator(integer=True))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 from rollsf_ros.report.model import Interval, LaneReport, plain
 
@@ -36,3 +37,12 @@ def test_a_lane_without_estimate_or_budget_writes_them_empty() -> None:
 def test_plain_is_what_json_writes() -> None:
     doc = plain({'a': [1.0, math.inf, -math.nan], 'b': (1, 2)})
     assert json.dumps(doc) == '{"a": [1.0, null, null], "b": [1, 2]}'
+
+
+def test_report_json_is_written_as_encoded(tmp_path: Path) -> None:
+    """The file written as it is encoded holds the same bytes as the text encoded whole."""
+    from rollsf_ros.report import build_report
+
+    report = build_report(Path(__file__).resolve().parents[2] / 'bags' / 'real_timing')
+    report.write_json(tmp_path / 'report.json')
+    assert (tmp_path / 'report.json').read_text(encoding='utf-8') == report.to_json() + '\n'

@@ -72,3 +72,40 @@ def test_lane_styles_stay_distinct() -> None:
     assert len({(s['ls'], s['marker']) for s in styles}) == 4
     assert [s['lw'] for s in styles] == sorted((s['lw'] for s in styles), reverse=True)
     assert len({s['markevery'][0] for s in styles}) == 4  # markers never on the same sample
+
+
+def test_many_rejected_intervals_are_one_line_per_lane() -> None:
+    """Thousands of rejected intervals: one line per panel and lane, a dozen values written."""
+    import matplotlib as mpl
+
+    mpl.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from rollsf_ros.report.plots import OFF_SCALE_LABELS, mark_rejected
+
+    fig, ax = plt.subplots()
+    ax.set_ylim(-10.0, 10.0)
+    drawn = [(ax, float(i), 100.0 if i % 2 else 1.0, 'aided') for i in range(1000)]
+    drawn.append((ax, 0.5, 2.0, 'paper'))
+    mark_rejected(drawn)
+    assert len(ax.lines) == 2
+    assert len(ax.texts) == OFF_SCALE_LABELS
+    assert ax.get_legend_handles_labels()[1] == ['aided: rejected (K held), 500 off scale',
+                                                 'paper: rejected (K held)']
+    x, y = ax.lines[0].get_data()
+    assert len(x) == 1000
+    assert max(y) == 10.0  # the off-scale ones at the edge
+    assert ax.texts[0].get_text() == '100 (off scale)'
+    plt.close(fig)
+
+
+def test_a_series_is_held_decimated() -> None:
+    from rollsf_ros.report.plots import plot_series
+
+    t = np.arange(100_000) * 1e-3
+    y = np.cos(t)
+    y[54_321] = 7.0
+    tp, yp = plot_series(list(t), y)  # any sequence: held as float arrays
+    assert len(tp) <= PLOT_POINTS
+    assert tp.dtype == np.float64
+    assert 7.0 in yp

@@ -1,13 +1,14 @@
-"""The report of a bag whose columns are spilled to a mapped file: the same report."""
+"""The report of a bag whose columns are spilled, or read a few stamps at a time: the same."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rollsf_ros.bag import columns
-from rollsf_ros.report import build_report
+from rollsf_ros.report import build_report, pairing
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -19,3 +20,17 @@ def test_a_report_from_spilled_columns_is_the_same(bag: str,
     held = build_report(ROOT / 'bags' / bag).to_json()
     monkeypatch.setattr(columns, 'SPILL_BYTES', 4 << 10)  # the shipped bags' are short
     assert build_report(ROOT / 'bags' / bag).to_json() == held
+
+
+@pytest.mark.parametrize('bag', ['gimbal_friction', 'real_timing'])
+def test_sins_minus_gs_read_a_few_stamps_at_a_time_is_the_same(
+        bag: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The GS reference and the lanes' roll read at the IMU intervals 7 stamps at a time."""
+    whole = build_report(ROOT / 'bags' / bag)
+    monkeypatch.setattr(pairing, 'BLOCK', 7)
+    blocks = build_report(ROOT / 'bags' / bag)
+    assert blocks.to_json() == whole.to_json()
+    assert whole.sins_minus_gs['imu']['span_s'] is not None
+    for name, (t, diff) in whole.sins_minus_gs_series.items():
+        assert np.array_equal(blocks.sins_minus_gs_series[name][0], t)
+        assert np.array_equal(blocks.sins_minus_gs_series[name][1], diff, equal_nan=True)
