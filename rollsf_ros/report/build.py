@@ -280,6 +280,7 @@ def _lane_figures(reports: dict[str, LaneReport], data: dict[str, TopicData],
     """Each lane's rate error, its intervals' budgets, the drift it removed and its budget."""
     residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
     swept = swept_angle(data, t0)
+    release_columns(data)  # read again window by window below: resident only as they are
     for lane in reports.values():
         lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
         lane.intervals = interval_budget(lane.intervals, windows, t0)

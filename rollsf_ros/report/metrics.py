@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros import lane_metrics
+from rollsf_ros.bag.spill import release_columns
 from rollsf_ros.lane_metrics import (
     after_first_correction,
     applied_rate_error,
@@ -336,6 +337,7 @@ def sins_minus_gs(
     time covered (first to last interval compared).
     """
     raw = _raw_difference(data, t0, limit, max_gap_s)
+    release_columns(data)  # the sensor streams' pages: what follows reads the lanes' only
     if raw is None:
         return {}, {}
     summary: dict[str, dict[str, Any]] = {'imu': raw.summary}
