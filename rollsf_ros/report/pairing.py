@@ -166,8 +166,8 @@ def at(
     )
 
 
-BLOCK = 1 << 15
-"""Stamps read at once by :func:`blockwise`: 256 kB per temporary, however long the flight."""
+BLOCK = 1 << 18
+"""Stamps read at once by :func:`blockwise`: 2 MB per temporary, however long the flight."""
 
 
 def blockwise(
