@@ -96,6 +96,19 @@ def measure(args: list[str], command: list[str] = CLI, tree: Path = ROOT) -> Mea
     return Measure(wall, usage.ru_maxrss / 1024.0, lines)
 
 
+def _command(job: str, bag: Path, out: Path) -> list[str]:
+    """The arguments of one job on a bag (``run``: the bag it flies), writing into ``out``."""
+    if job == 'run':
+        return ['run', '--duration', bag.name.removeprefix('run_'), '--out', str(bag),
+                '--no-progress']
+    if job == 'report':
+        return ['report', str(bag), '--out', str(out)]
+    if job == 'replay':
+        return ['replay', str(bag), '--out', str(out), '--no-progress']
+    # the player alone, stand-alone, as fast as it goes: what replay's source holds
+    return ['--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=1000.0', '-p', 'start_delay_s:=0.0']
+
+
 def report_share(run: Measure) -> float:
     """Seconds from the line `run` prints when its bag is closed to its exit (NaN: none)."""
     at = next((t for t, line in run.lines if line.startswith('recorded ')), math.nan)
@@ -141,22 +154,14 @@ def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
           f'{"MB / flight s":>15}')
     for n, d in enumerate(durations):
         bag = (bags or scratch) / f'run_{d:g}'
-        commands = {
-            'run': ['run', '--duration', f'{d:g}', '--out', str(bag), '--no-progress'],
-            'report': ['report', str(bag), '--out', str(scratch / f'report_{d:g}')],
-            'replay': ['replay', str(bag), '--out', str(scratch / f'replay_{d:g}'),
-                       '--no-progress'],
-            # the player alone, stand-alone, as fast as it goes: what replay's source holds
-            'play': ['--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=1000.0',
-                     '-p', 'start_delay_s:=0.0'],
-        }
         for job in jobs:
             trees = [(job, ROOT)]
             if other is not None and job != 'run':
                 trees.append((f'{job}@{other[0]}', other[1]))
                 trees = trees[::-1] if n % 2 else trees  # who goes first, alternating
             for key, tree in trees:
-                m = out[key][d] = measure(commands[job], PLAYER if job == 'play' else CLI, tree)
+                command = _command(job, bag, scratch / f'{key}_{d:g}'.replace('@', '_'))
+                m = out[key][d] = measure(command, PLAYER if job == 'play' else CLI, tree)
                 first = out[key][durations[0]]
                 per = ((m.rss_mb - first.rss_mb) / (d - durations[0]) if d > durations[0]
                        else math.nan)
