@@ -1,9 +1,8 @@
 """`/diagnostics` read back: each interval's verdict and filter figures, every warning.
 
 The report holds each message as :func:`held_diagnostics` reduces it while the bag is read:
-a status's typed key-values in one dict (keys shared), not a dict per key-value. An aided
-lane says one status per interval, ten a second: as plain dicts a one-hour flight's
-`/diagnostics` alone is ≈ 360 MB.
+a status's typed key-values in one dict (keys shared), not a dict per key-value: an aided
+lane says one status per interval, ten a second, for the whole flight.
 """
 
 from __future__ import annotations

@@ -451,9 +451,10 @@ def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
     inside = slice(int(np.searchsorted(iv.start_ns, o_ns[0], side='left')),
                    int(np.searchsorted(iv.end_ns, o_ns[-1], side='right')))
     if len(o_ns) >= 2 and inside.stop > inside.start:
+        g_o = gs.sins_roll(o_ns)
         step = blockwise(
-            lambda start, end: _lane_roll(gs, o_ns, o_roll, end) - _lane_roll(gs, o_ns, o_roll,
-                                                                              start),
+            lambda start, end: (_lane_roll(gs, o_ns, o_roll, g_o, end)
+                                - _lane_roll(gs, o_ns, o_roll, g_o, start)),
             iv.start_ns[inside], iv.end_ns[inside])
         step[~valid[inside]] = 0.0
         step -= d_gs[inside]
@@ -472,16 +473,18 @@ def _lane_roll(
     gs: GsReference,
     o_ns: NDArray[np.int64],
     o_roll: NDArray[np.float64],
+    g_o: NDArray[np.float64],
     when_ns: NDArray[np.int64],
 ) -> NDArray[np.float64]:
     """A lane's roll between its output stamps, shaped by the raw SINS roll γ_B there.
+
+    ``g_o`` is γ_B at the output stamps (``gs.sins_roll(o_ns)``, read once per lane).
 
     Within an output step the lane's increment is split as γ_B's is (the lane integrates
     K·ω_x of the same samples, K constant but for a correction inside the step); where γ_B
     does not change (no spin), in proportion to time.
     """
     m = np.clip(np.searchsorted(o_ns, when_ns, side='left'), 1, len(o_ns) - 1)
-    g_o = gs.sins_roll(o_ns)
     g_span = g_o[m] - g_o[m - 1]
     t_span = (o_ns[m] - o_ns[m - 1]).astype(np.float64)
     moving = np.abs(g_span) > 1e-12
