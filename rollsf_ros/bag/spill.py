@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import DTypeLike, NDArray
 
-__all__ = ['SPILL_BYTES', 'Columns', 'mapped_empty', 'release', 'release_columns']
+__all__ = ['SPILL_BYTES', 'Columns', 'mapped_copy', 'mapped_empty', 'release', 'release_columns']
 
 SPILL_BYTES = 1 << 20
 """Columns at least this long are mapped from a file; shorter ones are not worth a file."""
@@ -54,6 +54,20 @@ def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:
         file.truncate(size)
         view = mmap.mmap(file.fileno(), size)  # keeps its own descriptor of the file
     return np.frombuffer(view, dtype=kind).reshape(shape)
+
+
+def mapped_copy(array: NDArray[Any]) -> NDArray[Any]:
+    """An array's values in a mapped temporary file, released (shorter ones: the array).
+
+    For a whole-flight array that a later stage reads again: once its owner drops the
+    original, it is held by the process but resident only where it is read.
+    """
+    if array.nbytes < SPILL_BYTES:
+        return array
+    out = mapped_empty(array.shape, array.dtype)
+    out[...] = array
+    release([out])
+    return out
 
 
 def _mapping(array: NDArray[Any]) -> mmap.mmap | None:
