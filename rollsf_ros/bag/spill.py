@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import mmap
 import tempfile
+import weakref
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -29,13 +30,25 @@ if TYPE_CHECKING:
 
     from numpy.typing import DTypeLike, NDArray
 
-__all__ = ['SPILL_BYTES', 'Columns', 'mapped_copy', 'mapped_empty', 'release', 'release_columns']
+__all__ = [
+    'SPILL_BYTES',
+    'Columns',
+    'mapped_copy',
+    'mapped_empty',
+    'release',
+    'release_after',
+    'release_columns',
+    'release_mapped',
+]
 
 SPILL_BYTES = 1 << 20
 """Columns at least this long are mapped from a file; shorter ones are not worth a file."""
 
 _DONTNEED = getattr(mmap, 'MADV_DONTNEED', None)
 """Drop a mapping's pages from the resident set (Linux; elsewhere nothing is released)."""
+
+_LIVE: weakref.WeakSet[mmap.mmap] = weakref.WeakSet()
+"""Every mapping :func:`mapped_empty` made that an array still holds."""
 
 
 def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:
@@ -53,6 +66,7 @@ def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:
     with tempfile.TemporaryFile(prefix='rollsf_columns_') as file:  # unlinked already
         file.truncate(size)
         view = mmap.mmap(file.fileno(), size)  # keeps its own descriptor of the file
+    _LIVE.add(view)
     return np.frombuffer(view, dtype=kind).reshape(shape)
 
 
@@ -89,6 +103,31 @@ def release(arrays: Iterable[NDArray[Any]]) -> None:
         if view is not None and id(view) not in done and not view.closed:
             done.add(id(view))
             view.madvise(_DONTNEED)
+
+
+def release_mapped() -> None:
+    """Drop the resident pages of every mapped array (values kept): after a block is read."""
+    if _DONTNEED is None:
+        return
+    for view in list(_LIVE):
+        if not view.closed:
+            view.madvise(_DONTNEED)
+
+
+_READ = [0]
+"""Bytes read from mapped arrays since :func:`release_after` last released them."""
+
+
+def release_after(nbytes: int) -> None:
+    """Note a read of ``nbytes``; release every mapped array once 2 MB were read so.
+
+    For readers of many small windows (one per correction interval): a release after each
+    would cost a system call per mapping and window, none lets the flight build up.
+    """
+    _READ[0] += nbytes
+    if _READ[0] >= SPILL_BYTES << 1:
+        _READ[0] = 0
+        release_mapped()
 
 
 class Columns(Protocol):

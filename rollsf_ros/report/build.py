@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
-from rollsf_ros.bag.spill import release_columns
+from rollsf_ros.bag.spill import release_mapped
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.estimation.timebase import increasing
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
@@ -122,12 +122,12 @@ def build_report(
     streams = _stream_table(data, t0, flight, unordered, clocks)
     # Each stage reads spilled columns back into memory: none stays resident through the
     # next. SINS − GS first: its whole-flight arrays are gone before the windows' are built.
-    release_columns(data)
+    release_mapped()
     difference, full_series = sins_minus_gs(data, lanes, t0, gimbal_gyro_range_dps * DEG,
                                             MAX_GAP_S)
     difference_series = {name: plot_series(*xy) for name, xy in full_series.items()}
     del full_series
-    release_columns(data)
+    release_mapped()
     windows = FlightWindows.of(data)
     true_sf, sf_span = true_sf_error(windows.rate_error)
     spin = mean_spin(data, duration)
@@ -137,6 +137,8 @@ def build_report(
     cannot_judge = _judgements(data, reports, streams, difference, windows, series, t0, spin=spin,
                                duration=duration, limit=gimbal_gyro_range_dps * DEG)
     residual = residual_rate_series(data, t0)
+    residual_series = plot_series(*residual) if residual is not None else None
+    del residual
     return Report(
         bag=str(bag),
         duration_s=duration,
@@ -160,7 +162,7 @@ def build_report(
         cannot_judge=cannot_judge,
         roll_error_series={name: plot_series(*xy) for name, xy in series.items()},
         sins_minus_gs_series=difference_series,
-        residual_rate_series=plot_series(*residual) if residual is not None else None,
+        residual_rate_series=residual_series,
         skipped=skipped,
     )
 
@@ -211,7 +213,7 @@ def _judgements(data: dict[str, TopicData], reports: dict[str, LaneReport],
         if lane_kind(lane, data) == 'kalman_aided':
             lane.bridges = bridged_spans(lane, windows, t0, limit=limit,
                                          roll_error=series.get(lane.name))
-    release_columns(data)
+    release_mapped()
     for lane in reports.values():
         k_cut = short_k_stream(lane, duration)
         if k_cut is not None:
@@ -271,6 +273,7 @@ def _lane_reports(data: dict[str, TopicData], lanes: list[str],
                 # the bias the lane subtracts, as a scale error at the flight's mean spin
                 lane.residual_sf_error_ppm -= lane.final_bias_dph * DEG_PER_HOUR / spin / PPM
         reports[name] = lane
+        release_mapped()
     return reports, series
 
 
@@ -280,7 +283,7 @@ def _lane_figures(reports: dict[str, LaneReport], data: dict[str, TopicData],
     """Each lane's rate error, its intervals' budgets, the drift it removed and its budget."""
     residual_rate = windows.gimbal.mean(-math.inf, math.inf, absolute=True)
     swept = swept_angle(data, t0)
-    release_columns(data)  # read again window by window below: resident only as they are
+    release_mapped()  # read again window by window below: resident only as they are
     for lane in reports.values():
         lane.rate_error_ppm = windows.rate_error(lanes_window(reports, lane, t0))
         lane.intervals = interval_budget(lane.intervals, windows, t0)
@@ -302,6 +305,7 @@ def _lane_figures(reports: dict[str, LaneReport], data: dict[str, TopicData],
             duration=duration,
             swept=swept,
         )
+        release_mapped()
 
 
 def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:

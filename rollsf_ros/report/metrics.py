@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rollsf_ros import lane_metrics
-from rollsf_ros.bag.spill import release_columns
+from rollsf_ros.bag.spill import release_after, release_mapped
 from rollsf_ros.lane_metrics import (
     after_first_correction,
     applied_rate_error,
@@ -31,8 +31,11 @@ from rollsf_ros.report.pairing import (
     at,
     blockwise,
     bridged_intervals,
+    cumulative,
     gs_reference,
     imu_intervals,
+    long_empty,
+    running_sum,
     true_angle,
     true_increments,
 )
@@ -84,7 +87,9 @@ def is_corrected(data: dict[str, TopicData] | set[str], lane: str) -> bool:
     return f'/{lane}/sf/correction' in data
 
 
-def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) -> dict[str, float]:
+def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float,
+              unit: float = 1.0) -> dict[str, float]:
+    """The values (in ``unit``) at the report times, where a sample falls on one."""
     out: dict[str, float] = {}
     if len(t) < 2:
         return out
@@ -92,7 +97,7 @@ def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float) ->
     for when in REPORT_TIMES_S:
         i = int(np.searchsorted(t, t0 + when - 1e-9))
         if i < len(t) and abs(t[i] - (t0 + when)) < 0.5 * max(step, 1e-9):
-            out[f'{when:g}'] = float(values[i])
+            out[f'{when:g}'] = float(values[i] / unit)
     return out
 
 
@@ -129,9 +134,14 @@ def mean_spin(data: dict[str, TopicData], duration: float) -> float:
         td = data.get(topic)
         if td is not None and len(td) >= 2:
             t, w = td['stamp'], td['angular_velocity'][:, 0]
-            if topic == '/truth/imu':  # instantaneous rates: trapezoid
-                return float(np.trapezoid(w, t) / (t[-1] - t[0]))
-            return float(np.sum(w[1:] * np.diff(t)) / (t[-1] - t[0]))  # interval averages
+            if topic == '/truth/imu':  # instantaneous rates: np.trapezoid's terms and sum
+                terms = blockwise(lambda a, b, wa, wb: (b - a) * (wb + wa) / 2.0,
+                                  t[:-1], t[1:], w[:-1], w[1:])
+            else:  # interval averages
+                terms = blockwise(lambda a, b, wb: wb * (b - a), t[:-1], t[1:], w[1:])
+            total = float(np.sum(terms))
+            release_mapped()
+            return total / float(t[-1] - t[0])
     return math.nan
 
 
@@ -158,8 +168,11 @@ def true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]
     if not rates.usable or not len(rates.paired):
         return math.nan, None
     iv = rates.paired
-    span = (float(iv.start[0]), float(iv.end[-1]))
-    return effective_sf_error(iv.rate * iv.dt, rates.swept), span
+    span = (float(iv.start_ns[0] * 1e-9), float(iv.end_ns[-1] * 1e-9))
+    measured = blockwise(lambda r, dt: r * dt, iv.rate, rates.dt)
+    error = effective_sf_error(measured, rates.swept)
+    release_mapped()
+    return error, span
 
 
 Segment = tuple[float, float, float, float]
@@ -226,14 +239,17 @@ class RateErrors:
         if meas is None or true is None or not self.usable:
             return
         iv = imu_intervals(meas)
-        self._first_start, self._last_end = float(iv.start[0]), float(iv.end[-1])
+        self._first_start = float(iv.start_ns[0] * 1e-9)
+        self._last_end = float(iv.end_ns[-1] * 1e-9)
         self._dt = iv.dt
         self._ends = StampIndex.of(iv.end)
         self.paired, self.swept = true_increments(iv, true)
-        self._paired_ends = StampIndex.of(self.paired.end)
-        self._paired_end, self._paired_dt = self.paired.end, self.paired.dt
+        self._paired_end = self.paired.end
+        self._paired_ends = StampIndex.of(self._paired_end)
+        self.dt = self._paired_dt = self.paired.dt
         t_true = true['stamp']
         self._true_span = (float(t_true[0]), float(t_true[-1]))
+        release_mapped()
 
     def __call__(self, window: Segment | list[Segment] | None) -> float:
         """The rate error over a window, ppm.
@@ -272,6 +288,7 @@ class RateErrors:
         k = np.array([seg[2] for seg in segments])[which]
         bias = np.array([seg[3] for seg in segments])[which]
         rate = self.paired.rate[pairs]
+        release_after(8 * (len(dt_inside) + 4 * len(dt)))
         return applied_rate_error(k, rate * dt, bias, dt, self.swept[pairs]) / PPM
 
 
@@ -304,7 +321,7 @@ def swept_angle(
     if true is None or len(true) < 2:
         return None
     ns, swept = true_angle(true)
-    return np.asarray(ns * 1e-9 - t0, dtype=np.float64), swept
+    return blockwise(lambda t: np.asarray(t * 1e-9 - t0, dtype=np.float64), ns), swept
 
 
 def sins_minus_gs(
@@ -337,7 +354,7 @@ def sins_minus_gs(
     time covered (first to last interval compared).
     """
     raw = _raw_difference(data, t0, limit, max_gap_s)
-    release_columns(data)  # the sensor streams' pages: what follows reads the lanes' only
+    release_mapped()  # the sensor streams' pages: what follows reads the lanes' only
     if raw is None:
         return {}, {}
     summary: dict[str, dict[str, Any]] = {'imu': raw.summary}
@@ -397,29 +414,32 @@ def _raw_difference(data: dict[str, TopicData], t0: float, limit: float,
     gs = gs_reference(gimu, joint, iv, limit, max_gap_s)
     if gs is None:
         return None
-    valid = gs.valid(iv) & ~iv.after_gap
-    d_sins = np.where(valid, iv.rate, 0.0) * iv.dt
-    d_gs = blockwise(lambda start, end: gs(end) - gs(start), iv.start_ns, iv.end_ns)
-    d_gs[~valid] = 0.0
-    diff = np.cumsum(d_sins - d_gs)
+    valid = blockwise(lambda known, gap: known & ~gap, gs.valid(iv), iv.after_gap,
+                      dtype=np.bool_)
+    d_sins = blockwise(lambda v, r, a, b: np.where(v, r, 0.0) * (b * 1e-9 - a * 1e-9),
+                       valid, iv.rate, iv.start_ns, iv.end_ns)
+    d_gs = blockwise(lambda v, a, b: np.where(v, gs(b) - gs(a), 0.0),
+                     valid, iv.start_ns, iv.end_ns)
+    diff = cumulative(blockwise(np.subtract, d_sins, d_gs))
     swept = float(np.sum(d_sins))
     del d_sins
+    release_mapped()
     used = None
     if valid.any():
         used = int(np.argmax(valid)), len(valid) - 1 - int(np.argmax(valid[::-1]))
     t = iv.end
     summary = {
         'final_deg': float(diff[-1]) / DEG,
-        'at_deg': _at_times(t, diff / DEG, t0),
+        'at_deg': _at_times(t, diff, t0, DEG),
         'apparent_sf_error_ppm': float(diff[-1]) / swept / PPM if swept else math.nan,
         'excluded_samples': int(np.count_nonzero(~valid)),
         'bridged_samples': int(np.count_nonzero(bridged)),
         'span_s': None if used is None else [float(iv.start_ns[used[0]] * 1e-9) - t0,
                                              float(t[used[1]]) - t0],
     }
-    t -= t0
+    series = blockwise(lambda e: e - t0, t), blockwise(lambda d: d / DEG, diff)
     return _RawDifference(iv=iv, gs=gs, valid=valid, d_gs=d_gs, diff=diff, used=used,
-                          summary=summary, series=(t, diff / DEG))
+                          summary=summary, series=series)
 
 
 def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
@@ -453,17 +473,18 @@ def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
     if len(o_ns) >= 2 and inside.stop > inside.start:
         g_o = gs.sins_roll(o_ns)
         step = blockwise(
-            lambda start, end: (_lane_roll(gs, o_ns, o_roll, g_o, end)
-                                - _lane_roll(gs, o_ns, o_roll, g_o, start)),
-            iv.start_ns[inside], iv.end_ns[inside])
-        step[~valid[inside]] = 0.0
-        step -= d_gs[inside]
-        knots = np.concatenate((o_ns[:1], iv.end_ns[inside]))
-        lane_diff = at(knots, anchor + np.concatenate(([0.0], np.cumsum(step))), o_ns)
+            lambda start, end, v, d: np.where(
+                v, (_lane_roll(gs, o_ns, o_roll, g_o, end)
+                    - _lane_roll(gs, o_ns, o_roll, g_o, start)), 0.0) - d,
+            iv.start_ns[inside], iv.end_ns[inside], valid[inside], d_gs[inside])
+        knots = long_empty(len(step) + 1, np.int64)
+        knots[0], knots[1:] = o_ns[0], iv.end_ns[inside]
+        values = blockwise(lambda v: anchor + v, running_sum(step))
+        lane_diff = blockwise(lambda when: at(knots, values, when), o_ns)
     tl = o_ns * 1e-9
     summary = {
         'final_deg': float(lane_diff[-1]) / DEG,
-        'at_deg': _at_times(tl, lane_diff / DEG, t0),
+        'at_deg': _at_times(tl, lane_diff, t0, DEG),
         'span_s': [float(tl[0]) - t0, float(tl[-1]) - t0],
     }
     return summary, (tl - t0, lane_diff / DEG)
@@ -503,7 +524,8 @@ def residual_rate_series(data: dict[str, TopicData], t0: float) -> tuple[Any, An
     gimu = data.get('/gimbal/imu')
     if gimu is None or len(gimu) < 2:
         return None
-    return gimu['stamp'] - t0, gimu['angular_velocity'][:, 0] / DEG
+    return (blockwise(lambda t: t - t0, gimu['stamp']),
+            blockwise(lambda w: w / DEG, gimu['angular_velocity'][:, 0]))
 
 
 def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str, Any]:
@@ -511,16 +533,16 @@ def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str,
     gimu = data.get('/gimbal/imu')
     if gimu is None or not len(gimu):
         return {}
-    rate = gimu['angular_velocity'][:, 0]
+    size = blockwise(np.abs, gimu['angular_velocity'][:, 0])
     t = gimu['stamp']
-    hit = np.abs(rate) >= limit
+    hit = blockwise(lambda r: r >= limit, size, dtype=np.bool_)
     edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     return {
         'range_dps': limit / DEG,
         'samples': int(hit.sum()),
         'share_pct': 100.0 * float(hit.mean()),
-        'max_abs_rate_dps': float(np.nanmax(np.abs(rate))) / DEG,
+        'max_abs_rate_dps': float(np.nanmax(size)) / DEG,
         'span_count': int(starts.size),
         'spans': [
             {'t_start_s': float(t[a]) - t0, 't_end_s': float(t[b]) - t0}

@@ -26,10 +26,11 @@ saturated platform gyro, a hole longer than the estimator's ``max_gap_s``) is le
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release_mapped
 from rollsf_ros.estimation.gimbal_readings import (
     TWO_PI,
     encoder_turns,
@@ -44,7 +45,7 @@ from rollsf_ros.estimation.intervals import GAP_FACTOR
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from numpy.typing import NDArray
+    from numpy.typing import DTypeLike, NDArray
 
     from rollsf_ros.bag import TopicData
 
@@ -57,9 +58,13 @@ __all__ = [
     'blockwise',
     'bridged_intervals',
     'covered',
+    'cumulative',
     'gs_reference',
     'imu_intervals',
+    'long_empty',
+    'long_zeros',
     'overlapping',
+    'running_sum',
     'true_angle',
     'true_increments',
 ]
@@ -86,23 +91,29 @@ class Intervals:
     @property
     def start(self) -> NDArray[np.float64]:
         """Interval starts, s (the same float a stamp of that ns would be)."""
-        return np.asarray(self.start_ns * 1e-9, dtype=np.float64)
+        return blockwise(_seconds, self.start_ns)
 
     @property
     def end(self) -> NDArray[np.float64]:
         """Interval ends, s."""
-        return np.asarray(self.end_ns * 1e-9, dtype=np.float64)
+        return blockwise(_seconds, self.end_ns)
 
     @property
     def dt(self) -> NDArray[np.float64]:
         """Interval lengths, s."""
-        return self.end - self.start  # as the stamps' own difference in s
+        # as the stamps' own difference in s
+        return blockwise(lambda a, b: _seconds(b) - _seconds(a), self.start_ns, self.end_ns)
 
     def __len__(self) -> int:
         return int(self.end_ns.shape[0])
 
     def select(self, keep: NDArray[np.bool_]) -> Intervals:
-        """The intervals where ``keep`` is True."""
+        """The intervals where ``keep`` is True (views where they are one run)."""
+        where = np.flatnonzero(keep)
+        if not len(where) or where[-1] - where[0] + 1 == len(where):
+            run = slice(int(where[0]), int(where[-1]) + 1) if len(where) else slice(0, 0)
+            return Intervals(self.start_ns[run], self.end_ns[run], self.rate[run],
+                             self.after_gap[run], self.missing[run])
         return Intervals(
             self.start_ns[keep],
             self.end_ns[keep],
@@ -124,14 +135,23 @@ def imu_intervals(imu: TopicData) -> Intervals:
         raise ValueError(msg)
     steps = np.diff(ns)
     period = max(int(np.median(steps)), 1)  # ≥ 1 ns: mostly repeated stamps, no division by 0
-    own = np.concatenate(([period], steps))
-    missing = np.zeros(len(own), dtype=np.int64)
-    # lost_samples itself on the few steps that can be gaps (its rounding, not a copy of it)
-    where = np.flatnonzero(own > GAP_FACTOR * period * (1.0 - 1e-9))
-    missing[where] = [lost_samples(s, period) for s in own[where].tolist()]
-    gap = missing > 0
-    length = np.where(gap, period, own)
-    return Intervals(ns - length, ns, imu['angular_velocity'][:, 0], gap, missing)
+    limit = GAP_FACTOR * period * (1.0 - 1e-9)
+    # the few steps that can be gaps (the first interval's own step is the period)
+    where = np.flatnonzero(steps > limit) + 1
+    own = steps[where - 1]
+    del steps
+    if period > limit:
+        where, own = np.concatenate(([0], where)), np.concatenate(([period], own))
+    missing = long_zeros(len(ns), np.int64)
+    # lost_samples itself on them (its rounding, not a copy of it)
+    missing[where] = [lost_samples(s, period) for s in own.tolist()]
+    gap = blockwise(lambda m: m > 0, missing, dtype=np.bool_)
+    # a sample after a gap averages one period; any other, the step since the one before
+    start = long_empty(len(ns), np.int64)
+    start[0] = ns[0] - period
+    blockwise(lambda t, before, g: np.where(g, t - period, before), ns[1:], ns[:-1], gap[1:],
+              out=start[1:])
+    return Intervals(start, ns, contiguous(imu['angular_velocity'][:, 0]), gap, missing)
 
 
 def true_angle(truth: TopicData) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -140,8 +160,10 @@ def true_angle(truth: TopicData) -> tuple[NDArray[np.int64], NDArray[np.float64]
     The truth gives instantaneous rates: the angle is their trapezoid integral.
     """
     ns = np.asarray(truth['stamp_ns'], dtype=np.int64)
-    t, w = ns * 1e-9, truth['angular_velocity'][:, 0]
-    return ns, np.concatenate(([0.0], np.cumsum(0.5 * np.diff(t) * (w[1:] + w[:-1]))))
+    w = truth['angular_velocity'][:, 0]
+    steps = blockwise(lambda a, b, wa, wb: 0.5 * (_seconds(b) - _seconds(a)) * (wb + wa),
+                      ns[:-1], ns[1:], w[:-1], w[1:])
+    return ns, running_sum(steps)
 
 
 def covered(iv: Intervals, stamps_ns: NDArray[np.int64]) -> NDArray[np.bool_]:
@@ -157,32 +179,97 @@ def at(
     """A stream's values interpolated at other stamps (inside its span; see :func:`covered`).
 
     Times are taken relative to the stream's first stamp, so that float rounding of large
-    (wall-clock) stamps does not move them.
+    (wall-clock) stamps does not move them. Only the knots around ``when_ns`` are read
+    (the same pair brackets each stamp, so the same value): a block of stamps costs its
+    own span of the stream, not the whole stream.
     """
     origin = stamps_ns[0]
-    x = (stamps_ns - origin).astype(np.float64)
+    lo, hi = 0, len(stamps_ns)
+    if len(when_ns):
+        lo = max(int(np.searchsorted(stamps_ns, when_ns.min(), side='right')) - 1, 0)
+        hi = min(int(np.searchsorted(stamps_ns, when_ns.max(), side='left')) + 1, hi)
+    x = (stamps_ns[lo:hi] - origin).astype(np.float64)
     return np.asarray(
-        np.interp((when_ns - origin).astype(np.float64), x, values), dtype=np.float64
+        np.interp((when_ns - origin).astype(np.float64), x, values[lo:hi]), dtype=np.float64
     )
 
 
 BLOCK = 1 << 18
-"""Stamps read at once by :func:`blockwise`: 2 MB per temporary, however long the flight."""
+"""Samples read at once by :func:`blockwise`: 2 MB per temporary, however long the flight."""
+
+
+def long_empty(n: int, dtype: DTypeLike = np.float64) -> NDArray[Any]:
+    """An uninitialised array of n elements: mapped (:mod:`rollsf_ros.bag.spill`) when long."""
+    kind = np.dtype(dtype)
+    if n * kind.itemsize < SPILL_BYTES:
+        return np.empty(n, kind)
+    return mapped_empty((n,), kind)
+
+
+def long_zeros(n: int, dtype: DTypeLike = np.float64) -> NDArray[Any]:
+    """An array of n zeros: mapped when long (a new mapped file reads as zeros)."""
+    kind = np.dtype(dtype)
+    if n * kind.itemsize < SPILL_BYTES:
+        return np.zeros(n, kind)
+    return mapped_empty((n,), kind)
 
 
 def blockwise(
-    read: Callable[..., NDArray[np.float64]], *stamps_ns: NDArray[np.int64]
-) -> NDArray[np.float64]:
-    """``read(*stamps_ns)`` of a reading that is elementwise in the stamps, a block at a time.
+    read: Callable[..., NDArray[Any]], *arrays: NDArray[Any], dtype: DTypeLike = np.float64,
+    out: NDArray[Any] | None = None,
+) -> NDArray[Any]:
+    """``read(*arrays)`` of a reading that is elementwise in its arrays, a block at a time.
 
-    The same values as one call (each value depends on its own stamps only); what is held
-    meanwhile is a block's temporaries, not a dozen of the flight's length.
+    The same values as one call (each value depends on its own elements only); what is
+    held meanwhile is a block's temporaries, not a dozen of the flight's length. A long
+    result is mapped (:func:`long_empty`), and every mapped array's pages are released
+    after each block: what stays resident is one block of each, not the flight.
+
+    Args:
+        read: The reading, on equal-length slices of ``arrays``.
+        arrays: Its arguments, of one length.
+        dtype: The result's element type.
+        out: Where to write it instead (of that length).
     """
-    n = len(stamps_ns[0])
-    out = np.empty(n)
+    n = len(arrays[0])
+    result = long_empty(n, dtype) if out is None else out
     for a in range(0, n, BLOCK):
-        out[a : a + BLOCK] = read(*(s[a : a + BLOCK] for s in stamps_ns))
+        result[a : a + BLOCK] = read(*(s[a : a + BLOCK] for s in arrays))
+        release_mapped()
+    return result
+
+
+def contiguous(values: NDArray[Any]) -> NDArray[Any]:
+    """A copy of a strided column (an (n, 3) field's x): reading it reads only its own pages."""
+    return blockwise(lambda v: v, values, dtype=values.dtype)
+
+
+def cumulative(steps: NDArray[np.float64], *, out: NDArray[np.float64] | None = None
+               ) -> NDArray[np.float64]:
+    """``np.cumsum(steps)`` a block at a time, to the last bit (a sum is carried in order)."""
+    result = long_empty(len(steps)) if out is None else out
+    carry = None
+    for a in range(0, len(steps), BLOCK):
+        block = np.array(steps[a : a + BLOCK], dtype=np.float64)
+        if carry is not None:
+            block[0] = carry + block[0]
+        np.cumsum(block, out=result[a : a + BLOCK])
+        carry = result[a + len(block) - 1]
+        release_mapped()
+    return result
+
+
+def running_sum(steps: NDArray[np.float64]) -> NDArray[np.float64]:
+    """0 and the cumulative sums of ``steps``."""
+    out = long_empty(len(steps) + 1)
+    out[0] = 0.0
+    cumulative(steps, out=out[1:])
     return out
+
+
+def _seconds(ns: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Stamps in s (the same float a stamp of that ns is everywhere)."""
+    return np.asarray(ns * 1e-9, dtype=np.float64)
 
 
 def true_increments(iv: Intervals, truth: TopicData) -> tuple[Intervals, NDArray[np.float64]]:
@@ -194,26 +281,31 @@ def true_increments(iv: Intervals, truth: TopicData) -> tuple[Intervals, NDArray
     """
     ns, angle = true_angle(truth)
     inside = iv.select(covered(iv, ns))
-    out = at(ns, angle, inside.end_ns) - at(ns, angle, inside.start_ns)
-    j = np.minimum(np.searchsorted(ns, inside.start_ns), len(ns) - 2)
-    step = (ns[j] == inside.start_ns) & (ns[j + 1] == inside.end_ns)
-    t, w = ns * 1e-9, truth['angular_velocity'][:, 0]
-    js = j[step]
-    out[step] = (t[js + 1] - t[js]) * (w[js + 1] + w[js]) / 2.0
-    return inside, out
+    w = truth['angular_velocity'][:, 0]
+
+    def swept(start_ns: NDArray[np.int64], end_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        out = at(ns, angle, end_ns) - at(ns, angle, start_ns)
+        j = np.minimum(np.searchsorted(ns, start_ns), len(ns) - 2)
+        step = (ns[j] == start_ns) & (ns[j + 1] == end_ns)
+        js = j[step]
+        out[step] = (_seconds(ns[js + 1]) - _seconds(ns[js])) * (w[js + 1] + w[js]) / 2.0
+        return out
+
+    return inside, blockwise(swept, inside.start_ns, inside.end_ns)
 
 
 def overlapping(
-    iv: Intervals, start_ns: NDArray[np.int64], end_ns: NDArray[np.int64]
+    start: NDArray[np.int64], end: NDArray[np.int64],
+    start_ns: NDArray[np.int64], end_ns: NDArray[np.int64],
 ) -> NDArray[np.bool_]:
-    """Intervals that overlap any of the spans ``(start_ns[j], end_ns[j]]`` (sorted)."""
+    """Intervals ``(start, end]`` overlapping any span ``(start_ns[j], end_ns[j]]`` (sorted)."""
     if not len(start_ns):
-        return np.zeros(len(iv), dtype=bool)
+        return np.zeros(len(start), dtype=bool)
     # The last span starting before each interval's end, and whether it reaches past its start.
-    j = np.searchsorted(start_ns, iv.end_ns, side='left') - 1
+    j = np.searchsorted(start_ns, end, side='left') - 1
     ok = j >= 0
-    hit = np.zeros(len(iv), dtype=bool)
-    hit[ok] = end_ns[j[ok]] > iv.start_ns[ok]
+    hit = np.zeros(len(start), dtype=bool)
+    hit[ok] = end_ns[j[ok]] > start[ok]
     return hit
 
 
@@ -237,17 +329,42 @@ def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDAr
         ValueError: Fewer than two finite samples (no period can be known).
     """
     ns = np.asarray(imu['stamp_ns'], dtype=np.int64)
-    rate = np.asarray(imu['angular_velocity'][:, 0], dtype=np.float64)
-    finite = np.isfinite(rate)
-    if np.count_nonzero(finite) < 2:
-        msg = f'{imu.topic}: {np.count_nonzero(finite)} finite sample(s), no sample period'
+    rate = imu['angular_velocity'][:, 0]
+    bridge = ImuBridge(max_gap_s)
+    kept, parts = long_empty(len(ns), np.int64), []
+    n = 0
+    for a in range(0, len(ns), BLOCK):  # the bridge carries its state from block to block
+        block = np.asarray(rate[a : a + BLOCK], dtype=np.float64)
+        finite = np.isfinite(block)
+        stamps = ns[a : a + BLOCK][finite]
+        kept[n : n + len(stamps)] = stamps
+        n += len(stamps)
+        parts.append(bridge.push(stamps, block[finite].reshape(-1, 1)))
+        release_mapped()
+    if n < 2:
+        msg = f'{imu.topic}: {n} finite sample(s), no sample period'
         raise ValueError(msg)
-    out = ImuBridge(max_gap_s).push(ns[finite], rate[finite].reshape(-1, 1))
-    end = out.stamp_ns
-    period = int(np.median(np.diff(ns[finite])))
-    start = np.concatenate(([end[0] - period], end[:-1]))
-    none = np.zeros(len(end), dtype=np.int64)
-    return Intervals(start, end, out.samples[:, 0], out.long_gap, none), out.bridged
+    period = int(np.median(np.diff(kept[:n])))
+    del kept
+    end = _joined([p.stamp_ns for p in parts], np.int64)
+    start = long_empty(len(end), np.int64)
+    start[0] = end[0] - period
+    start[1:] = end[:-1]
+    out = Intervals(start, end, _joined([p.samples[:, 0] for p in parts], np.float64),
+                    _joined([p.long_gap for p in parts], np.bool_),
+                    long_zeros(len(end), np.int64))
+    return out, _joined([p.bridged for p in parts], np.bool_)
+
+
+def _joined(parts: list[NDArray[Any]], dtype: DTypeLike) -> NDArray[Any]:
+    """Blocks of a stream as one array (:func:`long_empty`), each block's pages released."""
+    out = long_empty(sum(len(p) for p in parts), dtype)
+    n = 0
+    for p in parts:
+        out[n : n + len(p)] = p
+        n += len(p)
+    release_mapped()
+    return out
 
 
 @dataclass(frozen=True)
@@ -305,10 +422,19 @@ class GsReference:
 
     def valid(self, iv: Intervals) -> NDArray[np.bool_]:
         """Intervals over which the reference is known: inside both spans, no bad step."""
-        ok = covered(iv, self.gyro_ns) & covered(iv, self.enc_ns)
-        ok &= ~overlapping(iv, self.gyro_ns[:-1][self.gyro_bad], self.gyro_ns[1:][self.gyro_bad])
-        ok &= ~overlapping(iv, self.enc_ns[:-1][self.enc_bad], self.enc_ns[1:][self.enc_bad])
-        return np.asarray(ok)
+        g_ns, e_ns = self.gyro_ns, self.enc_ns
+        bad_gyro = g_ns[:-1][self.gyro_bad], g_ns[1:][self.gyro_bad]
+        bad_enc = e_ns[:-1][self.enc_bad], e_ns[1:][self.enc_bad]
+
+        def known(start: NDArray[np.int64], end: NDArray[np.int64]) -> NDArray[np.bool_]:
+            ok: NDArray[np.bool_] = ((start >= g_ns[0]) & (end <= g_ns[-1])
+                                     & (start >= e_ns[0]) & (end <= e_ns[-1]))
+            ok &= ~overlapping(start, end, *bad_gyro)
+            ok &= ~overlapping(start, end, *bad_enc)
+            return ok
+
+        inside: NDArray[np.bool_] = blockwise(known, iv.start_ns, iv.end_ns, dtype=np.bool_)
+        return inside
 
 
 def gs_reference(
@@ -338,36 +464,64 @@ def gs_reference(
         The reference; None with fewer than two finite readings on either stream.
     """
     max_gap_ns = max_gap_s * 1e9
-    rate = np.asarray(gyro['angular_velocity'][:, 0], dtype=np.float64)
-    keep = np.isfinite(rate)
-    g_ns, rate = np.asarray(gyro['stamp_ns'], dtype=np.int64)[keep], rate[keep]
-    position = np.asarray(joint['position'], dtype=np.float64)
-    keep = np.isfinite(position)
-    j_ns, raw = np.asarray(joint['stamp_ns'], dtype=np.int64)[keep], position[keep]
+    g_ns, rate = _finite(gyro['stamp_ns'], gyro['angular_velocity'][:, 0])
+    j_ns, raw = _finite(joint['stamp_ns'], joint['position'])
     if len(g_ns) < 2 or len(j_ns) < 2 or not len(iv):
         return None
-    g_step = np.diff(g_ns)
-    inc, cover = platform_angle_steps(g_step, rate[:-1], rate[1:], gyro_sample_interval(g_ns))
-    saturated = np.abs(rate) >= limit
-    # a bridged step uses the rate before it too
-    g_bad = saturated[1:] | ((g_step > cover) & saturated[:-1]) | (g_step - cover > max_gap_ns)
-    sins_ns = np.concatenate((iv.start_ns[:1], iv.end_ns))
-    sins = _running_sum(iv.rate * iv.dt)
-    sins_rate = np.concatenate((iv.rate[:1], iv.rate))
+    h = gyro_sample_interval(g_ns)
+
+    def bad(a: NDArray[np.int64], b: NDArray[np.int64], rate_a: NDArray[np.float64],
+            rate_b: NDArray[np.float64]) -> NDArray[np.bool_]:
+        step = b - a
+        cover = platform_angle_steps(step, rate_a, rate_b, h)[1]
+        # a bridged step uses the rate before it too
+        return ((np.abs(rate_b) >= limit) | ((step > cover) & (np.abs(rate_a) >= limit))
+                | (step - cover > max_gap_ns))
+
+    steps = g_ns[:-1], g_ns[1:], rate[:-1], rate[1:]
+    g_bad = blockwise(bad, *steps, dtype=np.bool_)
+    phi = running_sum(blockwise(lambda a, b, ra, rb: platform_angle_steps(b - a, ra, rb, h)[0],
+                                *steps))
+    cover = long_empty(len(g_ns), np.int64)
+    cover[0] = 0
+    blockwise(lambda a, b, ra, rb: platform_angle_steps(b - a, ra, rb, h)[1], *steps,
+              out=cover[1:])
+    sins_ns = long_empty(len(iv) + 1, np.int64)
+    sins_ns[0], sins_ns[1:] = iv.start_ns[0], iv.end_ns
+    sins = running_sum(blockwise(lambda r, a, b: r * (_seconds(b) - _seconds(a)),
+                                 iv.rate, iv.start_ns, iv.end_ns))
+    sins_rate = long_empty(len(iv) + 1)
+    sins_rate[0], sins_rate[1:] = iv.rate[0], iv.rate
     gamma = blockwise(lambda t: sins_roll_at(sins_ns, sins, sins_rate, t), j_ns)
-    turns = np.concatenate(([0.0], encoder_turns(np.diff(raw), np.diff(gamma))))
-    level = raw - TWO_PI * turns
-    level += gamma
-    return GsReference(
-        g_ns, rate, _running_sum(inc), np.concatenate(([0], cover)),
-        g_bad, j_ns, level, np.diff(j_ns) > max_gap_ns, sins_ns, sins,
-        sins_rate,
-    )
+    turns = long_empty(len(j_ns))
+    turns[0] = 0.0
+    carry = 0.0
+    for a in range(0, len(j_ns) - 1, BLOCK):  # whole turns: their sums are exact
+        s = slice(a, a + BLOCK + 1)
+        block = encoder_turns(np.diff(raw[s]), np.diff(gamma[s]), carry)
+        turns[a + 1 : a + 1 + len(block)] = block
+        carry = float(block[-1])
+        release_mapped()
+    level = blockwise(lambda r, n, g: (r - TWO_PI * n) + g, raw, turns, gamma)
+    del turns, gamma
+    enc_bad = blockwise(lambda a, b: b - a > max_gap_ns, j_ns[:-1], j_ns[1:], dtype=np.bool_)
+    return GsReference(g_ns, rate, phi, cover, g_bad, j_ns, level, enc_bad, sins_ns, sins,
+                       sins_rate)
 
 
-def _running_sum(steps: NDArray[np.float64]) -> NDArray[np.float64]:
-    """0 and the cumulative sums of ``steps`` (one array, no copy of them)."""
-    out = np.empty(len(steps) + 1)
-    out[0] = 0.0
-    np.cumsum(steps, out=out[1:])
-    return out
+def _finite(stamps_ns: NDArray[np.int64], values: NDArray[np.float64]
+            ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """A stream's stamps and values where the value is finite (a reading lost otherwise)."""
+    ns, out = long_empty(len(values), np.int64), long_empty(len(values))
+    n = 0
+    for a in range(0, len(values), BLOCK):
+        block = np.asarray(values[a : a + BLOCK], dtype=np.float64)
+        keep = np.isfinite(block)
+        m = int(np.count_nonzero(keep))
+        ns[n : n + m] = stamps_ns[a : a + BLOCK][keep]
+        out[n : n + m] = block[keep]
+        n += m
+        release_mapped()
+    return ns[:n], out[:n]
+
+

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from rollsf_ros.bag.spill import release_mapped
 from rollsf_ros.models.units import DEG_PER_HOUR, PPM
 from rollsf_ros.report.fmt import (
     num,
@@ -27,6 +28,7 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
+from rollsf_ros.report.pairing import BLOCK
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -209,15 +211,21 @@ def decimated(
         return t, y
     size = -(-2 * len(t) // points)  # two samples per bucket
     n = len(t) // size * size
-    tb, yb = t[:n].reshape(-1, size), y[:n].reshape(-1, size)
-    nan = np.isnan(yb)
-    lo = np.argmin(np.where(nan, np.inf, yb), axis=1)
-    hi = np.argmax(np.where(nan, -np.inf, yb), axis=1)
-    rows = np.arange(len(tb))
-    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
-    tt = np.column_stack((tb[rows, first], tb[rows, second])).ravel()
-    yy = np.column_stack((yb[rows, first], yb[rows, second])).ravel()
-    return np.concatenate((tt, t[n:])), np.concatenate((yy, y[n:]))
+    step = max(BLOCK // size, 1) * size  # whole buckets at a time: a block's temporaries
+    tt: list[NDArray[np.float64]] = []
+    yy: list[NDArray[np.float64]] = []
+    for a in range(0, n, step):
+        tb = t[a : min(a + step, n)].reshape(-1, size)
+        yb = y[a : min(a + step, n)].reshape(-1, size)
+        nan = np.isnan(yb)
+        lo = np.argmin(np.where(nan, np.inf, yb), axis=1)
+        hi = np.argmax(np.where(nan, -np.inf, yb), axis=1)
+        rows = np.arange(len(tb))
+        first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+        tt.append(np.column_stack((tb[rows, first], tb[rows, second])).ravel())
+        yy.append(np.column_stack((yb[rows, first], yb[rows, second])).ravel())
+        release_mapped()
+    return np.concatenate((*tt, t[n:])), np.concatenate((*yy, y[n:]))
 
 
 PLOT_SPANS = 2000

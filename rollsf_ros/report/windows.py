@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rollsf_ros.bag.spill import release_after
+from rollsf_ros.report.pairing import contiguous
 from rollsf_ros.report.streams import EARLY_PERIODS
 
 if TYPE_CHECKING:
@@ -76,7 +78,7 @@ class RateWindows:
         if td is None or not self._usable:
             return
         self._t = np.asarray(td['stamp'], dtype=np.float64)
-        self._rate = td['angular_velocity'][:, 0]
+        self._rate = contiguous(td['angular_velocity'][:, 0])
         self._step = float(np.median(np.diff(self._t)))
         self._index = StampIndex.of(self._t)
 
@@ -95,6 +97,7 @@ class RateWindows:
             if t[0] > start + slack or t[-1] < end - slack:
                 return math.nan
         w = self._rate[self._index.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)]
+        release_after(16 * len(w))
         w = w[np.isfinite(w)]
         if not w.size:
             return math.nan
@@ -105,4 +108,5 @@ class RateWindows:
         if not self._usable:
             return math.nan
         rate = self._rate[self._index.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)]
+        release_after(16 * len(rate))
         return float(np.count_nonzero(np.abs(rate) >= limit)) * self._step
