@@ -216,7 +216,7 @@ def lane_budget(
         period: Correction period Δt, s (NaN for raw).
         first_correction: End of the first accepted interval T, flight time s (inf: none).
         duration: Flight duration, s.
-        swept: (flight time s, true angle swept rad) from the start; None: ω·t.
+        swept: (flight time s, |true angle swept| rad) from the start; None: ω·t.
 
     Returns:
         The budget, as printed and corrected, its basis and its inputs.
@@ -332,7 +332,7 @@ def _swept_angle(t: Any, spin_rate: float,
     """The angle swept by flight time t, rad: the true one (``swept``) or |ω|·t."""
     if swept is None:
         return abs(spin_rate) * np.asarray(t, dtype=np.float64)
-    return np.interp(t, swept[0], np.abs(swept[1]))
+    return np.interp(t, swept[0], swept[1])
 
 
 def _rate_error(kind: str, printed: bool, *, sf_error: float, spin_rate: float,

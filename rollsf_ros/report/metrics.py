@@ -149,10 +149,12 @@ def _track_direction(odom: TopicData) -> NDArray[np.float64]:
     """Unit horizontal direction of the true track at each `/truth/odom` sample (east, north).
 
     The true velocity (the body-frame twist rotated to ENU), as Monte Carlo uses it
-    (:func:`rollsf_ros.lane_metrics.track_direction`).
+    (:func:`rollsf_ros.lane_metrics.track_direction`); a block of rows at a time.
     """
-    velocity = quat_rotate(odom['orientation'], odom['linear_velocity'])
-    return track_direction(velocity, odom['position'] - odom['position'][:1])
+    start = odom['position'][:1]
+    return blockwise(lambda q, v, p: track_direction(quat_rotate(q, v), p - start),
+                     odom['orientation'], odom['linear_velocity'], odom['position'],
+                     out=np.empty((len(odom), 2)))
 
 
 def true_sf_error(rates: RateErrors) -> tuple[float, tuple[float, float] | None]:
@@ -316,12 +318,13 @@ class FlightWindows:
 def swept_angle(
     data: dict[str, TopicData], t0: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """True roll angle swept from the start, (flight time s, rad), from `/truth/imu`."""
+    """|True roll angle| swept from the start, (flight time s, rad), from `/truth/imu`."""
     true = data.get('/truth/imu')
     if true is None or len(true) < 2:
         return None
     ns, swept = true_angle(true)
-    return blockwise(lambda t: np.asarray(t * 1e-9 - t0, dtype=np.float64), ns), swept
+    return (blockwise(lambda t: np.asarray(t * 1e-9 - t0, dtype=np.float64), ns),
+            blockwise(np.abs, swept))
 
 
 def sins_minus_gs(

@@ -183,11 +183,16 @@ def at(
     (the same pair brackets each stamp, so the same value): a block of stamps costs its
     own span of the stream, not the whole stream.
     """
-    origin = stamps_ns[0]
     lo, hi = 0, len(stamps_ns)
     if len(when_ns):
         lo = max(int(np.searchsorted(stamps_ns, when_ns.min(), side='right')) - 1, 0)
         hi = min(int(np.searchsorted(stamps_ns, when_ns.max(), side='left')) + 1, hi)
+    if hi - lo > BLOCK and len(when_ns) > 1 and bool(np.all(when_ns[1:] >= when_ns[:-1])):
+        # stamps in order over a long span: halves, each on its own part of the stream
+        half = len(when_ns) // 2
+        return np.concatenate((at(stamps_ns, values, when_ns[:half]),
+                               at(stamps_ns, values, when_ns[half:])))
+    origin = stamps_ns[0]
     x = (stamps_ns[lo:hi] - origin).astype(np.float64)
     return np.asarray(
         np.interp((when_ns - origin).astype(np.float64), x, values[lo:hi]), dtype=np.float64

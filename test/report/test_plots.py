@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rollsf_ros.report.plots import PLOT_POINTS, decimated, merged_spans
 
@@ -109,3 +110,17 @@ def test_a_series_is_held_decimated() -> None:
     assert len(tp) <= PLOT_POINTS
     assert tp.dtype == np.float64
     assert 7.0 in yp
+
+
+def test_a_series_decimated_a_few_buckets_at_a_time_is_the_same(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from rollsf_ros.report import plots
+
+    t = np.arange(100_003) * 1e-3
+    y = np.sin(3.0 * t)
+    y[1000:1500] = np.nan  # a gap
+    whole = plots.decimated(t, y, PLOT_POINTS)
+    monkeypatch.setattr(plots, 'BLOCK', 7)
+    blocks = plots.decimated(t, y, PLOT_POINTS)
+    for a, b in zip(whole, blocks, strict=True):
+        assert np.array_equal(a, b, equal_nan=True)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import columns
-from rollsf_ros.report import build_report, pairing
+from rollsf_ros.report import build_report, pairing, plots
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -16,18 +16,22 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.mark.parametrize('bag', ['gimbal_friction', 'real_timing'])
 def test_a_report_from_spilled_columns_is_the_same(bag: str,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every column of the bag's long streams mapped from the file, released between stages."""
+    """Every column of the bag's long streams, and every array the report derives from them,
+    mapped from a file and released block by block."""
     held = build_report(ROOT / 'bags' / bag).to_json()
     monkeypatch.setattr(columns, 'SPILL_BYTES', 4 << 10)  # the shipped bags' are short
+    monkeypatch.setattr(pairing, 'SPILL_BYTES', 4 << 10)
     assert build_report(ROOT / 'bags' / bag).to_json() == held
 
 
 @pytest.mark.parametrize('bag', ['gimbal_friction', 'real_timing'])
 def test_sins_minus_gs_read_a_few_stamps_at_a_time_is_the_same(
         bag: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The GS reference and the lanes' roll read at the IMU intervals 7 stamps at a time."""
+    """Every whole-flight reading (the GS reference, the lanes' roll, the sums, the plot
+    series) 7 samples at a time."""
     whole = build_report(ROOT / 'bags' / bag)
     monkeypatch.setattr(pairing, 'BLOCK', 7)
+    monkeypatch.setattr(plots, 'BLOCK', 7)
     blocks = build_report(ROOT / 'bags' / bag)
     assert blocks.to_json() == whole.to_json()
     assert whole.sins_minus_gs['imu']['span_s'] is not None

@@ -1,0 +1,60 @@
+"""Mapped arrays: the values stay, the resident pages go."""
+
+from __future__ import annotations
+
+import mmap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rollsf_ros.bag import spill
+
+SMAPS = Path('/proc/self/smaps')
+
+
+def _resident_kb(array: np.ndarray) -> int:
+    """Rss of the mapping an array's memory starts in, kB (from /proc/self/smaps)."""
+    address = array.ctypes.data
+    inside = False
+    for line in SMAPS.read_text().splitlines():
+        head = line.split()[0]
+        if '-' in head and not head.endswith(':'):
+            start, end = (int(x, 16) for x in head.split('-'))
+            inside = start <= address < end
+        elif inside and head == 'Rss:':
+            return int(line.split()[1])
+    msg = 'no mapping holds the array'
+    raise AssertionError(msg)
+
+
+@pytest.mark.skipif(not SMAPS.exists() or not hasattr(mmap, 'MADV_DONTNEED'),
+                    reason='needs Linux /proc/self/smaps and MADV_DONTNEED')
+def test_release_mapped_drops_every_mapped_arrays_pages_and_keeps_the_values() -> None:
+    a = spill.mapped_empty((1 << 18,), np.float64)
+    b = spill.mapped_copy(np.arange(1 << 18, dtype=np.int64))
+    a[:] = 2.5
+    assert _resident_kb(a) >= a.nbytes // 1024  # written: resident
+    _ = int(b.sum())
+    spill.release_mapped()
+    assert _resident_kb(a) == 0
+    assert _resident_kb(b) == 0
+    assert float(a.sum()) == 2.5 * len(a)  # read back from the file
+    np.testing.assert_array_equal(b, np.arange(1 << 18))
+
+
+def test_a_short_array_is_not_mapped() -> None:
+    short = np.ones(16)
+    assert spill.mapped_copy(short) is short
+
+
+def test_release_after_releases_once_enough_was_read(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[int] = []
+    monkeypatch.setattr(spill, 'release_mapped', lambda: calls.append(1))
+    monkeypatch.setattr(spill, '_READ', [0])
+    spill.release_after(spill.SPILL_BYTES)
+    assert not calls
+    spill.release_after(spill.SPILL_BYTES)
+    assert calls == [1]
+    spill.release_after(1)
+    assert calls == [1]
