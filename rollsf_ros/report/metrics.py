@@ -576,19 +576,28 @@ def lane_truth(
         return None
     ns = odom['stamp_ns'][inside]
     t = odom['stamp'][inside]
-    roll_err = (roll_lane[inside] - at(tns, roll_truth, ns)) / DEG
-    true_pos = np.column_stack([at(tns, truth['position'][:, k], ns) for k in range(3)])
-    dpos = odom['position'][inside] - true_pos
     heading = _track_direction(truth)
-    u = np.column_stack([at(tns, heading[:, k], ns) for k in range(2)])
-    u /= np.linalg.norm(u, axis=1, keepdims=True)  # between samples: a unit vector again
-    lateral = cross_track(dpos, u)
+
+    def errors(when: NDArray[np.int64], position: NDArray[np.float64],
+               roll: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Roll error °, cross-track and vertical error m, at a block of lane outputs."""
+        roll_err = (roll - at(tns, roll_truth, when)) / DEG
+        true_pos = np.column_stack([at(tns, truth['position'][:, k], when) for k in range(3)])
+        dpos = position - true_pos
+        u = np.column_stack([at(tns, heading[:, k], when) for k in range(2)])
+        u /= np.linalg.norm(u, axis=1, keepdims=True)  # between samples: a unit vector again
+        return np.column_stack((roll_err, cross_track(dpos, u), dpos[:, 2]))
+
+    rows = blockwise(errors, ns, odom['position'][inside], roll_lane[inside],
+                     out=np.empty((len(ns), 3)))
+    roll_err, lateral, vertical = rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
+    del rows
     lane.roll_error_deg = _at_times(t, roll_err, t0)
     lane.lateral_error_m = _at_times(t, lateral, t0)
-    lane.vertical_error_m = _at_times(t, dpos[:, 2], t0)
+    lane.vertical_error_m = _at_times(t, vertical, t0)
     lane.final_roll_error_deg = float(roll_err[-1])
     lane.final_lateral_error_m = float(lateral[-1])
-    lane.final_vertical_error_m = float(dpos[-1, 2])
+    lane.final_vertical_error_m = float(vertical[-1])
     first = next(
         (iv.t_end_s for iv in lane.intervals if iv.accepted and iv.t_end_s is not None),
         None,
