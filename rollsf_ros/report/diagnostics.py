@@ -76,7 +76,8 @@ def lane_from_topics(data: dict[str, TopicData], name: str) -> LaneReport:
     said_rejected = 0
     for i, k in enumerate(ks):
         # The n-th K is the n-th interval's (a rejected interval is published with K held).
-        verdict = verdicts.get(i + 1, {})
+        said = verdicts.get(i + 1)
+        verdict = {'level': said[0], **said[1]} if said is not None else {}
         t_end, t_start = verdict.get('t_end'), verdict.get('t_start')
         accepted = verdict['level'] == 0 if verdict else None
         said_rejected += accepted is False
@@ -110,9 +111,13 @@ def lane_from_topics(data: dict[str, TopicData], name: str) -> LaneReport:
     )
 
 
-def _verdicts(data: dict[str, TopicData], corrector: str) -> dict[int, dict[str, Any]]:
-    """A corrector's interval statuses on `/diagnostics`: interval → level and key-values."""
-    verdicts: dict[int, dict[str, Any]] = {}
+def _verdicts(data: dict[str, TopicData], corrector: str
+              ) -> dict[int, tuple[int, dict[str, Any]]]:
+    """A corrector's interval statuses on `/diagnostics`: interval → level and key-values.
+
+    The held key-values themselves, not a copy each: an aided lane has 36 000 an hour.
+    """
+    verdicts: dict[int, tuple[int, dict[str, Any]]] = {}
     diag = data.get('/diagnostics')
     for msg in diag.messages if diag is not None else ():
         for status in msg.get('status', []):
@@ -120,7 +125,7 @@ def _verdicts(data: dict[str, TopicData], corrector: str) -> dict[int, dict[str,
                 continue
             values = status['values']
             if isinstance(values.get('interval'), int):
-                verdicts[values['interval']] = {'level': status['level'], **values}
+                verdicts[values['interval']] = (status['level'], values)
     return verdicts
 
 

@@ -65,7 +65,7 @@ EMPTY_IF_NONE = 'empty_if_none'
 """A record field's metadata key: the field is written ``{}`` in report.json when None."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Interval:
     """One correction interval of a lane, as `/diagnostics` and the lane's topics say it.
 

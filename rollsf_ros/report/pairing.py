@@ -25,6 +25,7 @@ saturated platform gyro, a hole longer than the estimator's ``max_gap_s``) is le
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -232,14 +233,16 @@ def blockwise(
 
     Args:
         read: The reading, on equal-length slices of ``arrays``.
-        arrays: Its arguments, of one length.
+        arrays: Its arguments, of one length (rows of 2-D ones: a block holds fewer).
         dtype: The result's element type.
         out: Where to write it instead (of that length).
     """
     n = len(arrays[0])
     result = long_empty(n, dtype) if out is None else out
-    for a in range(0, n, BLOCK):
-        result[a : a + BLOCK] = read(*(s[a : a + BLOCK] for s in arrays))
+    # rows of several values (an (n, 4) quaternion): fewer of them, the same bytes a block
+    step = max(BLOCK // max(math.prod(a.shape[1:]) for a in (*arrays, result)), 1)
+    for a in range(0, n, step):
+        result[a : a + step] = read(*(s[a : a + step] for s in arrays))
         release_mapped()
     return result
 
