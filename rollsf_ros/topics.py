@@ -241,7 +241,8 @@ def usable_stamps(
         BagError: A stream that cannot be used at all: messages, but fewer than two with
             increasing stamps.
     """
-    from rollsf_ros.estimation.timebase import increasing
+    from rollsf_ros.bag.spill import release
+    from rollsf_ros.estimation.timebase import ascending, increasing
 
     out = dict(data)
     dropped: dict[str, dict[str, int]] = {}
@@ -250,9 +251,11 @@ def usable_stamps(
         if td is None or 'stamp_ns' not in td.arrays or len(td) < 2:
             continue
         ns = td['stamp_ns']
-        keep = increasing(ns)
-        if keep.all():
+        usable = ascending(ns, strict=True)  # a block at a time, then released
+        release([ns])
+        if usable:
             continue
+        keep = increasing(ns)
         if np.count_nonzero(keep) < 2:
             from rollsf_ros.bag import BagError
 

@@ -38,8 +38,9 @@ from rollsf_ros.bag.cdr import (
 )
 from rollsf_ros.bag.errors import BagError, one_line
 from rollsf_ros.bag.messages import Messages
-from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release
+from rollsf_ros.bag.spill import SPILL_BYTES, mapped_copy, mapped_empty, release
 from rollsf_ros.bag.typestore import jazzy_typestore
+from rollsf_ros.estimation.timebase import ascending
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -207,10 +208,14 @@ class _Columns:
         log_ns = self.log_ns[: self.filled]
         arrays = {k: v[: self.filled] for k, v in self.arrays.items()}
         messages = self.messages
-        if self.filled > 1 and not bool(np.all(log_ns[1:] >= log_ns[:-1])):
+        if self.filled > 1 and not ascending(log_ns):
             order = np.argsort(log_ns, kind='stable')
-            log_ns, arrays = log_ns[order], {k: v[order] for k, v in arrays.items()}
+            # With spill each reordered column is in a file again, one at a time in memory.
+            held = mapped_copy if self.spill else np.asarray
+            log_ns = held(log_ns[order])
+            arrays = {k: held(v[order]) for k, v in arrays.items()}
             messages = [messages[i] for i in order] if messages else messages
+        release([log_ns])  # what the check read (a column not mapped is left as it is)
         if not self.filled and self.msgtype in DECODED_TYPES:
             arrays = empty_arrays(self.msgtype)
             arrays = arrays if keep is None else keep(self.msgtype, arrays)

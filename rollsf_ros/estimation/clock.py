@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rollsf_ros.estimation.timebase import TUKEY_C, fit_line
+from rollsf_ros.estimation.timebase import BLOCK, TUKEY_C, ascending, fit_line
 
 __all__ = [
     'BATCHED',
@@ -162,40 +162,58 @@ def _too_few(pairs: int, span_ns: int) -> str:
     return ''
 
 
-def _spans(stamp: IntArray) -> tuple[IntArray, int]:
-    """Span index of each pair (equal spans of the stamps), and the number of spans."""
+def _spans(stamp: IntArray) -> list[tuple[int, int]]:
+    """(first, end) pair of each non-empty span (equal spans of the stamps, in stamp order).
+
+    Span k holds the pairs whose ``min(⌊(stamp − stamp₀)/width⌋, count − 1)`` is k: found a
+    block at a time (the index never decreases along sorted stamps), no temporary the
+    stream's length.
+    """
     n = stamp.size
     wide = int(float(stamp[-1] - stamp[0]) * 1e-9 / MIN_BIN_S)
     count = max(MIN_BINS, min(MAX_BINS, n // PER_BIN, wide))
     width = float(stamp[-1] - stamp[0]) / count
-    index = np.minimum(((stamp - stamp[0]) / width).astype(np.int64), count - 1)
-    return index, count
+    starts = np.zeros(count, dtype=np.int64)
+    for a in range(0, n, BLOCK):
+        index = np.minimum(((stamp[a : a + BLOCK] - stamp[0]) / width).astype(np.int64),
+                           count - 1)
+        starts += np.searchsorted(index, np.arange(count))
+    ends = np.append(starts[1:], n)
+    return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True) if e > s]
 
 
-def _lowest(z: FloatArray, index: IntArray, count: int) -> IntArray:
-    """Index of the lowest z in each non-empty span (pairs sorted by span)."""
-    starts = np.searchsorted(index, np.arange(count))
-    ends = np.append(starts[1:], index.size)
-    return np.array([s + int(np.argmin(z[s:e])) for s, e in zip(starts, ends, strict=True)
-                     if e > s], dtype=np.int64)
+def _xy(stamp: IntArray, receive: IntArray, rows: slice | IntArray
+        ) -> tuple[FloatArray, FloatArray]:
+    """Receive time from the first, and receive − stamp less the first's, of some pairs, ns."""
+    d0 = int(receive[0] - stamp[0])
+    x = (receive[rows] - receive[0]).astype(np.float64)
+    y = ((receive[rows] - stamp[rows]) - d0).astype(np.float64)  # exact in int64, small in float
+    return x, y
+
+
+def _lowest(stamp: IntArray, receive: IntArray, spans: list[tuple[int, int]],
+            slope: float) -> IntArray:
+    """Index of the lowest y − slope·x (:func:`_xy`) in each span, a span at a time."""
+    low = []
+    for s, e in spans:
+        x, y = _xy(stamp, receive, slice(s, e))
+        low.append(s + int(np.argmin(y - slope * x)))
+    return np.array(low, dtype=np.int64)
 
 
 def _segment(stamp: IntArray, receive: IntArray, at_ns: int) -> ClockFit:
     """The envelope fit of one segment (pairs in stamp order, enough of them)."""
-    x_ns = receive - receive[0]
-    d0 = int(receive[0] - stamp[0])
-    y = ((receive - stamp) - d0).astype(np.float64)  # exact in int64, small in float
-    x = x_ns.astype(np.float64)
-    index, count = _spans(stamp)
+    spans = _spans(stamp)
     slope = 0.0
     for _ in range(REFINES):
-        low = _lowest(y - slope * x, index, count)
-        fit = fit_line(x[low], y[low])
+        low = _lowest(stamp, receive, spans, slope)
+        fit = fit_line(*_xy(stamp, receive, low))
         slope = fit.slope
-    xl, yl = x[low], y[low]
+    xl, yl = _xy(stamp, receive, low)
     r = yl - (fit.intercept + fit.slope * (xl - fit.x0))
     rejected = np.count_nonzero(np.abs(r) >= TUKEY_C * fit.sigma) if fit.sigma > 0.0 else 0
     sigma = _slope_sigma(xl, r, TUKEY_C * fit.sigma)
+    d0 = int(receive[0] - stamp[0])
     offset_ns = d0 + fit.intercept + fit.slope * (float(at_ns - receive[0]) - fit.x0)
     return ClockFit(
         rate_ppm=0.0 - fit.slope * 1e6,  # never -0
@@ -257,11 +275,13 @@ def _halves(stamp: IntArray, receive: IntArray) -> tuple[ClockFit, ClockFit] | N
 def _steps_back(stamp: IntArray, receive: IntArray) -> list[tuple[int, float]]:
     """Where the receive times step back (index of the first pair after, size in s)."""
     step = int(STEP_BACK_S * 1e9)
-    d = receive - stamp
+    back = [a + np.flatnonzero(np.diff(receive[a : a + BLOCK + 1]) < -step)
+            for a in range(0, max(receive.size - 1, 0), BLOCK)]  # a block at a time
     found: list[tuple[int, float]] = []
-    for i in np.flatnonzero(np.diff(receive) < -step):
-        before = d[max(0, i + 1 - STEP_WINDOW):i + 1]
-        after = d[i + 1:i + 1 + STEP_WINDOW]
+    for i in np.concatenate(back or [np.zeros(0, np.int64)]).tolist():
+        lo, hi = max(0, i + 1 - STEP_WINDOW), i + 1 + STEP_WINDOW
+        before = receive[lo:i + 1] - stamp[lo:i + 1]
+        after = receive[i + 1:hi] - stamp[i + 1:hi]
         drop = float(np.median(before) - np.median(after))
         if drop > step and (not found or int(i) + 1 > found[-1][0]):
             found.append((int(i) + 1, drop * 1e-9))
@@ -293,11 +313,16 @@ def measure_clock(stamp_ns: ArrayLike, receive_ns: ArrayLike, *,
         raise ValueError(msg)
     if stamp.size and np.array_equal(stamp, receive):
         return ClockMeasurement(None, reason=SAME_CLOCK)
-    shared = int(np.count_nonzero(np.diff(np.sort(receive)) == 0))
+    # A bag's columns come in log-time order, and most streams' stamps too: sorted, they
+    # are not sorted again (a stable sort of sorted values is themselves).
+    by_time = receive if ascending(receive) else np.sort(receive)
+    shared = int(np.count_nonzero(by_time[1:] == by_time[:-1]))
+    del by_time
     if shared > MAX_SHARED * receive.size:
         return ClockMeasurement(None, reason=BATCHED)
-    order = np.argsort(stamp, kind='stable')
-    stamp, receive = stamp[order], receive[order]
+    if not ascending(stamp):
+        order = np.argsort(stamp, kind='stable')
+        stamp, receive = stamp[order], receive[order]
     if stamp.size < 2:
         return ClockMeasurement(None, reason=_too_few(int(stamp.size), 0))
     steps = _steps_back(stamp, receive)

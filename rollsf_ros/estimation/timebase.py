@@ -21,11 +21,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    'BLOCK',
     'IRREGULAR_RESIDUAL',
     'MIN_FIT_SAMPLES',
     'ImuTimeBase',
     'LineFit',
     'PeriodFit',
+    'ascending',
     'fit_line',
     'fit_period',
     'increasing',
@@ -48,6 +50,9 @@ whole number (≥ 1) of median steps is at most this fraction of the median step
 small enough that every hole can be counted from its step."""
 MIN_FIT_SAMPLES = 256
 """Stamps an online time base waits for before its first fit."""
+BLOCK = 1 << 18
+"""Values a blockwise pass reads at once: 2 MB of int64 per temporary, however long the
+record (a bag's column may be mapped from a file: only what is read is resident)."""
 STAMPS_START = 4096
 """Stamps an online time base's buffer holds at first (doubled while its window grows)."""
 
@@ -73,14 +78,24 @@ class LineFit:
     used: int
 
 
-def _weighted_line(x: FloatArray, y: FloatArray, w: FloatArray) -> tuple[float, float]:
-    """Weighted least-squares (intercept at x = 0, slope), x and y already centred."""
+def _weighted_line(x: FloatArray, y: FloatArray, w: FloatArray, scratch: FloatArray
+                   ) -> tuple[float, float]:
+    """Weighted least-squares (intercept at x = 0, slope), x and y already centred.
+
+    ``scratch`` (x's length) is overwritten: the products are formed in it a block at a
+    time, each the same as whole, so no other temporary is the points' length.
+    """
     sw = float(w.sum())
     xm = float(w @ x) / sw
     ym = float(w @ y) / sw
-    dx = x - xm
-    sxx = float(w @ (dx * dx))
-    slope = float(w @ (dx * (y - ym))) / sxx if sxx > 0.0 else 0.0
+    for a in range(0, x.size, BLOCK):
+        dx = x[a : a + BLOCK] - xm
+        np.multiply(dx, dx, out=scratch[a : a + BLOCK])
+    sxx = float(w @ scratch)
+    for a in range(0, x.size, BLOCK):
+        dx = x[a : a + BLOCK] - xm
+        np.multiply(dx, y[a : a + BLOCK] - ym, out=scratch[a : a + BLOCK])
+    slope = float(w @ scratch) / sxx if sxx > 0.0 else 0.0
     return ym - slope * xm, slope
 
 
@@ -108,32 +123,58 @@ def fit_line(x: ArrayLike, y: ArrayLike, *, quantile: float | None = None,
         msg = f'a line needs at least two points with distinct x, got {xa.size}'
         raise ValueError(msg)
     x0 = float(xa[0])
-    xc = xa - x0
+    return _fit_centred(xa - x0, ya, x0, quantile=quantile, robust=robust)
+
+
+def _residuals(xc: FloatArray, y: FloatArray, a: float, b: float, out: FloatArray
+               ) -> FloatArray:
+    """``y − (a + b·xc)`` into ``out``, each step as that expression takes it."""
+    np.multiply(xc, b, out=out)
+    np.add(out, a, out=out)
+    return np.subtract(y, out, out=out)
+
+
+def _fit_centred(xc: FloatArray, ya: FloatArray, x0: float, *, quantile: float | None,
+                 robust: bool) -> LineFit:
+    """:func:`fit_line` of x − x0 = ``xc`` (checked): two temporaries of its length.
+
+    The weights and one buffer for the residuals, reused in place (the median of their
+    absolute values taken in it, and the residuals formed again): the same values as
+    each expression's own temporaries would hold.
+    """
     w = np.ones_like(xc)
-    a, b = _weighted_line(xc, ya, w)
+    r = np.empty_like(xc)
+    a, b = _weighted_line(xc, ya, w, r)
     iterations = IRLS_ITERATIONS if quantile is None else QUANTILE_ITERATIONS
+    top = max(1.0, float(np.max(np.abs(ya)))) if robust else 1.0
     for _ in range(iterations if robust else 0):
-        r = ya - (a + b * xc)
-        scale = MAD_TO_SIGMA * float(np.median(np.abs(r)))
-        if scale <= 1e-12 * max(1.0, float(np.max(np.abs(ya)))):
+        scale = MAD_TO_SIGMA * float(np.median(np.abs(_residuals(xc, ya, a, b, r), out=r),
+                                               overwrite_input=True))
+        if scale <= 1e-12 * top:
             break  # the points lie on the line (to rounding): least squares is the answer
+        _residuals(xc, ya, a, b, r)
         if quantile is None:
-            u = r / (TUKEY_C * scale)
-            w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+            u = np.divide(r, TUKEY_C * scale, out=r)
+            inside = np.less(np.abs(u, out=w), 1.0)
+            np.multiply(u, u, out=w)
+            np.subtract(1.0, w, out=w)
+            np.square(w, out=w)  # (1 − u²)², as ``** 2`` takes it
+            w[~inside] = 0.0
         else:
             floor = 1e-6 * scale
             w = np.where(r >= 0.0, quantile, 1.0 - quantile) / np.maximum(np.abs(r), floor)
         if np.count_nonzero(w) < 2:
             break
-        a_new, b_new = _weighted_line(xc, ya, w)
+        a_new, b_new = _weighted_line(xc, ya, w, r)
         done = abs(b_new - b) <= 1e-12 * max(abs(b), 1e-300)
         a, b = a_new, b_new
         if done:
             break
-    r = ya - (a + b * xc)
-    sigma = MAD_TO_SIGMA * float(np.median(np.abs(r)))
+    sigma = MAD_TO_SIGMA * float(np.median(np.abs(_residuals(xc, ya, a, b, r), out=r),
+                                           overwrite_input=True))
     used = int(np.count_nonzero(w))
-    spread = float(np.sqrt(np.sum((xc - xc.mean()) ** 2)))
+    del w
+    spread = float(np.sqrt(np.sum(np.square(np.subtract(xc, xc.mean(), out=r), out=r))))
     return LineFit(b, a, x0, sigma, sigma / spread if spread > 0.0 else math.inf, used)
 
 
@@ -177,9 +218,39 @@ def increasing(stamp_ns: ArrayLike) -> NDArray[np.bool_]:
     return keep
 
 
+def ascending(values: NDArray[np.int64], *, strict: bool = False) -> bool:
+    """Whether values never step back (``strict``: always step forward).
+
+    ``np.all(values[1:] >= values[:-1])`` (``>``) a block at a time: no temporary the
+    record's length. ``strict`` is ``increasing(values).all()``.
+    """
+    for a in range(1, len(values), BLOCK):
+        part = values[a - 1 : a + BLOCK]
+        step = part[1:] > part[:-1] if strict else part[1:] >= part[:-1]
+        if not step.all():
+            return False
+    return True
+
+
 def _multiples(steps: IntArray, period: float) -> IntArray:
     """Whole periods in each step, at least one."""
-    return np.maximum(np.rint(steps / period), 1.0).astype(np.int64)
+    q = np.divide(steps, period)
+    return np.maximum(np.rint(q, out=q), 1.0, out=q).astype(np.int64)
+
+
+def _regular(steps: IntArray, median: float, m: IntArray) -> bool:
+    """The 99th percentile of ``|steps/median − m|`` is within :data:`IRREGULAR_RESIDUAL`."""
+    q = np.divide(steps, median)
+    np.abs(np.subtract(q, m, out=q), out=q)
+    return bool(np.percentile(q, 99, overwrite_input=True) <= IRREGULAR_RESIDUAL)
+
+
+def _count(m: IntArray) -> IntArray:
+    """Sample number of each stamp from the steps' whole periods: ``[0, cumsum(m)]``."""
+    count = np.empty(m.size + 1, dtype=np.int64)
+    count[0] = 0
+    np.cumsum(m, out=count[1:])
+    return count
 
 
 def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
@@ -189,6 +260,10 @@ def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
     period). A stream whose steps are not whole periods plus noise is irregular: each
     sample counts one, and the line is the least-squares one (there is no outlier where
     nothing is regular: its slope is the flight's mean period, time is kept).
+
+    What is held at once is a few arrays of the stamps' length (an hour at 1 kHz: 29 MB
+    each): the steps are formed again where they are needed, and the count is the line's
+    abscissae (whole numbers, exact in float64) while it is fitted.
 
     Args:
         stamp_ns: Strictly increasing stamps, ns (at least two).
@@ -200,28 +275,48 @@ def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
         ValueError: Fewer than two stamps, or stamps that do not increase.
     """
     t = np.asarray(stamp_ns, dtype=np.int64)
-    steps = np.diff(t)
-    if t.size < 2 or np.any(steps <= 0):
+    if t.size < 2 or not ascending(t, strict=True):
         msg = f'a period needs at least two strictly increasing stamps, got {t.size}'
         raise ValueError(msg)
+    steps = np.diff(t)
     median = float(np.median(steps))
     m = _multiples(steps, median)
-    regular = bool(np.percentile(np.abs(steps / median - m), 99) <= IRREGULAR_RESIDUAL)
-    if not regular:
-        m = np.ones_like(steps)
-    y = (t - t[0]).astype(np.float64)
-    count = np.concatenate(([0], np.cumsum(m)))
-    fit = fit_line(count, y, robust=regular)
-    if regular:
-        m2 = _multiples(steps, fit.slope)
-        if not np.array_equal(m2, m):
-            count = np.concatenate(([0], np.cumsum(m2)))
-            fit = fit_line(count, y)
+    regular = _regular(steps, median, m)
+    count = _count(m if regular else np.ones_like(steps))
+    del steps, m
+    y = np.empty(t.size)
+    for a in range(0, t.size, BLOCK):
+        y[a : a + BLOCK] = t[a : a + BLOCK] - t[0]
+    x = count.astype(np.float64)  # x − x0 of fit_line: count[0] is 0
+    del count
+    fit = _fit_centred(x, y, 0.0, quantile=None, robust=regular)
+    if regular and not _same_multiples(t, x, fit.slope):
+        x = _count(_multiples(np.diff(t), fit.slope)).astype(np.float64)
+        fit = _fit_centred(x, y, 0.0, quantile=None, robust=True)
+    del y
+    count = x.astype(np.int64)
+    del x
     period = fit.slope
     grid = round(period)
-    if grid > 0 and np.array_equal(t - t[0], grid * count):
+    if grid > 0 and _on_grid(t, grid, count):
         period = float(grid)  # stamps on an exact grid of whole ns: its step, to the bit
     return PeriodFit(period, regular, count, fit.sigma, fit.slope_sigma)
+
+
+def _same_multiples(t: IntArray, x: FloatArray, period: float) -> bool:
+    """Whether the steps of t hold the same whole periods of ``period`` as x counts."""
+    for a in range(0, t.size - 1, BLOCK):
+        steps = np.diff(t[a : a + BLOCK + 1])
+        counted = np.diff(x[a : a + BLOCK + 1]).astype(np.int64)
+        if not np.array_equal(_multiples(steps, period), counted):
+            return False
+    return True
+
+
+def _on_grid(t: IntArray, grid: int, count: IntArray) -> bool:
+    """``t − t[0] == grid·count`` everywhere, a block at a time."""
+    return all(np.array_equal(t[a : a + BLOCK] - t[0], grid * count[a : a + BLOCK])
+               for a in range(0, t.size, BLOCK))
 
 
 class ImuTimeBase:

@@ -16,7 +16,7 @@ from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.bag.spill import release_columns
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
-from rollsf_ros.estimation.timebase import increasing
+from rollsf_ros.estimation.timebase import ascending
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -375,7 +375,8 @@ def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
     data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns,
                     keep_message=held_diagnostics, spill=True)
     again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
-             and not increasing(td['stamp_ns']).all()]
+             and not ascending(td['stamp_ns'], strict=True)]
+    release_columns(data)  # the stamps just read
     if again:
         data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap, spill=True))
     return data

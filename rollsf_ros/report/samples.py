@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.bag.spill import release
+
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
@@ -91,6 +93,7 @@ def drop_nonfinite(data: Mapping[str, TopicData]) -> tuple[dict[str, TopicData],
             keep = np.ones(len(td), dtype=bool)
             for name in _IMU_FIELDS:
                 keep &= np.isfinite(td.arrays[name]).all(axis=1)
+        release([td.arrays[FINITE]] if FINITE in td.arrays else td.arrays.values())
         if keep.all():
             continue
         dropped[topic] = int((~keep).sum())

@@ -24,8 +24,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rollsf_ros.bag.spill import release
 from rollsf_ros.estimation.clock import measure_clock
-from rollsf_ros.estimation.timebase import fit_period, increasing
+from rollsf_ros.estimation.timebase import BLOCK, ascending, fit_period, increasing
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
 
@@ -59,6 +60,7 @@ def flight_window(data: dict[str, TopicData]) -> tuple[int, int] | None:
     if imu is not None and len(imu) >= 2:
         ns = imu['stamp_ns']
         ends.append((int(ns[0] - round(fit_period(ns).period_ns)), int(ns[-1])))
+        release([ns])
     clock = data.get('/clock')
     if clock is not None and len(clock) and 'clock_ns' in clock.arrays:
         ends.append((int(clock['clock_ns'][0]), int(clock['clock_ns'][-1])))
@@ -99,23 +101,42 @@ def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64],
     """
     if len(grid_ns) < 2:
         return math.nan
-    grid_period = float(np.median(np.diff(grid_ns)))
+    grid_period = float(np.median(np.diff(grid_ns), overwrite_input=True))
     period = min(grid_period, own_period_ns or grid_period)
-    inside = stamps_ns[
-        (stamps_ns >= grid_ns[0] - grid_period / 2)
-        & (stamps_ns <= grid_ns[-1] + grid_period / 2)
-    ]
+    within = ((stamps_ns >= grid_ns[0] - grid_period / 2)
+              & (stamps_ns <= grid_ns[-1] + grid_period / 2))
+    inside = stamps_ns if within.all() else stamps_ns[within]
+    del within
     if not inside.size:
         return math.nan
-    j = np.clip(np.searchsorted(grid_ns, inside), 1, len(grid_ns) - 1)
-    before, after = inside - grid_ns[j - 1], inside - grid_ns[j]
-    d = np.where(np.abs(before) <= np.abs(after), before, after).astype(np.float64)
-    phase = 2.0 * np.pi * d / period
-    centre = period / (2.0 * np.pi) * math.atan2(np.mean(np.sin(phase)), np.mean(np.cos(phase)))
-    unwrapped = (d - centre + period / 2) % period - period / 2 + centre
-    offset = float(np.median(unwrapped))
+    # Each value is its own stamp's: formed a block at a time into the arrays the means
+    # and the median need whole (two of the stamps' length), the same as whole.
+    d = np.empty(inside.size)
+    for a in range(0, inside.size, BLOCK):
+        d[a : a + BLOCK] = _nearest(inside[a : a + BLOCK], grid_ns)
+    wave = np.empty_like(d)
+    means = []
+    for turn in (np.sin, np.cos):
+        for a in range(0, d.size, BLOCK):
+            turn(2.0 * np.pi * d[a : a + BLOCK] / period, out=wave[a : a + BLOCK])
+        means.append(np.mean(wave))
+    del wave
+    centre = period / (2.0 * np.pi) * math.atan2(means[0], means[1])
+    unwrapped = np.subtract(d, centre, out=d)  # (d − centre + P/2) % P − P/2 + centre
+    np.add(unwrapped, period / 2, out=unwrapped)
+    np.remainder(unwrapped, period, out=unwrapped)
+    np.subtract(unwrapped, period / 2, out=unwrapped)
+    np.add(unwrapped, centre, out=unwrapped)
+    offset = float(np.median(unwrapped, overwrite_input=True))
     offset = (offset + period / 2) % period - period / 2  # back into (−P/2, P/2]
     return offset * 1e-9
+
+
+def _nearest(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Each stamp less the grid stamp nearest it (the earlier one on a tie), ns."""
+    j = np.clip(np.searchsorted(grid_ns, stamps_ns), 1, len(grid_ns) - 1)
+    before, after = stamps_ns - grid_ns[j - 1], stamps_ns - grid_ns[j]
+    return np.where(np.abs(before) <= np.abs(after), before, after).astype(np.float64)
 
 
 def stream_timing(
@@ -138,47 +159,62 @@ def stream_timing(
     grid = imu['stamp_ns'] if imu is not None and len(imu) >= 2 else None
     out: dict[str, dict[str, Any]] = {}
     for topic in stamped_topics(data):
-        ns = data[topic]['stamp_ns']
-        entry: dict[str, Any] = {'count': len(ns)}
+        entry = _timing(data[topic]['stamp_ns'], t0, flight, grid,
+                        on_grid=topic == '/imu/data')
+        release([data[topic]['stamp_ns'], *([] if grid is None else [grid])])
         out[topic] = entry
-        if not len(ns):
-            if flight is not None:
-                entry['incomplete'] = {'reason': 'no message recorded', 'span': None}
-            continue
-        entry['span_s'] = [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0]
-        ns = ns[increasing(ns)]  # another topic than the sensors' may repeat its stamps
-        if len(ns) < 2:
-            continue
-        fit = fit_period(ns)
-        period = fit.period_ns
-        steps = np.diff(ns)
-        gap = np.diff(fit.count) > 1
-        where = np.flatnonzero(gap)
-        missing = (np.diff(fit.count)[where] - 1).tolist()
-        entry['rate_hz'] = 1e9 / period
-        entry['mean_rate_hz'] = (len(ns) - 1) * 1e9 / float(ns[-1] - ns[0])
-        entry['period_s'] = period * 1e-9
-        entry['steps_s'] = {name: float(v) * 1e-9 for name, v in zip(
-            ('p1', 'median', 'p99', 'max'), np.percentile(steps, [1, 50, 99, 100]),
-            strict=True)}
-        entry['regular'] = fit.regular
-        entry['jitter_s'] = float(np.std(steps[~gap])) * 1e-9 if (~gap).any() else math.nan
-        if grid is not None:
-            entry['offset_s'] = 0.0 if topic == '/imu/data' else grid_offset(ns, grid, period)
-        entry['gaps'] = {
-            'count': int(where.size) if fit.regular else None,
-            'missing_samples': sum(missing) if fit.regular else None,
-            'sample_period_s': period * 1e-9,
-            'first': [
-                {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
-                for i, m in zip(where[:LISTED], missing[:LISTED], strict=True)
-            ],
-        }
-        if flight is not None:
-            said = _coverage(ns, period, flight, t0)
-            if said:
-                entry['incomplete'] = said
     return out
+
+
+def _timing(ns: NDArray[np.int64], t0: float, flight: tuple[int, int] | None,
+            grid: NDArray[np.int64] | None, *, on_grid: bool) -> dict[str, Any]:
+    """One stream's entry of :func:`stream_timing` (``on_grid``: it is the grid, offset 0)."""
+    entry: dict[str, Any] = {'count': len(ns)}
+    if not len(ns):
+        if flight is not None:
+            entry['incomplete'] = {'reason': 'no message recorded', 'span': None}
+        return entry
+    entry['span_s'] = [float(ns[0]) * 1e-9 - t0, float(ns[-1]) * 1e-9 - t0]
+    if not ascending(ns, strict=True):
+        ns = ns[increasing(ns)]  # another topic than the sensors' may repeat its stamps
+    if len(ns) < 2:
+        return entry
+    fit = fit_period(ns)
+    period = fit.period_ns
+    steps = np.diff(ns)
+    gap = np.empty(steps.size, dtype=np.bool_)
+    for a in range(0, steps.size, BLOCK):
+        np.greater(np.diff(fit.count[a : a + BLOCK + 1]), 1, out=gap[a : a + BLOCK])
+    where = np.flatnonzero(gap)
+    missing = (fit.count[where + 1] - fit.count[where] - 1).tolist()
+    entry['rate_hz'] = 1e9 / period
+    entry['mean_rate_hz'] = (len(ns) - 1) * 1e9 / float(ns[-1] - ns[0])
+    entry['period_s'] = period * 1e-9
+    kept = steps if not where.size else steps[~gap]
+    jitter = float(np.std(kept)) * 1e-9 if kept.size else math.nan
+    del kept, gap
+    entry['steps_s'] = {name: float(v) * 1e-9 for name, v in zip(
+        ('p1', 'median', 'p99', 'max'),
+        np.percentile(steps, [1, 50, 99, 100], overwrite_input=True), strict=True)}
+    del steps
+    entry['regular'] = fit.regular
+    entry['jitter_s'] = jitter
+    if grid is not None:
+        entry['offset_s'] = 0.0 if on_grid else grid_offset(ns, grid, period)
+    entry['gaps'] = {
+        'count': int(where.size) if fit.regular else None,
+        'missing_samples': sum(missing) if fit.regular else None,
+        'sample_period_s': period * 1e-9,
+        'first': [
+            {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
+            for i, m in zip(where[:LISTED], missing[:LISTED], strict=True)
+        ],
+    }
+    if flight is not None:
+        said = _coverage(ns, period, flight, t0)
+        if said:
+            entry['incomplete'] = said
+    return entry
 
 
 def _coverage(
@@ -236,12 +272,17 @@ def stream_clocks(data: dict[str, TopicData]) -> dict[str, dict[str, Any]]:
         ``clock_rate_vs_imu_sigma_ppm`` (None unless both are measured).
     """
     topics = stamped_topics(data)
-    firsts = [int(data[t].log_time_ns.min()) for t in topics if len(data[t])]
+    firsts = []
+    for topic in topics:
+        if len(data[topic]):
+            firsts.append(int(data[topic].log_time_ns.min()))
+            release([data[topic].log_time_ns])  # what min read, before the next is read
     at = min(firsts) if firsts else None
     out: dict[str, dict[str, Any]] = {}
     for topic in topics:
         td = data[topic]
         clock = measure_clock(td['stamp_ns'], td.log_time_ns, at_ns=at)
+        release([td['stamp_ns'], td.log_time_ns])
         fit = clock.fit
         entry: dict[str, Any] = {
             'clock_rate_ppm': None if fit is None else fit.rate_ppm,
