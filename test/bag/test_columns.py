@@ -93,6 +93,27 @@ def test_log_times_out_of_order_come_back_in_order(tmp_path: Path) -> None:
     _assert_same(bag)
 
 
+def test_log_times_out_of_order_spilled_come_back_in_order_mapped(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Reordered with spill, each column is in a file again: the same values as unspilled."""
+    from rollsf_ros.bag import columns, spill
+
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 64)
+    monkeypatch.setattr(spill, 'SPILL_BYTES', 64)
+    bag = tmp_path / 'bag'
+    order = [(k * 7919) % 100 for k in range(100)]
+    with BagWriter(bag) as writer:
+        writer.add_topic('/x', 'std_msgs/msg/Float64', qos.SENSOR_STREAM)
+        for k, t in enumerate(order):
+            msg = TS.types['std_msgs/msg/Float64'](float(k))
+            writer.write('/x', t * 1000, bytes(TS.serialize_cdr(msg, 'std_msgs/msg/Float64')))
+    plain, spilled = read_bag(bag)['/x'], read_bag(bag, spill=True)['/x']
+    assert spill._mapping(spilled.log_time_ns) is not None
+    assert spill._mapping(spilled['data']) is not None
+    np.testing.assert_array_equal(spilled.log_time_ns, plain.log_time_ns, strict=True)
+    np.testing.assert_array_equal(spilled['data'], plain['data'], strict=True)
+
+
 @pytest.mark.parametrize('topics', [['/imu/data'], ['/diagnostics', '/gimbal/imu']])
 def test_topics_asked_for_are_read_alone(topics: list[str]) -> None:
     got = read_bag(SOURCE, topics)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rollsf_ros.estimation import clock as clock_module
 from rollsf_ros.estimation.clock import (
     BATCHED,
     MIN_PAIRS,
@@ -208,3 +209,16 @@ def test_a_short_segment_after_a_step_is_said_and_the_rest_kept() -> None:
     assert clock.fit is not None
     assert clock.fit == clock.segments[0]
     assert abs(clock.fit.rate_ppm - rate) < 3.0 * clock.fit.rate_sigma_ppm
+
+
+def test_a_clock_measured_a_block_at_a_time_is_the_same(monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    """Spans, minima and steps back found block by block: the values of one pass, as are
+    those of pairs given out of stamp order."""
+    stamp, receive, _, _ = _stream(7, duration_s=30.0, rate_hz=200.0)
+    receive[len(receive) // 2:] -= int(0.5e9)  # the host clock set back
+    whole = measure_clock(stamp, receive)
+    monkeypatch.setattr(clock_module, 'BLOCK', 101)
+    assert measure_clock(stamp, receive) == whole
+    shuffled = np.random.default_rng(1).permutation(stamp.size)
+    assert measure_clock(stamp[shuffled], receive[shuffled]) == whole

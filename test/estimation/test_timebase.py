@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rollsf_ros.estimation import timebase
 from rollsf_ros.estimation.timebase import (
     MIN_FIT_SAMPLES,
     ImuTimeBase,
+    ascending,
     fit_line,
     fit_period,
     increasing,
@@ -146,3 +148,43 @@ def test_online_time_base_holds_its_window_only() -> None:
             assert np.array_equal(base.fit.count, want.count)
     # 20 s at 100 Hz is ≈ 2000 stamps: the buffer doubled past it, not to the 30 000 pushed
     assert base._buf.size <= 4 * 2000
+
+
+def test_ascending_is_the_whole_comparison_a_block_at_a_time(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Blocks of 7: a step back or a repeat at a block's edge is seen as in one pass."""
+    monkeypatch.setattr(timebase, 'BLOCK', 7)
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 7, 8, 15, 50):
+        t = np.cumsum(rng.integers(1, 3, n)).astype(np.int64)
+        cases = [t]
+        for i in range(1, n):
+            for d in (0, -1):  # a repeat, a step back, at every place
+                u = t.copy()
+                u[i] = u[i - 1] + d
+                cases.append(u)
+        for u in cases:
+            assert ascending(u) == bool(np.all(u[1:] >= u[:-1]))
+            assert ascending(u, strict=True) == bool(increasing(u).all())
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_fits_a_block_at_a_time_equal_one_block(seed: int, monkeypatch: pytest.MonkeyPatch
+                                               ) -> None:
+    """The fits' blockwise products and checks give the values of one pass, to the bit."""
+    t, _ = _driver_stamps(seed)
+    rng = np.random.default_rng(seed)
+    grid = np.cumsum(rng.choice([10_000, 10_000, 20_000], 5000)).astype(np.int64)
+    irregular = np.cumsum(rng.integers(1, 10_000, 5000)).astype(np.int64)
+    x = rng.uniform(0.0, 50.0, 3000)
+    y = 2.0 + 0.3 * x + rng.standard_cauchy(3000)
+    whole = ([fit_period(s) for s in (t, grid, irregular)],
+             [fit_line(x, y), fit_line(x, y, quantile=0.05), fit_line(x, y, robust=False)])
+    monkeypatch.setattr(timebase, 'BLOCK', 97)
+    blocks = ([fit_period(s) for s in (t, grid, irregular)],
+              [fit_line(x, y), fit_line(x, y, quantile=0.05), fit_line(x, y, robust=False)])
+    assert blocks[1] == whole[1]
+    for a, b in zip(*(w for w in (whole[0], blocks[0])), strict=True):
+        assert (a.period_ns, a.regular, a.sigma_ns, a.period_sigma_ns) == (
+            b.period_ns, b.regular, b.sigma_ns, b.period_sigma_ns)
+        np.testing.assert_array_equal(a.count, b.count, strict=True)

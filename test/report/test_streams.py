@@ -541,3 +541,27 @@ def test_reading_a_bag_for_the_report_does_not_load_rclpy() -> None:
     )
     assert out.stdout.strip() == 'False'
 
+
+
+def test_stream_timing_a_block_at_a_time_is_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Gaps, offsets and steps formed block by block: the entries of one pass, to the bit."""
+    from rollsf_ros.bag import TopicData
+    from rollsf_ros.estimation import timebase
+    from rollsf_ros.report import streams
+
+    rng = np.random.default_rng(4)
+    imu = np.cumsum(rng.choice([1_000_000, 1_000_000, 2_000_000], 3000)).astype(np.int64)
+    gimbal = imu[::2] + 310_000 + rng.integers(-20_000, 20_000, imu[::2].size)
+    repeats = np.repeat(imu[::10], 2)  # a topic that repeats its stamps
+
+    def topic(name: str, ns: np.ndarray) -> TopicData:
+        return TopicData(name, 'sensor_msgs/msg/Imu', ns, {'stamp_ns': ns})
+
+    data = {'/imu/data': topic('/imu/data', imu), '/gimbal/imu': topic('/gimbal/imu', gimbal),
+            '/x/sins/odom': topic('/x/sins/odom', repeats)}
+    flight = (int(imu[0]) - 10_000_000, int(imu[-1]) + 10_000_000)
+    whole = streams.stream_timing(data, imu[0] * 1e-9, flight)
+    monkeypatch.setattr(streams, 'BLOCK', 97)
+    monkeypatch.setattr(timebase, 'BLOCK', 89)
+    assert json.dumps(streams.stream_timing(data, imu[0] * 1e-9, flight)) == json.dumps(whole)
+    assert whole['/gimbal/imu']['offset_s'] != 0.0
