@@ -380,7 +380,7 @@ def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
                     keep_message=held_diagnostics, spill=True)
     again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
              and not ascending(td['stamp_ns'], strict=True)]
-    release_columns(data)  # the stamps just read
+    release_mapped()  # the stamps just read
     if again:
         data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap, spill=True))
     return data
