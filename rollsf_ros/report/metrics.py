@@ -31,6 +31,7 @@ from rollsf_ros.report.pairing import (
     at,
     blockwise,
     bridged_intervals,
+    by_span,
     cumulative,
     gs_reference,
     imu_intervals,
@@ -474,7 +475,7 @@ def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
     inside = slice(int(np.searchsorted(iv.start_ns, o_ns[0], side='left')),
                    int(np.searchsorted(iv.end_ns, o_ns[-1], side='right')))
     if len(o_ns) >= 2 and inside.stop > inside.start:
-        g_o = gs.sins_roll(o_ns)
+        g_o = by_span(gs.sins_roll, gs.sins_ns, o_ns)
         step = blockwise(
             lambda start, end, v, d: np.where(
                 v, (_lane_roll(gs, o_ns, o_roll, g_o, end)
@@ -483,7 +484,7 @@ def _lane_difference(data: dict[str, TopicData], name: str, raw: _RawDifference,
         knots = long_empty(len(step) + 1, np.int64)
         knots[0], knots[1:] = o_ns[0], iv.end_ns[inside]
         values = blockwise(lambda v: anchor + v, running_sum(step))
-        lane_diff = blockwise(lambda when: at(knots, values, when), o_ns)
+        lane_diff = by_span(lambda when: at(knots, values, when), knots, o_ns)
     tl = o_ns * 1e-9
     summary = {
         'final_deg': float(lane_diff[-1]) / DEG,

@@ -58,6 +58,7 @@ __all__ = [
     'at',
     'blockwise',
     'bridged_intervals',
+    'by_span',
     'covered',
     'cumulative',
     'gs_reference',
@@ -182,17 +183,12 @@ def at(
     Times are taken relative to the stream's first stamp, so that float rounding of large
     (wall-clock) stamps does not move them. Only the knots around ``when_ns`` are read
     (the same pair brackets each stamp, so the same value): a block of stamps costs its
-    own span of the stream, not the whole stream.
+    own span of the stream, not the whole stream (:func:`by_span` for stamps far apart).
     """
     lo, hi = 0, len(stamps_ns)
     if len(when_ns):
         lo = max(int(np.searchsorted(stamps_ns, when_ns.min(), side='right')) - 1, 0)
         hi = min(int(np.searchsorted(stamps_ns, when_ns.max(), side='left')) + 1, hi)
-    if hi - lo > BLOCK and len(when_ns) > 1 and bool(np.all(when_ns[1:] >= when_ns[:-1])):
-        # stamps in order over a long span: halves, each on its own part of the stream
-        half = len(when_ns) // 2
-        return np.concatenate((at(stamps_ns, values, when_ns[:half]),
-                               at(stamps_ns, values, when_ns[half:])))
     origin = stamps_ns[0]
     x = (stamps_ns[lo:hi] - origin).astype(np.float64)
     return np.asarray(
@@ -245,6 +241,26 @@ def blockwise(
         result[a : a + step] = read(*(s[a : a + step] for s in arrays))
         release_mapped()
     return result
+
+
+def by_span(read: Callable[[NDArray[np.int64]], NDArray[np.float64]],
+            knots_ns: NDArray[np.int64], when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``read(when_ns)`` of a reading of a stream, elementwise in the stamps, by parts of it.
+
+    For stamps sparser than the stream's knots (a lane's 100 Hz outputs on the 1 kHz IMU
+    intervals): a block of them reaches most of the stream, whose pages it all reads.
+    Each part here holds the stamps within ``BLOCK`` knots (in order, the usual case; any
+    order gives the same values), and every mapped array is released after it.
+    """
+    out = long_empty(len(when_ns))
+    edges = np.searchsorted(when_ns, knots_ns[BLOCK::BLOCK], side='left')
+    start = 0
+    for stop in (*edges.tolist(), len(when_ns)):
+        if stop > start:
+            out[start:stop] = read(when_ns[start:stop])
+            release_mapped()
+        start = max(start, stop)
+    return out
 
 
 def contiguous(values: NDArray[Any]) -> NDArray[Any]:

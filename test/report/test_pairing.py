@@ -38,19 +38,25 @@ def test_blockwise_is_the_whole_reading_and_its_result_is_mapped() -> None:
 
 
 @pytest.mark.usefixtures('small_blocks')
-def test_at_read_over_parts_of_a_long_stream_is_the_interpolation_of_the_whole() -> None:
+def test_at_and_by_span_are_the_interpolation_of_the_whole_stream() -> None:
     knots = np.cumsum(RNG.integers(900_000, 1_100_000, size=500)) + 10**18  # wall-clock ns
     values = np.cumsum(RNG.normal(size=500))
     when = np.sort(RNG.integers(knots[0] - 10**7, knots[-1] + 10**7, size=300))
     when[:5] = knots[:5]  # on knots exactly
     origin = knots[0]
-    whole = np.interp((when - origin).astype(np.float64), (knots - origin).astype(np.float64),
-                      values)
-    assert np.array_equal(pairing.at(knots, values, when), whole)
-    shuffled = RNG.permutation(when)  # not in order: read whole, the same values
-    assert np.array_equal(pairing.at(knots, values, shuffled),
-                          np.interp((shuffled - origin).astype(np.float64),
-                                    (knots - origin).astype(np.float64), values))
+
+    def whole(w: np.ndarray) -> np.ndarray:
+        return np.interp((w - origin).astype(np.float64), (knots - origin).astype(np.float64),
+                         values)
+
+    def read(w: np.ndarray) -> np.ndarray:
+        return pairing.at(knots, values, w)
+
+    assert np.array_equal(read(when), whole(when))
+    assert np.array_equal(pairing.by_span(read, knots, when), whole(when))
+    shuffled = RNG.permutation(when)  # not in order: the same values
+    assert np.array_equal(pairing.by_span(read, knots, shuffled), whole(shuffled))
+    assert np.array_equal(read(when[:40]), whole(when[:40]))  # the knots around them only
 
 
 def test_select_of_one_run_gives_views_and_of_another_mask_copies() -> None:
