@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release_mapped
+from rollsf_ros.bag.spill import SPILL_BYTES, mapped_copy, mapped_empty, release_mapped
 from rollsf_ros.estimation.gimbal_readings import (
     TWO_PI,
     encoder_turns,
@@ -363,21 +363,23 @@ def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDAr
         stamps = ns[a : a + BLOCK][finite]
         kept[n : n + len(stamps)] = stamps
         n += len(stamps)
-        parts.append(bridge.push(stamps, block[finite].reshape(-1, 1)))
+        part = bridge.push(stamps, block[finite].reshape(-1, 1))
+        # held mapped until joined: the parts are the flight's length together
+        parts.append((mapped_copy(part.stamp_ns), mapped_copy(part.samples[:, 0]),
+                      part.long_gap, part.bridged))
         release_mapped()
     if n < 2:
         msg = f'{imu.topic}: {n} finite sample(s), no sample period'
         raise ValueError(msg)
     period = int(np.median(np.diff(kept[:n])))
     del kept
-    end = _joined([p.stamp_ns for p in parts], np.int64)
+    end = _joined([p[0] for p in parts], np.int64)
     start = long_empty(len(end), np.int64)
     start[0] = end[0] - period
     start[1:] = end[:-1]
-    out = Intervals(start, end, _joined([p.samples[:, 0] for p in parts], np.float64),
-                    _joined([p.long_gap for p in parts], np.bool_),
-                    long_zeros(len(end), np.int64))
-    return out, _joined([p.bridged for p in parts], np.bool_)
+    out = Intervals(start, end, _joined([p[1] for p in parts], np.float64),
+                    _joined([p[2] for p in parts], np.bool_), long_zeros(len(end), np.int64))
+    return out, _joined([p[3] for p in parts], np.bool_)
 
 
 def _joined(parts: list[NDArray[Any]], dtype: DTypeLike) -> NDArray[Any]:

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rollsf_ros.bag.spill import release_after
-from rollsf_ros.report.pairing import contiguous
+from rollsf_ros.bag.spill import release_after, release_mapped
+from rollsf_ros.report.pairing import BLOCK, contiguous, long_empty
 from rollsf_ros.report.streams import EARLY_PERIODS
 
 if TYPE_CHECKING:
@@ -65,6 +65,19 @@ class StampIndex:
         return np.sort(self.order[i0:i1])
 
 
+def _finite(values: NDArray[np.float64], *, absolute: bool) -> NDArray[np.float64]:
+    """The finite values (their magnitudes if absolute), in order, in one mapped array."""
+    out = long_empty(len(values))
+    n = 0
+    for a in range(0, len(values), BLOCK):
+        block = values[a : a + BLOCK]
+        block = block[np.isfinite(block)]
+        out[n : n + len(block)] = np.abs(block) if absolute else block
+        n += len(block)
+        release_mapped()
+    return out[:n]
+
+
 class RateWindows:
     """A stream's ``angular_velocity.x`` over windows: its mean, its time at a limit.
 
@@ -98,10 +111,14 @@ class RateWindows:
                 return math.nan
         w = self._rate[self._index.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)]
         release_after(16 * len(w))
-        w = w[np.isfinite(w)]
+        if len(w) > BLOCK:  # the flight's: its finite values gathered a block at a time
+            w = _finite(w, absolute=absolute)
+        else:
+            w = w[np.isfinite(w)]
+            w = np.abs(w) if absolute else w
         if not w.size:
             return math.nan
-        return float(np.mean(np.abs(w) if absolute else w))
+        return float(np.mean(w))
 
     def time_at_limit(self, start: float, end: float, limit: float) -> float:
         """Time the rate spent at or above ``limit`` within (start, end], s (NaN: no stream)."""

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rollsf_ros.bag import columns
-from rollsf_ros.report import build_report, pairing, plots
+from rollsf_ros.report import build_report, pairing, plots, windows
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -32,6 +32,7 @@ def test_sins_minus_gs_read_a_few_stamps_at_a_time_is_the_same(
     whole = build_report(ROOT / 'bags' / bag)
     monkeypatch.setattr(pairing, 'BLOCK', 7)
     monkeypatch.setattr(plots, 'BLOCK', 7)
+    monkeypatch.setattr(windows, 'BLOCK', 7)
     blocks = build_report(ROOT / 'bags' / bag)
     assert blocks.to_json() == whole.to_json()
     assert whole.sins_minus_gs['imu']['span_s'] is not None
