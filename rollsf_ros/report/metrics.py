@@ -29,6 +29,7 @@ from rollsf_ros.report.pairing import (
     GsReference,
     Intervals,
     at,
+    block_maxima,
     blockwise,
     bridged_intervals,
     by_span,
@@ -540,13 +541,14 @@ def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str,
     size = blockwise(np.abs, gimu['angular_velocity'][:, 0])
     t = gimu['stamp']
     hit = blockwise(lambda r: r >= limit, size, dtype=np.bool_)
-    edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    # a span from a hit after none to a hit before none (boolean shifts: no int copies)
+    starts = np.flatnonzero(hit & ~np.concatenate(([False], hit[:-1])))
+    ends = np.flatnonzero(hit & ~np.concatenate((hit[1:], [False])))
     return {
         'range_dps': limit / DEG,
         'samples': int(hit.sum()),
         'share_pct': 100.0 * float(hit.mean()),
-        'max_abs_rate_dps': float(np.nanmax(size)) / DEG,
+        'max_abs_rate_dps': float(np.nanmax(block_maxima(size))) / DEG,
         'span_count': int(starts.size),
         'spans': [
             {'t_start_s': float(t[a]) - t0, 't_end_s': float(t[b]) - t0}

@@ -56,6 +56,7 @@ __all__ = [
     'GsReference',
     'Intervals',
     'at',
+    'block_maxima',
     'blockwise',
     'bridged_intervals',
     'by_span',
@@ -241,6 +242,15 @@ def blockwise(
         result[a : a + step] = read(*(s[a : a + step] for s in arrays))
         release_mapped()
     return result
+
+
+def block_maxima(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each block's largest value, NaN ignored (NaN: a block of NaN only).
+
+    Their ``np.nanmax`` is the stream's, without the whole-array copy it makes.
+    """
+    return np.array([np.fmax.reduce(values[a : a + BLOCK])
+                     for a in range(0, len(values), BLOCK)] or [np.nan])
 
 
 def by_span(read: Callable[[NDArray[np.int64]], NDArray[np.float64]],

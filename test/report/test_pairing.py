@@ -72,3 +72,11 @@ def test_select_of_one_run_gives_views_and_of_another_mask_copies() -> None:
     holes[4] = False
     assert np.array_equal(iv.select(holes).end_ns, ns[holes])
     assert len(iv.select(np.zeros(10, bool))) == 0
+
+
+@pytest.mark.usefixtures('small_blocks')
+def test_block_maxima_give_nanmax() -> None:
+    values = RNG.normal(size=100)
+    values[::3] = np.nan
+    values[7:14] = np.nan  # one block of NaN only
+    assert np.nanmax(pairing.block_maxima(values)) == np.nanmax(values)

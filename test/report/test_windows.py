@@ -60,3 +60,4 @@ def test_window_mean_and_limit_equal_the_masked_figures() -> None:
     # a window the stream does not cover (it starts 1 s late) has no mean
     assert math.isnan(windows.mean(49.0, 50.5))
     assert math.isnan(RateWindows(None).mean(0.0, 1.0))
+
