@@ -37,6 +37,7 @@ from rollsf_ros.estimation.timebase import fit_period
 from rollsf_ros.flight.prelaunch import aligned_state_of
 from rollsf_ros.models.rotation import quat_rotate, quat_to_rpy
 from rollsf_ros.topics import (
+    COMMON_TOPICS,
     ESTIMATOR_INPUTS,
     SENSOR_TOPICS,
     Flight,
@@ -98,7 +99,7 @@ def inspect_flight(bag: Path, *, allow_partial: bool = False,
     wanted = list(dict.fromkeys(t for t in [*inputs, *INITIAL_STATE_TOPICS, *SENSOR_TOPICS,
                                             '/diagnostics'] if t in types))
     data = read_bag(bag, wanted, allow_partial=allow_partial, remap=remap, keep=_stamps_only,
-                    spill=True)
+                    keep_message=_prelaunch_only, spill=True)
     data, _ = usable_stamps(data, bag)  # what the lanes will drop: not the flight's start
     if empty := next((t for t in ('/imu/data', *inputs) if not len(data[t])), None):
         msg = f'{bag}: no message on {empty}: nothing to replay'
@@ -174,13 +175,34 @@ def _types(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None) -> d
     return read_raw(bag, [], allow_partial=allow_partial, remap=remap).available
 
 
+PRELAUNCH_NODES = ('/imu_simulator', '/gimbal_simulator')
+"""The nodes whose `/diagnostics` statuses say the flight's pre-launch state."""
+
+_NO_STATUS: dict[str, Any] = {'status': ()}
+
+
+def _prelaunch_only(msgtype: str, message: dict[str, Any]) -> Any:
+    """What :func:`inspect_flight` holds of a message read as dicts (``keep_message``).
+
+    Of a DiagnosticArray its pre-launch statuses (``PRELAUNCH_NODES``), each as its name
+    and its key-values as strings (a repeated key: its last value); an hour's other
+    statuses (36 000 interval verdicts) are not held. Any other type as read.
+    """
+    if msgtype != COMMON_TOPICS['/diagnostics']:
+        return message
+    said = [{'name': status.get('name'),
+             'values': {str(kv.get('key')): str(kv.get('value', ''))
+                        for kv in status.get('values', [])}}
+            for status in message.get('status', []) if status.get('name') in PRELAUNCH_NODES]
+    return {'status': said} if said else _NO_STATUS
+
+
 def _prelaunch_state(diag: Any, bag: Path) -> dict[str, Any]:
     """The aligned initial state and the pre-launch priors the simulators said, if any."""
     out: dict[str, Any] = {}
     for msg in diag.messages if diag is not None else ():
         for status in msg.get('status', []):
-            values = {str(kv.get('key')): str(kv.get('value', ''))
-                      for kv in status.get('values', [])}
+            values = status['values']
             try:
                 if status.get('name') == '/imu_simulator' and 'alignment' in values:
                     out.update(aligned_state_of(values))
