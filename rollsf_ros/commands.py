@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import os
 import shutil
 import signal
@@ -240,6 +241,9 @@ def _spin_record_report(
     except (ParameterError, BagError, ForeignGraphError) as err:
         raise CommandError(str(err)) from err
     _run_summary(run, done, warnings)
+    # The destroyed graph (its nodes, in reference cycles through their callbacks, and with
+    # them the DDS participant) freed now rather than kept beside the report's arrays.
+    gc.collect()
     report, error = _report_bag(run, out, draw=draw, mounting=mounting)
     if error is not None:
         print(f'{PROG}: error: {error}', file=sys.stderr)

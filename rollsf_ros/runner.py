@@ -49,8 +49,10 @@ WINDOW = 64
 class GraphRun:
     """What a finished (or interrupted) in-process run leaves.
 
+    It holds no node: once the spin returns, the graph (its nodes, their DDS participant)
+    can be freed before the report allocates its arrays.
+
     Args:
-        nodes: The nodes by fully qualified name (destroyed; counters still readable).
         published: Messages published per topic, by all nodes (a link's inputs left out).
         received: Messages received per (node, topic).
         wall_s: Wall time of the spin.
@@ -64,7 +66,6 @@ class GraphRun:
             run went on without it (a source that raised ends the flight there).
     """
 
-    nodes: dict[str, GraphNode]
     published: dict[str, int]
     received: dict[tuple[str, str], int]
     wall_s: float
@@ -428,8 +429,7 @@ def _graph_run(nodes: Sequence[GraphNode], *, wall_s: float, sim_s: float,
                 published[topic] = published.get(topic, 0) + count
     received = {(n.get_fully_qualified_name(), t): c
                 for n in nodes for t, c in n.received.items()}
-    return GraphRun(nodes={n.get_fully_qualified_name(): n for n in nodes},
-                    published=published, received=received, wall_s=wall_s, sim_s=sim_s,
+    return GraphRun(published=published, received=received, wall_s=wall_s, sim_s=sim_s,
                     interrupted=interrupted, extra=extra, dead=dead)
 
 
