@@ -9,6 +9,7 @@ last sample; a lane that produced nothing is left out and sets the exit code.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -132,6 +133,8 @@ def build_report(
     true_sf, sf_span = true_sf_error(windows.rate_error)
     spin = mean_spin(data, duration)
     reports, series = _lane_reports(data, lanes, streams, t0, true_sf, spin, truth=has_truth)
+    warned, ground = rejections(data), ground_calibration(data)
+    _drop_statuses(data)
     _lane_figures(reports, data, windows, t0, true_sf=true_sf, spin=spin, duration=duration)
     counts, lost = _message_counts(recorded, published)
     cannot_judge = _judgements(data, reports, streams, difference, windows, series, t0, spin=spin,
@@ -146,7 +149,7 @@ def build_report(
         true_sf_error_ppm=true_sf / PPM if math.isfinite(true_sf) else math.nan,
         lanes=reports,
         message_counts=counts,
-        rejections=rejections(data),
+        rejections=warned,
         lost_messages=lost,
         truth=has_truth,
         t0_s=t0,
@@ -154,7 +157,7 @@ def build_report(
         sins_minus_gs=difference,
         gaps={t: streams[t]['gaps'] for t in ESTIMATOR_INPUTS if 'gaps' in streams.get(t, {})},
         saturation=saturation(data, t0, gimbal_gyro_range_dps * DEG),
-        ground_calibration=ground_calibration(data),
+        ground_calibration=ground,
         flight_s=[flight[0] * 1e-9 - t0, flight[1] * 1e-9 - t0] if flight else None,
         true_sf_span_s=[sf_span[0] - t0, sf_span[1] - t0] if sf_span else None,
         streams=streams,
@@ -165,6 +168,16 @@ def build_report(
         residual_rate_series=residual_series,
         skipped=skipped,
     )
+
+
+def _drop_statuses(data: dict[str, TopicData]) -> None:
+    """`/diagnostics` without its statuses, once every figure from them is taken.
+
+    An hour holds 36 000 interval verdicts: their memory goes to the stages after.
+    """
+    diag = data.get('/diagnostics')
+    if diag is not None:
+        data['/diagnostics'] = dataclasses.replace(diag, messages=[])
 
 
 def _stream_table(data: dict[str, TopicData], t0: float, flight: tuple[int, int] | None,

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from rollsf_ros.params import SF_CORRECTOR
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
     from pathlib import Path
 
 __all__ = [
@@ -425,11 +426,12 @@ class Report:
     def write_json(self, path: Path) -> None:
         """Write :meth:`to_json` and a newline to a file, encoded as it goes.
 
-        The same bytes, without the text whole in memory: the encoder's pieces of a one-hour
-        flight's report (its 36 000 intervals) would be millions of strings.
+        The same bytes, without the text whole in memory (the encoder's pieces of a one-hour
+        flight's report, its 36 000 intervals, would be millions of strings), and each list
+        of records made plain as the encoder reaches each one, not the whole tree first.
         """
         with path.open('w', encoding='utf-8') as out:
-            json.dump(plain(self), out, indent=2, sort_keys=False)
+            json.dump(plain(self, lazy=True), out, indent=2, sort_keys=False)
             out.write('\n')
 
 
@@ -437,12 +439,12 @@ PLOT_SERIES = ('roll_error_series', 'sins_minus_gs_series', 'residual_rate_serie
 """The fields of a :class:`Report` for the plots only, not in report.json."""
 
 
-def plain(value: Any) -> Any:
+def plain(value: Any, *, lazy: bool = False) -> Any:
     """A record as report.json writes it: dicts and lists, NaN and ±inf as None.
 
     A record's fields in their order, but the plots' series (``PLOT_SERIES``); a field
     marked ``OMITTED_IF_NONE`` left out when None, one marked ``EMPTY_IF_NONE`` written
-    ``{}``.
+    ``{}``. With ``lazy``, a list is a :class:`_PlainList` (for :func:`json.dump` only).
     """
     if is_dataclass(value) and not isinstance(value, type):
         out: dict[str, Any] = {}
@@ -450,12 +452,24 @@ def plain(value: Any) -> Any:
             v = getattr(value, f.name)
             if f.name in PLOT_SERIES or (v is None and f.metadata.get(OMITTED_IF_NONE)):
                 continue
-            out[f.name] = {} if v is None and f.metadata.get(EMPTY_IF_NONE) else plain(v)
+            out[f.name] = ({} if v is None and f.metadata.get(EMPTY_IF_NONE)
+                           else plain(v, lazy=lazy))
         return out
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
+        return {k: plain(v, lazy=lazy) for k, v in value.items()}
     if isinstance(value, list):
-        return [plain(v) for v in value]
+        return _PlainList(value) if lazy else [plain(v) for v in value]
     return value  # a tuple as it is, as dataclasses.asdict kept it
+
+
+class _PlainList(list[Any]):
+    """A list whose items are made plain as they are iterated, one at a time.
+
+    As :func:`json.dump` encodes them: its encoder (with ``indent``, the pure-Python one)
+    iterates a list.
+    """
+
+    def __iter__(self) -> Iterator[Any]:
+        return (plain(v, lazy=True) for v in super().__iter__())
