@@ -12,11 +12,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
-from rollsf_ros.bag.spill import release_columns
+from rollsf_ros.bag.spill import SPILL_BYTES, mapped_empty, release, release_columns
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
-from rollsf_ros.estimation.timebase import ascending
+from rollsf_ros.estimation.timebase import BLOCK, ascending
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -68,6 +70,8 @@ from rollsf_ros.topics import (
 if TYPE_CHECKING:
     from collections.abc import Sequence
     from pathlib import Path
+
+    from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData
 
@@ -312,7 +316,22 @@ def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
         return
     for key in ('angular_velocity', 'linear_acceleration'):
         if key in imu.arrays:  # the specific force is not held (report_columns)
-            imu.arrays[key] = imu.arrays[key] @ dcm.T
+            imu.arrays[key] = _rotated(imu.arrays[key], dcm)
+
+
+def _rotated(values: NDArray[np.float64], dcm: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``values @ dcm.T``; a long column a block at a time into a mapped file, released.
+
+    Row by row the same product (each row's is its own), without the column's length in
+    memory twice.
+    """
+    if values.nbytes < SPILL_BYTES:
+        return values @ dcm.T
+    out = mapped_empty(values.shape, np.float64)
+    for a in range(0, len(values), BLOCK):
+        out[a : a + BLOCK] = values[a : a + BLOCK] @ dcm.T
+        release([out, values])
+    return out
 
 
 def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:

@@ -1,14 +1,17 @@
 """`/diagnostics` read back: each interval's verdict and filter figures, every warning.
 
 The report holds each message as :func:`held_diagnostics` reduces it while the bag is read:
-a status's typed key-values in one dict (keys shared), not a dict per key-value: an aided
-lane says one status per interval, ten a second, for the whole flight.
+a status and its typed key-values as :class:`Held` mappings (their keys shared), not a dict
+per key-value, nor a dict each: an aided lane says one status per interval, ten a second,
+for the whole flight.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,10 +22,13 @@ from rollsf_ros.report.model import Estimate, Interval, LaneReport
 from rollsf_ros.topics import COMMON_TOPICS, KALMAN_DIAGNOSTICS, diagnostic_values
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from rollsf_ros.bag import TopicData
 
 
 __all__ = [
+    'Held',
     'ground_calibration',
     'held_diagnostics',
     'lane_from_topics',
@@ -30,19 +36,54 @@ __all__ = [
 ]
 
 
+class Held(Mapping[str, Any]):
+    """A read-only mapping held as its values beside its keys' places, shared.
+
+    A status of an aided lane has thirty key-values, ten a second for the whole flight: a
+    dict each is ~1 KB; a tuple of the values and the one index of its keys is a third.
+    """
+
+    __slots__ = ('_index', '_values')
+
+    def __init__(self, items: Mapping[str, Any]) -> None:
+        self._index = _index(tuple(items))
+        self._values = tuple(items.values())
+
+    def __getitem__(self, key: str) -> Any:
+        return self._values[self._index[key]]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __repr__(self) -> str:
+        return repr(dict(self))
+
+
+@functools.lru_cache(maxsize=256)
+def _index(keys: tuple[str, ...]) -> dict[str, int]:
+    """Each key's place (one dict for every mapping of these keys: a bag has a few)."""
+    return {key: i for i, key in enumerate(keys)}
+
+
 def held_diagnostics(msgtype: str, message: dict[str, Any]) -> Any:
     """What the report holds of a message read as dicts (``read_bag``'s ``keep_message``).
 
     A DiagnosticArray as its statuses' name, level (an int), message and key-values typed
     as the topic contract says (:func:`rollsf_ros.topics.diagnostic_values`; a repeated key:
-    its last value); any other type as read.
+    its last value), each status and its key-values a :class:`Held` mapping; any other
+    type as read.
     """
     if msgtype != COMMON_TOPICS['/diagnostics']:
         return message
     return {'status': [
-        {'name': status.get('name'), 'level': _level(status), 'message': status.get('message'),
-         'values': diagnostic_values((sys.intern(str(kv.get('key'))), str(kv.get('value', '')))
-                                     for kv in status.get('values', []))}
+        Held({'name': status.get('name'), 'level': _level(status),
+              'message': status.get('message'),
+              'values': Held(diagnostic_values(
+                  (sys.intern(str(kv.get('key'))), str(kv.get('value', '')))
+                  for kv in status.get('values', [])))})
         for status in message.get('status', [])
     ]}
 

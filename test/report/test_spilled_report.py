@@ -34,3 +34,28 @@ def test_sins_minus_gs_read_a_few_stamps_at_a_time_is_the_same(
     for name, (t, diff) in whole.sins_minus_gs_series.items():
         assert np.array_equal(blocks.sins_minus_gs_series[name][0], t)
         assert np.array_equal(blocks.sins_minus_gs_series[name][1], diff, equal_nan=True)
+
+
+def test_a_mounted_imu_spilled_and_a_few_rows_at_a_time_is_the_same(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """`/imu/data` turned into body axes block by block into a mapped file: the same report."""
+    from rollsf_ros.bag import spill
+    from rollsf_ros.report import build
+
+    bag, mounting = ROOT / 'bags' / 'gimbal_friction', (0.5, -1.0, 2.0)
+    whole = build_report(bag, imu_mounting_rpy_deg=mounting).to_json()
+    assert whole != build_report(bag).to_json()
+    monkeypatch.setattr(columns, 'SPILL_BYTES', 4 << 10)
+    monkeypatch.setattr(build, 'SPILL_BYTES', 4 << 10)
+    monkeypatch.setattr(build, 'BLOCK', 7)
+    turned: list[np.ndarray] = []
+    rotated = build._rotated
+
+    def kept(values: np.ndarray, dcm: np.ndarray) -> np.ndarray:
+        turned.append(rotated(values, dcm))
+        return turned[-1]
+
+    monkeypatch.setattr(build, '_rotated', kept)
+    assert build_report(bag, imu_mounting_rpy_deg=mounting).to_json() == whole
+    assert turned
+    assert all(spill._mapping(v) is not None for v in turned)
