@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
 __all__ = [
     'BLOCK',
@@ -253,7 +257,8 @@ def _count(m: IntArray) -> IntArray:
     return count
 
 
-def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
+def fit_period(stamp_ns: ArrayLike, *, read: Callable[[], object] | None = None
+               ) -> PeriodFit:
     """The sample period of a stream: a line through stamp against sample count.
 
     The count comes from the steps in whole median steps (refined once with the fitted
@@ -267,6 +272,8 @@ def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
 
     Args:
         stamp_ns: Strictly increasing stamps, ns (at least two).
+        read: Called once the stamps are in the fit's own arrays, before the line is
+            fitted (a bag's mapped column may leave the resident set meanwhile).
 
     Returns:
         The fit.
@@ -289,6 +296,8 @@ def fit_period(stamp_ns: ArrayLike) -> PeriodFit:
         y[a : a + BLOCK] = t[a : a + BLOCK] - t[0]
     x = count.astype(np.float64)  # x − x0 of fit_line: count[0] is 0
     del count
+    if read is not None:
+        read()
     fit = _fit_centred(x, y, 0.0, quantile=None, robust=regular)
     if regular and not _same_multiples(t, x, fit.slope):
         x = _count(_multiples(np.diff(t), fit.slope)).astype(np.float64)

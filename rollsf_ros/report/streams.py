@@ -59,7 +59,8 @@ def flight_window(data: dict[str, TopicData]) -> tuple[int, int] | None:
     imu = data.get('/imu/data')
     if imu is not None and len(imu) >= 2:
         ns = imu['stamp_ns']
-        ends.append((int(ns[0] - round(fit_period(ns).period_ns)), int(ns[-1])))
+        period = fit_period(ns, read=lambda: release([ns])).period_ns
+        ends.append((int(ns[0] - round(period)), int(ns[-1])))
         release([ns])
     clock = data.get('/clock')
     if clock is not None and len(clock) and 'clock_ns' in clock.arrays:
@@ -179,14 +180,15 @@ def _timing(ns: NDArray[np.int64], t0: float, flight: tuple[int, int] | None,
         ns = ns[increasing(ns)]  # another topic than the sensors' may repeat its stamps
     if len(ns) < 2:
         return entry
-    fit = fit_period(ns)
-    period = fit.period_ns
+    fit = fit_period(ns, read=lambda: release([ns]))
     steps = np.diff(ns)
     gap = np.empty(steps.size, dtype=np.bool_)
     for a in range(0, steps.size, BLOCK):
         np.greater(np.diff(fit.count[a : a + BLOCK + 1]), 1, out=gap[a : a + BLOCK])
     where = np.flatnonzero(gap)
     missing = (fit.count[where + 1] - fit.count[where] - 1).tolist()
+    period, regular = fit.period_ns, fit.regular
+    del fit  # its count: the grid offset below needs room of the stamps' length
     entry['rate_hz'] = 1e9 / period
     entry['mean_rate_hz'] = (len(ns) - 1) * 1e9 / float(ns[-1] - ns[0])
     entry['period_s'] = period * 1e-9
@@ -197,13 +199,13 @@ def _timing(ns: NDArray[np.int64], t0: float, flight: tuple[int, int] | None,
         ('p1', 'median', 'p99', 'max'),
         np.percentile(steps, [1, 50, 99, 100], overwrite_input=True), strict=True)}
     del steps
-    entry['regular'] = fit.regular
+    entry['regular'] = regular
     entry['jitter_s'] = jitter
     if grid is not None:
         entry['offset_s'] = 0.0 if on_grid else grid_offset(ns, grid, period)
     entry['gaps'] = {
-        'count': int(where.size) if fit.regular else None,
-        'missing_samples': sum(missing) if fit.regular else None,
+        'count': int(where.size) if regular else None,
+        'missing_samples': sum(missing) if regular else None,
         'sample_period_s': period * 1e-9,
         'first': [
             {'t_s': float(ns[i]) * 1e-9 - t0, 'missing': int(m)}
