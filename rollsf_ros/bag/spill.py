@@ -17,6 +17,7 @@ the pages are reclaimable cache; on a tmpfs they would stay in memory as shared 
 
 from __future__ import annotations
 
+import ctypes
 import math
 import mmap
 import tempfile
@@ -29,13 +30,40 @@ if TYPE_CHECKING:
 
     from numpy.typing import DTypeLike, NDArray
 
-__all__ = ['SPILL_BYTES', 'Columns', 'mapped_copy', 'mapped_empty', 'release', 'release_columns']
+__all__ = [
+    'SPILL_BYTES',
+    'Columns',
+    'give_back_freed',
+    'mapped_copy',
+    'mapped_empty',
+    'release',
+    'release_columns',
+]
 
 SPILL_BYTES = 1 << 20
 """Columns at least this long are mapped from a file; shorter ones are not worth a file."""
 
+_M_MMAP_THRESHOLD = -3
+"""glibc's ``mallopt`` parameter (malloc.h)."""
 _DONTNEED = getattr(mmap, 'MADV_DONTNEED', None)
 """Drop a mapping's pages from the resident set (Linux; elsewhere nothing is released)."""
+
+
+def give_back_freed() -> None:
+    """Have malloc return a long temporary's memory to the system when it is freed (glibc).
+
+    glibc maps an allocation of at least its threshold on its own and unmaps it on free,
+    but raises the threshold to each such block freed (up to 32 MB): after the first, a
+    one-hour flight's 29 MB temporaries come from the heap, whose freed holes stay resident
+    (measured: 25 MB after the stream table, 500 after SINS − GS). A fixed threshold of
+    :data:`SPILL_BYTES` keeps each a mapping of its own, for the rest of the process. Where
+    there is no ``mallopt`` (not glibc), nothing changes.
+    """
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, TypeError):
+        return
+    mallopt(_M_MMAP_THRESHOLD, SPILL_BYTES)
 
 
 def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:

@@ -150,7 +150,7 @@ def _fit_centred(xc: FloatArray, ya: FloatArray, x0: float, *, quantile: float |
     r = np.empty_like(xc)
     a, b = _weighted_line(xc, ya, w, r)
     iterations = IRLS_ITERATIONS if quantile is None else QUANTILE_ITERATIONS
-    top = max(1.0, float(np.max(np.abs(ya)))) if robust else 1.0
+    top = max(1.0, float(np.max(np.abs(ya, out=r)))) if robust else 1.0
     for _ in range(iterations if robust else 0):
         scale = MAD_TO_SIGMA * float(np.median(np.abs(_residuals(xc, ya, a, b, r), out=r),
                                                overwrite_input=True))
