@@ -1,8 +1,9 @@
-"""Mapped arrays: the values stay, the resident pages go."""
+"""Mapped arrays: the values stay, the resident pages go; freed long temporaries too."""
 
 from __future__ import annotations
 
 import mmap
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from rollsf_ros.bag import spill
 
 SMAPS = Path('/proc/self/smaps')
+STATM = Path('/proc/self/statm')
 
 
 def _resident_kb(array: np.ndarray) -> int:
@@ -58,3 +60,22 @@ def test_release_after_releases_once_enough_was_read(monkeypatch: pytest.MonkeyP
     assert calls == [1]
     spill.release_after(1)
     assert calls == [1]
+
+
+def _resident_mb() -> float:
+    return int(STATM.read_text().split()[1]) * 4096 / 2**20
+
+
+@pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
+                    reason='glibc on Linux')
+def test_a_long_temporary_freed_after_a_longer_one_is_given_back() -> None:
+    """glibc alone would take the second from its heap (its threshold raised by the first
+    freed) and keep its pages resident once freed."""
+    spill.give_back_freed()
+    longer = np.ones(3 << 20)  # 24 MB
+    del longer
+    before = _resident_mb()
+    long = np.ones(1 << 20)  # 8 MB, touched
+    assert _resident_mb() > before + 6.0
+    del long
+    assert _resident_mb() < before + 2.0
