@@ -42,6 +42,8 @@ from rollsf_ros.report.model import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from numpy.typing import NDArray
 
     from rollsf_ros.bag import TopicData
@@ -490,7 +492,7 @@ def bridged_spans(
         One entry per span, in flight order.
     """
     spans: list[Bridge] = []
-    before: dict[str, Any] = {}
+    before: Mapping[str, Any] = {}
     run: list[Interval] = []
     for iv in [*lane.intervals, None]:
         if iv is not None and iv.accepted is False and iv.t_start_s is not None:
@@ -506,7 +508,7 @@ def bridged_spans(
 
 def _span(
     run: list[Interval],
-    before: dict[str, Any],
+    before: Mapping[str, Any],
     windows: FlightWindows,
     t0: float,
     limit: float,

@@ -136,7 +136,7 @@ def lane_from_topics(data: dict[str, TopicData], name: str) -> LaneReport:
             reason=verdict.get('reason') or '',
             bias_dph=float(biases[i]) / DEG_PER_HOUR if i < len(biases) else None,
             t_start_s=float(t_start) if isinstance(t_start, float) else None,
-            filter={key: verdict.get(key) for key in KALMAN_DIAGNOSTICS}
+            filter=Held({key: verdict.get(key) for key in KALMAN_DIAGNOSTICS})
             if 'separable' in verdict else None,
         ))
     last = next((iv for iv in reversed(intervals) if iv.accepted and iv.filter is not None),
@@ -170,7 +170,7 @@ def _verdicts(data: dict[str, TopicData], corrector: str
     return verdicts
 
 
-def _estimate(f: dict[str, Any]) -> Estimate:
+def _estimate(f: Mapping[str, Any]) -> Estimate:
     """The filter's figures of an interval in report units, and what may be said of them."""
 
     def num(key: str, scale: float) -> float:
@@ -209,7 +209,7 @@ def _estimate(f: dict[str, Any]) -> Estimate:
     )
 
 
-def _timing_statement(f: dict[str, Any]) -> str:
+def _timing_statement(f: Mapping[str, Any]) -> str:
     """What the filter could see of the gimbal's time offset and clock drift, in words."""
     said = []
     sig_t = f.get('time_offset_sigma')

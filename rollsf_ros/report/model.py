@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -99,7 +100,7 @@ class Interval:
     reason: str = ''
     bias_dph: float | None = field(default=None, metadata={OMITTED_IF_NONE: True})
     t_start_s: float | None = None
-    filter: dict[str, Any] | None = field(default=None, metadata={OMITTED_IF_NONE: True})
+    filter: Mapping[str, Any] | None = field(default=None, metadata={OMITTED_IF_NONE: True})
     spin_rate_dps: float = math.nan
     residual_rate_dps: float = math.nan
     eq7_printed_ppm: float = math.nan
@@ -457,7 +458,7 @@ def plain(value: Any, *, lazy: bool = False) -> Any:
         return out
     if isinstance(value, float):
         return value if math.isfinite(value) else None
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):  # a dict, or a held status' key-values
         return {k: plain(v, lazy=lazy) for k, v in value.items()}
     if isinstance(value, list):
         return _PlainList(value) if lazy else [plain(v) for v in value]
