@@ -42,6 +42,7 @@ from rollsf_ros.estimation.gimbal_readings import (
 )
 from rollsf_ros.estimation.imu_bridge import ImuBridge, lost_samples
 from rollsf_ros.estimation.intervals import GAP_FACTOR
+from rollsf_ros.estimation.timebase import BLOCK
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -195,10 +196,6 @@ def at(
     return np.asarray(
         np.interp((when_ns - origin).astype(np.float64), x, values[lo:hi]), dtype=np.float64
     )
-
-
-BLOCK = 1 << 18
-"""Samples read at once by :func:`blockwise`: 2 MB per temporary, however long the flight."""
 
 
 def long_empty(n: int, dtype: DTypeLike = np.float64) -> NDArray[Any]:
