@@ -69,6 +69,10 @@ def _report_until(out: Path, marker: str) -> subprocess.Popen[str]:
     """Start `rollsf report` of the shipped flight into `out`; return once stdout shows
     `marker` ('' : at once)."""
     env = {**os.environ, 'PYTHONPATH': str(ROOT), 'PYTHONUNBUFFERED': '1'}
+    # Its imports compiled first: in a fresh clone they alone can outlast the wait below,
+    # and a SIGINT inside a C extension's import is not the report's to handle.
+    subprocess.run([sys.executable, '-c', 'import rollsf_ros.commands'], cwd=ROOT, env=env,
+                   check=True, timeout=120)
     proc = subprocess.Popen(
         [sys.executable, '-m', 'rollsf_ros.cli', 'report', str(out.parent / 'bag'), '--out',
          str(out)], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
