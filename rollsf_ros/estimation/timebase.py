@@ -222,7 +222,8 @@ def increasing(stamp_ns: ArrayLike) -> NDArray[np.bool_]:
     return keep
 
 
-def ascending(values: NDArray[np.int64], *, strict: bool = False) -> bool:
+def ascending(values: NDArray[np.int64] | NDArray[np.float64], *, strict: bool = False
+              ) -> bool:
     """Whether values never step back (``strict``: always step forward).
 
     ``np.all(values[1:] >= values[:-1])`` (``>``) a block at a time: no temporary the

@@ -18,14 +18,11 @@ import numpy as np
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
 from rollsf_ros.bag.spill import (
-    SPILL_BYTES,
     give_back_freed,
-    mapped_empty,
-    release,
     release_mapped,
 )
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
-from rollsf_ros.estimation.timebase import BLOCK, ascending
+from rollsf_ros.estimation.timebase import ascending
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
 from rollsf_ros.models.rotation import mounting_dcm
 from rollsf_ros.models.units import DEG, DEG_PER_HOUR, PPM
@@ -58,6 +55,7 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
+from rollsf_ros.report.pairing import blockwise, long_empty
 from rollsf_ros.report.plots import plot_series
 from rollsf_ros.report.samples import FINITE, report_columns, skipped_messages
 from rollsf_ros.report.streams import (
@@ -344,18 +342,11 @@ def _mount_imu(data: dict[str, TopicData], rpy_deg: Sequence[float]) -> None:
 
 
 def _rotated(values: NDArray[np.float64], dcm: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``values @ dcm.T``; a long column a block at a time into a mapped file, released.
+    """``values @ dcm.T``, a block of rows at a time (each row's product is its own).
 
-    Row by row the same product (each row's is its own), without the column's length in
-    memory twice.
+    Into a mapped array when long: without the column's length in memory twice.
     """
-    if values.nbytes < SPILL_BYTES:
-        return values @ dcm.T
-    out = mapped_empty(values.shape, np.float64)
-    for a in range(0, len(values), BLOCK):
-        out[a : a + BLOCK] = values[a : a + BLOCK] @ dcm.T
-        release([out, values])
-    return out
+    return blockwise(lambda v: v @ dcm.T, values, out=long_empty(values.shape))
 
 
 def sf_judgement(data: dict[str, TopicData], spin: float, duration: float) -> list[str]:

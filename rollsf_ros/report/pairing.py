@@ -198,12 +198,16 @@ def at(
     )
 
 
-def long_empty(n: int, dtype: DTypeLike = np.float64) -> NDArray[Any]:
-    """An uninitialised array of n elements: mapped (:mod:`rollsf_ros.bag.spill`) when long."""
+def long_empty(n: int | tuple[int, ...], dtype: DTypeLike = np.float64) -> NDArray[Any]:
+    """An uninitialised array of n elements (or that shape): mapped when long.
+
+    Mapped from an unlinked temporary file (:mod:`rollsf_ros.bag.spill`).
+    """
+    shape = (n,) if isinstance(n, int) else n
     kind = np.dtype(dtype)
-    if n * kind.itemsize < SPILL_BYTES:
-        return np.empty(n, kind)
-    return mapped_empty((n,), kind)
+    if math.prod(shape) * kind.itemsize < SPILL_BYTES:
+        return np.empty(shape, kind)
+    return mapped_empty(shape, kind)
 
 
 def long_zeros(n: int, dtype: DTypeLike = np.float64) -> NDArray[Any]:

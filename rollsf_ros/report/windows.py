@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rollsf_ros.bag.spill import release_after, release_mapped
+from rollsf_ros.estimation.timebase import ascending
 from rollsf_ros.report.pairing import BLOCK, contiguous, long_empty
 from rollsf_ros.report.streams import EARLY_PERIODS
 
@@ -47,7 +48,7 @@ class StampIndex:
     def of(cls, stamps: NDArray[np.float64]) -> StampIndex:
         """The index of a stream's stamps (in any order)."""
         t = np.asarray(stamps, dtype=np.float64)
-        if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
+        if ascending(t):
             return cls(t, None)
         order = np.argsort(t, kind='stable')
         return cls(t[order], order)

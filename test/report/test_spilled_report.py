@@ -51,8 +51,8 @@ def test_a_mounted_imu_spilled_and_a_few_rows_at_a_time_is_the_same(
     whole = build_report(bag, imu_mounting_rpy_deg=mounting).to_json()
     assert whole != build_report(bag).to_json()
     monkeypatch.setattr(columns, 'SPILL_BYTES', 4 << 10)
-    monkeypatch.setattr(build, 'SPILL_BYTES', 4 << 10)
-    monkeypatch.setattr(build, 'BLOCK', 7)
+    monkeypatch.setattr(pairing, 'SPILL_BYTES', 4 << 10)
+    monkeypatch.setattr(pairing, 'BLOCK', 7)
     turned: list[np.ndarray] = []
     rotated = build._rotated
 
