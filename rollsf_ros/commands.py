@@ -5,7 +5,9 @@ and in what they check first; everything after (the output folder's checks, the 
 interruption or a full disk, the report, the exit code) is one path,
 :func:`_spin_record_report`. The parser (:mod:`rollsf_ros.cli`) turns options into the
 arguments here; the mechanisms live below (:mod:`rollsf_ros.runner`,
-:mod:`rollsf_ros.replay`, :mod:`rollsf_ros.report`, :mod:`rollsf_ros.montecarlo`).
+:mod:`rollsf_ros.replay`, :mod:`rollsf_ros.report`, :mod:`rollsf_ros.montecarlo`). Each
+command imports only its own: `rollsf report` does not load the flight models (scipy's
+signal and integrate, ≈ 60 MB resident) nor rclpy.
 
 A user error raises :class:`CommandError` (one line on stderr, exit code 2) before anything
 is written; a run that ends early returns 130/143 (SIGINT/SIGTERM) or 2 (the disk filled),
@@ -30,14 +32,7 @@ from typing import TYPE_CHECKING
 
 from rollsf_ros.bag import BagDamagedError, BagError
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
-from rollsf_ros.flight.checks import check_flight, period_warning
-from rollsf_ros.graph import flight_nodes, parameters_file, replay_nodes
-from rollsf_ros.montecarlo import plots as montecarlo_plots
-from rollsf_ros.montecarlo import runners as montecarlo_runners
-from rollsf_ros.montecarlo.tasks import MonteCarloError, SfMode
-from rollsf_ros.montecarlo.text import format_summary
 from rollsf_ros.param_spec import ParameterError
-from rollsf_ros.replay import inspect_flight
 from rollsf_ros.report import build_report, format_table, write_outputs
 from rollsf_ros.report.model import LANE_LEFT_OUT_EXIT
 from rollsf_ros.report.table import skipped_line
@@ -46,6 +41,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
 
     from rollsf_ros.graph import NodeSpec
+    from rollsf_ros.montecarlo.tasks import SfMode
     from rollsf_ros.report.model import Report
     from rollsf_ros.run_config import RunConfig
     from rollsf_ros.runner import GraphRun
@@ -333,6 +329,9 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
     Raises:
         CommandError: A configuration the models reject, or an unusable `out_dir`.
     """
+    from rollsf_ros.flight.checks import period_warning
+    from rollsf_ros.graph import flight_nodes
+
     out = out_dir or default_run_dir(config)
     try:
         specs = flight_nodes(config, out)
@@ -372,6 +371,10 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
         BagError: The bag cannot be replayed (the CLI turns it into one line and exit 2).
         CommandError: An unusable `out_dir`.
     """
+    from rollsf_ros.flight.checks import period_warning
+    from rollsf_ros.graph import replay_nodes
+    from rollsf_ros.replay import inspect_flight
+
     out = out_dir or default_replay_dir(bag)
     try:
         taken = out.exists()
@@ -450,6 +453,8 @@ def write_params(config: RunConfig, out: Path | None) -> int:
     Raises:
         CommandError: A configuration the models reject, or a file that cannot be written.
     """
+    from rollsf_ros.graph import flight_nodes, parameters_file
+
     try:
         specs = flight_nodes(config, default_run_dir(config))
     except ParameterError as err:
@@ -500,6 +505,12 @@ def run_montecarlo(config: RunConfig, out_dir: Path | None, *, runs: int, seed: 
     Raises:
         CommandError: An unusable `out_dir` or a configuration the flights cannot run.
     """
+    from rollsf_ros.flight.checks import check_flight
+    from rollsf_ros.montecarlo import plots as montecarlo_plots
+    from rollsf_ros.montecarlo import runners as montecarlo_runners
+    from rollsf_ros.montecarlo.tasks import MonteCarloError
+    from rollsf_ros.montecarlo.text import format_summary
+
     try:
         check_flight(config)
     except ParameterError as err:

@@ -38,6 +38,7 @@ from rollsf_ros.report.pairing import (
     imu_intervals,
     long_empty,
     running_sum,
+    runs,
     true_angle,
     true_increments,
 )
@@ -541,9 +542,7 @@ def saturation(data: dict[str, TopicData], t0: float, limit: float) -> dict[str,
     size = blockwise(np.abs, gimu['angular_velocity'][:, 0])
     t = gimu['stamp']
     hit = blockwise(lambda r: r >= limit, size, dtype=np.bool_)
-    # a span from a hit after none to a hit before none (boolean shifts: no int copies)
-    starts = np.flatnonzero(hit & ~np.concatenate(([False], hit[:-1])))
-    ends = np.flatnonzero(hit & ~np.concatenate((hit[1:], [False])))
+    starts, ends = runs(hit)
     return {
         'range_dps': limit / DEG,
         'samples': int(hit.sum()),

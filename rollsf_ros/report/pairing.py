@@ -245,13 +245,28 @@ def blockwise(
     return result
 
 
-def block_maxima(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Each block's largest value, NaN ignored (NaN: a block of NaN only).
+def block_maxima(values: NDArray[np.float64],
+                 reading: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+                 ) -> NDArray[np.float64]:
+    """Each block's largest value (of ``reading`` of the block, if given), NaN ignored.
 
-    Their ``np.nanmax`` is the stream's, without the whole-array copy it makes.
+    Their ``np.nanmax`` is the stream's (NaN: a stream of NaN only), without the
+    whole-array copy it makes, nor the whole reading's (``np.abs``: the largest magnitude).
     """
-    return np.array([np.fmax.reduce(values[a : a + BLOCK])
+    return np.array([np.fmax.reduce(values[a : a + BLOCK] if reading is None
+                                    else reading(values[a : a + BLOCK]))
                      for a in range(0, len(values), BLOCK)] or [np.nan])
+
+
+def runs(hit: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The first and the last index of each run of True.
+
+    A run starts at a hit after none and ends at a hit before none: boolean shifts, no
+    integer copy of the flags.
+    """
+    starts = np.flatnonzero(hit & ~np.concatenate(([False], hit[:-1])))
+    ends = np.flatnonzero(hit & ~np.concatenate((hit[1:], [False])))
+    return starts, ends
 
 
 def by_span(read: Callable[[NDArray[np.int64]], NDArray[np.float64]],

@@ -28,7 +28,7 @@ from rollsf_ros.report.model import (
     LaneReport,
     Report,
 )
-from rollsf_ros.report.pairing import BLOCK
+from rollsf_ros.report.pairing import BLOCK, block_maxima, blockwise, runs
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -159,7 +159,7 @@ def residual_rate_panel(
 ) -> None:
     """Platform MEMS rate on its own scale; its ±range only where the rate approaches it."""
     tp, rp = decimated(t, rate, PLOT_POINTS)
-    peak = float(np.nanmax(np.abs(rate))) if rate.size else math.nan
+    peak = float(np.nanmax(block_maxima(rate, np.abs))) if rate.size else math.nan
     ax.plot(tp, rp, lw=0.8, label='platform MEMS rate ω_n (/gimbal/imu, measured)')
     if math.isfinite(peak) and peak >= NEAR_LIMIT * limit:
         for sign in (1.0, -1.0):
@@ -170,8 +170,9 @@ def residual_rate_panel(
                 lw=1,
                 label=f'±{limit:g} °/s range (saturation)' if sign > 0 else None,
             )
-        spans = merged_spans([(t[a], t[b]) for a, b in _spans(np.abs(rate) >= limit)],
-                        (t[-1] - t[0]) / PLOT_SPANS)
+        hit = blockwise(lambda r: np.abs(r) >= limit, rate, dtype=np.bool_)
+        spans = merged_spans(
+            [(t[a], t[b]) for a, b in zip(*runs(hit), strict=True)], (t[-1] - t[0]) / PLOT_SPANS)
         for i, (a, b) in enumerate(spans):
             ax.axvspan(a, b, color='r', alpha=0.15, label='saturated' if i == 0 else None)
         where = 'saturated' if peak >= limit else 'near its range'
@@ -241,13 +242,6 @@ def merged_spans(spans: list[tuple[float, float]], gap: float) -> list[tuple[flo
         else:
             out.append((a, b))
     return out
-
-
-def _spans(hit: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """(first, last) index of each run of True."""
-    edges = np.diff(np.concatenate(([0], hit.astype(np.int8), [0])))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
 class _CorrectionValues(NamedTuple):

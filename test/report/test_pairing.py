@@ -80,3 +80,16 @@ def test_block_maxima_give_nanmax() -> None:
     values[::3] = np.nan
     values[7:14] = np.nan  # one block of NaN only
     assert np.nanmax(pairing.block_maxima(values)) == np.nanmax(values)
+    assert np.nanmax(pairing.block_maxima(-values, np.abs)) == np.nanmax(np.abs(values))
+
+
+@pytest.mark.parametrize(('flags', 'first', 'last'), [
+    ('..##.#...###', [2, 5, 9], [3, 5, 11]),
+    ('#..#', [0, 3], [0, 3]),
+    ('####', [0], [3]),
+    ('....', [], []),
+    ('', [], []),
+])
+def test_runs_are_first_and_last_index(flags: str, first: list[int], last: list[int]) -> None:
+    starts, ends = pairing.runs(np.array([c == '#' for c in flags], dtype=np.bool_))
+    assert (starts.tolist(), ends.tolist()) == (first, last)

@@ -64,6 +64,14 @@ def test_residual_rate_plot_scales_to_the_signal() -> None:
         assert (len(ax.lines) == 3) is drawn, peak  # the signal, and ±range where drawn
         assert ('saturated' in ax.get_title()) is False
         plt.close(fig)
+    fig, ax = plt.subplots()  # two saturated spans, far apart: each shaded
+    rate = np.zeros_like(t)
+    rate[100:120], rate[600:640] = 310.0, -320.0
+    residual_rate_panel(ax, t, rate, 300.0)
+    shaded = [p.get_x() for p in ax.patches]  # axvspan: a rectangle from each span's start
+    assert np.allclose(sorted(shaded), [t[100], t[600]]), shaded
+    assert 'max 320 °/s, saturated' in ax.get_title()
+    plt.close(fig)
 
 
 def test_lane_styles_stay_distinct() -> None:
