@@ -153,7 +153,7 @@ def _run(args: argparse.Namespace) -> int:
     from rollsf_ros.commands import run_flight
 
     return run_flight(config, args.out, progress=not args.no_progress,
-                      discoverable=args.discoverable)
+                      discoverable=args.discoverable, fresh_image=args.own_process)
 
 
 def _check_bag_path(bag: Path) -> None:
@@ -236,7 +236,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     try:
         return run_replay(config, args.bag, args.out, allow_partial=args.allow_partial,
-                          progress=not args.no_progress, remap=_remaps(args))
+                          progress=not args.no_progress, remap=_remaps(args),
+                          fresh_image=args.own_process)
     except BagError as err:
         raise _bag_error(err) from err
 
@@ -544,14 +545,37 @@ def _budget(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``rollsf``; return the exit code (``EXIT_CODES``: 0 ok, 2 user error, 3 ...)."""
-    try:
+    """Run ``rollsf``; return the exit code (``EXIT_CODES``: 0 ok, 2 user error, 3 ...).
+
+    Args:
+        argv: The arguments; None: this process's command line, and the process is then
+            the command's own (a run's report may take its place: a fresh image).
+    """
+
+    def command() -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         if args.command is None:
             msg = f'a command is required (choose from: {", ".join(_commands(parser))})'
             raise UsageError(msg)
+        args.own_process = argv is None
         code: int = args.func(args)
+        return code
+
+    return guarded(command)
+
+
+def guarded(command: Callable[[], int]) -> int:
+    """A command's exit code, with a user error, Ctrl-C or a closed pipe as one line.
+
+    Args:
+        command: The command's body.
+
+    Returns:
+        Its exit code; 2 for a user error (one line on stderr), 130 for Ctrl-C.
+    """
+    try:
+        code = command()
     except UserError as err:
         print(f'{PROG}: error: {err}', file=sys.stderr)
         return EXIT_USER_ERROR

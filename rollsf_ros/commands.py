@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import gc
+import json
 import os
 import shutil
 import signal
@@ -26,7 +27,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -205,6 +206,7 @@ def _spin_record_report(
     warnings: Sequence[str] = (),
     draw: str | None = None,
     mounting: Sequence[float] = (0.0, 0.0, 0.0),
+    fresh_image: bool = False,
 ) -> int:
     """The one path of `run` and `replay`: spin the graph, then report on the bag it wrote.
 
@@ -219,6 +221,8 @@ def _spin_record_report(
         draw: The seeds the flight drew its sensor errors from, for the report's footer
             (None: not known).
         mounting: The graph's ``imu_mounting_rpy_deg``, for the report's `/imu/data`.
+        fresh_image: The process is the command's own (the `rollsf` command line): the
+            report is made by a fresh interpreter in its place (:func:`_exec_report`).
 
     Returns:
         0; 3 when a lane produced nothing (left out of the report) or a node raised (named
@@ -237,18 +241,118 @@ def _spin_record_report(
     except (ParameterError, BagError, ForeignGraphError) as err:
         raise CommandError(str(err)) from err
     _run_summary(run, done, warnings)
+    outcome = RunOutcome.of(run, out, draw=draw, mounting=mounting)
+    del run
+    if fresh_image:
+        _exec_report(outcome)  # returns only where the platform cannot
     # The destroyed graph (its nodes, in reference cycles through their callbacks, and with
     # them the DDS participant) freed now rather than kept beside the report's arrays.
     gc.collect()
-    report, error = _report_bag(run, out, draw=draw, mounting=mounting)
+    return report_run(outcome)
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What the report of a run needs of its spin, as plain values (it crosses an exec).
+
+    Args:
+        out: The bag folder.
+        published: Messages published per topic during the run.
+        mounting: The graph's ``imu_mounting_rpy_deg``.
+        draw: The seeds of the flight's sensor errors, for the footer (None: not known).
+        failure: What stopped the run early (a node's one-line reason), or None.
+        foreign: The failure was a publisher outside the run.
+        interrupted: A signal or a failure stopped the run early.
+        signal: The name of the signal that stopped it, or None.
+        lost_node: A node raised and the run went on without it.
+    """
+
+    out: str
+    published: dict[str, int]
+    mounting: list[float]
+    draw: str | None
+    failure: str | None
+    foreign: bool
+    interrupted: bool
+    signal: str | None
+    lost_node: bool
+
+    @classmethod
+    def of(cls, run: GraphRun, out: Path, *, draw: str | None,
+           mounting: Sequence[float]) -> RunOutcome:
+        """The outcome of a finished spin."""
+        signal_name = run.extra.get('signal')
+        return cls(out=str(out), published=dict(run.published),
+                   mounting=[float(x) for x in mounting], draw=draw,
+                   failure=run.extra.get('failure'), foreign=bool(run.extra.get('foreign')),
+                   interrupted=run.interrupted,
+                   signal=None if signal_name is None else str(signal_name),
+                   lost_node=bool(run.dead))
+
+    def to_json(self) -> str:
+        """The outcome as one JSON object."""
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> RunOutcome:
+        """The outcome :meth:`to_json` wrote."""
+        return cls(**json.loads(text))
+
+
+def report_run(outcome: RunOutcome) -> int:
+    """The report of a run's bag, printed and written beside it; the run's exit code.
+
+    Args:
+        outcome: The finished spin.
+
+    Returns:
+        As :func:`_spin_record_report`.
+    """
+    report, error = _report_bag(outcome)
     if error is not None:
         print(f'{PROG}: error: {error}', file=sys.stderr)
         return EXIT_USER_ERROR
     assert report is not None  # no error: the report was built
-    if not run.interrupted:
+    if not outcome.interrupted:
         # 3: a lane produced nothing, or a node raised (a run that lost a node is not done)
-        return report.exit_code or (LANE_LEFT_OUT_EXIT if run.dead else 0)
-    return SIGNAL_EXIT.get(str(run.extra.get('signal')), 130)
+        return report.exit_code or (LANE_LEFT_OUT_EXIT if outcome.lost_node else 0)
+    return SIGNAL_EXIT.get(str(outcome.signal), 130)
+
+
+REPORT_MODULE = 'rollsf_ros.run_report'
+"""The entry the run's process becomes for its report (``python -m`` it, with the fd)."""
+
+
+def _exec_report(outcome: RunOutcome) -> None:
+    """Replace this process by a fresh interpreter that makes the run's report.
+
+    What the graph leaves resident (rclpy and the DDS libraries, the flight models, an
+    hour's heap that the allocator keeps) is then not under the report: a run needs the
+    larger of the graph's memory and its report's, not their sum. The same process (its
+    pid, its signals, its exit code) goes on; the outcome is handed over in an anonymous
+    in-memory file, so nothing is left on disk. Returns only where the platform has no
+    such file or refuses the exec (the report is then made here).
+
+    Args:
+        outcome: The finished spin.
+    """
+    if not hasattr(os, 'memfd_create'):
+        return
+    fd = os.memfd_create('rollsf-run-outcome', 0)  # inherited across the exec
+    try:
+        with open(fd, 'w', encoding='utf-8', closefd=False) as handover:
+            handover.write(outcome.to_json())
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.set_inheritable(fd, True)
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[1])  # this code, not another copy
+        env['PYTHONPATH'] = os.pathsep.join(
+            p for p in (root, env.get('PYTHONPATH')) if p)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.execve(sys.executable, [sys.executable, '-m', REPORT_MODULE, str(fd)], env)
+    except OSError:
+        os.close(fd)
 
 
 def _run_summary(run: GraphRun, done: Callable[[float, float, float, int], str],
@@ -272,24 +376,21 @@ def _run_summary(run: GraphRun, done: Callable[[float, float, float, int], str],
               f'on without it: {gone["error"]}', file=sys.stderr)
 
 
-def _report_bag(run: GraphRun, out: Path, *, draw: str | None,
-                mounting: Sequence[float]) -> tuple[Report | None, str | None]:
+def _report_bag(outcome: RunOutcome) -> tuple[Report | None, str | None]:
     """The report on the bag the run wrote, printed and written beside it.
 
     Args:
-        run: The finished spin (its message counts, whether a node stopped it, and why).
-        out: The bag folder.
-        draw: The seeds of the flight's sensor errors, for the footer (None: not known).
-        mounting: The graph's ``imu_mounting_rpy_deg``.
+        outcome: The finished spin (its message counts, whether a node stopped it, and why).
 
     Returns:
         The report (None when the bag gave none), and the error line (None: none).
     """
-    failure = run.extra.get('failure')
+    failure, out = outcome.failure, Path(outcome.out)
     error = None
     fix = 'free space or choose another --out'
     try:
-        report = build_report(out, published=run.published, imu_mounting_rpy_deg=mounting)
+        report = build_report(out, published=outcome.published,
+                              imu_mounting_rpy_deg=outcome.mounting)
     except BagError as err:
         # Only a recorder that stopped early leaves a bag without a report: one it could
         # not finish (damaged), or one with nothing in it (a disk full from the start).
@@ -297,7 +398,7 @@ def _report_bag(run: GraphRun, out: Path, *, draw: str | None,
         if isinstance(err, BagDamagedError):
             error += f'; `{PROG} report {out} --allow-partial` reads what was written'
         return None, error
-    print(format_table(report, draw=draw))
+    print(format_table(report, draw=outcome.draw))
     try:
         written = write_report(report, out)
     except OSError as err:
@@ -309,12 +410,12 @@ def _report_bag(run: GraphRun, out: Path, *, draw: str | None,
         stopped = f'{failure}: the bag and its report cover the flight up to there'
         if error is not None:
             stopped += '; report.json and plots not written'
-        error = stopped if run.extra.get('foreign') else f'{stopped}; {fix}'
+        error = stopped if outcome.foreign else f'{stopped}; {fix}'
     return report, error
 
 
 def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool = True,
-               discoverable: bool = False) -> int:
+               discoverable: bool = False, fresh_image: bool = False) -> int:
     """`rollsf run`: the whole graph in one process, recorded, then the report.
 
     Args:
@@ -322,6 +423,7 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
         out_dir: The bag folder to create (default: :func:`default_run_dir`).
         progress: Show the progress line on stderr.
         discoverable: Let other processes on the ROS domain see the run's topics.
+        fresh_image: Make the report in a fresh process image (the command's own process).
 
     Returns:
         The exit code of :func:`_spin_record_report`.
@@ -348,12 +450,12 @@ def run_flight(config: RunConfig, out_dir: Path | None = None, *, progress: bool
             f'gimbal_simulator.seed {config.gimbal_simulator.seed}')
     return _spin_record_report(specs, out, done=done, progress=progress,
                                discoverable=discoverable, warnings=[text] if text else [],
-                               draw=draw)
+                               draw=draw, fresh_image=fresh_image)
 
 
 def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
                allow_partial: bool = False, progress: bool = True,
-               remap: dict[str, str] | None = None) -> int:
+               remap: dict[str, str] | None = None, fresh_image: bool = False) -> int:
     """`rollsf replay`: the player and the estimator lanes in one process, recorded, reported.
 
     Args:
@@ -363,6 +465,7 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
         allow_partial: Replay the readable part of a damaged bag.
         progress: Show the progress line on stderr.
         remap: Recorded topic -> contract topic (a bag with topic names of its own).
+        fresh_image: Make the report in a fresh process image (the command's own process).
 
     Returns:
         The exit code of :func:`_spin_record_report`.
@@ -400,7 +503,8 @@ def run_replay(config: RunConfig, bag: Path, out_dir: Path | None = None, *,
 
     return _spin_record_report(replay_nodes(config, bag, out, flight), out, done=done,
                                progress=progress, warnings=warnings,
-                               mounting=config.nodes['sins_integrator']['imu_mounting_rpy_deg'])
+                               mounting=config.nodes['sins_integrator']['imu_mounting_rpy_deg'],
+                               fresh_image=fresh_image)
 
 
 def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = False,

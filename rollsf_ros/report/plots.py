@@ -31,6 +31,7 @@ from rollsf_ros.report.model import (
 from rollsf_ros.report.pairing import BLOCK, block_maxima, blockwise, runs
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from pathlib import Path
 
     from numpy.typing import NDArray
@@ -82,6 +83,20 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         plt.close(fig)
         written.append(path)
 
+    # A min/max-decimated line is a dense zigzag: Agg rasterizes it in parts, or its cell
+    # buffers take ≈ 90 MB for one panel of a long flight (in parts: ≈ 15 MB, and a few
+    # pixels differ where the parts join)
+    with mpl.rc_context({'agg.path.chunksize': AGG_PATH_CHUNK}):
+        _draw(report, plt, save)
+    return written
+
+
+AGG_PATH_CHUNK = 1000
+"""Vertices of a line Agg rasterizes at a time (matplotlib's ``agg.path.chunksize``)."""
+
+
+def _draw(report: Report, plt: Any, save: Callable[[Any, Any, str], None]) -> None:
+    """Each plot of the report that has something to show, saved by ``save``."""
     if report.roll_error_series:
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         series = report.roll_error_series
@@ -124,7 +139,6 @@ def write_outputs(report: Report, out_dir: Path) -> list[Path]:
         ax.set_ylabel('SINS − GS roll, °')
         ax.set_title('SINS roll minus the gyrostabilizer roll reference')
         save(fig, ax, 'sins_minus_gs.png')
-    return written
 
 
 LINE_STYLES = ('-', '--', '-.', ':')
