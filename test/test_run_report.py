@@ -1,0 +1,88 @@
+"""A run's report in the fresh image its process becomes (rollsf_ros/run_report.py)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from typing import TYPE_CHECKING, Any
+
+import pytest
+
+from rollsf_ros import commands
+from rollsf_ros.commands import RunOutcome
+from rollsf_ros.run_config import load_config
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+
+class _Exec(Exception):  # noqa: N818 (stands for the exec, not an error)
+    pass
+
+
+def test_an_outcome_crosses_as_json() -> None:
+    outcome = RunOutcome(out='b', published={'/imu/data': 3}, mounting=[0.0, 1.5, 0.0],
+                         draw='seeds', failure='disk full', foreign=False, interrupted=True,
+                         signal='SIGTERM', lost_node=True)
+    assert RunOutcome.from_json(outcome.to_json()) == outcome
+
+
+@pytest.mark.skipif(not hasattr(os, 'memfd_create'), reason='no in-memory file to hand over')
+def test_the_fresh_image_reports_as_the_run_would(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """The exec's command, run as a process of its own: the run's lines, files and code."""
+    taken: dict[str, Any] = {}
+
+    def execve(path: str, args: list[str], env: dict[str, str]) -> None:
+        taken.update(path=path, args=args, env=env)
+        raise _Exec
+
+    monkeypatch.setattr(commands.os, 'execve', execve)
+    config = load_config(sets=['imu_simulator.duration_s=1.0'])
+    bag = tmp_path / 'bag'
+    with pytest.raises(_Exec):
+        commands.run_flight(config, bag, progress=False, fresh_image=True)
+    assert not (bag / 'report.json').exists()  # not made here: the new image makes it
+    fd = int(taken['args'][-1])
+    outcome = RunOutcome.from_json(os.pread(fd, 1 << 20, 0).decode())
+    assert outcome.out == str(bag)
+    assert outcome.published['/imu/data'] == 1000
+    done = subprocess.run(taken['args'], executable=taken['path'], env=taken['env'],
+                          pass_fds=(fd,), cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300, check=False)
+    os.close(fd)
+    assert done.returncode == 0, done.stderr
+    assert f'wrote {bag / "report.json"}' in done.stdout
+    fresh = json.loads((bag / 'report.json').read_text())
+    (bag / 'report.json').unlink()
+    assert commands.report_run(outcome) == 0  # the same outcome, reported in this process
+    assert json.loads((bag / 'report.json').read_text()) == fresh
+    assert fresh['message_counts']['/imu/data']['published'] == 1000
+
+
+def test_a_run_in_its_own_process_reports_in_a_fresh_image(tmp_path: Path) -> None:
+    """`rollsf run`'s process (the command line's own) replaces its image for the report."""
+    script = (
+        'import os, sys\n'
+        'from rollsf_ros import cli\n'
+        'real = os.execve\n'
+        'def execve(path, args, env):\n'
+        '    print("exec", args[1:3], file=sys.stderr, flush=True)\n'
+        '    real(path, args, env)\n'
+        'os.execve = execve\n'
+        'sys.argv = ["rollsf", "run", "--duration", "1", "--no-progress", "--out", "bag"]\n'
+        'raise SystemExit(cli.main())\n'
+    )
+    done = subprocess.run([os.sys.executable, '-c', script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, check=False,
+                          env={**os.environ, 'PYTHONPATH': str(_root())})
+    assert done.returncode == 0, done.stderr
+    assert "exec ['-m', 'rollsf_ros.run_report']" in done.stderr
+    assert (tmp_path / 'bag' / 'report.json').exists()
+
+
+def _root() -> Path:
+    from pathlib import Path
+
+    return Path(commands.__file__).resolve().parents[1]
