@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +39,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+Ordinates: TypeAlias = 'Callable[[int, int], FloatArray]'
+"""A line's ordinates a block at a time: ``y(a, b)`` is ``y[a:b]`` (formed, or a view)."""
 
 TUKEY_C = 4.685
 """Tukey biweight tuning constant (95 % efficiency on Gaussian noise), in robust σ."""
@@ -82,23 +84,25 @@ class LineFit:
     used: int
 
 
-def _weighted_line(x: FloatArray, y: FloatArray, w: FloatArray, scratch: FloatArray
+def _weighted_line(x: FloatArray, y: Ordinates, w: FloatArray, scratch: FloatArray
                    ) -> tuple[float, float]:
     """Weighted least-squares (intercept at x = 0, slope), x and y already centred.
 
-    ``scratch`` (x's length) is overwritten: the products are formed in it a block at a
-    time, each the same as whole, so no other temporary is the points' length.
+    ``scratch`` (x's length) is overwritten: y and the products are formed in it a block
+    at a time, each the same as whole, so no other temporary is the points' length.
     """
     sw = float(w.sum())
     xm = float(w @ x) / sw
-    ym = float(w @ y) / sw
+    for a in range(0, x.size, BLOCK):
+        scratch[a : a + BLOCK] = y(a, a + BLOCK)
+    ym = float(w @ scratch) / sw
     for a in range(0, x.size, BLOCK):
         dx = x[a : a + BLOCK] - xm
         np.multiply(dx, dx, out=scratch[a : a + BLOCK])
     sxx = float(w @ scratch)
     for a in range(0, x.size, BLOCK):
         dx = x[a : a + BLOCK] - xm
-        np.multiply(dx, y[a : a + BLOCK] - ym, out=scratch[a : a + BLOCK])
+        np.multiply(dx, y(a, a + BLOCK) - ym, out=scratch[a : a + BLOCK])
     slope = float(w @ scratch) / sxx if sxx > 0.0 else 0.0
     return ym - slope * xm, slope
 
@@ -127,30 +131,37 @@ def fit_line(x: ArrayLike, y: ArrayLike, *, quantile: float | None = None,
         msg = f'a line needs at least two points with distinct x, got {xa.size}'
         raise ValueError(msg)
     x0 = float(xa[0])
-    return _fit_centred(xa - x0, ya, x0, quantile=quantile, robust=robust)
+    return _fit_centred(xa - x0, lambda a, b: ya[a:b], x0, quantile=quantile, robust=robust)
 
 
-def _residuals(xc: FloatArray, y: FloatArray, a: float, b: float, out: FloatArray
+def _residuals(xc: FloatArray, y: Ordinates, a: float, b: float, out: FloatArray
                ) -> FloatArray:
     """``y − (a + b·xc)`` into ``out``, each step as that expression takes it."""
     np.multiply(xc, b, out=out)
     np.add(out, a, out=out)
-    return np.subtract(y, out, out=out)
+    for i in range(0, xc.size, BLOCK):
+        np.subtract(y(i, i + BLOCK), out[i : i + BLOCK], out=out[i : i + BLOCK])
+    return out
 
 
-def _fit_centred(xc: FloatArray, ya: FloatArray, x0: float, *, quantile: float | None,
+def _fit_centred(xc: FloatArray, ya: Ordinates, x0: float, *, quantile: float | None,
                  robust: bool) -> LineFit:
     """:func:`fit_line` of x − x0 = ``xc`` (checked): two temporaries of its length.
 
     The weights and one buffer for the residuals, reused in place (the median of their
     absolute values taken in it, and the residuals formed again): the same values as
-    each expression's own temporaries would hold.
+    each expression's own temporaries would hold. The ordinates are read a block at a
+    time where they are used, so they need not be held whole.
     """
     w = np.ones_like(xc)
     r = np.empty_like(xc)
     a, b = _weighted_line(xc, ya, w, r)
     iterations = IRLS_ITERATIONS if quantile is None else QUANTILE_ITERATIONS
-    top = max(1.0, float(np.max(np.abs(ya, out=r)))) if robust else 1.0
+    top = 1.0
+    if robust:
+        for i in range(0, xc.size, BLOCK):
+            np.abs(ya(i, i + BLOCK), out=r[i : i + BLOCK])
+        top = max(top, float(np.max(r)))
     for _ in range(iterations if robust else 0):
         scale = MAD_TO_SIGMA * float(np.median(np.abs(_residuals(xc, ya, a, b, r), out=r),
                                                overwrite_input=True))
@@ -268,13 +279,14 @@ def fit_period(stamp_ns: ArrayLike, *, read: Callable[[], object] | None = None
     nothing is regular: its slope is the flight's mean period, time is kept).
 
     What is held at once is a few arrays of the stamps' length (an hour at 1 kHz: 29 MB
-    each): the steps are formed again where they are needed, and the count is the line's
-    abscissae (whole numbers, exact in float64) while it is fitted.
+    each): the steps are formed again where they are needed, the count is the line's
+    abscissae (whole numbers, exact in float64) while it is fitted, and the ordinates
+    (stamps from the first) are formed a block at a time where they are read.
 
     Args:
         stamp_ns: Strictly increasing stamps, ns (at least two).
-        read: Called once the stamps are in the fit's own arrays, before the line is
-            fitted (a bag's mapped column may leave the resident set meanwhile).
+        read: Called once the steps are formed and after each block of the stamps the
+            line reads (a bag's mapped column may leave the resident set meanwhile).
 
     Returns:
         The fit.
@@ -287,23 +299,27 @@ def fit_period(stamp_ns: ArrayLike, *, read: Callable[[], object] | None = None
         msg = f'a period needs at least two strictly increasing stamps, got {t.size}'
         raise ValueError(msg)
     steps = np.diff(t)
+    if read is not None:
+        read()
     median = float(np.median(steps))
     m = _multiples(steps, median)
     regular = _regular(steps, median, m)
     count = _count(m if regular else np.ones_like(steps))
     del steps, m
-    y = np.empty(t.size)
-    for a in range(0, t.size, BLOCK):
-        y[a : a + BLOCK] = t[a : a + BLOCK] - t[0]
+
+    def y(a: int, b: int) -> FloatArray:
+        part: FloatArray = (t[a:b] - t[0]).astype(np.float64)  # exact: an hour is 3.6e12 ns
+        if read is not None:
+            read()
+        return part
+
     x = count.astype(np.float64)  # x − x0 of fit_line: count[0] is 0
     del count
-    if read is not None:
-        read()
     fit = _fit_centred(x, y, 0.0, quantile=None, robust=regular)
     if regular and not _same_multiples(t, x, fit.slope):
+        del x  # the new count's arrays take its room
         x = _count(_multiples(np.diff(t), fit.slope)).astype(np.float64)
         fit = _fit_centred(x, y, 0.0, quantile=None, robust=True)
-    del y
     count = x.astype(np.int64)
     del x
     period = fit.slope

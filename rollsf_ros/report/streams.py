@@ -104,17 +104,22 @@ def grid_offset(stamps_ns: NDArray[np.int64], grid_ns: NDArray[np.int64],
         return math.nan
     grid_period = float(np.median(np.diff(grid_ns), overwrite_input=True))
     period = min(grid_period, own_period_ns or grid_period)
+    release([grid_ns])  # what the median's steps read: the stamps are read next
     within = ((stamps_ns >= grid_ns[0] - grid_period / 2)
               & (stamps_ns <= grid_ns[-1] + grid_period / 2))
-    inside = stamps_ns if within.all() else stamps_ns[within]
-    del within
-    if not inside.size:
+    if not within.any():
         return math.nan
+    first, end = int(np.argmax(within)), within.size - int(np.argmax(within[::-1]))
+    # Ascending stamps are within in one run: a view of it, not a copy of the stamps.
+    inside = stamps_ns[first:end] if within[first:end].all() else stamps_ns[within]
+    del within
     # Each value is its own stamp's: formed a block at a time into the arrays the means
-    # and the median need whole (two of the stamps' length), the same as whole.
+    # and the median need whole (two of the stamps' length), the same as whole; the
+    # mapped stamps and grid read for a block leave the resident set after it.
     d = np.empty(inside.size)
     for a in range(0, inside.size, BLOCK):
         d[a : a + BLOCK] = _nearest(inside[a : a + BLOCK], grid_ns)
+        release([inside, grid_ns])
     wave = np.empty_like(d)
     means = []
     for turn in (np.sin, np.cos):
@@ -182,6 +187,7 @@ def _timing(ns: NDArray[np.int64], t0: float, flight: tuple[int, int] | None,
         return entry
     fit = fit_period(ns, read=lambda: release([ns]))
     steps = np.diff(ns)
+    release([ns])  # what the steps read
     gap = np.empty(steps.size, dtype=np.bool_)
     for a in range(0, steps.size, BLOCK):
         np.greater(np.diff(fit.count[a : a + BLOCK + 1]), 1, out=gap[a : a + BLOCK])

@@ -565,3 +565,19 @@ def test_stream_timing_a_block_at_a_time_is_the_same(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(timebase, 'BLOCK', 89)
     assert json.dumps(streams.stream_timing(data, imu[0] * 1e-9, flight)) == json.dumps(whole)
     assert whole['/gimbal/imu']['offset_s'] != 0.0
+
+
+def test_grid_offset_counts_only_the_stamps_within_the_grid() -> None:
+    """Stamps beyond the grid at either end are left out, in one run (a view) or not."""
+    from rollsf_ros.report.streams import grid_offset
+
+    rng = np.random.default_rng(7)
+    grid = np.arange(1000, dtype=np.int64) * 1_000_000
+    stamps = np.arange(-50, 1050, dtype=np.int64) * 1_000_000 + 310_000
+    stamps += rng.integers(-20_000, 20_000, stamps.size)
+    inside = stamps[(stamps >= -500_000) & (stamps <= grid[-1] + 500_000)]
+    assert inside.size < stamps.size
+    assert grid_offset(stamps, grid) == grid_offset(inside, grid)
+    assert grid_offset(rng.permutation(stamps), grid) == pytest.approx(
+        grid_offset(inside, grid), abs=1e-12)
+    assert math.isnan(grid_offset(stamps[:10], grid[500:]))
