@@ -397,8 +397,9 @@ def bridged_intervals(imu: TopicData, max_gap_s: float) -> tuple[Intervals, NDAr
     if n < 2:
         msg = f'{imu.topic}: {n} finite sample(s), no sample period'
         raise ValueError(msg)
-    period = int(np.median(np.diff(kept[:n])))
+    period = int(np.median(np.diff(kept[:n]), overwrite_input=True))
     del kept
+    release_mapped()
     end = _joined([p[0] for p in parts], np.int64)
     start = long_empty(len(end), np.int64)
     start[0] = end[0] - period
@@ -415,7 +416,7 @@ def _joined(parts: list[NDArray[Any]], dtype: DTypeLike) -> NDArray[Any]:
     for p in parts:
         out[n : n + len(p)] = p
         n += len(p)
-    release_mapped()
+        release_mapped()
     return out
 
 
