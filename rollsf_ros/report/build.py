@@ -408,9 +408,12 @@ def _columns(bag: Path, *, allow_partial: bool, remap: dict[str, str] | None
     """
     data = read_bag(bag, allow_partial=allow_partial, remap=remap, keep=report_columns,
                     keep_message=held_diagnostics, spill=True)
-    again = [t for t, td in data.items() if t in SENSOR_TOPICS and FINITE in td.arrays
-             and not ascending(td['stamp_ns'], strict=True)]
-    release_mapped()  # the stamps just read
+    again = []
+    for topic, td in data.items():
+        if topic in SENSOR_TOPICS and FINITE in td.arrays:
+            if not ascending(td['stamp_ns'], strict=True):
+                again.append(topic)
+            release_mapped()  # the stamps just read: one stream's resident at a time
     if again:
         data.update(read_bag(bag, again, allow_partial=allow_partial, remap=remap, spill=True))
     return data

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
+from array import array
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -37,55 +38,65 @@ __all__ = [
 
 
 class Held(Mapping[str, Any]):
-    """A read-only mapping held as its values beside its keys' places, shared.
+    """A read-only mapping held packed: its floats in an array, its other values in a tuple.
 
     A status of an aided lane has thirty key-values, ten a second for the whole flight: a
-    dict each is ~1 KB; a tuple of the values and the one index of its keys is a third.
+    dict each is ~1 KB; a tuple of Python floats, a third; packed (8 bytes a float, beside
+    the one layout of its keys), a tenth. A value reads back as it was given (a float with
+    its bits; an int, a bool, a text or a NumPy scalar as it was).
     """
 
-    __slots__ = ('_index', '_values')
+    __slots__ = ('_floats', '_layout', '_others')
 
     def __init__(self, items: Mapping[str, Any]) -> None:
-        self._index = _index(tuple(items))
-        self._values = tuple(items.values())
+        values = tuple(items.values())
+        packed = tuple(type(v) is float for v in values)  # not bool, int or np.float64
+        self._layout = _layout(tuple(items), packed)
+        self._floats = array('d', [v for v, p in zip(values, packed, strict=True) if p])
+        self._others = tuple(v for v, p in zip(values, packed, strict=True) if not p)
 
     def __getitem__(self, key: str) -> Any:
-        return self._values[self._index[key]]
+        is_float, i = self._layout[key]
+        return self._floats[i] if is_float else self._others[i]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._index)
+        return iter(self._layout)
 
     def __len__(self) -> int:
-        return len(self._values)
+        return len(self._layout)
 
     def __repr__(self) -> str:
         return repr(dict(self))
 
 
 @functools.lru_cache(maxsize=256)
-def _index(keys: tuple[str, ...]) -> dict[str, int]:
-    """Each key's place (one dict for every mapping of these keys: a bag has a few)."""
-    return {key: i for i, key in enumerate(keys)}
+def _layout(keys: tuple[str, ...], packed: tuple[bool, ...]) -> dict[str, tuple[bool, int]]:
+    """Each key's place: in the floats or the others, and where (one for a bag's few kinds)."""
+    places: dict[str, tuple[bool, int]] = {}
+    counts = [0, 0]
+    for key, is_float in zip(keys, packed, strict=True):
+        places[key] = (is_float, counts[is_float])
+        counts[is_float] += 1
+    return places
 
 
 def held_diagnostics(msgtype: str, message: dict[str, Any]) -> Any:
     """What the report holds of a message read as dicts (``read_bag``'s ``keep_message``).
 
-    A DiagnosticArray as its statuses' name, level (an int), message and key-values typed
-    as the topic contract says (:func:`rollsf_ros.topics.diagnostic_values`; a repeated key:
-    its last value), each status and its key-values a :class:`Held` mapping; any other
-    type as read.
+    A DiagnosticArray as its statuses (a tuple) of name, level (an int), message and
+    key-values typed as the topic contract says (:func:`rollsf_ros.topics.diagnostic_values`;
+    a repeated key: its last value), the message, each status and its key-values a
+    :class:`Held` mapping; any other type as read.
     """
     if msgtype != COMMON_TOPICS['/diagnostics']:
         return message
-    return {'status': [
+    return Held({'status': tuple(
         Held({'name': status.get('name'), 'level': _level(status),
               'message': status.get('message'),
               'values': Held(diagnostic_values(
                   (sys.intern(str(kv.get('key'))), str(kv.get('value', '')))
                   for kv in status.get('values', [])))})
-        for status in message.get('status', [])
-    ]}
+        for status in message.get('status', []))})
 
 
 def _level(status: dict[str, Any]) -> int:

@@ -96,7 +96,7 @@ def _at_times(t: NDArray[np.float64], values: NDArray[np.float64], t0: float,
     out: dict[str, float] = {}
     if len(t) < 2:
         return out
-    step = float(np.median(np.diff(t)))
+    step = float(np.median(np.diff(t), overwrite_input=True))
     for when in REPORT_TIMES_S:
         i = int(np.searchsorted(t, t0 + when - 1e-9))
         if i < len(t) and abs(t[i] - (t0 + when)) < 0.5 * max(step, 1e-9):
@@ -373,7 +373,9 @@ def sins_minus_gs(
     # past the last compared interval is still compared (the intervals it adds are left
     # out, as for the raw gyro), not dropped for the one before it, a whole output step
     # short of the flight's end.
-    slack = int(EARLY_PERIODS * np.median(iv.end_ns - iv.start_ns))
+    slack = int(EARLY_PERIODS * np.median(blockwise(np.subtract, iv.end_ns, iv.start_ns),
+                                          overwrite_input=True))
+    release_mapped()
     first, last = iv.start_ns[used[0]] - slack, iv.end_ns[used[1]] + slack
     for name in lanes:
         lane = _lane_difference(data, name, raw, first, last, t0)

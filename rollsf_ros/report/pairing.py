@@ -138,12 +138,20 @@ def imu_intervals(imu: TopicData) -> Intervals:
         msg = f'{imu.topic}: {len(ns)} sample(s), no sample period'
         raise ValueError(msg)
     steps = np.diff(ns)
-    period = max(int(np.median(steps)), 1)  # ≥ 1 ns: mostly repeated stamps, no division by 0
-    limit = GAP_FACTOR * period * (1.0 - 1e-9)
-    # the few steps that can be gaps (the first interval's own step is the period)
-    where = np.flatnonzero(steps > limit) + 1
-    own = steps[where - 1]
+    release_mapped()
+    period = max(int(np.median(steps, overwrite_input=True)), 1)  # ≥ 1 ns: no division by 0
     del steps
+    limit = GAP_FACTOR * period * (1.0 - 1e-9)
+    # the few steps that can be gaps (the first interval's own step is the period), the
+    # steps formed again a block at a time
+    where_parts, own_parts = [np.empty(0, np.intp)], [np.empty(0, np.int64)]
+    for a in range(0, len(ns) - 1, BLOCK):
+        part = np.diff(ns[a : a + BLOCK + 1])
+        hit = np.flatnonzero(part > limit)
+        where_parts.append(hit + (a + 1))
+        own_parts.append(part[hit])
+    release_mapped()
+    where, own = np.concatenate(where_parts), np.concatenate(own_parts)
     if period > limit:
         where, own = np.concatenate(([0], where)), np.concatenate(([period], own))
     missing = long_zeros(len(ns), np.int64)

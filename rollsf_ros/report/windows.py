@@ -93,7 +93,7 @@ class RateWindows:
             return
         self._t = np.asarray(td['stamp'], dtype=np.float64)
         self._rate = contiguous(td['angular_velocity'][:, 0])
-        self._step = float(np.median(np.diff(self._t)))
+        self._step = float(np.median(np.diff(self._t), overwrite_input=True))
         self._index = StampIndex.of(self._t)
 
     def mean(self, start: float, end: float, *, absolute: bool = False) -> float:

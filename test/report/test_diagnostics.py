@@ -1,11 +1,15 @@
-"""`/diagnostics` as the report holds it: each status's typed key-values, in one dict."""
+"""`/diagnostics` as the report holds it: each status's typed key-values, packed."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from rollsf_ros.bag import read_bag
-from rollsf_ros.report.diagnostics import held_diagnostics, lane_from_topics, rejections
+from rollsf_ros.report.diagnostics import Held, held_diagnostics, lane_from_topics, rejections
 
 ROOT = Path(__file__).resolve().parents[2]
 ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
@@ -22,9 +26,24 @@ def test_a_status_is_held_as_its_typed_values() -> None:
                                   [('interval', '3'), ('nis', '0.5'), ('nis', '0.75'),
                                    ('separable', 'True'), ('note', 'as text')])]}
     held = held_diagnostics(ARRAY, message)
-    assert held == {'status': [{'name': '/a/sf_corrector', 'level': 1, 'message': 'said',
+    assert held == {'status': ({'name': '/a/sf_corrector', 'level': 1, 'message': 'said',
                                 'values': {'interval': 3, 'nis': 0.75, 'separable': True,
-                                           'note': 'as text'}}]}  # a repeated key: its last
+                                           'note': 'as text'}},)}  # a repeated key: its last
+
+
+def test_held_values_read_back_as_given() -> None:
+    given = {'nan': math.nan, 'zero': -0.0, 'tiny': 5e-324, 'n': 7, 'yes': True,
+             'np': np.float64(0.1), 'text': 'x', 'none': None, 'f': 1 / 3}
+    held = Held(given)
+    assert list(held) == list(given)
+    for key, value in given.items():
+        back = held[key]
+        assert type(back) is type(value), key
+        assert np.array_equal(np.float64(back), np.float64(value), equal_nan=True) if isinstance(
+            value, float) else back == value, key
+    assert math.copysign(1.0, held['zero']) == -1.0
+    with pytest.raises(KeyError):
+        held['missing']
 
 
 def test_another_type_is_held_as_read() -> None:
