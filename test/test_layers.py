@@ -30,6 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
      'rollsf_ros.budget_tables'),
     ('rollsf_ros.commands',),
     ('rollsf_ros.cli',),
+    ('rollsf_ros.run_report',),
 )
 """Lowest first. A module may import only from a lower layer, or from its own package
 (models.*, estimation.* or nodes.* among themselves) without a cycle. The graph
@@ -38,10 +39,11 @@ description sits under the runner, which spins its NodeSpecs."""
 RCLPY_FREE = ('rollsf_ros.cli', 'rollsf_ros.graph', 'rollsf_ros.topics', 'rollsf_ros.params',
               'rollsf_ros.param_spec', 'rollsf_ros.run_config',
               'rollsf_ros.flight.offline', 'rollsf_ros.errors', 'rollsf_ros.commands',
-              'rollsf_ros.budget_tables')
+              'rollsf_ros.budget_tables', 'rollsf_ros.run_report')
 """Modules that import without rclpy: the parser, the graph description, the contract, the
 commands (`rollsf report`, `params`, `montecarlo` need no ROS graph; run and replay import
-the runner when they spin one), the offline chain and the budget tables."""
+the runner when they spin one), the offline chain, the budget tables and the fresh image
+a run's report is made in."""
 
 
 def _modules() -> dict[str, Path]:

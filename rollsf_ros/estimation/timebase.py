@@ -249,9 +249,12 @@ def ascending(values: NDArray[np.int64] | NDArray[np.float64], *, strict: bool =
 
 
 def _multiples(steps: IntArray, period: float) -> IntArray:
-    """Whole periods in each step, at least one."""
-    q = np.divide(steps, period)
-    return np.maximum(np.rint(q, out=q), 1.0, out=q).astype(np.int64)
+    """Whole periods in each step, at least one (a block at a time: one array's length)."""
+    out = np.empty(steps.size, dtype=np.int64)
+    for a in range(0, steps.size, BLOCK):
+        q = np.divide(steps[a : a + BLOCK], period)
+        out[a : a + BLOCK] = np.maximum(np.rint(q, out=q), 1.0, out=q)
+    return out
 
 
 def _regular(steps: IntArray, median: float, m: IntArray) -> bool:

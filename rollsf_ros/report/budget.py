@@ -40,6 +40,7 @@ from rollsf_ros.report.model import (
     LaneBudget,
     LaneReport,
 )
+from rollsf_ros.report.pairing import by_span
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -334,7 +335,11 @@ def _swept_angle(t: Any, spin_rate: float,
     """The angle swept by flight time t, rad: the true one (``swept``) or |ω|·t."""
     if swept is None:
         return abs(spin_rate) * np.asarray(t, dtype=np.float64)
-    return np.interp(t, swept[0], swept[1])
+    if np.ndim(t) == 0:
+        return np.interp(t, swept[0], swept[1])
+    # a grid over the whole flight reads all of the truth's pages: a part at a time
+    return by_span(lambda when: np.interp(when, swept[0], swept[1]), swept[0],
+                   np.asarray(t, dtype=np.float64))
 
 
 def _rate_error(kind: str, printed: bool, *, sf_error: float, spin_rate: float,

@@ -52,8 +52,9 @@ class Held(Mapping[str, Any]):
         values = tuple(items.values())
         packed = tuple(type(v) is float for v in values)  # not bool, int or np.float64
         self._layout = _layout(tuple(items), packed)
-        self._floats = array('d', [v for v, p in zip(values, packed, strict=True) if p])
-        self._others = tuple(v for v, p in zip(values, packed, strict=True) if not p)
+        floats = [v for v, p in zip(values, packed, strict=True) if p]
+        self._floats: array[float] | tuple[()] = array('d', floats) if floats else ()
+        self._others = tuple(_shared(v) for v, p in zip(values, packed, strict=True) if not p)
 
     def __getitem__(self, key: str) -> Any:
         is_float, i = self._layout[key]
@@ -67,6 +68,11 @@ class Held(Mapping[str, Any]):
 
     def __repr__(self) -> str:
         return repr(dict(self))
+
+
+def _shared(value: Any) -> Any:
+    """A text as the one copy of it (a node's name, a verdict: the same in every status)."""
+    return sys.intern(value) if type(value) is str else value
 
 
 @functools.lru_cache(maxsize=256)

@@ -277,8 +277,8 @@ def runs(hit: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     return starts, ends
 
 
-def by_span(read: Callable[[NDArray[np.int64]], NDArray[np.float64]],
-            knots_ns: NDArray[np.int64], when_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+def by_span(read: Callable[[NDArray[Any]], NDArray[np.float64]],
+            knots_ns: NDArray[Any], when_ns: NDArray[Any]) -> NDArray[np.float64]:
     """``read(when_ns)`` of a reading of a stream, elementwise in the stamps, by parts of it.
 
     For stamps sparser than the stream's knots (a lane's 100 Hz outputs on the 1 kHz IMU

@@ -119,7 +119,10 @@ class RateWindows:
             w = np.abs(w) if absolute else w
         if not w.size:
             return math.nan
-        return float(np.mean(w))
+        mean = float(np.mean(w))
+        if w.size > BLOCK:
+            release_mapped()
+        return mean
 
     def time_at_limit(self, start: float, end: float, limit: float) -> float:
         """Time the rate spent at or above ``limit`` within (start, end], s (NaN: no stream)."""
@@ -127,4 +130,9 @@ class RateWindows:
             return math.nan
         rate = self._rate[self._index.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)]
         release_after(16 * len(rate))
-        return float(np.count_nonzero(np.abs(rate) >= limit)) * self._step
+        at_limit = 0
+        for a in range(0, len(rate), BLOCK):  # the flight's: no copy of its length
+            at_limit += int(np.count_nonzero(np.abs(rate[a : a + BLOCK]) >= limit))
+            if len(rate) > BLOCK:
+                release_mapped()
+        return float(at_limit) * self._step
