@@ -322,6 +322,9 @@ def report_run(outcome: RunOutcome) -> int:
 REPORT_MODULE = 'rollsf_ros.run_report'
 """The entry the run's process becomes for its report (``python -m`` it, with the fd)."""
 
+HELD_ACROSS_EXEC = frozenset({signal.SIGINT, signal.SIGTERM})
+"""Signals blocked from the exec until the report's image unblocks them."""
+
 
 def _exec_report(outcome: RunOutcome) -> None:
     """Replace this process by a fresh interpreter that makes the run's report.
@@ -350,7 +353,13 @@ def _exec_report(outcome: RunOutcome) -> None:
             p for p in (root, env.get('PYTHONPATH')) if p)
         sys.stdout.flush()
         sys.stderr.flush()
-        os.execve(sys.executable, [sys.executable, '-m', REPORT_MODULE, str(fd)], env)
+        # Ctrl-C and SIGTERM held across the exec (the mask is kept): the new image takes
+        # them once its handlers are in place (run_report), never in its imports
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_ACROSS_EXEC)
+        try:
+            os.execve(sys.executable, [sys.executable, '-m', REPORT_MODULE, str(fd)], env)
+        finally:  # only when the exec was refused
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     except OSError:
         os.close(fd)
 

@@ -10,11 +10,12 @@ exit code, without the graph's libraries and heap resident beneath it.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from typing import TYPE_CHECKING
 
 from rollsf_ros.cli import guarded
-from rollsf_ros.commands import RunOutcome, report_run
+from rollsf_ros.commands import HELD_ACROSS_EXEC, RunOutcome, report_run
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -26,7 +27,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     fd = int(args[0])
     with os.fdopen(fd, encoding='utf-8') as handover:
         outcome = RunOutcome.from_json(handover.read())
-    return guarded(lambda: report_run(outcome))
+
+    def report() -> int:
+        # a Ctrl-C held since the exec lands here, as one during the report would
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD_ACROSS_EXEC)
+        return report_run(outcome)
+
+    return guarded(report)
 
 
 if __name__ == '__main__':

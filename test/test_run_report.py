@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import subprocess
-from typing import TYPE_CHECKING, Any
+import sys
+import time
+from pathlib import Path
+from typing import Any
 
 import pytest
 
 from rollsf_ros import commands
 from rollsf_ros.commands import RunOutcome
 from rollsf_ros.run_config import load_config
-
-if TYPE_CHECKING:
-    from pathlib import Path
 
 
 class _Exec(Exception):  # noqa: N818 (stands for the exec, not an error)
@@ -74,7 +76,7 @@ def test_a_run_in_its_own_process_reports_in_a_fresh_image(tmp_path: Path) -> No
         'sys.argv = ["rollsf", "run", "--duration", "1", "--no-progress", "--out", "bag"]\n'
         'raise SystemExit(cli.main())\n'
     )
-    done = subprocess.run([os.sys.executable, '-c', script], cwd=tmp_path, capture_output=True,
+    done = subprocess.run([sys.executable, '-c', script], cwd=tmp_path, capture_output=True,
                           text=True, timeout=300, check=False,
                           env={**os.environ, 'PYTHONPATH': str(_root())})
     assert done.returncode == 0, done.stderr
@@ -82,7 +84,28 @@ def test_a_run_in_its_own_process_reports_in_a_fresh_image(tmp_path: Path) -> No
     assert (tmp_path / 'bag' / 'report.json').exists()
 
 
-def _root() -> Path:
-    from pathlib import Path
+@pytest.mark.skipif(not hasattr(os, 'memfd_create'), reason='no in-memory file to hand over')
+def test_ctrl_c_as_the_image_is_replaced_is_130_and_one_line(tmp_path: Path) -> None:
+    """A SIGINT while the fresh image imports is held, and taken as one during the report."""
+    proc = subprocess.Popen([sys.executable, '-m', 'rollsf_ros.cli', 'run', '--duration', '1',
+                             '--no-progress', '--out', 'bag'], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline, replaced = time.monotonic() + 240, False
+    while not replaced and time.monotonic() < deadline and proc.poll() is None:
+        with contextlib.suppress(OSError):
+            replaced = 'rollsf_ros.run_report' in Path(f'/proc/{proc.pid}/cmdline').read_text()
+        time.sleep(0.005)
+    if not replaced:
+        proc.kill()
+        pytest.fail(f'the run never became its report image: {proc.communicate()[1][-2000:]}')
+    proc.send_signal(signal.SIGINT)  # in the new interpreter's start-up, before any handler
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130, err[-3000:]
+    assert err.strip().splitlines()[-1] == (
+        'rollsf: interrupted (SIGINT): what was not finished is not written')
+    assert 'Traceback' not in err
+    assert not (tmp_path / 'bag' / 'report.json').exists()
 
+
+def _root() -> Path:
     return Path(commands.__file__).resolve().parents[1]

@@ -41,9 +41,9 @@ class Held(Mapping[str, Any]):
     """A read-only mapping held packed: its floats in an array, its other values in a tuple.
 
     A status of an aided lane has thirty key-values, ten a second for the whole flight: a
-    dict each is ~1 KB; a tuple of Python floats, a third; packed (8 bytes a float, beside
-    the one layout of its keys), a tenth. A value reads back as it was given (a float with
-    its bits; an int, a bool, a text or a NumPy scalar as it was).
+    dict each is ≈ 1.5 KB with its values; a tuple of Python floats, ≈ 0.9 KB; packed (8
+    bytes a float, beside the one layout of its keys), ≈ 0.5 KB. A value reads back as it
+    was given (a float with its bits; an int, a bool, a text or a NumPy scalar as it was).
     """
 
     __slots__ = ('_floats', '_layout', '_others')
