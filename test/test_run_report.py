@@ -89,7 +89,8 @@ def test_ctrl_c_as_the_image_is_replaced_is_130_and_one_line(tmp_path: Path) -> 
     """A SIGINT while the fresh image imports is held, and taken as one during the report."""
     proc = subprocess.Popen([sys.executable, '-m', 'rollsf_ros.cli', 'run', '--duration', '1',
                              '--no-progress', '--out', 'bag'], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
     deadline, replaced = time.monotonic() + 240, False
     while not replaced and time.monotonic() < deadline and proc.poll() is None:
         with contextlib.suppress(OSError):
@@ -105,6 +106,12 @@ def test_ctrl_c_as_the_image_is_replaced_is_130_and_one_line(tmp_path: Path) -> 
         'rollsf: interrupted (SIGINT): what was not finished is not written')
     assert 'Traceback' not in err
     assert not (tmp_path / 'bag' / 'report.json').exists()
+
+
+def _default_sigint() -> None:
+    """Ctrl-C's default in the child: tests started in the background have SIGINT ignored,
+    which the run, and the image it becomes, inherit (and then rightly ignore it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _root() -> Path:
