@@ -6,7 +6,9 @@ own, ``rollsf run --duration D`` (the graph, its bag and its report), ``rollsf r
 that bag and ``rollsf replay`` of it (and, with ``--jobs play``, the player node alone
 playing it stand-alone at rate 1000), and prints each one's wall time (measured here, from
 start to exit) and peak RSS (the child's own ``ru_maxrss`` from ``os.wait4``, its children
-included). Then, from the figures of this one run:
+included). Each tree first flies one untimed 1 s run, so that numba's compilation (or its
+cache load, in a tree's first process) is not counted in the shortest flight. Then, from the
+figures of this one run:
 
 - the growth of each job's wall time with the start-up removed,
   (t₃ − t₂) / (t₂ − t₁) for the three durations d₁ < d₂ < d₃, against the target
@@ -150,6 +152,11 @@ def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
     keys = [*jobs, *(f'{job}@{other[0]}' for job in jobs if job != 'run' and other)]
     out: dict[str, dict[float, Measure]] = {key: {} for key in keys}
     width = max(8, *(len(key) + 2 for key in keys))
+    # One short run untimed in each tree first: numba compiles its kernels (or loads its
+    # cache) in a tree's first process, which would be counted in the shortest flight's time.
+    for i, tree in enumerate((ROOT, *([other[1]] if other else []))):
+        measure(['run', '--duration', '1', '--out', str(scratch / f'warmup_{i}'),
+                 '--no-progress'], CLI, tree)
     print(f'{"job":{width}}{"flight s":>10}{"wall s":>10}{"peak RSS MB":>13}'
           f'{"MB / flight s":>15}')
     for n, d in enumerate(durations):

@@ -23,6 +23,7 @@ import json
 import os
 import shutil
 import signal
+import site
 import sys
 import tempfile
 import threading
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rollsf_ros.bag import BagDamagedError, BagError
+from rollsf_ros.bag.spill import give_back_freed
 from rollsf_ros.errors import EXIT_USER_ERROR, PROG, UserError
 from rollsf_ros.param_spec import ParameterError
 from rollsf_ros.report import build_report, format_table, write_outputs
@@ -326,6 +328,25 @@ HELD_ACROSS_EXEC = frozenset({signal.SIGINT, signal.SIGTERM})
 """Signals blocked from the exec until the report's image unblocks them."""
 
 
+def report_command(fd: int) -> tuple[list[str], dict[str, str]]:
+    """The command line and environment of the fresh image that reports a run.
+
+    It runs this copy of rollsf_ros whatever the working directory holds: ``-P`` keeps
+    the directory off the front of ``sys.path``, and a copy outside the interpreter's site
+    directories (a source checkout) goes first on ``PYTHONPATH``. One in a site directory
+    is found there; on ``PYTHONPATH`` it would go before the standard library.
+
+    Args:
+        fd: The in-memory file holding the run's outcome (:class:`RunOutcome`).
+    """
+    env = dict(os.environ)
+    root = Path(__file__).resolve().parents[1]
+    sites = {Path(p).resolve() for p in (*site.getsitepackages(), site.getusersitepackages())}
+    if root not in sites:
+        env['PYTHONPATH'] = os.pathsep.join(p for p in (str(root), env.get('PYTHONPATH')) if p)
+    return [sys.executable, '-P', '-m', REPORT_MODULE, str(fd)], env
+
+
 def _exec_report(outcome: RunOutcome) -> None:
     """Replace this process by a fresh interpreter that makes the run's report.
 
@@ -347,17 +368,14 @@ def _exec_report(outcome: RunOutcome) -> None:
             handover.write(outcome.to_json())
         os.lseek(fd, 0, os.SEEK_SET)
         os.set_inheritable(fd, True)
-        env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[1])  # this code, not another copy
-        env['PYTHONPATH'] = os.pathsep.join(
-            p for p in (root, env.get('PYTHONPATH')) if p)
+        command, env = report_command(fd)
         sys.stdout.flush()
         sys.stderr.flush()
         # Ctrl-C and SIGTERM held across the exec (the mask is kept): the new image takes
         # them once its handlers are in place (run_report), never in its imports
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_ACROSS_EXEC)
         try:
-            os.execve(sys.executable, [sys.executable, '-m', REPORT_MODULE, str(fd)], env)
+            os.execve(command[0], command, env)
         finally:  # only when the exec was refused
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     except OSError:
@@ -397,6 +415,7 @@ def _report_bag(outcome: RunOutcome) -> tuple[Report | None, str | None]:
     failure, out = outcome.failure, Path(outcome.out)
     error = None
     fix = 'free space or choose another --out'
+    give_back_freed()  # a process's policy: the report's long temporaries unmapped once freed
     try:
         report = build_report(out, published=outcome.published,
                               imu_mounting_rpy_deg=outcome.mounting)
@@ -535,6 +554,7 @@ def report_bag(bag: Path, out_dir: Path | None = None, *, allow_partial: bool = 
     """
     out = out_dir or (bag if bag.is_dir() else bag.parent)
     check_report_dir(out)
+    give_back_freed()
     report = build_report(bag, allow_partial=allow_partial, remap=remap)
     print(format_table(report))
     try:

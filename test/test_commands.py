@@ -67,7 +67,7 @@ def _default_sigint() -> None:
 
 def _report_until(out: Path, marker: str) -> subprocess.Popen[str]:
     """Start `rollsf report` of the shipped flight into `out`; return once stdout shows
-    `marker` ('' : at once)."""
+    `marker` ('': once it reads the bag)."""
     env = {**os.environ, 'PYTHONPATH': str(ROOT), 'PYTHONUNBUFFERED': '1'}
     # Its imports compiled first: in a fresh clone they alone can outlast the wait below,
     # and a SIGINT inside a C extension's import is not the report's to handle.
@@ -83,9 +83,23 @@ def _report_until(out: Path, marker: str) -> subprocess.Popen[str]:
         while marker not in proc.stdout.readline():
             assert time.monotonic() < deadline
             assert proc.poll() is None
-    else:
-        time.sleep(2.0)  # importing, reading the bag, computing
+    else:  # once it holds the bag open: reading it, computing (a fixed wait can outlast both)
+        deadline = time.monotonic() + 120
+        while not _holds(proc.pid, out.parent / 'bag') and proc.poll() is None:
+            assert time.monotonic() < deadline
+            time.sleep(0.001)
     return proc
+
+
+def _holds(pid: int, folder: Path) -> bool:
+    """Whether the process has a file of ``folder`` open or mapped."""
+    prefix = f'{folder}{os.sep}'
+    try:
+        fds = [os.readlink(f'/proc/{pid}/fd/{fd}') for fd in os.listdir(f'/proc/{pid}/fd')]
+        maps = Path(f'/proc/{pid}/maps').read_text()
+    except OSError:  # it exited, or a descriptor closed while listed
+        return False
+    return any(f.startswith(prefix) for f in fds) or prefix in maps
 
 
 @pytest.mark.parametrize('phase', ['computing', 'writing'])

@@ -64,24 +64,44 @@ def test_the_fresh_image_reports_as_the_run_would(tmp_path: Path,
 
 
 def test_a_run_in_its_own_process_reports_in_a_fresh_image(tmp_path: Path) -> None:
-    """`rollsf run`'s process (the command line's own) replaces its image for the report."""
+    """`rollsf run`'s process (the command line's own) replaces its image for the report.
+
+    The image runs the same copy of rollsf_ros as the graph, although the working
+    directory holds another (one that exits 97 on import).
+    """
+    (tmp_path / 'rollsf_ros').mkdir()
+    (tmp_path / 'rollsf_ros' / '__init__.py').write_text('raise SystemExit(97)\n')
     script = (
         'import os, sys\n'
         'from rollsf_ros import cli\n'
         'real = os.execve\n'
         'def execve(path, args, env):\n'
-        '    print("exec", args[1:3], file=sys.stderr, flush=True)\n'
+        '    print("exec", args[1:4], file=sys.stderr, flush=True)\n'
         '    real(path, args, env)\n'
         'os.execve = execve\n'
         'sys.argv = ["rollsf", "run", "--duration", "1", "--no-progress", "--out", "bag"]\n'
         'raise SystemExit(cli.main())\n'
     )
-    done = subprocess.run([sys.executable, '-c', script], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=300, check=False,
+    # -P: this process imports the tests' copy, not the working directory's
+    done = subprocess.run([sys.executable, '-P', '-c', script], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False,
                           env={**os.environ, 'PYTHONPATH': str(_root())})
     assert done.returncode == 0, done.stderr
-    assert "exec ['-m', 'rollsf_ros.run_report']" in done.stderr
+    assert "exec ['-P', '-m', 'rollsf_ros.run_report']" in done.stderr
     assert (tmp_path / 'bag' / 'report.json').exists()
+
+
+def test_an_installed_copy_is_not_put_before_the_standard_library(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A source checkout goes first on PYTHONPATH; a copy in a site directory stays there."""
+    monkeypatch.setenv('PYTHONPATH', '/elsewhere')
+    monkeypatch.setattr(commands.site, 'getsitepackages', lambda: ['/site'])
+    monkeypatch.setattr(commands.site, 'getusersitepackages', lambda: '/user-site')
+    command, env = commands.report_command(7)
+    assert command == [sys.executable, '-P', '-m', 'rollsf_ros.run_report', '7']
+    assert env['PYTHONPATH'] == os.pathsep.join((str(_root()), '/elsewhere'))
+    monkeypatch.setattr(commands.site, 'getsitepackages', lambda: [str(_root())])
+    assert commands.report_command(7)[1]['PYTHONPATH'] == '/elsewhere'
 
 
 @pytest.mark.skipif(not hasattr(os, 'memfd_create'), reason='no in-memory file to hand over')

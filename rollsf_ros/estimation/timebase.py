@@ -35,6 +35,7 @@ __all__ = [
     'fit_line',
     'fit_period',
     'increasing',
+    'steps_above',
 ]
 
 FloatArray = NDArray[np.float64]
@@ -246,6 +247,17 @@ def ascending(values: NDArray[np.int64] | NDArray[np.float64], *, strict: bool =
         if not step.all():
             return False
     return True
+
+
+def steps_above(values: IntArray, limit: float) -> NDArray[np.intp]:
+    """Where ``np.diff(values) > limit``: index i for the step from values[i] to values[i + 1].
+
+    The steps formed a block at a time (the few that pass are kept): no temporary the
+    record's length.
+    """
+    hits = [np.flatnonzero(np.diff(values[a : a + BLOCK + 1]) > limit) + a
+            for a in range(0, len(values) - 1, BLOCK)]
+    return np.concatenate(hits) if hits else np.empty(0, np.intp)
 
 
 def _multiples(steps: IntArray, period: float) -> IntArray:

@@ -84,12 +84,6 @@ class StreamTiming:
         check_range('stall_start_s', self.stall_start_s, 0.0)
         check_range('stall_duration_s', self.stall_duration_s, 0.0, 1.0)
 
-    @property
-    def synchronous(self) -> bool:
-        """Whether the stream is sampled and stamped exactly on the IMU's instants."""
-        return (self.rate_hz == 0.0 and self.latency_s == 0.0 and self.jitter_s == 0.0
-                and self.clock_drift_ppm == 0.0)
-
 
 @dataclass(frozen=True)
 class Schedule:

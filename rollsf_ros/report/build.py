@@ -17,10 +17,7 @@ import numpy as np
 
 from rollsf_ros.bag import BagDamagedError, BagError, read_bag
 from rollsf_ros.bag.screen import BagStampError
-from rollsf_ros.bag.spill import (
-    give_back_freed,
-    release_mapped,
-)
+from rollsf_ros.bag.spill import release_mapped
 from rollsf_ros.estimation.estimators import DEFAULT_MIN_SWEPT_ANGLE
 from rollsf_ros.estimation.timebase import ascending
 from rollsf_ros.lane_metrics import drift_removed_pct, reference_lane
@@ -116,7 +113,6 @@ def build_report(
         BagError: The bag cannot be read, has a graph topic with another type, a sensor
             stream without two increasing stamps, or nothing to report on.
     """
-    give_back_freed()  # the stages' long temporaries leave the resident set once freed
     data, partial = _read(bag, allow_partial=allow_partial, remap=remap)
     recorded = {t: len(td) for t, td in data.items()}
     data, skipped = skipped_messages(data)

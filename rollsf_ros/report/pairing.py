@@ -42,7 +42,7 @@ from rollsf_ros.estimation.gimbal_readings import (
 )
 from rollsf_ros.estimation.imu_bridge import ImuBridge, lost_samples
 from rollsf_ros.estimation.intervals import GAP_FACTOR
-from rollsf_ros.estimation.timebase import BLOCK
+from rollsf_ros.estimation.timebase import BLOCK, steps_above
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -63,6 +63,7 @@ __all__ = [
     'by_span',
     'covered',
     'cumulative',
+    'finite',
     'gs_reference',
     'imu_intervals',
     'long_empty',
@@ -142,16 +143,10 @@ def imu_intervals(imu: TopicData) -> Intervals:
     period = max(int(np.median(steps, overwrite_input=True)), 1)  # ≥ 1 ns: no division by 0
     del steps
     limit = GAP_FACTOR * period * (1.0 - 1e-9)
-    # the few steps that can be gaps (the first interval's own step is the period), the
-    # steps formed again a block at a time
-    where_parts, own_parts = [np.empty(0, np.intp)], [np.empty(0, np.int64)]
-    for a in range(0, len(ns) - 1, BLOCK):
-        part = np.diff(ns[a : a + BLOCK + 1])
-        hit = np.flatnonzero(part > limit)
-        where_parts.append(hit + (a + 1))
-        own_parts.append(part[hit])
+    # the few steps that can be gaps (the first interval's own step is the period)
+    before = steps_above(ns, limit)
     release_mapped()
-    where, own = np.concatenate(where_parts), np.concatenate(own_parts)
+    where, own = before + 1, ns[before + 1] - ns[before]
     if period > limit:
         where, own = np.concatenate(([0], where)), np.concatenate(([period], own))
     missing = long_zeros(len(ns), np.int64)
@@ -525,8 +520,8 @@ def gs_reference(
         The reference; None with fewer than two finite readings on either stream.
     """
     max_gap_ns = max_gap_s * 1e9
-    g_ns, rate = _finite(gyro['stamp_ns'], gyro['angular_velocity'][:, 0])
-    j_ns, raw = _finite(joint['stamp_ns'], joint['position'])
+    rate, g_ns = finite(gyro['angular_velocity'][:, 0], gyro['stamp_ns'])
+    raw, j_ns = finite(joint['position'], joint['stamp_ns'])
     if len(g_ns) < 2 or len(j_ns) < 2 or not len(iv):
         return None
     h = gyro_sample_interval(g_ns)
@@ -570,19 +565,25 @@ def gs_reference(
                        sins_rate)
 
 
-def _finite(stamps_ns: NDArray[np.int64], values: NDArray[np.float64]
-            ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """A stream's stamps and values where the value is finite (a reading lost otherwise)."""
-    ns, out = long_empty(len(values), np.int64), long_empty(len(values))
+def finite(values: NDArray[np.float64], *alongside: NDArray[Any]
+           ) -> tuple[NDArray[Any], ...]:
+    """A stream's finite values, and the entries of ``alongside`` at them, in order.
+
+    Gathered a block at a time into mapped arrays (a reading lost is NaN): no mask or
+    copy the stream's length.
+
+    Returns:
+        The finite values, then each of ``alongside`` where they are finite.
+    """
+    outs = [long_empty(len(values)), *(long_empty(len(v), v.dtype) for v in alongside)]
     n = 0
     for a in range(0, len(values), BLOCK):
         block = np.asarray(values[a : a + BLOCK], dtype=np.float64)
         keep = np.isfinite(block)
         m = int(np.count_nonzero(keep))
-        ns[n : n + m] = stamps_ns[a : a + BLOCK][keep]
-        out[n : n + m] = block[keep]
+        outs[0][n : n + m] = block[keep]
+        for out, v in zip(outs[1:], alongside, strict=True):
+            out[n : n + m] = v[a : a + BLOCK][keep]
         n += m
         release_mapped()
-    return ns[:n], out[:n]
-
-
+    return tuple(out[:n] for out in outs)

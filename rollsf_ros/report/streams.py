@@ -26,7 +26,7 @@ import numpy as np
 
 from rollsf_ros.bag.spill import release
 from rollsf_ros.estimation.clock import measure_clock
-from rollsf_ros.estimation.timebase import BLOCK, ascending, fit_period, increasing
+from rollsf_ros.estimation.timebase import BLOCK, ascending, fit_period, increasing, steps_above
 from rollsf_ros.report.model import LISTED
 from rollsf_ros.topics import SENSOR_TOPICS
 
@@ -188,19 +188,16 @@ def _timing(ns: NDArray[np.int64], t0: float, flight: tuple[int, int] | None,
     fit = fit_period(ns, read=lambda: release([ns]))
     steps = np.diff(ns)
     release([ns])  # what the steps read
-    gap = np.empty(steps.size, dtype=np.bool_)
-    for a in range(0, steps.size, BLOCK):
-        np.greater(np.diff(fit.count[a : a + BLOCK + 1]), 1, out=gap[a : a + BLOCK])
-    where = np.flatnonzero(gap)
+    where = steps_above(fit.count, 1)
     missing = (fit.count[where + 1] - fit.count[where] - 1).tolist()
     period, regular = fit.period_ns, fit.regular
     del fit  # its count: the grid offset below needs room of the stamps' length
     entry['rate_hz'] = 1e9 / period
     entry['mean_rate_hz'] = (len(ns) - 1) * 1e9 / float(ns[-1] - ns[0])
     entry['period_s'] = period * 1e-9
-    kept = steps if not where.size else steps[~gap]
+    kept = steps if not where.size else np.delete(steps, where)
     jitter = float(np.std(kept)) * 1e-9 if kept.size else math.nan
-    del kept, gap
+    del kept
     entry['steps_s'] = {name: float(v) * 1e-9 for name, v in zip(
         ('p1', 'median', 'p99', 'max'),
         np.percentile(steps, [1, 50, 99, 100], overwrite_input=True), strict=True)}

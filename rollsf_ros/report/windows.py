@@ -18,7 +18,7 @@ import numpy as np
 
 from rollsf_ros.bag.spill import release_after, release_mapped
 from rollsf_ros.estimation.timebase import ascending
-from rollsf_ros.report.pairing import BLOCK, contiguous, long_empty
+from rollsf_ros.report.pairing import BLOCK, contiguous, finite
 from rollsf_ros.report.streams import EARLY_PERIODS
 
 if TYPE_CHECKING:
@@ -66,19 +66,6 @@ class StampIndex:
         return np.sort(self.order[i0:i1])
 
 
-def _finite(values: NDArray[np.float64], *, absolute: bool) -> NDArray[np.float64]:
-    """The finite values (their magnitudes if absolute), in order, in one mapped array."""
-    out = long_empty(len(values))
-    n = 0
-    for a in range(0, len(values), BLOCK):
-        block = values[a : a + BLOCK]
-        block = block[np.isfinite(block)]
-        out[n : n + len(block)] = np.abs(block) if absolute else block
-        n += len(block)
-        release_mapped()
-    return out[:n]
-
-
 class RateWindows:
     """A stream's ``angular_velocity.x`` over windows: its mean, its time at a limit.
 
@@ -112,11 +99,9 @@ class RateWindows:
                 return math.nan
         w = self._rate[self._index.within(start + WINDOW_SLACK_S, end + WINDOW_SLACK_S)]
         release_after(16 * len(w))
-        if len(w) > BLOCK:  # the flight's: its finite values gathered a block at a time
-            w = _finite(w, absolute=absolute)
-        else:
-            w = w[np.isfinite(w)]
-            w = np.abs(w) if absolute else w
+        (w,) = finite(w) if len(w) > BLOCK else (w[np.isfinite(w)],)  # the flight's: by blocks
+        if absolute:
+            w = np.abs(w, out=w)
         if not w.size:
             return math.nan
         mean = float(np.mean(w))
