@@ -24,6 +24,10 @@ figures of this one run:
   (numba's compilation or cache load), and its peak RSS (what one worker holds, the
   parent's share included).
 
+With ``--repeat N`` every job and duration is measured N times, a round of all the durations
+after another; the growth verdict is then on the median of the rounds' ratios (the worst
+printed beside it), the peak RSS the largest of the rounds.
+
 With ``--against REV`` the report, replay and play jobs also run from another revision of
 the project (``git archive`` into a temporary folder), on the same bags, each pair back to
 back (which tree goes first alternating from one duration to the next, so that load from
@@ -37,7 +41,7 @@ Usage::
 
     python benchmarks/bench_scale.py [--durations 60,300,900] [--mc-flights 2,6]
         [--mc-duration 60] [--keep DIR] [--jobs run,report,replay,play] [--bags DIR]
-        [--no-montecarlo] [--against REV]
+        [--no-montecarlo] [--against REV] [--repeat N]
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -98,11 +103,10 @@ def measure(args: list[str], command: list[str] = CLI, tree: Path = ROOT) -> Mea
     return Measure(wall, usage.ru_maxrss / 1024.0, lines)
 
 
-def _command(job: str, bag: Path, out: Path) -> list[str]:
+def _command(job: str, duration: float, bag: Path, out: Path) -> list[str]:
     """The arguments of one job on a bag (``run``: the bag it flies), writing into ``out``."""
     if job == 'run':
-        return ['run', '--duration', bag.name.removeprefix('run_'), '--out', str(bag),
-                '--no-progress']
+        return ['run', '--duration', f'{duration:g}', '--out', str(bag), '--no-progress']
     if job == 'report':
         return ['report', str(bag), '--out', str(out)]
     if job == 'replay':
@@ -140,17 +144,19 @@ def verdict(ok: bool) -> str:
 
 
 def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
-            bags: Path | None, against: dict[str, Path] | None = None,
-            ) -> dict[str, dict[float, Measure]]:
-    """Run, report and replay each duration; print one row each as it completes.
+            bags: Path | None, against: dict[str, Path] | None = None, repeat: int = 1,
+            ) -> dict[str, dict[float, list[Measure]]]:
+    """Run, report and replay each duration ``repeat`` times; print one row each as it ends.
 
     With ``bags`` the flights are not flown: ``bags/run_<D>`` (a ``--keep`` folder of an
     earlier run) are reported and replayed. With ``against`` (``{REV: its tree}``) every job
-    but `run` is measured from that tree too, under the key ``job@REV``.
+    but `run` is measured from that tree too, under the key ``job@REV``. Each round measures
+    every duration, so that load which comes and goes falls on all of them.
     """
     other = next(iter(against.items())) if against else None
     keys = [*jobs, *(f'{job}@{other[0]}' for job in jobs if job != 'run' and other)]
-    out: dict[str, dict[float, Measure]] = {key: {} for key in keys}
+    out: dict[str, dict[float, list[Measure]]] = {key: {d: [] for d in durations}
+                                                  for key in keys}
     width = max(8, *(len(key) + 2 for key in keys))
     # One short run untimed in each tree first: numba compiles its kernels (or loads its
     # cache) in a tree's first process, which would be counted in the shortest flight's time.
@@ -158,22 +164,30 @@ def flights(durations: list[float], scratch: Path, jobs: tuple[str, ...],
         measure(['run', '--duration', '1', '--out', str(scratch / f'warmup_{i}'),
                  '--no-progress'], CLI, tree)
     print(f'{"job":{width}}{"flight s":>10}{"wall s":>10}{"peak RSS MB":>13}'
-          f'{"MB / flight s":>15}')
-    for n, d in enumerate(durations):
-        bag = (bags or scratch) / f'run_{d:g}'
-        for job in jobs:
-            trees = [(job, ROOT)]
-            if other is not None and job != 'run':
-                trees.append((f'{job}@{other[0]}', other[1]))
-                trees = trees[::-1] if n % 2 else trees  # who goes first, alternating
-            for key, tree in trees:
-                command = _command(job, bag, scratch / f'{key}_{d:g}'.replace('@', '_'))
-                m = out[key][d] = measure(command, PLAYER if job == 'play' else CLI, tree)
-                first = out[key][durations[0]]
-                per = ((m.rss_mb - first.rss_mb) / (d - durations[0]) if d > durations[0]
-                       else math.nan)
-                print(f'{key:{width}}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}'
-                      f'{_per(per):>15}', flush=True)
+          f'{"MB / flight s":>15}' + ('   round' if repeat > 1 else ''))
+    n = 0
+    for r in range(repeat):
+        for d in durations:
+            bag = (bags or scratch) / f'run_{d:g}'
+            for job in jobs:
+                trees = [(job, ROOT)]
+                if other is not None and job != 'run':
+                    trees.append((f'{job}@{other[0]}', other[1]))
+                    trees = trees[::-1] if n % 2 else trees  # who goes first, alternating
+                for key, tree in trees:
+                    into = scratch / f'{key}_{d:g}_{r}'.replace('@', '_')
+                    # a later round's run flies a bag of its own; the first's is the input
+                    flown = into if job == 'run' and r else bag
+                    command = _command(job, d, flown, into)
+                    m = measure(command, PLAYER if job == 'play' else CLI, tree)
+                    out[key][d].append(m)
+                    first = out[key][durations[0]][0]
+                    per = ((m.rss_mb - first.rss_mb) / (d - durations[0])
+                           if d > durations[0] else math.nan)
+                    print(f'{key:{width}}{d:>10g}{m.wall:>10.1f}{m.rss_mb:>13.0f}'
+                          f'{_per(per):>15}' + (f'{r + 1:>8}' if repeat > 1 else ''),
+                          flush=True)
+            n += 1
     return out
 
 
@@ -182,30 +196,47 @@ def _per(value: float) -> str:
     return '-' if math.isnan(value) else f'{value:.3f}'
 
 
-def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) -> None:
-    """The wall-time growth of each job (three durations) and its RSS per flight second."""
+def growth(durations: list[float], measured: dict[str, dict[float, list[Measure]]]) -> None:
+    """The wall-time growth of each job (three durations) and its RSS per flight second.
+
+    Over several rounds the verdict is on the median of the rounds' ratios (each round's
+    three times measured close together), with the worst beside it; the exponent is of the
+    median times. The peak RSS is the largest of the rounds.
+    """
     jobs = [*(job for job in JOBS if job in measured),
             *(key for key in measured if '@' in key)]
     w = max(8, *(len(job) + 1 for job in jobs))
+    rounds = len(next(iter(measured.values()))[durations[0]])
     if len(durations) >= 3:
         d = (durations[-3], durations[-2], durations[-1])
         target = GROWTH_SLACK * (d[2] - d[1]) / (d[1] - d[0])
+        over = f' (median of {rounds} rounds)' if rounds > 1 else ''
         print(f'wall-time growth, start-up removed: (t{d[2]:g} − t{d[1]:g}) / '
-              f'(t{d[1]:g} − t{d[0]:g}); target ≤ {target:.2f} ({GROWTH_SLACK:g} × linear)')
+              f'(t{d[1]:g} − t{d[0]:g}){over}; target ≤ {target:.2f} '
+              f'({GROWTH_SLACK:g} × linear)')
         for job in jobs:
-            t = (measured[job][d[0]].wall, measured[job][d[1]].wall, measured[job][d[2]].wall)
-            if not (t[1] > t[0] and t[2] > t[1]):
-                print(f'  {job:{w}}   no figure: the wall times {t[0]:.1f}, {t[1]:.1f}, '
-                      f'{t[2]:.1f} s do not grow (start-up and load swamp the flight)')
+            walls = [[m.wall for m in measured[job][x]] for x in d]
+            ratios = [(c - b) / (b - a) for a, b, c in zip(*walls, strict=True)
+                      if b > a and c > b]
+            t = (statistics.median(walls[0]), statistics.median(walls[1]),
+                 statistics.median(walls[2]))
+            if len(ratios) < rounds:
+                times = ', '.join(f'{x:.1f}' for x in t)
+                print(f'  {job:{w}}   no figure: the wall times {times} s (medians) do not '
+                      'grow in every round (start-up and load swamp the flight)')
                 continue
-            ratio = (t[2] - t[1]) / (t[1] - t[0])
+            ratio = statistics.median(ratios)
+            spread = (f'  rounds {" ".join(f"{x:.2f}" for x in ratios)}, worst {max(ratios):.2f}'
+                      if rounds > 1 else '')
             p = exponent(d, t)
-            print(f'  {job:{w}}{ratio:8.2f}  exponent p = {p:.2f}  {verdict(ratio <= target)}')
+            print(f'  {job:{w}}{ratio:8.2f}  exponent p = {p:.2f}  {verdict(ratio <= target)}'
+                  f'{spread}')
     for flight in durations if 'run' in measured else ():
-        run = measured['run'][flight]
-        share = report_share(run)
-        print(f'report inside run at {flight:g} s: {share:.1f} s of {run.wall:.1f} s '
-              f'({100 * share / run.wall:.0f} %)')
+        runs = measured['run'][flight]
+        share = statistics.median(report_share(run) for run in runs)
+        wall = statistics.median(run.wall for run in runs)
+        print(f'report inside run at {flight:g} s: {share:.1f} s of {wall:.1f} s '
+              f'({100 * share / wall:.0f} %)')
     if len(durations) < 2:
         return
     a, b = durations[-2], durations[-1]
@@ -213,9 +244,10 @@ def growth(durations: list[float], measured: dict[str, dict[float, Measure]]) ->
           f'extrapolated linearly; target ≤ peak at {durations[0]:g} s + '
           f'{RSS_OVER_SHORTEST_MB:g} MB and ≤ {RSS_CEILING_MB:g} MB')
     for job in jobs:
-        slope = (measured[job][b].rss_mb - measured[job][a].rss_mb) / (b - a)
-        at = measured[job][b].rss_mb + slope * (RSS_TARGET_S - b)
-        limit = min(measured[job][durations[0]].rss_mb + RSS_OVER_SHORTEST_MB, RSS_CEILING_MB)
+        peak = {x: max(m.rss_mb for m in measured[job][x]) for x in durations}
+        slope = (peak[b] - peak[a]) / (b - a)
+        at = peak[b] + slope * (RSS_TARGET_S - b)
+        limit = min(peak[durations[0]] + RSS_OVER_SHORTEST_MB, RSS_CEILING_MB)
         print(f'  {job:{w}}{slope:8.3f} MB/s  {at:8.0f} MB at {RSS_TARGET_S:g} s '
               f'(limit {limit:.0f} MB)  {verdict(at <= limit)}')
 
@@ -273,6 +305,9 @@ def main() -> int:
                         '--keep) instead of flying them')
     parser.add_argument('--no-montecarlo', action='store_true',
                         help='leave the Monte Carlo out')
+    parser.add_argument('--repeat', type=int, default=1, metavar='N',
+                        help='rounds of every job and duration (default 1); the growth '
+                        'verdict is on the median of the rounds')
     parser.add_argument('--against', default=None, metavar='REV',
                         help='also measure report, replay and play from this git revision '
                         '(git archive into a temporary folder), on the same bags')
@@ -281,6 +316,8 @@ def main() -> int:
     sizes = sorted(int(x) for x in args.mc_flights.split(','))
     if len(sizes) != 2 or sizes[0] == sizes[1]:
         parser.error('--mc-flights: two different campaign sizes, e.g. 2,6')
+    if args.repeat < 1:
+        parser.error(f'--repeat must be at least 1, got {args.repeat}')
     jobs = tuple(j for j in JOBS if j in args.jobs.split(','))
     if not jobs or (args.bags is not None and 'run' in jobs):
         parser.error('--jobs: some of run,report,replay,play (not run with --bags)')
@@ -294,7 +331,7 @@ def main() -> int:
             archive(args.against, against[args.against])
         if not args.no_montecarlo:
             montecarlo((sizes[0], sizes[1]), args.mc_duration, scratch)
-        measured = flights(durations, scratch, jobs, args.bags, against)
+        measured = flights(durations, scratch, jobs, args.bags, against, args.repeat)
         growth(durations, measured)
     print(f'load average {os.getloadavg()[0]:.1f} at the end')
     return 0
