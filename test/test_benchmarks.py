@@ -90,16 +90,19 @@ def test_bench_bag_damage_detects_every_flip_and_recovers_every_intact_chunk() -
 
 def test_bench_scale_prints_every_job_its_growth_and_the_monte_carlo_cost() -> None:
     out = run('bench_scale.py', '--durations', '1,2,3', '--mc-flights', '1,2',
-              '--mc-duration', '1', timeout=1200)
+              '--mc-duration', '1', '--repeat', '2', timeout=1200)
     for job in ('run', 'report', 'replay'):
         for d in (1, 2, 3):
-            # job, flight s, wall s, peak RSS MB, MB per flight s since the shortest
-            assert re.search(rf'^{job}\s+{d}\s+{NUMBER}\s+[0-9]+\s+(-|-?{NUMBER})$', out,
-                             re.M), (job, d)
-        # at 1..3 s the start-up may swamp the growth: a figure, or saying there is none
+            for r in (1, 2):
+                # job, flight s, wall s, peak RSS MB, MB per flight s since the shortest, round
+                assert re.search(
+                    rf'^{job}\s+{d}\s+{NUMBER}\s+[0-9]+\s+(-|-?{NUMBER})\s+{r}$', out, re.M
+                ), (job, d, r)
+        # at 1..3 s the start-up may swamp the growth: a figure (the rounds' median, each
+        # round's beside it), or saying there is none
         assert re.search(
-            rf'^  {job}\s+({NUMBER}  exponent p = ({NUMBER}|nan)  (PASS|FAIL)|no figure: )',
-            out, re.M), job
+            rf'^  {job}\s+({NUMBER}  exponent p = ({NUMBER}|nan)  (PASS|FAIL)  rounds '
+            rf'-?{NUMBER} -?{NUMBER}, worst -?{NUMBER}|no figure: )', out, re.M), job
         assert re.search(
             rf'^  {job}\s+-?{NUMBER} MB/s\s+-?[0-9]+ MB at 3600 s \(limit [0-9]+ MB\)  '
             r'(PASS|FAIL)$', out, re.M), job
