@@ -113,6 +113,15 @@ def test_increasing_flags_repeats_and_backward_steps() -> None:
         fit_period(t)
 
 
+@pytest.mark.parametrize('block', [3, 1 << 18])
+def test_steps_above_are_the_whole_diffs(monkeypatch: pytest.MonkeyPatch, block: int) -> None:
+    monkeypatch.setattr(timebase, 'BLOCK', block)  # 3: steps across every block's edge
+    t = np.cumsum(np.random.default_rng(4).integers(1, 30, size=200)).astype(np.int64)
+    assert np.array_equal(timebase.steps_above(t, 20), np.flatnonzero(np.diff(t) > 20))
+    assert timebase.steps_above(t[:1], 0).size == 0
+    assert timebase.steps_above(np.array([0, 5, 6, 12]), 5.5).tolist() == [2]
+
+
 def test_online_time_base_follows_a_clock_that_wanders() -> None:
     """The sliding window follows a period change; early periods use no later stamp."""
     period = np.where(np.arange(30000) < 15000, 1e7, 1e7 * (1 + 100e-6))

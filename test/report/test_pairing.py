@@ -93,3 +93,18 @@ def test_block_maxima_give_nanmax() -> None:
 def test_runs_are_first_and_last_index(flags: str, first: list[int], last: list[int]) -> None:
     starts, ends = pairing.runs(np.array([c == '#' for c in flags], dtype=np.bool_))
     assert (starts.tolist(), ends.tolist()) == (first, last)
+
+
+@pytest.mark.usefixtures('small_blocks')
+def test_finite_keeps_the_finite_values_and_their_companions_in_order() -> None:
+    values = RNG.normal(size=100)
+    values[[0, 6, 7, 50, 99]] = [np.nan, np.inf, -np.inf, np.nan, np.nan]
+    stamps = np.arange(100, dtype=np.int64) * 1000
+    kept, at = pairing.finite(values, stamps)
+    keep = np.isfinite(values)
+    assert np.array_equal(kept, values[keep])
+    assert np.array_equal(at, stamps[keep])
+    assert at.dtype == np.int64
+    assert spill._mapping(kept) is not None  # long (for these blocks): over a file
+    (none,) = pairing.finite(np.full(9, np.nan))
+    assert none.size == 0
