@@ -300,7 +300,8 @@ def spin(node: Node) -> None:
     """Spin a node on an EventsExecutor until its context is shut down.
 
     The EventsExecutor runs ≈4× the callbacks/s of the default executor here. Shutdown
-    comes from SIGINT, SIGTERM, or the node itself.
+    comes from SIGINT, SIGTERM, or the node itself; a callback whose publish fails because
+    the shutdown came meanwhile ends the spin as the shutdown does.
     `EventsExecutor.spin()` does not notice a shutdown from a signal handler, so it is
     spun in short slices that check the context.
     """
@@ -310,7 +311,13 @@ def spin(node: Node) -> None:
     tick = node.create_timer(0.1, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
     try:
         while node.context.ok():
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RCLError:
+                if node.context.ok():
+                    raise
+                # a callback publishing as SIGINT/SIGTERM shut the context: the stop asked for
+                break
     finally:
         node.destroy_timer(tick)
         executor.shutdown()

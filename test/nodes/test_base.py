@@ -23,6 +23,7 @@ from rollsf_ros.nodes.base import (
     overrides,
     run_node,
     set_stamp,
+    spin,
     stamp_ns,
 )
 from rollsf_ros.param_spec import ParameterError, ParamSpec
@@ -362,3 +363,24 @@ def test_the_sources_and_the_lanes_meet_the_runner_contract(ros_context: Context
     finally:
         for node in made:
             node.destroy_node()
+
+
+def test_a_publish_cut_by_the_shutdown_ends_the_spin_cleanly(ros_context: Context) -> None:
+    """SIGINT shuts the context down while a callback runs: its publish then fails, and the
+    node stops as asked (exit 0), not with that error's traceback."""
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    node = Node('cut', context=ros_context)
+    pub = node.create_publisher(Float64, 'cut', 10)
+    published = []
+
+    def at_signal() -> None:
+        ros_context.shutdown()  # what rclpy's SIGINT handler does
+        published.append(True)
+        pub.publish(Float64(data=1.0))
+
+    node.create_timer(0.01, at_signal)
+    spin(node)  # returns: no RCLError
+    assert published
+    assert not ros_context.ok()
