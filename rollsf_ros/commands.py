@@ -322,7 +322,7 @@ def report_run(outcome: RunOutcome) -> int:
 
 
 REPORT_MODULE = 'rollsf_ros.run_report'
-"""The entry the run's process becomes for its report (``python -m`` it, with the fd)."""
+"""The entry the run's process becomes for its report (:func:`report_command`)."""
 
 HELD_ACROSS_EXEC = frozenset({signal.SIGINT, signal.SIGTERM})
 """Signals blocked from the exec until the report's image unblocks them."""

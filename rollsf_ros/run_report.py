@@ -1,7 +1,7 @@
 """The report of `rollsf run` and `rollsf replay`, in the fresh image their process becomes.
 
 Once the graph has flown, the run's process replaces itself by
-``python -m rollsf_ros.run_report FD`` (:func:`rollsf_ros.commands._exec_report`), FD an
+``python -P -m rollsf_ros.run_report FD`` (:func:`rollsf_ros.commands.report_command`), FD an
 in-memory file holding the spin's outcome; this entry reads it and makes the report as
 the run would have (:func:`rollsf_ros.commands.report_run`): the same lines, files and
 exit code, without the graph's libraries and heap resident beneath it.

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hostile import ROOT
 
 from rollsf_ros import commands
 from rollsf_ros.commands import RunOutcome
@@ -85,7 +86,7 @@ def test_a_run_in_its_own_process_reports_in_a_fresh_image(tmp_path: Path) -> No
     # -P: this process imports the tests' copy, not the working directory's
     done = subprocess.run([sys.executable, '-P', '-c', script], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300, check=False,
-                          env={**os.environ, 'PYTHONPATH': str(_root())})
+                          env={**os.environ, 'PYTHONPATH': str(ROOT)})
     assert done.returncode == 0, done.stderr
     assert "exec ['-P', '-m', 'rollsf_ros.run_report']" in done.stderr
     assert (tmp_path / 'bag' / 'report.json').exists()
@@ -99,8 +100,8 @@ def test_an_installed_copy_is_not_put_before_the_standard_library(
     monkeypatch.setattr(commands.site, 'getusersitepackages', lambda: '/user-site')
     command, env = commands.report_command(7)
     assert command == [sys.executable, '-P', '-m', 'rollsf_ros.run_report', '7']
-    assert env['PYTHONPATH'] == os.pathsep.join((str(_root()), '/elsewhere'))
-    monkeypatch.setattr(commands.site, 'getsitepackages', lambda: [str(_root())])
+    assert env['PYTHONPATH'] == os.pathsep.join((str(ROOT), '/elsewhere'))
+    monkeypatch.setattr(commands.site, 'getsitepackages', lambda: [str(ROOT)])
     assert commands.report_command(7)[1]['PYTHONPATH'] == '/elsewhere'
 
 
@@ -132,7 +133,3 @@ def _default_sigint() -> None:
     """Ctrl-C's default in the child: tests started in the background have SIGINT ignored,
     which the run, and the image it becomes, inherit (and then rightly ignore it)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def _root() -> Path:
-    return Path(commands.__file__).resolve().parents[1]
