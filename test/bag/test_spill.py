@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import mmap
 import platform
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -62,29 +64,52 @@ def test_release_after_releases_once_enough_was_read(monkeypatch: pytest.MonkeyP
     assert calls == [1]
 
 
-def _resident_mb() -> float:
-    return int(STATM.read_text().split()[1]) * 4096 / 2**20
+_PROBE = """
+import sys
+import numpy as np
+from rollsf_ros.bag import spill
+
+
+def resident_mb():
+    with open('/proc/self/statm') as statm:
+        return int(statm.read().split()[1]) * 4096 / 2**20
+
+
+if sys.argv[1] == 'give-back':
+    spill.give_back_freed()
+longer = np.ones(3 << 20)  # 24 MB: glibc raises its threshold to it when it is freed
+del longer
+before = resident_mb()
+long = np.ones(1 << 20)  # 8 MB, touched
+grown = resident_mb()
+del long
+print(grown - before, resident_mb() - before)
+"""
+
+
+def _grown_and_left(mode: str) -> tuple[float, float]:
+    """MB resident after the 8 MB temporary is touched, and after it is freed, in a fresh
+    process: the threshold is process-wide, and a heap that earlier code left with large
+    resident holes serves the temporary from them (the full suite's process did)."""
+    done = subprocess.run([sys.executable, '-c', _PROBE, mode], capture_output=True,
+                          text=True, check=True, timeout=60)
+    grown, left = (float(x) for x in done.stdout.split())
+    return grown, left
 
 
 @pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
                     reason='glibc on Linux')
 def test_a_long_temporary_freed_after_a_longer_one_is_given_back() -> None:
-    """glibc alone would take the second from its heap (its threshold raised by the first
-    freed) and keep its pages resident once freed."""
-    spill.give_back_freed()
-    # The resident set is the process's: another thread freeing or touching memory while
-    # it is read can hide one reading; the mechanism shows in one of three.
-    seen = []
-    for _ in range(3):
-        longer = np.ones(3 << 20)  # 24 MB
-        del longer
-        before = _resident_mb()
-        long = np.ones(1 << 20)  # 8 MB, touched
-        grown = _resident_mb()
-        del long
-        seen.append((grown - before, _resident_mb() - before))
-        if seen[-1][0] > 6.0 and seen[-1][1] < 2.0:
-            break
-    grew, left = seen[-1]
-    assert grew > 6.0, seen
-    assert left < 2.0, seen
+    grown, left = _grown_and_left('give-back')
+    assert grown > 6.0
+    assert left < 2.0
+
+
+@pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
+                    reason='glibc on Linux')
+def test_without_it_glibc_keeps_the_freed_temporary_resident() -> None:
+    """The probe shows the mechanism: glibc alone takes the second from its heap (its
+    threshold raised by the first freed) and keeps its pages resident once freed."""
+    grown, left = _grown_and_left('glibc-alone')
+    assert grown > 6.0
+    assert left > 6.0
