@@ -87,6 +87,10 @@ print(grown - before, resident_mb() - before)
 """
 
 
+GLIBC = pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
+                           reason='glibc on Linux')
+
+
 def _grown_and_left(mode: str) -> tuple[float, float]:
     """MB resident after the 8 MB temporary is touched, and after it is freed, in a fresh
     process: the threshold is process-wide, and a heap that earlier code left with large
@@ -97,16 +101,14 @@ def _grown_and_left(mode: str) -> tuple[float, float]:
     return grown, left
 
 
-@pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
-                    reason='glibc on Linux')
+@GLIBC
 def test_a_long_temporary_freed_after_a_longer_one_is_given_back() -> None:
     grown, left = _grown_and_left('give-back')
     assert grown > 6.0
     assert left < 2.0
 
 
-@pytest.mark.skipif(not STATM.exists() or platform.libc_ver()[0] != 'glibc',
-                    reason='glibc on Linux')
+@GLIBC
 def test_without_it_glibc_keeps_the_freed_temporary_resident() -> None:
     """The probe shows the mechanism: glibc alone takes the second from its heap (its
     threshold raised by the first freed) and keeps its pages resident once freed."""
