@@ -58,6 +58,19 @@ def test_report_and_raw_replay(name: str, real_bags: Path, tmp_path: Path) -> No
     assert max(errors) < 0.15
 
 
+def test_one_remap_serves_a_bag_already_on_the_contract(real_bags: Path, tmp_path: Path
+                                                         ) -> None:
+    """test3's rule on test1, whose IMU is /imu/data already: replayed as without it."""
+    bag = real_bags / 'test1.bag'
+    for rule, out in ((REMAP['test3.bag'], tmp_path / 'with'), ([], tmp_path / 'without')):
+        assert main(['replay', str(bag), *rule, '--lanes', 'raw', '--out', str(out),
+                     '--no-progress']) == 0
+    with_rule, without = (json.loads((tmp_path / d / 'report.json').read_text(encoding='utf-8'))
+                          for d in ('with', 'without'))
+    assert with_rule['streams']['/imu/data']['count'] == IMU_COUNT['test1.bag']
+    assert with_rule['streams'] == without['streams']
+
+
 def _reference_attitude(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
     """The IMU's attitude after each sample, integrated here over the fitted period.
 

@@ -125,6 +125,28 @@ def _available(storage: Storage, path: Path) -> dict[str, str]:
     return available
 
 
+def _renamed(available: Mapping[str, str], rename: Mapping[str, str], path: Path
+             ) -> dict[str, str]:
+    """Topic read under -> type, each recorded topic renamed by ``rename``.
+
+    Raises:
+        BagError: Two recorded topics would be read under one name (their messages merged).
+    """
+    out: dict[str, str] = {}
+    source: dict[str, str] = {}
+    for topic, msgtype in available.items():
+        name = rename.get(topic, topic)
+        if (other := source.setdefault(name, topic)) != topic:
+            first, second = sorted((other, topic))
+            msg = (f'{path}: {first} and {second} would both be read as {name}; remap the '
+                   f'other one away too (e.g. --remap {name}:={name}_recorded)'
+                   if name in (first, second) else
+                   f'{path}: {first} and {second} are both remapped to {name}; remap one')
+            raise BagError(msg)
+        out[name] = msgtype
+    return out
+
+
 @dataclass(frozen=True)
 class RawBag:
     """The serialized messages of a bag, as recorded.
@@ -173,7 +195,6 @@ def _open(
 ) -> _Opened:
     """The storage file of a bag and the recorded names of the topics asked for."""
     rename = dict(remap or {})
-    recorded = {new: old for old, new in rename.items()}
     unclosed: BagDamagedError | None = None
     try:
         mcap_path, expected = _locate(path)
@@ -181,7 +202,12 @@ def _open(
         if not allow_partial:
             raise
         mcap_path, expected, unclosed = err.storage, None, err
-    names = None if topics is None else {recorded.get(t, t) for t in topics}
+    # what is read under a name: the topics remapped onto it, and its own unless remapped
+    # away (a bag recorded under the contract's names needs no rule: ros2 bag play's)
+    wanted = None if topics is None else set(topics)
+    names = None if wanted is None else (
+        {old for old, new in rename.items() if new in wanted}
+        | {t for t in wanted if t not in rename})
     return _Opened(mcap_path, expected, unclosed, rename, names)
 
 
@@ -256,7 +282,7 @@ def _read(
     if error is not None and not allow_partial:
         raise error
     rename = opened.rename
-    available = {rename.get(t, t): ty for t, ty in _available(storage, path).items()}
+    available = _renamed(_available(storage, path), rename, path)
     if present_only and topics is not None:
         topics = [t for t in topics if t in available]
     selected = _select(available, path, topics)

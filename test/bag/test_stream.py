@@ -219,6 +219,37 @@ def test_a_remapped_topic_is_streamed_under_its_new_name() -> None:
     assert list(stream.messages()) == raw.messages
 
 
+def test_a_rule_for_a_topic_the_bag_lacks_leaves_its_own_names_read() -> None:
+    """One remap for a fleet of bags: a bag recorded under the contract's names needs none
+    (ros2 bag play's rules: a topic no rule names plays under its own)."""
+    bag = ROOT / 'bags' / 'gimbal_friction'
+    topics = ['/imu/data', '/gimbal/imu']
+    raw = read_raw(bag, topics)
+    assert read_raw(bag, topics, remap={'/ardrone/imu': '/imu/data'}).messages == raw.messages
+    stream = stream_raw(bag, topics, remap={'/ardrone/imu': '/imu/data'})
+    assert list(stream.messages()) == raw.messages
+
+
+def test_two_topics_read_under_one_name_are_refused_with_the_fix() -> None:
+    bag = ROOT / 'bags' / 'gimbal_friction'
+    onto_own = {'/gimbal/imu': '/imu/data'}  # the bag records /imu/data as well
+    for read in (read_raw, stream_raw):
+        with pytest.raises(BagError) as err:
+            read(bag, ['/imu/data'], remap=onto_own)
+        assert str(err.value) == (
+            f'{bag}: /gimbal/imu and /imu/data would both be read as /imu/data; remap the '
+            'other one away too (e.g. --remap /imu/data:=/imu/data_recorded)')
+    with pytest.raises(BagError, match='/gimbal/imu and /imu/data are both remapped to /x'):
+        read_raw(bag, remap={'/imu/data': '/x', '/gimbal/imu': '/x'})
+    # the fix it names: the gimbal's messages read as /imu/data, the vehicle's put aside
+    swapped = read_raw(bag, ['/imu/data', '/imu/data_recorded'],
+                       remap={**onto_own, '/imu/data': '/imu/data_recorded'})
+    gimbal = [m[1:] for m in read_raw(bag, ['/gimbal/imu']).messages]
+    vehicle = [m[1:] for m in read_raw(bag, ['/imu/data']).messages]
+    assert [m[1:] for m in swapped.messages if m[0] == '/imu/data'] == gimbal
+    assert [m[1:] for m in swapped.messages if m[0] == '/imu/data_recorded'] == vehicle
+
+
 def test_a_file_read_by_forward_scan_streams_as_read_raw_reads_it(tmp_path: Path) -> None:
     # Messages outside chunks (an unchunked file) and chunks of a truncated file (no
     # summary): found record by record, then found again at their offsets.
